@@ -1,0 +1,38 @@
+# downhole-dynamics: every target sets up .venv (python3.12) itself.
+#   make demo   Campbell diagram of the built-in thesis BHA -> out/campbell
+#   make test   the whole test suite (notebooks included)
+#   make bench  benchmarks -> bench/results.json
+
+SHELL := /bin/bash
+VENV  := .venv
+PY    := $(VENV)/bin/python
+
+# drake 1.58 needs Python 3.12. Find a working interpreter: python3.12 on PATH
+# (a pyenv shim on PATH may exist without the version being active), then
+# pyenv's install folders, then the usual system locations.
+PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python3.12 \
+	/root/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do \
+	if $$p -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' >/dev/null 2>&1; then echo $$p; break; fi; done)
+
+.PHONY: demo test bench venv clean
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	@if [ -z "$(PYTHON312)" ]; then echo "error: python3.12 not found (drake 1.58 needs Python 3.12)"; exit 2; fi
+	@if [ ! -x $(PY) ]; then $(PYTHON312) -m venv $(VENV); fi
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	@touch $@
+
+demo: $(VENV)/.installed
+	$(PY) analysis/campbell.py --out out/campbell
+
+test: $(VENV)/.installed
+	MPLBACKEND=Agg $(PY) -m pytest -n 2 --dist loadfile -q
+
+bench: $(VENV)/.installed
+	MPLBACKEND=Agg $(PY) bench/run.py --out bench/results.json
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

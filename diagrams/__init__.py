@@ -1,0 +1,5 @@
+"""Diagram builders, scenario files and the :func:`simulate` entry point."""
+
+from diagrams.simulate import ModeEvent, SimulationError, SimulationResults, simulate
+
+__all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent"]

@@ -1,0 +1,359 @@
+"""One entry point to run any diagram of ours: :func:`simulate`.
+
+It configures the integrator and event isolation, logs named signals at every
+step (or at a period), records every hybrid mode switch, shows progress, can
+be interrupted with Ctrl-C, and stops a run that diverges, produces NaN or
+chatters without end with a message that says when and where.
+
+Protocols a system may implement (duck typed, nothing to inherit):
+
+``output_fields: dict[str, Sequence[str]]``
+    Column names of a vector output port, by port name. Logged ports get
+    named columns ``"<label>.<field>"`` in the results.
+
+``get_modes(context) -> dict[str, str]``
+    The current hybrid mode of each contact/element the system owns, by
+    label, read from its abstract state. :func:`simulate` compares them step
+    to step to build the event log and to enforce the chatter guard.
+
+``get_fallback_report(context) -> list[str]``
+    Fallbacks the system took (e.g. a documented chatter fallback) that the
+    results must report.
+
+Event timing: Drake handles an unrestricted update (a mode switch triggered
+by a witness function) at the *start* of the step that follows the isolated
+crossing, so a change seen between two monitor calls happened at the time of
+the earlier call. That is the time recorded in the event log.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from collections import deque
+from typing import Callable, Mapping
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import Diagram, EventStatus
+
+from downhole_dynamics.guards import NonFiniteError
+from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
+
+__all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "leaf_systems"]
+
+INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
+               "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")
+
+
+class SimulationError(RuntimeError):
+    """A run stopped because it diverged, produced NaN or chattered.
+
+    ``results`` holds everything logged up to the stop.
+    """
+
+    def __init__(self, message: str, results: "SimulationResults | None" = None):
+        super().__init__(message)
+        self.results = results
+
+
+@dataclasses.dataclass(frozen=True)
+class ModeEvent:
+    t: float
+    contact: str
+    from_mode: str
+    to_mode: str
+
+
+@dataclasses.dataclass
+class SimulationResults:
+    """Time series as named arrays, the event log and integrator statistics."""
+
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    events: list[ModeEvent]
+    stats: dict[str, float]
+    status: str = "completed"          # completed | interrupted | stopped
+    message: str = ""
+    fallbacks: list[str] = dataclasses.field(default_factory=list)
+    modes: dict[str, list[str]] = dataclasses.field(default_factory=dict)  # per-sample mode by contact
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            close = [k for k in self.signals if name in k][:8]
+            hint = f"; similar: {', '.join(close)}" if close else ""
+            raise KeyError(f"no signal {name!r} in these results{hint}") from None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.signals
+
+    def names(self) -> list[str]:
+        return list(self.signals)
+
+    def events_for(self, contact: str) -> list[ModeEvent]:
+        return [e for e in self.events if e.contact == contact]
+
+    def mode_of(self, contact: str) -> np.ndarray:
+        """The mode of ``contact`` at every logged sample (array of str)."""
+        return np.asarray(self.modes[contact])
+
+
+def leaf_systems(system) -> list:
+    """All leaf systems of a (possibly nested) diagram."""
+    if isinstance(system, Diagram):
+        out = []
+        for child in system.GetSystems():
+            out.extend(leaf_systems(child))
+        return out
+    return [system]
+
+
+def _port_columns(port) -> list[str] | None:
+    fields = getattr(port.get_system(), "output_fields", None) or {}
+    names = fields.get(port.get_name())
+    return list(names) if names is not None else None
+
+
+class _Monitor:
+    """Called by the simulator after every step: logging, events, guards, progress."""
+
+    def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
+                 chatter_window_s, max_state_abs, progress):
+        self.diagram = diagram
+        self.log = log
+        self.log_period = log_period
+        self.t_final = t_final
+        self.max_events_per_second = max_events_per_second
+        self.chatter_window_s = chatter_window_s
+        self.max_state_abs = max_state_abs
+        self.times: list[float] = []
+        self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
+        self.mode_systems = [s for s in leaf_systems(diagram) if hasattr(s, "get_modes")]
+        self.mode_samples: dict[str, list[str]] = {}
+        self.last_modes: dict[str, str] | None = None
+        self.last_time = None
+        self.events: list[ModeEvent] = []
+        self.recent: dict[str, deque] = {}
+        self.failure: str | None = None
+        self.next_log_time = -math.inf
+        self.bar = None
+        if progress is not False:
+            from tqdm.auto import tqdm
+            # disable=None: shown on a terminal, silent in pipes and tests.
+            self.bar = tqdm(total=float(t_final), unit="s sim", disable=None if progress is None else False,
+                            bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}]")
+        self.bar_shown = 0.0
+
+    def modes_now(self, root) -> dict[str, str]:
+        modes = {}
+        for system in self.mode_systems:
+            context = system.GetMyContextFromRoot(root)
+            for label, mode in system.get_modes(context).items():
+                modes[label] = mode
+        return modes
+
+    def record(self, root, force: bool = False):
+        t = root.get_time()
+        if force or self.log_period <= 0 or t >= self.next_log_time - 1e-12:
+            self.times.append(t)
+            for name, port in self.log.items():
+                context = port.get_system().GetMyContextFromRoot(root)
+                self.samples[name].append(np.array(port.Eval(context), dtype=float, copy=True))
+            if self.log_period > 0:
+                self.next_log_time = t + self.log_period
+            return True
+        return False
+
+    def __call__(self, root):
+        t = root.get_time()
+        # NaN / divergence: find which subsystem's state went bad.
+        state = root.get_continuous_state_vector().CopyToVector()
+        if not np.all(np.isfinite(state)) or (self.max_state_abs is not None and
+                                               np.max(np.abs(state), initial=0.0) > self.max_state_abs):
+            self.failure = self._describe_bad_state(root, t)
+            return EventStatus.Failed(self.diagram, self.failure)
+
+        modes = self.modes_now(root) if self.mode_systems else {}
+        if self.last_modes is not None:
+            for label, mode in modes.items():
+                before = self.last_modes.get(label)
+                if before is not None and before != mode:
+                    # the switch was applied at the start of this step
+                    event = ModeEvent(float(self.last_time), label, before, mode)
+                    self.events.append(event)
+                    self._check_chatter(event)
+                    if self.failure:
+                        return EventStatus.Failed(self.diagram, self.failure)
+        changed = self.last_modes is not None and modes != self.last_modes
+        logged = self.record(root, force=changed)
+        if logged:
+            for label, mode in modes.items():
+                self.mode_samples.setdefault(label, []).append(mode)
+        self.last_modes = modes
+        self.last_time = t
+        if self.bar is not None and (t - self.bar_shown >= 0.002 * self.t_final or t >= self.t_final):
+            self.bar.update(t - self.bar_shown)
+            self.bar_shown = t
+        return EventStatus.Succeeded()
+
+    def _check_chatter(self, event: ModeEvent):
+        if not self.max_events_per_second:
+            return
+        window = self.recent.setdefault(event.contact, deque())
+        window.append(event)
+        while window and window[0].t < event.t - self.chatter_window_s:
+            window.popleft()
+        limit = self.max_events_per_second * self.chatter_window_s
+        if len(window) > limit:
+            tail = " -> ".join([window[-4].from_mode] + [e.to_mode for e in list(window)[-4:]])
+            self.failure = (f"contact {event.contact!r} chatters: {len(window)} mode switches in the "
+                            f"{self.chatter_window_s:g} s before t = {event.t:.9g} s (limit "
+                            f"{self.max_events_per_second:g} per s); last modes {tail}. Loosen the limit "
+                            f"(max_events_per_second), or choose the contact's chatter fallback.")
+
+    def _describe_bad_state(self, root, t) -> str:
+        for system in leaf_systems(self.diagram):
+            context = system.GetMyContextFromRoot(root)
+            if context.num_continuous_states() == 0:
+                continue
+            x = context.get_continuous_state_vector().CopyToVector()
+            bad = np.flatnonzero(~np.isfinite(x))
+            if bad.size:
+                return (f"state of {system.get_name()!r} became non-finite at t = {t:.9g} s "
+                        f"(entries {bad[:6].tolist()}{'...' if bad.size > 6 else ''})")
+            if self.max_state_abs is not None and np.max(np.abs(x)) > self.max_state_abs:
+                i = int(np.argmax(np.abs(x)))
+                return (f"state of {system.get_name()!r} diverged at t = {t:.9g} s: entry {i} = "
+                        f"{x[i]:.6g} exceeds max_state_abs = {self.max_state_abs:g}")
+        return f"state became non-finite or diverged at t = {t:.9g} s"
+
+    def results(self, stats, status, message, fallbacks) -> SimulationResults:
+        t = np.asarray(self.times, dtype=float)
+        signals: dict[str, np.ndarray] = {}
+        for name, rows in self.samples.items():
+            width = self.log[name].size()
+            data = np.vstack(rows) if rows else np.zeros((0, width))
+            signals[name] = data
+            columns = _port_columns(self.log[name])
+            if columns is not None and len(columns) == width:
+                for j, column in enumerate(columns):
+                    signals[f"{name}.{column}"] = data[:, j]
+        if self.bar is not None:
+            self.bar.close()
+        return SimulationResults(t=t, signals=signals, events=list(self.events), stats=stats,
+                                 status=status, message=message, fallbacks=fallbacks,
+                                 modes={k: list(v) for k, v in self.mode_samples.items()})
+
+
+def simulate(diagram, t_final: float, *, context=None,
+             set_initial_conditions: Callable | None = None,
+             log: Mapping[str, object] | None = None, log_period: float = 0.0,
+             integrator: str = "runge_kutta3", accuracy: float = 1e-8,
+             max_step_size: float | None = None, event_accuracy: float | None = None,
+             fixed_step: bool = False, max_events_per_second: float | None = 2000.0,
+             chatter_window_s: float = 1.0, max_state_abs: float | None = None,
+             progress: bool | None = None, raise_on_failure: bool = True) -> SimulationResults:
+    """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
+
+    Parameters
+    ----------
+    log:
+        ``{label: OutputPort}``. Each port is sampled after every accepted step
+        (``log_period = 0``) or no more often than ``log_period`` seconds, and
+        always at a mode switch. Ports whose system declares ``output_fields``
+        also appear column by column as ``"<label>.<field>"``.
+    integrator:
+        A Drake scheme name. ``runge_kutta3`` (default) has error control and
+        was verified here against references; ``runge_kutta5`` and
+        ``bogacki_shampine3`` read stale cached outputs after rejected steps in
+        some diagrams (see ARCHITECTURE.md), so test them before use.
+    accuracy:
+        Integrator target accuracy (absolute, unit weights: scale your states).
+    max_step_size:
+        Upper bound on a step. Bound it by the shortest interval between
+        events you need to see: two zero crossings inside one step are missed.
+    event_accuracy:
+        Passed to ``context.SetAccuracy``; without it Drake does not isolate
+        witness crossings in time. Defaults to ``accuracy``.
+    max_events_per_second:
+        Chatter guard: more mode switches of one contact within
+        ``chatter_window_s`` than this rate allows stops the run.
+    max_state_abs:
+        Optional divergence bound on any continuous state entry.
+    progress:
+        ``None`` shows a tqdm bar on a terminal only; ``True`` always; ``False`` never.
+
+    Ctrl-C returns the results so far with ``status = "interrupted"``.
+    """
+    t_final = check_positive("t_final", t_final, "s")
+    check_nonnegative("log_period", log_period, "s")
+    check_positive("accuracy", accuracy)
+    if integrator not in INTEGRATORS:
+        raise ParameterError(f"integrator = {integrator!r}: must be one of {', '.join(INTEGRATORS)}")
+    if max_step_size is not None:
+        check_positive("max_step_size", max_step_size, "s")
+    if max_events_per_second is not None:
+        check_positive("max_events_per_second", max_events_per_second, "1/s")
+    check_positive("chatter_window_s", chatter_window_s, "s")
+    log = dict(log or {})
+
+    simulator = Simulator(diagram, context) if context is not None else Simulator(diagram)
+    root = simulator.get_mutable_context()
+    if set_initial_conditions is not None:
+        set_initial_conditions(root)
+    step = max_step_size if max_step_size is not None else max(t_final / 100.0, 1e-6)
+    ResetIntegratorFromFlags(simulator, integrator, step)
+    integ = simulator.get_mutable_integrator()
+    if fixed_step:
+        integ.set_fixed_step_mode(True)
+    else:
+        integ.set_target_accuracy(accuracy)
+    root.SetAccuracy(event_accuracy if event_accuracy is not None else accuracy)
+
+    monitor = _Monitor(diagram, log, log_period, t_final, max_events_per_second,
+                       chatter_window_s, max_state_abs, progress)
+    simulator.set_monitor(monitor)
+    wall_start = _time.perf_counter()
+    status, message = "completed", ""
+    try:
+        simulator.Initialize()
+        monitor.record(root, force=True)
+        monitor.last_modes = monitor.modes_now(root) if monitor.mode_systems else {}
+        monitor.last_time = root.get_time()
+        for label, mode in monitor.last_modes.items():
+            monitor.mode_samples.setdefault(label, []).append(mode)
+        simulator.AdvanceTo(t_final)
+    except KeyboardInterrupt:
+        status, message = "interrupted", f"interrupted by the user at t = {root.get_time():.6g} s"
+    except NonFiniteError as error:
+        status, message = "stopped", str(error)
+    except RuntimeError as error:
+        status = "stopped"
+        message = monitor.failure or f"simulation failed at t = {root.get_time():.9g} s: {error}"
+    wall = _time.perf_counter() - wall_start
+    if status == "completed" and (not monitor.times or monitor.times[-1] < root.get_time()):
+        monitor.record(root, force=True)
+        for label, mode in (monitor.modes_now(root) if monitor.mode_systems else {}).items():
+            monitor.mode_samples.setdefault(label, []).append(mode)
+
+    stats = {
+        "wall_time_s": wall,
+        "steps": integ.get_num_steps_taken(),
+        "derivative_evaluations": integ.get_num_derivative_evaluations(),
+        "step_shrinkages_error_control": integ.get_num_step_shrinkages_from_error_control(),
+        "smallest_step_s": integ.get_smallest_adapted_step_size_taken(),
+        "largest_step_s": integ.get_largest_step_size_taken(),
+        "t_end": root.get_time(),
+        "events": len(monitor.events),
+    }
+    fallbacks = []
+    for system in leaf_systems(diagram):
+        if hasattr(system, "get_fallback_report"):
+            fallbacks.extend(system.get_fallback_report(system.GetMyContextFromRoot(root)))
+    results = monitor.results(stats, status, message, fallbacks)
+    if status == "stopped" and raise_on_failure:
+        raise SimulationError(message, results)
+    return results

@@ -1,0 +1,1 @@
+"""Drake LeafSystems, one physical model per module."""

@@ -1,0 +1,137 @@
+"""simulate(): event times, event log, NaN stop, chatter guard, named logging.
+
+A bouncing ball is the reference hybrid system: its impact times are known in
+closed form, t_k = t_1 (1 + 2 e + 2 e^2 + ... + 2 e^(k-1)), t_1 = sqrt(2 h / g).
+"""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.common.value import Value
+from pydrake.systems.framework import (DiagramBuilder, LeafSystem, UnrestrictedUpdateEvent,
+                                       WitnessFunctionDirection)
+
+from diagrams.simulate import SimulationError, simulate
+from downhole_dynamics.guards import require_finite
+
+G = 9.81
+
+
+class Ball(LeafSystem):
+    output_fields = {"state": ("height", "velocity")}
+    MODES = ("falling", "rising")
+
+    def __init__(self, restitution=0.8, gravity=G):
+        super().__init__()
+        self.restitution = restitution
+        self.gravity = gravity
+        self.DeclareContinuousState(1, 1, 0)
+        self.mode_index = self.DeclareAbstractState(Value(0))
+        self.DeclareVectorOutputPort("state", 2, self._calc_state,
+                                     prerequisites_of_calc={self.xc_ticket()})
+        self._impact = self.MakeWitnessFunction(
+            "impact", WitnessFunctionDirection.kPositiveThenNonPositive,
+            lambda c: c.get_continuous_state_vector()[0], UnrestrictedUpdateEvent(self._bounce))
+        self._apex = self.MakeWitnessFunction(
+            "apex", WitnessFunctionDirection.kPositiveThenNonPositive,
+            lambda c: c.get_continuous_state_vector()[1], UnrestrictedUpdateEvent(self._fall))
+
+    def DoGetWitnessFunctions(self, context):
+        return [self._impact, self._apex]
+
+    def _bounce(self, context, event, state):
+        height, velocity = context.get_continuous_state_vector().CopyToVector()
+        state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(
+            [0.0, -self.restitution * velocity])
+        state.get_mutable_abstract_state(self.mode_index).set_value(1)
+
+    def _fall(self, context, event, state):
+        state.get_mutable_abstract_state(self.mode_index).set_value(0)
+
+    def get_modes(self, context):
+        return {"ball": self.MODES[context.get_abstract_state(self.mode_index).get_value()]}
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        _, velocity = context.get_continuous_state_vector().CopyToVector()
+        xdot = np.array([velocity, -self.gravity])
+        require_finite(self, context, xdot)
+        derivatives.get_mutable_vector().SetFromVector(xdot)
+
+    def _calc_state(self, context, output):
+        output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+
+
+def build(restitution=0.8, gravity=G):
+    builder = DiagramBuilder()
+    ball = builder.AddSystem(Ball(restitution, gravity))
+    ball.set_name("ball")
+    return builder.Build(), ball
+
+
+def set_height(ball, height):
+    def setup(root):
+        ball.GetMyContextFromRoot(root).SetContinuousState([height, 0.0])
+    return setup
+
+
+def impact_times(height, restitution, count):
+    t1 = math.sqrt(2 * height / G)
+    times, t, flight = [], t1, 2 * restitution * t1
+    for _ in range(count):
+        times.append(t)
+        t += flight
+        flight *= restitution
+    return np.array(times)
+
+
+def test_impact_times_match_closed_form():
+    diagram, ball = build()
+    res = simulate(diagram, 2.5, set_initial_conditions=set_height(ball, 1.0), accuracy=1e-10,
+                   max_step_size=0.05, log={"ball": ball.get_output_port(0)})
+    impacts = [e.t for e in res.events if e.to_mode == "rising"]
+    expected = impact_times(1.0, 0.8, len(impacts))
+    assert len(impacts) >= 4
+    # event isolation window is ~0.01 * accuracy; integration error accumulates over
+    # bounces, so 1e-8 s is a bound the closed form and the tolerances justify.
+    np.testing.assert_allclose(impacts, expected, atol=1e-8, rtol=0)
+    # apex events lie halfway between impacts
+    apexes = [e.t for e in res.events if e.to_mode == "falling"]
+    np.testing.assert_allclose(apexes[:3], 0.5 * (expected[:3] + expected[1:4]), atol=1e-8)
+
+
+def test_named_columns_and_energy_decay_per_bounce():
+    diagram, ball = build()
+    res = simulate(diagram, 2.0, set_initial_conditions=set_height(ball, 1.0), accuracy=1e-10,
+                   max_step_size=0.05, log={"ball": ball.get_output_port(0)})
+    assert res["ball"].shape == (res.t.size, 2)
+    np.testing.assert_array_equal(res["ball.height"], res["ball"][:, 0])
+    # apex heights fall by e^2 per bounce
+    energy = 0.5 * res["ball.velocity"] ** 2 + G * res["ball.height"]
+    assert np.all(np.diff(energy) <= 1e-9)
+    assert res.mode_of("ball").size == res.t.size
+
+
+def test_nan_stops_with_time_and_system():
+    diagram, ball = build(gravity=float("nan"))
+    with pytest.raises(SimulationError, match=r"'ball': non-finite time derivatives at t = 0 s"):
+        simulate(diagram, 1.0, set_initial_conditions=set_height(ball, 1.0), max_step_size=0.01)
+
+
+def test_chatter_guard_names_contact_and_time():
+    # restitution 0.5: impacts accumulate at t* = t1 (1 + 2 e / (1 - e)) = 3 t1; infinitely many
+    diagram, ball = build(restitution=0.5)
+    t_star = 3 * math.sqrt(2 / G)
+    with pytest.raises(SimulationError, match=r"contact 'ball' chatters") as info:
+        simulate(diagram, 2 * t_star, set_initial_conditions=set_height(ball, 1.0), accuracy=1e-12,
+                 max_step_size=0.01, max_events_per_second=50)
+    assert info.value.results.events[-1].t < t_star + 1e-6
+
+
+def test_bad_arguments_are_refused_before_running():
+    diagram, ball = build()
+    from downhole_dynamics.validation import ParameterError
+    with pytest.raises(ParameterError, match="t_final = -1 s"):
+        simulate(diagram, -1.0)
+    with pytest.raises(ParameterError, match="integrator = 'rk99'"):
+        simulate(diagram, 1.0, integrator="rk99")
