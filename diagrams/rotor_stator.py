@@ -1,0 +1,199 @@
+"""The rotor-stator diagram: a RotorStator disk and one BoreholeContact (the stator).
+
+::
+
+    rotor.kinematics_node1 --> stator.node_kinematics
+    stator.contact_wrench   --> rotor.wrench_node1
+    stator.rolling_active   --> rotor.rolling_active
+    rotor.rolling_force     --> stator.rolling_force
+
+Typical use::
+
+    from diagrams.rotor_stator import load_scenario, run_rotor_stator
+    scenario = load_scenario().with_changes(mu=0.15)      # thesis Table 2
+    res = run_rotor_stator(scenario)
+    res["stator.whirl_speed"], res.events
+
+Logged signals: ``rotor.<y|z|phi|ydot|zdot|phidot>``, ``stator.<diagnostic>``
+(see ``systems.borehole_contact.DIAGNOSTIC_FIELDS``), ``energy.energy``
+(rotor) and ``wall_energy.wall_energy``; the stator's mode per sample is
+``res.mode_of("stator")``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics import units
+from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.validation import ParameterError, check_finite, check_positive
+from systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams
+
+__all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_rotor_stator",
+           "run_rotor_stator", "THESIS_TABLE2", "CONTACT", "DEFAULT_ACCURACY", "DEFAULT_MAX_STEP"]
+
+THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.toml"
+CONTACT = "stator"             # the contact's name: its label in results and event logs
+# Integration defaults, chosen against the scipy reference (tests/test_rotor_stator_events.py):
+# positions are in metres and Drake's accuracy is absolute for them, so 1e-8 is ~4e-6 of the clearance.
+DEFAULT_ACCURACY = 1e-6
+DEFAULT_MAX_STEP = 5e-3        # s; see DEFAULT_* note above
+
+
+@dataclasses.dataclass(frozen=True)
+class RotorStatorScenario:
+    """Everything one rotor-stator run needs (SI)."""
+
+    rotor: RotorStatorParams
+    contact: BoreholeContactParams
+    initial_state: tuple          # (y, z, phi, ydot, zdot, phidot), see STATE_FIELDS
+    t_final: float = 10.0
+    thesis_torque_sign: bool = False
+
+    def __post_init__(self):
+        if len(self.initial_state) != len(STATE_FIELDS):
+            raise ParameterError(f"initial_state = {self.initial_state!r}: give the {len(STATE_FIELDS)} values "
+                                 f"{', '.join(STATE_FIELDS)}")
+        state_units = ("m", "m", "rad", "m/s", "m/s", "rad/s")
+        for name, value, unit in zip(STATE_FIELDS, self.initial_state, state_units):
+            check_finite(f"initial_state.{name}", value, unit)
+        check_positive("t_final", self.t_final, "s")
+
+    def with_changes(self, *, mu: float | None = None, mu_static: float | None = None,
+                     omega: float | None = None, friction_model: str | None = None,
+                     thesis_torque_sign: bool | None = None, t_final: float | None = None,
+                     eccentricity: float | None = None) -> "RotorStatorScenario":
+        """A copy with the usual study knobs changed.
+
+        ``mu`` sets the kinetic coefficient and, unless ``mu_static`` is given,
+        the static one too (the thesis runs use one constant mu). ``omega``
+        sets the drive speed and the initial spin (the listing starts at
+        phidot = omega).
+        """
+        rotor, contact, initial = self.rotor, self.contact, tuple(self.initial_state)
+        if mu is not None or mu_static is not None:
+            law = contact.friction
+            kinetic = law.mu_kinetic if mu is None else mu
+            static = mu_static if mu_static is not None else (kinetic if mu is not None else law.mu_static)
+            contact = dataclasses.replace(contact, friction=dataclasses.replace(
+                law, mu_kinetic=kinetic, mu_static=static))
+        if friction_model is not None:
+            contact = dataclasses.replace(contact, friction_model=friction_model)
+        if omega is not None:
+            rotor = dataclasses.replace(rotor, drive_speed=omega)
+            initial = initial[:5] + (float(omega),)
+        if eccentricity is not None:
+            rotor = dataclasses.replace(rotor, eccentricity=eccentricity)
+        return dataclasses.replace(
+            self, rotor=rotor, contact=contact, initial_state=initial,
+            t_final=self.t_final if t_final is None else t_final,
+            thesis_torque_sign=self.thesis_torque_sign if thesis_torque_sign is None else thesis_torque_sign)
+
+
+@dataclasses.dataclass
+class RotorStatorDiagram:
+    diagram: object
+    rotor: RotorStator
+    contact: BoreholeContact
+    scenario: RotorStatorScenario
+
+    def set_initial_conditions(self, root_context):
+        self.rotor.GetMyContextFromRoot(root_context).SetContinuousState(list(self.scenario.initial_state))
+
+    def log_ports(self) -> dict:
+        return {"rotor": self.rotor.GetOutputPort("state"),
+                CONTACT: self.contact.GetOutputPort("diagnostics"),
+                "energy": self.rotor.GetOutputPort("energy"),
+                "wall_energy": self.contact.GetOutputPort("wall_energy")}
+
+
+def _take(table: dict, where: str, spec: dict) -> dict:
+    out = {}
+    for field, (name, dimension) in spec.items():
+        out[field] = units.to_si(table, name, dimension, where=where)
+    if table:
+        raise ParameterError(f"{where}: unknown key(s) {', '.join(sorted(table))}")
+    return out
+
+
+def load_scenario(path: str | Path | None = None) -> RotorStatorScenario:
+    """Read a rotor-stator scenario TOML (default: thesis Table 2)."""
+    path = Path(path) if path is not None else THESIS_TABLE2
+    with open(path, "rb") as handle:
+        data = tomllib.load(handle)
+    known = {"rotor", "drive", "contact", "initial", "run"}
+    unknown = set(data) - known
+    if unknown:
+        raise ParameterError(f"{path.name}: unknown section(s) {', '.join(sorted(unknown))}")
+    missing = known - set(data)
+    if missing:
+        raise ParameterError(f"{path.name}: missing section(s) {', '.join(sorted(missing))}")
+    rotor = _take(dict(data["rotor"]), "rotor", {
+        "mass": ("mass", "mass"), "polar_inertia": ("polar_inertia", "moment_of_inertia"),
+        "eccentricity": ("eccentricity", "length"),
+        "lateral_stiffness": ("lateral_stiffness", "stiffness"),
+        "torsional_stiffness": ("torsional_stiffness", "torsional_stiffness"),
+        "lateral_damping": ("lateral_damping", "damping"),
+        "torsional_damping": ("torsional_damping", "torsional_damping")})
+    drive = _take(dict(data["drive"]), "drive", {"speed": ("speed", "angular_speed")})
+    contact = _take(dict(data["contact"]), "contact", {
+        "clearance": ("clearance", "length"), "contact_radius": ("contact_radius", "length"),
+        "wall_stiffness": ("wall_stiffness", "stiffness"), "contact_damping": ("contact_damping", "damping"),
+        "mu_kinetic": ("mu_kinetic", "dimensionless"), "mu_static": ("mu_static", "dimensionless"),
+        "stribeck_speed": ("stribeck_speed", "speed"),
+        "regularization_speed": ("regularization_speed", "speed")})
+    initial = _take(dict(data["initial"]), "initial", {
+        "y": ("y", "length"), "z": ("z", "length"), "ydot": ("ydot", "speed"), "zdot": ("zdot", "speed"),
+        "phi": ("phi", "angle"), "phidot": ("phidot", "angular_speed")})
+    run = _take(dict(data["run"]), "run", {"t_final": ("t_final", "time")})
+    check_positive("contact.stribeck_speed", contact["stribeck_speed"], "m/s")
+    check_positive("contact.regularization_speed", contact["regularization_speed"], "m/s")
+    law = FrictionLaw(mu_static=contact["mu_static"], mu_kinetic=contact["mu_kinetic"],
+                      stribeck_decay=1.0 / contact["stribeck_speed"],
+                      regularization_steepness=1.0 / contact["regularization_speed"])
+    return RotorStatorScenario(
+        rotor=RotorStatorParams(drive_speed=drive["speed"], **rotor),
+        contact=BoreholeContactParams(clearance=contact["clearance"], contact_radius=contact["contact_radius"],
+                                      wall_stiffness=contact["wall_stiffness"],
+                                      contact_damping=contact["contact_damping"], friction=law),
+        initial_state=tuple(initial[name] for name in STATE_FIELDS),
+        t_final=run["t_final"])
+
+
+def build_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
+    """Wire the rotor and its stator contact; returns the diagram and both systems."""
+    builder = DiagramBuilder()
+    contact_params = scenario.contact
+    if scenario.thesis_torque_sign:  # no exact rolling with the thesis sign (see RotorStator)
+        contact_params = dataclasses.replace(contact_params, allow_rolling=False)
+    rolling = contact_params.friction_model == "exact" and contact_params.allow_rolling
+    rotor = builder.AddSystem(RotorStator(
+        scenario.rotor, rolling_contacts=[(1, contact_params.contact_radius)] if rolling else [],
+        thesis_torque_sign=scenario.thesis_torque_sign))
+    contact = builder.AddSystem(BoreholeContact(contact_params, name=CONTACT))
+    builder.Connect(rotor.GetOutputPort("kinematics_node1"), contact.GetInputPort("node_kinematics"))
+    builder.Connect(contact.GetOutputPort("contact_wrench"), rotor.GetInputPort("wrench_node1"))
+    if rolling:
+        builder.Connect(contact.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
+        builder.Connect(rotor.GetOutputPort("rolling_force"), contact.GetInputPort("rolling_force"))
+    diagram = builder.Build()
+    diagram.set_name("rotor_stator")
+    return RotorStatorDiagram(diagram, rotor, contact, scenario)
+
+
+def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT_ACCURACY,
+                     max_step_size: float = DEFAULT_MAX_STEP, log_period: float = 0.0,
+                     integrator: str = "runge_kutta5", progress: bool | None = None,
+                     max_events_per_second: float | None = 2000.0, **kwargs) -> SimulationResults:
+    """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`."""
+    built = build_rotor_stator(scenario)
+    return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
+                    log=built.log_ports(), log_period=log_period, integrator=integrator,
+                    accuracy=accuracy, max_step_size=max_step_size, progress=progress,
+                    max_events_per_second=max_events_per_second, **kwargs)

@@ -1,0 +1,445 @@
+"""BoreholeContact: a node touching the borehole wall, with exact hybrid friction modes.
+
+::
+
+    BoreholeContact
+      inputs:  node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot)
+               rolling_force   (lambda, N: tangential force the structure applies
+                                to keep this contact rolling, or would need to
+                                start rolling now; see "Rolling" below)
+      outputs: contact_wrench  (Fx, Fy, Fz, Mx, My, Mz) on the node
+               rolling_active  (1.0 while rolling, else 0.0; mode only)
+               diagnostics     (gap, r, whirl_speed, v_rel, normal_force,
+                                tangential_force, axial_force, friction_power,
+                                rolling_force, phidot, mode_code)
+               wall_energy     (J, strain energy stored in the wall)
+
+One system per contact location (stabilizer, collar, bit gauge). The node is
+the centre of a circular section of radius ``contact_radius`` R inside a hole
+of radial clearance ``clearance`` c. With e_r = (y, z)/r and e_t = (-z, y)/r:
+
+* radial position r = |(y, z)|, gap = c - r, rdot = e_r . (ydot, zdot)
+* whirl speed  Omega = (y zdot - z ydot) / r^2   (conventions.py)
+* slip speed   V_rel = phidot R + Omega r  (velocity of the material point
+  of the section at the wall, along e_t); axial slip = xdot.
+
+Normal force and energy
+-----------------------
+``F_N = k (r - c) + d rdot`` while in contact. The wall never pulls: a contact
+*separates* when F_N falls to zero (SeparationGuard), which with d > 0 can
+happen while r > c. It is re-established (ImpactGuard) when both r - c and
+k (r - c) + d rdot are positive again, i.e. the witness is
+``min(r - c, r - c + (d/k) rdot)``. ``wall_energy = k/2 (r - c)_+^2`` in
+every mode; with this choice the total mechanical energy of structure plus
+wall never rises without drive (in free flight with r > c, rdot < 0).
+
+Modes (abstract state) and the events that switch them
+------------------------------------------------------
+``free``                no force.
+``sliding_positive``    V_rel > 0: F_t = -mu(|slip|) F_N along the slip.
+``sliding_negative``    V_rel < 0: the mirror image.
+``rolling``             V_rel = 0 held by the structure (exact no-slip).
+``contact``             only with ``friction_model="regularized"``: eq. 17.
+
+Witness functions (each with an UnrestrictedUpdateEvent of the same name):
+
+* ``ImpactGuard`` (free): contact starts; the new mode is sliding in the
+  direction of V_rel, or rolling if V_rel is exactly zero and the force to
+  roll is available.
+* ``SeparationGuard`` (any contact mode): F_N reaches zero -> free.
+* ``SlipStopsGuard`` (sliding): V_rel reaches zero. Roll if the tangential
+  force needed to keep rolling, |lambda|, is within mu_s F_N; otherwise the
+  slip reverses (slide the other way).
+* ``RollingBreaksGuard`` (rolling): |lambda| reaches mu_s F_N -> slide with
+  friction along lambda's direction (mode ``-sign(lambda)``: the slip goes
+  against the force).
+
+In sliding the friction direction is the mode's sign, so no ``sign(V_rel)``
+appears in any derivative.
+
+Rolling (exact, done by the structure)
+--------------------------------------
+The tangential force that keeps V_rel = 0 depends on every force on the
+structure and on its mass distribution, so the *structure* computes it: a
+rolling-capable structure (``RotorStator`` here, ``TimoshenkoBHA`` later) is
+built with this contact's node and radius, reads ``rolling_active``, and while
+it is 1 adds the no-slip constraint J v = 0 with J = [-z/r, y/r, R] on the
+node's (ydot, zdot, phidot), solves its KKT system inside its derivatives and
+applies the force lambda e_t and torque R lambda itself. It outputs lambda per
+contact on ``rolling_force``; for a contact that is not rolling it outputs
+the force that contact would need to start rolling now. This contact then
+puts *no* tangential force in its wrench while rolling (the structure does),
+reads lambda for its RollingBreaksGuard and its SlipStopsGuard decision, and
+reports it in the diagnostics. ``rolling_active`` depends only on the mode,
+so there is no algebraic loop.
+
+Axial friction
+--------------
+The slip of the contact point is (V_rel, xdot). While sliding, the Coulomb
+(Stribeck) force of magnitude mu(|slip|) F_N opposes that 2-D slip: the
+tangential part is -mu F_N V_rel/|slip|, the axial part -mu F_N xdot/|slip|
+(exact; |slip| > 0 in a sliding mode). While rolling, the section sticks
+tangentially; axial slip is opposed by kinetic friction smoothed below
+``axial_stick_speed`` (this contact has no axial stick mode). The axial force
+acts at the contact point R e_r, so it also gives the bending moments
+My = R e_z F_x, Mz = -R e_y F_x.
+
+Chatter
+-------
+``diagrams.simulate`` stops a run whose contact switches modes faster than
+its ``max_events_per_second`` and names contact, time and modes. With
+``chatter_fallback="regularized"`` the contact instead switches *itself* to
+the regularized law (eq. 17) for the rest of the run when it sees more than
+``chatter_max_events`` switches within ``chatter_window`` seconds, and reports
+that through ``get_fallback_report`` (``SimulationResults.fallbacks``).
+Keep simulate's limit above the contact's so the fallback comes first.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent,
+                                       WitnessFunctionDirection)
+
+from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
+from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.guards import NonFiniteError
+from downhole_dynamics.validation import (ParameterError, check_choice, check_integer,
+                                          check_nonnegative, check_positive)
+
+__all__ = ["BoreholeContact", "BoreholeContactParams", "MODE_NAMES", "FREE", "SLIDING_POSITIVE",
+           "SLIDING_NEGATIVE", "ROLLING", "REGULARIZED_CONTACT", "DIAGNOSTIC_FIELDS"]
+
+FREE, SLIDING_POSITIVE, SLIDING_NEGATIVE, ROLLING, REGULARIZED_CONTACT = range(5)
+MODE_NAMES = ("free", "sliding_positive", "sliding_negative", "rolling", "contact")
+IN_CONTACT = (SLIDING_POSITIVE, SLIDING_NEGATIVE, ROLLING, REGULARIZED_CONTACT)
+SLIDE_SIGN = {SLIDING_POSITIVE: 1.0, SLIDING_NEGATIVE: -1.0}
+
+DIAGNOSTIC_FIELDS = ("gap", "r", "whirl_speed", "v_rel", "normal_force", "tangential_force",
+                     "axial_force", "friction_power", "rolling_force", "phidot", "mode_code")
+
+
+@dataclasses.dataclass(frozen=True)
+class BoreholeContactParams:
+    """Parameters of one contact location (SI).
+
+    clearance          c (m) > 0, radial gap between the section and the wall at rest
+    contact_radius     R (m) > 0, radius of the section that touches (stabilizer blade, collar, bit gauge)
+    wall_stiffness     k (N/m) > 0
+    contact_damping    d (N s/m) >= 0
+    friction           FrictionLaw (mu_static >= mu_kinetic, both in 0..2; Stribeck decay)
+    friction_model     "exact" (hybrid modes, exact rolling) or "regularized" (eq. 17, no friction modes)
+    allow_rolling      False: when slip stops it always reverses (no rolling mode, no rolling_force
+                       input needed). For structures whose no-slip constraint is not physical, such as
+                       the thesis-torque-sign rotor (see RotorStator)
+    axial_stick_speed  (m/s) > 0, smoothing of axial friction while rolling only
+    chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
+    chatter_max_events, chatter_window
+                       the fallback's trigger: more switches than this within the window (s)
+    """
+
+    clearance: float
+    contact_radius: float
+    wall_stiffness: float
+    contact_damping: float = 0.0
+    friction: FrictionLaw = FrictionLaw.coulomb(0.15)
+    friction_model: str = "exact"
+    allow_rolling: bool = True
+    axial_stick_speed: float = 1e-4
+    chatter_fallback: str = "stop"
+    chatter_max_events: int = 50
+    chatter_window: float = 0.1
+
+    def __post_init__(self):
+        check_positive("clearance", self.clearance, "m")
+        check_positive("contact_radius", self.contact_radius, "m")
+        check_positive("wall_stiffness", self.wall_stiffness, "N/m")
+        check_nonnegative("contact_damping", self.contact_damping, "N*s/m")
+        if not isinstance(self.friction, FrictionLaw):
+            raise ParameterError(f"friction = {self.friction!r}: must be a FrictionLaw")
+        check_choice("friction_model", self.friction_model, ("exact", "regularized"))
+        check_choice("allow_rolling", self.allow_rolling, (True, False))
+        check_positive("axial_stick_speed", self.axial_stick_speed, "m/s")
+        check_choice("chatter_fallback", self.chatter_fallback, ("stop", "regularized"))
+        check_integer("chatter_max_events", self.chatter_max_events, low=2)
+        check_positive("chatter_window", self.chatter_window, "s")
+
+
+class _Kinematics:
+    """Contact geometry of one node kinematics sample (floats: one contact, no numpy overhead)."""
+
+    __slots__ = ("y", "z", "r", "rdot", "whirl", "v_rel", "phidot", "xdot", "penetration")
+
+    def __init__(self, kin, radius, clearance):
+        y, z, ydot, zdot, _phi, phidot, _x, xdot = kin
+        r = math.hypot(y, z)
+        if r == 0.0:  # centred: any direction; no contact is possible there
+            self.rdot, self.whirl, tangential = 0.0, 0.0, 0.0
+        else:
+            self.rdot = (y * ydot + z * zdot) / r
+            tangential = (y * zdot - z * ydot) / r  # Omega r
+            self.whirl = tangential / r
+        self.y, self.z, self.r = y, z, r
+        self.phidot, self.xdot = phidot, xdot
+        self.v_rel = phidot * radius + tangential
+        self.penetration = r - clearance
+
+
+class BoreholeContact(LeafSystem):
+    __doc__ = __doc__
+
+    output_fields = {
+        "contact_wrench": NODE_WRENCH_FIELDS,
+        "diagnostics": DIAGNOSTIC_FIELDS,
+        "wall_energy": ("wall_energy",),
+        "rolling_active": ("rolling_active",),
+    }
+
+    def __init__(self, params: BoreholeContactParams, name: str = "contact"):
+        super().__init__()
+        if not isinstance(params, BoreholeContactParams):
+            raise ParameterError(f"params = {params!r}: must be a BoreholeContactParams")
+        self.params = params
+        self.set_name(name)
+        p = params
+        self._R, self._c, self._k, self._d = p.contact_radius, p.clearance, p.wall_stiffness, p.contact_damping
+        self._law = p.friction
+        self._damping_time = p.contact_damping / p.wall_stiffness  # d/k (s)
+
+        # Abstract state: mode; law in use ("exact"/"regularized"); recent switch
+        # times (chatter fallback); fallback notes.
+        self._mode_index = self.DeclareAbstractState(Value(FREE))
+        self._law_index = self.DeclareAbstractState(Value(p.friction_model))
+        self._recent_index = self.DeclareAbstractState(Value(()))
+        self._notes_index = self.DeclareAbstractState(Value(()))
+
+        self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
+        self._lambda_port = self.DeclareVectorInputPort("rolling_force", 1)
+
+        mode_ticket = self.abstract_state_ticket(self._mode_index)
+        law_ticket = self.abstract_state_ticket(self._law_index)
+        kin_ticket = self._kin_port.ticket()
+        self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench,
+                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket})
+        self.DeclareVectorOutputPort("rolling_active", 1, self._calc_rolling_active,
+                                     prerequisites_of_calc={mode_ticket})
+        self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
+                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket,
+                                                            self._lambda_port.ticket()})
+        self.DeclareVectorOutputPort("wall_energy", 1, self._calc_wall_energy,
+                                     prerequisites_of_calc={kin_ticket})
+
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_mode)
+        W = WitnessFunctionDirection
+        self._impact = self.MakeWitnessFunction(
+            "ImpactGuard", W.kNegativeThenNonNegative, self._impact_witness,
+            UnrestrictedUpdateEvent(self._on_impact))
+        self._separation = self.MakeWitnessFunction(
+            "SeparationGuard", W.kPositiveThenNonPositive, self._separation_witness,
+            UnrestrictedUpdateEvent(self._on_separation))
+        self._slip_stops = self.MakeWitnessFunction(
+            "SlipStopsGuard", W.kPositiveThenNonPositive, self._slip_witness,
+            UnrestrictedUpdateEvent(self._on_slip_stops))
+        self._rolling_breaks = self.MakeWitnessFunction(
+            "RollingBreaksGuard", W.kPositiveThenNonPositive, self._rolling_margin_witness,
+            UnrestrictedUpdateEvent(self._on_rolling_breaks))
+        self._witnesses_by_mode = {
+            FREE: [self._impact],
+            SLIDING_POSITIVE: [self._separation, self._slip_stops],
+            SLIDING_NEGATIVE: [self._separation, self._slip_stops],
+            ROLLING: [self._separation, self._rolling_breaks],
+            REGULARIZED_CONTACT: [self._separation],
+        }
+
+    # ------------------------------------------------------------------ helpers
+    def mode(self, context) -> int:
+        return context.get_abstract_state(self._mode_index).get_value()
+
+    def get_modes(self, context) -> dict[str, str]:
+        return {self.get_name(): MODE_NAMES[self.mode(context)]}
+
+    def get_fallback_report(self, context) -> list[str]:
+        return list(context.get_abstract_state(self._notes_index).get_value())
+
+    def _kinematics(self, context) -> _Kinematics:
+        kin = self._kin_port.EvalBasicVector(context).value().tolist()  # floats: fast scalar math
+        if not math.isfinite(sum(kin)):
+            raise NonFiniteError(f"{self.get_name()!r}: non-finite node_kinematics at "
+                                 f"t = {context.get_time():.9g} s: {list(kin)}")
+        return _Kinematics(kin, self._R, self._c)
+
+    def _normal_force(self, g: _Kinematics, mode: int) -> float:
+        if mode == FREE:
+            return 0.0
+        return self._k * g.penetration + self._d * g.rdot
+
+    def _rolling_force(self, context) -> float:
+        return self._lambda_port.EvalBasicVector(context).GetAtIndex(0)
+
+    def _friction(self, g: _Kinematics, mode: int, normal_force: float) -> tuple[float, float]:
+        """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda)."""
+        if mode == FREE or normal_force <= 0.0:
+            return 0.0, 0.0
+        xdot = g.xdot
+        if mode == ROLLING:
+            # tangential force comes from the structure; axial: smoothed kinetic friction
+            return 0.0, -self._law.mu_kinetic * normal_force * xdot / max(abs(xdot), self.params.axial_stick_speed)
+        if mode == REGULARIZED_CONTACT:
+            speed = math.hypot(g.v_rel, xdot)
+            if speed == 0.0:
+                return 0.0, 0.0
+            magnitude = self._law.regularized_magnitude(speed) * normal_force
+            return -magnitude * g.v_rel / speed, -magnitude * xdot / speed
+        sign = SLIDE_SIGN[mode]
+        along = max(sign * g.v_rel, 0.0)  # slip along the mode's direction (>= 0 in this mode)
+        if xdot == 0.0:  # the 1-D case: direction purely from the mode
+            return -sign * self._law.sliding_coefficient(along) * normal_force, 0.0
+        speed = math.hypot(along, xdot)
+        magnitude = self._law.sliding_coefficient(speed) * normal_force
+        return -sign * magnitude * along / speed, -magnitude * xdot / speed
+
+    def _wrench(self, g: _Kinematics, normal_force: float, tangential: float, axial: float):
+        if g.r == 0.0:
+            return np.zeros(6)
+        ey, ez = g.y / g.r, g.z / g.r
+        R = self._R
+        # F = -F_N e_r + F_t e_t, e_t = (-ez, ey); torque R F_t about +x (physical sign)
+        return np.array([axial, -normal_force * ey - tangential * ez, -normal_force * ez + tangential * ey,
+                         R * tangential, R * ez * axial, -R * ey * axial])
+
+    # ------------------------------------------------------------------ outputs
+    def _calc_wrench(self, context, output):
+        mode = self.mode(context)
+        if mode == FREE:
+            output.SetFromVector(np.zeros(6))
+            return
+        g = self._kinematics(context)
+        normal = self._normal_force(g, mode)
+        tangential, axial = self._friction(g, mode, normal)
+        output.SetFromVector(self._wrench(g, normal, tangential, axial))
+
+    def _calc_rolling_active(self, context, output):
+        output.SetAtIndex(0, 1.0 if self.mode(context) == ROLLING else 0.0)
+
+    def _calc_wall_energy(self, context, output):
+        g = self._kinematics(context)
+        output.SetAtIndex(0, 0.5 * self._k * max(g.penetration, 0.0) ** 2)
+
+    def _calc_diagnostics(self, context, output):
+        mode = self.mode(context)
+        g = self._kinematics(context)
+        normal = self._normal_force(g, mode)
+        tangential, axial = self._friction(g, mode, normal)
+        needed = self._rolling_force(context) if self._lambda_port.HasValue(context) else math.nan
+        if mode == ROLLING:
+            tangential = needed
+        power = tangential * g.v_rel + axial * g.xdot
+        output.SetFromVector(np.array([-g.penetration, g.r, g.whirl, g.v_rel, normal, tangential, axial,
+                                       power, needed, g.phidot, float(mode)]))
+
+    # ------------------------------------------------------------------ witnesses
+    def DoGetWitnessFunctions(self, context):
+        return self._witnesses_by_mode[self.mode(context)]
+
+    def _impact_witness(self, context):
+        g = self._kinematics(context)
+        return min(g.penetration, g.penetration + self._damping_time * g.rdot)
+
+    def _separation_witness(self, context):
+        g = self._kinematics(context)
+        return g.penetration + self._damping_time * g.rdot  # F_N / k (m)
+
+    def _slip_witness(self, context):
+        return SLIDE_SIGN[self.mode(context)] * self._kinematics(context).v_rel
+
+    def _rolling_margin_witness(self, context):
+        g = self._kinematics(context)
+        normal = self._normal_force(g, ROLLING)
+        return self._law.static_limit * normal - abs(self._rolling_force(context))
+
+    # ------------------------------------------------------------------ resets
+    def _contact_mode(self, context, g: _Kinematics) -> int:
+        """Mode on entering contact (impact or initialization)."""
+        if context.get_abstract_state(self._law_index).get_value() == "regularized":
+            return REGULARIZED_CONTACT
+        if g.v_rel > 0.0:
+            return SLIDING_POSITIVE
+        if g.v_rel < 0.0:
+            return SLIDING_NEGATIVE
+        return self._roll_or_slide(context, g, sliding_before=None)
+
+    def _roll_or_slide(self, context, g: _Kinematics, sliding_before) -> int:
+        """Slip has stopped: roll if mu_s F_N can hold it, else the slip reverses.
+
+        ``sliding_before`` is the sliding mode whose slip just stopped; the
+        reversal is the other sliding mode. Only without one (contact made
+        at exactly V_rel = 0) is the direction taken from lambda.
+        """
+        if self.params.allow_rolling:
+            needed = self._rolling_force(context)
+            if abs(needed) <= self._law.static_limit * self._normal_force(g, ROLLING):
+                return ROLLING
+        if sliding_before is not None:
+            return SLIDING_NEGATIVE if sliding_before == SLIDING_POSITIVE else SLIDING_POSITIVE
+        if not self.params.allow_rolling:
+            return SLIDING_POSITIVE  # contact made at exactly V_rel = 0: either direction is consistent
+        return self._slide_along(needed)
+
+    @staticmethod
+    def _slide_along(needed: float) -> int:
+        """Friction saturates along lambda, so the slip goes against it: mode -sign(lambda).
+
+        (Consistent when the slip speed's response to a tangential force is
+        positive, i.e. for every physical structure; with the thesis torque sign
+        it is not, and there the rule is a convention.)
+        """
+        return SLIDING_NEGATIVE if needed > 0.0 else SLIDING_POSITIVE
+
+    def _switch(self, context, state, new_mode: int):
+        state.get_mutable_abstract_state(self._mode_index).set_value(new_mode)
+        if self.params.chatter_fallback != "regularized":
+            return
+        t = context.get_time()
+        recent = tuple(s for s in context.get_abstract_state(self._recent_index).get_value()
+                       if s > t - self.params.chatter_window) + (t,)
+        state.get_mutable_abstract_state(self._recent_index).set_value(recent)
+        law = context.get_abstract_state(self._law_index).get_value()
+        if law == "exact" and len(recent) > self.params.chatter_max_events:
+            state.get_mutable_abstract_state(self._law_index).set_value("regularized")
+            if new_mode != FREE:
+                state.get_mutable_abstract_state(self._mode_index).set_value(REGULARIZED_CONTACT)
+            modes = MODE_NAMES[self.mode(context)] + " -> " + MODE_NAMES[new_mode]
+            note = (f"contact {self.get_name()!r}: {len(recent)} mode switches within "
+                    f"{self.params.chatter_window:g} s before t = {t:.9g} s (last {modes}); "
+                    f"switched to the regularized law (eq. 17) for the rest of the run")
+            notes = context.get_abstract_state(self._notes_index).get_value() + (note,)
+            state.get_mutable_abstract_state(self._notes_index).set_value(notes)
+
+    def _initialize_mode(self, context, state):
+        if (self.params.friction_model == "exact" and self.params.allow_rolling
+                and not self._lambda_port.HasValue(context)):
+            raise ParameterError(
+                f"contact {self.get_name()!r}: friction_model = 'exact' with allow_rolling needs its "
+                f"rolling_force input connected to a rolling-capable structure (built with this "
+                f"contact's node and radius)")
+        g = self._kinematics(context)
+        contact = min(g.penetration, g.penetration + self._damping_time * g.rdot) > 0.0
+        mode = self._contact_mode(context, g) if contact else FREE
+        state.get_mutable_abstract_state(self._mode_index).set_value(mode)
+
+    def _on_impact(self, context, event, state):
+        self._switch(context, state, self._contact_mode(context, self._kinematics(context)))
+
+    def _on_separation(self, context, event, state):
+        self._switch(context, state, FREE)
+
+    def _on_slip_stops(self, context, event, state):
+        self._switch(context, state, self._roll_or_slide(context, self._kinematics(context),
+                                                         sliding_before=self.mode(context)))
+
+    def _on_rolling_breaks(self, context, event, state):
+        self._switch(context, state, self._slide_along(self._rolling_force(context)))

@@ -1,0 +1,230 @@
+"""RotorStator: the thesis's 3-DOF Jeffcott rotor (section 6.1), a structure that rolls exactly.
+
+::
+
+    RotorStator
+      inputs:  wrench_node1     (Fx, Fy, Fz, Mx, My, Mz) applied at the disk (contacts);
+                                Fx, My, Mz have no DOF here and are ignored
+               rolling_active   (1.0 while the rolling contact rolls; only with a rolling contact)
+      outputs: kinematics_node1 (y, z, ydot, zdot, phi, phidot, x, xdot), x = xdot = 0
+               rolling_force    (lambda, N; only with a rolling contact)
+               energy           (J) kinetic + shaft strain energy (lateral and torsional)
+               state            (y, z, phi, ydot, zdot, phidot)
+
+A rigid disk (mass m, polar inertia J, eccentricity e) on a massless shaft of
+lateral stiffness K and torsional stiffness K_phi whose top end turns at the
+constant drive speed omega; mud damping C (lateral) and C_phi (torsional).
+The thesis's X, Y are the lateral (y, z) plane of conventions.py. Equations
+(33)-(35) with the imbalance force (30)-(31)::
+
+    m y''   = -K y - C y' + m e phi'^2 cos(phi) + F_y
+    m z''   = -K z - C z' + m e phi'^2 sin(phi) + F_z
+    J phi'' = -K_phi (phi - omega t) - C_phi phi' + M_x
+
+Exact rolling
+-------------
+Built with ``rolling_contacts=[(1, R)]`` (node 1 is the disk; R the
+contact's radius; the same argument as TimoshenkoBHA's), the rotor owns the
+no-slip constraint of that contact. The disk has one section and one wall, so
+at most one rolling contact. While ``rolling_active`` is 1 it
+solves, inside its derivatives, the KKT system of
+
+    M qdd = f + G^T lambda,     J qdd = -Jdot v - beta V_rel
+
+with M = diag(m, m, J), J = [-z/r, y/r, R] on (ydot, zdot, phidot),
+V_rel = J v, Jdot v = -Omega rdot, and G = J (the tangential force lambda e_t
+at the wall gives the torque +R lambda). For one contact the KKT matrix is the
+scalar 1/m + R^2/J, and
+
+    lambda = [m Omega rdot - m beta V_rel + C Omega r - F_e,t
+              + (m R / J)(K_phi (phi - omega t) + C_phi phi')] / (1 + m R^2 / J)
+
+which is the thesis's eq. (26) with the physical torque sign, plus the terms
+eq. (26) drops (Omega rdot from the changing radius, the imbalance force's
+tangential part F_e,t, and the drift correction). ``beta``
+(``rolling_drift_rate``, 1/s) only pulls round-off drift of V_rel back to
+zero. ``rolling_force`` is that lambda while rolling and, while not rolling,
+the force the contact would need to start rolling now (the contact reads it to
+decide, when slip stops, whether it rolls).
+
+Thesis torque sign
+------------------
+``thesis_torque_sign=True`` makes every applied torque about the axis (the
+contact's M_x = R F_t, and the rolling torque) enter with the opposite sign,
+as the thesis code does (J phi'' = ... - F_t R, eq. 23; see
+shared/spec/thesis_digest.md section 2.1). Friction then feeds energy into
+the spin; the thesis's Figs. 39-41 were made that way. The default is the
+physical sign, for which friction only dissipates.
+
+With the thesis sign the slip speed responds to a tangential force F with
+dV_rel/dt = (1/m - R^2/J) F, and 1/m - R^2/J < 0 for the Table 2 disk: friction
+pushes the slip *away* from zero, pure rolling is unstable (measured: a rolling
+interval pumps the wall penetration to metres within 0.1 s) and the thesis code
+never held it either (its |V_rel| <= V_min band was crossed, not kept). So a
+thesis-sign rotor takes no rolling contact; its contact must be built with
+``allow_rolling=False`` and slides through V_rel = 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
+
+from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
+from downhole_dynamics.guards import require_finite
+from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
+
+__all__ = ["RotorStator", "RotorStatorParams", "STATE_FIELDS"]
+
+STATE_FIELDS = ("y", "z", "phi", "ydot", "zdot", "phidot")
+
+
+@dataclasses.dataclass(frozen=True)
+class RotorStatorParams:
+    """Disk, shaft and drive of the 3-DOF rotor (SI)."""
+
+    mass: float                 # m (kg)
+    polar_inertia: float        # J (kg m^2)
+    lateral_stiffness: float    # K (N/m)
+    torsional_stiffness: float  # K_phi (N m/rad)
+    lateral_damping: float      # C (N s/m)
+    torsional_damping: float    # C_phi (N m s/rad)
+    eccentricity: float = 0.0   # e (m), imbalance force m e phidot^2
+    drive_speed: float = 0.0    # omega (rad/s) of the shaft's top end
+
+    def __post_init__(self):
+        check_positive("mass", self.mass, "kg")
+        check_positive("polar_inertia", self.polar_inertia, "kg*m^2")
+        check_nonnegative("lateral_stiffness", self.lateral_stiffness, "N/m")
+        check_nonnegative("torsional_stiffness", self.torsional_stiffness, "N*m/rad")
+        check_nonnegative("lateral_damping", self.lateral_damping, "N*s/m")
+        check_nonnegative("torsional_damping", self.torsional_damping, "N*m*s/rad")
+        check_nonnegative("eccentricity", self.eccentricity, "m")
+        check_finite("drive_speed", self.drive_speed, "rad/s")
+
+
+class RotorStator(LeafSystem):
+    __doc__ = __doc__
+
+    output_fields = {
+        "kinematics_node1": NODE_KINEMATICS_FIELDS,
+        "state": STATE_FIELDS,
+        "energy": ("energy",),
+        "rolling_force": ("rolling_force",),
+    }
+
+    def __init__(self, params: RotorStatorParams, *, rolling_contacts=(),
+                 thesis_torque_sign: bool = False, rolling_drift_rate: float = 100.0,
+                 name: str = "rotor"):
+        super().__init__()
+        if not isinstance(params, RotorStatorParams):
+            raise ParameterError(f"params = {params!r}: must be a RotorStatorParams")
+        self.params = params
+        self.set_name(name)
+        self.thesis_torque_sign = bool(thesis_torque_sign)
+        self._torque_sign = -1.0 if thesis_torque_sign else 1.0
+        self._beta = check_nonnegative("rolling_drift_rate", rolling_drift_rate, "1/s")
+        self._R = None
+        rolling_contacts = list(rolling_contacts)
+        if len(rolling_contacts) > 1:
+            raise ParameterError(f"rolling_contacts = {rolling_contacts!r}: the disk has one section, "
+                                 f"give at most one (node, radius)")
+        if rolling_contacts:
+            node, radius = rolling_contacts[0]
+            if node != 1:
+                raise ParameterError(f"rolling_contacts node = {node!r}: the rotor has only node 1")
+            self._R = check_positive("rolling_contacts radius", radius, "m")
+            if thesis_torque_sign:
+                raise ParameterError("rolling_contacts: a thesis_torque_sign rotor cannot roll exactly "
+                                     "(its no-slip constraint is unstable, see the class docstring); "
+                                     "give no rolling contact and build the contact with allow_rolling=False")
+            # effective inverse mass of the slip speed under a tangential force (> 0)
+            self._slip_compliance = 1.0 / params.mass + self._R ** 2 / params.polar_inertia
+
+        self.DeclareContinuousState(3, 3, 0)
+        self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
+        xc = {self.xc_ticket()}
+        self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics, prerequisites_of_calc=xc)
+        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))  # C++ calc: no Python callback
+        self.DeclareVectorOutputPort("energy", 1, self._calc_energy,
+                                     prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
+        if self._R is not None:
+            self._active_port = self.DeclareVectorInputPort("rolling_active", 1)
+            self.DeclareVectorOutputPort("rolling_force", 1, self._calc_rolling_force,
+                                         prerequisites_of_calc={self.xc_ticket(), self.time_ticket(),
+                                                                self._wrench_port.ticket()})
+
+    # ------------------------------------------------------------------ physics
+    def _state(self, context) -> list[float]:
+        # Python floats: numpy scalar arithmetic costs ~10x more in this scalar RHS
+        return context.get_continuous_state_vector().value().tolist()
+
+    def _applied_forces(self, context, x):
+        """Generalized force f on (y, z, phi) without the rolling constraint force."""
+        p = self.params
+        y, z, phi, ydot, zdot, phidot = x
+        imbalance = p.mass * p.eccentricity * phidot * phidot
+        fy = -p.lateral_stiffness * y - p.lateral_damping * ydot + imbalance * math.cos(phi)
+        fz = -p.lateral_stiffness * z - p.lateral_damping * zdot + imbalance * math.sin(phi)
+        mx = (-p.torsional_stiffness * (phi - p.drive_speed * context.get_time())
+              - p.torsional_damping * phidot)
+        if self._wrench_port.HasValue(context):
+            _fx, wy, wz, wx, _my, _mz = self._wrench_port.EvalBasicVector(context).value().tolist()
+            fy += wy
+            fz += wz
+            mx += self._torque_sign * wx
+        return fy, fz, mx
+
+    def _lambda(self, x, f) -> float:
+        """Force along e_t that makes dV_rel/dt = -beta V_rel (1x1 KKT solve)."""
+        p = self.params
+        y, z, _phi, ydot, zdot, phidot = x
+        fy, fz, mx = f
+        r = math.hypot(y, z)
+        if r == 0.0:
+            return 0.0
+        ety, etz = -z / r, y / r
+        rdot = (y * ydot + z * zdot) / r
+        whirl = (y * zdot - z * ydot) / (r * r)
+        v_rel = ety * ydot + etz * zdot + self._R * phidot
+        free_slip_acceleration = (ety * fy + etz * fz) / p.mass + self._R * mx / p.polar_inertia
+        # J qdd = -Jdot v - beta V_rel with Jdot v = -Omega rdot
+        return (whirl * rdot - self._beta * v_rel - free_slip_acceleration) / self._slip_compliance
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        p = self.params
+        x = self._state(context)
+        fy, fz, mx = f = self._applied_forces(context, x)
+        if self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5:
+            lam = self._lambda(x, f)
+            r = math.hypot(x[0], x[1])
+            fy += -x[1] / r * lam
+            fz += x[0] / r * lam
+            mx += self._R * lam
+        xdot = (x[3], x[4], x[5], fy / p.mass, fz / p.mass, mx / p.polar_inertia)
+        if not math.isfinite(sum(xdot)):  # cheap test first; require_finite names the entries
+            require_finite(self, context, xdot, names=("ydot", "zdot", "phidot", "yddot", "zddot", "phiddot"))
+        derivatives.get_mutable_vector().SetFromVector(np.array(xdot))
+
+    # ------------------------------------------------------------------ outputs
+    def _calc_kinematics(self, context, output):
+        y, z, phi, ydot, zdot, phidot = self._state(context)
+        output.SetFromVector(np.array([y, z, ydot, zdot, phi, phidot, 0.0, 0.0]))
+
+    def _calc_state(self, context, output):
+        output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+
+    def _calc_energy(self, context, output):
+        p = self.params
+        y, z, phi, ydot, zdot, phidot = self._state(context)
+        windup = phi - p.drive_speed * context.get_time()
+        output.SetAtIndex(0, 0.5 * p.mass * (ydot ** 2 + zdot ** 2) + 0.5 * p.polar_inertia * phidot ** 2
+                          + 0.5 * p.lateral_stiffness * (y ** 2 + z ** 2)
+                          + 0.5 * p.torsional_stiffness * windup ** 2)
+
+    def _calc_rolling_force(self, context, output):
+        x = self._state(context)
+        output.SetAtIndex(0, self._lambda(x, self._applied_forces(context, x)))
