@@ -133,8 +133,22 @@ def thesis_rolling_flag(res, contact: str, *, v_min: float = 1e-3) -> np.ndarray
 
 
 def first_time(res, contact: str, kind: str) -> float | None:
-    """First time the contact is in ``kind`` (``"contact"`` = any kind but no_contact)."""
+    """First time the contact is in ``kind`` (``"contact"`` = any kind but no_contact).
+
+    Contact and rolling start at mode switches, so their times come from the
+    event log (exact); a run that starts in that mode gives its start time.
+    Sliding kinds depend on the whirl direction and are read from the samples.
+    """
     t = np.asarray(res.t, dtype=float)
+    modes = res.mode_of(contact)
+    if kind in ("contact", "rolling") and modes.size:
+        started = (modes[0] != "free") if kind == "contact" else (modes[0] == "rolling")
+        if started:
+            return float(t[0])
+        for event in res.events_for(contact):
+            if (kind == "contact" and event.from_mode == "free") or (kind == "rolling" and event.to_mode == "rolling"):
+                return float(event.t)
+        return None
     kinds = contact_kinds(res, contact)
     hit = kinds != "no_contact" if kind == "contact" else kinds == kind
     index = np.flatnonzero(hit)

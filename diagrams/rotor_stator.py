@@ -36,14 +36,21 @@ from systems.borehole_contact import BoreholeContact, BoreholeContactParams
 from systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams
 
 __all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_rotor_stator",
-           "run_rotor_stator", "THESIS_TABLE2", "CONTACT", "DEFAULT_ACCURACY", "DEFAULT_MAX_STEP"]
+           "run_rotor_stator", "THESIS_TABLE2", "CONTACT", "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY",
+           "DEFAULT_EVENT_ACCURACY", "DEFAULT_MAX_STEP"]
 
 THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.toml"
 CONTACT = "stator"             # the contact's name: its label in results and event logs
-# Integration defaults, chosen against the scipy reference (tests/test_rotor_stator_events.py):
-# positions are in metres and Drake's accuracy is absolute for them, so 1e-8 is ~4e-6 of the clearance.
-DEFAULT_ACCURACY = 1e-6
-DEFAULT_MAX_STEP = 5e-3        # s; see DEFAULT_* note above
+# Integration defaults, measured against the scipy reference (tests/reference/rotor_stator_hybrid.py):
+# runge_kutta5 keeps its per-step error at the requested accuracy (absolute for positions in m and
+# for speeds below 1, relative above), so it needs a tight value; with 1e-8 the Table 2, mu = 0.15
+# run reaches rolling within 2 ms of the reference's 7.3254 s after 130 impacts, and the mu = 0.07
+# impact statistics match it. Events are isolated to 0.01 * event accuracy = 1e-8 s, which keeps
+# the slip left at a slip-to-roll switch below 1e-6 m/s.
+DEFAULT_INTEGRATOR = "runge_kutta5"
+DEFAULT_ACCURACY = 1e-8
+DEFAULT_EVENT_ACCURACY = 1e-6
+DEFAULT_MAX_STEP = 5e-3        # s
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,12 +195,13 @@ def build_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
 
 
 def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT_ACCURACY,
+                     event_accuracy: float = DEFAULT_EVENT_ACCURACY,
                      max_step_size: float = DEFAULT_MAX_STEP, log_period: float = 0.0,
-                     integrator: str = "runge_kutta5", progress: bool | None = None,
+                     integrator: str = DEFAULT_INTEGRATOR, progress: bool | None = None,
                      max_events_per_second: float | None = 2000.0, **kwargs) -> SimulationResults:
     """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`."""
     built = build_rotor_stator(scenario)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
                     log=built.log_ports(), log_period=log_period, integrator=integrator,
-                    accuracy=accuracy, max_step_size=max_step_size, progress=progress,
-                    max_events_per_second=max_events_per_second, **kwargs)
+                    accuracy=accuracy, event_accuracy=event_accuracy, max_step_size=max_step_size,
+                    progress=progress, max_events_per_second=max_events_per_second, **kwargs)

@@ -20,6 +20,18 @@ Protocols a system may implement (duck typed, nothing to inherit):
     Fallbacks the system took (e.g. a documented chatter fallback) that the
     results must report.
 
+``max_step_hint(context) -> float | None``
+    The longest next step the system wants (s), typically half the predicted
+    time to its next witness crossing; ``None`` for no limit. After every
+    step the integrator's maximum step is set to the smallest hint, never
+    above ``max_step_size`` and never below 50 isolation windows
+    (0.5 * event_accuracy s). Drake isolates a witness crossing by
+    bisection restarted from the step start, and after an unsuccessful
+    bisection it resumes with the full step size, so the cost of one
+    event grows with log2(step / window)^2; approaching it with shrinking
+    steps makes it grow with log2 only (measured on the rotor-stator:
+    several times fewer derivative evaluations per impact).
+
 Event timing: Drake handles an unrestricted update (a mode switch triggered
 by a witness function) at the *start* of the step that follows the isolated
 crossing, so a change seen between two monitor calls happened at the time of
@@ -121,8 +133,15 @@ class _Monitor:
     """Called by the simulator after every step: logging, events, guards, progress."""
 
     def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
-                 chatter_window_s, max_state_abs, progress):
+                 chatter_window_s, max_state_abs, progress, integrator=None, max_step=None,
+                 min_hinted_step=None):
         self.diagram = diagram
+        self.integrator = integrator
+        self.max_step = max_step
+        self.min_hinted_step = min_hinted_step
+        self.hint_systems = [s for s in leaf_systems(diagram) if hasattr(s, "max_step_hint")]
+        self.contexts: dict[int, object] = {}
+        self.current_max_step = max_step
         self.log = log
         self.log_period = log_period
         self.t_final = t_final
@@ -147,10 +166,17 @@ class _Monitor:
                             bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}]")
         self.bar_shown = 0.0
 
+    def context_of(self, system, root):
+        # subsystem contexts live as long as the root context; look them up once
+        key = id(system)
+        if key not in self.contexts:
+            self.contexts[key] = system.GetMyContextFromRoot(root)
+        return self.contexts[key]
+
     def modes_now(self, root) -> dict[str, str]:
         modes = {}
         for system in self.mode_systems:
-            context = system.GetMyContextFromRoot(root)
+            context = self.context_of(system, root)
             for label, mode in system.get_modes(context).items():
                 modes[label] = mode
         return modes
@@ -194,10 +220,22 @@ class _Monitor:
                 self.mode_samples.setdefault(label, []).append(mode)
         self.last_modes = modes
         self.last_time = t
+        if self.hint_systems and self.integrator is not None:
+            self.apply_step_hints(root)
         if self.bar is not None and (t - self.bar_shown >= 0.002 * self.t_final or t >= self.t_final):
             self.bar.update(t - self.bar_shown)
             self.bar_shown = t
         return EventStatus.Succeeded()
+
+    def apply_step_hints(self, root):
+        hints = [h for h in (s.max_step_hint(self.context_of(s, root)) for s in self.hint_systems)
+                 if h is not None]
+        limit = self.max_step
+        if hints:
+            limit = min(limit, max(min(hints), self.min_hinted_step))
+        if limit != self.current_max_step:
+            self.integrator.set_maximum_step_size(limit)
+            self.current_max_step = limit
 
     def _check_chatter(self, event: ModeEvent):
         if not self.max_events_per_second:
@@ -311,10 +349,13 @@ def simulate(diagram, t_final: float, *, context=None,
         integ.set_fixed_step_mode(True)
     else:
         integ.set_target_accuracy(accuracy)
-    root.SetAccuracy(event_accuracy if event_accuracy is not None else accuracy)
+    event_accuracy = event_accuracy if event_accuracy is not None else accuracy
+    root.SetAccuracy(event_accuracy)
 
+    # Drake's isolation window is 0.01 * accuracy (s); hinted steps stay above 50 windows.
     monitor = _Monitor(diagram, log, log_period, t_final, max_events_per_second,
-                       chatter_window_s, max_state_abs, progress)
+                       chatter_window_s, max_state_abs, progress, integrator=integ, max_step=step,
+                       min_hinted_step=0.5 * event_accuracy)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""

@@ -101,8 +101,8 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.common.value import Value
-from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent,
+from pydrake.common.value import AbstractValue, Value
+from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
@@ -220,6 +220,12 @@ class BoreholeContact(LeafSystem):
         self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
         self._lambda_port = self.DeclareVectorInputPort("rolling_force", 1)
 
+        # Geometry of the current kinematics, cached: witnesses, the step hint and the
+        # outputs all read it, several times per step.
+        self._geometry_entry = self.DeclareCacheEntry(
+            "contact geometry", ValueProducer(allocate=lambda: AbstractValue.Make(()),
+                                              calc=self._calc_geometry),
+            {self._kin_port.ticket()})
         mode_ticket = self.abstract_state_ticket(self._mode_index)
         law_ticket = self.abstract_state_ticket(self._law_index)
         kin_ticket = self._kin_port.ticket()
@@ -265,12 +271,15 @@ class BoreholeContact(LeafSystem):
     def get_fallback_report(self, context) -> list[str]:
         return list(context.get_abstract_state(self._notes_index).get_value())
 
-    def _kinematics(self, context) -> _Kinematics:
+    def _calc_geometry(self, context, value):
         kin = self._kin_port.EvalBasicVector(context).value().tolist()  # floats: fast scalar math
         if not math.isfinite(sum(kin)):
             raise NonFiniteError(f"{self.get_name()!r}: non-finite node_kinematics at "
                                  f"t = {context.get_time():.9g} s: {list(kin)}")
-        return _Kinematics(kin, self._R, self._c)
+        value.set_value(_Kinematics(kin, self._R, self._c))
+
+    def _kinematics(self, context) -> _Kinematics:
+        return self._geometry_entry.Eval(context)
 
     def _normal_force(self, g: _Kinematics, mode: int) -> float:
         if mode == FREE:
@@ -340,6 +349,26 @@ class BoreholeContact(LeafSystem):
         power = tangential * g.v_rel + axial * g.xdot
         output.SetFromVector(np.array([-g.penetration, g.r, g.whirl, g.v_rel, normal, tangential, axial,
                                        power, needed, g.phidot, float(mode)]))
+
+    # ------------------------------------------------------------------ step hint
+    def max_step_hint(self, context) -> float | None:
+        """Half the linearly predicted time to the next impact or separation (simulate() protocol).
+
+        Only a step-size hint (see diagrams.simulate): approaching a crossing
+        with shrinking steps makes its isolation cheap. Slip stops are not
+        predicted (that needs the structure's accelerations); they are rare.
+        """
+        mode = self.mode(context)
+        g = self._kinematics(context)
+        if mode == FREE:
+            distance = -min(g.penetration, g.penetration + self._damping_time * g.rdot)
+            closing = g.rdot
+        else:
+            distance = g.penetration + self._damping_time * g.rdot
+            closing = -g.rdot
+        if closing <= 0.0 or distance <= 0.0:
+            return None
+        return 0.5 * distance / closing
 
     # ------------------------------------------------------------------ witnesses
     def DoGetWitnessFunctions(self, context):

@@ -1,0 +1,344 @@
+"""Rotor-stator whirl study (thesis section 6.1, Figs. 39-43) from the command line.
+
+One run::
+
+    python analysis/rotor_stator.py --mu 0.15 --out out/rs_015
+        [--mu-static MUS] [--omega W] [--friction exact|regularized]
+        [--thesis-torque-sign] [--t-final T] [--scenario FILE.toml]
+
+writes ``timeseries.csv`` (t, x, y, r, phi, phi_dot, whirl_speed, v_rel,
+normal_force, tangential_force, rolling_force, friction_power, mode; x and y
+are the thesis's lateral X, Y = y, z of conventions.py; SI units),
+``events.csv`` (t, contact, from_mode, to_mode), ``summary.json`` (time
+fraction per mode, first contact and first rolling time, mean whirl speed
+over the last 2 s, regime, derivative evaluations, wall time) and the nine
+panels (a)-(i) of Figs. 39-41 as PNG (one file per panel and all nine in
+``panels.png``).
+
+Regime map (Figs. 42-43)::
+
+    python analysis/rotor_stator.py --sweep --out out/rs_sweep
+        [--mu-range 0:0.15:7] [--omega-range 12:16:5] [--t-final T]
+
+writes ``sweep.csv`` (one row per (mu, omega)) and ``sweep_regimes.png``,
+``fig42_friction.png`` (whirl-to-spin ratio vs mu), ``fig43_speed.png``
+(first rolling time vs omega). Ctrl-C stops a sweep and keeps the rows done.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+from analysis import whirl
+from analysis._cli import ArgumentParser, CliError, parse_range, run
+from diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
+                                   run_rotor_stator)
+from downhole_dynamics.validation import check_positive
+
+__all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "plot_sweep", "TIMESERIES_COLUMNS"]
+
+TIMESERIES_COLUMNS = ("t", "x", "y", "r", "phi", "phi_dot", "whirl_speed", "v_rel", "normal_force",
+                      "tangential_force", "rolling_force", "friction_power", "mode")
+PANELS = (("a", "orbit"), ("b", "radial_position"), ("c", "spin_speed"), ("d", "whirl_speed"),
+          ("e", "slip_speed"), ("f", "normal_force"), ("g", "tangential_force"),
+          ("h", "rolling_force"), ("i", "rolling_status"))
+REGIME_COLORS = {"no_contact": "#bbbbbb", "synchronous_forward_whirl": "#1f77b4", "forward_whirl": "#6baed6",
+                 "impacts": "#ff7f0e", "backward_whirl_sliding": "#d62728", "backward_whirl_rolling": "#7b2d8e",
+                 "unknown": "#000000"}
+
+
+def run_case(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT_ACCURACY, log_period: float = 5e-4,
+             progress: bool | None = None):
+    """One run with the CLI's logging; returns SimulationResults."""
+    return run_rotor_stator(scenario, accuracy=accuracy, log_period=log_period, progress=progress,
+                            raise_on_failure=False)
+
+
+def _timeseries(res) -> dict[str, np.ndarray]:
+    c = CONTACT
+    return {"t": res.t, "x": res["rotor.y"], "y": res["rotor.z"], "r": res[f"{c}.r"], "phi": res["rotor.phi"],
+            "phi_dot": res["rotor.phidot"], "whirl_speed": res[f"{c}.whirl_speed"], "v_rel": res[f"{c}.v_rel"],
+            "normal_force": res[f"{c}.normal_force"], "tangential_force": res[f"{c}.tangential_force"],
+            "rolling_force": res[f"{c}.rolling_force"], "friction_power": res[f"{c}.friction_power"],
+            "mode": res.mode_of(c)}
+
+
+def write_outputs(res, scenario: RotorStatorScenario, out: Path, *, plots: bool = True) -> dict:
+    """timeseries.csv, events.csv, summary.json and (optionally) the panels; returns the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    series = _timeseries(res)
+    with open(out / "timeseries.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(TIMESERIES_COLUMNS)
+        columns = [series[name] for name in TIMESERIES_COLUMNS]
+        for row in zip(*columns):
+            writer.writerow([f"{v:.10g}" if isinstance(v, (float, np.floating)) else v for v in row])
+    with open(out / "events.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(("t", "contact", "from_mode", "to_mode"))
+        for event in res.events:
+            writer.writerow((f"{event.t:.12g}", event.contact, event.from_mode, event.to_mode))
+    summary = whirl.summarize(res, CONTACT)
+    summary["scenario"] = _scenario_record(scenario)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    if plots:
+        plot_panels(res, scenario, out)
+    return summary
+
+
+def _scenario_record(scenario: RotorStatorScenario) -> dict:
+    law = scenario.contact.friction
+    return {"mu_kinetic": law.mu_kinetic, "mu_static": law.mu_static, "omega_rad_s": scenario.rotor.drive_speed,
+            "friction_model": scenario.contact.friction_model, "thesis_torque_sign": scenario.thesis_torque_sign,
+            "t_final_s": scenario.t_final, "clearance_m": scenario.contact.clearance,
+            "contact_radius_m": scenario.contact.contact_radius}
+
+
+def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = "panel") -> list[Path]:
+    """The nine panels (a)-(i) of Figs. 39-41: one PNG each and panels.png with all nine."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = _timeseries(res)
+    c, R = scenario.contact.clearance, scenario.contact.contact_radius
+    rolling = s["mode"] == "rolling"
+    theory = np.where(rolling, whirl.theoretical_rolling_whirl(s["r"], s["phi_dot"], R), np.nan)
+    law = scenario.contact.friction
+    title = (f"mu = {law.mu_kinetic:g}, omega = {scenario.rotor.drive_speed:g} rad/s, "
+             f"{scenario.contact.friction_model}{', thesis torque sign' if scenario.thesis_torque_sign else ''}")
+
+    def draw(key, ax):
+        t = s["t"]
+        if key == "a":
+            theta = np.linspace(0, 2 * np.pi, 200)
+            ax.plot(1e3 * s["x"], 1e3 * s["y"], "k", lw=0.4)
+            ax.plot(1e3 * c * np.cos(theta), 1e3 * c * np.sin(theta), "r:", lw=1.2, label="clearance")
+            ax.set(xlabel="X (mm)", ylabel="Y (mm)", title="(a) rotor centre orbit")
+            ax.set_aspect("equal", adjustable="datalim")
+        elif key == "b":
+            ax.plot(t, 1e3 * s["r"], "k", lw=0.6)
+            ax.axhline(1e3 * c, color="r", ls="--", lw=1, label="clearance")
+            ax.set(xlabel="time (s)", ylabel="r (mm)", title="(b) radial position")
+        elif key == "c":
+            ax.plot(t, s["phi_dot"], "k", lw=0.6)
+            ax.set(xlabel="time (s)", ylabel="spin speed (rad/s)", title="(c) rotor spin speed")
+        elif key == "d":
+            ax.plot(t, s["whirl_speed"], "k", lw=0.6, label="whirl")
+            ax.plot(t, theory, "r--", lw=1, label="-(R/r) spin, rolling")
+            ax.set(xlabel="time (s)", ylabel="whirl speed (rad/s)", title="(d) whirl speed")
+            ax.legend(loc="best", fontsize=7)
+        elif key == "e":
+            ax.plot(t, s["v_rel"], "k", lw=0.6)
+            ax.set(xlabel="time (s)", ylabel="V_rel (m/s)", title="(e) slip speed at the contact")
+        elif key == "f":
+            ax.plot(t, s["normal_force"], "k", lw=0.6)
+            ax.set(xlabel="time (s)", ylabel="F_N (N)", title="(f) normal contact force")
+        elif key == "g":
+            ax.plot(t, s["tangential_force"], "k", lw=0.6)
+            ax.set(xlabel="time (s)", ylabel="F_t (N)", title="(g) tangential (friction) force")
+        elif key == "h":
+            contact = s["normal_force"] > 0
+            ax.plot(t, np.where(contact, s["tangential_force"], np.nan), "k", lw=0.6, label="F_t applied")
+            ax.plot(t, np.where(contact, s["rolling_force"], np.nan), "r:", lw=1, label="F_tR needed to roll")
+            ax.set(xlabel="time (s)", ylabel="force (N)", title="(h) friction vs rolling force")
+            ax.legend(loc="best", fontsize=7)
+        elif key == "i":
+            ax.plot(t, rolling.astype(float), "r.", ms=1.5, label="rolling mode (exact)")
+            if scenario.thesis_torque_sign:
+                flag = whirl.thesis_rolling_flag(res, CONTACT)
+                ax.plot(t, 0.5 * flag, "b.", ms=1.5, label="thesis flag (|V_rel| <= 1e-3 m/s), shown at 0.5")
+                ax.legend(loc="best", fontsize=7)
+            ax.set(xlabel="time (s)", ylabel="status (1 = active)", title="(i) backward whirl, pure rolling",
+                   ylim=(-0.1, 1.1))
+        ax.grid(True, lw=0.3)
+
+    paths = []
+    for key, name in PANELS:
+        fig, ax = plt.subplots(figsize=(5, 3.6), constrained_layout=True)
+        draw(key, ax)
+        fig.suptitle(title, fontsize=8)
+        path = out / f"{prefix}_{key}_{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    fig, axes = plt.subplots(3, 3, figsize=(14, 11), constrained_layout=True)
+    for (key, _), ax in zip(PANELS, axes.ravel()):
+        draw(key, ax)
+    fig.suptitle(title)
+    path = out / "panels.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    paths.append(path)
+    return paths
+
+
+SWEEP_COLUMNS = ("mu", "omega", "regime", "fraction_no_contact", "fraction_forward_sliding",
+                 "fraction_backward_sliding", "fraction_rolling", "first_contact_time", "first_rolling_time",
+                 "mean_whirl_last2", "whirl_to_spin_ratio_last2", "events", "derivative_evaluations",
+                 "wall_time_s", "status")
+
+
+def sweep(base: RotorStatorScenario, mus, omegas, *, accuracy: float = DEFAULT_ACCURACY,
+          progress: bool | None = None) -> list[dict]:
+    """Regime of every (mu, omega) pair; stops early (keeping the rows done) on Ctrl-C."""
+    from tqdm.auto import tqdm
+    rows = []
+    pairs = [(float(mu), float(omega)) for omega in omegas for mu in mus]
+    bar = tqdm(pairs, unit="run", disable=None if progress is None else not progress)
+    try:
+        for mu, omega in bar:
+            bar.set_postfix_str(f"mu={mu:g} omega={omega:g}")
+            scenario = base.with_changes(mu=mu, omega=omega)
+            res = run_rotor_stator(scenario, accuracy=accuracy, log_period=2e-3, progress=False,
+                                   raise_on_failure=False)
+            if res.status == "interrupted":
+                raise KeyboardInterrupt
+            summary = whirl.summarize(res, CONTACT)
+            last = summary["time_fraction_last"]
+            rows.append({"mu": mu, "omega": omega, "regime": summary["regime"],
+                         "fraction_no_contact": last["no_contact"],
+                         "fraction_forward_sliding": last["forward_sliding"],
+                         "fraction_backward_sliding": last["backward_sliding"],
+                         "fraction_rolling": last["rolling"],
+                         "first_contact_time": summary["first_contact_time_s"],
+                         "first_rolling_time": summary["first_rolling_time_s"],
+                         "mean_whirl_last2": summary["mean_whirl_speed_last_rad_s"],
+                         "whirl_to_spin_ratio_last2": summary["whirl_to_spin_ratio_last"],
+                         "events": summary["events"], "derivative_evaluations": summary["derivative_evaluations"],
+                         "wall_time_s": summary["wall_time_s"], "status": res.status})
+    except KeyboardInterrupt:
+        print(f"interrupted: {len(rows)} of {len(pairs)} runs done", file=sys.stderr)
+    finally:
+        bar.close()
+    return rows
+
+
+def write_sweep(rows: list[dict], out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "sweep.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=SWEEP_COLUMNS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("" if row[k] is None else row[k]) for k in SWEEP_COLUMNS})
+
+
+def plot_sweep(rows: list[dict], out: Path) -> list[Path]:
+    """Regime map and the Fig. 42 / Fig. 43 style curves."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    if not rows:
+        return []
+    mus = sorted({r["mu"] for r in rows})
+    omegas = sorted({r["omega"] for r in rows})
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for row in rows:
+        ax.scatter(row["mu"], row["omega"], s=220, marker="s", color=REGIME_COLORS.get(row["regime"], "k"))
+    present = [name for name in REGIME_COLORS if any(r["regime"] == name for r in rows)]
+    ax.legend(handles=[Patch(color=REGIME_COLORS[n], label=n.replace("_", " ")) for n in present],
+              loc="upper left", bbox_to_anchor=(1.01, 1), fontsize=8)
+    ax.set(xlabel="friction coefficient mu (-)", ylabel="drive speed omega (rad/s)",
+           title="regime over the last 2 s (Figs. 42-43)")
+    ax.grid(True, lw=0.3)
+    paths.append(out / "sweep_regimes.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    for omega in omegas:
+        sel = sorted((r for r in rows if r["omega"] == omega), key=lambda r: r["mu"])
+        ax.plot([r["mu"] for r in sel], [r["whirl_to_spin_ratio_last2"] for r in sel], "o-",
+                label=f"omega = {omega:g} rad/s")
+    ax.axhline(1.0, color="grey", lw=0.8, ls=":")
+    ax.set(xlabel="friction coefficient mu (-)", ylabel="mean whirl / mean spin, last 2 s (-)",
+           title="Fig. 42: effect of friction on whirl")
+    ax.legend(fontsize=7)
+    ax.grid(True, lw=0.3)
+    paths.append(out / "fig42_friction.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    for mu in mus:
+        sel = sorted((r for r in rows if r["mu"] == mu), key=lambda r: r["omega"])
+        times = [np.nan if r["first_rolling_time"] is None else r["first_rolling_time"] for r in sel]
+        if np.all(np.isnan(times)):
+            continue
+        ax.plot([r["omega"] for r in sel], times, "o-", label=f"mu = {mu:g}")
+    ax.set(xlabel="drive speed omega (rad/s)", ylabel="first rolling (backward whirl) time (s)",
+           title="Fig. 43: effect of spin speed on backward whirl onset")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    ax.grid(True, lw=0.3)
+    paths.append(out / "fig43_speed.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def main(argv=None) -> int:
+    parser = ArgumentParser(prog="rotor_stator.py", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--mu", type=float, help="kinetic (and, without --mu-static, static) friction coefficient")
+    parser.add_argument("--mu-static", type=float, help="static friction coefficient (>= --mu)")
+    parser.add_argument("--omega", type=float, help="drive speed (rad/s); the run starts spinning at it")
+    parser.add_argument("--friction", choices=("exact", "regularized"), default="exact")
+    parser.add_argument("--thesis-torque-sign", action="store_true",
+                        help="contact torque -F_t R as in the thesis code (reproduces Figs. 39-41)")
+    parser.add_argument("--t-final", type=float, help="simulated time (s), default from the scenario (10 s)")
+    parser.add_argument("--scenario", help="scenario TOML (default: thesis Table 2)")
+    parser.add_argument("--accuracy", type=float, default=DEFAULT_ACCURACY, help="integrator accuracy")
+    parser.add_argument("--log-period", type=float, default=5e-4, help="sampling period of the outputs (s)")
+    parser.add_argument("--sweep", action="store_true", help="map the regime over --mu-range x --omega-range")
+    parser.add_argument("--mu-range", default="0:0.15:7", help="START:STOP:N for --sweep")
+    parser.add_argument("--omega-range", default="12:16:5", help="START:STOP:N (rad/s) for --sweep")
+    parser.add_argument("--no-plots", action="store_true", help="write the data files only")
+    args = parser.parse_args(argv)
+
+    check_positive("--accuracy", args.accuracy)
+    check_positive("--log-period", args.log_period, "s")
+    base = load_scenario(args.scenario)
+    base = base.with_changes(mu=args.mu, mu_static=args.mu_static, omega=args.omega, friction_model=args.friction,
+                             thesis_torque_sign=args.thesis_torque_sign, t_final=args.t_final)
+    out = Path(args.out)
+    if args.sweep:
+        mus = np.linspace(*parse_range(args.mu_range, "--mu-range")[:2], parse_range(args.mu_range, "--mu-range")[2])
+        omega_start, omega_stop, omega_count = parse_range(args.omega_range, "--omega-range")
+        omegas = np.linspace(omega_start, omega_stop, omega_count)
+        if np.any(mus < 0) or np.any(omegas <= 0):
+            raise CliError("--mu-range must be >= 0 and --omega-range > 0")
+        rows = sweep(base, mus, omegas, accuracy=args.accuracy)
+        write_sweep(rows, out)
+        if not args.no_plots:
+            plot_sweep(rows, out)
+        print(f"wrote {len(rows)} runs to {out / 'sweep.csv'}")
+        return 0 if len(rows) == mus.size * omegas.size else 130
+    if args.mu is None and args.scenario is None:
+        raise CliError("give --mu (or a --scenario file), or --sweep")
+    start = time.perf_counter()
+    res = run_case(base, accuracy=args.accuracy, log_period=args.log_period)
+    summary = write_outputs(res, base, out, plots=not args.no_plots)
+    print(f"{res.status}: {summary['regime']} over the last 2 s; {summary['events']} events; "
+          f"{summary['derivative_evaluations']} derivative evaluations; {time.perf_counter() - start:.1f} s -> {out}")
+    if res.status == "stopped":
+        print(f"error: {res.message}", file=sys.stderr)
+        return 1
+    return 0 if res.status == "completed" else 130
+
+
+if __name__ == "__main__":
+    sys.exit(run(main))
