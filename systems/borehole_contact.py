@@ -67,8 +67,9 @@ it is 1 adds the no-slip constraint J v = 0 with J = [-z/r, y/r, R] on the
 node's (ydot, zdot, phidot), solves its KKT system inside its derivatives and
 applies the force lambda e_t and torque R lambda itself. It outputs lambda per
 contact on ``rolling_force``; for a contact that is not rolling it outputs
-the force that contact would need to start rolling now. This contact then
-puts *no* tangential force in its wrench while rolling (the structure does),
+the force it would have to add to the forces now applied for that contact to
+start rolling (this contact adds its own current friction to get the total).
+This contact then puts *no* tangential force in its wrench while rolling (the structure does),
 reads lambda for its RollingBreaksGuard and its SlipStopsGuard decision, and
 reports it in the diagnostics. ``rolling_active`` depends only on the mode,
 so there is no algebraic loop.
@@ -265,6 +266,14 @@ class BoreholeContact(LeafSystem):
     def mode(self, context) -> int:
         return context.get_abstract_state(self._mode_index).get_value()
 
+    def set_mode(self, context, mode_name: str) -> None:
+        """Put the contact in ``mode_name`` (one of MODE_NAMES); for tests and custom set-ups.
+
+        simulate() sets the initial mode from the initial state by itself.
+        """
+        check_choice("mode", mode_name, MODE_NAMES)
+        context.get_mutable_abstract_state(self._mode_index).set_value(MODE_NAMES.index(mode_name))
+
     def get_modes(self, context) -> dict[str, str]:
         return {self.get_name(): MODE_NAMES[self.mode(context)]}
 
@@ -287,7 +296,19 @@ class BoreholeContact(LeafSystem):
         return self._k * g.penetration + self._d * g.rdot
 
     def _rolling_force(self, context) -> float:
-        return self._lambda_port.EvalBasicVector(context).GetAtIndex(0)
+        """Total tangential force this contact needs to roll now (N, along e_t).
+
+        While rolling, the structure's lambda is that force. Otherwise the
+        structure reports the force it would have to *add* to the forces now
+        applied, which include this contact's own sliding friction F_t (its
+        wrench carries exactly J^T F_t), so the total is lambda + F_t.
+        """
+        extra = self._lambda_port.EvalBasicVector(context).GetAtIndex(0)
+        mode = self.mode(context)
+        if mode == ROLLING:
+            return extra
+        g = self._kinematics(context)
+        return extra + self._friction(g, mode, self._normal_force(g, mode))[0]
 
     def _friction(self, g: _Kinematics, mode: int, normal_force: float) -> tuple[float, float]:
         """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda)."""

@@ -44,8 +44,9 @@ eq. (26) drops (Omega rdot from the changing radius, the imbalance force's
 tangential part F_e,t, and the drift correction). ``beta``
 (``rolling_drift_rate``, 1/s) only pulls round-off drift of V_rel back to
 zero. ``rolling_force`` is that lambda while rolling and, while not rolling,
-the force the contact would need to start rolling now (the contact reads it to
-decide, when slip stops, whether it rolls).
+the tangential force that would have to be *added* to the forces now applied
+(the contact's own sliding friction among them) to start rolling now; the
+contact adds its friction back and decides, when slip stops, whether it rolls.
 
 Thesis torque sign
 ------------------
