@@ -23,7 +23,8 @@ import dataclasses
 import numpy as np
 
 __all__ = ["KINDS", "Interval", "contact_kinds", "intervals", "time_fractions", "whirl_statistics",
-           "theoretical_rolling_whirl", "thesis_rolling_flag", "first_time", "classify_regime",
+           "theoretical_rolling_whirl", "thesis_rolling_flag", "first_time", "backward_whirl_onset",
+           "classify_regime",
            "summarize", "REGIMES"]
 
 KINDS = ("no_contact", "forward_sliding", "backward_sliding", "rolling")
@@ -155,6 +156,26 @@ def first_time(res, contact: str, kind: str) -> float | None:
     return float(t[index[0]]) if index.size else None
 
 
+def backward_whirl_onset(res, contact: str, *, threshold: float = -100.0, hold: float = 0.1) -> float | None:
+    """First time from which the whirl speed stays below ``threshold`` (rad/s) for ``hold`` s.
+
+    The hold skips the brief whirl-speed spikes of an orbit passing close to
+    the centre (Omega = (y z' - z y')/r^2 is large there for any motion).
+    """
+    t = np.asarray(res.t, dtype=float)
+    below = _signal(res, contact, "whirl_speed") < threshold
+    start = None
+    for i in range(t.size):
+        if below[i]:
+            if start is None:
+                start = i
+            if t[i] - t[start] >= hold:
+                return float(t[start])
+        else:
+            start = None
+    return None
+
+
 def classify_regime(res, contact: str, *, last: float = 2.0) -> str:
     """Name the regime of the last ``last`` seconds (Figs. 39-43 vocabulary).
 
@@ -194,6 +215,7 @@ def summarize(res, contact: str, *, last: float = 2.0) -> dict:
         "time_fraction_last": time_fractions(res, contact, t_from=t_end - last),
         "first_contact_time_s": first_time(res, contact, "contact"),
         "first_rolling_time_s": first_time(res, contact, "rolling"),
+        "backward_whirl_onset_s": backward_whirl_onset(res, contact),
         "mean_whirl_speed_last_rad_s": stats["mean"],
         "mean_spin_last_rad_s": stats["mean_spin"],
         "whirl_to_spin_ratio_last": stats["ratio"],

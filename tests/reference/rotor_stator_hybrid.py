@@ -49,6 +49,7 @@ class Model:
     mu_s: float = 0.15
     mu_k: float = 0.15
     delta: float = 1e3
+    torque_sign: float = 1.0      # -1: the thesis code's J phi'' = ... - R F_t (then no rolling)
 
     def mu(self, speed):
         return self.mu_k + (self.mu_s - self.mu_k) / (1.0 + self.delta * speed)
@@ -104,7 +105,7 @@ def rhs(model, mode, t, s):
             ft = -sign * M.mu(abs(v_rel(M, s))) * fn
         fy += -fn * er[0] + ft * et[0]
         fz += -fn * er[1] + ft * et[1]
-        torque += M.R * ft
+        torque += M.torque_sign * M.R * ft
     return [yd, zd, phid, fy / M.m, fz / M.m, torque / M.J]
 
 
@@ -136,7 +137,7 @@ def _events(model, mode):
 def _after_slip_stops(model, t, s, sliding_before=None):
     """Roll if mu_s F_N holds the rolling force, else the slip reverses."""
     lam = rolling_force(model, t, s)
-    if abs(lam) <= model.mu_s * normal_force(model, s):
+    if model.torque_sign > 0 and abs(lam) <= model.mu_s * normal_force(model, s):
         return ROLL
     if sliding_before is not None:
         return SLIDE_NEG if sliding_before == SLIDE_POS else SLIDE_POS
