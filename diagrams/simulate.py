@@ -38,6 +38,7 @@ import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, EventStatus
 
+from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
 
@@ -248,6 +249,7 @@ class _Monitor:
                                  modes={k: list(v) for k, v in self.mode_samples.items()})
 
 
+@with_single_threaded_blas
 def simulate(diagram, t_final: float, *, context=None,
              set_initial_conditions: Callable | None = None,
              log: Mapping[str, object] | None = None, log_period: float = 0.0,

@@ -1,0 +1,645 @@
+"""Bottom-hole assembly description: the Python API and its TOML file format.
+
+A :class:`BHA` is a list of tubular sections from the top (node 1) down to
+the bit, plus what is attached at nodes: point masses and disks, stabilizers,
+springs and dampers to ground (also usable as bearings), an imbalance, the
+drill-pipe lump at the top, the bit, the borehole, mud damping and the static
+loads that set the axial-force distribution. Everything is SI inside.
+
+Nodes
+-----
+The *description mesh* puts ``elements`` equal elements in each section;
+its nodes are numbered 1 (top) ... N (bit). Attachments refer to these node
+numbers. Analyses refine the mesh (:meth:`BHA.mesh`) by splitting every
+description element into equal sub-elements; the description nodes keep
+their identity (``Mesh.node_of``).
+
+TOML format (units in the key suffix or in a string value; see
+``diagrams/scenarios/thesis_bha.toml`` for a complete file)::
+
+    name = "my BHA"
+    [[sections]]
+    length_m = 9.1
+    od_in = 6.75
+    id_in = 2.8125
+    youngs_modulus_GPa = 207
+    poisson_ratio = 0.3          # or shear_modulus_GPa = 79.6
+    density_kg_m3 = 7850
+    elements = 4
+    [[stabilizers]]
+    node = 3
+    blade_od_in = 8.375
+    [bit]
+    od_in = 8.5
+    blades = 6
+    [borehole]
+    diameter_in = 8.5
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from downhole_dynamics import units
+from downhole_dynamics.conventions import DOF_NAMES
+from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_less,
+                                          check_nonnegative, check_positive, check_range, fmt)
+
+__all__ = [
+    "Section", "PointMass", "Stabilizer", "GroundSpring", "Imbalance", "DrillPipe", "Bit",
+    "Borehole", "MudDamping", "RayleighDamping", "StaticLoads", "BHA", "Mesh",
+    "load_bha", "bha_from_dict", "thesis_bha", "SPRING_DOFS", "THESIS_BHA_FILE",
+]
+
+THESIS_BHA_FILE = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "thesis_bha.toml"
+
+# DOF names a ground spring may act on; "lateral" means both y and z (isotropic).
+SPRING_DOFS = DOF_NAMES + ("lateral",)
+
+
+@dataclass(frozen=True)
+class Section:
+    """A uniform hollow tubular (drill collar, HWDP, motor housing, ...)."""
+
+    length: float                 # m
+    od: float                     # m
+    id: float                     # m, 0 for solid
+    youngs_modulus: float         # Pa
+    density: float                # kg/m^3
+    elements: int = 1             # elements in the description mesh
+    poisson_ratio: float | None = None
+    shear_modulus: float | None = None  # Pa; give this or poisson_ratio
+    name: str = ""
+
+    def __post_init__(self):
+        where = f"section {self.name!r}" if self.name else "section"
+        check_positive(f"{where}.length", self.length, "m")
+        check_positive(f"{where}.od", self.od, "m")
+        check_nonnegative(f"{where}.id", self.id, "m")
+        check_less(f"{where}.id", self.id, self.od, "od", "m")
+        check_positive(f"{where}.youngs_modulus", self.youngs_modulus, "Pa")
+        check_positive(f"{where}.density", self.density, "kg/m^3")
+        check_integer(f"{where}.elements", self.elements, low=1, high=100000)
+        if (self.poisson_ratio is None) == (self.shear_modulus is None):
+            raise ParameterError(f"{where}: give exactly one of poisson_ratio or shear_modulus")
+        if self.poisson_ratio is not None:
+            check_range(f"{where}.poisson_ratio", self.poisson_ratio, -1.0, 0.5, "",
+                        low_inclusive=False, high_inclusive=False)
+        else:
+            check_positive(f"{where}.shear_modulus", self.shear_modulus, "Pa")
+
+    @property
+    def G(self) -> float:
+        """Shear modulus, Pa."""
+        if self.shear_modulus is not None:
+            return self.shear_modulus
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+    @property
+    def nu(self) -> float:
+        """Poisson's ratio (derived from G when G was given)."""
+        if self.poisson_ratio is not None:
+            return self.poisson_ratio
+        return self.youngs_modulus / (2.0 * self.shear_modulus) - 1.0
+
+    @property
+    def area(self) -> float:
+        return math.pi / 4.0 * (self.od**2 - self.id**2)
+
+    @property
+    def second_moment(self) -> float:
+        """Area moment of inertia about a diameter, m^4."""
+        return math.pi / 64.0 * (self.od**4 - self.id**4)
+
+    @property
+    def polar_moment(self) -> float:
+        """Polar area moment (= torsion constant of a circular tube), m^4."""
+        return 2.0 * self.second_moment
+
+    @property
+    def mass(self) -> float:
+        return self.density * self.area * self.length
+
+
+@dataclass(frozen=True)
+class PointMass:
+    """A rigid disk or lump at a node: mass, polar and transverse (diametral) inertia."""
+
+    node: int
+    mass: float = 0.0                # kg
+    polar_inertia: float = 0.0       # kg m^2, about the string axis
+    transverse_inertia: float = 0.0  # kg m^2, about a diameter
+    name: str = ""
+
+    def __post_init__(self):
+        check_integer("point_mass.node", self.node, low=1)
+        check_nonnegative("point_mass.mass", self.mass, "kg")
+        check_nonnegative("point_mass.polar_inertia", self.polar_inertia, "kg m^2")
+        check_nonnegative("point_mass.transverse_inertia", self.transverse_inertia, "kg m^2")
+
+
+@dataclass(frozen=True)
+class Stabilizer:
+    """Rigid, massless (unless ``mass`` is given) stabilizer at a node."""
+
+    node: int
+    blade_od: float  # m
+    mass: float = 0.0
+    name: str = ""
+
+    def __post_init__(self):
+        check_integer("stabilizer.node", self.node, low=1)
+        check_positive("stabilizer.blade_od", self.blade_od, "m")
+        check_nonnegative("stabilizer.mass", self.mass, "kg")
+
+
+@dataclass(frozen=True)
+class GroundSpring:
+    """Spring and damper from a node DOF to ground (a bearing if both lateral)."""
+
+    node: int
+    dof: str                 # one of SPRING_DOFS
+    stiffness: float = 0.0   # N/m or N m/rad
+    damping: float = 0.0     # N s/m or N m s/rad
+    name: str = ""
+
+    def __post_init__(self):
+        check_integer("spring.node", self.node, low=1)
+        check_choice("spring.dof", self.dof, SPRING_DOFS)
+        rotational = self.dof in ("spin", "tilt_y", "tilt_z")
+        check_nonnegative("spring.stiffness", self.stiffness, "N m/rad" if rotational else "N/m")
+        check_nonnegative("spring.damping", self.damping, "N m s/rad" if rotational else "N s/m")
+
+
+@dataclass(frozen=True)
+class Imbalance:
+    """Mass imbalance at a node: unbalance m*e (kg m) at angle ``phase`` from +y at phi = 0."""
+
+    node: int
+    unbalance: float   # kg m
+    phase: float = 0.0  # rad
+
+    def __post_init__(self):
+        check_integer("imbalance.node", self.node, low=1)
+        check_nonnegative("imbalance.unbalance", self.unbalance, "kg m")
+        check_range("imbalance.phase", self.phase, -2 * math.pi, 2 * math.pi, "rad")
+
+
+@dataclass(frozen=True)
+class DrillPipe:
+    """The drill pipe above the BHA, lumped at the top node (FEM_Drillstring.m).
+
+    ``torsional_stiffness`` connects the top node's spin to the rotary table;
+    ``torsional_damping`` and ``axial_damping`` act to ground (mud on the pipe),
+    ``axial_stiffness`` is the axial restraint of the top node to ground.
+    """
+
+    mass: float = 0.0                 # kg, on the top node's axial DOF
+    polar_inertia: float = 0.0        # kg m^2, on the top node's spin DOF
+    torsional_stiffness: float = 0.0  # N m/rad, to the rotary table
+    torsional_damping: float = 0.0    # N m s/rad, to ground
+    axial_damping: float = 0.0        # N s/m, to ground
+    axial_stiffness: float = 0.0      # N/m, to ground
+
+    def __post_init__(self):
+        check_nonnegative("drill_pipe.mass", self.mass, "kg")
+        check_nonnegative("drill_pipe.polar_inertia", self.polar_inertia, "kg m^2")
+        check_nonnegative("drill_pipe.torsional_stiffness", self.torsional_stiffness, "N m/rad")
+        check_nonnegative("drill_pipe.torsional_damping", self.torsional_damping, "N m s/rad")
+        check_nonnegative("drill_pipe.axial_damping", self.axial_damping, "N s/m")
+        check_nonnegative("drill_pipe.axial_stiffness", self.axial_stiffness, "N/m")
+
+
+@dataclass(frozen=True)
+class Bit:
+    od: float        # m
+    blades: int = 1  # PDC blade count (sets the blade-pass excitation order)
+
+    def __post_init__(self):
+        check_positive("bit.od", self.od, "m")
+        check_integer("bit.blades", self.blades, low=1, high=64)
+
+
+@dataclass(frozen=True)
+class Borehole:
+    diameter: float             # m
+    wall_stiffness: float = 2e8  # N/m, radial contact stiffness (Tables 5/6: K_f)
+
+    def __post_init__(self):
+        check_positive("borehole.diameter", self.diameter, "m")
+        check_positive("borehole.wall_stiffness", self.wall_stiffness, "N/m")
+
+
+@dataclass(frozen=True)
+class MudDamping:
+    """Viscous mud damping per unit length of string.
+
+    ``distribution = "distributed"`` integrates it over the elements (consistent
+    with the mass option); ``"thesis_per_node"`` gives every description node
+    the same share, total/(nodes), as FEM_Drillstring.m does (Cr = 10 N s/m and
+    Ctf = 2000 N m s/rad at each of its 7 nodes).
+    """
+
+    lateral: float = 0.0    # N s/m per m of string
+    torsional: float = 0.0  # N m s/rad per m
+    axial: float = 0.0      # N s/m per m
+    distribution: str = "distributed"
+
+    def __post_init__(self):
+        check_nonnegative("mud_damping.lateral", self.lateral, "N s/m^2")
+        check_nonnegative("mud_damping.torsional", self.torsional, "N m s/(rad m)")
+        check_nonnegative("mud_damping.axial", self.axial, "N s/m^2")
+        check_choice("mud_damping.distribution", self.distribution, ("distributed", "thesis_per_node"))
+
+
+@dataclass(frozen=True)
+class RayleighDamping:
+    """Structural damping C = mass_coefficient * M + stiffness_coefficient * K."""
+
+    mass_coefficient: float = 0.0       # 1/s
+    stiffness_coefficient: float = 0.0  # s
+
+    def __post_init__(self):
+        check_nonnegative("rayleigh.mass_coefficient", self.mass_coefficient, "1/s")
+        check_nonnegative("rayleigh.stiffness_coefficient", self.stiffness_coefficient, "s")
+
+    @staticmethod
+    def from_damping_ratios(zeta1: float, f1_hz: float, zeta2: float, f2_hz: float) -> "RayleighDamping":
+        """Coefficients giving damping ratio zeta1 at f1 and zeta2 at f2."""
+        w1, w2 = 2 * math.pi * check_positive("f1", f1_hz, "Hz"), 2 * math.pi * check_positive("f2", f2_hz, "Hz")
+        if math.isclose(w1, w2):
+            raise ParameterError("rayleigh: f1 and f2 must differ")
+        # zeta(w) = a / (2 w) + b w / 2
+        a, b = np.linalg.solve([[1 / (2 * w1), w1 / 2], [1 / (2 * w2), w2 / 2]], [zeta1, zeta2])
+        return RayleighDamping(float(a), float(b))
+
+
+@dataclass(frozen=True)
+class StaticLoads:
+    """Loads that set the static axial-force distribution used by K_G.
+
+    The axial force at depth s below the BHA top is (tension positive)
+    ``T(s) = w_b * cos(inclination) * (L - s) - wob`` with the buoyed weight
+    per length ``w_b = rho_steel * A * g * (1 - rho_mud / rho_steel)``, so the
+    bit end is in compression by the WOB and the neutral point sits where the
+    buoyed weight below it equals the WOB.
+    """
+
+    wob: float = 0.0                # N, weight on bit (compression at the bit)
+    gravity: float = 0.0            # m/s^2; 0 disables weight (the thesis code has none)
+    mud_density: float = 0.0        # kg/m^3, buoyancy
+    inclination: float = 0.0        # rad from vertical
+    hook_load_at_top: bool = True   # the top is hung from the drill pipe (tension there)
+
+    def __post_init__(self):
+        check_nonnegative("loads.wob", self.wob, "N")
+        check_nonnegative("loads.gravity", self.gravity, "m/s^2")
+        check_nonnegative("loads.mud_density", self.mud_density, "kg/m^3")
+        check_range("loads.inclination", self.inclination, 0.0, math.pi, "rad")
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A refined FE mesh of a BHA.
+
+    ``node_x`` are node depths below the BHA top (m), ``element_section`` the
+    section index of each element, ``description_node`` maps description node
+    number (1-based, index 0 unused) to mesh node number (1-based).
+    """
+
+    node_x: np.ndarray
+    element_section: np.ndarray
+    description_node: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.node_x.size)
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.element_section.size)
+
+    @property
+    def element_length(self) -> np.ndarray:
+        return np.diff(self.node_x)
+
+    def node_of(self, description_node: int) -> int:
+        """Mesh node number (1-based) of a description node number."""
+        if not 1 <= description_node < self.description_node.size:
+            raise ParameterError(f"node = {description_node}: valid range is 1..{self.description_node.size - 1}")
+        return int(self.description_node[description_node])
+
+
+@dataclass(frozen=True)
+class BHA:
+    sections: tuple[Section, ...]
+    bit: Bit
+    borehole: Borehole
+    stabilizers: tuple[Stabilizer, ...] = ()
+    point_masses: tuple[PointMass, ...] = ()
+    springs: tuple[GroundSpring, ...] = ()
+    imbalances: tuple[Imbalance, ...] = ()
+    drill_pipe: DrillPipe = field(default_factory=DrillPipe)
+    mud_damping: MudDamping = field(default_factory=MudDamping)
+    rayleigh: RayleighDamping = field(default_factory=RayleighDamping)
+    loads: StaticLoads = field(default_factory=StaticLoads)
+    name: str = "BHA"
+
+    def __post_init__(self):
+        object.__setattr__(self, "sections", tuple(self.sections))
+        for attr in ("stabilizers", "point_masses", "springs", "imbalances"):
+            object.__setattr__(self, attr, tuple(getattr(self, attr)))
+        if not self.sections:
+            raise ParameterError("sections: give at least one section")
+        n = self.n_nodes
+        for kind, items in (("stabilizers", self.stabilizers), ("point_masses", self.point_masses),
+                            ("springs", self.springs), ("imbalances", self.imbalances)):
+            for i, item in enumerate(items):
+                if not 1 <= item.node <= n:
+                    raise ParameterError(f"{kind}[{i}].node = {item.node}: valid range is 1..{n} "
+                                         f"(the description mesh has {n} nodes, 1 = top)")
+        hole = self.borehole.diameter
+        check_less("bit.od", self.bit.od, hole, "borehole.diameter", "m", strict=False)
+        for i, stab in enumerate(self.stabilizers):
+            check_less(f"stabilizers[{i}].blade_od", stab.blade_od, hole, "borehole.diameter", "m")
+            body = self.section_at_node(stab.node).od
+            if stab.blade_od < body:
+                raise ParameterError(f"stabilizers[{i}].blade_od = {fmt(stab.blade_od)} m: must be >= the "
+                                     f"body OD {fmt(body)} m at node {stab.node}")
+        for i, section in enumerate(self.sections):
+            check_less(f"sections[{i}].od", section.od, hole, "borehole.diameter", "m")
+
+    # --- geometry -------------------------------------------------------
+    @property
+    def n_nodes(self) -> int:
+        """Nodes of the description mesh."""
+        return 1 + sum(s.elements for s in self.sections)
+
+    @property
+    def length(self) -> float:
+        return float(sum(s.length for s in self.sections))
+
+    @property
+    def mass(self) -> float:
+        """Steel mass of the sections plus point masses and stabilizers (not the drill pipe)."""
+        return float(sum(s.mass for s in self.sections) + sum(p.mass for p in self.point_masses)
+                     + sum(s.mass for s in self.stabilizers))
+
+    def description_node_x(self) -> np.ndarray:
+        """Depth below the BHA top of every description node, m."""
+        x = [0.0]
+        for s in self.sections:
+            x.extend(x[-1] + s.length * np.arange(1, s.elements + 1) / s.elements)
+        return np.array(x)
+
+    def section_at_node(self, node: int) -> Section:
+        """The section just above ``node`` (the first section for node 1)."""
+        count = 1
+        for s in self.sections:
+            count += s.elements
+            if node <= count:
+                return s
+        return self.sections[-1]
+
+    @property
+    def bit_node(self) -> int:
+        return self.n_nodes
+
+    def contact_radius(self, node: int) -> tuple[float, float]:
+        """(contact radius R, radial clearance c) at a description node, m.
+
+        A stabilizer's blades, else the bit at the bit node, else the body OD.
+        """
+        hole_radius = self.borehole.diameter / 2
+        for stab in self.stabilizers:
+            if stab.node == node:
+                return stab.blade_od / 2, hole_radius - stab.blade_od / 2
+        if node == self.bit_node:
+            return self.bit.od / 2, hole_radius - self.bit.od / 2
+        radius = self.section_at_node(node).od / 2
+        return radius, hole_radius - radius
+
+    def mesh(self, max_element_length: float | None = None, refine: int = 1) -> Mesh:
+        """Split every description element into equal sub-elements.
+
+        ``refine`` sub-elements each, or as many as needed for none to exceed
+        ``max_element_length`` (m), whichever gives more.
+        """
+        refine = check_integer("refine", refine, low=1, high=10000)
+        if max_element_length is not None:
+            check_positive("max_element_length", max_element_length, "m")
+        xs, sections, description = [0.0], [], [0, 1]
+        for index, s in enumerate(self.sections):
+            element = s.length / s.elements
+            pieces = refine
+            if max_element_length is not None:
+                pieces = max(pieces, math.ceil(element / max_element_length - 1e-9))
+            for _ in range(s.elements):
+                start = xs[-1]
+                xs.extend(start + element * np.arange(1, pieces + 1) / pieces)
+                sections.extend([index] * pieces)
+                description.append(len(xs))
+        return Mesh(np.array(xs), np.array(sections, dtype=int), np.array(description, dtype=int))
+
+    def replace(self, **changes) -> "BHA":
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------
+# TOML loading
+
+
+def _take_node(table: dict, where: str) -> int:
+    if "node" not in table:
+        raise ParameterError(f"{where}.node: missing (1-based node number, 1 = top)")
+    return check_integer(f"{where}.node", table.pop("node"), low=1)
+
+
+def _refuse_unknown(table: dict, where: str, accepted: str):
+    if table:
+        keys = ", ".join(sorted(table))
+        raise ParameterError(f"{where}: unknown key(s) {keys}; accepted: {accepted}")
+
+
+def _section(table: dict, where: str) -> Section:
+    t = dict(table)
+    name = str(t.pop("name", ""))
+    section = dict(
+        name=name,
+        length=units.to_si(t, "length", "length", where=where),
+        od=units.to_si(t, "od", "length", where=where),
+        id=units.to_si(t, "id", "length", where=where),
+        youngs_modulus=units.to_si(t, "youngs_modulus", "pressure", where=where),
+        density=units.to_si(t, "density", "density", where=where),
+        poisson_ratio=units.to_si(t, "poisson_ratio", "dimensionless", where=where, required=False),
+        shear_modulus=units.to_si(t, "shear_modulus", "pressure", where=where, required=False),
+    )
+    section["elements"] = check_integer(f"{where}.elements", t.pop("elements", 1), low=1)
+    _refuse_unknown(t, where, "name, length, od, id, youngs_modulus, poisson_ratio | shear_modulus, "
+                              "density, elements")
+    return Section(**section)
+
+
+def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
+    """Build a :class:`BHA` from a parsed TOML document (units converted to SI)."""
+    data = dict(data)
+    name = str(data.pop("name", source))
+    sections = [_section(s, f"sections[{i}]") for i, s in enumerate(data.pop("sections", []))]
+    if not sections:
+        raise ParameterError(f"{source}: sections: give at least one [[sections]] table")
+
+    stabilizers = []
+    for i, raw in enumerate(data.pop("stabilizers", [])):
+        t, where = dict(raw), f"stabilizers[{i}]"
+        node = _take_node(t, where)
+        stab = Stabilizer(node=node, blade_od=units.to_si(t, "blade_od", "length", where=where),
+                          mass=units.to_si(t, "mass", "mass", where=where, required=False, default=0.0),
+                          name=str(t.pop("name", "")))
+        _refuse_unknown(t, where, "node, blade_od, mass, name")
+        stabilizers.append(stab)
+
+    point_masses = []
+    for i, raw in enumerate(data.pop("point_masses", [])):
+        t, where = dict(raw), f"point_masses[{i}]"
+        node = _take_node(t, where)
+        pm = PointMass(node=node,
+                       mass=units.to_si(t, "mass", "mass", where=where, required=False, default=0.0),
+                       polar_inertia=units.to_si(t, "polar_inertia", "moment_of_inertia", where=where,
+                                                 required=False, default=0.0),
+                       transverse_inertia=units.to_si(t, "transverse_inertia", "moment_of_inertia",
+                                                      where=where, required=False, default=0.0),
+                       name=str(t.pop("name", "")))
+        _refuse_unknown(t, where, "node, mass, polar_inertia, transverse_inertia, name")
+        point_masses.append(pm)
+
+    springs = []
+    for i, raw in enumerate(data.pop("springs", [])):
+        t, where = dict(raw), f"springs[{i}]"
+        node = _take_node(t, where)
+        dof = t.pop("dof", None)
+        if dof is None:
+            raise ParameterError(f"{where}.dof: missing; one of {', '.join(SPRING_DOFS)}")
+        check_choice(f"{where}.dof", dof, SPRING_DOFS)
+        rotational = dof in ("spin", "tilt_y", "tilt_z")
+        k_dim = "torsional_stiffness" if rotational else "stiffness"
+        c_dim = "torsional_damping" if rotational else "damping"
+        spring = GroundSpring(node=node, dof=dof,
+                              stiffness=units.to_si(t, "stiffness", k_dim, where=where, required=False, default=0.0),
+                              damping=units.to_si(t, "damping", c_dim, where=where, required=False, default=0.0),
+                              name=str(t.pop("name", "")))
+        _refuse_unknown(t, where, "node, dof, stiffness, damping, name")
+        springs.append(spring)
+
+    imbalances = []
+    for i, raw in enumerate(data.pop("imbalances", [])):
+        t, where = dict(raw), f"imbalances[{i}]"
+        node = _take_node(t, where)
+        if "unbalance_kg_m" in t:
+            value = t.pop("unbalance_kg_m")
+            unbalance = check_nonnegative(f"{where}.unbalance_kg_m", value, "kg m")
+        else:
+            mass = units.to_si(t, "mass", "mass", where=where)
+            ecc = units.to_si(t, "eccentricity", "length", where=where)
+            unbalance = mass * ecc
+        phase = units.to_si(t, "phase", "angle", where=where, required=False, default=0.0)
+        _refuse_unknown(t, where, "node, unbalance_kg_m | (mass, eccentricity), phase")
+        imbalances.append(Imbalance(node=node, unbalance=unbalance, phase=phase))
+
+    def optional_table(key):
+        value = data.pop(key, None)
+        return dict(value) if value is not None else None
+
+    t = optional_table("bit")
+    if t is None:
+        raise ParameterError(f"{source}: [bit] table missing (od, blades)")
+    bit = Bit(od=units.to_si(t, "od", "length", where="bit"), blades=t.pop("blades", 1))
+    _refuse_unknown(t, "bit", "od, blades")
+
+    t = optional_table("borehole")
+    if t is None:
+        raise ParameterError(f"{source}: [borehole] table missing (diameter)")
+    borehole = Borehole(diameter=units.to_si(t, "diameter", "length", where="borehole"),
+                        wall_stiffness=units.to_si(t, "wall_stiffness", "stiffness", where="borehole",
+                                                   required=False, default=2e8))
+    _refuse_unknown(t, "borehole", "diameter, wall_stiffness")
+
+    drill_pipe = DrillPipe()
+    t = optional_table("drill_pipe")
+    if t is not None:
+        w = "drill_pipe"
+        drill_pipe = DrillPipe(
+            mass=units.to_si(t, "mass", "mass", where=w, required=False, default=0.0),
+            polar_inertia=units.to_si(t, "polar_inertia", "moment_of_inertia", where=w, required=False, default=0.0),
+            torsional_stiffness=units.to_si(t, "torsional_stiffness", "torsional_stiffness", where=w,
+                                            required=False, default=0.0),
+            torsional_damping=units.to_si(t, "torsional_damping", "torsional_damping", where=w,
+                                          required=False, default=0.0),
+            axial_damping=units.to_si(t, "axial_damping", "damping", where=w, required=False, default=0.0),
+            axial_stiffness=units.to_si(t, "axial_stiffness", "stiffness", where=w, required=False, default=0.0))
+        _refuse_unknown(t, w, "mass, polar_inertia, torsional_stiffness, torsional_damping, axial_damping, "
+                              "axial_stiffness")
+
+    mud = MudDamping()
+    t = optional_table("mud_damping")
+    if t is not None:
+        w = "mud_damping"
+        mud = MudDamping(
+            lateral=units.to_si(t, "lateral", "damping_per_length", where=w, required=False, default=0.0),
+            torsional=units.to_si(t, "torsional", "torsional_damping_per_length", where=w, required=False,
+                                  default=0.0),
+            axial=units.to_si(t, "axial", "damping_per_length", where=w, required=False, default=0.0),
+            distribution=t.pop("distribution", "distributed"))
+        _refuse_unknown(t, w, "lateral, torsional, axial, distribution")
+
+    rayleigh = RayleighDamping()
+    t = optional_table("rayleigh")
+    if t is not None:
+        a = t.pop("mass_coefficient_1_s", 0.0)
+        b = t.pop("stiffness_coefficient_s", 0.0)
+        _refuse_unknown(t, "rayleigh", "mass_coefficient_1_s, stiffness_coefficient_s")
+        rayleigh = RayleighDamping(float(a), float(b))
+
+    loads = StaticLoads()
+    t = optional_table("loads")
+    if t is not None:
+        w = "loads"
+        gravity = t.pop("gravity", False)
+        if not isinstance(gravity, bool):
+            raise ParameterError(f"loads.gravity = {gravity!r}: must be true or false")
+        loads = StaticLoads(
+            wob=units.to_si(t, "wob", "force", where=w, required=False, default=0.0),
+            gravity=units.G0 if gravity else 0.0,
+            mud_density=units.to_si(t, "mud_density", "density", where=w, required=False, default=0.0),
+            inclination=units.to_si(t, "inclination", "angle", where=w, required=False, default=0.0))
+        _refuse_unknown(t, w, "wob, gravity, mud_density, inclination")
+
+    _refuse_unknown(data, source, "name, sections, stabilizers, point_masses, springs, imbalances, bit, "
+                                  "borehole, drill_pipe, mud_damping, rayleigh, loads")
+    return BHA(sections=tuple(sections), bit=bit, borehole=borehole, stabilizers=tuple(stabilizers),
+               point_masses=tuple(point_masses), springs=tuple(springs), imbalances=tuple(imbalances),
+               drill_pipe=drill_pipe, mud_damping=mud, rayleigh=rayleigh, loads=loads, name=name)
+
+
+def load_bha(path: str | Path) -> BHA:
+    """Read a BHA TOML file; errors name the file, key, value and valid range."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise ParameterError(f"{path}: not valid TOML: {error}") from None
+    try:
+        return bha_from_dict(data, source=path.stem)
+    except (ParameterError, units.UnitError) as error:
+        raise type(error)(f"{path.name}: {error}") from None
+
+
+def thesis_bha() -> BHA:
+    """The thesis BHA (Table 4 with FEM_BHA.m), the default everywhere."""
+    return load_bha(THESIS_BHA_FILE)
