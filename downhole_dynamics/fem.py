@@ -15,7 +15,10 @@ the shear parameter. Stiffness, consistent mass (translational + rotary
 inertia), the gyroscopic matrix and the geometric stiffness are integrated
 from these fields by 4-point Gauss quadrature (exact for all the polynomial
 degrees involved, including a linearly varying axial force). For Phi = 0 they
-reduce to the Euler-Bernoulli matrices; the stiffness equals the closed form
+reduce to the Euler-Bernoulli matrices. The interpolation makes the shear
+strain constant in each element: frequencies converge like h^4 where bending
+dominates (slender elements, every BHA mesh) and like h^2 where shear does
+(elements shorter than a few diameters), as the tests show; the stiffness equals the closed form
 of FEM_BHA.m (12 E I / (L^3 (1 + Phi)), ...), which the tests check.
 
 Shear coefficient: Cowper's for a hollow circular section,
@@ -417,7 +420,8 @@ class StructuralModel:
 def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int = 1,
              mass: str = "consistent", shear_coefficient: str = "cowper",
              axial_preload: bool = True, gyroscopic: bool = True,
-             supports: str = "free", mesh: Mesh | None = None) -> StructuralModel:
+             supports: str = "free", mesh: Mesh | None = None,
+             axial_force: tuple[np.ndarray, np.ndarray] | None = None) -> StructuralModel:
     """Assemble the BHA's structural model.
 
     Parameters
@@ -430,6 +434,10 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
         ``"cowper"`` (hollow section, default) or ``"thesis_solid"``.
     axial_preload:
         Include K_G from the static axial-force distribution of ``bha.loads``.
+    axial_force:
+        Optional ``(start, end)`` axial force (N, tension positive) at the two
+        ends of every mesh element, replacing the distribution from the loads
+        (e.g. a measured one, or a uniform tension).
     supports:
         Lateral boundary condition at the stabilizer and bit nodes for the
         linear analyses: ``"pinned"`` (y = z = 0), ``"wall_springs"`` (the
@@ -453,7 +461,13 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
     id_ = np.array([s.id for s in secs])
     nu = np.array([s.nu for s in secs])
     kappa = cowper_shear_coefficient(nu, od, id_, thesis_solid=shear_coefficient == "thesis_solid")
-    p_start, p_end = axial_force_at_nodes(bha, mesh) if axial_preload else (np.zeros(n_el), np.zeros(n_el))
+    if axial_force is not None:
+        p_start, p_end = (np.broadcast_to(np.asarray(a, float), (n_el,)).copy() for a in axial_force)
+        axial_preload = True
+    elif axial_preload:
+        p_start, p_end = axial_force_at_nodes(bha, mesh)
+    else:
+        p_start, p_end = np.zeros(n_el), np.zeros(n_el)
     el = element_matrices(L, E, G, A, I, rho, kappa, p_start, p_end)
 
     dofs = (np.arange(n_el)[:, None] * DOFS_PER_NODE + np.arange(12)[None, :])
@@ -476,9 +490,6 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
         M = assemble_blocks(el.mass)
         node_ip = np.zeros(n_nodes)
         element_gyro = el.gyroscopic
-    if not gyroscopic:
-        element_gyro = np.zeros_like(el.gyroscopic)
-        node_ip_gyro = np.zeros(n_nodes)
     K = K_beam + (assemble_blocks(el.geometric) if axial_preload else 0.0)
 
     def node_dof(description_node, dof):
@@ -495,8 +506,9 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
     for st in bha.stabilizers:
         for k in (AXIAL, LAT_Y, LAT_Z):
             M[node_dof(st.node, k), node_dof(st.node, k)] += st.mass
-    if gyroscopic:
-        node_ip_gyro = node_ip
+    if not gyroscopic:
+        element_gyro = np.zeros_like(el.gyroscopic)
+        node_ip = np.zeros(n_nodes)
     dp = bha.drill_pipe
     top_axial, top_spin = node_dof(1, AXIAL), node_dof(1, SPIN)
     M[top_axial, top_axial] += dp.mass
@@ -560,7 +572,7 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
 
     model = StructuralModel(
         M=M, K=K, C=C, node_x=mesh.node_x.copy(), element_dofs=dofs,
-        element_gyroscopic=element_gyro, node_polar_inertia=node_ip_gyro, f_gravity=f_gravity,
+        element_gyroscopic=element_gyro, node_polar_inertia=node_ip, f_gravity=f_gravity,
         drive_dof=top_spin if dp.torsional_stiffness > 0 else None,
         drive_stiffness=dp.torsional_stiffness, T=None, description_node=mesh.description_node,
         bha=bha, mesh=mesh,

@@ -1,0 +1,435 @@
+"""The Timoshenko BHA as a Drake LeafSystem (full FE or reduced model).
+
+::
+
+    TimoshenkoBHA
+      inputs:  nodal_forces (n_phys generalized forces on the physical DOFs, optional)
+               rotary_table (angle rad, speed rad/s; optional, zero when unconnected)
+               wrench_node<N> (Fx, Fy, Fz, Mx, My, Mz) at each attachment node N (optional)
+               rolling_active (one 0/1 per rolling contact; present if rolling_contacts given)
+      outputs: state (q, qdot: generalized coordinates and velocities)
+               node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
+               kinematics_node<N> (the same 8-vector at attachment node N)
+               energy (kinetic, potential, total), J
+               drive_torque (torque of the drill-pipe spring on the top node, N m)
+               rolling_force (tangential force lambda of each rolling contact, N)
+
+Equations: ``M q'' + (C + sum_e Omega_e G_e) q' + K q = T^T (f + f_gravity + f_imbalance) + kT theta_table e_top``
+with q the model's generalized coordinates (physical DOFs for a full model,
+modal/Craig-Bampton coordinates for a reduced one; ports are the same).
+The gyroscopic term uses each element's actual spin speed from the state,
+``Omega_e`` = the mean of its nodes' spin speeds; it is skew, so it does no
+work. Node numbers N are the BHA description's (1 = top); see
+:mod:`downhole_dynamics.conventions` for axes and layouts.
+
+Exact rolling (issue 3 interface). A contact in rolling mode asks the
+structure to hold its no-slip constraint
+``V_rel = R phidot + (y zdot - z ydot)/r = 0``. With J the constraint row on
+the node's (ydot, zdot, phidot), ``[-z/r, y/r, R]`` mapped through T, and
+``Jdot v = -Omega rdot``, the derivatives solve
+
+    M a = f + J^T lambda,     J a = -Jdot v - beta V_rel
+
+(one small KKT system for all active contacts; beta = ``constraint_stabilization``
+pulls integration drift back). ``rolling_force`` outputs lambda, the
+tangential force along e_t = (-z, y)/r that the structure applies at the
+node together with the torque R lambda about +x. Inactive contacts have
+lambda = 0. A contact compares lambda against mu_s F_N to leave rolling.
+
+Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
+``Linearize`` works on diagrams that contain it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
+                                           NODE_KINEMATICS_SOURCE, NODE_WRENCH_FIELDS, SPIN)
+from downhole_dynamics.fem import StructuralModel
+from downhole_dynamics.guards import require_finite
+from downhole_dynamics.validation import ParameterError, check_integer, check_nonnegative, check_positive
+
+__all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
+
+
+def default_attachment_nodes(model: StructuralModel) -> tuple[int, ...]:
+    """Stabilizer, bit and imbalance nodes (description numbers), top to bottom."""
+    if model.bha is None:
+        return ()
+    bha = model.bha
+    nodes = {s.node for s in bha.stabilizers} | {bha.bit_node} | {i.node for i in bha.imbalances}
+    return tuple(sorted(nodes))
+
+
+class _Precomputed:
+    """Float matrices and index maps shared by all scalar instantiations."""
+
+    def __init__(self, model: StructuralModel, attachment_nodes, rolling_contacts, gravity, include_imbalance):
+        self.model = model
+        n = model.n
+        self.n = n
+        self.M_inv = np.linalg.inv(0.5 * (model.M + model.M.T))
+        self.A_q = -self.M_inv @ model.K
+        self.A_v = -self.M_inv @ model.C
+        self.has_gyro = bool(np.any(model.element_gyroscopic) or np.any(model.node_polar_inertia))
+        self._prepare_gyroscopic(model)
+        self.T_is_identity = model.T is None
+        self.T_dense = None if model.T is None else model.basis()
+        n_nodes = model.n_nodes
+        # node kinematics gather: index into concatenate([u, udot])
+        index = np.zeros((n_nodes, len(NODE_KINEMATICS_FIELDS)), dtype=int)
+        for j, (dof, order) in enumerate(NODE_KINEMATICS_SOURCE):
+            index[:, j] = np.arange(n_nodes) * DOFS_PER_NODE + dof + order * model.n_phys
+        self.kinematics_index = index
+        self.attachment_nodes = tuple(attachment_nodes)
+        self.attachment_phys_node = [model.node_of(node) for node in self.attachment_nodes]
+        self.gravity = bool(gravity)
+        self.f_gravity_gen = model.to_generalized(model.f_gravity) if gravity else np.zeros(n)
+        # imbalance: (physical node, unbalance, phase)
+        self.imbalances = []
+        if include_imbalance and model.bha is not None:
+            for imb in model.bha.imbalances:
+                self.imbalances.append((model.node_of(imb.node), imb.unbalance, imb.phase))
+        self.drive_dof = model.drive_dof
+        self.drive_stiffness = model.drive_stiffness
+        self.drive_row = (model.phys_rows([model.drive_dof])[0] if model.drive_dof is not None else None)
+        # rolling constraints: rows of T at (y, z, phi) of each contact node
+        self.rolling = []
+        for node, radius in rolling_contacts:
+            physical = model.node_of(node)
+            rows = model.phys_rows([model.phys_dof(physical, LAT_Y), model.phys_dof(physical, LAT_Z),
+                                    model.phys_dof(physical, SPIN)])
+            self.rolling.append((physical, float(radius), rows))
+
+
+    def _prepare_gyroscopic(self, model: StructuralModel):
+        """Float fast path of model.gyroscopic_forces: g = S ((W u') * Omega_e) + nodal terms.
+
+        W stacks every element's G_e against the physical velocities, Omega_e
+        is each element's mean spin speed, S scatters back. Dense below 300
+        physical DOFs (a few microseconds), sparse above.
+        """
+        import scipy.sparse as sp
+        n_el = model.element_dofs.shape[0]
+        stacked = np.arange(n_el * 12)
+        cols = np.repeat(model.element_dofs, 12, axis=0).reshape(n_el, 12, 12)
+        W = sp.csr_matrix((model.element_gyroscopic.reshape(-1), (np.repeat(stacked, 12), cols.reshape(-1))),
+                          shape=(n_el * 12, model.n_phys))
+        S = sp.csr_matrix((np.ones(n_el * 12), (model.element_dofs.reshape(-1), stacked)),
+                          shape=(model.n_phys, n_el * 12))
+        spin_dofs = model.element_dofs[:, [SPIN, 6 + SPIN]]
+        Om = sp.csr_matrix((np.full(2 * n_el, 0.5), (np.repeat(np.arange(n_el), 2), spin_dofs.reshape(-1))),
+                           shape=(n_el, model.n_phys))
+        if model.n_phys < 300:
+            W, S, Om = W.toarray(), S.toarray(), Om.toarray()
+        self.gyro_W, self.gyro_S, self.gyro_spin = W, S, Om
+        base = np.arange(model.n_nodes) * DOFS_PER_NODE
+        self.node_ip = model.node_polar_inertia
+        self.node_has_ip = bool(np.any(self.node_ip))
+        self.node_base = base
+
+    def gyroscopic_forces(self, u_dot: np.ndarray) -> np.ndarray:
+        spin = np.repeat(self.gyro_spin @ u_dot, 12)
+        out = self.gyro_S @ ((self.gyro_W @ u_dot) * spin)
+        if self.node_has_ip:
+            base = self.node_base
+            node_spin = u_dot[base + SPIN]
+            out[base + 4] += self.node_ip * node_spin * u_dot[base + 5]
+            out[base + 5] -= self.node_ip * node_spin * u_dot[base + 4]
+        return out
+
+
+@TemplateSystem.define("TimoshenkoBHA_")
+def TimoshenkoBHA_(T):
+
+    class Impl(LeafSystem_[T]):
+        __doc__ = __doc__
+
+        def _construct(self, model: StructuralModel, attachment_nodes=None, rolling_contacts=(),
+                       gravity: bool = False, include_imbalance: bool = True,
+                       constraint_stabilization: float = 200.0, converter=None, _shared=None):
+            LeafSystem_[T].__init__(self, converter)
+            if not isinstance(model, StructuralModel):
+                raise ParameterError("model: expected a downhole_dynamics.fem.StructuralModel (use fem.assemble)")
+            if attachment_nodes is None:
+                attachment_nodes = default_attachment_nodes(model)
+            n_desc = (model.description_node.size - 1) if model.description_node is not None else model.n_nodes
+            for node in attachment_nodes:
+                check_integer("attachment node", node, low=1, high=n_desc)
+            rolling_contacts = tuple((int(node), float(radius)) for node, radius in rolling_contacts)
+            for node, radius in rolling_contacts:
+                check_integer("rolling contact node", node, low=1, high=n_desc)
+                check_positive(f"rolling contact radius at node {node}", radius, "m")
+            check_nonnegative("constraint_stabilization", constraint_stabilization, "1/s")
+            self._args = (model, tuple(attachment_nodes), rolling_contacts, gravity, include_imbalance,
+                          constraint_stabilization)
+            pre = _shared or _Precomputed(model, attachment_nodes, rolling_contacts, gravity, include_imbalance)
+            self._pre = pre
+            self.model = model
+            self.beta = float(constraint_stabilization)
+            n = model.n
+            self.DeclareContinuousState(n, n, 0)
+
+            self.nodal_forces_port = self.DeclareVectorInputPort("nodal_forces", model.n_phys)
+            self.rotary_table_port = self.DeclareVectorInputPort("rotary_table", 2)
+            self.wrench_ports = {}
+            for node in pre.attachment_nodes:
+                self.wrench_ports[node] = self.DeclareVectorInputPort(f"wrench_node{node}", 6)
+            self.rolling_active_port = None
+            if pre.rolling:
+                self.rolling_active_port = self.DeclareVectorInputPort("rolling_active", len(pre.rolling))
+
+            state_only = {self.xc_ticket()}
+            with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
+            self.DeclareVectorOutputPort("state", 2 * n, self._calc_state, prerequisites_of_calc=state_only)
+            n_nodes = model.n_nodes
+            self.DeclareVectorOutputPort("node_kinematics", 8 * n_nodes, self._calc_node_kinematics,
+                                         prerequisites_of_calc=state_only)
+            self.kinematics_ports = {}
+            for node, physical in zip(pre.attachment_nodes, pre.attachment_phys_node):
+                self.kinematics_ports[node] = self.DeclareVectorOutputPort(
+                    f"kinematics_node{node}", 8, self._make_node_kinematics(physical), prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc=with_table)
+            self.DeclareVectorOutputPort("drive_torque", 1, self._calc_drive_torque, prerequisites_of_calc=with_table)
+            if pre.rolling:
+                self.DeclareVectorOutputPort("rolling_force", len(pre.rolling), self._calc_rolling_force,
+                                             prerequisites_of_calc={self.all_sources_ticket()})
+
+            self.output_fields = {
+                "state": tuple(f"q{i}" for i in range(n)) + tuple(f"qdot{i}" for i in range(n)),
+                "node_kinematics": tuple(f"n{k + 1}.{f}" for k in range(n_nodes) for f in NODE_KINEMATICS_FIELDS),
+                "energy": ("kinetic", "potential", "total"),
+                "drive_torque": ("torque",),
+                "rolling_force": tuple(f"node{node}" for node, _ in rolling_contacts),
+            }
+            for node in pre.attachment_nodes:
+                self.output_fields[f"kinematics_node{node}"] = NODE_KINEMATICS_FIELDS
+
+        def _construct_copy(self, other, converter=None):
+            model, nodes, rolling, gravity, imbalance, beta = other._args
+            Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, converter=converter,
+                            _shared=other._pre)
+
+        # --- helpers ----------------------------------------------------------
+        def _q_v(self, context):
+            x = context.get_continuous_state_vector().CopyToVector()
+            n = self._pre.n
+            return x[:n], x[n:]
+
+        def _physical(self, x):
+            pre = self._pre
+            if pre.T_is_identity:
+                return x
+            if self.model.T.ndim == 1:
+                out = np.zeros(self.model.n_phys, dtype=x.dtype)
+                out[self.model.T] = x
+                return out
+            return pre.T_dense @ x
+
+        def _generalized(self, f):
+            pre = self._pre
+            if pre.T_is_identity:
+                return f
+            if self.model.T.ndim == 1:
+                return f[self.model.T]
+            return pre.T_dense.T @ f
+
+        def _table(self, context):
+            if self.rotary_table_port.HasValue(context):
+                return self.rotary_table_port.Eval(context)
+            return np.zeros(2)
+
+        def _physical_forces(self, context, u, u_dot):
+            """External + gravity + imbalance forces on the physical DOFs (or None if none)."""
+            pre = self._pre
+            model = self.model
+            f = None
+            if self.nodal_forces_port.HasValue(context):
+                f = np.array(self.nodal_forces_port.Eval(context))
+            for node, physical in zip(pre.attachment_nodes, pre.attachment_phys_node):
+                port = self.wrench_ports[node]
+                if port.HasValue(context):
+                    if f is None:
+                        f = np.zeros(model.n_phys, dtype=object if T != float else float)
+                    start = DOFS_PER_NODE * (physical - 1)
+                    f[start:start + DOFS_PER_NODE] = f[start:start + DOFS_PER_NODE] + port.Eval(context)
+            if pre.imbalances:
+                if f is None:
+                    f = np.zeros(model.n_phys, dtype=u.dtype)
+                for physical, unbalance, phase in pre.imbalances:
+                    base = DOFS_PER_NODE * (physical - 1)
+                    phi, phidot = u[base + SPIN], u_dot[base + SPIN]
+                    force = unbalance * phidot**2
+                    f[base + LAT_Y] = f[base + LAT_Y] + force * np.cos(phi + phase)
+                    f[base + LAT_Z] = f[base + LAT_Z] + force * np.sin(phi + phase)
+            return f
+
+        def _free_acceleration(self, context):
+            """(a_free, q, v, u, u_dot): acceleration without rolling constraints."""
+            pre = self._pre
+            q, v = self._q_v(context)
+            u, u_dot = self._physical(q), self._physical(v)
+            force = pre.A_q @ q + pre.A_v @ v
+            rhs = None
+            f_phys = self._physical_forces(context, u, u_dot)
+            if pre.has_gyro:
+                g = pre.gyroscopic_forces(u_dot) if u_dot.dtype != object else self.model.gyroscopic_forces(u_dot)
+                f_phys = -g if f_phys is None else f_phys - g
+            if f_phys is not None:
+                rhs = self._generalized(f_phys)
+            if pre.gravity:
+                rhs = pre.f_gravity_gen if rhs is None else rhs + pre.f_gravity_gen
+            if pre.drive_row is not None and self.rotary_table_port.HasValue(context):
+                drive = pre.drive_stiffness * self._table(context)[0] * pre.drive_row
+                rhs = drive if rhs is None else rhs + drive
+            if rhs is not None:
+                force = force + pre.M_inv @ rhs
+            return force, q, v, u, u_dot
+
+        def _constrained(self, context):
+            """(acceleration, lambda per rolling contact)."""
+            pre = self._pre
+            a, q, v, u, u_dot = self._free_acceleration(context)
+            lam = np.zeros(len(pre.rolling), dtype=a.dtype)
+            if not pre.rolling:
+                return a, lam
+            active = self.rolling_active_port.Eval(context) if self.rolling_active_port.HasValue(context) \
+                else np.zeros(len(pre.rolling))
+            rows, rhs, which = [], [], []
+            for k, (physical, radius, T_rows) in enumerate(pre.rolling):
+                if not active[k] > 0.5:
+                    continue
+                base = DOFS_PER_NODE * (physical - 1)
+                y, z = u[base + LAT_Y], u[base + LAT_Z]
+                yd, zd, phid = u_dot[base + LAT_Y], u_dot[base + LAT_Z], u_dot[base + SPIN]
+                r = np.sqrt(y * y + z * z)
+                if not r > 0:
+                    raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
+                                         f"the node is not against the wall")
+                whirl = (y * zd - z * yd) / (r * r)
+                r_dot = (y * yd + z * zd) / r
+                v_rel = radius * phid + whirl * r
+                J = (-z / r) * T_rows[0] + (y / r) * T_rows[1] + radius * T_rows[2]
+                rows.append(J)
+                rhs.append(whirl * r_dot - self.beta * v_rel - J @ a)
+                which.append(k)
+            if not rows:
+                return a, lam
+            J = np.array(rows)
+            MJ = pre.M_inv @ J.T
+            S = J @ MJ
+            if S.dtype == object:
+                solution = _solve_object(S, np.array(rhs))
+            else:
+                solution = np.linalg.solve(S, np.array(rhs, dtype=float))
+            a = a + MJ @ solution
+            for k, value in zip(which, solution):
+                lam[k] = value
+            return a, lam
+
+        # --- dynamics -----------------------------------------------------------
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            a, _ = self._constrained(context)
+            _, v = self._q_v(context)
+            xdot = np.concatenate([v, a])
+            require_finite(self, context, xdot)
+            derivatives.get_mutable_vector().SetFromVector(xdot)
+
+        # --- outputs --------------------------------------------------------------
+        def _calc_state(self, context, output):
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+
+        def _all_kinematics(self, context):
+            q, v = self._q_v(context)
+            both = np.concatenate([self._physical(q), self._physical(v)])
+            return both[self._pre.kinematics_index]
+
+        def _calc_node_kinematics(self, context, output):
+            output.SetFromVector(self._all_kinematics(context).reshape(-1))
+
+        def _make_node_kinematics(self, physical):
+            index = self._pre.kinematics_index[physical - 1]
+
+            def calc(context, output):
+                q, v = self._q_v(context)
+                both = np.concatenate([self._physical(q), self._physical(v)])
+                output.SetFromVector(both[index])
+            return calc
+
+        def _calc_energy(self, context, output):
+            pre = self._pre
+            q, v = self._q_v(context)
+            model = self.model
+            kinetic = 0.5 * v @ (model.M @ v)
+            potential = 0.5 * q @ (model.K @ q)
+            if pre.drive_row is not None:
+                table = self._table(context)[0]
+                top = pre.drive_row @ q
+                # K holds 1/2 kT top^2; complete the spring 1/2 kT (top - table)^2
+                potential = potential + pre.drive_stiffness * (0.5 * table * table - table * top)
+            if pre.gravity:
+                potential = potential - pre.f_gravity_gen @ q
+            output.SetFromVector([kinetic, potential, kinetic + potential])
+
+        def _calc_drive_torque(self, context, output):
+            pre = self._pre
+            if pre.drive_row is None:
+                output.SetFromVector(np.zeros(1))
+                return
+            q, _ = self._q_v(context)
+            output.SetFromVector([pre.drive_stiffness * (self._table(context)[0] - pre.drive_row @ q)])
+
+        def _calc_rolling_force(self, context, output):
+            _, lam = self._constrained(context)
+            output.SetFromVector(lam)
+
+        # --- conveniences -----------------------------------------------------------
+        def node_kinematics(self, context) -> np.ndarray:
+            """(n_nodes, 8) array of node kinematics (see conventions)."""
+            return self._all_kinematics(context)
+
+        def set_state(self, context, q, v) -> None:
+            context.SetContinuousState(np.concatenate([np.asarray(q), np.asarray(v)]))
+
+        def generalized_from_physical(self, u) -> np.ndarray:
+            """Least-squares generalized coordinates reproducing physical DOFs ``u``."""
+            model = self.model
+            if model.T is None:
+                return np.asarray(u, float)
+            if model.T.ndim == 1:
+                return np.asarray(u, float)[model.T]
+            return np.linalg.lstsq(model.T, np.asarray(u, float), rcond=None)[0]
+
+        def set_spinning(self, context, spin_speed: float, axial_speed: float = 0.0) -> None:
+            """At rest laterally, every node spinning at ``spin_speed`` (rad/s),
+            moving axially at ``axial_speed`` (m/s), zero displacement."""
+            u_dot = np.zeros(self.model.n_phys)
+            base = np.arange(self.model.n_nodes) * DOFS_PER_NODE
+            u_dot[base + SPIN] = spin_speed
+            u_dot[base + AXIAL] = axial_speed
+            self.set_state(context, np.zeros(self.model.n), self.generalized_from_physical(u_dot))
+
+    return Impl
+
+
+def _solve_object(S, b):
+    """Gaussian elimination for small object (AutoDiff) systems."""
+    n = S.shape[0]
+    A = np.array(S, dtype=object)
+    x = np.array(b, dtype=object)
+    for i in range(n):
+        pivot = A[i, i]
+        for j in range(i + 1, n):
+            factor = A[j, i] / pivot
+            A[j, i:] = A[j, i:] - factor * A[i, i:]
+            x[j] = x[j] - factor * x[i]
+    out = np.empty(n, dtype=object)
+    for i in range(n - 1, -1, -1):
+        out[i] = (x[i] - A[i, i + 1:] @ out[i + 1:]) / A[i, i]
+    return out
+
+
+TimoshenkoBHA = TimoshenkoBHA_[None]
