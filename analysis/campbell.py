@@ -43,7 +43,8 @@ from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
 from downhole_dynamics.units import RPM
-from downhole_dynamics.validation import ParameterError, check_choice, check_integer, check_positive, check_range
+from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
+                                          check_positive, check_range)
 
 __all__ = ["campbell", "CampbellResults", "converged_mesh", "main"]
 
@@ -69,10 +70,14 @@ def converged_mesh(bha: BHA, n_modes: int = 10, tolerance: float = 1e-3, support
         model = assemble(bha, max_element_length=length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
         f = undamped_frequencies(model, n + 8)
-        return f[f > 1e-6 * f.max()][:n]
+        # rigid-body modes (free supports) are numerically ~0: not part of the test
+        return f[f > 1e-4 * f.max()][:n]
 
     coarse = frequencies(h)
-    for _ in range(12):
+    for _ in range(10):
+        if bha.length / (h / 2) > 20000:
+            raise ParameterError(f"mesh refinement did not converge the lowest {n} frequencies to {tolerance:g} "
+                                 f"before 20000 elements; give max_element_length")
         fine = frequencies(h / 2)
         k = min(coarse.size, fine.size)
         change = float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
@@ -80,7 +85,8 @@ def converged_mesh(bha: BHA, n_modes: int = 10, tolerance: float = 1e-3, support
         if change < tolerance:
             return h, change
         coarse = fine
-    return h, change
+    raise ParameterError(f"mesh refinement did not converge the lowest {n} frequencies to {tolerance:g}; "
+                         f"give max_element_length")
 
 
 @dataclass
@@ -270,7 +276,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
     if rpm.ndim != 1 or rpm.size < 1:
         raise ParameterError("rpm: give at least one speed")
     for value in rpm:
-        check_range("rpm", value, 0.0, 10000.0, "rpm")
+        check_nonnegative("rpm", value, "rpm")
     if np.any(np.diff(rpm) <= 0):
         raise ParameterError("rpm: speeds must be strictly increasing")
     check_choice("supports", supports, SUPPORT_OPTIONS)

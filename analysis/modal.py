@@ -465,8 +465,8 @@ def frequency_errors(full: StructuralModel, reduced: StructuralModel, n_modes: i
     """Relative errors of the reduced model's lowest undamped frequencies."""
     f_full = undamped_frequencies(full, n_modes + 12)
     f_red = undamped_frequencies(reduced, min(n_modes + 12, reduced.n))
-    if skip_rigid:
-        floor = 1e-6 * f_full.max()
+    if skip_rigid:  # rigid-body modes are numerically ~0 in both
+        floor = 1e-4 * f_full.max()
         f_full, f_red = f_full[f_full > floor], f_red[f_red > floor]
     k = min(n_modes, f_full.size, f_red.size)
     error = (f_red[:k] - f_full[:k]) / f_full[:k]

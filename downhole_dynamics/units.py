@@ -139,6 +139,10 @@ def to_si(table: dict, name: str, dimension: str, *, required: bool = True,
         raise UnitError(f"{label}: given more than once ({', '.join(found)}); give one")
     if not found:
         if required:
+            for key in table:
+                if key.startswith(name + "_"):
+                    full = f"{where}.{key}" if where else key
+                    _factor(dimension, key[len(name) + 1:], full)  # raises: unknown unit
             units = ", ".join(f"{name}_{u}" for u in list(DIMENSIONS[dimension])[:3] if u)
             raise UnitError(f"{label}: missing (give it with a unit, e.g. {units})")
         return default

@@ -1,0 +1,167 @@
+"""Campbell analysis: CLI contract, solver agreement, tracking through crossings,
+critical speeds, whirl physics and the thesis BHA's mesh convergence."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis.campbell import CAMPBELL_COLUMNS, CRITICAL_COLUMNS, campbell, converged_mesh, main
+from analysis.modal import _DampedModeSolver, undamped_frequencies
+from downhole_dynamics.bha import BHA, Bit, Borehole, PointMass, Section, thesis_bha
+from downhole_dynamics.conventions import LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
+from downhole_dynamics.fem import assemble
+from downhole_dynamics.units import RPM
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, str(ROOT / "analysis" / "campbell.py")]
+
+
+def run_cli(*args):
+    return subprocess.run(CLI + list(args), capture_output=True, text=True, timeout=600)
+
+
+def read_csv(path):
+    with open(path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        return reader.fieldnames, list(reader)
+
+
+def test_cli_defaults_write_the_three_files(tmp_path):
+    out = tmp_path / "campbell"
+    proc = run_cli("--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    fields, rows = read_csv(out / "campbell.csv")
+    assert tuple(fields) == CAMPBELL_COLUMNS
+    assert len(rows) == 41 * 10                       # defaults: 0:200:41 rpm, 10 modes
+    assert {r["whirl"] for r in rows} <= {"forward", "backward", "mixed", "axial", "torsional"}
+    assert float(rows[-1]["rpm"]) == 200.0
+    fields, crit = read_csv(out / "critical_speeds.csv")
+    assert tuple(fields) == CRITICAL_COLUMNS
+    assert {r["excitation"] for r in crit} == {"1", "8"}   # 1X and the 8-blade bit's blade pass
+    for r in crit:  # each crossing lies on its excitation line
+        assert float(r["frequency_hz"]) == pytest.approx(int(r["excitation"]) * float(r["rpm"]) / 60, rel=1e-6)
+    assert (out / "campbell.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--rpm", "0:200"], "--rpm '0:200': expected START:STOP:N"),
+    (["--rpm=-10:200:5"], "START = -10 rpm must be >= 0"),
+    (["--rpm", "100:50:5"], "STOP must be greater than START"),
+    (["--modes", "0"], "--modes 0: valid range is 1..500"),
+    (["--excitation", "1,x"], "expected comma-separated integers"),
+    (["--excitation", "0"], "orders must be >= 1"),
+    (["no_such_file.toml"], "no_such_file.toml: No such file or directory"),
+    (["--supports", "glued"], "invalid choice: 'glued'"),
+])
+def test_cli_bad_arguments_exit_2_with_one_line(tmp_path, args, message):
+    proc = run_cli(*args, "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_results_object_and_plot_labels():
+    result = campbell(thesis_bha(), rpm=np.linspace(0, 120, 7), n_modes=4)
+    ax = result.plot()
+    assert ax.get_xlabel() == "rotary speed (rpm)" and ax.get_ylabel() == "damped natural frequency (Hz)"
+    assert result.frequency_hz.shape == (7, 4) and len(list(result.rows())) == 28
+
+
+def test_projected_solver_equals_dense_on_the_thesis_bha():
+    model = assemble(thesis_bha(), max_element_length=12.5, supports="pinned")
+    dense, projected = _DampedModeSolver(model, "dense"), _DampedModeSolver(model, "projected")
+    projected.calibrate(200 * RPM, 16)
+    for rpm in (0.0, 110.0, 200.0):
+        a, b = dense.solve(rpm * RPM, 16), projected.solve(rpm * RPM, 16)
+        # the projected basis is chosen for 1e-7 relative eigenvalue accuracy
+        np.testing.assert_allclose(b.eigenvalues, a.eigenvalues, rtol=1e-6)
+        assert list(a.whirl) == list(b.whirl)
+
+
+def overhung_rotor(torsion=False):
+    """Light cantilever shaft with a large disk at the tip: strong gyroscopics.
+
+    With ``torsion`` the spin DOFs stay: the disk's torsional mode (18.4 Hz,
+    independent of speed) is then crossed by the rising first forward mode."""
+    disk = PointMass(node=11, mass=20.0, polar_inertia=0.8, transverse_inertia=0.45)
+    section = Section(length=0.6, od=0.03, id=0.0, youngs_modulus=210e9, density=7850, elements=10, poisson_ratio=0.3)
+    bha = BHA(sections=(section,), bit=Bit(od=0.03), borehole=Borehole(diameter=0.3), point_masses=(disk,))
+    model = assemble(bha, axial_preload=False)
+    kinds = (LAT_Y, LAT_Z, TILT_Y, TILT_Z) + ((SPIN,) if torsion else ())
+    keep = [i for i in range(model.n_phys) if i // 6 != 0 and i % 6 in kinds]
+    return model.restrict(keep)
+
+
+def test_tracking_keeps_identity_through_crossings():
+    model = overhung_rotor(torsion=True)
+    rpm = np.linspace(0, 40000, 81)
+    result = campbell(model, rpm, n_modes=4, excitations=(1,))
+    f = result.frequency_hz
+    # each tracked curve keeps one label over the whole sweep
+    for j in range(4):
+        assert len(set(result.whirl[:, j])) == 1, result.whirl[:, j]
+    labels = list(result.whirl[0])
+    torsional = labels.index("torsional")
+    forward = labels.index("forward")
+    # the torsional mode does not depend on spin; the forward one rises through it
+    assert np.ptp(f[:, torsional]) < 1e-6 * f[0, torsional]
+    assert (f[0, forward] - f[0, torsional]) * (f[-1, forward] - f[-1, torsional]) < 0
+    # forward curves rise, backward curves fall (gyroscopic stiffening/softening)
+    for j, label in enumerate(labels):
+        if label in ("forward", "backward"):
+            assert np.sign(f[-1, j] - f[0, j]) == (1 if label == "forward" else -1)
+    # and stay smooth across the crossing (no jump to the neighbour curve)
+    assert np.max(np.abs(np.diff(f[:, forward], 2))) < 0.05 * np.ptp(f[:, forward])
+
+
+def test_critical_speed_of_overhung_rotor_matches_direct_solve():
+    model = overhung_rotor()
+    result = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,))
+    crit = [c for c in result.critical_speeds() if c["whirl"] == "forward"][0]
+    # synchronous forward whirl: the mode frequency at that speed equals the speed itself
+    solver = _DampedModeSolver(model, "dense")
+    modes = solver.solve(crit["rpm"] * RPM, 4)
+    forward = modes.frequency_hz[[i for i, w in enumerate(modes.whirl) if w == "forward"][0]]
+    assert forward == pytest.approx(crit["rpm"] / 60, rel=1e-8)
+
+
+def test_thesis_bha_backward_below_forward_when_spinning():
+    result = campbell(thesis_bha(), rpm=np.array([0.0, 200.0]), n_modes=10)
+    assert set(result.whirl[-1]) == {"forward", "backward"}
+    f, w = result.frequency_hz[-1], result.whirl[-1]
+    for j in range(0, 10, 2):  # pairs of one bending shape
+        pair = {w[j]: f[j], w[j + 1]: f[j + 1]}
+        assert pair["backward"] < pair["forward"]
+
+
+def test_thesis_bha_mesh_convergence_and_default_mesh():
+    bha = thesis_bha()
+    h, change = converged_mesh(bha, 10)
+    assert change < 1e-3
+
+    def f10(length):
+        f = undamped_frequencies(assemble(bha, max_element_length=length, supports="pinned"), 20)
+        return f[f > 1e-4 * f.max()][:10]
+
+    reference = f10(h / 4)
+    default_error = np.max(np.abs(f10(h) - reference) / reference)
+    thesis_error = np.max(np.abs(f10(200 / 6) - reference) / reference)
+    assert default_error < 5e-3          # the issue's 0.5%; measured ~1e-5
+    assert thesis_error > 5e-2           # FEM_BHA.m's 6 elements are far from converged
+    errors = [np.max(np.abs(f10(length) - reference) / reference) for length in (200 / 6, 200 / 12, 200 / 24, h)]
+    assert np.all(np.diff(errors) < 0)
+
+
+def test_unstable_assembly_is_refused():
+    # free-free with the WOB on its free bottom end: unstable, the message says why
+    with pytest.raises(Exception, match="unstable under its static axial load"):
+        campbell(thesis_bha(), rpm=[0.0, 10.0], n_modes=4, supports="free")
+
+
+def test_main_returns_zero(tmp_path):
+    assert main(["--rpm", "0:100:3", "--modes", "2", "--out", str(tmp_path)]) == 0
