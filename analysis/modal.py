@@ -403,6 +403,15 @@ def _sym(A):
 
 
 @with_single_threaded_blas
+def _unit_peak_columns(V: np.ndarray) -> np.ndarray:
+    """Scale basis columns to unit peak, so each modal coordinate is a physical
+    amplitude (m or rad). Mass-normalized modes give coordinates ~sqrt(mass)
+    times larger, and Drake's absolute-accuracy error control then takes ~6x
+    more steps for the same physical accuracy (measured on the thesis BHA)."""
+    peak = np.max(np.abs(V), axis=0)
+    return V / np.where(peak > 0, peak, 1.0)
+
+
 def modal_truncation(model: StructuralModel, n_modes: int, rigid_tol: float = 1e-6) -> StructuralModel:
     """Reduced model on the lowest ``n_modes`` undamped modes, always keeping every rigid-body mode."""
     n_modes = check_integer("n_modes", n_modes, low=1, high=model.n)
@@ -411,7 +420,8 @@ def modal_truncation(model: StructuralModel, n_modes: int, rigid_tol: float = 1e
     # rigid-body modes: frequency below rigid_tol times the highest one
     n_rigid = int(np.sum(np.sqrt(np.clip(w2, 0, None)) < rigid_tol * np.sqrt(scale)))
     keep = max(n_modes, n_rigid)
-    reduced = model.project(vec[:, :keep], reduction="modal_truncation", n_rigid=n_rigid, n_modes=keep)
+    reduced = model.project(_unit_peak_columns(vec[:, :keep]), reduction="modal_truncation", n_rigid=n_rigid,
+                            n_modes=keep)
     return reduced
 
 
@@ -452,8 +462,8 @@ def craig_bampton(model: StructuralModel, boundary_nodes, n_modes: int,
     V = np.zeros((model.n, n_modes + boundary.size))
     if n_modes:
         _, phi = sla.eigh(K_ii, M[np.ix_(interior, interior)], subset_by_index=[0, n_modes - 1])
-        V[interior, :n_modes] = phi
-    V[interior, n_modes:] = psi
+        V[interior, :n_modes] = _unit_peak_columns(phi)
+    V[interior, n_modes:] = psi   # constraint modes: unit boundary motion already
     V[boundary, n_modes:] = np.eye(boundary.size)
     return model.project(V, reduction="craig_bampton", n_modes=n_modes, boundary_nodes=list(boundary_nodes),
                          n_boundary_dofs=int(boundary.size))

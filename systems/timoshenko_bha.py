@@ -43,7 +43,8 @@ Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
@@ -142,7 +143,9 @@ class _Precomputed:
         return out
 
 
-@TemplateSystem.define("TimoshenkoBHA_")
+# float and AutoDiffXd only: a symbolic instantiation would make Drake probe the
+# derivatives with Expressions (branches on r > 0 cannot be symbolic).
+@TemplateSystem.define("TimoshenkoBHA_", T_list=[float, AutoDiffXd])
 def TimoshenkoBHA_(T):
 
     class Impl(LeafSystem_[T]):
