@@ -302,7 +302,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
     whirl = np.empty(shape, dtype=object)
     shapes_per_speed = []
     previous = None
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
     for i, speed in enumerate(tqdm(rpm, desc="Campbell", unit="speed", disable=None if progress is None else not progress,
                                    leave=False)):
         modes: ModeSet = solver.solve(speed * RPM, candidates)

@@ -261,14 +261,14 @@ class _DampedModeSolver:
         return lam, V @ vec
 
     def calibrate(self, max_spin_speed: float, n_modes: int) -> float:
-        """Pick the Ritz basis size: the smallest (doubling from 2 n + 20) whose
+        """Pick the Ritz basis size: the smallest (doubling from n + 8) whose
         lowest ``n_modes`` eigenvalues at the highest speed differ from those of
         a basis twice as large by less than ``tolerance`` (relative). That
         difference, the error estimate of the chosen basis, is returned."""
         if self.method != "projected":
             return 0.0
         omega = max(abs(max_spin_speed), ZERO_SPEED_EPS)
-        size = min(self.basis_size or max(2 * n_modes + 20, 40), self.lateral.size)
+        size = min(self.basis_size or n_modes + 8, self.lateral.size)
         lam, _ = self._lateral_eigenvalues(omega, size)
         change = 0.0
         while size < self.lateral.size:
@@ -367,11 +367,12 @@ class ModalResults:
             s = self.shape(mode)
             kind = self.whirl[mode - 1]
             if kind == "axial":
-                values = s["axial"]
+                values = s["axial"] * np.exp(-1j * np.angle(s["axial"][np.argmax(np.abs(s["axial"]))]))
             elif kind == "torsional":
-                values = s["spin"]
-            else:  # lateral: the orbit's major semi-axis direction, signed
-                values = np.where(np.abs(s["y"]) >= np.abs(s["z"]), s["y"], s["z"])
+                values = s["spin"] * np.exp(-1j * np.angle(s["spin"][np.argmax(np.abs(s["spin"]))]))
+            else:  # lateral: the y component at the instant it peaks (whirling shapes are circular)
+                component = s["y"] if np.max(np.abs(s["y"])) >= np.max(np.abs(s["z"])) else s["z"]
+                values = component * np.exp(-1j * np.angle(component[np.argmax(np.abs(component))]))
             values = np.real(values)
             peak = np.max(np.abs(values)) or 1.0
             ax.plot(values / peak, s["x_m"], label=f"{mode}: {self.frequency_hz[mode - 1]:.4g} Hz {kind}")

@@ -142,7 +142,7 @@ class _Monitor:
         self.next_log_time = -math.inf
         self.bar = None
         if progress is not False:
-            from tqdm.auto import tqdm
+            from tqdm import tqdm
             # disable=None: shown on a terminal, silent in pipes and tests.
             self.bar = tqdm(total=float(t_final), unit="s sim", disable=None if progress is None else False,
                             bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}]")
