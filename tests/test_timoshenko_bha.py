@@ -194,3 +194,34 @@ def test_nan_input_stops_with_system_and_time():
     diagram = builder.Build()
     with pytest.raises(SimulationError, match=r"'bha': non-finite time derivatives at t = 0 s"):
         simulate(diagram, 1.0, max_step_size=0.01)
+
+
+def test_linearize_works_on_a_diagram_containing_the_bha():
+    """A spring at node 4 fed back through Drake's MatrixGain equals a ground spring in the model."""
+    from pydrake.systems.primitives import MatrixGain
+    from downhole_dynamics.bha import GroundSpring
+    k = 5e3
+    bha_desc = thesis_bha()
+    plain = assemble(bha_desc, refine=2, supports="pinned")
+    builder, bha = build(plain, include_imbalance=False, attachment_nodes=(1, 4, 6, 7))
+    # wrench = -k (y, z) at node 4, from its kinematics (y, z, ...)
+    gain = np.zeros((6, 8))
+    gain[1, 0], gain[2, 1] = -k, -k
+    feedback = builder.AddSystem(MatrixGain(gain))
+    builder.Connect(bha.GetOutputPort("kinematics_node4"), feedback.get_input_port())
+    builder.Connect(feedback.get_output_port(), bha.GetInputPort("wrench_node4"))
+    builder.ExportInput(bha.GetInputPort("nodal_forces"), "forces")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    bha.set_spinning(bha.GetMyMutableContextFromRoot(context), RPM120)
+    diagram.get_input_port(0).FixValue(context, np.zeros(plain.n_phys))
+    A = linearize_matrices(diagram, context, diagram.get_input_port(0))[0]
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 1e-7 * np.abs(lam)]
+    lam = lam[np.argsort(lam.imag)][:8]
+    sprung = assemble(bha_desc.replace(springs=bha_desc.springs + (GroundSpring(node=4, dof="lateral", stiffness=k),)),
+                      refine=2, supports="pinned")
+    expected = damped_modes(sprung, RPM120, 8, method="dense").eigenvalues
+    unsprung = damped_modes(plain, RPM120, 8, method="dense").eigenvalues
+    assert np.max(np.abs(expected - unsprung) / np.abs(unsprung)) > 0.05   # the spring matters
+    np.testing.assert_allclose(lam, expected, rtol=1e-9)
