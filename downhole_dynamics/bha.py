@@ -461,163 +461,143 @@ def _take_node(table: dict, where: str) -> int:
     return check_integer(f"{where}.node", table.pop("node"), low=1)
 
 
-def _refuse_unknown(table: dict, where: str, accepted: str):
+def _refuse_unknown(table: dict, where: str, accepted):
     if table:
         keys = ", ".join(sorted(table))
+        accepted = accepted if isinstance(accepted, str) else ", ".join(accepted)
         raise ParameterError(f"{where}: unknown key(s) {keys}; accepted: {accepted}")
 
 
-def _section(table: dict, where: str) -> Section:
-    t = dict(table)
-    name = str(t.pop("name", ""))
-    section = dict(
-        name=name,
-        length=units.to_si(t, "length", "length", where=where),
-        od=units.to_si(t, "od", "length", where=where),
-        id=units.to_si(t, "id", "length", where=where),
-        youngs_modulus=units.to_si(t, "youngs_modulus", "pressure", where=where),
-        density=units.to_si(t, "density", "density", where=where),
-        poisson_ratio=units.to_si(t, "poisson_ratio", "dimensionless", where=where, required=False),
-        shear_modulus=units.to_si(t, "shear_modulus", "pressure", where=where, required=False),
-    )
-    section["elements"] = check_integer(f"{where}.elements", t.pop("elements", 1), low=1)
-    _refuse_unknown(t, where, "name, length, od, id, youngs_modulus, poisson_ratio | shear_modulus, "
-                              "density, elements")
-    return Section(**section)
+def _quantities(table: dict, where: str, **spec) -> dict:
+    """Read quantities in SI from ``table``: ``name=dimension`` (required) or
+    ``name=(dimension, default)`` (optional). Keys read are removed."""
+    out = {}
+    for name, kind in spec.items():
+        if isinstance(kind, tuple):
+            out[name] = units.to_si(table, name, kind[0], where=where, required=False, default=kind[1])
+        else:
+            out[name] = units.to_si(table, name, kind, where=where)
+    return out
+
+
+def _table_list(data: dict, key: str, read) -> list:
+    """Read every ``[[key]]`` table with ``read(table, where)``, refusing leftover keys."""
+    items = []
+    for i, raw in enumerate(data.pop(key, [])):
+        table, where = dict(raw), f"{key}[{i}]"
+        item, accepted = read(table, where)
+        _refuse_unknown(table, where, accepted)
+        items.append(item)
+    return items
+
+
+def _section(table: dict, where: str):
+    name = str(table.pop("name", ""))
+    values = _quantities(table, where, length="length", od="length", id="length", youngs_modulus="pressure",
+                         density="density", poisson_ratio=("dimensionless", None),
+                         shear_modulus=("pressure", None))
+    values["elements"] = check_integer(f"{where}.elements", table.pop("elements", 1), low=1)
+    return Section(name=name, **values), ("name", "length", "od", "id", "youngs_modulus", "poisson_ratio | "
+                                          "shear_modulus", "density", "elements")
+
+
+def _stabilizer(table, where):
+    node = _take_node(table, where)
+    values = _quantities(table, where, blade_od="length", mass=("mass", 0.0))
+    return Stabilizer(node=node, name=str(table.pop("name", "")), **values), ("node", "blade_od", "mass", "name")
+
+
+def _point_mass(table, where):
+    node = _take_node(table, where)
+    values = _quantities(table, where, mass=("mass", 0.0), polar_inertia=("moment_of_inertia", 0.0),
+                         transverse_inertia=("moment_of_inertia", 0.0))
+    return (PointMass(node=node, name=str(table.pop("name", "")), **values),
+            ("node", "mass", "polar_inertia", "transverse_inertia", "name"))
+
+
+def _spring(table, where):
+    node = _take_node(table, where)
+    dof = table.pop("dof", None)
+    if dof is None:
+        raise ParameterError(f"{where}.dof: missing; one of {', '.join(SPRING_DOFS)}")
+    check_choice(f"{where}.dof", dof, SPRING_DOFS)
+    rotational = dof in ("spin", "tilt_y", "tilt_z")
+    values = _quantities(table, where, stiffness=("torsional_stiffness" if rotational else "stiffness", 0.0),
+                         damping=("torsional_damping" if rotational else "damping", 0.0))
+    return (GroundSpring(node=node, dof=dof, name=str(table.pop("name", "")), **values),
+            ("node", "dof", "stiffness", "damping", "name"))
+
+
+def _imbalance(table, where):
+    node = _take_node(table, where)
+    if "unbalance_kg_m" in table:
+        unbalance = check_nonnegative(f"{where}.unbalance_kg_m", table.pop("unbalance_kg_m"), "kg m")
+    else:
+        values = _quantities(table, where, mass="mass", eccentricity="length")
+        unbalance = values["mass"] * values["eccentricity"]
+    phase = units.to_si(table, "phase", "angle", where=where, required=False, default=0.0)
+    return Imbalance(node=node, unbalance=unbalance, phase=phase), "node, unbalance_kg_m | (mass, eccentricity), phase"
+
+
+def _single_table(data: dict, key: str, spec: dict, build, extra=()):
+    """Read the ``[key]`` table's quantities per ``spec`` (plus plain keys ``extra``) into ``build``."""
+    table = data.pop(key, None)
+    if table is None:
+        return None
+    table = dict(table)
+    values = _quantities(table, key, **spec)
+    for name, default in extra:
+        values[name] = table.pop(name, default)
+    _refuse_unknown(table, key, list(spec) + [name for name, _ in extra])
+    return build(**values)
 
 
 def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
     """Build a :class:`BHA` from a parsed TOML document (units converted to SI)."""
     data = dict(data)
     name = str(data.pop("name", source))
-    sections = [_section(s, f"sections[{i}]") for i, s in enumerate(data.pop("sections", []))]
+    sections = _table_list(data, "sections", _section)
     if not sections:
         raise ParameterError(f"{source}: sections: give at least one [[sections]] table")
+    stabilizers = _table_list(data, "stabilizers", _stabilizer)
+    point_masses = _table_list(data, "point_masses", _point_mass)
+    springs = _table_list(data, "springs", _spring)
+    imbalances = _table_list(data, "imbalances", _imbalance)
 
-    stabilizers = []
-    for i, raw in enumerate(data.pop("stabilizers", [])):
-        t, where = dict(raw), f"stabilizers[{i}]"
-        node = _take_node(t, where)
-        stab = Stabilizer(node=node, blade_od=units.to_si(t, "blade_od", "length", where=where),
-                          mass=units.to_si(t, "mass", "mass", where=where, required=False, default=0.0),
-                          name=str(t.pop("name", "")))
-        _refuse_unknown(t, where, "node, blade_od, mass, name")
-        stabilizers.append(stab)
-
-    point_masses = []
-    for i, raw in enumerate(data.pop("point_masses", [])):
-        t, where = dict(raw), f"point_masses[{i}]"
-        node = _take_node(t, where)
-        pm = PointMass(node=node,
-                       mass=units.to_si(t, "mass", "mass", where=where, required=False, default=0.0),
-                       polar_inertia=units.to_si(t, "polar_inertia", "moment_of_inertia", where=where,
-                                                 required=False, default=0.0),
-                       transverse_inertia=units.to_si(t, "transverse_inertia", "moment_of_inertia",
-                                                      where=where, required=False, default=0.0),
-                       name=str(t.pop("name", "")))
-        _refuse_unknown(t, where, "node, mass, polar_inertia, transverse_inertia, name")
-        point_masses.append(pm)
-
-    springs = []
-    for i, raw in enumerate(data.pop("springs", [])):
-        t, where = dict(raw), f"springs[{i}]"
-        node = _take_node(t, where)
-        dof = t.pop("dof", None)
-        if dof is None:
-            raise ParameterError(f"{where}.dof: missing; one of {', '.join(SPRING_DOFS)}")
-        check_choice(f"{where}.dof", dof, SPRING_DOFS)
-        rotational = dof in ("spin", "tilt_y", "tilt_z")
-        k_dim = "torsional_stiffness" if rotational else "stiffness"
-        c_dim = "torsional_damping" if rotational else "damping"
-        spring = GroundSpring(node=node, dof=dof,
-                              stiffness=units.to_si(t, "stiffness", k_dim, where=where, required=False, default=0.0),
-                              damping=units.to_si(t, "damping", c_dim, where=where, required=False, default=0.0),
-                              name=str(t.pop("name", "")))
-        _refuse_unknown(t, where, "node, dof, stiffness, damping, name")
-        springs.append(spring)
-
-    imbalances = []
-    for i, raw in enumerate(data.pop("imbalances", [])):
-        t, where = dict(raw), f"imbalances[{i}]"
-        node = _take_node(t, where)
-        if "unbalance_kg_m" in t:
-            value = t.pop("unbalance_kg_m")
-            unbalance = check_nonnegative(f"{where}.unbalance_kg_m", value, "kg m")
-        else:
-            mass = units.to_si(t, "mass", "mass", where=where)
-            ecc = units.to_si(t, "eccentricity", "length", where=where)
-            unbalance = mass * ecc
-        phase = units.to_si(t, "phase", "angle", where=where, required=False, default=0.0)
-        _refuse_unknown(t, where, "node, unbalance_kg_m | (mass, eccentricity), phase")
-        imbalances.append(Imbalance(node=node, unbalance=unbalance, phase=phase))
-
-    def optional_table(key):
-        value = data.pop(key, None)
-        return dict(value) if value is not None else None
-
-    t = optional_table("bit")
-    if t is None:
+    bit = _single_table(data, "bit", {"od": "length"}, Bit, extra=(("blades", 1),))
+    if bit is None:
         raise ParameterError(f"{source}: [bit] table missing (od, blades)")
-    bit = Bit(od=units.to_si(t, "od", "length", where="bit"), blades=t.pop("blades", 1))
-    _refuse_unknown(t, "bit", "od, blades")
-
-    t = optional_table("borehole")
-    if t is None:
+    borehole = _single_table(data, "borehole", {"diameter": "length", "wall_stiffness": ("stiffness", 2e8)}, Borehole)
+    if borehole is None:
         raise ParameterError(f"{source}: [borehole] table missing (diameter)")
-    borehole = Borehole(diameter=units.to_si(t, "diameter", "length", where="borehole"),
-                        wall_stiffness=units.to_si(t, "wall_stiffness", "stiffness", where="borehole",
-                                                   required=False, default=2e8))
-    _refuse_unknown(t, "borehole", "diameter, wall_stiffness")
-
-    drill_pipe = DrillPipe()
-    t = optional_table("drill_pipe")
-    if t is not None:
-        w = "drill_pipe"
-        drill_pipe = DrillPipe(
-            mass=units.to_si(t, "mass", "mass", where=w, required=False, default=0.0),
-            polar_inertia=units.to_si(t, "polar_inertia", "moment_of_inertia", where=w, required=False, default=0.0),
-            torsional_stiffness=units.to_si(t, "torsional_stiffness", "torsional_stiffness", where=w,
-                                            required=False, default=0.0),
-            torsional_damping=units.to_si(t, "torsional_damping", "torsional_damping", where=w,
-                                          required=False, default=0.0),
-            axial_damping=units.to_si(t, "axial_damping", "damping", where=w, required=False, default=0.0),
-            axial_stiffness=units.to_si(t, "axial_stiffness", "stiffness", where=w, required=False, default=0.0))
-        _refuse_unknown(t, w, "mass, polar_inertia, torsional_stiffness, torsional_damping, axial_damping, "
-                              "axial_stiffness")
-
-    mud = MudDamping()
-    t = optional_table("mud_damping")
-    if t is not None:
-        w = "mud_damping"
-        mud = MudDamping(
-            lateral=units.to_si(t, "lateral", "damping_per_length", where=w, required=False, default=0.0),
-            torsional=units.to_si(t, "torsional", "torsional_damping_per_length", where=w, required=False,
-                                  default=0.0),
-            axial=units.to_si(t, "axial", "damping_per_length", where=w, required=False, default=0.0),
-            distribution=t.pop("distribution", "distributed"))
-        _refuse_unknown(t, w, "lateral, torsional, axial, distribution")
+    drill_pipe = _single_table(data, "drill_pipe", {
+        "mass": ("mass", 0.0), "polar_inertia": ("moment_of_inertia", 0.0),
+        "torsional_stiffness": ("torsional_stiffness", 0.0), "torsional_damping": ("torsional_damping", 0.0),
+        "axial_damping": ("damping", 0.0), "axial_stiffness": ("stiffness", 0.0)}, DrillPipe) or DrillPipe()
+    mud = _single_table(data, "mud_damping", {
+        "lateral": ("damping_per_length", 0.0), "torsional": ("torsional_damping_per_length", 0.0),
+        "axial": ("damping_per_length", 0.0)}, MudDamping, extra=(("distribution", "distributed"),)) or MudDamping()
 
     rayleigh = RayleighDamping()
-    t = optional_table("rayleigh")
+    t = data.pop("rayleigh", None)
     if t is not None:
+        t = dict(t)
         a = t.pop("mass_coefficient_1_s", 0.0)
         b = t.pop("stiffness_coefficient_s", 0.0)
         _refuse_unknown(t, "rayleigh", "mass_coefficient_1_s, stiffness_coefficient_s")
         rayleigh = RayleighDamping(float(a), float(b))
 
     loads = StaticLoads()
-    t = optional_table("loads")
+    t = data.pop("loads", None)
     if t is not None:
-        w = "loads"
+        t = dict(t)
         gravity = t.pop("gravity", False)
         if not isinstance(gravity, bool):
             raise ParameterError(f"loads.gravity = {gravity!r}: must be true or false")
-        loads = StaticLoads(
-            wob=units.to_si(t, "wob", "force", where=w, required=False, default=0.0),
-            gravity=units.G0 if gravity else 0.0,
-            mud_density=units.to_si(t, "mud_density", "density", where=w, required=False, default=0.0),
-            inclination=units.to_si(t, "inclination", "angle", where=w, required=False, default=0.0))
-        _refuse_unknown(t, w, "wob, gravity, mud_density, inclination")
+        values = _quantities(t, "loads", wob=("force", 0.0), mud_density=("density", 0.0),
+                             inclination=("angle", 0.0))
+        _refuse_unknown(t, "loads", "wob, gravity, mud_density, inclination")
+        loads = StaticLoads(gravity=units.G0 if gravity else 0.0, **values)
 
     _refuse_unknown(data, source, "name, sections, stabilizers, point_masses, springs, imbalances, bit, "
                                   "borehole, drill_pipe, mud_damping, rayleigh, loads")

@@ -25,6 +25,18 @@ def undamped_thesis_bha():
     return bha.replace(drill_pipe=dp, mud_damping=MudDamping(), springs=())
 
 
+def spinning_with_lateral_kick(bha, model, kicks):
+    """Initial conditions: every node at 120 rpm, plus lateral velocities {(node, dof): m/s}."""
+    def setup(root):
+        context = bha.GetMyContextFromRoot(root)
+        bha.set_spinning(context, RPM120)
+        v = context.get_continuous_state_vector().CopyToVector()[model.n:]
+        for (node, dof), value in kicks.items():
+            v[model.phys_dof(model.node_of(node), dof)] = value
+        bha.set_state(context, np.zeros(model.n), v)
+    return setup
+
+
 def build(model, **kwargs):
     builder = DiagramBuilder()
     bha = builder.AddSystem(TimoshenkoBHA(model, **kwargs))
@@ -51,14 +63,7 @@ def test_energy_is_conserved_without_damping_while_spinning_and_whirling():
     builder, bha = build(model, include_imbalance=False)
     diagram = builder.Build()
 
-    def setup(root):
-        context = bha.GetMyContextFromRoot(root)
-        bha.set_spinning(context, RPM120)
-        q, v = np.zeros(model.n), context.get_continuous_state_vector().CopyToVector()[model.n:]
-        v[model.phys_dof(model.node_of(6), LAT_Y)] = 0.05
-        v[model.phys_dof(model.node_of(4), LAT_Z)] = -0.03
-        bha.set_state(context, q, v)
-
+    setup = spinning_with_lateral_kick(bha, model, {(6, LAT_Y): 0.05, (4, LAT_Z): -0.03})
     res = simulate(diagram, 1.0, set_initial_conditions=setup, accuracy=1e-9, max_step_size=0.01,
                    log={"bha": bha.GetOutputPort("energy")})
     total = res["bha.total"]
@@ -72,13 +77,7 @@ def test_damping_dissipates_exactly_v_c_v():
     builder, bha = build(model, include_imbalance=False)
     diagram = builder.Build()
 
-    def setup(root):
-        context = bha.GetMyContextFromRoot(root)
-        bha.set_spinning(context, RPM120)
-        v = context.get_continuous_state_vector().CopyToVector()[model.n:]
-        v[model.phys_dof(model.node_of(6), LAT_Y)] = 0.05
-        bha.set_state(context, np.zeros(model.n), v)
-
+    setup = spinning_with_lateral_kick(bha, model, {(6, LAT_Y): 0.05})
     res = simulate(diagram, 0.5, set_initial_conditions=setup, accuracy=1e-9, max_step_size=0.002,
                    log={"energy": bha.GetOutputPort("energy"), "state": bha.GetOutputPort("state")})
     energy = res["energy.total"]
