@@ -236,7 +236,7 @@ class CampbellResults:
         handles.append(Line2D([], [], color="k", ls="--", label="excitation kX"))
         if show_critical:
             handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="k", label="critical speed"))
-        ax.legend(handles=handles, fontsize=8, loc="upper left")
+        ax.legend(handles=handles, fontsize=8, loc="lower right", framealpha=0.9)
         ax.set_xlim(self.rpm[0], self.rpm[-1] if self.rpm[-1] > self.rpm[0] else self.rpm[0] + 1)
         ax.set_ylim(0, f_top)
         ax.set_xlabel("rotary speed (rpm)")
