@@ -50,6 +50,7 @@ import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, EventStatus
 
+from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
 
@@ -160,7 +161,7 @@ class _Monitor:
         self.next_log_time = -math.inf
         self.bar = None
         if progress is not False:
-            from tqdm.auto import tqdm
+            from tqdm import tqdm
             # disable=None: shown on a terminal, silent in pipes and tests.
             self.bar = tqdm(total=float(t_final), unit="s sim", disable=None if progress is None else False,
                             bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}]")
@@ -286,6 +287,7 @@ class _Monitor:
                                  modes={k: list(v) for k, v in self.mode_samples.items()})
 
 
+@with_single_threaded_blas
 def simulate(diagram, t_final: float, *, context=None,
              set_initial_conditions: Callable | None = None,
              log: Mapping[str, object] | None = None, log_period: float = 0.0,
