@@ -1,0 +1,195 @@
+"""Rotor-stator physics: exact rolling (KKT = eq. 26), energy, no-slip, the thesis regimes.
+
+Tolerances: identities hold to round-off; integrated quantities to the
+integration accuracy (1e-8 default); regime statements are the issue's.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analysis import whirl
+from diagrams.rotor_stator import CONTACT, build_rotor_stator, load_scenario, run_rotor_stator
+from tests.reference.rotor_stator_hybrid import Model, rolling_force
+from systems.rotor_stator import RotorStator, RotorStatorParams
+from downhole_dynamics.validation import ParameterError
+
+OMEGA, R = 12.6491, 0.05
+TABLE2 = load_scenario()
+P = TABLE2.rotor
+
+
+def rotor_context(state, t, *, eccentricity=None, wrench=np.zeros(6)):
+    params = P if eccentricity is None else dataclasses.replace(P, eccentricity=eccentricity)
+    rotor = RotorStator(params, rolling_contacts=[(1, R)])
+    context = rotor.CreateDefaultContext()
+    context.SetTime(t)
+    context.SetContinuousState(list(state))
+    rotor.GetInputPort("wrench_node1").FixValue(context, np.asarray(wrench, float))
+    rotor.GetInputPort("rolling_active").FixValue(context, [1.0])
+    return rotor, context
+
+
+def test_kkt_rolling_force_is_eq26_with_the_physical_sign():
+    # a rolling state with rdot = 0 (velocity along e_t), V_rel = 0, no imbalance: the 1x1 KKT
+    # solution must be eq. 26 with the torque sign flipped to the physical one
+    r, angle, phidot, phi, t = 0.0027, 0.7, 11.0, 3.0, 0.4
+    y, z = r * math.cos(angle), r * math.sin(angle)
+    speed = -R * phidot                       # Omega r = -R phidot
+    state = (y, z, phi, -speed * math.sin(angle), speed * math.cos(angle), phidot)
+    rotor, context = rotor_context(state, t, eccentricity=0.0)
+    lam = rotor.GetOutputPort("rolling_force").Eval(context)[0]
+    m, J, C, K_phi, C_phi = P.mass, P.polar_inertia, P.lateral_damping, P.torsional_stiffness, P.torsional_damping
+    whirl_speed = speed / r
+    eq26_physical = (C * whirl_speed * r + (m * R / J) * (K_phi * (phi - OMEGA * t) + C_phi * phidot)) / (1 + m * R**2 / J)
+    assert lam == pytest.approx(eq26_physical, rel=1e-12)
+    # the printed eq. 26 (thesis sign) differs: the torque term enters with the opposite sign
+    eq26_printed = (C * whirl_speed * r - (m * R / J) * (K_phi * (phi - OMEGA * t) + C_phi * phidot)) / (1 + m * R**2 / J)
+    assert abs(lam - eq26_printed) > 1.0
+
+
+@settings(max_examples=30, deadline=None)
+@given(angle=st.floats(0, 2 * np.pi), r=st.floats(0.0025, 0.003), rdot=st.floats(-0.05, 0.05),
+       phidot=st.floats(2, 20), phi=st.floats(-10, 10), t=st.floats(0, 10))
+def test_rolling_force_and_no_slip_acceleration_in_general_states(angle, r, rdot, phidot, phi, t):
+    # any rolling state (V_rel = 0) with imbalance: lambda equals the reference's closed form
+    # (all terms: Omega rdot, imbalance) and the constrained motion keeps dV_rel/dt = 0
+    speed = -R * phidot
+    e_r, e_t = np.array([math.cos(angle), math.sin(angle)]), np.array([-math.sin(angle), math.cos(angle)])
+    y, z = r * e_r
+    ydot, zdot = rdot * e_r + speed * e_t
+    state = (y, z, phi, ydot, zdot, phidot)
+    rotor, context = rotor_context(state, t)
+    lam = rotor.GetOutputPort("rolling_force").Eval(context)[0]
+    reference = rolling_force(Model(), t, (y, z, phi, ydot, zdot, phidot))
+    assert lam == pytest.approx(reference, rel=1e-9, abs=1e-9)
+    xdot = rotor.EvalTimeDerivatives(context).CopyToVector()
+    # dV_rel/dt = J qdd + Jdot v, Jdot v = -Omega rdot
+    v_rel_rate = e_t @ xdot[3:5] + R * xdot[5] - (speed / r) * rdot
+    assert abs(v_rel_rate) < 1e-9 * (1 + abs(xdot[3:]).max())
+
+
+def test_thesis_sign_rotor_refuses_exact_rolling():
+    with pytest.raises(ParameterError, match="thesis_torque_sign rotor cannot roll"):
+        RotorStator(P, rolling_contacts=[(1, R)], thesis_torque_sign=True)
+    with pytest.raises(ParameterError, match="node = 2"):
+        RotorStator(P, rolling_contacts=[(2, R)])
+
+
+def unforced(scenario):
+    """Drive off (top end fixed) and no imbalance: a passive system."""
+    return dataclasses.replace(scenario, rotor=dataclasses.replace(scenario.rotor, drive_speed=0.0,
+                                                                   eccentricity=0.0))
+
+
+@pytest.mark.slow
+@settings(max_examples=5, deadline=None)
+@given(mu=st.sampled_from([0.05, 0.15, 0.4]), slip=st.floats(-0.3, 0.3), inward=st.floats(0, 0.2),
+       damping=st.sampled_from([0.0, 300.0]))
+def test_energy_never_rises_and_friction_never_does_positive_work(mu, slip, inward, damping):
+    # pressed against the wall, whirling backward at 0.6 m/s with a slip and an inward speed:
+    # slides, rolls, separates, hits again depending on the draw
+    spin = 12.0
+    start = (0.0028, 0.0, 0.0, -inward, -(R * spin - slip), spin)
+    scenario = unforced(dataclasses.replace(TABLE2.with_changes(mu=mu, t_final=0.12), initial_state=start))
+    scenario = dataclasses.replace(scenario, contact=dataclasses.replace(scenario.contact, contact_damping=damping))
+    res = run_rotor_stator(scenario, progress=False, log_period=0.0)
+    energy = res["energy.energy"] + res["wall_energy.wall_energy"]
+    # per-step increase bounded by the integration accuracy (1e-8 absolute on ~1 J states)
+    assert np.max(np.diff(energy)) < 1e-8
+    assert energy[-1] < energy[0]
+    power = res[f"{CONTACT}.friction_power"]
+    force = np.abs(res[f"{CONTACT}.tangential_force"])
+    # sliding: F_t V_rel <= 0 exactly, except at a slip-stop sample, logged just past V_rel = 0
+    # (isolated to 1e-8 s); rolling: lambda V_rel. Both bounded by |F_t| * 1e-6 m/s (no-slip bound)
+    assert np.all(power <= 1e-6 * force + 1e-12)
+    sliding = np.char.startswith(res.mode_of(CONTACT).astype(str), "sliding")
+    assert np.median(power[sliding]) < 0 if sliding.any() else True
+
+
+@pytest.mark.parametrize("thesis_sign", [False, True])
+def test_only_the_thesis_torque_sign_feeds_energy_into_the_rotor(thesis_sign):
+    # passive and without mud damping, pressed and sliding: friction is the only non-conservative
+    # force. Physical sign: energy falls; thesis sign (torque -R F_t): it rises.
+    start = (0.0028, 0.0, 0.0, 0.0, -0.5, 12.0)
+    scenario = unforced(dataclasses.replace(TABLE2.with_changes(mu=0.15, t_final=0.02, thesis_torque_sign=thesis_sign),
+                                            initial_state=start))
+    scenario = dataclasses.replace(scenario, rotor=dataclasses.replace(scenario.rotor, lateral_damping=0.0,
+                                                                       torsional_damping=0.0))
+    res = run_rotor_stator(scenario, progress=False)
+    energy = res["energy.energy"] + res["wall_energy.wall_energy"]
+    change = energy[-1] - energy[0]
+    assert (change > 1e-3) if thesis_sign else (change < -1e-3)
+
+
+W = OMEGA
+ROLLS = (0.0029, 0.0, -0.2 * W / 0.6, 0.0, -(R * W - 0.1), W)   # see test_rotor_stator_events.py
+
+
+def test_no_slip_holds_and_rolling_whirl_is_minus_R_over_r_times_spin():
+    scenario = dataclasses.replace(TABLE2.with_changes(mu=0.15, t_final=1.0), initial_state=ROLLS)
+    res = run_rotor_stator(scenario, progress=False, log_period=0.0)
+    rolling = res.mode_of(CONTACT) == "rolling"
+    assert [e.to_mode for e in res.events] == ["rolling"] and rolling[-1]
+    v_rel = res[f"{CONTACT}.v_rel"][rolling]
+    assert np.max(np.abs(v_rel)) < 1e-6          # the issue's bound
+    steady = rolling & (res.t > 0.5)
+    theory = whirl.theoretical_rolling_whirl(res[f"{CONTACT}.r"], res[f"{CONTACT}.phidot"], R)[steady]
+    np.testing.assert_allclose(res[f"{CONTACT}.whirl_speed"][steady], theory, rtol=0.005)
+    # and with the clearance instead of r (eq. 36) the penetration shows: r / R_c - 1 ~ 14 %
+    ratio = np.mean(res[f"{CONTACT}.r"][steady]) / scenario.contact.clearance
+    assert 1.05 < ratio < 1.3
+
+
+def test_exact_and_regularized_agree_where_slip_is_large_and_differ_at_rolling():
+    exact = dataclasses.replace(TABLE2.with_changes(mu=0.15, t_final=0.1), initial_state=ROLLS)
+    smooth = exact.with_changes(friction_model="regularized")
+    a = run_rotor_stator(exact, progress=False, log_period=1e-4)
+    b = run_rotor_stator(smooth, progress=False, log_period=1e-4)
+    assert set(b.mode_of(CONTACT)) == {"contact"}
+    late = a.t > 0.05
+    # both settle into the same backward whirl (creep of the regularized law is ~1e-5 m/s)
+    np.testing.assert_allclose(np.mean(b[f"{CONTACT}.whirl_speed"][b.t > 0.05]),
+                               np.mean(a[f"{CONTACT}.whirl_speed"][late]), rtol=1e-3)
+    # exact: V_rel = 0; regularized: creeps at V = -tan(pi F_t / (2 mu F_N)) / eps (eq. 17 inverted)
+    assert np.max(np.abs(a[f"{CONTACT}.v_rel"][late])) < 1e-6
+    v, ft, fn = (b[f"{CONTACT}.{k}"][b.t > 0.05] for k in ("v_rel", "tangential_force", "normal_force"))
+    creep = -np.tan(np.pi * ft / (2 * 0.15 * fn)) / 1e4
+    np.testing.assert_allclose(v, creep, rtol=0.02, atol=1e-9)
+    assert np.median(np.abs(v)) > 10 * np.max(np.abs(a[f"{CONTACT}.v_rel"][late]))
+
+
+@pytest.mark.slow
+def test_mu_0001_settles_into_synchronous_forward_whirl():
+    res = run_rotor_stator(TABLE2.with_changes(mu=0.001), progress=False, log_period=1e-3)
+    last = whirl.time_fractions(res, CONTACT, t_from=8.0)
+    assert last["forward_sliding"] > 0.99         # continuous forward rubbing over the last 2 s
+    stats = whirl.whirl_statistics(res, CONTACT, t_from=8.0)
+    assert stats["ratio"] == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.mark.slow
+def test_mu_015_develops_backward_whirl_rolling_and_keeps_it():
+    res = run_rotor_stator(TABLE2.with_changes(mu=0.15), progress=False, log_period=1e-3)
+    starts = [e.t for e in res.events if e.to_mode == "rolling"]
+    assert starts and starts[0] < 10.0
+    assert not [e for e in res.events if e.from_mode == "rolling"]       # never leaves rolling
+    assert whirl.classify_regime(res, CONTACT) == "backward_whirl_rolling"
+    assert np.max(np.abs(res[f"{CONTACT}.v_rel"][res.mode_of(CONTACT) == "rolling"])) < 1e-6
+
+
+@pytest.mark.slow
+def test_thesis_sign_mu_015_backward_whirl_with_peaks_beyond_250():
+    res = run_rotor_stator(TABLE2.with_changes(mu=0.15, thesis_torque_sign=True), progress=False, log_period=5e-4)
+    onset = whirl.backward_whirl_onset(res, CONTACT)
+    # thesis: "fully developed at about 7.3 s"; the converged scipy reference of this model: 7.83 s;
+    # the onset ends a chaotic impact transient, so the window is the 7-8 s of the thesis figure
+    assert onset is not None and 7.0 <= onset <= 8.0
+    after = res.t > onset
+    assert np.min(res[f"{CONTACT}.whirl_speed"][after]) < -250
+    assert np.max(res[f"{CONTACT}.phidot"][after]) > 1.7 * OMEGA   # spin swings to ~2x (thesis)
+    assert "rolling" not in set(res.mode_of(CONTACT))
