@@ -41,14 +41,16 @@ __all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_
 
 THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.toml"
 CONTACT = "stator"             # the contact's name: its label in results and event logs
-# Integration defaults, measured against the scipy reference (tests/reference/rotor_stator_hybrid.py):
-# runge_kutta5 keeps its per-step error at the requested accuracy (absolute for positions in m and
-# for speeds below 1, relative above), so it needs a tight value; with 1e-8 the Table 2, mu = 0.15
-# run reaches rolling within 2 ms of the reference's 7.3254 s after 130 impacts, and the mu = 0.07
-# impact statistics match it. Events are isolated to 0.01 * event accuracy = 1e-8 s, which keeps
-# the slip left at a slip-to-roll switch below 1e-6 m/s.
+# Integration defaults, measured against the scipy reference (tests/reference/rotor_stator_hybrid.py,
+# bench/bench_rotor_stator.py): runge_kutta5 keeps its per-step error at the requested accuracy
+# (absolute for positions in m and for speeds below 1, relative above). With 1e-7 the Table 2,
+# mu = 0.15 run: first impact within 1e-8 s, rolling onset within 0.05 s of the reference's 7.3254 s
+# after 130 chaotic impacts, steady whirl within 1e-4, slip while rolling < 1e-8 m/s; mu = 0.07
+# impact rate within 2 %. 1e-8 costs 1.4x more and brings the onset within 2 ms.
+# Events are isolated to 0.01 * event accuracy = 1e-8 s, which keeps the slip left at a slip-to-roll
+# switch below 1e-6 m/s.
 DEFAULT_INTEGRATOR = "runge_kutta5"
-DEFAULT_ACCURACY = 1e-8
+DEFAULT_ACCURACY = 1e-7
 DEFAULT_EVENT_ACCURACY = 1e-6
 DEFAULT_MAX_STEP = 5e-3        # s
 

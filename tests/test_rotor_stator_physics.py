@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 
 from analysis import whirl
 from diagrams.rotor_stator import CONTACT, build_rotor_stator, load_scenario, run_rotor_stator
-from tests.reference.rotor_stator_hybrid import Model, rolling_force
+from diagrams.simulate import SimulationResults
+from tests.reference.rotor_stator_hybrid import Model, rolling_force, simulate
 from systems.rotor_stator import RotorStator, RotorStatorParams
 from downhole_dynamics.validation import ParameterError
 
@@ -184,12 +185,32 @@ def test_mu_015_develops_backward_whirl_rolling_and_keeps_it():
 
 @pytest.mark.slow
 def test_thesis_sign_mu_015_backward_whirl_with_peaks_beyond_250():
-    res = run_rotor_stator(TABLE2.with_changes(mu=0.15, thesis_torque_sign=True), progress=False, log_period=5e-4)
+    # The onset ends a chaotic impact transient of ~100 impacts: it moves with the integration
+    # accuracy (8.49 s at 1e-7, 7.89 s at 1e-8, 7.834 s at 1e-9) and converges to the scipy
+    # reference of the same model, 7.83 s. The thesis reports "about 7.3 s" from its own ode45
+    # trajectory; the converged model puts it later, still within the 7-8 s of the thesis figure.
+    res = run_rotor_stator(TABLE2.with_changes(mu=0.15, thesis_torque_sign=True), accuracy=1e-9,
+                           progress=False, log_period=5e-4)
     onset = whirl.backward_whirl_onset(res, CONTACT)
-    # thesis: "fully developed at about 7.3 s"; the converged scipy reference of this model: 7.83 s;
-    # the onset ends a chaotic impact transient, so the window is the 7-8 s of the thesis figure
-    assert onset is not None and 7.0 <= onset <= 8.0
+    _, samples = simulate(Model(torque_sign=-1.0), TABLE2.initial_state, 10.0, sample_dt=5e-4)
+    y, z, _, ydot, zdot, _ = samples["state"]
+    reference = SimulationResults(t=samples["t"], signals={f"{CONTACT}.whirl_speed": (y * zdot - z * ydot) / (y**2 + z**2)},
+                                  events=[], stats={})
+    assert onset == pytest.approx(whirl.backward_whirl_onset(reference, CONTACT), abs=0.02)
+    assert 7.0 <= onset <= 8.0
     after = res.t > onset
     assert np.min(res[f"{CONTACT}.whirl_speed"][after]) < -250
     assert np.max(res[f"{CONTACT}.phidot"][after]) > 1.7 * OMEGA   # spin swings to ~2x (thesis)
     assert "rolling" not in set(res.mode_of(CONTACT))
+
+
+@pytest.mark.slow
+def test_mu_007_keeps_impacting_with_forward_whirl():
+    # Each ~5 ms impact gives a tangential impulse mu F_N dt ~ 0.07 * 10 N * 5 ms: it cannot stop
+    # the 0.66 m/s slip before the rotor rebounds, so the whirl stays forward (imbalance-driven)
+    res = run_rotor_stator(TABLE2.with_changes(mu=0.07), progress=False, log_period=1e-3)
+    assert whirl.classify_regime(res, CONTACT) == "impacts"
+    assert "rolling" not in set(res.mode_of(CONTACT))
+    last = whirl.time_fractions(res, CONTACT, t_from=8.0)
+    assert 0.0 < 1.0 - last["no_contact"] < 0.2       # intermittent contact, mostly in flight
+    assert whirl.whirl_statistics(res, CONTACT, t_from=8.0)["ratio"] > 0.9
