@@ -1,0 +1,50 @@
+"""The thesis BHA with exact contact modes at the top stabilizer, node 6 stabilizer and bit gauge.
+
+From the thesis's start (every node at 120 rpm, imbalance 60.41 kg m at
+node 6, Table 6 friction mu_0 = 0.2, mu_s = 1.2 mu_0) the node-6 stabilizer
+hits the wall from 0.16 s; the bit gauge stick-slips between rolling and
+sliding from 0.55 s and the node-6 stabilizer rolls from 0.88 s (both at once from 1.08 s), in
+backward whirl: the thesis's Table 6 "pure rolling of the bottom stabilizer".
+"""
+
+import numpy as np
+import pytest
+
+from analysis import whirl
+from diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl, run_bha_whirl
+
+
+def test_diagram_wires_three_contacts_to_the_bha():
+    built = build_bha_whirl(BHAWhirlScenario())
+    names = {node: c.get_name() for node, c in built.contacts.items()}
+    assert names == {1: "top_stabilizer", 6: "stabilizer_node6", 7: "bit_gauge"}
+    # 8.5 in blades and bit in a 9.5 in hole: R = 4.25 in, clearance 0.5 in
+    for contact in built.contacts.values():
+        assert contact.params.contact_radius == pytest.approx(0.10795)
+        assert contact.params.clearance == pytest.approx(0.0127)
+    # the drive starts wound up to the torque the spin damping takes at 120 rpm
+    assert built.windup > 0
+
+
+@pytest.mark.slow
+def test_thesis_bha_reaches_rolling_at_the_bit_and_the_node6_stabilizer():
+    scenario = BHAWhirlScenario(t_final=1.15)
+    res = run_bha_whirl(scenario, progress=False, log_period=1e-3)
+    mu_s = scenario.friction.mu_static
+    rolled = {}
+    for name in ("stabilizer_node6", "bit_gauge"):
+        rolling = res.mode_of(name) == "rolling"
+        rolled[name] = rolling
+        assert rolling.any(), f"{name} never rolls"
+        # no-slip (the issue's 1e-6 m/s); rolling whirl -(R/r) phidot; lambda within the friction cone
+        assert np.max(np.abs(res[f"{name}.v_rel"][rolling])) < 1e-6
+        theory = whirl.theoretical_rolling_whirl(res[f"{name}.r"], res[f"{name}.phidot"], 0.10795)[rolling]
+        np.testing.assert_allclose(res[f"{name}.whirl_speed"][rolling], theory, rtol=0.005)
+        assert np.all(theory < 0)                                    # backward whirl
+        assert np.all(np.abs(res[f"{name}.rolling_force"][rolling])
+                      <= mu_s * res[f"{name}.normal_force"][rolling] * (1 + 1e-6) + 1e-6)
+    # both roll at once somewhere: the BHA solves the two constraints together
+    assert np.any(rolled["stabilizer_node6"] & rolled["bit_gauge"])
+    # the bit's rolling breaks when lambda reaches mu_s F_N (stick-slip): several intervals
+    assert sum(1 for i in whirl.intervals(res, "bit_gauge") if i.kind == "rolling") > 5
+    assert "rolling" not in set(res.mode_of("top_stabilizer"))
