@@ -115,7 +115,9 @@ def theoretical_rolling_whirl(r, phidot, contact_radius):
     The thesis's eq. 36 uses the clearance R_c for r; the two differ by the
     wall penetration r - R_c, which the elastic wall allows.
     """
-    return -(contact_radius / np.asarray(r, dtype=float)) * np.asarray(phidot, dtype=float)
+    r = np.asarray(r, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):   # r = 0 (centred): no rolling there, nan
+        return np.where(r > 0, -(contact_radius / r) * np.asarray(phidot, dtype=float), np.nan)
 
 
 def thesis_rolling_flag(res, contact: str, *, v_min: float = 1e-3) -> np.ndarray:

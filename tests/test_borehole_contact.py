@@ -212,3 +212,18 @@ def test_chatter_fallback_switches_to_the_regularized_law_and_is_reported():
     later = res.mode_of(CONTACT)[res.t > switch + 1e-6]  # samples after the switch was applied
     assert set(later) <= {"free", "contact"}      # no exact friction modes after the fallback
     assert "contact" in set(later)
+
+
+def test_step_hints_keep_event_times_and_cut_the_isolation_cost(monkeypatch):
+    # simulate() lets systems bound the next step (max_step_hint); the contact asks for half the
+    # predicted time to impact or separation. Same events to the isolation window, fewer evaluations.
+    scenario = load_scenario().with_changes(mu=0.15, t_final=0.9)
+    hinted = run_rotor_stator(scenario, progress=False)
+    monkeypatch.delattr(BoreholeContact, "max_step_hint")
+    plain = run_rotor_stator(scenario, progress=False)
+    assert [e.to_mode for e in hinted.events] == [e.to_mode for e in plain.events]
+    # different steps, different integration error (accuracy 1e-7): the first impact agrees to
+    # ~1e-8 s, the (grazing, ill-conditioned) separation to ~1e-6 s; later impacts amplify it
+    assert abs(hinted.events[0].t - plain.events[0].t) < 1e-7
+    assert abs(hinted.events[1].t - plain.events[1].t) < 1e-6
+    assert hinted.stats["derivative_evaluations"] < plain.stats["derivative_evaluations"]
