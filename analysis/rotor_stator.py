@@ -44,7 +44,8 @@ from diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenari
                                    run_rotor_stator)
 from downhole_dynamics.validation import check_positive
 
-__all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "plot_sweep", "TIMESERIES_COLUMNS"]
+__all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "plot_sweep", "thesis_rolling_force",
+           "TIMESERIES_COLUMNS"]
 
 TIMESERIES_COLUMNS = ("t", "x", "y", "r", "phi", "phi_dot", "whirl_speed", "v_rel", "normal_force",
                       "tangential_force", "rolling_force", "friction_power", "mode")
@@ -70,6 +71,22 @@ def _timeseries(res) -> dict[str, np.ndarray]:
             "normal_force": res[f"{c}.normal_force"], "tangential_force": res[f"{c}.tangential_force"],
             "rolling_force": res[f"{c}.rolling_force"], "friction_power": res[f"{c}.friction_power"],
             "mode": res.mode_of(c)}
+
+
+def thesis_rolling_force(res, scenario: RotorStatorScenario) -> np.ndarray:
+    """Eq. 26 as printed (thesis torque sign, no rdot or imbalance terms), per sample (N).
+
+    F_tR = [C Omega r - (m R / J)(K_phi (phi - omega t) + C_phi phidot)] / (1 + m R^2 / J):
+    the listing's post-processing value of panel (h), for runs with the
+    thesis torque sign, whose rotor has no exact rolling force to log.
+    """
+    p, R = scenario.rotor, scenario.contact.contact_radius
+    m, J = p.mass, p.polar_inertia
+    whirl_r = res[f"{CONTACT}.whirl_speed"] * res[f"{CONTACT}.r"]
+    windup = res["rotor.phi"] - p.drive_speed * res.t
+    value = (p.lateral_damping * whirl_r - (m * R / J) * (p.torsional_stiffness * windup
+                                                         + p.torsional_damping * res["rotor.phidot"]))
+    return np.where(res[f"{CONTACT}.normal_force"] > 0, value / (1 + m * R**2 / J), 0.0)
 
 
 def write_outputs(res, scenario: RotorStatorScenario, out: Path, *, plots: bool = True) -> dict:
@@ -110,6 +127,8 @@ def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = 
     import matplotlib.pyplot as plt
 
     s = _timeseries(res)
+    if scenario.thesis_torque_sign:   # no exact rolling force: the listing's eq. 26
+        s["rolling_force"] = thesis_rolling_force(res, scenario)
     c, R = scenario.contact.clearance, scenario.contact.contact_radius
     rolling = s["mode"] == "rolling"
     theory = np.where(rolling, whirl.theoretical_rolling_whirl(s["r"], s["phi_dot"], R), np.nan)
@@ -149,13 +168,14 @@ def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = 
         elif key == "h":
             contact = s["normal_force"] > 0
             ax.plot(t, np.where(contact, s["tangential_force"], np.nan), "k", lw=0.6, label="F_t applied")
-            ax.plot(t, np.where(contact, s["rolling_force"], np.nan), "r:", lw=1, label="F_tR needed to roll")
+            label = "F_tR, eq. 26 (thesis)" if scenario.thesis_torque_sign else "F_tR needed to roll"
+            ax.plot(t, np.where(contact, s["rolling_force"], np.nan), "r:", lw=1, label=label)
             ax.set(xlabel="time (s)", ylabel="force (N)", title="(h) friction vs rolling force")
             ax.legend(loc="best", fontsize=7)
         elif key == "i":
             ax.plot(t, rolling.astype(float), "r.", ms=1.5, label="rolling mode (exact)")
             if scenario.thesis_torque_sign:
-                flag = whirl.thesis_rolling_flag(res, CONTACT)
+                flag = whirl.thesis_rolling_flag(res, CONTACT, needed=s["rolling_force"])
                 ax.plot(t, 0.5 * flag, "b.", ms=1.5, label="thesis flag (|V_rel| <= 1e-3 m/s), shown at 0.5")
                 ax.legend(loc="best", fontsize=7)
             ax.set(xlabel="time (s)", ylabel="status (1 = active)", title="(i) backward whirl, pure rolling",

@@ -120,17 +120,19 @@ def theoretical_rolling_whirl(r, phidot, contact_radius):
         return np.where(r > 0, -(contact_radius / r) * np.asarray(phidot, dtype=float), np.nan)
 
 
-def thesis_rolling_flag(res, contact: str, *, v_min: float = 1e-3) -> np.ndarray:
+def thesis_rolling_flag(res, contact: str, *, v_min: float = 1e-3, needed=None) -> np.ndarray:
     """The thesis listing's post-processing flag "RL" per sample (compatibility).
 
     Lumped_RotorStator.m marks a sample as pure rolling when there is contact,
     ``|V_rel| <= V_min`` (1e-3 m/s) and ``|F_tR| <= |F_t|`` with F_tR the
     force needed to roll (eq. 26) and F_t the sliding friction. Our runs have
     the rolling *mode*, exact; this flag is what the thesis's panel (i) shows.
+    ``needed`` replaces the logged rolling force (e.g. eq. 26 for a structure
+    that does not roll, see analysis.rotor_stator.thesis_rolling_force).
     """
     normal = _signal(res, contact, "normal_force")
     v_rel = _signal(res, contact, "v_rel")
-    needed = _signal(res, contact, "rolling_force")
+    needed = _signal(res, contact, "rolling_force") if needed is None else np.asarray(needed, dtype=float)
     tangential = _signal(res, contact, "tangential_force")
     return (normal > 0) & (np.abs(v_rel) <= v_min) & (np.abs(needed) <= np.abs(tangential))
 
