@@ -71,9 +71,11 @@ def _figures(t, r, whirl_speed, v_rel, first_impact):
             "max_slip_after_onset_m_s": float(np.max(np.abs(v_rel[after]))) if after.any() else None}
 
 
-def _first_crossing(t, r):
+def _first_crossing(t, r, dense):
+    """First r = clearance, root of the solver's own interpolant (as ode45 output would give)."""
+    from scipy.optimize import brentq
     i = int(np.argmax(r > CLEARANCE))
-    return float(t[i - 1] + (CLEARANCE - r[i - 1]) * (t[i] - t[i - 1]) / (r[i] - r[i - 1]))
+    return float(brentq(lambda s: np.hypot(*dense(s)[[0, 2]]) - CLEARANCE, t[i - 1], t[i], xtol=1e-14))
 
 
 def run_reference():
@@ -99,12 +101,17 @@ def run_ours(friction_model, **settings):
 
 def run_baseline():
     out = run_port(MU, friction="regularized", torque_sign=+1, t_final=T_FINAL)
-    X, Xd, Y, Yd, phi, phid = out["x"]
+    return out, out["derivative_evaluations"]
+
+
+def baseline_figures(out):
+    """Accuracy figures of the baseline from a second, untimed run with dense output (same steps)."""
+    dense = run_port(MU, friction="regularized", torque_sign=+1, t_final=T_FINAL, dense_output=True)
+    X, Xd, Y, Yd, phi, phid = dense["x"]
     r = np.hypot(X, Y)
     whirl_speed = (X * Yd - Y * Xd) / r**2
-    # steps of RK45 without dense output, like the listing; crossing interpolated linearly
-    return (_figures(out["t"], r, whirl_speed, R * phid + whirl_speed * r, _first_crossing(out["t"], r)),
-            out["derivative_evaluations"])
+    return _figures(dense["t"], r, whirl_speed, R * phid + whirl_speed * r,
+                    _first_crossing(dense["t"], r, dense["dense"]))
 
 
 def _errors(figures, ref):
@@ -127,6 +134,8 @@ def run() -> dict:
                            ("regularized", lambda: run_ours("regularized")),
                            ("baseline_scipy", run_baseline)):
         (figures, evaluations), wall, cpu = _timed(function)
+        if name == "baseline_scipy":
+            figures = baseline_figures(figures)
         out[name] = {"wall_time_s": wall, "cpu_time_s": cpu, "derivative_evaluations": int(evaluations),
                      **figures, **_errors(figures, ref)}
     base, exact = out["baseline_scipy"], out["exact"]

@@ -88,7 +88,7 @@ def make_rhs(mu, *, omega=None, friction="sign", torque_sign=-1, chained=True, m
 
 def run(mu, *, omega=None, t_final=10.0, friction="sign", torque_sign=-1, chained=True,
         mu_static=None, rtol=1e-5, atol=1e-6, first_step=0.01, max_step=0.01, x0=None,
-        t_eval=None, params=TABLE2, method="RK45"):
+        t_eval=None, params=TABLE2, method="RK45", dense_output=False):
     """Integrate the port; returns a dict of arrays and the cost."""
     rhs, calls = make_rhs(mu, omega=omega, friction=friction, torque_sign=torque_sign,
                           chained=chained, mu_static=mu_static, params=params)
@@ -97,10 +97,11 @@ def run(mu, *, omega=None, t_final=10.0, friction="sign", torque_sign=-1, chaine
         start[5] = omega
     wall = time.perf_counter()
     sol = solve_ivp(rhs, (0.0, t_final), start, method=method, rtol=rtol, atol=atol,
-                    first_step=first_step, max_step=max_step, t_eval=t_eval, dense_output=False)
+                    first_step=first_step, max_step=max_step, t_eval=t_eval, dense_output=dense_output)
     wall = time.perf_counter() - wall
     return dict(t=sol.t, x=sol.y, derivative_evaluations=calls[0], wall_time_s=wall,
-                steps=sol.t.size - 1 if t_eval is None else None, status=sol.status, message=sol.message)
+                steps=sol.t.size - 1 if t_eval is None else None, status=sol.status, message=sol.message,
+                dense=sol.sol)
 
 
 def post_process(t, x, mu, *, omega=None, params=TABLE2):
