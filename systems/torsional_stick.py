@@ -1,0 +1,142 @@
+"""Exact stick mode for a torsional contact, embedded in the system that owns the spin DOF.
+
+:class:`TorsionalStick` is not a LeafSystem of its own: the constraint
+``phidot = 0`` must be enforced by the system whose state holds ``phidot``
+(only that system's unrestricted update may zero it, and only its
+derivatives know every torque on the DOF). So a structure (a lumped string,
+the FE BHA at its bit node, a 1-DOF test oscillator) creates one
+``TorsionalStick`` per contact and hands it three callables::
+
+    speed(context)           -> phidot of the DOF (rad/s)
+    holding_torque(context)  -> lambda: the torque the contact must resist to keep
+                                the DOF at rest, given every other load (N m,
+                                positive when the rest of the system drives it forward)
+    capacity(context)        -> (forward, backward) >= 0: static torque the
+                                contact can hold against forward / backward motion
+
+Modes (abstract state of the host, the sign lives here, never ``sign(phidot)``)::
+
+    slip_forward (+1) --[SlipStopsGuard: phidot -> 0]--> stuck | slip_backward
+    slip_backward(-1) --[SlipStopsGuard: -phidot -> 0]--> stuck | slip_forward
+    stuck        ( 0) --[BreaksForwardGuard: forward - lambda -> 0]--> slip_forward
+                      --[BreaksBackwardGuard: backward + lambda -> 0]--> slip_backward
+
+When slip stops, the reset sets ``phidot = 0`` exactly and chooses the next
+mode from ``lambda`` against the capacities: stuck if
+``-backward <= lambda <= forward``, else slip in the direction ``lambda``
+pushes. In ``stuck`` the host integrates ``phidoubledot = 0`` and reports
+``lambda`` as the contact torque. Loads that jump at other systems' events
+(a bit leaving the bottom drops its capacity to zero) cannot be seen by a
+witness, so a per-step check re-validates the mode at the start of every
+step and breaks a stick whose torque is out of range.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from pydrake.common.value import Value
+from pydrake.systems.framework import EventStatus, UnrestrictedUpdateEvent, WitnessFunctionDirection
+
+__all__ = ["TorsionalStick", "SLIP_FORWARD", "STUCK", "SLIP_BACKWARD", "MODE_NAMES"]
+
+SLIP_BACKWARD, STUCK, SLIP_FORWARD = -1, 0, 1
+MODE_NAMES = {SLIP_FORWARD: "slip_forward", STUCK: "stuck", SLIP_BACKWARD: "slip_backward"}
+_MODE_BY_NAME = {name: mode for mode, name in MODE_NAMES.items()}
+
+
+class TorsionalStick:
+    """Stick/slip modes of one torsional contact of ``host`` (see module docstring).
+
+    ``speed_index`` is the index of ``phidot`` in the host's continuous state
+    vector; the stick reset writes 0 there.
+    """
+
+    def __init__(self, host, label: str, *, speed: Callable, holding_torque: Callable,
+                 capacity: Callable, speed_index: int, initial: str = "slip_forward"):
+        if initial not in _MODE_BY_NAME:
+            raise ValueError(f"initial mode {initial!r}: must be one of {', '.join(_MODE_BY_NAME)}")
+        self.host = host
+        self.label = label
+        self.speed = speed
+        self.holding_torque = holding_torque
+        self.capacity = capacity
+        self.speed_index = int(speed_index)
+        self.mode_index = host.DeclareAbstractState(Value(_MODE_BY_NAME[initial]))
+        make = host.MakeWitnessFunction
+        falls = WitnessFunctionDirection.kPositiveThenNonPositive
+        self._forward_slip_stops = make(f"{label}: forward slip stops (SlipStopsGuard)", falls,
+                                        lambda c: self.speed(c), UnrestrictedUpdateEvent(self._on_slip_stops))
+        self._backward_slip_stops = make(f"{label}: backward slip stops (SlipStopsGuard)", falls,
+                                         lambda c: -self.speed(c), UnrestrictedUpdateEvent(self._on_slip_stops))
+        self._breaks_forward = make(f"{label}: stick breaks forward (BreaksForwardGuard)", falls,
+                                    self._forward_margin, UnrestrictedUpdateEvent(self._on_breaks_forward))
+        self._breaks_backward = make(f"{label}: stick breaks backward (BreaksBackwardGuard)", falls,
+                                     self._backward_margin, UnrestrictedUpdateEvent(self._on_breaks_backward))
+        host.DeclarePerStepUnrestrictedUpdateEvent(self._check_mode)
+
+    # ----------------------------------------------------------------- queries
+    def direction(self, context) -> int:
+        """+1 forward slip, 0 stuck, -1 backward slip."""
+        return context.get_abstract_state(self.mode_index).get_value()
+
+    def is_stuck(self, context) -> bool:
+        return self.direction(context) == STUCK
+
+    def mode_name(self, context) -> str:
+        return MODE_NAMES[self.direction(context)]
+
+    def get_modes(self, context) -> dict:
+        return {self.label: self.mode_name(context)}
+
+    def set_mode(self, context, name: str) -> None:
+        """Set the mode in a context (initial conditions); zeroes phidot when stuck."""
+        mode = _MODE_BY_NAME[name]
+        context.get_mutable_abstract_state(self.mode_index).set_value(mode)
+        if mode == STUCK:
+            context.get_mutable_continuous_state_vector().SetAtIndex(self.speed_index, 0.0)
+
+    def witnesses(self, context) -> list:
+        mode = self.direction(context)
+        if mode == SLIP_FORWARD:
+            return [self._forward_slip_stops]
+        if mode == SLIP_BACKWARD:
+            return [self._backward_slip_stops]
+        return [self._breaks_forward, self._breaks_backward]
+
+    # ------------------------------------------------------------ guards/resets
+    def _forward_margin(self, context) -> float:
+        return self.capacity(context)[0] - self.holding_torque(context)
+
+    def _backward_margin(self, context) -> float:
+        return self.capacity(context)[1] + self.holding_torque(context)
+
+    def _next_mode_at_rest(self, context) -> int:
+        torque = self.holding_torque(context)
+        forward, backward = self.capacity(context)
+        if torque > forward:
+            return SLIP_FORWARD
+        if torque < -backward:
+            return SLIP_BACKWARD
+        return STUCK
+
+    def _set(self, state, mode: int, zero_speed: bool) -> None:
+        state.get_mutable_abstract_state(self.mode_index).set_value(mode)
+        if zero_speed:
+            state.get_mutable_continuous_state().get_mutable_vector().SetAtIndex(self.speed_index, 0.0)
+
+    def _on_slip_stops(self, context, event, state):
+        self._set(state, self._next_mode_at_rest(context), zero_speed=True)
+
+    def _on_breaks_forward(self, context, event, state):
+        self._set(state, SLIP_FORWARD, zero_speed=False)
+
+    def _on_breaks_backward(self, context, event, state):
+        self._set(state, SLIP_BACKWARD, zero_speed=False)
+
+    def _check_mode(self, context, state):
+        if self.direction(context) == STUCK:
+            mode = self._next_mode_at_rest(context)
+            if mode != STUCK:
+                self._set(state, mode, zero_speed=False)
+        return EventStatus.Succeeded()
