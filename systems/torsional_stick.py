@@ -74,6 +74,7 @@ class TorsionalStick:
         self._breaks_backward = make(f"{label}: stick breaks backward (BreaksBackwardGuard)", falls,
                                      self._backward_margin, UnrestrictedUpdateEvent(self._on_breaks_backward))
         host.DeclarePerStepUnrestrictedUpdateEvent(self._check_mode)
+        host.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
 
     # ----------------------------------------------------------------- queries
     def direction(self, context) -> int:
@@ -90,7 +91,8 @@ class TorsionalStick:
         return {self.label: self.mode_name(context)}
 
     def set_mode(self, context, name: str) -> None:
-        """Set the mode in a context (initial conditions); zeroes phidot when stuck."""
+        """Set the mode in a context; zeroes phidot when stuck. (Simulator initialization
+        then re-derives the mode from phidot: set phidot = 0 to start at rest.)"""
         mode = _MODE_BY_NAME[name]
         context.get_mutable_abstract_state(self.mode_index).set_value(mode)
         if mode == STUCK:
@@ -133,6 +135,14 @@ class TorsionalStick:
 
     def _on_breaks_backward(self, context, event, state):
         self._set(state, SLIP_BACKWARD, zero_speed=False)
+
+    def _initialize(self, context, state):
+        """Start in the mode the initial speed says: slipping its way, or, at rest,
+        stuck unless the holding torque already exceeds a capacity."""
+        speed = self.speed(context)
+        mode = SLIP_FORWARD if speed > 0 else SLIP_BACKWARD if speed < 0 else self._next_mode_at_rest(context)
+        state.get_mutable_abstract_state(self.mode_index).set_value(mode)
+        return EventStatus.Succeeded()
 
     def _check_mode(self, context, state):
         if self.direction(context) == STUCK:

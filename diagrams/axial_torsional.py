@@ -1,0 +1,335 @@
+"""The 2-DOF axial-torsional drilling diagram (thesis methodology step 2).
+
+::
+
+    TopDrive --drive_torque, hook_load--> AxialTorsionalString --bit_kinematics, spin_mode--> bit
+       ^                                    ^   |                                         |
+       +------------ string_top ------------+   +<------ bit_wrench, torque_capacity -----+
+
+``bit`` is a :class:`systems.pdc_bit.PdcBit` or a :class:`systems.stribeck_bit.StribeckBit`.
+
+Usage::
+
+    from diagrams.axial_torsional import load_scenario, simulate_axial_torsional
+    scenario = load_scenario(bit="pdc").at(rpm=60, wob=80e3)
+    res = simulate_axial_torsional(scenario, t_final=20.0)
+    res["bit_state.phidot"], res["bit.wob"], res.events
+
+Logged signals (``label.column``): ``table.angle/speed``, ``drive.torque``,
+``bit_state.x/phi/xdot/phidot``, ``bit_torque.torque`` (rock torque on the
+bit, the reaction while stuck), ``spin_mode.direction``, ``bit.*`` (the bit's
+``bit_loads``), ``energy.kinetic/dissipation_rate``, ``pipe.spring``.
+Modes: ``bit_spin`` (slip_forward / stuck / slip_backward) and ``bit``
+(on_bottom / off_bottom).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics import units
+from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters, StribeckFriction
+from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range
+from systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
+from systems.pdc_bit import PdcBit
+from systems.stribeck_bit import StribeckBit
+from systems.top_drive import TopDrive, TopDriveParameters
+
+__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
+           "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
+BITS = ("pdc", "stribeck")
+STARTS = ("steady", "rest")
+
+
+@dataclasses.dataclass(frozen=True)
+class AxialTorsionalScenario:
+    """Everything a 2-DOF run needs, in SI. ``at()`` changes the operating point."""
+
+    bit_kind: str
+    bit: PdcBitParameters | StribeckBitParameters
+    string: AxialTorsionalStringParameters
+    top_drive: TopDriveParameters
+    start: str = "steady"
+    speed_ratio: float = 1.0
+    max_step: float = 2e-3
+    accuracy: float = 1e-9
+
+    def __post_init__(self):
+        check_choice("bit", self.bit_kind, BITS)
+        expected = PdcBitParameters if self.bit_kind == "pdc" else StribeckBitParameters
+        if not isinstance(self.bit, expected):
+            raise ParameterError(f"bit parameters {type(self.bit).__name__} do not match bit = {self.bit_kind!r}")
+        check_choice("initial.start", self.start, STARTS)
+        check_range("initial.speed_ratio", self.speed_ratio, 0.0, 10.0)
+        check_positive("simulation.max_step", self.max_step, "s")
+        check_positive("simulation.accuracy", self.accuracy)
+
+    @property
+    def speed(self) -> float:
+        return self.top_drive.speed
+
+    @property
+    def applied_load(self) -> float:
+        return self.top_drive.hook_load
+
+    def at(self, rpm: float | None = None, wob: float | None = None) -> "AxialTorsionalScenario":
+        """The same scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N):
+        the set-point weight on bit W0 (the Stribeck ROP law reads the same W0)."""
+        top, bit = self.top_drive, self.bit
+        if rpm is not None:
+            check_positive("rpm", rpm, "rpm")
+            top = dataclasses.replace(top, speed=units.rpm_to_rad_s(rpm))
+        if wob is not None:
+            check_positive("wob", wob, "N")
+            top = dataclasses.replace(top, hook_load=wob)
+            if isinstance(bit, StribeckBitParameters):
+                bit = dataclasses.replace(bit, applied_load=wob)
+        return dataclasses.replace(self, top_drive=top, bit=bit)
+
+    def replace(self, **changes) -> "AxialTorsionalScenario":
+        return dataclasses.replace(self, **changes)
+
+
+# ---------------------------------------------------------------------------- scenario files
+def _reject_unknown(table: dict, where: str) -> None:
+    if table:
+        raise ParameterError(f"{where}: unknown key(s) {', '.join(sorted(table))}")
+
+
+def _friction(table: dict, where: str) -> StribeckFriction:
+    table = dict(table)
+    values = {name: units.to_si(table, name, "dimensionless", where=where)
+              for name in ("mu0", "alpha", "beta", "gamma", "nu")}
+    values["regularization"] = table.pop("regularization", "sign")
+    _reject_unknown(table, where)
+    return StribeckFriction(**values)
+
+
+def _pdc(table: dict) -> PdcBitParameters:
+    table, where = dict(table), "pdc.bit"
+    friction = _friction(table.pop("friction", {}), "pdc.bit.friction")
+    values = {
+        "blades": table.pop("blades"),
+        "radius": units.to_si(table, "radius", "length", where=where),
+        "cutting_inclination": units.to_si(table, "cutting_inclination", "dimensionless", where=where),
+        "wear_flat_factor": units.to_si(table, "wear_flat_factor", "dimensionless", where=where),
+        "intrinsic_specific_energy": units.to_si(table, "intrinsic_specific_energy", "pressure", where=where),
+        "contact_stress": units.to_si(table, "contact_stress", "pressure", where=where),
+        "wear_flat_length": units.to_si(table, "wear_flat_length", "length", where=where),
+        "tilt": units.to_si(table, "tilt", "angle", required=False, default=0.0, where=where),
+        "profile_nodes": table.pop("profile_nodes", 512),
+    }
+    _reject_unknown(table, where)
+    return PdcBitParameters(friction=friction, **values)
+
+
+def _stribeck(table: dict, applied_load: float) -> StribeckBitParameters:
+    table, where = dict(table), "stribeck.bit"
+    friction = _friction(table.pop("friction", {}), "stribeck.bit.friction")
+    values = {
+        "formation_stiffness": units.to_si(table, "formation_stiffness", "stiffness", where=where),
+        "surface_amplitude": units.to_si(table, "surface_amplitude", "length", where=where),
+        "lobes": table.pop("lobes", 1),
+        "radius": units.to_si(table, "radius", "length", where=where),
+        "rop_gain": units.to_si(table, "rop_gain", "dimensionless", where=where),
+        "rop_offset": units.to_si(table, "rop_offset", "speed", where=where),
+        "tilt": units.to_si(table, "tilt", "angle", required=False, default=0.0, where=where),
+    }
+    _reject_unknown(table, where)
+    return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
+
+
+def _string(table: dict, where: str) -> AxialTorsionalStringParameters:
+    table = dict(table)
+    values = {
+        "axial_mass": units.to_si(table, "axial_mass", "mass", where=where),
+        "spin_inertia": units.to_si(table, "spin_inertia", "moment_of_inertia", where=where),
+        "axial_damping": units.to_si(table, "axial_damping", "damping", where=where),
+        "spin_damping": units.to_si(table, "spin_damping", "torsional_damping", where=where),
+    }
+    _reject_unknown(table, where)
+    return AxialTorsionalStringParameters(**values)
+
+
+def _top_drive(table: dict, where: str) -> TopDriveParameters:
+    table = dict(table)
+    values = {
+        "speed": units.to_si(table, "speed", "angular_speed", where=where),
+        "pipe_stiffness": units.to_si(table, "pipe_stiffness", "torsional_stiffness", where=where),
+        "pipe_damping": units.to_si(table, "pipe_damping", "torsional_damping", where=where),
+        "hook_load": units.to_si(table, "hook_load", "force", where=where),
+    }
+    optional = {
+        "table_inertia": "moment_of_inertia", "proportional_gain": "torsional_damping",
+        "integral_gain": "torsional_stiffness", "soft_torque_impedance": "torsional_damping",
+        "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque",
+    }
+    for name, dimension in optional.items():
+        value = units.to_si(table, name, dimension, required=False, where=where)
+        if value is not None:
+            values[name] = value
+    for name in ("damping_reference", "controller"):
+        if name in table:
+            values[name] = table.pop(name)
+    _reject_unknown(table, where)
+    return TopDriveParameters(**values)
+
+
+def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
+                  study: bool = False) -> AxialTorsionalScenario:
+    """Read a 2-DOF scenario file (default: the thesis values).
+
+    ``bit`` overrides the file's ``bit``. ``study = True`` applies the file's
+    ``[stick_slip_study]`` mud damping (see the scenario file for why)."""
+    path = Path(path) if path is not None else DEFAULT_SCENARIO
+    with open(path, "rb") as handle:
+        data = tomllib.load(handle)
+    kind = bit if bit is not None else data.pop("bit", "pdc")
+    data.pop("bit", None)
+    check_choice("bit", kind, BITS)
+    section = data.pop(kind, None)
+    if section is None:
+        raise ParameterError(f"{path}: no [{kind}] section for bit = {kind!r}")
+    for other in BITS:
+        data.pop(other, None)
+    section = dict(section)
+    top_drive = _top_drive(section.pop("top_drive"), f"{kind}.top_drive")
+    string = _string(section.pop("string"), f"{kind}.string")
+    bit_table = section.pop("bit")
+    params = _pdc(bit_table) if kind == "pdc" else _stribeck(bit_table, top_drive.hook_load)
+    _reject_unknown(section, kind)
+    study_table = dict(data.pop("stick_slip_study", {}))
+    if study:
+        damping = units.to_si(study_table, f"{kind}_spin_damping", "torsional_damping", where="stick_slip_study")
+        string = dataclasses.replace(string, spin_damping=damping)
+    initial = dict(data.pop("initial", {}))
+    simulation = dict(data.pop("simulation", {}))
+    scenario = AxialTorsionalScenario(
+        bit_kind=kind, bit=params, string=string, top_drive=top_drive,
+        start=initial.pop("start", "steady"),
+        speed_ratio=units.to_si(initial, "speed_ratio", "dimensionless", required=False, default=1.0,
+                                where="initial"),
+        max_step=units.to_si(simulation, "max_step", "time", required=False, default=2e-3, where="simulation"),
+        accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-9,
+                             where="simulation"))
+    _reject_unknown(initial, "initial")
+    _reject_unknown(simulation, "simulation")
+    _reject_unknown(data, str(path))
+    return scenario
+
+
+# ---------------------------------------------------------------------------- diagram
+@dataclasses.dataclass
+class AxialTorsionalModel:
+    """The built diagram and handles to its systems."""
+
+    scenario: AxialTorsionalScenario
+    diagram: object
+    top_drive: TopDrive
+    string: AxialTorsionalString
+    bit: PdcBit | StribeckBit
+
+    def log_ports(self) -> dict:
+        return {
+            "table": self.top_drive.GetOutputPort("rotary_table"),
+            "drive": self.top_drive.GetOutputPort("drive_torque"),
+            "pipe": self.top_drive.GetOutputPort("energy"),
+            "bit_state": self.string.GetOutputPort("state"),
+            "bit_torque": self.string.GetOutputPort("bit_torque"),
+            "spin_mode": self.string.GetOutputPort("spin_mode"),
+            "energy": self.string.GetOutputPort("energy"),
+            "bit": self.bit.GetOutputPort("bit_loads"),
+        }
+
+    def steady_state(self) -> dict:
+        """Closed-form steady drilling at the scenario's speed and load (no stick-slip):
+        depth of cut, ROP, WOB, TOB and the pipe windup that drives it."""
+        s = self.scenario
+        omega, load = s.speed, s.applied_load
+        if s.bit_kind == "pdc":
+            state = s.bit.steady_state(load, omega, s.string.axial_damping)
+        else:
+            b = s.bit
+            depth = float(b.depth_of_cut(omega))
+            tob = load * b.radius * (float(b.friction.coefficient(omega)) + math.sqrt(depth / b.radius))
+            state = {"depth_of_cut": depth, "rop": float(b.rop(omega)), "wob": load, "tob": tob}
+        drive = state["tob"] + s.string.spin_damping * omega
+        ground = s.top_drive.pipe_damping if s.top_drive.damping_reference == "ground" else 0.0
+        state["drive_torque"] = drive
+        state["windup"] = (drive + ground * omega) / s.top_drive.pipe_stiffness
+        return state
+
+    def initial_conditions(self):
+        """``set_initial_conditions`` for :func:`simulate`: steady drilling with the bit at
+        ``speed_ratio`` times the table speed, or (``start = "rest"``) the bit at rest on
+        bottom under W0 with the pipe relaxed and the table turning."""
+        s = self.scenario
+        steady = self.steady_state()
+
+        def setup(root):
+            top = self.top_drive.GetMyContextFromRoot(root)
+            string = self.string.GetMyContextFromRoot(root)
+            bit = self.bit.GetMyContextFromRoot(root)
+            if s.start == "steady":
+                windup, speed, rop = steady["windup"], s.speed_ratio * s.speed, steady["rop"]
+                depth = steady["depth_of_cut"]
+            else:
+                windup, speed, rop = 0.0, 0.0, 0.0
+                depth = None
+            self.top_drive.set_table(top, angle=windup)
+            if s.bit_kind == "pdc":
+                if depth is None:   # at rest the wear flats and the cutting face carry W0
+                    depth = (s.applied_load - s.bit.wear_flat_force) / s.bit.cutting_force_per_depth
+                x0, xdot0 = 0.0, rop
+                self.bit.set_steady_drilling(bit, angle=0.0, position=0.0, depth_of_cut=depth)
+            else:
+                x0, xdot0 = s.applied_load / s.bit.formation_stiffness, 0.0
+            string.SetContinuousState([x0, 0.0, xdot0, speed])
+        return setup
+
+
+def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+    """Wire top drive, 2-DOF string and bit into a diagram."""
+    builder = DiagramBuilder()
+    top = builder.AddSystem(TopDrive(scenario.top_drive))
+    top.set_name("top_drive")
+    string = builder.AddSystem(AxialTorsionalString(scenario.string, label="bit_spin"))
+    string.set_name("string")
+    bit = builder.AddSystem(PdcBit(scenario.bit) if scenario.bit_kind == "pdc" else StribeckBit(scenario.bit))
+    bit.set_name("bit")
+    builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+    builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
+    builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
+    builder.Connect(string.GetOutputPort("bit_kinematics"), bit.GetInputPort("node_kinematics"))
+    builder.Connect(string.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
+    builder.Connect(bit.GetOutputPort("bit_wrench"), string.GetInputPort("bit_wrench"))
+    builder.Connect(bit.GetOutputPort("torque_capacity"), string.GetInputPort("torque_capacity"))
+    return AxialTorsionalModel(scenario, builder.Build(), top, string, bit)
+
+
+def max_step_for(scenario: AxialTorsionalScenario, speed_factor: float = 4.0) -> float:
+    """Step bound: the scenario's, and for a PDC bit at most a blade pitch at
+    ``speed_factor`` times the table speed (slip phases reach ~3x, thesis)."""
+    step = scenario.max_step
+    if scenario.bit_kind == "pdc":
+        step = min(step, scenario.bit.pitch / (speed_factor * abs(scenario.speed)))
+    return step
+
+
+def simulate_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
+                             log_period: float = 0.0, progress: bool | None = None,
+                             **simulate_options) -> SimulationResults:
+    """Build and run a 2-DOF scenario; returns :class:`diagrams.simulate.SimulationResults`."""
+    model = build_axial_torsional(scenario)
+    options = {"accuracy": scenario.accuracy, "max_step_size": max_step_for(scenario)}
+    options.update(simulate_options)
+    return simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
+                    log=model.log_ports(), log_period=log_period, progress=progress, **options)

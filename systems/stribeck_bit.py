@@ -1,0 +1,76 @@
+"""Bit on a sinusoidal formation with Stribeck bit-rock friction (lumped model, thesis §6.2).
+
+Thesis eqs. 47-53 and 93-100 (digest §2.2.2; Lumped_Drillstring_sub.m block E)::
+
+    StribeckBit
+      inputs:  node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot) of the bit node,
+               spin_mode (+1 forward slip, 0 stuck, -1 backward slip; from TorsionalStick)
+      outputs: bit_wrench (fx, fy, fz, mx, my, mz)  rock on bit, node-wrench layout
+               torque_capacity (forward, backward)   static torque the rock holds a stuck bit with
+               bit_loads (wob, tob, rop, depth_of_cut, surface, power)
+
+* WOB = K_c (x - S), S = S0 sin(b phi), on bottom (x > S); 0 off bottom (bit
+  bounce). Modes ``on_bottom`` / ``off_bottom`` switch by witness functions
+  on ``x - S`` (``LeavesBottomGuard``, ``LandsGuard``); WOB is continuous
+  there, the event locates the kink.
+* TOB = WOB a (mu(|phidot|) + sqrt(d_c / a)) opposing the slip direction,
+  with d_c = 2 pi ROP / |phidot| and ROP = max(0, C1 W0 sqrt(|phidot|) + C2)
+  for forward slip only (see :mod:`downhole_dynamics.bit_rock` for why this
+  is the model at zero and reverse rotation). Backward slip: TOB = -WOB a mu.
+* Stuck: no kinetic torque; capacity WOB a mu_static both ways (d_c = 0 at
+  rest): mu0 for the exact-sign friction, 0 for the thesis's smooth laws.
+* Lateral WOB from the bit tilt alpha: WOB tan(alpha) (cos phi, sin phi)
+  (eqs. 95-96), acting against the bit like the axial WOB.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from downhole_dynamics.bit_rock import StribeckBitParameters
+from systems._bit_base import OFF_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
+
+__all__ = ["StribeckBit"]
+
+
+class StribeckBit(BitSystem):
+    LOAD_FIELDS = ("wob", "tob", "rop", "depth_of_cut", "surface", "power")
+
+    def __init__(self, params: StribeckBitParameters = StribeckBitParameters(), label: str = "bit"):
+        if not isinstance(params, StribeckBitParameters):
+            raise TypeError("params must be a StribeckBitParameters")
+        super().__init__(label)
+        self.params = params
+        self._tan_tilt = math.tan(params.tilt)
+        self._static_mu = params.friction.static_coefficient
+
+    def penetration(self, context) -> float:
+        """x - S(phi): how far the bit is pressed into the formation surface (m)."""
+        kin = self.kinematics_port.Eval(context)
+        return kin[X] - self.params.surface(kin[PHI])
+
+    def evaluate(self, context) -> np.ndarray:
+        p = self.params
+        kin, direction = self.inputs(context)
+        phi, speed = kin[PHI], kin[PHIDOT]
+        surface = p.surface(phi)
+        out = np.zeros(8 + len(self.LOAD_FIELDS))
+        out[8 + 4] = surface
+        if self.contact_mode(context) == OFF_BOTTOM:
+            return out
+        wob = p.formation_stiffness * (kin[X] - surface)
+        rop = depth = 0.0
+        if direction > 0:
+            rop = float(p.rop(speed))
+            depth = float(p.depth_of_cut(speed))
+            tob = wob * p.radius * (p.friction.coefficient(speed) + math.sqrt(depth / p.radius))
+        elif direction < 0:
+            tob = -wob * p.radius * p.friction.coefficient(-speed)
+        else:
+            tob = 0.0                  # stuck: the host applies the reaction torque
+        out[0:6] = wrench_from(wob, tob, self._tan_tilt, phi)
+        out[6] = out[7] = max(wob, 0.0) * p.radius * self._static_mu
+        out[8:] = (wob, tob, rop, depth, surface, wob * kin[XDOT] + tob * speed)
+        return out
