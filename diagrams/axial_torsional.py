@@ -18,7 +18,8 @@ Usage::
 Logged signals (``label.column``): ``table.angle/speed``, ``drive.torque``,
 ``bit_state.x/phi/xdot/phidot``, ``bit_torque.torque`` (rock torque on the
 bit, the reaction while stuck), ``spin_mode.direction``, ``bit.*`` (the bit's
-``bit_loads``), ``energy.kinetic/dissipation_rate``, ``pipe.spring``.
+``bit_loads``), ``energy.kinetic/dissipation_rate`` (string),
+``pipe.spring/table_kinetic/dissipation_rate``, ``motor.torque/power``.
 Modes: ``bit_spin`` (slip_forward / stuck / slip_backward) and ``bit``
 (on_bottom / off_bottom).
 """
@@ -42,6 +43,7 @@ from systems.stribeck_bit import StribeckBit
 from systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
+           "add_axial_torsional",
            "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
@@ -242,6 +244,7 @@ class AxialTorsionalModel:
             "table": self.top_drive.GetOutputPort("rotary_table"),
             "drive": self.top_drive.GetOutputPort("drive_torque"),
             "pipe": self.top_drive.GetOutputPort("energy"),
+            "motor": self.top_drive.GetOutputPort("motor"),
             "bit_state": self.string.GetOutputPort("state"),
             "bit_torque": self.string.GetOutputPort("bit_torque"),
             "spin_mode": self.string.GetOutputPort("spin_mode"),
@@ -296,9 +299,9 @@ class AxialTorsionalModel:
         return setup
 
 
-def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
-    """Wire top drive, 2-DOF string and bit into a diagram."""
-    builder = DiagramBuilder()
+def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+    """Add top drive, 2-DOF string and bit to ``builder`` and wire them (``diagram`` is None
+    until the caller builds; use this to attach more systems to the same diagram)."""
     top = builder.AddSystem(TopDrive(scenario.top_drive))
     top.set_name("top_drive")
     string = builder.AddSystem(AxialTorsionalString(scenario.string, label="bit_spin"))
@@ -312,7 +315,15 @@ def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalMod
     builder.Connect(string.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
     builder.Connect(bit.GetOutputPort("bit_wrench"), string.GetInputPort("bit_wrench"))
     builder.Connect(bit.GetOutputPort("torque_capacity"), string.GetInputPort("torque_capacity"))
-    return AxialTorsionalModel(scenario, builder.Build(), top, string, bit)
+    return AxialTorsionalModel(scenario, None, top, string, bit)
+
+
+def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+    """Wire top drive, 2-DOF string and bit into a diagram."""
+    builder = DiagramBuilder()
+    model = add_axial_torsional(builder, scenario)
+    model.diagram = builder.Build()
+    return model
 
 
 def max_step_for(scenario: AxialTorsionalScenario, speed_factor: float = 4.0) -> float:

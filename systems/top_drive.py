@@ -16,7 +16,8 @@ speed difference to the table instead (material damping of the pipe).
                drive_torque (torque)           pipe spring + damper torque on the string top
                hook_load (force)               W0, down-hole positive, on the string top
                motor (torque, power)           motor torque on the table and its power
-               energy (spring, table_kinetic)  pipe spring energy, table kinetic energy
+               energy (spring, table_kinetic, dissipation_rate)  pipe spring energy, table
+                                               kinetic energy, power the pipe damper dissipates
 
 Controllers (``controller``):
 
@@ -114,7 +115,7 @@ class TopDrive(LeafSystem):
         "drive_torque": ("torque",),
         "hook_load": ("force",),
         "motor": ("torque", "power"),
-        "energy": ("spring", "table_kinetic"),
+        "energy": ("spring", "table_kinetic", "dissipation_rate"),
     }
 
     def __init__(self, params: TopDriveParameters = TopDriveParameters()):
@@ -134,7 +135,7 @@ class TopDrive(LeafSystem):
         self.DeclareVectorOutputPort("hook_load", 1, lambda c, o: o.SetFromVector([self.params.hook_load]),
                                      prerequisites_of_calc={self.nothing_ticket()})
         self.DeclareVectorOutputPort("motor", 2, self._calc_motor, prerequisites_of_calc=with_input)
-        self.DeclareVectorOutputPort("energy", 2, self._calc_energy, prerequisites_of_calc=with_input)
+        self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc=with_input)
 
     def set_table(self, context, angle: float, speed: float | None = None, integral: float = 0.0) -> None:
         """Initial table angle (rad), speed (rad/s, default the set speed) and PI integral."""
@@ -192,6 +193,9 @@ class TopDrive(LeafSystem):
 
     def _calc_energy(self, context, output):
         windup, _, _ = self._pipe(context)
-        speed = context.get_continuous_state_vector()[1]
+        speed = context.get_continuous_state_vector().value()[1]
+        top_speed = self.string_top_port.Eval(context)[1]
+        slip = speed - top_speed if self._relative else top_speed
         kinetic = 0.5 * self.params.table_inertia * speed ** 2 if self._controlled else 0.0
-        output.SetFromVector([0.5 * self.params.pipe_stiffness * windup ** 2, kinetic])
+        output.SetFromVector([0.5 * self.params.pipe_stiffness * windup ** 2, kinetic,
+                              self.params.pipe_damping * slip ** 2])
