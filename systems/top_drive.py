@@ -26,12 +26,11 @@ Controllers (``controller``):
   ``T_m = kp (omega - w_t) + ki int (omega - w_t)``, against the pipe torque,
   with an optional motor torque limit (integration stops while saturated).
 * ``soft_torque``: the same PI loop tuned as an impedance-matched (soft
-  torque / soft speed style) drive: ``kp = Z``, the pipe's torsional
-  impedance, so the drive absorbs torsional waves instead of reflecting
-  them, and ``ki = J_t omega_s^2``, which cancels the table inertia at the
-  stick-slip frequency omega_s. For a lumped string, :func:`soft_torque_tuning`
-  gives ``Z = sqrt(k J)`` and ``omega_s = sqrt(k / J)`` of the spring-inertia
-  pendulum.
+  torque / soft speed style) drive: ``kp = Z``, a damping rate matched to
+  the pipe, so the drive absorbs torsional oscillation instead of
+  reflecting it, and ``ki = J_t omega_s^2``, which cancels the table inertia
+  at the stick-slip frequency omega_s. :func:`soft_torque_tuning` computes
+  both for a lumped string.
 
 State: (table angle, table speed, speed-error integral); for ``constant_speed``
 the speed stays omega and the integral 0.
@@ -49,7 +48,7 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_nonnegative,
                                           check_positive)
 
-__all__ = ["TopDrive", "TopDriveParameters", "soft_torque_tuning", "CONTROLLERS"]
+__all__ = ["TopDrive", "TopDriveParameters", "soft_torque_tuning", "torsional_damping_ratio", "CONTROLLERS"]
 
 CONTROLLERS = ("constant_speed", "pi", "soft_torque")
 
@@ -101,12 +100,53 @@ class TopDriveParameters:
         return self.proportional_gain, self.integral_gain
 
 
-def soft_torque_tuning(pipe_stiffness: float, string_inertia: float) -> dict:
-    """Soft-torque settings for a lumped string: impedance sqrt(k J), frequency sqrt(k / J)."""
+def _closed_loop(pipe_stiffness, string_inertia, table_inertia, string_damping, kp, ki):
+    """Linear PI-table + pipe spring + string inertia; state (phi_t, w_t, e, phi, phidot)."""
+    k, J, J_t = pipe_stiffness, string_inertia, table_inertia
+    return np.array([[0, 1, 0, 0, 0], [-k / J_t, -kp / J_t, ki / J_t, k / J_t, 0], [0, -1, 0, 0, 0],
+                     [0, 0, 0, 0, 1], [k / J, 0, 0, -k / J, -string_damping / J]])
+
+
+def torsional_damping_ratio(pipe_stiffness, string_inertia, table_inertia, kp, ki, string_damping=0.0):
+    """Smallest damping ratio of the oscillating modes of the PI-controlled lumped string."""
+    eigenvalues = np.linalg.eigvals(_closed_loop(pipe_stiffness, string_inertia, table_inertia,
+                                                 string_damping, kp, ki))
+    moving = eigenvalues[np.abs(eigenvalues) > 1e-9 * math.sqrt(pipe_stiffness / string_inertia)]
+    return float(np.min(-moving.real / np.abs(moving)))
+
+
+def soft_torque_tuning(pipe_stiffness: float, string_inertia: float, table_inertia: float,
+                       string_damping: float = 0.0) -> dict:
+    """Soft-torque settings for a lumped string (spring k, inertia J) on a table of inertia J_t.
+
+    The I gain follows the soft-torque rule: ``ki = J_t omega_s^2`` with the
+    string's torsional frequency ``omega_s = sqrt(k / J)``, so the table's
+    inertia cancels there and the drive acts as a damper of rate kp. On a
+    continuous pipe kp is the pipe's characteristic impedance; on a lumped
+    string the table's impedance ``J_t s + kp + ki / s`` is only real on the
+    imaginary axis, so kp is chosen to maximize the damping ratio of the
+    closed loop (a 1-D search of its eigenvalues; the optimum lies a few
+    times above ``sqrt(k J)`` for a heavy table)."""
     check_positive("pipe_stiffness", pipe_stiffness, "N m/rad")
     check_positive("string_inertia", string_inertia, "kg m^2")
-    return {"soft_torque_impedance": math.sqrt(pipe_stiffness * string_inertia),
-            "soft_torque_frequency": math.sqrt(pipe_stiffness / string_inertia)}
+    check_positive("table_inertia", table_inertia, "kg m^2")
+    check_nonnegative("string_damping", string_damping, "N m s/rad")
+    frequency = math.sqrt(pipe_stiffness / string_inertia)
+    ki = table_inertia * frequency ** 2
+    impedance = math.sqrt(pipe_stiffness * string_inertia)
+    candidates = impedance * np.geomspace(0.1, 100.0, 121)
+    ratios = [torsional_damping_ratio(pipe_stiffness, string_inertia, table_inertia, kp, ki, string_damping)
+              for kp in candidates]
+    best = int(np.argmax(ratios))
+    low, high = candidates[max(best - 1, 0)], candidates[min(best + 1, len(candidates) - 1)]
+    for _ in range(40):      # golden-section refinement between the neighbours of the best
+        a, b = high - 0.618 * (high - low), low + 0.618 * (high - low)
+        if (torsional_damping_ratio(pipe_stiffness, string_inertia, table_inertia, a, ki, string_damping) >
+                torsional_damping_ratio(pipe_stiffness, string_inertia, table_inertia, b, ki, string_damping)):
+            high = b
+        else:
+            low = a
+    return {"soft_torque_impedance": 0.5 * (low + high), "soft_torque_frequency": frequency}
 
 
 class TopDrive(LeafSystem):
