@@ -1,0 +1,155 @@
+"""Benchmark: a 60 s stick-slip run of the 2-DOF PDC model, and the map's process scaling.
+
+* ``ours``: the Drake diagram (TopDrive + AxialTorsionalString + PdcBit with
+  its bottom-hole profile and exact stick/bounce events), RK3 with error
+  control at the scenario's accuracy, from steady drilling at 0.8 x speed.
+* ``ours_thesis_friction``: the same with the thesis's tanh friction law
+  (smooth through zero speed), the law the baseline uses.
+* ``baseline_scipy``: a plain port of the thesis code's scheme
+  (FEM_Drillstring.m, digest §3.6.3-3.6.4): ``solve_ivp(RK45, rtol 1e-3,
+  atol 1e-4)`` restarted on every 2.5 ms output interval; the delay found by
+  a backward linear search of the stored output grid for phi(t) - 2 pi / n,
+  with the thesis's midpoint value of x in the bracketing interval and the
+  current angle written into the history from inside the RHS; tanh friction,
+  forces zero whenever d <= 0. Same string, top drive and bit parameters.
+* ``map_scaling``: wall time of a 4-cell map on 1 and on 2 worker processes.
+
+Run: ``python bench/run.py --only stick_slip``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from analysis.drilling_metrics import drilling_metrics, stick_slip_severity  # noqa: E402
+from analysis.stick_slip_map import stick_slip_map  # noqa: E402
+from diagrams.axial_torsional import build_axial_torsional, load_scenario, simulate_axial_torsional  # noqa: E402
+from downhole_dynamics.bit_rock import StribeckFriction  # noqa: E402
+
+T_FINAL = float(os.environ.get("BENCH_STICK_SLIP_T", 60.0))
+RPM, WOB = 60.0, 60e3
+
+
+def scenario(regularization="sign"):
+    s = load_scenario(bit="pdc", study=True).at(rpm=RPM, wob=WOB)
+    friction = dataclasses.replace(s.bit.friction, regularization=regularization)
+    return s.replace(bit=dataclasses.replace(s.bit, friction=friction))
+
+
+def run_ours(s) -> dict:
+    res = simulate_axial_torsional(s, T_FINAL, progress=False, log_period=2.5e-3)
+    metrics = drilling_metrics(res, s.bit.radius, t_start=T_FINAL / 2)
+    stats = res.stats
+    return {"wall_time_s": stats["wall_time_s"], "derivative_evaluations": stats["derivative_evaluations"],
+            "steps": stats["steps"], "events": stats["events"], "accuracy": s.accuracy,
+            "ssi": metrics.ssi, "stick_fraction": metrics.stick_fraction,
+            "bounce_fraction": metrics.bounce_fraction, "rop_m_per_h": metrics.rop_m_per_h}
+
+
+def run_thesis_port(s) -> dict:
+    """The thesis scheme, written plainly (see module docstring)."""
+    from scipy.integrate import solve_ivp
+    bit, string, top = s.bit, s.string, s.top_drive
+    n, a = bit.blades, bit.radius
+    omega, k, c_g = top.speed, top.pipe_stiffness, top.pipe_damping
+    M, J, c_a, c_m, W0 = string.axial_mass, string.spin_inertia, string.axial_damping, string.spin_damping, top.hook_load
+    friction = StribeckFriction(**{**dataclasses.asdict(bit.friction), "regularization": "tanh"})
+    model = build_axial_torsional(s)
+    steady = model.steady_state()
+    dt = 2.5e-3
+    steps = int(round(T_FINAL / dt))
+    t_grid = np.arange(steps + 1) * dt
+    x_hist = np.zeros(steps + 2)
+    phi_hist = np.zeros(steps + 2)
+    v0 = steady["rop"]
+    calls = [0]
+    loc = [0]
+
+    def delayed_position(phi_now):
+        """Thesis: search the stored grid backwards for phi(t) - 2 pi / n."""
+        target = phi_now - 2 * math.pi / n
+        if target < 0:                  # before t = 0: the steady past the Drake run starts from
+            return v0 * target / omega
+        i = loc[0]
+        phi_hist[i + 1] = phi_now      # the thesis writes the current angle from the RHS
+        xtni = rhs.last_xtni
+        for jj in range(i, 0, -1):
+            if target == phi_hist[jj]:
+                xtni = x_hist[jj]
+                break
+            if target == phi_hist[jj - 1]:
+                xtni = x_hist[jj - 1]
+                break
+            if phi_hist[jj - 1] < target < phi_hist[jj]:
+                xtni = 0.5 * (x_hist[jj] + x_hist[jj - 1])     # midpoint, as the thesis
+                break
+        rhs.last_xtni = xtni           # stale value kept if no bracket is found (thesis)
+        return xtni
+
+    def rhs(t, y):
+        calls[0] += 1
+        x, phi, xdot, phidot = y
+        xtni = delayed_position(phi)
+        d = n * (x - xtni)
+        if d <= 0 or (x < 0 and xtni < 0):
+            wob = tob = 0.0
+        else:
+            wob = bit.cutting_force_per_depth * d + bit.wear_flat_force
+            tob = bit.cutting_torque_per_depth * d + bit.wear_flat_torque_per_mu * friction.coefficient(phidot)
+        drive = k * (omega * t + steady["windup"] - phi) - c_g * phidot
+        return [xdot, phidot, (W0 - wob - c_a * xdot) / M, (drive - tob - c_m * phidot) / J]
+    rhs.last_xtni = 0.0
+
+    y = np.array([0.0, 0.0, v0, s.speed_ratio * omega])
+    speeds = np.empty(steps + 1)
+    speeds[0] = y[3]
+    start = time.perf_counter()
+    for i in range(steps):
+        loc[0] = i
+        sol = solve_ivp(rhs, (t_grid[i], t_grid[i + 1]), y, method="RK45", rtol=1e-3, atol=1e-4)
+        y = sol.y[:, -1]
+        x_hist[i + 1], phi_hist[i + 1] = y[0], y[1]
+        speeds[i + 1] = y[3]
+    wall = time.perf_counter() - start
+    half = t_grid >= T_FINAL / 2
+    return {"wall_time_s": wall, "derivative_evaluations": calls[0], "intervals": steps,
+            "ssi": stick_slip_severity(t_grid[half], speeds[half])}
+
+
+def map_scaling() -> dict:
+    cells = dict(bit="stribeck", rpms=[30.0, 140.0], wobs=[5e3, 50e3], t_final=4.0, progress=False)
+    out = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        stick_slip_map(workers=workers, **cells)
+        out[f"workers_{workers}_wall_s"] = time.perf_counter() - start
+    out["speedup"] = out["workers_1_wall_s"] / out["workers_2_wall_s"]
+    out["cells"] = 4
+    out["cpu_count"] = os.cpu_count()
+    return out
+
+
+def run() -> dict:
+    ours = run_ours(scenario("sign"))
+    ours_tanh = run_ours(scenario("tanh"))
+    baseline = run_thesis_port(scenario("tanh"))
+    return {
+        "case": f"2-DOF PDC, {RPM:g} rpm, W0 = {WOB:g} N, stick-slip study damping, {T_FINAL:g} s",
+        "ours": ours, "ours_thesis_friction": ours_tanh, "baseline_scipy": baseline,
+        "speedup_vs_baseline": baseline["wall_time_s"] / ours_tanh["wall_time_s"],
+        "map_scaling": map_scaling(),
+    }
+
+
+if __name__ == "__main__":
+    import json
+    print(json.dumps(run(), indent=2, default=float))
