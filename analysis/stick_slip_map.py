@@ -22,6 +22,7 @@ from __future__ import annotations
 import concurrent.futures
 import csv
 import math
+import multiprocessing
 import os
 import sys
 from pathlib import Path
@@ -69,9 +70,12 @@ def stick_slip_map(bit: str, rpms, wobs, t_final: float, *, transient: float = 0
     from tqdm.auto import tqdm
     rows = []
     bar = tqdm(total=len(cells), unit="cell", disable=None if progress is None else not progress)
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers)
+    # spawn, not fork: pydrake runs threads, and forking a threaded process can deadlock
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers,
+                                                  mp_context=multiprocessing.get_context("spawn"))
+    from analysis.stick_slip_map import map_cell as cell   # importable by name in the workers
     try:
-        futures = [pool.submit(map_cell, bit, rpm, wob, t_final, transient, scenario_path, study)
+        futures = [pool.submit(cell, bit, rpm, wob, t_final, transient, scenario_path, study)
                    for rpm, wob in cells]
         for future in concurrent.futures.as_completed(futures):
             rows.append(future.result())
