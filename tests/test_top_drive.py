@@ -156,3 +156,35 @@ def test_rotary_table_output_has_no_feedthrough():
 def test_bad_top_drive_parameters_are_refused(changes, match):
     with pytest.raises(ParameterError, match=match):
         TopDriveParameters(**changes)
+
+
+def test_rotary_table_drives_the_fe_bha():
+    """TopDrive plugs into the FE BHA: the BHA reads rotary_table and applies the drill-pipe
+    spring kT (theta_table - phi_top) itself; TopDrive's string_top takes (phi, phidot)
+    of the BHA's top node (a 2 x 8 selector on kinematics_node1)."""
+    from pydrake.systems.primitives import MatrixGain
+
+    from downhole_dynamics import fem
+    from downhole_dynamics.bha import thesis_bha
+    from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
+    from systems.timoshenko_bha import TimoshenkoBHA
+
+    bha = thesis_bha()
+    builder = DiagramBuilder()
+    structure = builder.AddSystem(TimoshenkoBHA(fem.assemble(bha)))
+    top = builder.AddSystem(TopDrive(TopDriveParameters(speed=4 * math.pi,
+                                                        pipe_stiffness=bha.drill_pipe.torsional_stiffness)))
+    select = np.zeros((2, 8))
+    select[0, NODE_KINEMATICS_FIELDS.index("phi")] = select[1, NODE_KINEMATICS_FIELDS.index("phidot")] = 1.0
+    top_node = builder.AddSystem(MatrixGain(select))
+    builder.Connect(top.GetOutputPort("rotary_table"), structure.GetInputPort("rotary_table"))
+    builder.Connect(structure.GetOutputPort("kinematics_node1"), top_node.get_input_port(0))
+    builder.Connect(top_node.get_output_port(0), top.GetInputPort("string_top"))
+    diagram = builder.Build()
+    res = simulate(diagram, 0.5, accuracy=1e-6, max_step_size=1e-2, log_period=1e-2,
+                   log={"table": top.GetOutputPort("rotary_table"), "top": top_node.get_output_port(0),
+                        "fe_drive": structure.GetOutputPort("drive_torque")})
+    windup = res["table.angle"] - res["top"][:, 0]
+    assert windup[-1] > 1.0          # the table turned 2 pi rad while the heavy BHA lagged
+    # the FE BHA's own pipe torque is the spring on the table angle TopDrive supplies
+    np.testing.assert_allclose(res["fe_drive.torque"], bha.drill_pipe.torsional_stiffness * windup, rtol=1e-9)
