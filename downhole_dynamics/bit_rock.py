@@ -392,13 +392,14 @@ class BottomHoleProfile:
         m0, m1 = w0 * duration / sweep, w1 * duration / sweep   # end slopes, in units of the mean
         if m0 < 0.0 or m1 < 0.0 or m0 * m0 + m1 * m1 > 9.0:
             return linear
-        a0, b0 = phi0, w0 * duration
-        a1, b1 = phi1, w1 * duration
-        for _ in range(4):
-            s2, s3 = s * s, s * s * s
-            value = (2 * s3 - 3 * s2 + 1) * a0 + (s3 - 2 * s2 + s) * b0 + (3 * s2 - 2 * s3) * a1 + (s3 - s2) * b1
-            slope = (6 * s2 - 6 * s) * (a0 - a1) + (3 * s2 - 4 * s + 1) * b0 + (3 * s2 - 2 * s) * b1
-            s = np.clip(s - (value - angles) / np.where(slope > 0, slope, 1.0), 0.0, 1.0)
-        s2, s3 = s * s, s * s * s
-        return ((2 * s3 - 3 * s2 + 1) * x0 + (s3 - 2 * s2 + s) * v0 * duration
-                + (3 * s2 - 2 * s3) * x1 + (s3 - s2) * v1 * duration)
+        # Hermite angle and position as cubics in s (Horner form); angle = phi0 + sweep * p(s)
+        # with p(s) = m0 s + (3 - 2 m0 - m1) s^2 + (m0 + m1 - 2) s^3, p(0) = 0, p(1) = 1
+        b1, b2, b3 = m0, 3.0 - 2.0 * m0 - m1, m0 + m1 - 2.0
+        target = s
+        for _ in range(3):
+            value = ((b3 * s + b2) * s + b1) * s - target
+            slope = (3.0 * b3 * s + 2.0 * b2) * s + b1
+            s = np.clip(s - value / np.where(slope > 0.0, slope, 1.0), 0.0, 1.0)
+        dx, g0, g1 = x1 - x0, v0 * duration, v1 * duration
+        c2, c3 = 3.0 * dx - 2.0 * g0 - g1, g0 + g1 - 2.0 * dx
+        return x0 + ((c3 * s + c2) * s + g0) * s

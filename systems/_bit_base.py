@@ -1,11 +1,12 @@
 """Plumbing shared by the bit systems (PdcBit, StribeckBit).
 
 Ports, the on-bottom / off-bottom contact mode with its two witness
-functions, and one cache entry: a subclass computes every output of the bit
-once per context in :meth:`BitSystem.evaluate` (wrench, torque capacity,
-diagnostics) and the three output ports read slices of it, so a derivative
-evaluation that needs the wrench and a witness that needs the penetration
-do not recompute the bit-rock laws.
+functions, and one cache entry: a subclass computes the wrench and the
+diagnostics of the bit once per context in :meth:`BitSystem.evaluate` and
+the output ports read slices of it, so a derivative evaluation that needs
+the wrench and a witness that needs the penetration do not recompute the
+bit-rock laws. The static torque capacity (:meth:`BitSystem.capacity`) is
+its own output: only a stuck bit or a slip-stop decision reads it.
 """
 
 from __future__ import annotations
@@ -20,13 +21,14 @@ from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FI
 OFF_BOTTOM, ON_BOTTOM = 0, 1
 CONTACT_NAMES = {OFF_BOTTOM: "off_bottom", ON_BOTTOM: "on_bottom"}
 PHI, PHIDOT, X, XDOT = (NODE_KINEMATICS_FIELDS.index(f) for f in ("phi", "phidot", "x", "xdot"))
-WRENCH, CAPACITY = slice(0, 6), slice(6, 8)
+WRENCH = slice(0, 6)
 
 
 class BitSystem(LeafSystem):
     """Base of the bit systems. Subclasses set ``LOAD_FIELDS`` and implement
-    :meth:`evaluate` (filling ``[wrench(6), capacity(2), loads...]``) and
-    :meth:`penetration` (> 0 on bottom; its zero is the contact event)."""
+    :meth:`evaluate` (``[wrench(6), loads...]``), :meth:`capacity` ((forward,
+    backward) static torque) and :meth:`penetration` (> 0 on bottom; its zero
+    is the contact event)."""
 
     LOAD_FIELDS: tuple = ()
 
@@ -38,7 +40,7 @@ class BitSystem(LeafSystem):
         self.kinematics_port = self.DeclareVectorInputPort("node_kinematics", 8)
         self.spin_mode_port = self.DeclareVectorInputPort("spin_mode", 1)
         self.contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
-        size = 8 + len(self.LOAD_FIELDS)
+        size = 6 + len(self.LOAD_FIELDS)
         needs = {self.kinematics_port.ticket(), self.spin_mode_port.ticket(),
                  self.abstract_state_ticket(self.contact_index), self.xd_ticket()}
         self._results = self.DeclareCacheEntry(
@@ -46,12 +48,11 @@ class BitSystem(LeafSystem):
                                             calc=lambda c, v: v.set_value(self.evaluate(c))),
             prerequisites_of_calc=needs)
         cached = {self._results.ticket()}
-        loads = slice(8, size)
+        loads = slice(6, size)
         self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self.results(c)[WRENCH]),
                                      prerequisites_of_calc=cached)
-        self.DeclareVectorOutputPort("torque_capacity", 2,
-                                     lambda c, o: o.SetFromVector(self.results(c)[CAPACITY]),
-                                     prerequisites_of_calc=cached)
+        self.DeclareVectorOutputPort("torque_capacity", 2, lambda c, o: o.SetFromVector(self.capacity(c)),
+                                     prerequisites_of_calc=needs)
         self.DeclareVectorOutputPort("bit_loads", len(self.LOAD_FIELDS),
                                      lambda c, o: o.SetFromVector(self.results(c)[loads]),
                                      prerequisites_of_calc=cached)
@@ -68,16 +69,19 @@ class BitSystem(LeafSystem):
     def evaluate(self, context) -> np.ndarray:
         raise NotImplementedError
 
+    def capacity(self, context) -> tuple[float, float]:
+        raise NotImplementedError
+
     def penetration(self, context) -> float:
         raise NotImplementedError
 
     # -- shared
     def results(self, context) -> np.ndarray:
-        """``[wrench(6), capacity(2), loads...]`` for this context (cached)."""
+        """``[wrench(6), loads...]`` for this context (cached)."""
         return self._results.Eval(context)
 
     def loads(self, context) -> np.ndarray:
-        return self.results(context)[8:]
+        return self.results(context)[6:]
 
     def inputs(self, context):
         """(node kinematics, spin direction +1/0/-1)."""

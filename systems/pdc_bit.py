@@ -53,7 +53,7 @@ from systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSy
 
 __all__ = ["PdcBit", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
 
-_DEPTH = 8 + 6    # index of depth_of_cut in the cached results
+_DEPTH = 6 + 6    # index of depth_of_cut in the cached results
 
 
 class ProfileStepError(RuntimeError):
@@ -101,10 +101,9 @@ class PdcBit(BitSystem):
 
     def evaluate(self, context) -> np.ndarray:
         kin, direction = self.inputs(context)
-        data = self.profile_data(context)
         phi, speed, x = kin[PHI], kin[PHIDOT], kin[X]
-        d = self.profile.depth_of_cut(data, phi, x, "behind" if direction < 0 else "ahead")
-        out = np.zeros(8 + len(self.LOAD_FIELDS))
+        d = self.profile.depth_of_cut(self.profile_data(context), phi, x, "behind" if direction < 0 else "ahead")
+        out = np.zeros(6 + len(self.LOAD_FIELDS))
         out[_DEPTH] = d
         if self.contact_mode(context) == OFF_BOTTOM:
             return out
@@ -116,13 +115,21 @@ class PdcBit(BitSystem):
             t_f = direction * self._flat_torque * self._friction(direction * speed)
         wob, tob = w_c + w_f, t_c + t_f
         out[0:6] = wrench_from(wob, tob, self._tan_tilt, phi)
-        ahead = d if direction >= 0 else self.profile.depth_of_cut(data, phi, x, "ahead")
-        behind = d if direction < 0 else self.profile.depth_of_cut(data, phi, x, "behind")
-        out[6] = self._cut_torque * max(ahead, 0.0) + self._static_friction
-        out[7] = self._cut_torque * max(behind, 0.0) + self._static_friction
         rop = d * speed / (2.0 * math.pi) if direction > 0 else 0.0
-        out[8:] = (wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * kin[XDOT] + tob * speed)
+        out[6:] = (wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * kin[XDOT] + tob * speed)
         return out
+
+    def capacity(self, context) -> tuple[float, float]:
+        """Static torque the rock holds a stuck bit with: forward T_c(d ahead) + T_f(mu_s),
+        backward T_c(d behind) + T_f(mu_s); zero off bottom."""
+        if self.contact_mode(context) == OFF_BOTTOM:
+            return 0.0, 0.0
+        kin, _ = self.inputs(context)
+        data = self.profile_data(context)
+        ahead = self.profile.depth_of_cut(data, kin[PHI], kin[X], "ahead")
+        behind = self.profile.depth_of_cut(data, kin[PHI], kin[X], "behind")
+        return (self._cut_torque * max(ahead, 0.0) + self._static_friction,
+                self._cut_torque * max(behind, 0.0) + self._static_friction)
 
     # ------------------------------------------------------------ events
     def _start_record(self, context, state):

@@ -56,8 +56,8 @@ class StribeckBit(BitSystem):
         kin, direction = self.inputs(context)
         phi, speed = kin[PHI], kin[PHIDOT]
         surface = p.surface(phi)
-        out = np.zeros(8 + len(self.LOAD_FIELDS))
-        out[8 + 4] = surface
+        out = np.zeros(6 + len(self.LOAD_FIELDS))
+        out[6 + 4] = surface
         if self.contact_mode(context) == OFF_BOTTOM:
             return out
         wob = p.formation_stiffness * (kin[X] - surface)
@@ -71,6 +71,12 @@ class StribeckBit(BitSystem):
         else:
             tob = 0.0                  # stuck: the host applies the reaction torque
         out[0:6] = wrench_from(wob, tob, self._tan_tilt, phi)
-        out[6] = out[7] = max(wob, 0.0) * p.radius * self._static_mu
-        out[8:] = (wob, tob, rop, depth, surface, wob * kin[XDOT] + tob * speed)
+        out[6:] = (wob, tob, rop, depth, surface, wob * kin[XDOT] + tob * speed)
         return out
+
+    def capacity(self, context) -> tuple[float, float]:
+        """WOB a mu_static both ways (d_c = 0 at rest); zero off bottom."""
+        if self.contact_mode(context) == OFF_BOTTOM:
+            return 0.0, 0.0
+        hold = max(self.loads(context)[0], 0.0) * self.params.radius * self._static_mu
+        return hold, hold
