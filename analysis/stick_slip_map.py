@@ -12,7 +12,7 @@ stops cleanly. Writes ``DIR/map.csv``
 (``rpm,wob_n,ssi,stick_fraction,bounce_fraction,rop_m_per_h,mse_pa``) and
 ``DIR/map.png``.
 
-By default the scenario's ``[stick_slip_study]`` mud damping is used: with
+By default the scenario's ``[stick_slip_study]`` mud and axial damping are used: with
 the thesis's 14e3 N m s/rad the 2-DOF string is overdamped and cannot
 stick-slip at all (``--thesis-damping`` keeps it).
 """

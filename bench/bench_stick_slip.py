@@ -36,7 +36,7 @@ from diagrams.axial_torsional import build_axial_torsional, load_scenario, simul
 from downhole_dynamics.bit_rock import StribeckFriction  # noqa: E402
 
 T_FINAL = float(os.environ.get("BENCH_STICK_SLIP_T", 60.0))
-RPM, WOB = 60.0, 60e3
+RPM, WOB = 40.0, 100e3
 
 
 def scenario(regularization="sign"):

@@ -190,7 +190,7 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
     """Read a 2-DOF scenario file (default: the thesis values).
 
     ``bit`` overrides the file's ``bit``. ``study = True`` applies the file's
-    ``[stick_slip_study]`` mud damping (see the scenario file for why)."""
+    ``[stick_slip_study]`` mud and axial damping (see the scenario file for why)."""
     path = Path(path) if path is not None else DEFAULT_SCENARIO
     with open(path, "rb") as handle:
         data = tomllib.load(handle)
@@ -210,8 +210,10 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
     _reject_unknown(section, kind)
     study_table = dict(data.pop("stick_slip_study", {}))
     if study:
-        damping = units.to_si(study_table, f"{kind}_spin_damping", "torsional_damping", where="stick_slip_study")
-        string = dataclasses.replace(string, spin_damping=damping)
+        spin = units.to_si(study_table, f"{kind}_spin_damping", "torsional_damping", where="stick_slip_study")
+        axial = units.to_si(study_table, f"{kind}_axial_damping", "damping", required=False,
+                            default=string.axial_damping, where="stick_slip_study")
+        string = dataclasses.replace(string, spin_damping=spin, axial_damping=axial)
     initial = dict(data.pop("initial", {}))
     simulation = dict(data.pop("simulation", {}))
     scenario = AxialTorsionalScenario(

@@ -94,7 +94,7 @@ class WorkMeter(LeafSystem):
 def test_energy_balance_closes_through_stick_slip_and_bounce():
     """Work in (motor, hook load) = change of stored energy (bit kinetic + pipe spring; the
     table is kinematic) + damper losses + work on the rock, through sticks and bounces."""
-    s = load_scenario(bit="pdc", study=True).at(rpm=60, wob=60e3)
+    s = load_scenario(bit="pdc", study=True).at(rpm=30, wob=120e3)    # first stick at 2.32 s
     builder = DiagramBuilder()
     model = add_axial_torsional(builder, s)
     meter = builder.AddSystem(WorkMeter(s.applied_load))
@@ -106,11 +106,11 @@ def test_energy_balance_closes_through_stick_slip_and_bounce():
         builder.Connect(port, meter.GetInputPort(name))
     diagram = builder.Build()
     setup = model.initial_conditions()
-    res = simulate(diagram, 2.5, set_initial_conditions=setup, accuracy=1e-8,
+    res = simulate(diagram, 2.6, set_initial_conditions=setup, accuracy=1e-8,
                    max_step_size=2e-3, log={**model.log_ports(), "meter": meter.get_output_port(0)},
                    log_period=1e-3)
-    modes = {e.to_mode for e in res.events}
-    assert {"stuck", "off_bottom"} <= modes
+    modes = {(e.from_mode, e.to_mode) for e in res.events}
+    assert {("slip_forward", "stuck"), ("stuck", "slip_forward"), ("on_bottom", "off_bottom")} <= modes
     stored = res["energy.kinetic"] + res["pipe.spring"]
     work = res["meter"][:, 0] / WorkMeter.SCALE
     gross = np.max(np.abs(work)) + np.max(stored)
