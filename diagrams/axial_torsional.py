@@ -106,83 +106,44 @@ def _reject_unknown(table: dict, where: str) -> None:
         raise ParameterError(f"{where}: unknown key(s) {', '.join(sorted(table))}")
 
 
-def _friction(table: dict, where: str) -> StribeckFriction:
+def _read(table: dict, where: str, required: dict, optional: dict | None = None, plain: tuple = ()) -> dict:
+    """Quantities of a scenario section in SI: ``required``/``optional`` map field name to
+    dimension (units.DIMENSIONS), ``plain`` fields (counts, choices) are taken as written.
+    Unknown keys are an error."""
     table = dict(table)
-    values = {name: units.to_si(table, name, "dimensionless", where=where)
-              for name in ("mu0", "alpha", "beta", "gamma", "nu")}
-    values["regularization"] = table.pop("regularization", "sign")
-    _reject_unknown(table, where)
-    return StribeckFriction(**values)
-
-
-def _pdc(table: dict) -> PdcBitParameters:
-    table, where = dict(table), "pdc.bit"
-    friction = _friction(table.pop("friction", {}), "pdc.bit.friction")
-    values = {
-        "blades": table.pop("blades"),
-        "radius": units.to_si(table, "radius", "length", where=where),
-        "cutting_inclination": units.to_si(table, "cutting_inclination", "dimensionless", where=where),
-        "wear_flat_factor": units.to_si(table, "wear_flat_factor", "dimensionless", where=where),
-        "intrinsic_specific_energy": units.to_si(table, "intrinsic_specific_energy", "pressure", where=where),
-        "contact_stress": units.to_si(table, "contact_stress", "pressure", where=where),
-        "wear_flat_length": units.to_si(table, "wear_flat_length", "length", where=where),
-        "tilt": units.to_si(table, "tilt", "angle", required=False, default=0.0, where=where),
-        "profile_nodes": table.pop("profile_nodes", 512),
-    }
-    _reject_unknown(table, where)
-    return PdcBitParameters(friction=friction, **values)
-
-
-def _stribeck(table: dict, applied_load: float) -> StribeckBitParameters:
-    table, where = dict(table), "stribeck.bit"
-    friction = _friction(table.pop("friction", {}), "stribeck.bit.friction")
-    values = {
-        "formation_stiffness": units.to_si(table, "formation_stiffness", "stiffness", where=where),
-        "surface_amplitude": units.to_si(table, "surface_amplitude", "length", where=where),
-        "lobes": table.pop("lobes", 1),
-        "radius": units.to_si(table, "radius", "length", where=where),
-        "rop_gain": units.to_si(table, "rop_gain", "dimensionless", where=where),
-        "rop_offset": units.to_si(table, "rop_offset", "speed", where=where),
-        "tilt": units.to_si(table, "tilt", "angle", required=False, default=0.0, where=where),
-    }
-    _reject_unknown(table, where)
-    return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
-
-
-def _string(table: dict, where: str) -> AxialTorsionalStringParameters:
-    table = dict(table)
-    values = {
-        "axial_mass": units.to_si(table, "axial_mass", "mass", where=where),
-        "spin_inertia": units.to_si(table, "spin_inertia", "moment_of_inertia", where=where),
-        "axial_damping": units.to_si(table, "axial_damping", "damping", where=where),
-        "spin_damping": units.to_si(table, "spin_damping", "torsional_damping", where=where),
-    }
-    _reject_unknown(table, where)
-    return AxialTorsionalStringParameters(**values)
-
-
-def _top_drive(table: dict, where: str) -> TopDriveParameters:
-    table = dict(table)
-    values = {
-        "speed": units.to_si(table, "speed", "angular_speed", where=where),
-        "pipe_stiffness": units.to_si(table, "pipe_stiffness", "torsional_stiffness", where=where),
-        "pipe_damping": units.to_si(table, "pipe_damping", "torsional_damping", where=where),
-        "hook_load": units.to_si(table, "hook_load", "force", where=where),
-    }
-    optional = {
-        "table_inertia": "moment_of_inertia", "proportional_gain": "torsional_damping",
-        "integral_gain": "torsional_stiffness", "soft_torque_impedance": "torsional_damping",
-        "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque",
-    }
-    for name, dimension in optional.items():
+    values = {name: units.to_si(table, name, dimension, where=where) for name, dimension in required.items()}
+    for name, dimension in (optional or {}).items():
         value = units.to_si(table, name, dimension, required=False, where=where)
         if value is not None:
             values[name] = value
-    for name in ("damping_reference", "controller"):
-        if name in table:
-            values[name] = table.pop(name)
+    values.update({name: table.pop(name) for name in plain if name in table})
     _reject_unknown(table, where)
-    return TopDriveParameters(**values)
+    return values
+
+
+_FRICTION = {name: "dimensionless" for name in ("mu0", "alpha", "beta", "gamma", "nu")}
+_PDC = {"radius": "length", "cutting_inclination": "dimensionless", "wear_flat_factor": "dimensionless",
+        "intrinsic_specific_energy": "pressure", "contact_stress": "pressure", "wear_flat_length": "length"}
+_STRIBECK = {"formation_stiffness": "stiffness", "surface_amplitude": "length", "radius": "length",
+             "rop_gain": "dimensionless", "rop_offset": "speed"}
+_STRING = {"axial_mass": "mass", "spin_inertia": "moment_of_inertia", "axial_damping": "damping",
+           "spin_damping": "torsional_damping"}
+_TOP_DRIVE = {"speed": "angular_speed", "pipe_stiffness": "torsional_stiffness",
+              "pipe_damping": "torsional_damping", "hook_load": "force"}
+_TOP_DRIVE_OPTIONAL = {"table_inertia": "moment_of_inertia", "proportional_gain": "torsional_damping",
+                       "integral_gain": "torsional_stiffness", "soft_torque_impedance": "torsional_damping",
+                       "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque"}
+
+
+def _bit(kind: str, table: dict, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
+    table, where = dict(table), f"{kind}.bit"
+    friction = StribeckFriction(**_read(table.pop("friction", {}), f"{where}.friction", _FRICTION,
+                                        plain=("regularization",)))
+    if kind == "pdc":
+        values = _read(table, where, _PDC, {"tilt": "angle"}, plain=("blades", "profile_nodes"))
+        return PdcBitParameters(friction=friction, **values)
+    values = _read(table, where, _STRIBECK, {"tilt": "angle"}, plain=("lobes",))
+    return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
 
 
 def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
@@ -203,10 +164,10 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
     for other in BITS:
         data.pop(other, None)
     section = dict(section)
-    top_drive = _top_drive(section.pop("top_drive"), f"{kind}.top_drive")
-    string = _string(section.pop("string"), f"{kind}.string")
-    bit_table = section.pop("bit")
-    params = _pdc(bit_table) if kind == "pdc" else _stribeck(bit_table, top_drive.hook_load)
+    top_drive = TopDriveParameters(**_read(section.pop("top_drive"), f"{kind}.top_drive", _TOP_DRIVE,
+                                           _TOP_DRIVE_OPTIONAL, plain=("damping_reference", "controller")))
+    string = AxialTorsionalStringParameters(**_read(section.pop("string"), f"{kind}.string", _STRING))
+    params = _bit(kind, section.pop("bit"), top_drive.hook_load)
     _reject_unknown(section, kind)
     study_table = dict(data.pop("stick_slip_study", {}))
     if study:
