@@ -1,0 +1,241 @@
+"""The 4-DOF single-rotor drilling diagram (thesis methodology step 3).
+
+::
+
+    TopDrive --drive_torque, hook_load--> SingleRotor --node_kinematics--> bit, wall (BoreholeContact)
+       ^                                   ^  ^  ^  |--spin_mode------> bit
+       +----------- string_top ------------+  |  |  +--rolling_force--> wall
+               bit_wrench, torque_capacity ---+  +--- contact_wrench, rolling_active (wall)
+
+The bit (PDC or Stribeck), the exact stick at the bit and the wall contact
+with exact sliding / rolling modes (issue 3's BoreholeContact) act on one
+rigid rotor with axial, lateral and spin motion.
+
+Usage::
+
+    from diagrams.single_rotor import load_single_rotor, simulate_single_rotor
+    scenario = load_single_rotor(study=True).at(rpm=60, wob=80e3)
+    res = simulate_single_rotor(scenario, t_final=10.0)
+    res["rotor.y"], res["wall.whirl_speed"], res.events
+
+Logged signals: ``table.*``, ``drive.torque``, ``rotor.<x|y|z|phi|xdot|ydot|zdot|phidot>``,
+``bit_torque.torque``, ``bit.*`` (bit_loads), ``energy.*`` (rotor), ``wall.*``
+(contact diagnostics), ``wall_energy.wall_energy``. Modes: ``bit_spin``,
+``bit``, ``wall``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _read, _reject_unknown
+from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics import units
+from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
+from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
+from systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from systems.lumped_string import SingleRotor, SingleRotorParameters
+from systems.pdc_bit import PdcBit
+from systems.stribeck_bit import StribeckBit
+from systems.top_drive import TopDrive, TopDriveParameters
+
+__all__ = ["SingleRotorScenario", "SingleRotorModel", "load_single_rotor", "build_single_rotor",
+           "simulate_single_rotor", "SINGLE_ROTOR_SCENARIO", "WALL"]
+
+SINGLE_ROTOR_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_single_rotor.toml"
+WALL = "wall"      # the contact's name: its label in results and event logs
+
+_ROTOR = {"lateral_mass": "mass", "axial_mass": "mass", "polar_inertia": "moment_of_inertia",
+          "lateral_stiffness": "stiffness", "lateral_damping": "damping", "axial_damping": "damping",
+          "spin_damping": "torsional_damping", "eccentricity": "length"}
+_CONTACT = {"clearance": "length", "contact_radius": "length", "wall_stiffness": "stiffness",
+            "contact_damping": "damping", "mu_static": "dimensionless", "mu_kinetic": "dimensionless",
+            "stribeck_decay": "dimensionless"}
+
+
+@dataclasses.dataclass(frozen=True)
+class SingleRotorScenario:
+    """Everything a 4-DOF run needs, in SI. ``contact = None`` runs without a wall."""
+
+    bit_kind: str
+    bit: PdcBitParameters | StribeckBitParameters
+    rotor: SingleRotorParameters
+    contact: BoreholeContactParams | None
+    top_drive: TopDriveParameters
+    start: str = "steady"
+    speed_ratio: float = 1.0
+    lateral_offset: float = 0.0
+    max_step: float = 2e-3
+    accuracy: float = 1e-6
+
+    def __post_init__(self):
+        check_choice("bit", self.bit_kind, BITS)
+        check_choice("initial.start", self.start, ("steady", "rest"))
+        check_range("initial.speed_ratio", self.speed_ratio, 0.0, 10.0)
+        check_nonnegative("initial.lateral_offset", self.lateral_offset, "m")
+        if self.contact is not None and self.lateral_offset >= self.contact.clearance:
+            raise ParameterError(f"initial.lateral_offset = {self.lateral_offset:g} m: must be < the clearance "
+                                 f"{self.contact.clearance:g} m (start off the wall)")
+        check_positive("simulation.max_step", self.max_step, "s")
+        check_positive("simulation.accuracy", self.accuracy)
+
+    @property
+    def speed(self) -> float:
+        return self.top_drive.speed
+
+    @property
+    def applied_load(self) -> float:
+        return self.top_drive.hook_load
+
+    def at(self, rpm: float | None = None, wob: float | None = None) -> "SingleRotorScenario":
+        """The scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N)."""
+        top, bit = self.top_drive, self.bit
+        if rpm is not None:
+            top = dataclasses.replace(top, speed=units.rpm_to_rad_s(check_positive("rpm", rpm, "rpm")))
+        if wob is not None:
+            top = dataclasses.replace(top, hook_load=check_positive("wob", wob, "N"))
+            if isinstance(bit, StribeckBitParameters):
+                bit = dataclasses.replace(bit, applied_load=wob)
+        return dataclasses.replace(self, top_drive=top, bit=bit)
+
+    def replace(self, **changes) -> "SingleRotorScenario":
+        return dataclasses.replace(self, **changes)
+
+
+def load_single_rotor(path: str | Path | None = None, *, study: bool = False) -> SingleRotorScenario:
+    """Read a 4-DOF scenario file (default: thesis values, see the file's header).
+    ``study = True`` applies its ``[study]`` mud and axial damping."""
+    path = Path(path) if path is not None else SINGLE_ROTOR_SCENARIO
+    with open(path, "rb") as handle:
+        data = tomllib.load(handle)
+    top_drive = TopDriveParameters(**_read(data.pop("top_drive"), "top_drive", _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                           plain=("damping_reference", "controller")))
+    bit_table = dict(data.pop("bit"))
+    kind = bit_table.pop("kind", "pdc")
+    check_choice("bit.kind", kind, BITS)
+    bit = _bit(kind, bit_table, top_drive.hook_load)
+    rotor_values = _read(data.pop("rotor"), "rotor", _ROTOR)
+    study_values = _read(data.pop("study", {}), "study", {}, {"spin_damping": "torsional_damping",
+                                                               "axial_damping": "damping"})
+    if study:
+        rotor_values.update(study_values)
+    contact = None
+    if "contact" in data:
+        c = _read(data.pop("contact"), "contact", _CONTACT)
+        contact = BoreholeContactParams(
+            clearance=c["clearance"], contact_radius=c["contact_radius"], wall_stiffness=c["wall_stiffness"],
+            contact_damping=c["contact_damping"],
+            friction=FrictionLaw(mu_static=c["mu_static"], mu_kinetic=c["mu_kinetic"],
+                                 stribeck_decay=c["stribeck_decay"]))
+    initial = _read(data.pop("initial", {}), "initial", {}, {"speed_ratio": "dimensionless",
+                                                             "lateral_offset": "length"}, plain=("start",))
+    simulation = _read(data.pop("simulation", {}), "simulation", {}, {"max_step": "time",
+                                                                      "accuracy": "dimensionless"})
+    _reject_unknown(data, str(path))
+    return SingleRotorScenario(bit_kind=kind, bit=bit, rotor=SingleRotorParameters(**rotor_values),
+                               contact=contact, top_drive=top_drive, **initial, **simulation)
+
+
+@dataclasses.dataclass
+class SingleRotorModel:
+    scenario: SingleRotorScenario
+    diagram: object
+    top_drive: TopDrive
+    rotor: SingleRotor
+    bit: PdcBit | StribeckBit
+    wall: BoreholeContact | None
+
+    def log_ports(self) -> dict:
+        ports = {
+            "table": self.top_drive.GetOutputPort("rotary_table"),
+            "drive": self.top_drive.GetOutputPort("drive_torque"),
+            "pipe": self.top_drive.GetOutputPort("energy"),
+            "motor": self.top_drive.GetOutputPort("motor"),
+            "rotor": self.rotor.GetOutputPort("state"),
+            "bit_torque": self.rotor.GetOutputPort("bit_torque"),
+            "energy": self.rotor.GetOutputPort("energy"),
+            "bit": self.bit.GetOutputPort("bit_loads"),
+        }
+        if self.wall is not None:
+            ports["wall"] = self.wall.GetOutputPort("diagnostics")
+            ports["wall_energy"] = self.wall.GetOutputPort("wall_energy")
+        return ports
+
+    def initial_conditions(self):
+        """Steady drilling of the axial-torsional part (as the 2-DOF model), the rotor
+        ``lateral_offset`` off centre at rest laterally; or, ``start = "rest"``, the bit
+        at rest on bottom."""
+        s = self.scenario
+        from diagrams.axial_torsional import AxialTorsionalModel, AxialTorsionalScenario
+        from systems.lumped_string import AxialTorsionalStringParameters
+        r = s.rotor
+        twin = AxialTorsionalScenario(bit_kind=s.bit_kind, bit=s.bit, top_drive=s.top_drive, start=s.start,
+                                      speed_ratio=s.speed_ratio,
+                                      string=AxialTorsionalStringParameters(
+                                          axial_mass=r.axial_mass, spin_inertia=r.polar_inertia,
+                                          axial_damping=r.axial_damping, spin_damping=r.spin_damping))
+        steady = AxialTorsionalModel(twin, None, None, None, None).steady_state()
+
+        def setup(root):
+            top = self.top_drive.GetMyContextFromRoot(root)
+            rotor = self.rotor.GetMyContextFromRoot(root)
+            bit = self.bit.GetMyContextFromRoot(root)
+            if s.start == "steady":
+                windup, speed, rop, depth = steady["windup"], s.speed_ratio * s.speed, steady["rop"], \
+                    steady["depth_of_cut"]
+            else:
+                windup, speed, rop, depth = 0.0, 0.0, 0.0, None
+            self.top_drive.set_table(top, angle=windup)
+            x0 = 0.0
+            if s.bit_kind == "pdc":
+                if depth is None:
+                    depth = (s.applied_load - s.bit.wear_flat_force) / s.bit.cutting_force_per_depth
+                self.bit.set_steady_drilling(bit, angle=0.0, position=0.0, depth_of_cut=depth)
+            else:
+                x0, rop = s.applied_load / s.bit.formation_stiffness, 0.0
+            rotor.SetContinuousState([x0, s.lateral_offset, 0.0, 0.0, rop, 0.0, 0.0, speed])
+        return setup
+
+
+def build_single_rotor(scenario: SingleRotorScenario) -> SingleRotorModel:
+    builder = DiagramBuilder()
+    top = builder.AddSystem(TopDrive(scenario.top_drive))
+    top.set_name("top_drive")
+    radius = scenario.contact.contact_radius if scenario.contact is not None else None
+    rotor = builder.AddSystem(SingleRotor(scenario.rotor, contact_radius=radius, label="bit_spin"))
+    rotor.set_name("rotor")
+    bit = builder.AddSystem(PdcBit(scenario.bit) if scenario.bit_kind == "pdc" else StribeckBit(scenario.bit))
+    bit.set_name("bit")
+    builder.Connect(rotor.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+    builder.Connect(top.GetOutputPort("drive_torque"), rotor.GetInputPort("drive_torque"))
+    builder.Connect(top.GetOutputPort("hook_load"), rotor.GetInputPort("hook_load"))
+    builder.Connect(rotor.GetOutputPort("node_kinematics"), bit.GetInputPort("node_kinematics"))
+    builder.Connect(rotor.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
+    builder.Connect(bit.GetOutputPort("bit_wrench"), rotor.GetInputPort("bit_wrench"))
+    builder.Connect(bit.GetOutputPort("torque_capacity"), rotor.GetInputPort("torque_capacity"))
+    wall = None
+    if scenario.contact is not None:
+        wall = builder.AddSystem(BoreholeContact(scenario.contact, name=WALL))
+        builder.Connect(rotor.GetOutputPort("node_kinematics"), wall.GetInputPort("node_kinematics"))
+        builder.Connect(wall.GetOutputPort("contact_wrench"), rotor.GetInputPort("contact_wrench"))
+        builder.Connect(wall.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
+        builder.Connect(rotor.GetOutputPort("rolling_force"), wall.GetInputPort("rolling_force"))
+    return SingleRotorModel(scenario, builder.Build(), top, rotor, bit, wall)
+
+
+def simulate_single_rotor(scenario: SingleRotorScenario, t_final: float, *, log_period: float = 0.0,
+                          progress: bool | None = None, **simulate_options) -> SimulationResults:
+    model = build_single_rotor(scenario)
+    step = scenario.max_step
+    if scenario.bit_kind == "pdc":
+        step = min(step, scenario.bit.pitch / (4.0 * abs(scenario.speed)))
+    options = {"accuracy": scenario.accuracy, "max_step_size": step}
+    options.update(simulate_options)
+    return simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
+                    log=model.log_ports(), log_period=log_period, progress=progress, **options)
