@@ -97,3 +97,29 @@ def test_scenario_file_errors_name_the_key(tmp_path):
         load_scenario(bad)
     with pytest.raises(ParameterError, match=r"bit = 'roller_cone': must be one of"):
         load_scenario(bit="roller_cone")
+
+
+@pytest.mark.parametrize("kind", ["stribeck", "pdc"])
+def test_tilt_gives_lateral_wob_components(kind):
+    """Eqs. 95-96: WOB tan(alpha) (cos phi, sin phi), against the bit like the axial WOB."""
+    from systems.pdc_bit import PdcBit
+    from systems.stribeck_bit import StribeckBit
+
+    alpha, phi = 0.05, 0.7
+    if kind == "stribeck":
+        bit = StribeckBit(StribeckBitParameters(tilt=alpha))
+        x = 5e-3 + bit.params.surface(phi)       # pressed 5 mm into the formation
+    else:
+        bit = PdcBit(PdcBitParameters(tilt=alpha))
+        x = 0.0
+    context = bit.CreateDefaultContext()
+    if kind == "pdc":
+        bit.set_steady_drilling(context, angle=phi, position=0.0, depth_of_cut=1e-3)
+    bit.GetInputPort("node_kinematics").FixValue(context, [0, 0, 0, 0, phi, 10.0, x, 0.0])
+    bit.GetInputPort("spin_mode").FixValue(context, [1.0])
+    wrench = bit.GetOutputPort("bit_wrench").Eval(context)
+    wob = bit.GetOutputPort("bit_loads").Eval(context)[0]
+    assert wob > 0 and wrench[0] == pytest.approx(-wob)
+    np.testing.assert_allclose(wrench[1:3], -wob * math.tan(alpha) * np.array([math.cos(phi), math.sin(phi)]),
+                               rtol=1e-12)
+    assert wrench[3] < 0            # the torque on bit opposes forward rotation
