@@ -5,6 +5,8 @@
   control at the scenario's accuracy, from steady drilling at 0.8 x speed.
 * ``ours_thesis_friction``: the same with the thesis's tanh friction law
   (smooth through zero speed), the law the baseline uses.
+* ``ours_thesis_friction_loose``: that at accuracy 1e-4, near the baseline's
+  tolerances (rtol 1e-3, atol 1e-4).
 * ``baseline_scipy``: a plain port of the thesis code's scheme
   (FEM_Drillstring.m, digest §3.6.3-3.6.4): ``solve_ivp(RK45, rtol 1e-3,
   atol 1e-4)`` restarted on every 2.5 ms output interval; the delay found by
@@ -141,11 +143,14 @@ def map_scaling() -> dict:
 def run() -> dict:
     ours = run_ours(scenario("sign"))
     ours_tanh = run_ours(scenario("tanh"))
+    ours_loose = run_ours(scenario("tanh").replace(accuracy=1e-4))
     baseline = run_thesis_port(scenario("tanh"))
     return {
         "case": f"2-DOF PDC, {RPM:g} rpm, W0 = {WOB:g} N, stick-slip study damping, {T_FINAL:g} s",
-        "ours": ours, "ours_thesis_friction": ours_tanh, "baseline_scipy": baseline,
+        "ours": ours, "ours_thesis_friction": ours_tanh, "ours_thesis_friction_loose": ours_loose,
+        "baseline_scipy": baseline,
         "speedup_vs_baseline": baseline["wall_time_s"] / ours_tanh["wall_time_s"],
+        "speedup_vs_baseline_loose": baseline["wall_time_s"] / ours_loose["wall_time_s"],
         "map_scaling": map_scaling(),
     }
 
