@@ -236,7 +236,7 @@ class CampbellResults:
         handles.append(Line2D([], [], color="k", ls="--", label="excitation kX"))
         if show_critical:
             handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="k", label="critical speed"))
-        ax.legend(handles=handles, fontsize=8, loc="upper left")
+        ax.legend(handles=handles, fontsize=8, loc="lower right", framealpha=0.9)
         ax.set_xlim(self.rpm[0], self.rpm[-1] if self.rpm[-1] > self.rpm[0] else self.rpm[0] + 1)
         ax.set_ylim(0, f_top)
         ax.set_xlabel("rotary speed (rpm)")
@@ -302,7 +302,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
     whirl = np.empty(shape, dtype=object)
     shapes_per_speed = []
     previous = None
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
     for i, speed in enumerate(tqdm(rpm, desc="Campbell", unit="speed", disable=None if progress is None else not progress,
                                    leave=False)):
         modes: ModeSet = solver.solve(speed * RPM, candidates)
