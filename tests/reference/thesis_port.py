@@ -103,20 +103,3 @@ def run(mu, *, omega=None, t_final=10.0, friction="sign", torque_sign=-1, chaine
                 steps=sol.t.size - 1 if t_eval is None else None, status=sol.status, message=sol.message,
                 dense=sol.sol)
 
-
-def post_process(t, x, mu, *, omega=None, params=TABLE2):
-    """The listing's post-processing: r, whirl, V_rel, F_N, F_t, F_tR, rolling flag."""
-    p = dict(params)
-    w = p["w"] if omega is None else omega
-    X, Xd, Y, Yd, phi, phid = x
-    r = np.sqrt(X ** 2 + Y ** 2)
-    whirl = (X * Yd - Y * Xd) / r ** 2
-    v_rel = phid * p["R"] + whirl * r
-    fbn = np.maximum(p["Kb"] * (r - p["Rc"]), 0.0)
-    fbt = -mu * np.sign(v_rel) * fbn
-    m, J, R = p["m"], p["J"], p["R"]
-    fbt_r = np.where(fbn > 0, ((m * p["K_phi"] * R / J) * (w * t - phi) + p["C"] * whirl * r
-                               - p["Cphi"] * m * R * phid / J) / (1 + m * R * R / J), 0.0)
-    rolling = (fbn > 0) & (np.abs(v_rel) <= p["Vmin"]) & (np.abs(fbt_r) <= np.abs(fbt))
-    return dict(r=r, whirl_speed=whirl, v_rel=v_rel, normal_force=fbn, tangential_force=fbt,
-                rolling_force=fbt_r, rolling=rolling)
