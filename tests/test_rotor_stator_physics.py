@@ -166,7 +166,7 @@ def test_exact_and_regularized_agree_where_slip_is_large_and_differ_at_rolling()
 
 @pytest.mark.slow
 def test_mu_0001_settles_into_synchronous_forward_whirl():
-    # The rub orbit presses the wall by only ~1 micrometre (F_N ~ 0.3 N), so whether the grazing
+    # The rub orbit presses the wall by only ~1 micrometre (F_N ~ 0.5 N), so whether the grazing
     # micro-impacts of 1-6 s end in continuous contact by 10 s is sensitive: this run (default
     # accuracy) does at 6.4 s; the scipy reference at rtol 1e-10 keeps grazing in bursts through
     # 20 s. The synchronous forward whirl itself (whirl/spin within 2 %) holds in both.
