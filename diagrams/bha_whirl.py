@@ -47,7 +47,7 @@ from systems.borehole_contact import BoreholeContact, BoreholeContactParams
 from systems.timoshenko_bha import TimoshenkoBHA
 
 __all__ = ["BHAWhirlScenario", "BHAWhirlDiagram", "build_bha_whirl", "run_bha_whirl", "contact_name",
-           "TABLE6_FRICTION", "TrialForceBHA"]
+           "TABLE6_FRICTION"]
 
 # Table 6 (mu_0 = 0.2) with the FEM code's Stribeck law: mu_s = 1.2 mu_0, delta = 1e2 s/m
 TABLE6_FRICTION = FrictionLaw(mu_static=0.24, mu_kinetic=0.2, stribeck_decay=1e2)
@@ -60,50 +60,6 @@ def contact_name(bha: BHA, node: int) -> str:
     if node == bha.bit_node:
         return "bit_gauge"
     return f"stabilizer_node{node}"
-
-
-class TrialForceBHA(TimoshenkoBHA):
-    """TimoshenkoBHA whose ``rolling_force`` also reports trial forces (stopgap).
-
-    For a contact that is not rolling, TimoshenkoBHA outputs 0; a contact
-    deciding, when its slip stops, whether it can roll needs the force it
-    would take: the multiplier of that contact in the KKT system of the
-    active contacts plus itself. This subclass computes exactly that, with
-    TimoshenkoBHA's own free acceleration and constraint rows; the active
-    contacts' values are unchanged. To be folded into TimoshenkoBHA (see the
-    issue 3 report), after which this class goes away.
-    """
-
-    def _calc_rolling_force(self, context, output):
-        pre = self._pre
-        a, _, _, u, u_dot = self._free_acceleration(context)
-        active = (self.rolling_active_port.Eval(context) if self.rolling_active_port.HasValue(context)
-                  else np.zeros(len(pre.rolling)))
-        rows, rhs = [], []
-        for physical, radius, T_rows in pre.rolling:
-            base = DOFS_PER_NODE * (physical - 1)
-            y, z = u[base + 1], u[base + 2]
-            yd, zd, phid = u_dot[base + 1], u_dot[base + 2], u_dot[base + SPIN]
-            r = np.hypot(y, z)
-            if r == 0.0:
-                rows.append(None)
-                rhs.append(0.0)
-                continue
-            whirl = (y * zd - z * yd) / (r * r)
-            r_dot = (y * yd + z * zd) / r
-            J = (-z / r) * T_rows[0] + (y / r) * T_rows[1] + radius * T_rows[2]
-            rows.append(J)
-            rhs.append(whirl * r_dot - self.beta * (radius * phid + whirl * r) - J @ a)
-        on = [k for k in range(len(rows)) if active[k] > 0.5 and rows[k] is not None]
-        out = np.zeros(len(rows))
-        for k in range(len(rows)):
-            if rows[k] is None:
-                continue
-            chosen = on if k in on else on + [k]
-            J = np.array([rows[i] for i in chosen])
-            solution = np.linalg.solve(J @ pre.M_inv @ J.T, np.array([rhs[i] for i in chosen]))
-            out[k] = solution[chosen.index(k)]
-        output.SetFromVector(out)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,7 +86,7 @@ class BHAWhirlScenario:
 @dataclasses.dataclass
 class BHAWhirlDiagram:
     diagram: object
-    bha: TrialForceBHA
+    bha: TimoshenkoBHA
     contacts: dict          # node -> BoreholeContact
     drive: Integrator
     model: object
@@ -170,7 +126,7 @@ def build_bha_whirl(scenario: BHAWhirlScenario) -> BHAWhirlDiagram:
     nodes = tuple(scenario.contact_nodes)
     radii = {node: bha_desc.contact_radius(node) for node in nodes}   # (R, clearance)
     builder = DiagramBuilder()
-    bha = builder.AddSystem(TrialForceBHA(model, attachment_nodes=sorted(set(nodes) | {i.node for i in bha_desc.imbalances}),
+    bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=sorted(set(nodes) | {i.node for i in bha_desc.imbalances}),
                                           rolling_contacts=[(node, radii[node][0]) for node in nodes]))
     bha.set_name("bha")
     contacts = {}

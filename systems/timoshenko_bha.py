@@ -33,8 +33,10 @@ the node's (ydot, zdot, phidot), ``[-z/r, y/r, R]`` mapped through T, and
 (one small KKT system for all active contacts; beta = ``constraint_stabilization``
 pulls integration drift back). ``rolling_force`` outputs lambda, the
 tangential force along e_t = (-z, y)/r that the structure applies at the
-node together with the torque R lambda about +x. Inactive contacts have
-lambda = 0. A contact compares lambda against mu_s F_N to leave rolling.
+node together with the torque R lambda about +x. A contact compares lambda
+against mu_s F_N to leave rolling. For a contact that is not rolling the port
+reports its trial force: the lambda it would need to start rolling now (the
+KKT system of the active contacts plus itself), with 0 where r = 0.
 
 Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
 ``Linearize`` works on diagrams that contain it.
@@ -292,6 +294,40 @@ def TimoshenkoBHA_(T):
                 force = force + pre.M_inv @ rhs
             return force, q, v, u, u_dot
 
+        def _rolling_rows(self, u, u_dot, a):
+            """Per rolling contact: (constraint row J, right-hand side) or None where r = 0."""
+            pre = self._pre
+            rows = []
+            for physical, radius, T_rows in pre.rolling:
+                base = DOFS_PER_NODE * (physical - 1)
+                y, z = u[base + LAT_Y], u[base + LAT_Z]
+                yd, zd, phid = u_dot[base + LAT_Y], u_dot[base + LAT_Z], u_dot[base + SPIN]
+                r = np.sqrt(y * y + z * z)
+                if not r > 0:
+                    rows.append(None)
+                    continue
+                whirl = (y * zd - z * yd) / (r * r)
+                r_dot = (y * yd + z * zd) / r
+                v_rel = radius * phid + whirl * r
+                J = (-z / r) * T_rows[0] + (y / r) * T_rows[1] + radius * T_rows[2]
+                rows.append((J, whirl * r_dot - self.beta * v_rel - J @ a))
+            return rows
+
+        def _active(self, context):
+            if self.rolling_active_port.HasValue(context):
+                return self.rolling_active_port.Eval(context) > 0.5
+            return np.zeros(len(self._pre.rolling), dtype=bool)
+
+        def _kkt(self, rows, chosen):
+            """Multipliers of the constraints ``chosen`` and M^-1 J^T."""
+            J = np.array([rows[k][0] for k in chosen])
+            rhs = np.array([rows[k][1] for k in chosen])
+            MJ = self._pre.M_inv @ J.T
+            S = J @ MJ
+            if S.dtype == object:
+                return _solve_object(S, rhs), MJ
+            return np.linalg.solve(S, rhs.astype(float)), MJ
+
         def _constrained(self, context):
             """(acceleration, lambda per rolling contact)."""
             pre = self._pre
@@ -299,35 +335,16 @@ def TimoshenkoBHA_(T):
             lam = np.zeros(len(pre.rolling), dtype=a.dtype)
             if not pre.rolling:
                 return a, lam
-            active = self.rolling_active_port.Eval(context) if self.rolling_active_port.HasValue(context) \
-                else np.zeros(len(pre.rolling))
-            rows, rhs, which = [], [], []
-            for k, (physical, radius, T_rows) in enumerate(pre.rolling):
-                if not active[k] > 0.5:
-                    continue
-                base = DOFS_PER_NODE * (physical - 1)
-                y, z = u[base + LAT_Y], u[base + LAT_Z]
-                yd, zd, phid = u_dot[base + LAT_Y], u_dot[base + LAT_Z], u_dot[base + SPIN]
-                r = np.sqrt(y * y + z * z)
-                if not r > 0:
+            active = self._active(context)
+            if not active.any():
+                return a, lam
+            rows = self._rolling_rows(u, u_dot, a)
+            which = [k for k in range(len(rows)) if active[k]]
+            for k in which:
+                if rows[k] is None:
                     raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
                                          f"the node is not against the wall")
-                whirl = (y * zd - z * yd) / (r * r)
-                r_dot = (y * yd + z * zd) / r
-                v_rel = radius * phid + whirl * r
-                J = (-z / r) * T_rows[0] + (y / r) * T_rows[1] + radius * T_rows[2]
-                rows.append(J)
-                rhs.append(whirl * r_dot - self.beta * v_rel - J @ a)
-                which.append(k)
-            if not rows:
-                return a, lam
-            J = np.array(rows)
-            MJ = pre.M_inv @ J.T
-            S = J @ MJ
-            if S.dtype == object:
-                solution = _solve_object(S, np.array(rhs))
-            else:
-                solution = np.linalg.solve(S, np.array(rhs, dtype=float))
+            solution, MJ = self._kkt(rows, which)
             a = a + MJ @ solution
             for k, value in zip(which, solution):
                 lam[k] = value
@@ -386,7 +403,22 @@ def TimoshenkoBHA_(T):
             output.SetFromVector([pre.drive_stiffness * (self._table(context)[0] - pre.drive_row @ q)])
 
         def _calc_rolling_force(self, context, output):
+            # Active contacts: their lambda. Inactive ones: the trial force, the
+            # multiplier the contact would carry if it started rolling now (KKT
+            # of the active contacts plus itself); a contact whose slip stops
+            # compares it with mu_s F_N to decide whether it rolls.
+            pre = self._pre
             _, lam = self._constrained(context)
+            active = self._active(context)
+            if pre.rolling and not active.all():
+                a, _, _, u, u_dot = self._free_acceleration(context)
+                rows = self._rolling_rows(u, u_dot, a)
+                on = [k for k in range(len(rows)) if active[k]]
+                for k in range(len(rows)):
+                    if active[k] or rows[k] is None:
+                        continue
+                    solution, _ = self._kkt(rows, on + [k])
+                    lam[k] = solution[-1]
             output.SetFromVector(lam)
 
         # --- conveniences -----------------------------------------------------------

@@ -143,6 +143,40 @@ def test_rolling_constraint_holds_no_slip_and_does_no_work():
     assert np.max(np.abs(energy - energy[0] - x_disp_work)) < 1e-6 * np.max(np.abs(energy))
 
 
+def test_trial_rolling_force_is_the_force_the_contact_would_carry_once_rolling():
+    """For a contact that is not rolling, rolling_force reports the lambda it
+    would need: switching it on at the same state must give that lambda."""
+    bha_desc = undamped_thesis_bha()
+    model = assemble(bha_desc, refine=2, axial_preload=False)
+    nodes = (6, bha_desc.bit_node)
+    contacts = [(n, bha_desc.contact_radius(n)[0]) for n in nodes]
+    bha = TimoshenkoBHA(model, attachment_nodes=list(nodes), rolling_contacts=contacts)
+    context = bha.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+    u = 1e-3 * rng.standard_normal(model.n_phys)
+    u_dot = 1e-2 * rng.standard_normal(model.n_phys)
+    base = np.arange(model.n_nodes) * DOFS_PER_NODE
+    u_dot[base + SPIN] += RPM120
+    for n in nodes:
+        u[model.phys_dof(model.node_of(n), LAT_Y)] = 0.02   # against the wall side
+    bha.set_state(context, u, u_dot)
+    bha.GetInputPort("wrench_node6").FixValue(context, [0, 300.0, -80.0, 5.0, 0, 0])
+    bha.GetInputPort(f"wrench_node{nodes[1]}").FixValue(context, np.zeros(6))
+    port = bha.GetOutputPort("rolling_force")
+    for first_on in ([0.0, 0.0], [1.0, 0.0], [0.0, 1.0]):
+        bha.GetInputPort("rolling_active").FixValue(context, first_on)
+        trial = port.Eval(context).copy()
+        for k in range(2):
+            if first_on[k]:
+                continue
+            both = list(first_on)
+            both[k] = 1.0
+            bha.GetInputPort("rolling_active").FixValue(context, both)
+            np.testing.assert_allclose(port.Eval(context)[k], trial[k], rtol=1e-10)
+            bha.GetInputPort("rolling_active").FixValue(context, first_on)
+        assert np.all(np.abs(trial) > 1e-3)   # non-trivial forces in this state
+
+
 def test_craig_bampton_frequencies_and_static_exactness():
     full = assemble(thesis_bha(), max_element_length=6.25, supports="wall_springs")
     reduced = craig_bampton(full, boundary_nodes=[1, 6, 7], n_modes=20)
