@@ -23,7 +23,8 @@ import dataclasses
 import numpy as np
 
 __all__ = ["KINDS", "Interval", "contact_kinds", "intervals", "time_fractions", "whirl_statistics",
-           "theoretical_rolling_whirl", "thesis_rolling_flag", "first_time", "classify_regime",
+           "theoretical_rolling_whirl", "thesis_rolling_flag", "first_time", "backward_whirl_onset",
+           "classify_regime",
            "summarize", "REGIMES"]
 
 KINDS = ("no_contact", "forward_sliding", "backward_sliding", "rolling")
@@ -114,31 +115,69 @@ def theoretical_rolling_whirl(r, phidot, contact_radius):
     The thesis's eq. 36 uses the clearance R_c for r; the two differ by the
     wall penetration r - R_c, which the elastic wall allows.
     """
-    return -(contact_radius / np.asarray(r, dtype=float)) * np.asarray(phidot, dtype=float)
+    r = np.asarray(r, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):   # r = 0 (centred): no rolling there, nan
+        return np.where(r > 0, -(contact_radius / r) * np.asarray(phidot, dtype=float), np.nan)
 
 
-def thesis_rolling_flag(res, contact: str, *, v_min: float = 1e-3) -> np.ndarray:
+def thesis_rolling_flag(res, contact: str, *, v_min: float = 1e-3, needed=None) -> np.ndarray:
     """The thesis listing's post-processing flag "RL" per sample (compatibility).
 
     Lumped_RotorStator.m marks a sample as pure rolling when there is contact,
     ``|V_rel| <= V_min`` (1e-3 m/s) and ``|F_tR| <= |F_t|`` with F_tR the
     force needed to roll (eq. 26) and F_t the sliding friction. Our runs have
     the rolling *mode*, exact; this flag is what the thesis's panel (i) shows.
+    ``needed`` replaces the logged rolling force (e.g. eq. 26 for a structure
+    that does not roll, see analysis.rotor_stator.thesis_rolling_force).
     """
     normal = _signal(res, contact, "normal_force")
     v_rel = _signal(res, contact, "v_rel")
-    needed = _signal(res, contact, "rolling_force")
+    needed = _signal(res, contact, "rolling_force") if needed is None else np.asarray(needed, dtype=float)
     tangential = _signal(res, contact, "tangential_force")
     return (normal > 0) & (np.abs(v_rel) <= v_min) & (np.abs(needed) <= np.abs(tangential))
 
 
 def first_time(res, contact: str, kind: str) -> float | None:
-    """First time the contact is in ``kind`` (``"contact"`` = any kind but no_contact)."""
+    """First time the contact is in ``kind`` (``"contact"`` = any kind but no_contact).
+
+    Contact and rolling start at mode switches, so their times come from the
+    event log (exact); a run that starts in that mode gives its start time.
+    Sliding kinds depend on the whirl direction and are read from the samples.
+    """
     t = np.asarray(res.t, dtype=float)
+    modes = res.mode_of(contact)
+    if kind in ("contact", "rolling") and modes.size:
+        started = (modes[0] != "free") if kind == "contact" else (modes[0] == "rolling")
+        if started:
+            return float(t[0])
+        for event in res.events_for(contact):
+            if (kind == "contact" and event.from_mode == "free") or (kind == "rolling" and event.to_mode == "rolling"):
+                return float(event.t)
+        return None
     kinds = contact_kinds(res, contact)
     hit = kinds != "no_contact" if kind == "contact" else kinds == kind
     index = np.flatnonzero(hit)
     return float(t[index[0]]) if index.size else None
+
+
+def backward_whirl_onset(res, contact: str, *, threshold: float = -100.0, hold: float = 0.1) -> float | None:
+    """First time from which the whirl speed stays below ``threshold`` (rad/s) for ``hold`` s.
+
+    The hold skips the brief whirl-speed spikes of an orbit passing close to
+    the centre (Omega = (y z' - z y')/r^2 is large there for any motion).
+    """
+    t = np.asarray(res.t, dtype=float)
+    below = _signal(res, contact, "whirl_speed") < threshold
+    start = None
+    for i in range(t.size):
+        if below[i]:
+            if start is None:
+                start = i
+            if t[i] - t[start] >= hold:
+                return float(t[start])
+        else:
+            start = None
+    return None
 
 
 def classify_regime(res, contact: str, *, last: float = 2.0) -> str:
@@ -180,6 +219,7 @@ def summarize(res, contact: str, *, last: float = 2.0) -> dict:
         "time_fraction_last": time_fractions(res, contact, t_from=t_end - last),
         "first_contact_time_s": first_time(res, contact, "contact"),
         "first_rolling_time_s": first_time(res, contact, "rolling"),
+        "backward_whirl_onset_s": backward_whirl_onset(res, contact),
         "mean_whirl_speed_last_rad_s": stats["mean"],
         "mean_spin_last_rad_s": stats["mean_spin"],
         "whirl_to_spin_ratio_last": stats["ratio"],

@@ -67,8 +67,9 @@ it is 1 adds the no-slip constraint J v = 0 with J = [-z/r, y/r, R] on the
 node's (ydot, zdot, phidot), solves its KKT system inside its derivatives and
 applies the force lambda e_t and torque R lambda itself. It outputs lambda per
 contact on ``rolling_force``; for a contact that is not rolling it outputs
-the force that contact would need to start rolling now. This contact then
-puts *no* tangential force in its wrench while rolling (the structure does),
+the force it would have to add to the forces now applied for that contact to
+start rolling (this contact adds its own current friction to get the total).
+This contact then puts *no* tangential force in its wrench while rolling (the structure does),
 reads lambda for its RollingBreaksGuard and its SlipStopsGuard decision, and
 reports it in the diagnostics. ``rolling_active`` depends only on the mode,
 so there is no algebraic loop.
@@ -101,8 +102,8 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.common.value import Value
-from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent,
+from pydrake.common.value import AbstractValue, Value
+from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
@@ -220,6 +221,12 @@ class BoreholeContact(LeafSystem):
         self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
         self._lambda_port = self.DeclareVectorInputPort("rolling_force", 1)
 
+        # Geometry of the current kinematics, cached: witnesses, the step hint and the
+        # outputs all read it, several times per step.
+        self._geometry_entry = self.DeclareCacheEntry(
+            "contact geometry", ValueProducer(allocate=lambda: AbstractValue.Make(()),
+                                              calc=self._calc_geometry),
+            {self._kin_port.ticket()})
         mode_ticket = self.abstract_state_ticket(self._mode_index)
         law_ticket = self.abstract_state_ticket(self._law_index)
         kin_ticket = self._kin_port.ticket()
@@ -259,18 +266,29 @@ class BoreholeContact(LeafSystem):
     def mode(self, context) -> int:
         return context.get_abstract_state(self._mode_index).get_value()
 
+    def set_mode(self, context, mode_name: str) -> None:
+        """Put the contact in ``mode_name`` (one of MODE_NAMES); for tests and custom set-ups.
+
+        simulate() sets the initial mode from the initial state by itself.
+        """
+        check_choice("mode", mode_name, MODE_NAMES)
+        context.get_mutable_abstract_state(self._mode_index).set_value(MODE_NAMES.index(mode_name))
+
     def get_modes(self, context) -> dict[str, str]:
         return {self.get_name(): MODE_NAMES[self.mode(context)]}
 
     def get_fallback_report(self, context) -> list[str]:
         return list(context.get_abstract_state(self._notes_index).get_value())
 
-    def _kinematics(self, context) -> _Kinematics:
+    def _calc_geometry(self, context, value):
         kin = self._kin_port.EvalBasicVector(context).value().tolist()  # floats: fast scalar math
         if not math.isfinite(sum(kin)):
             raise NonFiniteError(f"{self.get_name()!r}: non-finite node_kinematics at "
                                  f"t = {context.get_time():.9g} s: {list(kin)}")
-        return _Kinematics(kin, self._R, self._c)
+        value.set_value(_Kinematics(kin, self._R, self._c))
+
+    def _kinematics(self, context) -> _Kinematics:
+        return self._geometry_entry.Eval(context)
 
     def _normal_force(self, g: _Kinematics, mode: int) -> float:
         if mode == FREE:
@@ -278,7 +296,19 @@ class BoreholeContact(LeafSystem):
         return self._k * g.penetration + self._d * g.rdot
 
     def _rolling_force(self, context) -> float:
-        return self._lambda_port.EvalBasicVector(context).GetAtIndex(0)
+        """Total tangential force this contact needs to roll now (N, along e_t).
+
+        While rolling, the structure's lambda is that force. Otherwise the
+        structure reports the force it would have to *add* to the forces now
+        applied, which include this contact's own sliding friction F_t (its
+        wrench carries exactly J^T F_t), so the total is lambda + F_t.
+        """
+        extra = self._lambda_port.EvalBasicVector(context).GetAtIndex(0)
+        mode = self.mode(context)
+        if mode == ROLLING:
+            return extra
+        g = self._kinematics(context)
+        return extra + self._friction(g, mode, self._normal_force(g, mode))[0]
 
     def _friction(self, g: _Kinematics, mode: int, normal_force: float) -> tuple[float, float]:
         """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda)."""
@@ -340,6 +370,26 @@ class BoreholeContact(LeafSystem):
         power = tangential * g.v_rel + axial * g.xdot
         output.SetFromVector(np.array([-g.penetration, g.r, g.whirl, g.v_rel, normal, tangential, axial,
                                        power, needed, g.phidot, float(mode)]))
+
+    # ------------------------------------------------------------------ step hint
+    def max_step_hint(self, context) -> float | None:
+        """Half the linearly predicted time to the next impact or separation (simulate() protocol).
+
+        Only a step-size hint (see diagrams.simulate): approaching a crossing
+        with shrinking steps makes its isolation cheap. Slip stops are not
+        predicted (that needs the structure's accelerations); they are rare.
+        """
+        mode = self.mode(context)
+        g = self._kinematics(context)
+        if mode == FREE:
+            distance = -min(g.penetration, g.penetration + self._damping_time * g.rdot)
+            closing = g.rdot
+        else:
+            distance = g.penetration + self._damping_time * g.rdot
+            closing = -g.rdot
+        if closing <= 0.0 or distance <= 0.0:
+            return None
+        return 0.5 * distance / closing
 
     # ------------------------------------------------------------------ witnesses
     def DoGetWitnessFunctions(self, context):

@@ -88,7 +88,7 @@ def make_rhs(mu, *, omega=None, friction="sign", torque_sign=-1, chained=True, m
 
 def run(mu, *, omega=None, t_final=10.0, friction="sign", torque_sign=-1, chained=True,
         mu_static=None, rtol=1e-5, atol=1e-6, first_step=0.01, max_step=0.01, x0=None,
-        t_eval=None, params=TABLE2, method="RK45"):
+        t_eval=None, params=TABLE2, method="RK45", dense_output=False):
     """Integrate the port; returns a dict of arrays and the cost."""
     rhs, calls = make_rhs(mu, omega=omega, friction=friction, torque_sign=torque_sign,
                           chained=chained, mu_static=mu_static, params=params)
@@ -97,25 +97,9 @@ def run(mu, *, omega=None, t_final=10.0, friction="sign", torque_sign=-1, chaine
         start[5] = omega
     wall = time.perf_counter()
     sol = solve_ivp(rhs, (0.0, t_final), start, method=method, rtol=rtol, atol=atol,
-                    first_step=first_step, max_step=max_step, t_eval=t_eval, dense_output=False)
+                    first_step=first_step, max_step=max_step, t_eval=t_eval, dense_output=dense_output)
     wall = time.perf_counter() - wall
     return dict(t=sol.t, x=sol.y, derivative_evaluations=calls[0], wall_time_s=wall,
-                steps=sol.t.size - 1 if t_eval is None else None, status=sol.status, message=sol.message)
+                steps=sol.t.size - 1 if t_eval is None else None, status=sol.status, message=sol.message,
+                dense=sol.sol)
 
-
-def post_process(t, x, mu, *, omega=None, params=TABLE2):
-    """The listing's post-processing: r, whirl, V_rel, F_N, F_t, F_tR, rolling flag."""
-    p = dict(params)
-    w = p["w"] if omega is None else omega
-    X, Xd, Y, Yd, phi, phid = x
-    r = np.sqrt(X ** 2 + Y ** 2)
-    whirl = (X * Yd - Y * Xd) / r ** 2
-    v_rel = phid * p["R"] + whirl * r
-    fbn = np.maximum(p["Kb"] * (r - p["Rc"]), 0.0)
-    fbt = -mu * np.sign(v_rel) * fbn
-    m, J, R = p["m"], p["J"], p["R"]
-    fbt_r = np.where(fbn > 0, ((m * p["K_phi"] * R / J) * (w * t - phi) + p["C"] * whirl * r
-                               - p["Cphi"] * m * R * phid / J) / (1 + m * R * R / J), 0.0)
-    rolling = (fbn > 0) & (np.abs(v_rel) <= p["Vmin"]) & (np.abs(fbt_r) <= np.abs(fbt))
-    return dict(r=r, whirl_speed=whirl, v_rel=v_rel, normal_force=fbn, tangential_force=fbt,
-                rolling_force=fbt_r, rolling=rolling)
