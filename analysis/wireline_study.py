@@ -1,0 +1,427 @@
+"""The thesis's conveyance-accessory studies (Part One, Section 3) as one command.
+
+::
+
+    python analysis/wireline_study.py --quick --out out/wireline      # under 2 minutes
+    python analysis/wireline_study.py --out out/wireline              # the full matrix (145 s runs)
+    python analysis/wireline_study.py --only bare_steel,bare_coated --out out/fig9
+
+Runs the matrix of ``diagrams/scenarios/thesis_wireline_studies.toml``
+(bare steel and coated; four Teflon centralizer designs at 5,000 / 10,000 /
+20,000 ft; steel centralizers at two stand-offs; coated with steel or Teflon
+centralizers; Teflon ball 5/6/7 in; hemisphere vs ball vs front wheel) and
+writes, under ``--out``:
+
+* ``<run>/tension.csv`` (t, depth_ft, tension_lbf, speed_in_s) and ``<run>/tension.png``;
+* ``summary.csv`` (run, mean_tension_lbf, min_tension_lbf, stuck_seconds, depth_reached_ft);
+* ``fig9.png``, ``fig17.png`` ... ``fig25.png``: the thesis comparison plots;
+* ``fig27.png``: mean and min tension per configuration by section;
+* ``table1.csv`` / ``table1.md``: the recommended accessories per hole condition,
+  from short runs of candidate configurations in each condition.
+
+Cells run in parallel on local processes (``--jobs``); progress shows with
+tqdm; Ctrl-C stops cleanly. ``--quick`` runs the runs marked quick over a
+shorter time from just above the rugose section, and Table 1 with shorter
+runs; the orderings the thesis reports are checked in both modes
+(``orderings.csv``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from analysis._cli import ArgumentParser, CliError, run as run_cli
+from downhole_dynamics import units
+
+__all__ = ["StudyRun", "load_study", "run_cell", "run_study", "orderings", "recommend", "main",
+           "THESIS_NUMBERS"]
+
+STUDY_FILE = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "thesis_wireline_studies.toml"
+SECTION_COLOURS = {"bare": "gray", "blue": "tab:blue", "violet": "tab:purple", "green": "tab:green",
+                   "cyan": "tab:cyan", "orange": "tab:orange", "depth": "black"}
+# what the thesis reports (digest 1.3), for the side-by-side table
+THESIS_NUMBERS = {
+    "flat section, Teflon centralizers (upper limit)": 1250.0,
+    "bare steel, mean": 550.0,
+    "low-friction centralizers, mean": 1000.0,
+    "1.5 in Teflon centralizers, mean": 1100.0,
+    "0.75 in Teflon centralizers, mean": 900.0,
+}
+QUICK_START_NOSE_FT = 145.0         # 5 ft above the rugose section
+QUICK_T_FINAL = 24.0
+QUICK_TABLE_T_FINAL = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyRun:
+    name: str
+    section: str
+    figures: tuple
+    label: str
+    overrides: dict
+    quick: bool = False
+
+
+def _cable_overrides(overrides: dict, elongation: float) -> dict:
+    """A run that names a logging depth gets its stiffness from the elongation coefficient."""
+    cable = dict(overrides.get("cable", {}))
+    if "depth_ft" in cable and not any(k.startswith("stiffness") for k in cable):
+        cable = {"stiffness": None, "elongation_coefficient_mm_kN_km": elongation, **cable}
+    return {**overrides, "cable": cable} if cable else dict(overrides)
+
+
+def load_study(path: Path = STUDY_FILE) -> dict:
+    with Path(path).open("rb") as handle:
+        table = tomllib.load(handle)
+    elongation = float(table.get("elongation_coefficient_mm_kN_km", 136.7))
+    runs = [StudyRun(r["name"], r["section"], tuple(r.get("figures", ())), r.get("label", r["name"]),
+                     _cable_overrides(r.get("overrides", {}), elongation), bool(r.get("quick", False)))
+            for r in table["run"]]
+    names = [r.name for r in runs]
+    if len(set(names)) != len(names):
+        raise CliError(f"{path}: run names must be unique")
+    return {"base": table.get("base", "thesis_wireline"), "runs": runs, "table1": table.get("table1", {}),
+            "elongation": elongation}
+
+
+def _merge(a: dict, b: dict) -> dict:
+    from diagrams.wireline import merge_overrides
+    return merge_overrides(a, b)
+
+
+def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final: float | None,
+             start_nose_ft: float | None, label: str = "") -> dict:
+    """One simulation in a worker process: writes its CSV and PNG, returns the summary and the curves."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from diagrams.simulate import SimulationError
+    from diagrams.wireline import load_scenario, run_wireline
+
+    run_overrides = dict(overrides)
+    run_table = dict(run_overrides.get("run", {}))
+    if t_final is not None:
+        run_table.update({"t_final": None, "t_final_s": t_final})
+    if start_nose_ft is not None:
+        run_table.update({"start_nose_md": None, "start_nose_md_ft": start_nose_ft})
+    if run_table:
+        run_overrides["run"] = run_table
+    scenario = load_scenario(base, run_overrides)
+    started = time.perf_counter()
+    message = ""
+    try:
+        result = run_wireline(scenario, progress=False)
+    except SimulationError as error:       # keep what was simulated and say why it stopped
+        message = str(error)
+        from diagrams.wireline import build_wireline, simulate_handles
+        result = simulate_handles(build_wireline(scenario), progress=False, raise_on_failure=False)
+    wall = time.perf_counter() - started
+    if out_dir is not None:
+        folder = Path(out_dir) / name
+        result.write_csv(folder / "tension.csv")
+        result.plot(folder / "tension.png", title=f"{name}: {label}")
+    summary = {"run": name, **result.summary(), "wall_s": wall, "sim_s": float(result.t[-1]),
+               "steps": int(result.sim.stats["steps"]), "message": message or result.sim.message}
+    every = max(1, result.t.size // 3000)
+    curves = {"t": result.t[::every], "descent_ft": result.descent_ft[::every],
+              "tension_lbf": result.tension_lbf[::every], "speed_in_s": result.speed_in_s[::every]}
+    return {"summary": summary, "curves": curves}
+
+
+def _execute(cells: list[tuple], jobs: int, desc: str) -> dict:
+    """Run ``cells`` ((key, args)) on ``jobs`` processes with a tqdm bar; Ctrl-C cancels the rest."""
+    from tqdm.auto import tqdm
+    results = {}
+    if jobs <= 1:
+        for key, args in tqdm(cells, desc=desc, disable=None):
+            results[key] = run_cell(*args)
+        return results
+    pool = ProcessPoolExecutor(max_workers=jobs)
+    try:
+        futures = {pool.submit(run_cell, *args): key for key, args in cells}
+        for future in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=None):
+            results[futures[future]] = future.result()
+    except BaseException:            # Ctrl-C or a failed cell: stop the others, then report
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.terminate()
+        raise
+    pool.shutdown()
+    return results
+
+
+def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | None = None,
+              table1: bool = True, study_file: Path = STUDY_FILE) -> dict:
+    study = load_study(study_file)
+    runs = [r for r in study["runs"] if (r.quick or not quick)]
+    if only:
+        unknown = sorted(set(only) - {r.name for r in study["runs"]})
+        if unknown:
+            raise CliError(f"--only: unknown run(s) {', '.join(unknown)}; known: "
+                           f"{', '.join(r.name for r in study['runs'])}")
+        runs = [r for r in study["runs"] if r.name in only]
+    t_final = QUICK_T_FINAL if quick else None
+    start = QUICK_START_NOSE_FT if quick else None
+    out.mkdir(parents=True, exist_ok=True)
+    cells = [(r.name, (study["base"], r.name, r.overrides, str(out), t_final, start, r.label)) for r in runs]
+    results = _execute(cells, jobs, "runs")
+    summaries = [results[r.name]["summary"] for r in runs]
+    with (out / "summary.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft"])
+        for s in summaries:
+            writer.writerow([s["run"], f"{s['mean_tension_lbf']:.1f}", f"{s['min_tension_lbf']:.1f}",
+                             f"{s['stuck_seconds']:.3f}", f"{s['depth_reached_ft']:.2f}"])
+    with (out / "runs.csv").open("w", newline="") as handle:          # timing and stop messages per run
+        writer = csv.writer(handle)
+        writer.writerow(["run", "section", "sim_s", "wall_s", "steps", "message"])
+        for r, s in zip(runs, summaries):
+            writer.writerow([r.name, r.section, f"{s['sim_s']:.2f}", f"{s['wall_s']:.2f}", s["steps"], s["message"]])
+    _figures(out, runs, results, quick)
+    by_name = {s["run"]: s for s in summaries}
+    checks = orderings(by_name)
+    with (out / "orderings.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["claim", "holds", "values"])
+        for claim, holds, values in checks:
+            writer.writerow([claim, holds, values])
+    table = None
+    if table1 and not only:
+        table = _table1(out, study, quick, jobs)
+    return {"summaries": by_name, "orderings": checks, "table1": table, "results": results}
+
+
+# --------------------------------------------------------------------------------------
+# Orderings and the comparison with the thesis
+# --------------------------------------------------------------------------------------
+
+def orderings(s: dict) -> list[tuple[str, bool | None, str]]:
+    """The thesis's qualitative findings checked on the summaries (None: runs missing)."""
+    def mean(name):
+        return s[name]["mean_tension_lbf"] if name in s else None
+
+    def check(claim, names, test, fmt_values):
+        if any(n not in s for n in names):
+            return claim, None, "runs missing"
+        return claim, bool(test()), fmt_values()
+
+    checks = [
+        check("low-friction centralizers beat bare steel (mean tension)",
+              ["teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k", "bare_steel"],
+              lambda: min(mean("teflon_fluted_1.5_5k"), mean("teflon_fluted_0.75_5k")) > mean("bare_steel"),
+              lambda: f"Teflon {mean('teflon_fluted_1.5_5k'):.0f} / {mean('teflon_fluted_0.75_5k'):.0f} vs "
+                      f"bare {mean('bare_steel'):.0f} lbf"),
+        check("1.5 in stand-off keeps a higher mean tension than 0.75 in (Teflon, fluted and smooth)",
+              ["teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k", "teflon_elliptical_1.5_5k",
+               "teflon_elliptical_0.75_5k"],
+              lambda: mean("teflon_fluted_1.5_5k") > mean("teflon_fluted_0.75_5k")
+              and mean("teflon_elliptical_1.5_5k") > mean("teflon_elliptical_0.75_5k"),
+              lambda: f"fluted {mean('teflon_fluted_1.5_5k'):.0f} vs {mean('teflon_fluted_0.75_5k'):.0f}, "
+                      f"smooth {mean('teflon_elliptical_1.5_5k'):.0f} vs {mean('teflon_elliptical_0.75_5k'):.0f} lbf"),
+        check("steel centralizers are worse than Teflon (same stand-off)",
+              ["steel_fluted_1.5_5k", "teflon_fluted_1.5_5k", "steel_fluted_0.75_5k", "teflon_fluted_0.75_5k"],
+              lambda: mean("steel_fluted_1.5_5k") < mean("teflon_fluted_1.5_5k")
+              and mean("steel_fluted_0.75_5k") < mean("teflon_fluted_0.75_5k"),
+              lambda: f"1.5 in: steel {mean('steel_fluted_1.5_5k'):.0f} vs Teflon {mean('teflon_fluted_1.5_5k'):.0f}; "
+                      f"0.75 in: {mean('steel_fluted_0.75_5k'):.0f} vs {mean('teflon_fluted_0.75_5k'):.0f} lbf"),
+        check("coating raises the tension (bare string; with steel centralizers)",
+              ["bare_coated", "bare_steel", "coated_steel_0.75_5k", "steel_fluted_0.75_5k"],
+              lambda: mean("bare_coated") > mean("bare_steel")
+              and mean("coated_steel_0.75_5k") > mean("steel_fluted_0.75_5k"),
+              lambda: f"bare {mean('bare_coated'):.0f} vs {mean('bare_steel'):.0f}; steel 0.75 in "
+                      f"{mean('coated_steel_0.75_5k'):.0f} vs {mean('steel_fluted_0.75_5k'):.0f} lbf"),
+    ]
+    soft, stiff = "teflon_fluted_1.5_20k", "teflon_fluted_1.5_5k"
+    if soft in s and stiff in s:
+        deeper = (s[soft]["min_tension_lbf"] < s[stiff]["min_tension_lbf"]
+                  and s[soft]["stuck_seconds"] >= s[stiff]["stuck_seconds"])
+        checks.append(("a softer (deeper) cable gives deeper dips and more stops (Teflon 1.5 in, 20,000 vs 5,000 ft)",
+                       bool(deeper), f"min {s[soft]['min_tension_lbf']:.0f} vs {s[stiff]['min_tension_lbf']:.0f} lbf, "
+                                     f"stuck {s[soft]['stuck_seconds']:.2f} vs {s[stiff]['stuck_seconds']:.2f} s"))
+    else:
+        checks.append(("a softer (deeper) cable gives deeper dips and more stops", None, "runs missing"))
+    return checks
+
+
+def thesis_comparison(s: dict, flat_tension_lbf: float | None = None) -> list[tuple[str, float, float | None]]:
+    """(quantity, thesis lbf, ours lbf) for the five numbers the thesis quotes."""
+    def mean_of(names):
+        values = [s[n]["mean_tension_lbf"] for n in names if n in s]
+        return float(np.mean(values)) if values else None
+    ours = [flat_tension_lbf,
+            mean_of(["bare_steel"]),
+            mean_of(["teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k", "teflon_elliptical_1.5_5k",
+                     "teflon_elliptical_0.75_5k"]),
+            mean_of(["teflon_fluted_1.5_5k", "teflon_elliptical_1.5_5k"]),
+            mean_of(["teflon_fluted_0.75_5k", "teflon_elliptical_0.75_5k"])]
+    return [(k, v, o) for (k, v), o in zip(THESIS_NUMBERS.items(), ours)]
+
+
+# --------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------
+
+FIGURES = {
+    "9": "bare string: coated vs not coated (K = 4.8 N/mm, ~5,000 ft)",
+    "17": "Teflon centralizer designs at 5,000 ft",
+    "18": "Teflon centralizer designs at 10,000 ft",
+    "19": "Teflon centralizer designs at 20,000 ft",
+    "20": "uncoated string with steel centralizers (green: Teflon 1.5 in reference)",
+    "21": "1.5 in steel centralizers at 20,000 ft",
+    "22": "coated string: 0.75 in steel vs Teflon centralizers",
+    "24": "Teflon-ball nose 5 / 6 / 7 in (1.5 in Teflon centralizers)",
+    "25": "nose designs: Teflon ball 6 in, front wheel 6 in, hemisphere",
+}
+
+
+def _figures(out: Path, runs, results, quick: bool):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for fig_no, title in FIGURES.items():
+        members = [r for r in runs if fig_no in r.figures]
+        if not members:
+            continue
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+        for r in members:
+            c = results[r.name]["curves"]
+            colour = "tab:green" if (fig_no == "20" and r.section == "blue") else None
+            ax1.plot(c["descent_ft"], c["tension_lbf"], lw=0.9, label=r.label, color=colour)
+            ax2.plot(c["descent_ft"], c["speed_in_s"], lw=0.8, color=colour)
+        ax1.set_ylabel("cable-head tension (lbf)")
+        ax1.set_title(f"Fig. {fig_no}: {title}" + (" [quick]" if quick else ""))
+        ax1.legend(fontsize=8)
+        ax1.grid(alpha=0.3)
+        ax2.axhline(units.m_to_in(units.ft_to_m(8000.0) / 3600.0), color="gray", ls="--", lw=0.8)
+        ax2.set_ylabel("string speed (in/s)")
+        ax2.set_xlabel("descent depth of the nose (ft)")
+        ax2.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / f"fig{fig_no}.png", dpi=110)
+        plt.close(fig)
+    # Fig. 27: mean and min tension per configuration at ~5,000 ft, by section
+    order = ["bare", "blue", "violet", "green", "cyan", "orange"]
+    bars = [r for section in order for r in runs if r.section == section]
+    if not bars:
+        return
+    fig, ax = plt.subplots(figsize=(max(8, 0.7 * len(bars) + 2), 5))
+    x = np.arange(len(bars))
+    means = [results[r.name]["summary"]["mean_tension_lbf"] for r in bars]
+    mins = [results[r.name]["summary"]["min_tension_lbf"] for r in bars]
+    colours = [SECTION_COLOURS[r.section] for r in bars]
+    ax.bar(x - 0.2, means, 0.4, color=colours, label="mean")
+    ax.bar(x + 0.2, mins, 0.4, color=colours, alpha=0.45, hatch="//", label="min")
+    ax.set_xticks(x, [r.label for r in bars], rotation=60, ha="right", fontsize=8)
+    ax.set_ylabel("cable-head tension (lbf)")
+    ax.set_title("Fig. 27: mean (solid) and min (hatched) cable-head tension, ~5,000 ft"
+                 + (" [quick]" if quick else ""))
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "fig27.png", dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------
+# Table 1
+# --------------------------------------------------------------------------------------
+
+def score(summary: dict, t_final: float) -> float:
+    """Conveyance score: mean tension, discounted by the fraction of the run spent stuck."""
+    return summary["mean_tension_lbf"] * (1.0 - summary["stuck_seconds"] / max(t_final, 1e-9))
+
+
+def recommend(scores: dict, candidates: list[dict], tolerance: float) -> dict:
+    """The cheapest candidate (listed cheapest first) within ``tolerance`` of the best score."""
+    best = max(scores[c["name"]] for c in candidates)
+    for c in candidates:
+        if scores[c["name"]] >= (1.0 - tolerance) * best:
+            return c
+    return candidates[-1]
+
+
+def _table1(out: Path, study: dict, quick: bool, jobs: int) -> list[dict]:
+    spec = study["table1"]
+    conditions, candidates = spec["condition"], spec["candidate"]
+    tolerance = float(spec.get("tolerance", 0.05))
+    t_final = QUICK_TABLE_T_FINAL if quick else float(spec.get("t_final_s", 60.0))
+    start = QUICK_START_NOSE_FT
+    cells = []
+    for cond in conditions:
+        for cand in candidates:
+            overrides = _merge(cond.get("overrides", {}), cand.get("overrides", {}))
+            cells.append(((cond["name"], cand["name"]),
+                          (study["base"], f"{cond['name']}__{cand['name']}", overrides, None, t_final, start, "")))
+    results = _execute(cells, jobs, "table 1")
+    rows = []
+    for cond in conditions:
+        scores = {c["name"]: score(results[(cond["name"], c["name"])]["summary"], t_final) for c in candidates}
+        choice = recommend(scores, candidates, tolerance)
+        rows.append({"condition": cond["name"], "label": cond.get("label", cond["name"]),
+                     "centralizers": choice["centralizers"], "nose": choice["nose"],
+                     "coating": bool(choice["coating"]), "candidate": choice["name"], "scores": scores})
+    with (out / "table1.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["condition", "centralizers", "nose", "coating", "candidate"] +
+                        [f"score_{c['name']}" for c in candidates])
+        for r in rows:
+            writer.writerow([r["label"], r["centralizers"], r["nose"], "yes" if r["coating"] else "no",
+                             r["candidate"]] + [f"{r['scores'][c['name']]:.1f}" for c in candidates])
+    lines = ["| | " + " | ".join(r["label"] for r in rows) + " |",
+             "|---|" + "---|" * len(rows)]
+    for title, options in (("Centralizers", ("Small", "Big")), ("Bottom nose", ("Hemisphere", "Teflon-Ball", "Front-Wheel"))):
+        for option in options:
+            key = "centralizers" if title == "Centralizers" else "nose"
+            lines.append(f"| {title}: {option} | " + " | ".join("X" if r[key] == option else "" for r in rows) + " |")
+    lines.append("| Coating | " + " | ".join("X" if r["coating"] else "" for r in rows) + " |")
+    note = (f"\nScore = mean cable-head tension x (1 - stuck fraction) over {t_final:g} s runs from 5 ft above the "
+            f"rugose section; the cheapest candidate within {100 * tolerance:g} % of the best is recommended "
+            f"(cost order: {', '.join(c['name'] for c in candidates)}).\n")
+    (out / "table1.md").write_text("\n".join(lines) + "\n" + note)
+    return rows
+
+
+# --------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------
+
+def main(argv=None) -> int:
+    parser = ArgumentParser(description="Thesis Part One wireline conveyance studies.")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--quick", action="store_true", help=f"runs marked quick, {QUICK_T_FINAL:g} s each "
+                        f"(under 2 minutes)")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
+    parser.add_argument("--only", default="", help="comma-separated run names")
+    parser.add_argument("--no-table1", action="store_true", help="skip the Table 1 condition runs")
+    args = parser.parse_args(argv)
+    if args.jobs < 1:
+        raise CliError(f"--jobs {args.jobs}: must be >= 1")
+    only = [name for name in args.only.split(",") if name]
+    started = time.perf_counter()
+    study = run_study(Path(args.out), quick=args.quick, jobs=args.jobs, only=only or None,
+                      table1=not args.no_table1)
+    print(f"{len(study['summaries'])} runs in {time.perf_counter() - started:.0f} s; wrote {args.out}/summary.csv")
+    for claim, holds, values in study["orderings"]:
+        verdict = "n/a" if holds is None else ("holds" if holds else "DOES NOT HOLD")
+        print(f"  [{verdict}] {claim}: {values}")
+    for quantity, thesis, ours in thesis_comparison(study["summaries"]):
+        print(f"  {quantity}: thesis {thesis:.0f} lbf, ours {'-' if ours is None else f'{ours:.0f}'} lbf")
+    if study["table1"]:
+        print("  Table 1: " + "; ".join(f"{r['label']}: {r['candidate']}" for r in study["table1"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

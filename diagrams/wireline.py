@@ -1,0 +1,650 @@
+"""Wireline conveyance: scenario files, the diagram, one run, and its results.
+
+::
+
+    scenario = load_scenario("thesis_wireline.toml", overrides={"centralizer": {"standoff_in": 0.75}})
+    result = run_wireline(scenario)            # WirelineResult
+    result.write(out_dir)                      # tension.csv (t, depth_ft, tension_lbf, speed_in_s) + PNG
+    result.depth_reached_ft, result.mean_tension_lbf, result.stuck_seconds
+
+The diagram is three systems: the tool string (state, stick-slip modes),
+the wall contact of all its contact bodies (one system, numpy over all
+entries) and the cable with its constant-speed drive::
+
+    cable.tension -> tool_string.cable_tension
+    wall_contact.contact -> tool_string.contact
+    tool_string.kinematics -> wall_contact.kinematics, cable.kinematics
+
+Scenario files (TOML, units in keys or values; unknown keys are errors)
+have sections ``[wellbore] [tool_string] [centralizer] [nose] [contact]
+[cable] [run]``; ``diagrams/scenarios/thesis_wireline.toml`` is the thesis
+base case with comments naming its sources.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics import units
+from downhole_dynamics.units import UnitError, to_si
+from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range, fmt
+from downhole_dynamics.wellbore import (AxisTable, Centreline, RugoseHoleSpec, Survey, TabulatedHole, Wellbore,
+                                        generate_rugose_hole, read_caliper_csv)
+from downhole_dynamics.wireline import (Centralizer, Nose, StringSection, ToolSection, ToolStringSpec,
+                                        discretize, soft_string_tension)
+from systems.wireline_cable import CableParams, WirelineCable, stiffness_from_elongation
+from systems.wireline_tool_string import SLIDING_DOWN, SLIDING_UP, STUCK, WirelineToolString
+from systems.wireline_wall_contact import ContactLaw, WirelineWallContact
+
+__all__ = ["WirelineScenario", "RunSettings", "load_scenario", "parse_scenario", "scenario_path",
+           "build_wireline", "run_wireline", "WirelineResult", "WirelineHandles", "steady_state",
+           "merge_overrides"]
+
+SCENARIOS = Path(__file__).resolve().parent / "scenarios"
+
+
+# --------------------------------------------------------------------------------------
+# Scenario
+# --------------------------------------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class RunSettings:
+    """How to run: duration, start position, integrator settings (SI)."""
+
+    t_final: float = 145.0
+    start_nose_md: float = units.ft_to_m(140.0)
+    start: str = "steady"              # steady: sliding at drive speed; rest: at rest, cable at start_tension
+    start_tension: float | None = None
+    log_period: float = 0.01
+    accuracy: float = 1e-5
+    max_step: float = 0.01
+    integrator: str = "runge_kutta3"
+
+    def __post_init__(self):
+        check_positive("run.t_final", self.t_final, "s")
+        check_choice("run.start", self.start, ("steady", "rest"))
+        check_positive("run.log_period", self.log_period, "s")
+        check_positive("run.accuracy", self.accuracy)
+        check_positive("run.max_step", self.max_step, "s")
+
+
+@dataclasses.dataclass(frozen=True)
+class WirelineScenario:
+    name: str
+    wellbore: Wellbore
+    tool_string: ToolStringSpec
+    contact: ContactLaw
+    cable: CableParams
+    run: RunSettings
+    cable_weight_per_length: float = 0.0
+    cable_friction: float = 0.0
+    cable_depth: float | None = None
+    cable_damping_ratio: float | None = None
+
+    def with_run(self, **changes) -> "WirelineScenario":
+        return dataclasses.replace(self, run=dataclasses.replace(self.run, **changes))
+
+
+def scenario_path(name: str) -> Path:
+    """``name`` as given if it exists, else from diagrams/scenarios (with or without .toml)."""
+    path = Path(name)
+    if path.exists():
+        return path
+    candidate = SCENARIOS / (name if name.endswith(".toml") else f"{name}.toml")
+    if candidate.exists():
+        return candidate
+    raise FileNotFoundError(2, "No such scenario", str(name))
+
+
+def merge_overrides(table: dict, overrides: dict | None) -> dict:
+    """Deep-merge ``overrides`` into a copy of ``table``.
+
+    A quantity given with a different unit spelling replaces the old spelling
+    (``standoff_in`` replaces ``standoff``); a value of None removes the
+    quantity in every spelling (``{"cable": {"stiffness": None}}``).
+    """
+    merged = copy.deepcopy(table)
+    for key, value in (overrides or {}).items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = merge_overrides(merged[key], value)
+            continue
+        for old in [k for k in merged if k != key and _same_quantity(k, key)]:
+            del merged[old]
+        if value is None:
+            merged.pop(key, None)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def _same_quantity(a: str, b: str) -> bool:
+    """``standoff_in`` and ``standoff`` name one quantity; ``max_damping`` and ``max_diameter`` do not."""
+    def stem(k):
+        # the longest unit spelling that ends the key (N_mm, not mm, in stiffness_N_mm)
+        suffixes = [u for dim in units.DIMENSIONS.values() for u in dim if u and k.endswith("_" + u)]
+        return k[: -len(max(suffixes, key=len)) - 1] if suffixes else k
+    return stem(a) == stem(b)
+
+
+def load_scenario(name: str = "thesis_wireline", overrides: dict | None = None) -> WirelineScenario:
+    path = scenario_path(name)
+    with path.open("rb") as handle:
+        table = tomllib.load(handle)
+    return parse_scenario(merge_overrides(table, overrides), name=path.stem, base_dir=path.parent)
+
+
+def _take(table, key, default=None):
+    return table.pop(key, default)
+
+
+def _no_leftovers(table: dict, where: str):
+    if table:
+        raise UnitError(f"[{where}]: unknown key(s) {', '.join(sorted(table))}")
+
+
+def parse_scenario(table: dict, name: str = "scenario", base_dir: Path | None = None) -> WirelineScenario:
+    """Build a scenario from a parsed TOML table (consumed; unknown keys are errors)."""
+    table = copy.deepcopy(table)
+    title = _take(table, "name", name)
+    _take(table, "description")
+    wellbore = _parse_wellbore(table.pop("wellbore", {}), base_dir)
+    tool_string = _parse_tool_string(table.pop("tool_string", {}), table.pop("centralizer", None),
+                                     table.pop("nose", {}))
+    contact = _parse_contact(table.pop("contact", {}))
+    run = _parse_run(table.pop("run", {}))
+    cable, cable_w, cable_mu, cable_depth, ratio = _parse_cable(table.pop("cable", {}))
+    _no_leftovers(table, "top level")
+    return WirelineScenario(title, wellbore, tool_string, contact, cable, run, cable_w, cable_mu, cable_depth, ratio)
+
+
+def _parse_wellbore(t: dict, base_dir) -> Wellbore:
+    t = dict(t)
+    kind = _take(t, "kind", "thesis")
+    check_choice("wellbore.kind", kind, ("thesis", "gauge", "caliper"))
+    inclination = to_si(t, "inclination", "angle", required=False, default=math.radians(60.0), where="wellbore")
+    if kind == "thesis":
+        fields = {}
+        for key, dim in (("gauge_diameter", "length"), ("max_diameter", "length"), ("gauge_length", "length"),
+                         ("rugose_length", "length"), ("tail_length", "length"), ("mean_cell_length", "length"),
+                         ("hard_enlargement", "length"), ("roughness", "length"), ("roughness_length", "length"),
+                         ("resolution", "length"), ("breakout_angle_deg", None)):
+            if dim is None:
+                if key in t:
+                    fields[key] = float(t.pop(key))
+                continue
+            value = to_si(t, key, dim, required=False, where="wellbore")
+            if value is not None:
+                fields[key] = value
+        for key in ("washout_fraction", "washout_skew", "breakout_enlargement"):
+            if key in t:
+                fields[key] = float(t.pop(key))
+        for key in ("ledge_angle_deg", "opening_angle_deg"):
+            if key in t:
+                fields[key] = tuple(float(v) for v in t.pop(key))
+        fields["seed"] = int(_take(t, "seed", 1))
+        hole = generate_rugose_hole(RugoseHoleSpec(**fields))
+    elif kind == "gauge":
+        diameter = to_si(t, "diameter", "length", where="wellbore")
+        length = to_si(t, "length", "length", where="wellbore")
+        check_positive("wellbore.diameter", diameter, "m")
+        check_positive("wellbore.length", length, "m")
+        hole = TabulatedHole(np.array([0.0, length]), np.full(2, 0.5 * diameter), source="gauge hole")
+    else:
+        path = Path(_take(t, "caliper_csv"))
+        if base_dir is not None and not path.is_absolute() and not path.exists():
+            path = base_dir / path
+        hole = read_caliper_csv(path)
+    _no_leftovers(t, "wellbore")
+    survey = Survey.straight(hole.md_bottom - hole.md_top, inclination, md_top=hole.md_top)
+    return Wellbore(survey, hole)
+
+
+def _parse_tool_string(t: dict, c: dict | None, n: dict) -> ToolStringSpec:
+    t, n = dict(t), dict(n)
+    od = to_si(t, "od", "length", where="tool_string")
+    sections = (ToolSection("tool_string", to_si(t, "length", "length", where="tool_string"), od,
+                            to_si(t, "weight", "mass", where="tool_string")),
+                ToolSection("nose_tool", to_si(t, "nose_tool_length", "length", where="tool_string"), od,
+                            to_si(t, "nose_tool_weight", "mass", where="tool_string")))
+    total = to_si(t, "total_weight", "mass", required=False, where="tool_string")
+    if total is not None:      # thesis text "about 2700 lbs" (digest 5.A.1): scale the parts to it
+        check_positive("tool_string.total_weight", total, "kg")
+        scale = total / (sections[0].mass + sections[1].mass)
+        sections = tuple(dataclasses.replace(s, mass=s.mass * scale) for s in sections)
+    kwargs = {}
+    for key, dim in (("segment_length", "length"), ("limberness_sag", "length"), ("limberness_length", "length"),
+                     ("body_contact_spacing", "length"), ("knuckle_free_angle", "angle"),
+                     ("joint_stiffness", "torsional_stiffness"), ("joint_damping_time", "time")):
+        value = to_si(t, key, dim, required=False, where="tool_string")
+        if value is not None:
+            kwargs[key] = value
+    coated = bool(_take(t, "coated", False))
+    _no_leftovers(t, "tool_string")
+    centralizer, count = None, 0
+    if c:
+        c = dict(c)
+        count = int(_take(c, "count", 0))
+        if count:
+            ckw = {"standoff": to_si(c, "standoff", "length", where="centralizer"),
+                   "profile": _take(c, "profile", "fluted"), "material": _take(c, "material", "teflon")}
+            for key, dim in (("length", "length"), ("lead_angle", "angle"), ("mass", "mass"),
+                             ("blade_width", "length")):
+                value = to_si(c, key, dim, required=False, where="centralizer")
+                if value is not None:
+                    ckw["lead_angle_deg" if key == "lead_angle" else key] = \
+                        math.degrees(value) if key == "lead_angle" else value
+            if "blade_count" in c:
+                ckw["blade_count"] = int(c.pop("blade_count"))
+            centralizer = Centralizer(**ckw)
+        else:
+            c.clear()
+        _no_leftovers(c, "centralizer")
+    kind = _take(n, "kind", "hemisphere")
+    nose = Nose(kind=kind, diameter=to_si(n, "diameter", "length", required=False, where="nose"),
+                material=_take(n, "material"),
+                rolling_resistance=float(_take(n, "rolling_resistance", Nose().rolling_resistance)))
+    _no_leftovers(n, "nose")
+    return ToolStringSpec(sections=sections, centralizer=centralizer, centralizer_count=count, nose=nose,
+                          coated=coated, **kwargs)
+
+
+def _parse_contact(t: dict) -> ContactLaw:
+    t = dict(t)
+    exponent = float(_take(t, "exponent", ContactLaw().exponent))
+    force = to_si(t, "force_at_reference", "force", required=False, where="contact")
+    penetration = to_si(t, "reference_penetration", "length", required=False, where="contact",
+                        default=1e-3)
+    kw = {}
+    damping = to_si(t, "max_damping", "damping", required=False, where="contact")
+    if damping is not None:
+        kw["max_damping"] = damping
+    ramp = to_si(t, "damping_ramp", "length", required=False, where="contact")
+    if ramp is not None:
+        kw["damping_ramp"] = ramp
+    _no_leftovers(t, "contact")
+    if force is None:
+        return ContactLaw(exponent=exponent, **kw)
+    return ContactLaw.from_reference(force, penetration, exponent, **kw)
+
+
+def _parse_cable(t: dict):
+    t = dict(t)
+    stiffness = to_si(t, "stiffness", "stiffness", required=False, where="cable")
+    depth = to_si(t, "depth", "length", required=False, where="cable")
+    el = to_si(t, "elongation_coefficient", "length_per_force_length", required=False, where="cable")
+    if stiffness is None:
+        if depth is None or el is None:
+            raise UnitError("[cable]: give stiffness (e.g. stiffness_N_mm = 4.8) or depth and "
+                            "elongation_coefficient (e.g. depth_ft = 5000, elongation_coefficient_mm_kN_km = 136.7)")
+        stiffness = stiffness_from_elongation(el, depth)
+    elif el is not None:
+        raise UnitError("[cable]: give stiffness or elongation_coefficient (with depth), not both")
+    speed = to_si(t, "drive_speed", "speed", where="cable")
+    direction = _take(t, "direction", "run_in")
+    check_choice("cable.direction", direction, ("run_in", "pull_out"))
+    damping = to_si(t, "damping", "damping", required=False, default=0.0, where="cable")
+    ratio = _take(t, "damping_ratio")
+    if ratio is not None:
+        if damping:
+            raise UnitError("[cable]: give damping or damping_ratio, not both")
+        damping = None
+        ratio = check_range("cable.damping_ratio", ratio, 0.0, 2.0)
+    slack = bool(_take(t, "slack", True))
+    weight = to_si(t, "weight_per_length", "mass_per_length", required=False, default=0.0, where="cable")
+    friction = float(_take(t, "friction", 0.0))
+    _no_leftovers(t, "cable")
+    speed = abs(speed) if direction == "run_in" else -abs(speed)
+    return (CableParams(stiffness=stiffness, drive_speed=speed, damping=damping or 0.0, slack=slack),
+            weight * units.G0, friction, depth, ratio)
+
+
+def _parse_run(t: dict) -> RunSettings:
+    t = dict(t)
+    kw = {}
+    for key, field, dim in (("t_final", "t_final", "time"), ("start_nose_md", "start_nose_md", "length"),
+                            ("log_period", "log_period", "time"), ("max_step", "max_step", "time"),
+                            ("start_tension", "start_tension", "force")):
+        value = to_si(t, key, dim, required=False, where="run")
+        if value is not None:
+            kw[field] = value
+    for key in ("start", "integrator"):
+        if key in t:
+            kw[key] = t.pop(key)
+    if "accuracy" in t:
+        kw["accuracy"] = float(t.pop("accuracy"))
+    _no_leftovers(t, "run")
+    return RunSettings(**kw)
+
+
+# --------------------------------------------------------------------------------------
+# Diagram
+# --------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class WirelineHandles:
+    diagram: object
+    tool_string: WirelineToolString
+    contact: WirelineWallContact
+    cable: WirelineCable
+    axis: AxisTable
+    scenario: WirelineScenario
+    initial_state: np.ndarray
+    initial_mode: int
+
+
+def _md_window(scenario: WirelineScenario):
+    """MD range the string can reach during the run (with margins), checked against the hole."""
+    spec, run, wellbore = scenario.tool_string, scenario.run, scenario.wellbore
+    length = spec.length
+    travel = abs(scenario.cable.drive_speed) * run.t_final
+    head0 = run.start_nose_md - length
+    margin = units.ft_to_m(2.0)
+    if length >= wellbore.md_bottom - wellbore.md_top:
+        raise ParameterError(f"tool string length {fmt(units.m_to_ft(length))} ft: must be shorter than the hole "
+                             f"({fmt(units.m_to_ft(wellbore.md_bottom - wellbore.md_top))} ft)")
+    if head0 < wellbore.md_top:
+        raise ParameterError(f"run.start_nose_md = {fmt(units.m_to_ft(run.start_nose_md))} ft: the string "
+                             f"({fmt(units.m_to_ft(length))} ft) would start above the top of the hole at "
+                             f"{fmt(units.m_to_ft(wellbore.md_top))} ft; start at >= "
+                             f"{fmt(units.m_to_ft(wellbore.md_top + length))} ft")
+    if scenario.cable.drive_speed > 0:
+        lo, hi = head0, run.start_nose_md + travel + margin
+    else:
+        lo, hi = head0 - travel - margin, run.start_nose_md
+    if hi > wellbore.md_bottom or lo < wellbore.md_top:
+        raise ParameterError(f"run.t_final = {fmt(run.t_final)} s: at {fmt(units.m_to_ft(abs(scenario.cable.drive_speed)) * 3600)} ft/h "
+                             f"the string could reach MD {fmt(units.m_to_ft(hi if hi > wellbore.md_bottom else lo))} ft, "
+                             f"outside the hole [{fmt(units.m_to_ft(wellbore.md_top))}, "
+                             f"{fmt(units.m_to_ft(wellbore.md_bottom))}] ft; shorten the run or lengthen the hole")
+    return max(lo - margin, wellbore.md_top), min(hi + margin, wellbore.md_bottom)
+
+
+def build_wireline(scenario: WirelineScenario, initial_tension: float | None = None) -> WirelineHandles:
+    """The three-system diagram of ``scenario``; the cable's initial tension from :func:`steady_state`."""
+    wellbore = scenario.wellbore
+    md_from, md_to = _md_window(scenario)
+    hole = wellbore.hole
+    spacing = float(np.min(np.diff(hole.md))) if isinstance(hole, TabulatedHole) else units.in_to_m(0.25)
+    spacing = min(spacing, units.in_to_m(0.25))
+    string = discretize(scenario.tool_string, spacing)
+    axis = AxisTable(wellbore, md_from - string.length, md_to + string.length)
+    axis.check_planar()
+    contact = WirelineWallContact(wellbore, string, scenario.contact, md_from - units.ft_to_m(1.0),
+                                  md_to + string.length, spacing)
+    mode = SLIDING_DOWN if scenario.cable.drive_speed >= 0 else SLIDING_UP
+    cable_mass = scenario.cable_weight_per_length * (scenario.cable_depth or 0.0) / units.G0
+    cable_params = dataclasses.replace(scenario.cable, mass=cable_mass)
+    if scenario.cable_damping_ratio is not None:     # c = 2 zeta sqrt(K m) of the cable-string axial mode
+        mass = string.axial_mass + cable_params.rayleigh_mass
+        cable_params = dataclasses.replace(cable_params, damping=2.0 * scenario.cable_damping_ratio
+                                           * math.sqrt(cable_params.stiffness * mass))
+    tool = WirelineToolString(string, axis, contact.entry_contact, extra_axial_mass=cable_params.rayleigh_mass,
+                              initial_mode=mode if scenario.run.start == "steady" else STUCK)
+    x0, tension0, mode0 = steady_state(tool, contact, scenario)
+    if initial_tension is not None:
+        tension0 = initial_tension
+    cable_params = dataclasses.replace(cable_params, initial_tension=tension0,
+                                       surface_offset=_cable_surface_offset(scenario, tension0))
+    cable = WirelineCable(cable_params, x0[0], 2 + 2 * string.n_nodes, speed_index=1 + string.n_nodes)
+    builder = DiagramBuilder()
+    for system in (tool, contact, cable):
+        builder.AddSystem(system)
+    builder.Connect(cable.get_output_port(0), tool.tension_port)
+    builder.Connect(contact.get_output_port(0), tool.contact_port)
+    builder.Connect(tool.get_output_port(0), contact.kinematics_port)
+    builder.Connect(tool.get_output_port(0), cable.kinematics_port)
+    diagram = builder.Build()
+    diagram.set_name("wireline")
+    return WirelineHandles(diagram, tool, contact, cable, axis, scenario, x0, mode0)
+
+
+def _cable_surface_offset(scenario: WirelineScenario, head_tension: float) -> float:
+    """Steady weight-and-drag tension of the cable above the head (soft string along the survey)."""
+    w = scenario.cable_weight_per_length
+    if w <= 0:
+        return 0.0
+    depth = scenario.cable_depth
+    if depth is None:
+        raise ParameterError("cable.weight_per_length needs cable.depth (the cable length in the hole)")
+    head = scenario.run.start_nose_md - scenario.tool_string.length
+    # the hole above the modelled section continues along the survey's top direction
+    survey = scenario.wellbore.survey
+    extended = Survey(np.concatenate([[head - depth], survey.md]),
+                      np.concatenate([[survey.inclination[0]], survey.inclination]),
+                      np.concatenate([[survey.azimuth[0]], survey.azimuth]))
+    motion = "run_in" if scenario.cable.drive_speed >= 0 else "pull_out"
+    md, tension, _ = soft_string_tension(Centreline(extended),
+                                         [StringSection(head - depth, head, w, scenario.cable_friction)],
+                                         motion, head_tension)
+    return float(tension[0] - head_tension)
+
+
+def steady_state(tool: WirelineToolString, contact: WirelineWallContact, scenario: WirelineScenario):
+    """Initial state: lateral equilibrium on the wall and the cable tension that holds it.
+
+    ``start = "steady"``: sliding at the drive speed, tension = weight - drag
+    (the string keeps its speed). ``start = "rest"``: at rest (stuck), cable
+    at ``run.start_tension`` or, if not given, the tension with no friction.
+    """
+    from scipy.optimize import least_squares
+
+    run = scenario.run
+    string = tool.string
+    n = string.n_nodes
+    head = run.start_nose_md - string.length
+    speed = scenario.cable.drive_speed if run.start == "steady" else 0.0
+    mode = (SLIDING_DOWN if speed >= 0 else SLIDING_UP) if run.start == "steady" else STUCK
+    direction = np.full(tool.n_entries, float(mode or 1))
+    # start each node just touching the low wall under the largest body near it
+    r_hole = scenario.wellbore.radius(head + string.node_x)
+    y_guess = -(r_hole - string.spec.outer_radius) - 5e-4     # slightly into the wall: contact stiffness guides the solver
+
+    def lateral(y):
+        x = tool.state_vector(head, y, speed, np.zeros(n))
+        packed = contact.evaluate(tool.kinematics_of(x))["packed"]
+        accel = tool.dynamics(x, 0.0, packed, mode, direction, full=False)["accel"][1:]
+        return string.lateral_mass @ accel / (units.G0 * string.mass / n)
+
+    solution = least_squares(lateral, y_guess, xtol=1e-14, ftol=1e-14, gtol=1e-14, method="lm")
+    y = solution.x
+    x = tool.state_vector(head, y, speed, np.zeros(n))
+    b = tool.dynamics(x, 0.0, contact.evaluate(tool.kinematics_of(x))["packed"], mode, direction)
+    if run.start == "steady":
+        tension = b["free"] + b["friction_s"]          # free at zero tension plus friction: zero acceleration
+        if tension <= 0 and speed > 0:
+            raise ParameterError(f"run.start = 'steady': at nose MD {fmt(units.m_to_ft(run.start_nose_md))} ft "
+                                 f"the drag exceeds the string's weight component ({fmt(units.n_to_lbf(tension))} "
+                                 f"lbf tension needed): it cannot run in on its own; start = 'rest'")
+    else:
+        tension = run.start_tension if run.start_tension is not None else b["free"]
+    return x, float(tension), mode
+
+
+# --------------------------------------------------------------------------------------
+# Run and results
+# --------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class WirelineResult:
+    """Time series of one run in SI, with field-unit views and thesis-style outputs."""
+
+    scenario: WirelineScenario
+    t: np.ndarray
+    head_md: np.ndarray
+    speed: np.ndarray
+    tension: np.ndarray
+    surface_tension: np.ndarray
+    mode: np.ndarray
+    lateral: np.ndarray                 # (samples, nodes) node offsets towards the high side, m
+    normal_force: np.ndarray            # (samples, contacts) N
+    friction_force: np.ndarray          # (samples, contacts) axial friction, N
+    energy: dict
+    power: dict
+    contact_labels: tuple
+    node_x: np.ndarray
+    sim: SimulationResults
+    start_nose_md: float
+
+    @property
+    def nose_md(self) -> np.ndarray:
+        return self.head_md + self.node_x[-1]
+
+    @property
+    def descent_ft(self) -> np.ndarray:
+        """Nose travel from its start, ft (the thesis 'descent depth')."""
+        return units.m_to_ft(self.nose_md - self.start_nose_md)
+
+    @property
+    def tension_lbf(self) -> np.ndarray:
+        return units.n_to_lbf(self.tension)
+
+    @property
+    def speed_in_s(self) -> np.ndarray:
+        return units.m_to_in(self.speed)
+
+    def _time_mean(self, values):
+        if self.t.size < 2:
+            return float(values[0])
+        return float(np.trapezoid(values, self.t) / (self.t[-1] - self.t[0]))
+
+    @property
+    def mean_tension_lbf(self) -> float:
+        return self._time_mean(self.tension_lbf)
+
+    @property
+    def min_tension_lbf(self) -> float:
+        return float(np.min(self.tension_lbf))
+
+    @property
+    def depth_reached_ft(self) -> float:
+        """Deepest nose MD reached, ft."""
+        return float(units.m_to_ft(np.max(self.nose_md)))
+
+    def stuck_intervals(self) -> list[tuple[float, float]]:
+        """(start, end) times of the stuck mode, from the exact event log."""
+        intervals, start = [], None
+        for event in self.sim.events:
+            if event.contact != "string":
+                continue
+            if event.to_mode == "stuck":
+                start = event.t
+            elif event.from_mode == "stuck" and start is not None:
+                intervals.append((start, event.t))
+                start = None
+        if start is not None:
+            intervals.append((start, float(self.t[-1])))
+        if self.mode.size and self.mode[0] == STUCK and (not intervals or intervals[0][0] > self.t[0]):
+            first_release = next((e.t for e in self.sim.events if e.contact == "string"
+                                  and e.from_mode == "stuck"), float(self.t[-1]))
+            intervals.insert(0, (float(self.t[0]), first_release))
+        return intervals
+
+    @property
+    def stuck_seconds(self) -> float:
+        return float(sum(b - a for a, b in self.stuck_intervals()))
+
+    def summary(self) -> dict:
+        return {"mean_tension_lbf": self.mean_tension_lbf, "min_tension_lbf": self.min_tension_lbf,
+                "stuck_seconds": self.stuck_seconds, "depth_reached_ft": self.depth_reached_ft}
+
+    def write_csv(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["t", "depth_ft", "tension_lbf", "speed_in_s"])
+            for row in zip(self.t, self.descent_ft, self.tension_lbf, self.speed_in_s):
+                writer.writerow([f"{v:.6g}" for v in row])
+        return path
+
+    def plot(self, path=None, title: str | None = None):
+        """Cable-head tension and string speed vs descent depth (the thesis's plots)."""
+        import matplotlib.pyplot as plt
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        ax1.plot(self.descent_ft, self.tension_lbf, color="black", lw=0.8)
+        ax1.set_ylabel("cable-head tension (lbf)")
+        ax1.grid(alpha=0.3)
+        ax2.plot(self.descent_ft, self.speed_in_s, color="tab:blue", lw=0.8)
+        ax2.axhline(units.m_to_in(self.scenario.cable.drive_speed), color="gray", ls="--", lw=0.8,
+                    label="drive speed")
+        ax2.set_ylabel("string speed (in/s)")
+        ax2.set_xlabel("descent depth of the nose (ft)")
+        ax2.grid(alpha=0.3)
+        ax2.legend(loc="lower right")
+        ax1.set_title(title or self.scenario.name)
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+        return fig
+
+    def write(self, folder) -> dict:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        csv_path = self.write_csv(folder / "tension.csv")
+        png_path = folder / "tension.png"
+        self.plot(png_path)
+        return {"csv": csv_path, "png": png_path}
+
+    def positions_3d(self, every: int = 1) -> np.ndarray:
+        """(samples, nodes, 3) node positions (north, east, TVD) in m."""
+        axis_md = self.head_md[::every, None] + self.node_x[None, :]
+        _, h, _, _, _, p = self.scenario.wellbore.centreline.frame(axis_md)
+        return p + self.lateral[::every, :, None] * h
+
+
+def run_wireline(scenario: WirelineScenario, *, t_final: float | None = None, progress: bool | None = None,
+                 raise_on_failure: bool = True) -> WirelineResult:
+    """Simulate ``scenario`` and return its :class:`WirelineResult`."""
+    if t_final is not None:
+        scenario = scenario.with_run(t_final=t_final)
+    handles = build_wireline(scenario)
+    return simulate_handles(handles, progress=progress, raise_on_failure=raise_on_failure)
+
+
+def simulate_handles(handles: WirelineHandles, *, progress=None, raise_on_failure=True,
+                     set_initial_conditions=None) -> WirelineResult:
+    scenario = handles.scenario
+    run = scenario.run
+    tool, contact, cable = handles.tool_string, handles.contact, handles.cable
+
+    def setup(root):
+        context = tool.GetMyMutableContextFromRoot(root)
+        context.SetContinuousState(handles.initial_state)
+        context.get_mutable_abstract_state(tool.mode_index).set_value(int(handles.initial_mode))
+        direction = np.full(tool.n_entries, float(handles.initial_mode or 1))
+        context.get_mutable_abstract_state(tool.entry_state_index).set_value(direction)
+        if set_initial_conditions is not None:
+            set_initial_conditions(root)
+
+    log = {"motion": tool.GetOutputPort("motion"), "kin": tool.GetOutputPort("kinematics"),
+           "normal": contact.GetOutputPort("normal_force"), "friction": tool.GetOutputPort("friction_force"),
+           "energy": tool.GetOutputPort("energy"), "power": tool.GetOutputPort("power"),
+           "contact_energy": contact.GetOutputPort("energy"), "cable": cable.GetOutputPort("cable")}
+    sim = simulate(handles.diagram, run.t_final, set_initial_conditions=setup, log=log, log_period=run.log_period,
+                   integrator=run.integrator, accuracy=run.accuracy, max_step_size=run.max_step,
+                   progress=progress, raise_on_failure=raise_on_failure, max_events_per_second=500.0)
+    n = tool.n_nodes
+    kin = sim["kin"]                                   # the tool-string state: s, y..., sdot, ydot...
+    energy = {k: sim[f"energy.{k}"] for k in tool.output_fields["energy"]}
+    energy["contact_elastic"] = sim["contact_energy.elastic_energy"]
+    energy["cable"] = sim["cable.energy"]
+    power = {k: sim[f"power.{k}"] for k in tool.output_fields["power"]}
+    power["contact_damping"] = sim["contact_energy.damping_power"]
+    power["drive"] = sim["cable.drive_power"]
+    power["cable_damping"] = sim["cable.damping_power"]
+    return WirelineResult(scenario=scenario, t=sim.t, head_md=kin[:, 0], speed=kin[:, 1 + n],
+                          tension=sim["cable.tension"], surface_tension=sim["cable.surface_tension"],
+                          mode=sim["motion.mode"].astype(int), lateral=kin[:, 1:1 + n],
+                          normal_force=sim["normal"], friction_force=sim["friction"], energy=energy,
+                          power=power, contact_labels=tool.string.contact_label, node_x=tool.string.node_x,
+                          sim=sim, start_nose_md=run.start_nose_md)

@@ -1,0 +1,248 @@
+"""Wall contact of every contact body of a wireline tool string, in one system.
+
+::
+
+    WirelineWallContact
+      inputs:  kinematics (s, y_0..y_N, sdot, ydot_0..ydot_N): the tool-string state
+      outputs: contact (per entry: f_s, f_y, F_n, t_s, t_y, v_t; 6 blocks of n_entries),
+               normal_force (one column per contact body: F_n summed over both walls, N),
+               energy (elastic_energy J, damping_power W)
+
+The string moves in the vertical plane of the hole (see
+:mod:`systems.wireline_tool_string`): ``s`` is the MD of the cable head,
+``y_i`` the offset of node i from the hole axis towards the high side. Each
+contact body (a sphere along the body, a centralizer, the nose) meets the low
+wall and the high wall: two *entries*. For entry e the wall is the clearance
+envelope ``G_e(md)`` (:func:`downhole_dynamics.wellbore.clearance_envelope`):
+the body touches when its axis is ``G_e`` from the hole axis towards that wall.
+Penetration along the wall normal is
+
+    delta = -(G(md) + side * y) / sqrt(1 + G'(md)^2),    side = +1 low wall, -1 high wall
+
+and the force is the impact law of the thesis (eq. 7)
+
+    F = K delta^n + D(delta) * delta_dot,   D ramped linearly from 0 to D_max over delta in [0, d_ramp],
+
+clipped at zero (the wall never pulls), acting along ``-grad(delta)``. The
+elastic part is therefore exactly the gradient of ``K delta^(n+1)/(n+1)``
+(conservative, reported as ``elastic_energy``) and the damping part only
+dissipates (``damping_power <= 0``). Because the normal follows the wall
+slope, a ledge (a wall narrowing down-hole) pushes the string back up-hole.
+
+Friction is not applied here: the tool-string system owns the stick/slip
+modes, and reads each entry's normal force ``F_n``, unit tangent
+``(t_s, t_y)`` (axial component >= 0) and tangential slip speed ``v_t``.
+All entries are evaluated together with numpy; the envelopes are C^2
+B-splines so force and normal are continuous.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from downhole_dynamics.validation import ParameterError, check_positive, check_range, fmt
+from downhole_dynamics.wellbore import (HIGH_SIDE, LOW_SIDE, UniformCubicBSpline, Wellbore,
+                                        clearance_envelope)
+from downhole_dynamics.wireline import DiscreteString, body_profile
+
+__all__ = ["ContactLaw", "WallTables", "WirelineWallContact"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ContactLaw:
+    """Impact law F = K delta^n + D(delta) delta_dot (thesis eq. 7); SI, K in N/m^n.
+
+    The thesis gives no values (digest 1.2). Defaults: 3.2 kN at 1 mm with
+    n = 1.5 (a steel body on rock settles about 0.4 mm under its weight), and
+    D_max = 4 kN s/m reached at 0.1 mm, which gives a restitution of about 0.5
+    for a segment hitting the wall.
+    """
+
+    stiffness: float = 1.0e8
+    exponent: float = 1.5
+    max_damping: float = 4.0e3
+    damping_ramp: float = 1.0e-4
+
+    def __post_init__(self):
+        check_positive("contact.stiffness", self.stiffness, "N/m^n")
+        check_range("contact.exponent", self.exponent, 1.0, 3.0)
+        check_range("contact.max_damping", self.max_damping, 0.0, 1e7, "N s/m")
+        check_positive("contact.damping_ramp", self.damping_ramp, "m")
+
+    @classmethod
+    def from_reference(cls, force: float, penetration: float, exponent: float = 1.5, **changes) -> "ContactLaw":
+        """K from the force at a reference penetration: K = force / penetration^n."""
+        check_positive("contact.force_at_reference", force, "N")
+        check_positive("contact.reference_penetration", penetration, "m")
+        check_range("contact.exponent", exponent, 1.0, 3.0)
+        return cls(stiffness=force / penetration ** exponent, exponent=exponent, **changes)
+
+
+class WallTables:
+    """Clearance envelopes of every body kind against the low and high wall, as B-splines.
+
+    Row ``2 * b`` is body kind b against the low wall, ``2 * b + 1`` against
+    the high wall. The grid is the hole's own sampling (or ``spacing``) over
+    ``[md_from, md_to]``.
+    """
+
+    def __init__(self, wellbore: Wellbore, string: DiscreteString, md_from: float, md_to: float,
+                 spacing: float | None = None):
+        hole = wellbore.hole
+        if spacing is None:
+            spacing = float(np.min(np.diff(hole.md))) if hasattr(hole, "md") else 0.00635
+        self.spacing = spacing
+        n = int(math.ceil((md_to - md_from) / spacing)) + 1
+        self.md = md_from + np.arange(n) * spacing
+        low = wellbore.radius(self.md, LOW_SIDE)
+        high = wellbore.radius(self.md, HIGH_SIDE)
+        rows = []
+        for body in string.bodies:
+            xi, r = body_profile(body.kind, spacing, **body.profile_args)
+            rows.append(clearance_envelope(low, spacing, xi, r))
+            rows.append(clearance_envelope(high, spacing, xi, r))
+        self.envelopes = np.array(rows)
+        self.spline = UniformCubicBSpline(self.md[0], spacing, self.envelopes)
+
+
+class WirelineWallContact(LeafSystem):
+    """Normal contact of all contact bodies with both walls (see the module docstring)."""
+
+    def __init__(self, wellbore: Wellbore, string: DiscreteString, law: ContactLaw, md_from: float,
+                 md_to: float, spacing: float | None = None):
+        super().__init__()
+        self.set_name("wall_contact")
+        self.string = string
+        self.law = law
+        self.tables = WallTables(wellbore, string, md_from, md_to, spacing)
+        n_c = string.n_contacts
+        # entries: every contact body against the low wall, then against the high wall
+        self.entry_contact = np.concatenate([np.arange(n_c), np.arange(n_c)])
+        self.entry_side = np.concatenate([np.ones(n_c), -np.ones(n_c)])
+        self.entry_row = np.concatenate([2 * string.contact_body, 2 * string.contact_body + 1])
+        self.entry_offset = string.contact_x[self.entry_contact]
+        self.entry_interp = string.interpolation[self.entry_contact]           # (n_e, n_nodes)
+        self.n_entries = self.entry_contact.size
+        self.n_nodes = string.n_nodes
+        self.neg_side = -self.entry_side
+        # Horner coefficients of value, first and second derivative per (row, interval)
+        spline = self.tables.spline
+        poly = spline.poly
+        inv_h = 1.0 / spline.h
+        self.table = np.column_stack([poly, poly[:, 1] * inv_h, 2 * poly[:, 2] * inv_h, 3 * poly[:, 3] * inv_h,
+                                      2 * poly[:, 2] * inv_h ** 2, 6 * poly[:, 3] * inv_h ** 2])
+        self.inv_h = inv_h
+        self.u_offset = (self.entry_offset - spline.x0) * inv_h
+        self.row_base = self.entry_row * spline.intervals
+        # cable-head MDs for which every entry stays inside the table (one interval of margin)
+        self.s_min = spline.x0 - float(self.entry_offset.min())
+        self.s_max = spline.x0 + (spline.intervals - 1) * spline.h - float(self.entry_offset.max())
+        self._check_fits(wellbore, md_from, md_to)
+
+        # kinematics = the tool-string state (s, y_0..y_N, sdot, ydot_0..ydot_N)
+        n = self.n_nodes
+        n_kin = 2 + 2 * n
+        self.sdot_index = 1 + n
+        self.lateral_map = np.zeros((2 * self.n_entries, n_kin))
+        self.lateral_map[:self.n_entries, 1:1 + n] = self.entry_interp
+        self.lateral_map[self.n_entries:, 2 + n:] = self.entry_interp
+        self.inv_ramp = 1.0 / law.damping_ramp
+        self.kinematics_port = self.DeclareVectorInputPort("kinematics", n_kin)
+        # The contact port (read at every derivative evaluation) is computed directly: one Python callback
+        # instead of two. The logged outputs share a cache entry; they are read once per logged sample.
+        self._cache = self.DeclareCacheEntry(
+            "contact state", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_cache),
+            {self.kinematics_port.ticket()})
+        deps = {self.kinematics_port.ticket()}
+        self.DeclareVectorOutputPort("contact", 6 * self.n_entries, self._calc_contact, prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("normal_force", n_c, self._calc_normal, prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("energy", 2, self._calc_energy, prerequisites_of_calc=deps)
+        self.output_fields = {"normal_force": tuple(string.contact_label),
+                              "energy": ("elastic_energy", "damping_power")}
+
+    def _check_fits(self, wellbore, md_from, md_to):
+        """A body larger than the narrowest hole it will pass cannot be run."""
+        r_min = wellbore.hole.min_radius_between(md_from, md_to)
+        for body in self.string.bodies:
+            if body.radius >= r_min:
+                raise ParameterError(f"{body.name} OD = {fmt(2 * body.radius / 0.0254)} in: must be < the "
+                                     f"narrowest hole diameter {fmt(2 * r_min / 0.0254)} in over MD "
+                                     f"{fmt(md_from / 0.3048)}..{fmt(md_to / 0.3048)} ft")
+
+    # -- evaluation -----------------------------------------------------------------------
+    def evaluate(self, kinematics: np.ndarray) -> dict:
+        """All entry quantities for a kinematics vector (pure numpy; also used for equilibria).
+
+        Written for few numpy calls (each costs a microsecond or more whatever
+        its size): one matrix maps the state to every entry's lateral offset
+        and speed, the B-spline's Horner coefficients and their derivative
+        versions are gathered in one step, and the tangent orientation is
+        known per wall side. Returns ``packed`` (the ``contact`` port vector)
+        and the intermediate arrays the energy outputs use.
+        """
+        s, sdot = kinematics[0], kinematics[self.sdot_index]
+        if not self.s_min <= s <= self.s_max:
+            raise RuntimeError(f"wall_contact: the cable head is at MD {s / 0.3048:.2f} ft, outside the tabulated "
+                               f"hole window [{self.s_min / 0.3048:.2f}, {self.s_max / 0.3048:.2f}] ft")
+        m = self.n_entries
+        lateral = self.lateral_map @ kinematics                  # (2 n_e,): y at every entry, then ydot
+        u = self.u_offset + s * self.inv_h
+        i = u.astype(np.intp)
+        t = u - i
+        a0, a1, a2, a3, b1, b2, b3, c0, c1 = self.table.take(self.row_base + i, axis=0).T
+        g1 = b1 + t * (b2 + t * b3)
+        cc = 1.0 + g1 * g1
+        gamma = cc ** -0.5
+        gap = a0 + t * (a1 + t * (a2 + t * a3)) + self.entry_side * lateral[:m]      # radial gap (> 0: clear)
+        delta = -gap * gamma                                # penetration along the normal
+        # d delta / d md, with gamma' = -g1 g2 gamma / cc; d delta / d y = -side * gamma
+        grad_s = gamma * g1 * (gap * (c0 + t * c1) / cc - 1.0)
+        grad_y = self.neg_side * gamma
+        delta_dot = grad_s * sdot + grad_y * lateral[m:]
+        law = self.law
+        pen = np.maximum(delta, 0.0)
+        elastic = law.stiffness * pen ** law.exponent
+        # damping ramped in linearly with penetration: continuous force from first touch
+        magnitude = np.maximum(elastic + (law.max_damping * np.minimum(pen * self.inv_ramp, 1.0)) * delta_dot, 0.0)
+        inv_norm = (grad_s * grad_s + gamma * gamma) ** -0.5
+        t_s = gamma * inv_norm                              # unit tangent, axial component >= 0
+        t_y = self.entry_side * grad_s * inv_norm
+        pull = -magnitude
+        packed = np.concatenate((pull * grad_s, pull * grad_y, magnitude / inv_norm, t_s, t_y,
+                                 t_s * sdot + t_y * lateral[m:]))
+        return {"packed": packed, "delta": delta, "pen": pen, "elastic": elastic, "magnitude": magnitude,
+                "delta_dot": delta_dot}
+
+    def contact_energy(self, c: dict) -> tuple[float, float]:
+        """Elastic energy K delta^(n+1)/(n+1) (J) and damping power (W, <= 0) of an :meth:`evaluate` result."""
+        energy = float(c["elastic"] @ c["pen"]) / (self.law.exponent + 1.0)
+        damping_power = -float((c["magnitude"] - c["elastic"]) @ c["delta_dot"])
+        return energy, damping_power
+
+    def unpacked(self, kinematics: np.ndarray) -> dict:
+        """:meth:`evaluate` with the packed entry arrays split by name (for tests and analysis)."""
+        c = self.evaluate(kinematics)
+        m = self.n_entries
+        out = c["packed"]
+        names = ("f_s", "f_y", "normal", "t_s", "t_y", "v_t")
+        c.update({name: out[k * m:(k + 1) * m] for k, name in enumerate(names)})
+        return c
+
+    def _calc_cache(self, context, value):
+        value.set_value(self.evaluate(self.kinematics_port.Eval(context)))
+
+    def _calc_contact(self, context, output):
+        output.SetFromVector(self.evaluate(self.kinematics_port.Eval(context))["packed"])
+
+    def _calc_normal(self, context, output):
+        m, n_c = self.n_entries, self.string.n_contacts
+        normal = self._cache.Eval(context)["packed"][2 * m:3 * m]
+        output.SetFromVector(normal[:n_c] + normal[n_c:])
+
+    def _calc_energy(self, context, output):
+        output.SetFromVector(self.contact_energy(self._cache.Eval(context)))
