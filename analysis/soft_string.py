@@ -101,6 +101,11 @@ class Profile:
     def min_tension(self) -> float:
         return float(self.tension.min())
 
+    @property
+    def cable_min_tension(self) -> float:
+        """Lowest tension in the cable, head included: a cable cannot push (the tool string can)."""
+        return float(self.tension[self.md <= self.head_md + 1e-9].min())
+
 
 def tension_profile(centreline: Centreline, tool_bottom_md: float, string: WirelinePlan, motion: str,
                     method: str = "johancsik", max_element: float = units.ft_to_m(10.0),
@@ -133,10 +138,11 @@ def tension_vs_depth(centreline: Centreline, depths, string: WirelinePlan, motio
 def lockup_depth(centreline: Centreline, string: WirelinePlan, md_from: float | None = None,
                  md_to: float | None = None, step: float = units.ft_to_m(50.0), tolerance: float = 0.01,
                  **kwargs) -> float | None:
-    """Shallowest tool-bottom MD (m) where running in stops: some tension along the string reaches zero.
+    """Shallowest tool-bottom MD (m) where running in stops: the tension in the cable reaches zero.
 
     A wireline cannot push, so the tool keeps going down only while every
-    point of cable and tool string stays in tension. Scanned every ``step``,
+    point of the cable, head included, stays in tension (the rigid tool string
+    itself may carry compression). Scanned every ``step``,
     then refined by bisection to ``tolerance`` m. None if it never locks up.
     """
     lo = string.surface_md + string.tool_length if md_from is None else md_from
@@ -144,7 +150,7 @@ def lockup_depth(centreline: Centreline, string: WirelinePlan, md_from: float | 
     check_positive("step", step, "m")
 
     def margin(depth):
-        return tension_profile(centreline, depth, string, "run_in", **kwargs).min_tension
+        return tension_profile(centreline, depth, string, "run_in", **kwargs).cable_min_tension
 
     previous = lo
     if margin(lo) <= 0:

@@ -442,7 +442,8 @@ def generate_rugose_hole(spec: RugoseHoleSpec) -> TabulatedHole:
         ledge_angles = np.radians(rng.uniform(*spec.ledge_angle_deg, len(cells)))
         open_angles = np.radians(rng.uniform(*spec.opening_angle_deg, len(cells)))
         for k, (z0, length) in enumerate(cells):
-            r_hard, r_wash, r_next = hard[k], washouts[k], hard[k + 1]
+            r_hard, r_next = hard[k], hard[k + 1]
+            r_wash = max(washouts[k], r_hard, r_next)             # a washout is never tighter than the rock around it
             rise, drop = max(r_wash - r_hard, 0.0), max(r_wash - r_next, 0.0)
             open_len, ledge_len = rise / math.tan(open_angles[k]), drop / math.tan(ledge_angles[k])
             wash_len = spec.washout_fraction * length
@@ -458,7 +459,7 @@ def generate_rugose_hole(spec: RugoseHoleSpec) -> TabulatedHole:
             z_end = z_ledge + ledge_len
             i = slice(int(round(z0 / h)), int(round(z_end / h)) + 1)
             zz = md_rel[i]
-            base = np.interp(zz, [z0, z_end], [r_hard, r_next])
+            base = np.full(zz.size, min(r_hard, r_next))      # hard rock; the rest is washout (may be shaped)
             shape = np.interp(zz, [z0, z_open, z_wash, z_ledge, z_end],
                               [r_hard, r_hard, r_wash, r_wash, r_next])
             radius[i] = base

@@ -80,7 +80,7 @@ __all__ = ["WirelineToolString", "MODE_NAMES", "SLIDING_DOWN", "STUCK", "SLIDING
 
 SLIDING_DOWN, STUCK, SLIDING_UP = 1, 0, -1
 MODE_NAMES = {SLIDING_DOWN: "sliding_down", STUCK: "stuck", SLIDING_UP: "sliding_up"}
-SLIP_TOLERANCE = 1e-7          # m/s: slower entries are decided by the stick test, not by the sign of v_t
+SLIP_TOLERANCE = 1e-6          # m/s: slower entries are decided by the stick test, not by the sign of v_t
 FLAT_WALL = 1e-6               # |t_y| below this: the entry's slip is the string's axial slip
 CONSTRAINT_RATE = 200.0        # 1/s: Baumgarte rate pulling a stuck entry's drift v_t back to 0
 MAX_REVERSALS_PER_SECOND = 5000.0
@@ -152,6 +152,10 @@ class WirelineToolString(LeafSystem):
             "power": ("friction_power", "joint_damping_power", "cable_power"),
         }
 
+        # At initialization the modes are made consistent with the forces (a string set "stuck" whose free
+        # force already exceeds the static capacity starts sliding): a witness that starts on the wrong side
+        # of zero never triggers.
+        self.DeclareInitializationUnrestrictedUpdateEvent(lambda context, state: self._switch_modes(context, None, state))
         event = UnrestrictedUpdateEvent(self._switch_modes)
         down = WitnessFunctionDirection.kPositiveThenNonPositive
         self._stops = self.MakeWitnessFunction("StringStopsGuard", down, self._stops_value, event)
@@ -323,13 +327,23 @@ class WirelineToolString(LeafSystem):
         return self.mode(context) * context.get_continuous_state_vector()[1 + self.n_nodes]
 
     def _reverses_value(self, context):
+        """min of direction * v_t over touching, slipping entries slipping faster than SLIP_TOLERANCE.
+
+        One witness serves all entries, so no entry may sit on the wrong side of
+        zero (it would mask the others). Every reset leaves each counted entry
+        with direction * v_t > 0; entries within the tolerance band (e.g. every
+        flat-wall entry when the string has just stopped) are left out until
+        they slip clearly, so a reversal is located when v_t reaches
+        -SLIP_TOLERANCE: an error of SLIP_TOLERANCE / |dv_t/dt| in time.
+        """
         m = self.n_entries
         contact = self.contact_port.Eval(context)
         state = self.entry_state(context)
-        slipping = (contact[2 * m:3 * m] > 0.0) & (state != 0.0)
-        if not slipping.any():
+        v_t = contact[5 * m:6 * m]
+        counted = (contact[2 * m:3 * m] > 0.0) & (state != 0.0) & (np.abs(v_t) > SLIP_TOLERANCE)
+        if not counted.any():
             return 1.0
-        return float(np.min(state[slipping] * contact[5 * m:6 * m][slipping]))
+        return float(np.min(state[counted] * v_t[counted]))
 
     def _slips_value(self, context):
         b = self._dynamics.Eval(context)

@@ -1,0 +1,274 @@
+"""The dynamic wireline model: limberness, exact stick-slip events, steady tension, energy, bad input.
+
+Reference results: the closed-form stick-slip of a rigid string on a cable
+spring (a straight gauge hole decouples the lateral motion), the hand
+calculation W (cos a -+ mu sin a) of the thesis (digest 1.1), the soft-string
+planner, and the energy balance of the model itself.
+"""
+
+import copy
+import math
+import tomllib
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analysis.soft_string import WirelinePlan, tension_profile
+from diagrams.wireline import (build_wireline, load_scenario, parse_scenario, run_wireline, scenario_path,
+                               simulate_handles)
+from downhole_dynamics import units
+from downhole_dynamics.validation import ParameterError
+from downhole_dynamics.wellbore import Centreline, Survey
+from downhole_dynamics.wireline import (Centralizer, cantilever_sag, discretize, joint_stiffness_from_limberness,
+                                        thesis_tool_string)
+from systems.wireline_tool_string import WirelineToolString
+
+
+def base_table():
+    with scenario_path("thesis_wireline").open("rb") as handle:
+        return tomllib.load(handle)
+
+
+def gauge_table(length_ft=600.0, **run):
+    table = copy.deepcopy(base_table())
+    table["wellbore"] = {"kind": "gauge", "diameter_in": 8.5, "length_ft": length_ft, "inclination_deg": 60.0}
+    table["run"].update(run)
+    return table
+
+
+# -- limberness ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("segment_ft", [10.0, 20.0])
+def test_limberness_100_ft_sags_one_foot_held_at_one_end(segment_ft):
+    """The model's own gravity and joint forces, 100 ft of string horizontal, first segment clamped."""
+    spec = thesis_tool_string(segment_length=units.ft_to_m(segment_ft))
+    sample = dataclass_replace_sections(spec, units.ft_to_m(100.0))
+    string = discretize(sample, units.in_to_m(0.25))
+    from downhole_dynamics.wellbore import AxisTable, Wellbore, GaugeHole
+    wellbore = Wellbore(Survey.straight(200.0, math.pi / 2), GaugeHole(1.0, 0.0, 200.0))
+    axis = AxisTable(wellbore, 0.0, 200.0)
+    tool = WirelineToolString(string, axis, np.zeros(0, dtype=int))
+    n = string.n_nodes
+
+    def lateral(free_y):                 # generalized lateral forces on the free nodes (no wall)
+        y = np.concatenate([[0.0, 0.0], free_y])
+        x = tool.state_vector(50.0, y, 0.0, np.zeros(n))
+        _, gravity_y, _, joint_y, *_ = tool.conservative_forces(x)
+        return (gravity_y + joint_y)[2:]
+
+    # the forces are linear in y: the stiffness from unit offsets, then one solve
+    f0 = lateral(np.zeros(n - 2))
+    stiffness = np.column_stack([lateral(e) - f0 for e in np.eye(n - 2)])
+    y = np.linalg.solve(stiffness, -f0)
+    np.testing.assert_allclose(lateral(y), 0.0, atol=1e-9 * np.abs(f0).max())
+    sag = -y[-1]
+    # the calibration target: 1 ft (thesis Fig. 3)
+    assert sag == pytest.approx(units.ft_to_m(1.0), rel=1e-9)
+    # an Euler-Bernoulli cantilever of EI = k * segment length sags w L^4 / (8 EI): the same order
+    weight = units.G0 * string.mass / string.length
+    ei = string.joint_stiffness[0] * units.ft_to_m(segment_ft)
+    assert 0.5 < sag / (weight * units.ft_to_m(100.0) ** 4 / (8 * ei)) < 1.5
+
+
+def dataclass_replace_sections(spec, length):
+    import dataclasses
+    section = dataclasses.replace(spec.sections[0], length=length, mass=spec.sections[0].mass * length / spec.sections[0].length)
+    return dataclasses.replace(spec, sections=(section,), knuckle_above=None)
+
+
+def test_limberness_formula_is_the_cantilever_sum():
+    k = joint_stiffness_from_limberness(3.048, 250.0)
+    assert cantilever_sag(k, 3.048, 250.0, units.ft_to_m(100.0)) == pytest.approx(units.ft_to_m(1.0), rel=1e-12)
+
+
+# -- exact stick-slip -------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_stuck_and_released_events_match_the_closed_form():
+    """Bare steel string at rest in a straight 60 deg gauge hole, drum lowering at 8,000 ft/h.
+
+    The lateral motion stays in equilibrium (flat wall), so the axial motion is
+    exactly m x'' = W_a - T - friction with a cable spring: the string breaks away
+    when the cable has slackened by C = mu_s W_n, slides as a harmonic oscillator
+    until its speed returns to zero after tau = (2/w)(pi - atan(D w / K v)),
+    D = (mu_s - mu_k) W_n, sticks, and repeats.
+    """
+    table = gauge_table(start="rest", t_final_s=8.0, accuracy=1e-9)
+    table["centralizer"] = {"count": 0}
+    del table["cable"]["damping_ratio"]
+    handles = build_wireline(parse_scenario(table))
+    result = simulate_handles(handles, progress=False)
+    events = [(e.t, e.to_mode) for e in result.sim.events if e.contact == "string"]
+    m, k = handles.tool_string.axial_mass, handles.cable.params.stiffness
+    v = handles.cable.params.drive_speed
+    capacity = result.sim["motion.static_capacity"][0]
+    assert capacity == pytest.approx(0.4 * units.G0 * handles.tool_string.string.mass * math.sin(math.pi / 3),
+                                     rel=1e-9)
+    d = capacity * (0.40 - 0.35) / 0.40
+    w = math.sqrt(k / m)
+    expected, t, free = [], 0.0, 0.0
+    while len(expected) < len(events):
+        t_break = t + (capacity - free) / (k * v)
+        tau = (2.0 / w) * (math.pi - math.atan(d * w / (k * v)))
+        free = capacity - d * (1 - math.cos(w * tau)) + (k * v / w) * math.sin(w * tau)
+        assert abs(free) < capacity                                   # it does stick at the stop
+        expected += [(t_break, "sliding_down"), (t_break + tau, "stuck")]
+        t = t_break + tau
+    assert len(events) >= 5
+    assert [e[1] for e in events] == [e[1] for e in expected[:len(events)]]
+    # event isolation and integration at accuracy 1e-9: the closed form to 1e-7 s
+    np.testing.assert_allclose([e[0] for e in events], [e[0] for e in expected[:len(events)]], atol=1e-7, rtol=0)
+    stuck = result.stuck_intervals()
+    assert stuck[0][0] == 0.0 and stuck[0][1] == pytest.approx(expected[0][0], abs=1e-7)
+
+
+# -- steady tension: hand calculation and planner ----------------------------------------------
+
+STEADY_CASES = {
+    # name: (overrides, motion, friction on the wall)
+    "bare_steel_run_in": ({"centralizer": {"count": 0}}, "run_in", 0.35),
+    "teflon_centralizers_run_in": ({}, "run_in", 0.05),
+    "coated_run_in": ({"centralizer": {"count": 0}, "tool_string": {"coated": True}}, "run_in", 0.08),
+    "bare_steel_pull_out": ({"centralizer": {"count": 0}}, "pull_out", 0.35),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(STEADY_CASES))
+def test_gauge_section_tension_equals_hand_calculation_and_planner(case):
+    """From rest, the string breaks away, oscillates on the cable and settles to the steady value."""
+    overrides, motion, mu = STEADY_CASES[case]
+    table = gauge_table(start="rest", t_final_s=20.0, start_nose_md_ft=300.0 if motion == "pull_out" else 140.0)
+    from diagrams.wireline import merge_overrides
+    table = merge_overrides(table, overrides)
+    table["cable"]["direction"] = motion
+    table["cable"]["damping_ratio"] = 0.3          # settle within the run; the steady value does not depend on it
+    scenario = parse_scenario(table)
+    result = run_wireline(scenario, progress=False)
+    late = result.t > 12.0
+    mean = float(np.mean(result.tension[late]))
+    weight = units.G0 * scenario.tool_string.mass
+    sign = -1.0 if motion == "run_in" else 1.0
+    hand = weight * (math.cos(math.pi / 3) + sign * mu * math.sin(math.pi / 3))
+    assert mean == pytest.approx(hand, rel=0.01)                        # the Must-show: within 1 %
+    assert np.ptp(result.tension[late]) < 0.01 * hand                    # and it has settled
+    # the steady soft-string planner for the same string in the same straight hole
+    plan = WirelinePlan(scenario.tool_string.length, weight / scenario.tool_string.length, mu)
+    survey = Survey.straight(units.ft_to_m(600.0), math.pi / 3)
+    profile = tension_profile(Centreline(survey), float(result.nose_md[-1]), plan, motion)
+    assert mean == pytest.approx(profile.head_tension, rel=0.01)
+
+
+# -- energy ------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def rugose_energy_run():
+    """5.5 s onto a ledge of the thesis hole (the string bounces back, sticks, slides on), every step logged."""
+    scenario = load_scenario("thesis_wireline", {"run": {"t_final_s": 5.5, "start_nose_md_ft": 196.0,
+                                                          "accuracy": 1e-5, "log_period_s": 1e-9}})
+    return run_wireline(scenario, progress=False)
+
+
+@pytest.mark.slow
+def test_friction_and_contact_never_create_energy(rugose_energy_run):
+    r = rugose_energy_run
+    # friction power is -mu F_n |v_t| for slipping entries. It can be positive only for an entry inside the
+    # +-SLIP_TOLERANCE band around a reversal (F_n <= 1e4 N: 1e4 * 1e-6 = 0.01 W) or from the Baumgarte drift
+    # of a stuck entry's v_t: a few hundredths of a watt against kilowatts dissipated
+    friction = r.power["friction_power"]
+    assert np.max(friction) <= 0.05
+    positive = float(np.sum(np.maximum(friction[1:], 0.0) * np.diff(r.t)))
+    dissipated = float(-np.sum(np.minimum(friction[1:], 0.0) * np.diff(r.t)))
+    assert positive < 1e-7 * dissipated
+    assert np.max(r.power["contact_damping"]) <= 0.0
+    assert np.max(r.power["joint_damping_power"]) <= 0.0
+    assert np.max(r.power["cable_damping"]) <= 0.0
+    assert np.min(r.power["friction_power"]) < -100.0          # and they do dissipate
+
+
+@pytest.mark.slow
+def test_energy_balance_closes(rugose_energy_run):
+    r = rugose_energy_run
+    e = r.energy
+    total = e["kinetic"] + e["gravity_potential"] + e["joint_energy"] + e["contact_elastic"] + e["cable"]
+    p = r.power
+    sources = p["drive"] + p["friction_power"] + p["contact_damping"] + p["joint_damping_power"] + p["cable_damping"]
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (sources[1:] + sources[:-1]) * np.diff(r.t))])
+    imbalance = (total - total[0]) - work
+    throughput = float(np.sum(np.abs(sources[1:]) * np.diff(r.t)))
+    # trapezoid on the integrator's own steps (second order) against the energy flowing through
+    assert np.max(np.abs(imbalance)) < 2e-3 * throughput
+    # the window has the hybrid events the balance must survive: stops, reversals, a stuck entry
+    modes = {ev.to_mode for ev in r.sim.events if ev.contact == "string"}
+    assert {"stuck", "sliding_up", "sliding_down"} <= modes
+    assert r.sim["motion.slip_reversals"][-1] > 0 and r.sim["motion.stuck_entries"].max() >= 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
+       st.floats(-0.3, 0.3))
+def test_contact_force_is_the_gradient_of_its_energy(y_shift, tilt, md_shift, sdot, ydot):
+    """Elastic contact force = -dU/dq (finite differences), damping power <= 0, for random states."""
+    handles = _thesis_handles()
+    contact, tool = handles.contact, handles.tool_string
+    x = handles.initial_state.copy()
+    n = tool.n_nodes
+    x[0] += md_shift
+    x[1:1 + n] += y_shift + tilt * np.arange(n)
+    x[1 + n] = sdot
+    x[2 + n:] = ydot * np.linspace(-1, 1, n)
+    static = x.copy()
+    static[1 + n:] = 0.0
+    c = contact.unpacked(static)
+    energy = lambda q: contact.contact_energy(contact.evaluate(q))[0]
+    h = 1e-7
+    for k in [0] + list(range(1, 1 + n)):
+        plus, minus = static.copy(), static.copy()
+        plus[k] += h
+        minus[k] -= h
+        dU = (energy(plus) - energy(minus)) / (2 * h)
+        force = c["f_s"].sum() if k == 0 else (contact.entry_interp.T @ c["f_y"])[k - 1]
+        assert force == pytest.approx(-dU, rel=1e-4, abs=1e-3)
+    assert contact.contact_energy(contact.evaluate(x))[1] <= 0.0
+
+
+_HANDLES = {}
+
+
+def _thesis_handles():
+    if "h" not in _HANDLES:
+        scenario = load_scenario("thesis_wireline", {"run": {"t_final_s": 10.0, "start_nose_md_ft": 200.0}})
+        _HANDLES["h"] = build_wireline(scenario)
+    return _HANDLES["h"]
+
+
+# -- bad input -----------------------------------------------------------------------------------
+
+def test_centralizer_larger_than_the_gauge_hole_is_refused():
+    with pytest.raises(ParameterError, match=r"centralizer OD = 9.375 in: must be < the narrowest hole "
+                                             r"diameter 8.5 in"):
+        build_wireline(load_scenario("thesis_wireline", {"centralizer": {"standoff_in": 3.0}}))
+
+
+def test_tool_longer_than_the_hole_is_refused():
+    table = gauge_table(length_ft=100.0)
+    with pytest.raises(ParameterError, match=r"tool string length 130 ft: must be shorter than the hole \(100 ft\)"):
+        build_wireline(parse_scenario(table))
+
+
+def test_run_past_the_bottom_is_refused():
+    with pytest.raises(ParameterError, match=r"run.t_final = 400 s: .* outside the hole"):
+        build_wireline(load_scenario("thesis_wireline", {"run": {"t_final_s": 400.0}}))
+
+
+def test_unknown_scenario_key_is_refused():
+    from downhole_dynamics.units import UnitError
+    with pytest.raises(UnitError, match=r"\[centralizer\]: unknown key\(s\) colour"):
+        load_scenario("thesis_wireline", {"centralizer": {"colour": "red"}})
+
+
+def test_centralizer_with_impossible_taper_is_refused():
+    with pytest.raises(ParameterError, match="too short for two"):
+        Centralizer(units.in_to_m(1.5), length=units.in_to_m(4.0))
