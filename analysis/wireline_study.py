@@ -60,9 +60,10 @@ THESIS_NUMBERS = {
     "1.5 in Teflon centralizers, mean": 1100.0,
     "0.75 in Teflon centralizers, mean": 900.0,
 }
-QUICK_START_NOSE_FT = 145.0         # 5 ft above the rugose section
-QUICK_T_FINAL = 24.0
-QUICK_TABLE_T_FINAL = 10.0
+QUICK_START_NOSE_FT = 250.0         # --quick: the nose 100 ft into the rugose section, string mostly in it
+QUICK_T_FINAL = 12.0
+QUICK_TABLE_T_FINAL = 5.0
+TABLE_START_NOSE_FT = 250.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,7 +201,19 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     table = None
     if table1 and not only:
         table = _table1(out, study, quick, jobs)
-    return {"summaries": by_name, "orderings": checks, "table1": table, "results": results}
+    flat = None
+    reference = results.get("teflon_fluted_1.5_5k")
+    if reference is not None and not quick:          # the first 10 ft, still in the flat gauge section
+        c = reference["curves"]
+        flat = float(np.mean(c["tension_lbf"][c["descent_ft"] < 10.0]))
+    comparison = thesis_comparison(by_name, flat)
+    with (out / "thesis_comparison.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["quantity", "thesis_lbf", "ours_lbf"])
+        for quantity, thesis, ours in comparison:
+            writer.writerow([quantity, f"{thesis:.0f}", "" if ours is None else f"{ours:.0f}"])
+    return {"summaries": by_name, "orderings": checks, "table1": table, "results": results,
+            "comparison": comparison}
 
 
 # --------------------------------------------------------------------------------------
@@ -357,7 +370,7 @@ def _table1(out: Path, study: dict, quick: bool, jobs: int) -> list[dict]:
     conditions, candidates = spec["condition"], spec["candidate"]
     tolerance = float(spec.get("tolerance", 0.05))
     t_final = QUICK_TABLE_T_FINAL if quick else float(spec.get("t_final_s", 60.0))
-    start = QUICK_START_NOSE_FT
+    start = TABLE_START_NOSE_FT
     cells = []
     for cond in conditions:
         for cand in candidates:
@@ -386,8 +399,8 @@ def _table1(out: Path, study: dict, quick: bool, jobs: int) -> list[dict]:
             key = "centralizers" if title == "Centralizers" else "nose"
             lines.append(f"| {title}: {option} | " + " | ".join("X" if r[key] == option else "" for r in rows) + " |")
     lines.append("| Coating | " + " | ".join("X" if r["coating"] else "" for r in rows) + " |")
-    note = (f"\nScore = mean cable-head tension x (1 - stuck fraction) over {t_final:g} s runs from 5 ft above the "
-            f"rugose section; the cheapest candidate within {100 * tolerance:g} % of the best is recommended "
+    note = (f"\nScore = mean cable-head tension x (1 - stuck fraction) over {t_final:g} s runs with the nose "
+            f"starting {TABLE_START_NOSE_FT:g} ft down the hole; the cheapest candidate within {100 * tolerance:g} % of the best is recommended "
             f"(cost order: {', '.join(c['name'] for c in candidates)}).\n")
     (out / "table1.md").write_text("\n".join(lines) + "\n" + note)
     return rows
@@ -416,7 +429,7 @@ def main(argv=None) -> int:
     for claim, holds, values in study["orderings"]:
         verdict = "n/a" if holds is None else ("holds" if holds else "DOES NOT HOLD")
         print(f"  [{verdict}] {claim}: {values}")
-    for quantity, thesis, ours in thesis_comparison(study["summaries"]):
+    for quantity, thesis, ours in study["comparison"]:
         print(f"  {quantity}: thesis {thesis:.0f} lbf, ours {'-' if ours is None else f'{ours:.0f}'} lbf")
     if study["table1"]:
         print("  Table 1: " + "; ".join(f"{r['label']}: {r['candidate']}" for r in study["table1"]))

@@ -38,7 +38,7 @@ from downhole_dynamics import units
 from downhole_dynamics.units import UnitError, to_si
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range, fmt
 from downhole_dynamics.wellbore import (AxisTable, Centreline, RugoseHoleSpec, Survey, TabulatedHole, Wellbore,
-                                        generate_rugose_hole, read_caliper_csv)
+                                        generate_rugose_hole, read_caliper_csv, read_survey_csv)
 from downhole_dynamics.wireline import (Centralizer, Nose, StringSection, ToolSection, ToolStringSpec,
                                         discretize, soft_string_tension)
 from systems.wireline_cable import CableParams, WirelineCable, stiffness_from_elongation
@@ -47,7 +47,7 @@ from systems.wireline_wall_contact import ContactLaw, WirelineWallContact
 
 __all__ = ["WirelineScenario", "RunSettings", "load_scenario", "parse_scenario", "scenario_path",
            "build_wireline", "run_wireline", "WirelineResult", "WirelineHandles", "steady_state",
-           "merge_overrides"]
+           "merge_overrides", "simulate_handles", "animate"]
 
 SCENARIOS = Path(__file__).resolve().parent / "scenarios"
 
@@ -203,8 +203,15 @@ def _parse_wellbore(t: dict, base_dir) -> Wellbore:
         if base_dir is not None and not path.is_absolute() and not path.exists():
             path = base_dir / path
         hole = read_caliper_csv(path)
+    survey_csv = _take(t, "survey_csv")
     _no_leftovers(t, "wellbore")
-    survey = Survey.straight(hole.md_bottom - hole.md_top, inclination, md_top=hole.md_top)
+    if survey_csv is None:
+        survey = Survey.straight(hole.md_bottom - hole.md_top, inclination, md_top=hole.md_top)
+    else:      # a survey from a file (the dynamic model refuses a hole that turns out of its vertical plane)
+        path = Path(survey_csv)
+        if base_dir is not None and not path.is_absolute() and not path.exists():
+            path = base_dir / path
+        survey = read_survey_csv(path)
     return Wellbore(survey, hole)
 
 
@@ -245,6 +252,11 @@ def _parse_tool_string(t: dict, c: dict | None, n: dict) -> ToolStringSpec:
             if "blade_count" in c:
                 ckw["blade_count"] = int(c.pop("blade_count"))
             centralizer = Centralizer(**ckw)
+            positions = _take(c, "positions_ft")          # explicit placement (ft below the cable head)
+            if positions is not None:
+                if len(positions) != count:
+                    raise ParameterError(f"centralizer.positions_ft has {len(positions)} values, count = {count}")
+                kwargs["centralizer_positions"] = tuple(units.ft_to_m(float(p)) for p in positions)
         else:
             c.clear()
         _no_leftovers(c, "centralizer")
@@ -339,6 +351,7 @@ class WirelineHandles:
     scenario: WirelineScenario
     initial_state: np.ndarray
     initial_mode: int
+    contacts: list = dataclasses.field(default_factory=list)
 
 
 def _md_window(scenario: WirelineScenario):
@@ -368,8 +381,13 @@ def _md_window(scenario: WirelineScenario):
     return max(lo - margin, wellbore.md_top), min(hi + margin, wellbore.md_bottom)
 
 
-def build_wireline(scenario: WirelineScenario, initial_tension: float | None = None) -> WirelineHandles:
-    """The three-system diagram of ``scenario``; the cable's initial tension from :func:`steady_state`."""
+def build_wireline(scenario: WirelineScenario, initial_tension: float | None = None,
+                   contact_per_body: bool = False) -> WirelineHandles:
+    """The three-system diagram of ``scenario``; the cable's initial tension from :func:`steady_state`.
+
+    ``contact_per_body=True`` builds one wall-contact system per contact body
+    instead of one for all (same physics; the benchmark's baseline).
+    """
     wellbore = scenario.wellbore
     md_from, md_to = _md_window(scenario)
     hole = wellbore.hole
@@ -387,24 +405,46 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
         mass = string.axial_mass + cable_params.rayleigh_mass
         cable_params = dataclasses.replace(cable_params, damping=2.0 * scenario.cable_damping_ratio
                                            * math.sqrt(cable_params.stiffness * mass))
-    tool = WirelineToolString(string, axis, contact.entry_contact, extra_axial_mass=cable_params.rayleigh_mass,
-                              initial_mode=mode if scenario.run.start == "steady" else STUCK)
-    x0, tension0, mode0 = steady_state(tool, contact, scenario)
+    contacts = [contact]
+    if contact_per_body:
+        contacts = [WirelineWallContact(wellbore, string, scenario.contact, md_from - units.ft_to_m(1.0),
+                                        md_to + string.length, spacing, contacts=[k], tables=contact.tables,
+                                        name=f"wall_contact_{k}") for k in range(string.n_contacts)]
+    entries = np.concatenate([c.entry_contact for c in contacts])
+    tool = WirelineToolString(string, axis, entries, extra_axial_mass=cable_params.rayleigh_mass,
+                              initial_mode=mode if scenario.run.start == "steady" else STUCK,
+                              entry_groups=[c.n_entries for c in contacts])
+    # the initial state uses an all-bodies evaluator in the tool's entry order
+    evaluator = contact if not contact_per_body else _EntryOrder(contacts)
+    x0, tension0, mode0 = steady_state(tool, evaluator, scenario)
     if initial_tension is not None:
         tension0 = initial_tension
     cable_params = dataclasses.replace(cable_params, initial_tension=tension0,
                                        surface_offset=_cable_surface_offset(scenario, tension0))
     cable = WirelineCable(cable_params, x0[0], 2 + 2 * string.n_nodes, speed_index=1 + string.n_nodes)
     builder = DiagramBuilder()
-    for system in (tool, contact, cable):
+    for system in [tool, cable] + contacts:
         builder.AddSystem(system)
     builder.Connect(cable.get_output_port(0), tool.tension_port)
-    builder.Connect(contact.get_output_port(0), tool.contact_port)
-    builder.Connect(tool.get_output_port(0), contact.kinematics_port)
+    for c, port in zip(contacts, tool.contact_ports):
+        builder.Connect(c.get_output_port(0), port)
+        builder.Connect(tool.get_output_port(0), c.kinematics_port)
     builder.Connect(tool.get_output_port(0), cable.kinematics_port)
     diagram = builder.Build()
     diagram.set_name("wireline")
-    return WirelineHandles(diagram, tool, contact, cable, axis, scenario, x0, mode0)
+    return WirelineHandles(diagram, tool, contacts[0] if not contact_per_body else None, cable, axis, scenario,
+                           x0, mode0, contacts)
+
+
+class _EntryOrder:
+    """Several contact systems evaluated together, their packed blocks in the tool string's entry order."""
+
+    def __init__(self, contacts):
+        self.contacts = contacts
+
+    def evaluate(self, kinematics):
+        blocks = [c.evaluate(kinematics)["packed"].reshape(6, -1) for c in self.contacts]
+        return {"packed": np.hstack(blocks).ravel()}
 
 
 def _cable_surface_offset(scenario: WirelineScenario, head_tension: float) -> float:
@@ -627,24 +667,123 @@ def simulate_handles(handles: WirelineHandles, *, progress=None, raise_on_failur
             set_initial_conditions(root)
 
     log = {"motion": tool.GetOutputPort("motion"), "kin": tool.GetOutputPort("kinematics"),
-           "normal": contact.GetOutputPort("normal_force"), "friction": tool.GetOutputPort("friction_force"),
-           "energy": tool.GetOutputPort("energy"), "power": tool.GetOutputPort("power"),
-           "contact_energy": contact.GetOutputPort("energy"), "cable": cable.GetOutputPort("cable")}
+           "friction": tool.GetOutputPort("friction_force"), "energy": tool.GetOutputPort("energy"),
+           "power": tool.GetOutputPort("power"), "cable": cable.GetOutputPort("cable")}
+    if contact is not None:
+        log.update({"normal": contact.GetOutputPort("normal_force"), "contact_energy": contact.GetOutputPort("energy")})
     sim = simulate(handles.diagram, run.t_final, set_initial_conditions=setup, log=log, log_period=run.log_period,
                    integrator=run.integrator, accuracy=run.accuracy, max_step_size=run.max_step,
                    progress=progress, raise_on_failure=raise_on_failure, max_events_per_second=500.0)
     n = tool.n_nodes
     kin = sim["kin"]                                   # the tool-string state: s, y..., sdot, ydot...
     energy = {k: sim[f"energy.{k}"] for k in tool.output_fields["energy"]}
-    energy["contact_elastic"] = sim["contact_energy.elastic_energy"]
+    no_contact_log = np.full(sim.t.size, np.nan)
+    energy["contact_elastic"] = sim["contact_energy.elastic_energy"] if contact is not None else no_contact_log
     energy["cable"] = sim["cable.energy"]
     power = {k: sim[f"power.{k}"] for k in tool.output_fields["power"]}
-    power["contact_damping"] = sim["contact_energy.damping_power"]
+    power["contact_damping"] = sim["contact_energy.damping_power"] if contact is not None else no_contact_log
     power["drive"] = sim["cable.drive_power"]
     power["cable_damping"] = sim["cable.damping_power"]
     return WirelineResult(scenario=scenario, t=sim.t, head_md=kin[:, 0], speed=kin[:, 1 + n],
                           tension=sim["cable.tension"], surface_tension=sim["cable.surface_tension"],
                           mode=sim["motion.mode"].astype(int), lateral=kin[:, 1:1 + n],
-                          normal_force=sim["normal"], friction_force=sim["friction"], energy=energy,
+                          normal_force=sim["normal"] if contact is not None else None,
+                          friction_force=sim["friction"], energy=energy,
                           power=power, contact_labels=tool.string.contact_label, node_x=tool.string.node_x,
                           sim=sim, start_nose_md=run.start_nose_md)
+
+
+# --------------------------------------------------------------------------------------
+# Meshcat animation
+# --------------------------------------------------------------------------------------
+
+def _to_meshcat(p):
+    """(north, east, TVD) -> meshcat (east, north, up): right-handed, z up."""
+    p = np.asarray(p)
+    return np.stack([p[..., 1], p[..., 0], -p[..., 2]], axis=-1)
+
+
+def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_path=None, angles: int = 24,
+            hole_step: float = units.in_to_m(3.0)):
+    """Animate a run in Meshcat: the hole wall (translucent), the string, centralizers and nose.
+
+    Returns the Meshcat instance (a new local server if none is given; Drake
+    serves its page offline). ``html_path`` also writes a standalone HTML file
+    of the recording (``Meshcat.StaticHtml``).
+    """
+    from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    check_positive("fps", fps, "1/s")
+    if meshcat is None:
+        meshcat = Meshcat()
+    scenario = result.scenario
+    wellbore, spec = scenario.wellbore, scenario.tool_string
+    string = discretize(spec, units.in_to_m(0.25))
+    centre = wellbore.centreline
+    # the hole over the MD the run covers
+    lo = float(np.min(result.head_md)) - units.ft_to_m(5.0)
+    hi = min(float(np.max(result.nose_md)) + units.ft_to_m(5.0), wellbore.md_bottom)
+    md = np.arange(max(lo, wellbore.md_top), hi, hole_step)
+    phi = np.linspace(0.0, 2 * math.pi, angles, endpoint=False)
+    t_axis, h_axis, r_axis, _, _, p_axis = centre.frame(md)
+    radius = wellbore.radius(md[:, None], phi[None, :])
+    ring = (p_axis[:, None, :] + radius[..., None] * (np.cos(phi)[None, :, None] * h_axis[:, None, :]
+                                                       + np.sin(phi)[None, :, None] * r_axis[:, None, :]))
+    vertices = _to_meshcat(ring.reshape(-1, 3)).T
+    i, j = np.meshgrid(np.arange(md.size - 1), np.arange(angles), indexing="ij")
+    a, b = i * angles + j, i * angles + (j + 1) % angles
+    c, d = a + angles, b + angles
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([b, d, c], -1).reshape(-1, 3)]).T
+    meshcat.Delete("/wireline")
+    meshcat.SetTriangleMesh("/wireline/hole", vertices, faces.astype(np.int32), Rgba(0.55, 0.45, 0.35, 0.25))
+    # the string: segments, centralizers, nose
+    steel, teflon = Rgba(0.6, 0.6, 0.65, 1.0), Rgba(0.95, 0.95, 0.9, 1.0)
+    r_body = spec.body_radius
+    for k, length in enumerate(string.segment_length):
+        meshcat.SetObject(f"/wireline/string/segment{k}", Cylinder(r_body, float(length)), steel)
+    offsets = spec.centralizer_offsets
+    if spec.centralizer is not None:
+        c = spec.centralizer
+        colour = teflon if c.material == "teflon" else steel
+        for k in range(len(offsets)):
+            meshcat.SetObject(f"/wireline/string/centralizer{k}", Cylinder(r_body + c.standoff, c.length), colour)
+    nose_radius = r_body if spec.nose.kind == "hemisphere" else 0.5 * spec.nose.diameter
+    meshcat.SetObject("/wireline/string/nose", Sphere(nose_radius),
+                      steel if spec.nose.kind != "ball" else teflon)
+
+    def frame(k):
+        axis_md = result.head_md[k] + string.node_x
+        _, h, _, _, _, p = centre.frame(axis_md)
+        nodes = _to_meshcat(p + result.lateral[k][:, None] * h)
+        return nodes
+
+    def place(path, a, b, t):
+        direction = b - a
+        rotation = RotationMatrix.MakeFromOneVector(direction / np.linalg.norm(direction), 2)
+        meshcat.SetTransform(path, RigidTransform(rotation, 0.5 * (a + b)), time_in_recording=t)
+
+    def along(nodes, x):
+        s = np.clip(np.searchsorted(string.node_x, x, side="right") - 1, 0, string.n_nodes - 2)
+        f = (x - string.node_x[s]) / string.segment_length[s]
+        return nodes[s] + f * (nodes[s + 1] - nodes[s]), nodes[s], nodes[s + 1]
+
+    meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
+    times = np.arange(result.t[0], result.t[-1], 1.0 / fps)
+    samples = np.searchsorted(result.t, times).clip(0, result.t.size - 1)
+    for t, k in zip(times, samples):
+        nodes = frame(k)
+        for s in range(string.n_nodes - 1):
+            place(f"/wireline/string/segment{s}", nodes[s], nodes[s + 1], t)
+        for m, x in enumerate(offsets):
+            point, a, b = along(nodes, x)
+            place(f"/wireline/string/centralizer{m}", point - 0.5 * (b - a) / np.linalg.norm(b - a) * 1e-3,
+                  point + 0.5 * (b - a) / np.linalg.norm(b - a) * 1e-3, t)
+        meshcat.SetTransform("/wireline/string/nose", RigidTransform(nodes[-1]), time_in_recording=t)
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    if html_path is not None:
+        path = Path(html_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(meshcat.StaticHtml())
+    return meshcat

@@ -90,7 +90,7 @@ class WirelineToolString(LeafSystem):
     """Rigid-segment tool string with exact stick-slip (see the module docstring)."""
 
     def __init__(self, string: DiscreteString, axis: AxisTable, entry_contact: np.ndarray,
-                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_DOWN):
+                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_DOWN, entry_groups=None):
         super().__init__()
         self.set_name("tool_string")
         self.string = string
@@ -131,8 +131,14 @@ class WirelineToolString(LeafSystem):
         self.reversal_index = self.DeclareAbstractState(Value([0, []]))     # count, recent (time, entry)
 
         self.tension_port = self.DeclareVectorInputPort("cable_tension", 1)
-        self.contact_port = self.DeclareVectorInputPort("contact", 6 * self.n_entries)
-        with_inputs = {self.all_state_ticket(), self.tension_port.ticket(), self.contact_port.ticket()}
+        # one contact port per contact system (normally one for all entries); entry_groups gives their sizes
+        groups = [self.n_entries] if entry_groups is None else list(entry_groups)
+        if sum(groups) != self.n_entries:
+            raise ValueError(f"entry_groups {groups} do not add up to {self.n_entries} entries")
+        self.contact_ports = [self.DeclareVectorInputPort("contact" if len(groups) == 1 else f"contact{k}", 6 * g)
+                              for k, g in enumerate(groups)]
+        self.contact_port = self.contact_ports[0]
+        with_inputs = {self.all_state_ticket(), self.tension_port.ticket()} | {p.ticket() for p in self.contact_ports}
         self._dynamics = self.DeclareCacheEntry(
             "dynamics", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_dynamics),
             with_inputs)
@@ -175,6 +181,12 @@ class WirelineToolString(LeafSystem):
     def kinematics_of(self, x) -> np.ndarray:
         """The kinematics port vector: the state itself."""
         return np.asarray(x, dtype=float)
+
+    def _contact(self, context) -> np.ndarray:
+        """The contact input: per entry (f_s, f_y, F_n, t_s, t_y, v_t) blocks, gathered over the contact ports."""
+        if len(self.contact_ports) == 1:
+            return self.contact_port.Eval(context)
+        return np.hstack([p.Eval(context).reshape(6, -1) for p in self.contact_ports]).ravel()
 
     def mode(self, context) -> int:
         return context.get_abstract_state(self.mode_index).get_value()
@@ -304,13 +316,13 @@ class WirelineToolString(LeafSystem):
 
     def _calc_dynamics(self, context, value):
         x = context.get_continuous_state_vector().CopyToVector()
-        value.set_value(self.dynamics(x, self.tension_port.Eval(context)[0], self.contact_port.Eval(context),
+        value.set_value(self.dynamics(x, self.tension_port.Eval(context)[0], self._contact(context),
                                       self.mode(context), self.entry_state(context)))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         # computed here rather than through the cache entry: one Python callback less per evaluation
         x = context.get_continuous_state_vector().CopyToVector()
-        xdot = self.derivatives(x, self.tension_port.Eval(context)[0], self.contact_port.Eval(context),
+        xdot = self.derivatives(x, self.tension_port.Eval(context)[0], self._contact(context),
                                 self.mode(context), self.entry_state(context))
         require_finite(self, context, xdot)
         derivatives.get_mutable_vector().SetFromVector(xdot)
@@ -337,7 +349,7 @@ class WirelineToolString(LeafSystem):
         -SLIP_TOLERANCE: an error of SLIP_TOLERANCE / |dv_t/dt| in time.
         """
         m = self.n_entries
-        contact = self.contact_port.Eval(context)
+        contact = self._contact(context)
         state = self.entry_state(context)
         v_t = contact[5 * m:6 * m]
         counted = (contact[2 * m:3 * m] > 0.0) & (state != 0.0) & (np.abs(v_t) > SLIP_TOLERANCE)
@@ -380,7 +392,7 @@ class WirelineToolString(LeafSystem):
         """
         x = context.get_continuous_state_vector().CopyToVector()
         tension = self.tension_port.Eval(context)[0]
-        contact = self.contact_port.Eval(context)
+        contact = self._contact(context)
         mode = self.mode(context)
         old = self.entry_state(context)
         b = self.dynamics(x, tension, contact, mode, old)

@@ -114,17 +114,23 @@ class WirelineWallContact(LeafSystem):
     """Normal contact of all contact bodies with both walls (see the module docstring)."""
 
     def __init__(self, wellbore: Wellbore, string: DiscreteString, law: ContactLaw, md_from: float,
-                 md_to: float, spacing: float | None = None):
+                 md_to: float, spacing: float | None = None, contacts=None, tables: WallTables | None = None,
+                 name: str = "wall_contact"):
+        """``contacts`` (indices into the string's contact bodies; default all) lets several systems share
+        the work, e.g. one per contact body (the benchmark's baseline); ``tables`` shares their envelopes."""
         super().__init__()
-        self.set_name("wall_contact")
+        self.set_name(name)
         self.string = string
         self.law = law
-        self.tables = WallTables(wellbore, string, md_from, md_to, spacing)
-        n_c = string.n_contacts
+        self.tables = tables if tables is not None else WallTables(wellbore, string, md_from, md_to, spacing)
+        contacts = np.arange(string.n_contacts) if contacts is None else np.asarray(contacts, dtype=int)
+        self.contacts = contacts
+        n_c = contacts.size
         # entries: every contact body against the low wall, then against the high wall
-        self.entry_contact = np.concatenate([np.arange(n_c), np.arange(n_c)])
+        self.entry_contact = np.concatenate([contacts, contacts])
         self.entry_side = np.concatenate([np.ones(n_c), -np.ones(n_c)])
-        self.entry_row = np.concatenate([2 * string.contact_body, 2 * string.contact_body + 1])
+        body = string.contact_body[contacts]
+        self.entry_row = np.concatenate([2 * body, 2 * body + 1])
         self.entry_offset = string.contact_x[self.entry_contact]
         self.entry_interp = string.interpolation[self.entry_contact]           # (n_e, n_nodes)
         self.n_entries = self.entry_contact.size
@@ -162,7 +168,7 @@ class WirelineWallContact(LeafSystem):
         self.DeclareVectorOutputPort("contact", 6 * self.n_entries, self._calc_contact, prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("normal_force", n_c, self._calc_normal, prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("energy", 2, self._calc_energy, prerequisites_of_calc=deps)
-        self.output_fields = {"normal_force": tuple(string.contact_label),
+        self.output_fields = {"normal_force": tuple(string.contact_label[k] for k in contacts),
                               "energy": ("elastic_energy", "damping_power")}
 
     def _check_fits(self, wellbore, md_from, md_to):
@@ -240,7 +246,7 @@ class WirelineWallContact(LeafSystem):
         output.SetFromVector(self.evaluate(self.kinematics_port.Eval(context))["packed"])
 
     def _calc_normal(self, context, output):
-        m, n_c = self.n_entries, self.string.n_contacts
+        m, n_c = self.n_entries, self.contacts.size
         normal = self._cache.Eval(context)["packed"][2 * m:3 * m]
         output.SetFromVector(normal[:n_c] + normal[n_c:])
 

@@ -272,3 +272,20 @@ def test_unknown_scenario_key_is_refused():
 def test_centralizer_with_impossible_taper_is_refused():
     with pytest.raises(ParameterError, match="too short for two"):
         Centralizer(units.in_to_m(1.5), length=units.in_to_m(4.0))
+
+
+def test_cable_weight_and_drag_raise_the_surface_tension():
+    """5,000 ft of 0.3 lb/ft cable above the head in the straight 60 deg hole, friction 0.2, running in:
+    the surface reads the head tension plus w L (cos a - mu sin a) (the soft-string planner of the cable)."""
+    table = copy.deepcopy(base_table())
+    table["cable"].update({"weight_per_length_lb_ft": 0.3, "friction": 0.2, "depth_ft": 5000.0})
+    table["run"].update({"t_final_s": 0.3, "start_nose_md_ft": 250.0})
+    handles = build_wireline(parse_scenario(table))
+    weight = 0.3 * units.LBF / units.FT * units.ft_to_m(5000.0)
+    expected = weight * (math.cos(math.pi / 3) - 0.2 * math.sin(math.pi / 3))
+    assert handles.cable.params.surface_offset == pytest.approx(expected, rel=1e-9)
+    # a third of the cable's mass moves with the string axially (Rayleigh)
+    assert handles.tool_string.axial_mass - handles.tool_string.string.axial_mass == \
+        pytest.approx(weight / units.G0 / 3, rel=1e-12)
+    result = simulate_handles(handles, progress=False)
+    np.testing.assert_allclose(result.surface_tension - result.tension, expected, rtol=1e-12)

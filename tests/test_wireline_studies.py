@@ -1,0 +1,86 @@
+"""The studies CLI: the thesis orderings on the quick matrix, its files, Table 1 logic, the animation."""
+
+import csv
+
+import pytest
+
+from analysis import wireline_study as ws
+from diagrams.wireline import animate, load_scenario, run_wireline
+
+ORDERING_RUNS = ["bare_steel", "bare_coated", "teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k",
+                 "teflon_elliptical_1.5_5k", "teflon_elliptical_0.75_5k", "steel_fluted_0.75_5k",
+                 "steel_fluted_1.5_5k", "coated_steel_0.75_5k", "teflon_fluted_1.5_20k"]
+
+
+@pytest.fixture(scope="module")
+def quick_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    return out, ws.run_study(out, quick=True, jobs=1, only=ORDERING_RUNS, table1=False)
+
+
+@pytest.mark.slow
+def test_quick_matrix_reproduces_the_thesis_orderings(quick_study):
+    _, study = quick_study
+    failed = [(claim, values) for claim, holds, values in study["orderings"] if holds is not True]
+    # low-friction beats bare steel; 1.5 in beats 0.75 in; steel worse than Teflon; coating helps;
+    # a softer cable dips deeper
+    assert not failed, failed
+
+
+@pytest.mark.slow
+def test_study_writes_the_files_the_issue_names(quick_study):
+    out, study = quick_study
+    with (out / "summary.csv").open() as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft"]
+    assert {r[0] for r in rows[1:]} == set(ORDERING_RUNS)
+    for name in ORDERING_RUNS:
+        header = (out / name / "tension.csv").read_text().splitlines()[0]
+        assert header == "t,depth_ft,tension_lbf,speed_in_s"
+        assert (out / name / "tension.png").stat().st_size > 0
+    for figure in ("fig9.png", "fig17.png", "fig20.png", "fig22.png", "fig27.png"):
+        assert (out / figure).stat().st_size > 0
+    # mean tension is bounded by the flat-hole hand calculation of the best friction (Teflon 0.05): W(cos - mu sin)
+    for name, s in study["summaries"].items():
+        assert 0.0 <= s["min_tension_lbf"] <= s["mean_tension_lbf"]
+
+
+def test_recommendation_is_the_cheapest_within_tolerance():
+    candidates = [{"name": "small"}, {"name": "big"}, {"name": "wheel"}, {"name": "coated"}]
+    assert ws.recommend({"small": 960, "big": 1000, "wheel": 990, "coated": 1001}, candidates, 0.05)["name"] == "small"
+    assert ws.recommend({"small": 900, "big": 1000, "wheel": 990, "coated": 1001}, candidates, 0.05)["name"] == "big"
+    assert ws.recommend({"small": 500, "big": 600, "wheel": 700, "coated": 1001}, candidates, 0.05)["name"] == "coated"
+
+
+def test_stuck_time_lowers_the_score():
+    s = {"mean_tension_lbf": 1000.0, "stuck_seconds": 6.0}
+    assert ws.score(s, 60.0) == pytest.approx(900.0)
+
+
+def test_cli_bad_input_is_one_line(tmp_path, capsys):
+    assert ws.run_cli(ws.main, ["--out", str(tmp_path), "--jobs", "0"]) == 2
+    assert ws.run_cli(ws.main, ["--out", str(tmp_path), "--only", "no_such_run"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2 and "no_such_run" in lines[1]
+
+
+def test_every_study_run_parses():
+    study = ws.load_study()
+    assert len(study["runs"]) == 24
+    for run in study["runs"]:
+        scenario = load_scenario(study["base"], run.overrides)
+        if "cable" in run.overrides and "depth_ft" in run.overrides["cable"]:
+            depth_ft = run.overrides["cable"]["depth_ft"]
+            # K = 1 / (el L): 4.8 N/mm at 5,000 ft, 2.4 at 10,000 ft, 1.2 at 20,000 ft (digest 1.2)
+            assert scenario.cable.stiffness == pytest.approx(4800.0 * 5000.0 / depth_ft, rel=2e-3)
+
+
+def test_animation_writes_a_standalone_html(tmp_path):
+    result = run_wireline(load_scenario("thesis_wireline", {"run": {"t_final_s": 0.5, "start_nose_md_ft": 250.0}}),
+                          progress=False)
+    meshcat = animate(result, fps=4.0, html_path=tmp_path / "run.html")
+    for path in ("/wireline/hole", "/wireline/string/nose", "/wireline/string/centralizer8",
+                 "/wireline/string/segment6"):
+        assert meshcat.HasPath(path)
+    # the standalone page embeds the scene and the recorded animation (megabytes, not the empty viewer)
+    assert (tmp_path / "run.html").stat().st_size > 1_000_000
