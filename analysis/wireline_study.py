@@ -164,8 +164,17 @@ def _execute(cells: list[tuple], jobs: int, desc: str) -> dict:
 
 
 def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | None = None,
-              table1: bool = True, study_file: Path = STUDY_FILE) -> dict:
+              table1: bool = True, study_file: Path = STUDY_FILE, thesis_spring: bool = False) -> dict:
+    """Run the matrix. ``thesis_spring``: the cable is the thesis's linear spring, which also pushes
+    (its simulator's spring element) instead of a cable that goes slack (the default)."""
     study = load_study(study_file)
+    if thesis_spring:
+        study["runs"] = [dataclasses.replace(r, overrides=_merge(r.overrides, {"cable": {"slack": False}}))
+                         for r in study["runs"]]
+        spec = dict(study["table1"])
+        spec["condition"] = [{**c, "overrides": _merge(c.get("overrides", {}), {"cable": {"slack": False}})}
+                             for c in spec["condition"]]
+        study["table1"] = spec
     runs = [r for r in study["runs"] if (r.quick or not quick)]
     if only:
         unknown = sorted(set(only) - {r.name for r in study["runs"]})
@@ -196,7 +205,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     with (out / "orderings.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["claim", "holds", "values"])
-        for claim, holds, values in checks:
+        for _, claim, holds, values in checks:
             writer.writerow([claim, holds, values])
     table = None
     if table1 and not only:
@@ -220,52 +229,50 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
 # Orderings and the comparison with the thesis
 # --------------------------------------------------------------------------------------
 
-def orderings(s: dict) -> list[tuple[str, bool | None, str]]:
-    """The thesis's qualitative findings checked on the summaries (None: runs missing)."""
+def orderings(s: dict) -> list[tuple[str, str, bool | None, str]]:
+    """The thesis's qualitative findings checked on the summaries: (key, claim, holds, values); None: runs missing."""
     def mean(name):
-        return s[name]["mean_tension_lbf"] if name in s else None
+        return s[name]["mean_tension_lbf"]
 
-    def check(claim, names, test, fmt_values):
+    def check(key, claim, names, test, values):
         if any(n not in s for n in names):
-            return claim, None, "runs missing"
-        return claim, bool(test()), fmt_values()
+            return key, claim, None, "runs missing"
+        return key, claim, bool(test()), values()
 
-    checks = [
-        check("low-friction centralizers beat bare steel (mean tension)",
+    return [
+        check("centralizers_beat_bare", "low-friction centralizers beat bare steel (mean tension)",
               ["teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k", "bare_steel"],
               lambda: min(mean("teflon_fluted_1.5_5k"), mean("teflon_fluted_0.75_5k")) > mean("bare_steel"),
               lambda: f"Teflon {mean('teflon_fluted_1.5_5k'):.0f} / {mean('teflon_fluted_0.75_5k'):.0f} vs "
                       f"bare {mean('bare_steel'):.0f} lbf"),
-        check("1.5 in stand-off keeps a higher mean tension than 0.75 in (Teflon, fluted and smooth)",
+        check("standoff", "1.5 in stand-off keeps a higher mean tension than 0.75 in (Teflon, fluted and smooth)",
               ["teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k", "teflon_elliptical_1.5_5k",
                "teflon_elliptical_0.75_5k"],
               lambda: mean("teflon_fluted_1.5_5k") > mean("teflon_fluted_0.75_5k")
               and mean("teflon_elliptical_1.5_5k") > mean("teflon_elliptical_0.75_5k"),
               lambda: f"fluted {mean('teflon_fluted_1.5_5k'):.0f} vs {mean('teflon_fluted_0.75_5k'):.0f}, "
                       f"smooth {mean('teflon_elliptical_1.5_5k'):.0f} vs {mean('teflon_elliptical_0.75_5k'):.0f} lbf"),
-        check("steel centralizers are worse than Teflon (same stand-off)",
+        check("steel_worse", "steel centralizers are worse than Teflon (same stand-off)",
               ["steel_fluted_1.5_5k", "teflon_fluted_1.5_5k", "steel_fluted_0.75_5k", "teflon_fluted_0.75_5k"],
               lambda: mean("steel_fluted_1.5_5k") < mean("teflon_fluted_1.5_5k")
               and mean("steel_fluted_0.75_5k") < mean("teflon_fluted_0.75_5k"),
               lambda: f"1.5 in: steel {mean('steel_fluted_1.5_5k'):.0f} vs Teflon {mean('teflon_fluted_1.5_5k'):.0f}; "
                       f"0.75 in: {mean('steel_fluted_0.75_5k'):.0f} vs {mean('teflon_fluted_0.75_5k'):.0f} lbf"),
-        check("coating raises the tension (bare string; with steel centralizers)",
+        check("coating", "coating raises the tension (bare string; with steel centralizers)",
               ["bare_coated", "bare_steel", "coated_steel_0.75_5k", "steel_fluted_0.75_5k"],
               lambda: mean("bare_coated") > mean("bare_steel")
               and mean("coated_steel_0.75_5k") > mean("steel_fluted_0.75_5k"),
               lambda: f"bare {mean('bare_coated'):.0f} vs {mean('bare_steel'):.0f}; steel 0.75 in "
                       f"{mean('coated_steel_0.75_5k'):.0f} vs {mean('steel_fluted_0.75_5k'):.0f} lbf"),
+        check("soft_cable", "a softer (deeper) cable gives deeper dips and more stops (Teflon 1.5 in, 20,000 vs "
+              "5,000 ft)", ["teflon_fluted_1.5_20k", "teflon_fluted_1.5_5k"],
+              lambda: s["teflon_fluted_1.5_20k"]["min_tension_lbf"] < s["teflon_fluted_1.5_5k"]["min_tension_lbf"]
+              and s["teflon_fluted_1.5_20k"]["stuck_seconds"] >= s["teflon_fluted_1.5_5k"]["stuck_seconds"],
+              lambda: f"min {s['teflon_fluted_1.5_20k']['min_tension_lbf']:.0f} vs "
+                      f"{s['teflon_fluted_1.5_5k']['min_tension_lbf']:.0f} lbf, stuck "
+                      f"{s['teflon_fluted_1.5_20k']['stuck_seconds']:.2f} vs "
+                      f"{s['teflon_fluted_1.5_5k']['stuck_seconds']:.2f} s"),
     ]
-    soft, stiff = "teflon_fluted_1.5_20k", "teflon_fluted_1.5_5k"
-    if soft in s and stiff in s:
-        deeper = (s[soft]["min_tension_lbf"] < s[stiff]["min_tension_lbf"]
-                  and s[soft]["stuck_seconds"] >= s[stiff]["stuck_seconds"])
-        checks.append(("a softer (deeper) cable gives deeper dips and more stops (Teflon 1.5 in, 20,000 vs 5,000 ft)",
-                       bool(deeper), f"min {s[soft]['min_tension_lbf']:.0f} vs {s[stiff]['min_tension_lbf']:.0f} lbf, "
-                                     f"stuck {s[soft]['stuck_seconds']:.2f} vs {s[stiff]['stuck_seconds']:.2f} s"))
-    else:
-        checks.append(("a softer (deeper) cable gives deeper dips and more stops", None, "runs missing"))
-    return checks
 
 
 def thesis_comparison(s: dict, flat_tension_lbf: float | None = None) -> list[tuple[str, float, float | None]]:
@@ -418,15 +425,18 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--only", default="", help="comma-separated run names")
     parser.add_argument("--no-table1", action="store_true", help="skip the Table 1 condition runs")
+    parser.add_argument("--thesis-spring", action="store_true",
+                        help="compatibility: the cable is the thesis's linear spring, which also pushes when the "
+                             "string hangs up (default: a cable that goes slack)")
     args = parser.parse_args(argv)
     if args.jobs < 1:
         raise CliError(f"--jobs {args.jobs}: must be >= 1")
     only = [name for name in args.only.split(",") if name]
     started = time.perf_counter()
     study = run_study(Path(args.out), quick=args.quick, jobs=args.jobs, only=only or None,
-                      table1=not args.no_table1)
+                      table1=not args.no_table1, thesis_spring=args.thesis_spring)
     print(f"{len(study['summaries'])} runs in {time.perf_counter() - started:.0f} s; wrote {args.out}/summary.csv")
-    for claim, holds, values in study["orderings"]:
+    for _, claim, holds, values in study["orderings"]:
         verdict = "n/a" if holds is None else ("holds" if holds else "DOES NOT HOLD")
         print(f"  [{verdict}] {claim}: {values}")
     for quantity, thesis, ours in study["comparison"]:

@@ -57,13 +57,14 @@ __all__ = ["ContactLaw", "WallTables", "WirelineWallContact"]
 class ContactLaw:
     """Impact law F = K delta^n + D(delta) delta_dot (thesis eq. 7); SI, K in N/m^n.
 
-    The thesis gives no values (digest 1.2). Defaults: 3.2 kN at 1 mm with
-    n = 1.5 (a steel body on rock settles about 0.4 mm under its weight), and
-    D_max = 4 kN s/m reached at 0.1 mm, which gives a restitution of about 0.5
-    for a segment hitting the wall.
+    The thesis gives no values (digest 1.2). Defaults: 1 kN at 1 mm with
+    n = 1.5 (a centralizer carrying a quarter ton settles about 1.5 mm into
+    rock and mud cake), and D_max = 4 kN s/m reached at 0.1 mm, which gives a
+    restitution of about 0.5 for a segment hitting the wall. Stiffer walls
+    change little but the step size (the contact modes set it with the joints).
     """
 
-    stiffness: float = 1.0e8
+    stiffness: float = 1.0e3 / 1e-3 ** 1.5
     exponent: float = 1.5
     max_damping: float = 4.0e3
     damping_ramp: float = 1.0e-4
