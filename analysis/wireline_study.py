@@ -21,9 +21,12 @@ writes, under ``--out``:
 
 Cells run in parallel on local processes (``--jobs``); progress shows with
 tqdm; Ctrl-C stops cleanly. ``--quick`` runs the runs marked quick over a
-shorter time from just above the rugose section, and Table 1 with shorter
-runs; the orderings the thesis reports are checked in both modes
-(``orderings.csv``).
+shorter window with the string in the rugose section, at a looser
+integrator accuracy, and Table 1 with shorter runs; it previews the files,
+not converged numbers. The orderings the thesis reports are checked in both
+modes (``orderings.csv``), the five numbers it quotes set beside ours
+(``thesis_comparison.csv``). ``--thesis-spring`` makes the cable the
+thesis's linear spring, which pushes when the string hangs up.
 """
 
 from __future__ import annotations
@@ -63,6 +66,9 @@ THESIS_NUMBERS = {
 QUICK_START_NOSE_FT = 250.0         # --quick: the nose 100 ft into the rugose section, string mostly in it
 QUICK_T_FINAL = 12.0
 QUICK_TABLE_T_FINAL = 5.0
+# --quick integrates at 1e-3 (the full runs at the scenario's 1e-4): about 1.5 times faster, the same
+# tension wherever the string slides, but a marginal ledge can be passed at 1e-3 where the converged run hangs
+QUICK_ACCURACY = 1e-3
 TABLE_START_NOSE_FT = 250.0
 
 
@@ -113,8 +119,8 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
 
     run_overrides = dict(overrides)
     run_table = dict(run_overrides.get("run", {}))
-    if t_final is not None:
-        run_table.update({"t_final": None, "t_final_s": t_final})
+    if t_final is not None:                  # --quick: a short window and a looser integrator accuracy
+        run_table.update({"t_final": None, "t_final_s": t_final, "accuracy": QUICK_ACCURACY})
     if start_nose_ft is not None:
         run_table.update({"start_nose_md": None, "start_nose_md_ft": start_nose_ft})
     if run_table:

@@ -6,9 +6,9 @@
 * ``per_body_baseline``: the same physics with one wall-contact system per
   contact body (62 systems) instead of one numpy system for all, on a 3 s
   window in the rugose section, and ours on the same window: the speedup.
-* ``accuracy``: the default integrator accuracy 1e-3 against 1e-5 on a 20 s
-  rugose window (same mean and minimum tension: the steps are bound by
-  stability, not accuracy).
+* ``accuracy``: the default integrator accuracy 1e-4 against 1e-3 and 3e-6
+  on a 20 s rugose window that meets a marginal ledge: 1e-4 agrees with 3e-6
+  (the string hangs up), 1e-3 lets it pass.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def run() -> dict:
     }
 
     accuracy = {}
-    for value in (1e-3, 1e-5):
+    for value in (1e-3, 1e-4, 3e-6):
         s = load_scenario("thesis_wireline", {"run": {"t_final_s": 20.0, "start_nose_md_ft": 250.0,
                                                       "accuracy": value}})
         r, w, c = _timed(lambda: run_wireline(s, progress=False))

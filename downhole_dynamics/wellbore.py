@@ -494,6 +494,18 @@ def generate_rugose_hole(spec: RugoseHoleSpec) -> TabulatedHole:
 _LENGTH_UNITS = units.DIMENSIONS["length"]
 
 
+def _csv_table(path, expected: str):
+    """(path, header line number, stripped header, data rows as (line number, cells)); ``#`` lines skipped."""
+    path = Path(path)
+    with path.open(newline="") as handle:
+        rows = [(n, row) for n, row in enumerate(csv.reader(handle), start=1)
+                if row and not row[0].lstrip().startswith("#")]
+    if not rows:
+        raise ParameterError(f"{path}: no data (expected a header {expected})")
+    header_line, header = rows[0]
+    return path, header_line, [h.strip() for h in header], rows[1:]
+
+
 def _column_unit(name: str, prefix: str, path, line: int) -> float:
     unit = name[len(prefix):].lstrip("_")
     if unit not in _LENGTH_UNITS:
@@ -510,14 +522,7 @@ def read_caliper_csv(path, *, max_gap: float = units.ft_to_m(5.0)) -> TabulatedH
     non-positive radius, a depth that does not increase or a jump in depth
     larger than ``max_gap`` (m) is refused with the line number.
     """
-    path = Path(path)
-    with path.open(newline="") as handle:
-        rows = [(n, row) for n, row in enumerate(csv.reader(handle), start=1)
-                if row and not row[0].lstrip().startswith("#")]
-    if not rows:
-        raise ParameterError(f"{path}: no data (expected a header md_<unit>,diameter_<unit> or md_<unit>,r1_<unit>,...)")
-    header_line, header = rows[0]
-    header = [h.strip() for h in header]
+    path, header_line, header, rows = _csv_table(path, "md_<unit>,diameter_<unit> or md_<unit>,r1_<unit>,...")
     if not header[0].startswith("md"):
         raise ParameterError(f"{path}:{header_line}: first column {header[0]!r} must be the depth, e.g. md_ft")
     md_factor = _column_unit(header[0], "md", path, header_line)
@@ -529,7 +534,7 @@ def read_caliper_csv(path, *, max_gap: float = units.ft_to_m(5.0)) -> TabulatedH
         raise ParameterError(f"{path}:{header_line}: columns {header}: expected md_<unit>,diameter_<unit> "
                              f"or md_<unit>,r1_<unit>,...,rN_<unit>")
     md, radii = [], []
-    for line, row in rows[1:]:
+    for line, row in rows:
         if len(row) != len(header):
             raise ParameterError(f"{path}:{line}: {len(row)} values, expected {len(header)} ({','.join(header)})")
         values = []
@@ -712,20 +717,13 @@ class AxisTable:
 
 def read_survey_csv(path) -> Survey:
     """Read ``md_<unit>,inclination_deg,azimuth_deg`` rows (``#`` comments allowed)."""
-    path = Path(path)
-    with path.open(newline="") as handle:
-        rows = [(n, row) for n, row in enumerate(csv.reader(handle), start=1)
-                if row and not row[0].lstrip().startswith("#")]
-    if not rows:
-        raise ParameterError(f"{path}: no data (expected a header md_ft,inclination_deg,azimuth_deg)")
-    header_line, header = rows[0]
-    header = [h.strip() for h in header]
+    path, header_line, header, rows = _csv_table(path, "md_ft,inclination_deg,azimuth_deg")
     if len(header) != 3 or not header[0].startswith("md") or header[1] != "inclination_deg" \
             or header[2] != "azimuth_deg":
         raise ParameterError(f"{path}:{header_line}: columns {header}: expected md_<unit>,inclination_deg,azimuth_deg")
     factor = _column_unit(header[0], "md", path, header_line)
     values = []
-    for line, row in rows[1:]:
+    for line, row in rows:
         if len(row) != 3:
             raise ParameterError(f"{path}:{line}: {len(row)} values, expected 3 (md, inclination, azimuth)")
         try:
@@ -733,7 +731,7 @@ def read_survey_csv(path) -> Survey:
         except ValueError:
             raise ParameterError(f"{path}:{line}: {row}: every value must be a number") from None
     data = np.array(values)
-    for k, (line, _) in enumerate(rows[1:]):
+    for k, (line, _) in enumerate(rows):
         if not 0.0 <= data[k, 1] <= 180.0:
             raise ParameterError(f"{path}:{line}: inclination_deg = {data[k, 1]:g}: valid range is [0, 180] deg")
         if k and data[k, 0] <= data[k - 1, 0]:
