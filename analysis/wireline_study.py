@@ -170,9 +170,17 @@ def _execute(cells: list[tuple], jobs: int, desc: str) -> dict:
 
 
 def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | None = None,
-              table1: bool = True, study_file: Path = STUDY_FILE, thesis_spring: bool = False) -> dict:
+              table1: bool = True, study_file: Path = STUDY_FILE, thesis_spring: bool = False,
+              seeds: int = 1) -> dict:
     """Run the matrix. ``thesis_spring``: the cable is the thesis's linear spring, which also pushes
-    (its simulator's spring element) instead of a cable that goes slack (the default)."""
+    (its simulator's spring element) instead of a cable that goes slack (the default).
+
+    ``seeds > 1`` also runs every configuration in the rugose holes of seeds
+    2..N (files under ``seeds/``) and writes ``ensemble.csv`` (means over the
+    seeds) with the orderings checked on those means too: whether a string
+    passes a marginal ledge or hangs on it is sensitive, so one hole decides
+    little.
+    """
     study = load_study(study_file)
     if thesis_spring:
         study["runs"] = [dataclasses.replace(r, overrides=_merge(r.overrides, {"cable": {"slack": False}}))
@@ -192,6 +200,10 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     start = QUICK_START_NOSE_FT if quick else None
     out.mkdir(parents=True, exist_ok=True)
     cells = [(r.name, (study["base"], r.name, r.overrides, str(out), t_final, start, r.label)) for r in runs]
+    for seed in range(2, seeds + 1):
+        cells += [((r.name, seed), (study["base"], f"{r.name}_seed{seed}",
+                                    _merge(r.overrides, {"wellbore": {"seed": seed}}), str(out / "seeds"),
+                                    t_final, start, f"{r.label}, hole seed {seed}")) for r in runs]
     results = _execute(cells, jobs, "runs")
     summaries = [results[r.name]["summary"] for r in runs]
     with (out / "summary.csv").open("w", newline="") as handle:
@@ -213,6 +225,24 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
         writer.writerow(["claim", "holds", "values"])
         for _, claim, holds, values in checks:
             writer.writerow([claim, holds, values])
+    ensemble = None
+    if seeds > 1:
+        metrics = ("mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft")
+        ensemble = {}
+        for r in runs:
+            members = [results[r.name]["summary"]] + [results[(r.name, k)]["summary"] for k in range(2, seeds + 1)]
+            ensemble[r.name] = {m: float(np.mean([x[m] for x in members])) for m in metrics}
+        with (out / "ensemble.csv").open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["run", "seeds"] + list(metrics))
+            for name, e in ensemble.items():
+                writer.writerow([name, seeds] + [f"{e[m]:.2f}" for m in metrics])
+        ensemble_checks = {key: (holds, values) for key, _, holds, values in orderings(ensemble)}
+        with (out / "orderings.csv").open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["claim", "holds", "values", f"holds_mean_of_{seeds}_holes", "values_mean"])
+            for key, claim, holds, values in checks:
+                writer.writerow([claim, holds, values, *ensemble_checks[key]])
     table = None
     if table1 and not only:
         table = _table1(out, study, quick, jobs)
@@ -228,7 +258,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
         for quantity, thesis, ours in comparison:
             writer.writerow([quantity, f"{thesis:.0f}", "" if ours is None else f"{ours:.0f}"])
     return {"summaries": by_name, "orderings": checks, "table1": table, "results": results,
-            "comparison": comparison}
+            "comparison": comparison, "ensemble": ensemble}
 
 
 # --------------------------------------------------------------------------------------
@@ -431,22 +461,30 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--only", default="", help="comma-separated run names")
     parser.add_argument("--no-table1", action="store_true", help="skip the Table 1 condition runs")
+    parser.add_argument("--seeds", type=int, default=1, help="also run the matrix in the holes of seeds 2..N "
+                        "and check the orderings on the means (ensemble.csv)")
     parser.add_argument("--thesis-spring", action="store_true",
                         help="compatibility: the cable is the thesis's linear spring, which also pushes when the "
                              "string hangs up (default: a cable that goes slack)")
     args = parser.parse_args(argv)
     if args.jobs < 1:
         raise CliError(f"--jobs {args.jobs}: must be >= 1")
+    if args.seeds < 1:
+        raise CliError(f"--seeds {args.seeds}: must be >= 1")
     only = [name for name in args.only.split(",") if name]
     started = time.perf_counter()
     study = run_study(Path(args.out), quick=args.quick, jobs=args.jobs, only=only or None,
-                      table1=not args.no_table1, thesis_spring=args.thesis_spring)
+                      table1=not args.no_table1, thesis_spring=args.thesis_spring, seeds=args.seeds)
     print(f"{len(study['summaries'])} runs in {time.perf_counter() - started:.0f} s; wrote {args.out}/summary.csv")
     for _, claim, holds, values in study["orderings"]:
         verdict = "n/a" if holds is None else ("holds" if holds else "DOES NOT HOLD")
         print(f"  [{verdict}] {claim}: {values}")
     for quantity, thesis, ours in study["comparison"]:
         print(f"  {quantity}: thesis {thesis:.0f} lbf, ours {'-' if ours is None else f'{ours:.0f}'} lbf")
+    if study["ensemble"]:
+        for key, claim, holds, values in orderings(study["ensemble"]):
+            verdict = "n/a" if holds is None else ("holds" if holds else "DOES NOT HOLD")
+            print(f"  [{verdict} on the mean of {args.seeds} holes] {claim}: {values}")
     if study["table1"]:
         print("  Table 1: " + "; ".join(f"{r['label']}: {r['candidate']}" for r in study["table1"]))
     return 0
