@@ -156,9 +156,13 @@ class ToolStringSpec:
 
     ``knuckle_above`` is the index of the section whose top joint is the
     knuckle (the thesis: the nose tool, section 1); ``knuckle_free_angle`` is
-    its free play (3 deg). Joint stiffness is ``joint_stiffness`` (N m/rad)
-    or, if None, calibrated from the limberness (``limberness_sag`` over
-    ``limberness_length`` held at one end). Centralizers: ``centralizer_count``
+    its free play (3 deg). Sections are cut into rigid segments no longer than
+    ``segment_length`` (20 ft: the limberness calibration keeps the string's
+    flexibility at any length, and shorter segments raise the highest bending
+    frequency as 1/length^2, which bounds the explicit step). Joint stiffness
+    is ``joint_stiffness`` (N m/rad) or, if None, calibrated per joint from
+    the limberness (``limberness_sag`` over ``limberness_length`` held at one
+    end, with the first section's weight per length and the joint's segments). Centralizers: ``centralizer_count``
     equally spaced over the whole length (first at half a spacing from the
     top) unless ``centralizer_positions`` (m from the top) are given.
     """
@@ -166,7 +170,7 @@ class ToolStringSpec:
     sections: tuple
     knuckle_above: int | None = 1
     knuckle_free_angle: float = math.radians(3.0)
-    segment_length: float = units.ft_to_m(10.0)
+    segment_length: float = units.ft_to_m(20.0)
     joint_stiffness: float | None = None
     limberness_sag: float = units.ft_to_m(1.0)
     limberness_length: float = units.ft_to_m(100.0)
@@ -443,13 +447,16 @@ def discretize(spec: ToolStringSpec, spacing: float) -> DiscreteString:
         node_mass[i:i + 2] += m * shape
 
     joints = np.arange(1, n - 1)
-    weight_per_length = units.G0 * sum(s.mass for s in spec.sections) / spec.length
     if spec.joint_stiffness is not None:
-        k_joint = spec.joint_stiffness
+        stiffness = np.full(joints.size, spec.joint_stiffness)
     else:
-        k_joint = joint_stiffness_from_limberness(float(seg_len.max()), weight_per_length,
-                                                  spec.limberness_length, spec.limberness_sag)
-    stiffness = np.full(joints.size, k_joint)
+        # the limberness is a property of the tool string (the first section): its own weight per length
+        # sags a sample of segments of the joint's local length by limberness_sag
+        first = spec.sections[0]
+        weight_per_length = units.G0 * first.mass / first.length
+        local = 0.5 * (seg_len[joints - 1] + seg_len[joints])
+        stiffness = np.array([joint_stiffness_from_limberness(float(ell), weight_per_length, spec.limberness_length,
+                                                              spec.limberness_sag) for ell in local])
     knuckle = None
     if knuckle_node is not None:
         knuckle = int(np.flatnonzero(joints == knuckle_node)[0])
