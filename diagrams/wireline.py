@@ -65,7 +65,7 @@ class RunSettings:
     start: str = "steady"              # steady: sliding at drive speed; rest: at rest, cable at start_tension
     start_tension: float | None = None
     log_period: float = 0.01
-    accuracy: float = 1e-5
+    accuracy: float = 1e-4             # converged on the thesis hole (see bench/bench_wireline.py)
     max_step: float = 0.01
     integrator: str = "runge_kutta3"
 

@@ -21,8 +21,9 @@ def test_straight_inclined_hole(method, motion):
     # T_top = T_bottom + w L (cos a +- mu sin a): exact for both methods (no curvature)
     a, w, length, mu, t_bottom = math.radians(60.0), 120.0, 800.0, 0.3, 2000.0
     c = Centreline(Survey.straight(length, a))
+    # the ODE integrates each element adaptively: one element is enough, the recursion uses 10 ft ones
     md, tension, normal = soft_string_tension(c, [StringSection(0.0, length, w, mu)], motion, t_bottom,
-                                              method=method)
+                                              method=method, max_element=length if method == "ode" else 3.048)
     expected = t_bottom + w * length * (math.cos(a) + SIGN[motion] * mu * math.sin(a))
     assert tension[0] == pytest.approx(expected, rel=1e-10)
     np.testing.assert_allclose(normal, w * math.sin(a), rtol=1e-9)
@@ -35,7 +36,8 @@ def test_weightless_arc_gives_the_capstan_exponential():
     errors = []
     for motion, sign in (("run_in", -1.0), ("pull_out", 1.0)):
         exact = t_bottom * math.exp(sign * mu * beta)
-        md, ode, _ = soft_string_tension(c, [StringSection(0.0, 500.0, 0.0, mu)], motion, t_bottom, method="ode")
+        md, ode, _ = soft_string_tension(c, [StringSection(0.0, 500.0, 0.0, mu)], motion, t_bottom, method="ode",
+                                         max_element=500.0)
         assert ode[0] == pytest.approx(exact, rel=1e-9)          # ODE rtol 1e-10
         for element in (10.0, 5.0):
             md, jo, _ = soft_string_tension(c, [StringSection(0.0, 500.0, 0.0, mu)], motion, t_bottom,
@@ -71,7 +73,8 @@ def test_build_section_with_weight(motion):
     sign = SIGN[motion]
     exact = _build_section_closed_form(a_top, a_top, a_bottom, radius, w, mu, sign, t_bottom)
     assert t_bottom / radius > w                  # the closed form assumes T kappa > w sin a all along
-    md, ode, normal = soft_string_tension(c, [StringSection(0.0, length, w, mu)], motion, t_bottom, method="ode")
+    md, ode, normal = soft_string_tension(c, [StringSection(0.0, length, w, mu)], motion, t_bottom, method="ode",
+                                          max_element=length)
     assert ode[0] == pytest.approx(exact, rel=1e-8)
     md, jo, _ = soft_string_tension(c, [StringSection(0.0, length, w, mu)], motion, t_bottom,
                                     max_element=units.ft_to_m(1.0))
