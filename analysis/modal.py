@@ -261,14 +261,14 @@ class _DampedModeSolver:
         return lam, V @ vec
 
     def calibrate(self, max_spin_speed: float, n_modes: int) -> float:
-        """Pick the Ritz basis size: the smallest (doubling from 2 n + 20) whose
+        """Pick the Ritz basis size: the smallest (doubling from n + 8) whose
         lowest ``n_modes`` eigenvalues at the highest speed differ from those of
         a basis twice as large by less than ``tolerance`` (relative). That
         difference, the error estimate of the chosen basis, is returned."""
         if self.method != "projected":
             return 0.0
         omega = max(abs(max_spin_speed), ZERO_SPEED_EPS)
-        size = min(self.basis_size or max(2 * n_modes + 20, 40), self.lateral.size)
+        size = min(self.basis_size or n_modes + 8, self.lateral.size)
         lam, _ = self._lateral_eigenvalues(omega, size)
         change = 0.0
         while size < self.lateral.size:
@@ -367,11 +367,12 @@ class ModalResults:
             s = self.shape(mode)
             kind = self.whirl[mode - 1]
             if kind == "axial":
-                values = s["axial"]
+                values = s["axial"] * np.exp(-1j * np.angle(s["axial"][np.argmax(np.abs(s["axial"]))]))
             elif kind == "torsional":
-                values = s["spin"]
-            else:  # lateral: the orbit's major semi-axis direction, signed
-                values = np.where(np.abs(s["y"]) >= np.abs(s["z"]), s["y"], s["z"])
+                values = s["spin"] * np.exp(-1j * np.angle(s["spin"][np.argmax(np.abs(s["spin"]))]))
+            else:  # lateral: the y component at the instant it peaks (whirling shapes are circular)
+                component = s["y"] if np.max(np.abs(s["y"])) >= np.max(np.abs(s["z"])) else s["z"]
+                values = component * np.exp(-1j * np.angle(component[np.argmax(np.abs(component))]))
             values = np.real(values)
             peak = np.max(np.abs(values)) or 1.0
             ax.plot(values / peak, s["x_m"], label=f"{mode}: {self.frequency_hz[mode - 1]:.4g} Hz {kind}")
@@ -403,6 +404,15 @@ def _sym(A):
 
 
 @with_single_threaded_blas
+def _unit_peak_columns(V: np.ndarray) -> np.ndarray:
+    """Scale basis columns to unit peak, so each modal coordinate is a physical
+    amplitude (m or rad). Mass-normalized modes give coordinates ~sqrt(mass)
+    times larger, and Drake's absolute-accuracy error control then takes ~6x
+    more steps for the same physical accuracy (measured on the thesis BHA)."""
+    peak = np.max(np.abs(V), axis=0)
+    return V / np.where(peak > 0, peak, 1.0)
+
+
 def modal_truncation(model: StructuralModel, n_modes: int, rigid_tol: float = 1e-6) -> StructuralModel:
     """Reduced model on the lowest ``n_modes`` undamped modes, always keeping every rigid-body mode."""
     n_modes = check_integer("n_modes", n_modes, low=1, high=model.n)
@@ -411,7 +421,8 @@ def modal_truncation(model: StructuralModel, n_modes: int, rigid_tol: float = 1e
     # rigid-body modes: frequency below rigid_tol times the highest one
     n_rigid = int(np.sum(np.sqrt(np.clip(w2, 0, None)) < rigid_tol * np.sqrt(scale)))
     keep = max(n_modes, n_rigid)
-    reduced = model.project(vec[:, :keep], reduction="modal_truncation", n_rigid=n_rigid, n_modes=keep)
+    reduced = model.project(_unit_peak_columns(vec[:, :keep]), reduction="modal_truncation", n_rigid=n_rigid,
+                            n_modes=keep)
     return reduced
 
 
@@ -452,8 +463,8 @@ def craig_bampton(model: StructuralModel, boundary_nodes, n_modes: int,
     V = np.zeros((model.n, n_modes + boundary.size))
     if n_modes:
         _, phi = sla.eigh(K_ii, M[np.ix_(interior, interior)], subset_by_index=[0, n_modes - 1])
-        V[interior, :n_modes] = phi
-    V[interior, n_modes:] = psi
+        V[interior, :n_modes] = _unit_peak_columns(phi)
+    V[interior, n_modes:] = psi   # constraint modes: unit boundary motion already
     V[boundary, n_modes:] = np.eye(boundary.size)
     return model.project(V, reduction="craig_bampton", n_modes=n_modes, boundary_nodes=list(boundary_nodes),
                          n_boundary_dofs=int(boundary.size))
@@ -465,8 +476,8 @@ def frequency_errors(full: StructuralModel, reduced: StructuralModel, n_modes: i
     """Relative errors of the reduced model's lowest undamped frequencies."""
     f_full = undamped_frequencies(full, n_modes + 12)
     f_red = undamped_frequencies(reduced, min(n_modes + 12, reduced.n))
-    if skip_rigid:
-        floor = 1e-6 * f_full.max()
+    if skip_rigid:  # rigid-body modes are numerically ~0 in both
+        floor = 1e-4 * f_full.max()
         f_full, f_red = f_full[f_full > floor], f_red[f_red > floor]
     k = min(n_modes, f_full.size, f_red.size)
     error = (f_red[:k] - f_full[:k]) / f_full[:k]
