@@ -107,7 +107,7 @@ def centralizer_sticking_force(centralizer: Centralizer, body_radius: float, dif
                                in_contact: int = 1, cake_thickness: float = THESIS_CAKE,
                                friction: float | None = None):
     """F_S (N) of ``in_contact`` centralizers in the cake; friction defaults to the material's static value."""
-    mu = centralizer.friction.static if friction is None else friction
+    mu = centralizer.friction.mu_static if friction is None else friction
     return in_contact * sticking_force(mu, differential_pressure,
                                        centralizer_contact_area(centralizer, body_radius, cake_thickness))
 
@@ -186,7 +186,7 @@ def main(argv=None) -> int:
                         label=f"{profile}, {count} in contact" if profile == "fluted" or count == 9 else None)
         ax.set_xlabel("differential pressure DP (psi)")
         ax.set_ylabel("sticking force (lbf)")
-        mu = Centralizer(units.in_to_m(0.75), material=material).friction.static
+        mu = Centralizer(units.in_to_m(0.75), material=material).friction.mu_static
         ax.set_title(f"Fig. {fig_no}: {material} 0.75 in centralizers (mu = {mu:g}), {args.cake_mm:g} mm cake")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)

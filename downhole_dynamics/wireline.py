@@ -28,40 +28,27 @@ import math
 import numpy as np
 
 from downhole_dynamics import units
+from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive, check_range, fmt)
 
 __all__ = [
-    "Friction", "FRICTION", "ToolSection", "Centralizer", "Nose", "ToolStringSpec", "ContactBody",
+    "FRICTION", "ToolSection", "Centralizer", "Nose", "ToolStringSpec", "ContactBody",
     "DiscreteString", "discretize", "joint_stiffness_from_limberness", "cantilever_sag",
     "thesis_tool_string", "body_profile", "StringSection", "soft_string_tension", "MOTIONS",
 ]
 
 
-@dataclasses.dataclass(frozen=True)
-class Friction:
-    """Coulomb friction pair: static and kinetic coefficients (kinetic <= static)."""
-
-    static: float
-    kinetic: float
-
-    def __post_init__(self):
-        check_range("friction.static", self.static, 0.0, 2.0)
-        check_range("friction.kinetic", self.kinetic, 0.0, 2.0)
-        if self.kinetic > self.static:
-            raise ParameterError(f"friction.kinetic = {fmt(self.kinetic)}: must be <= friction.static = "
-                                 f"{fmt(self.static)}")
-
-
+# Coulomb static/kinetic pairs (the systems use mu_static and mu_kinetic; no Stribeck decay here)
 FRICTION = {
-    "steel": Friction(0.40, 0.35),      # steel on formation, digest 1.2 (refs [16, 17])
-    "teflon": Friction(0.08, 0.05),     # Teflon on formation, Section 3 values
-    "coating": Friction(0.10, 0.08),    # low-friction coating, Section 3.1/3.3
+    "steel": FrictionLaw(0.40, 0.35),      # steel on formation, digest 1.2 (refs [16, 17])
+    "teflon": FrictionLaw(0.08, 0.05),     # Teflon on formation, Section 3 values
+    "coating": FrictionLaw(0.10, 0.08),    # low-friction coating, Section 3.1/3.3
 }
 ROLLING_RESISTANCE = 0.02               # front wheel: our assumption, the thesis gives no value
 
 
-def _friction(name: str, material: str) -> Friction:
+def _friction(name: str, material: str) -> FrictionLaw:
     check_choice(name, material, FRICTION)
     return FRICTION[material]
 
@@ -118,7 +105,7 @@ class Centralizer:
                                  f"stand-off (needs > {fmt(units.m_to_in(2 * taper))} in)")
 
     @property
-    def friction(self) -> Friction:
+    def friction(self) -> FrictionLaw:
         return FRICTION[self.material]
 
 
@@ -142,9 +129,9 @@ class Nose:
             _friction("nose.material", self.material)
         check_range("nose.rolling_resistance", self.rolling_resistance, 0.0, 1.0)
 
-    def friction(self, body_friction: Friction) -> Friction:
+    def friction(self, body_friction: FrictionLaw) -> FrictionLaw:
         if self.kind == "wheel":
-            return Friction(self.rolling_resistance, self.rolling_resistance)
+            return FrictionLaw.coulomb(self.rolling_resistance)
         if self.material is not None:
             return FRICTION[self.material]
         return FRICTION["teflon"] if self.kind == "ball" else body_friction
@@ -226,7 +213,7 @@ class ToolStringSpec:
         return 0.5 * max(s.od for s in self.sections)
 
     @property
-    def body_friction(self) -> Friction:
+    def body_friction(self) -> FrictionLaw:
         return FRICTION["coating" if self.coated else "steel"]
 
     @property
@@ -345,7 +332,7 @@ class ContactBody:
 
     name: str
     kind: str                       # sphere | fluted | elliptical
-    friction: Friction
+    friction: FrictionLaw
     radius: float                   # largest radius (m)
     length: float                   # axial extent (m), for display
     profile_args: dict

@@ -102,8 +102,8 @@ class WirelineToolString(LeafSystem):
         self.entry_interp = string.interpolation[self.entry_contact]
         self.entry_interp_t = self.entry_interp.T.copy()
         friction = [string.bodies[b].friction for b in string.contact_body[self.entry_contact]]
-        self.mu_static = np.array([f.static for f in friction])
-        self.mu_kinetic = np.array([f.kinetic for f in friction])
+        self.mu_static = np.array([f.mu_static for f in friction])
+        self.mu_kinetic = np.array([f.mu_kinetic for f in friction])
         self.axial_mass = string.axial_mass + extra_axial_mass
         self.lateral_mass_inverse = np.linalg.inv(string.lateral_mass)
         self.joint_matrix = string.joint_angle_matrix()                     # (n_joints, n_nodes)
