@@ -607,11 +607,17 @@ class WirelineResult:
         return path
 
     def plot(self, path=None, title: str | None = None):
-        """Cable-head tension and string speed vs descent depth (the thesis's plots)."""
+        """Cable-head tension (black) with the nose impact force (blue, thesis Fig. 6) and string speed
+        vs descent depth (the thesis's plots)."""
         import matplotlib.pyplot as plt
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-        ax1.plot(self.descent_ft, self.tension_lbf, color="black", lw=0.8)
-        ax1.set_ylabel("cable-head tension (lbf)")
+        ax1.plot(self.descent_ft, self.tension_lbf, color="black", lw=0.8, label="cable-head tension")
+        if self.normal_force is not None:
+            nose = self.contact_labels.index("nose")
+            ax1.plot(self.descent_ft, units.n_to_lbf(self.normal_force[:, nose]), color="tab:blue", lw=0.6,
+                     label="nose contact force")
+            ax1.legend(loc="upper right", fontsize=8)
+        ax1.set_ylabel("force (lbf)")
         ax1.grid(alpha=0.3)
         ax2.plot(self.descent_ft, self.speed_in_s, color="tab:blue", lw=0.8)
         ax2.axhline(units.m_to_in(self.scenario.cable.drive_speed), color="gray", ls="--", lw=0.8,
@@ -624,6 +630,36 @@ class WirelineResult:
         fig.tight_layout()
         if path is not None:
             fig.savefig(path, dpi=110)
+            plt.close(fig)
+        return fig
+
+    def plot_snapshot(self, t: float, path=None, margin_ft: float = 10.0):
+        """The string in the hole at time ``t`` (side view of the vertical plane, thesis Fig. 26):
+        the low and high wall, the string axis, every contact body, red where it touches."""
+        import matplotlib.pyplot as plt
+        k = int(np.clip(np.searchsorted(self.t, t), 0, self.t.size - 1))
+        spec = self.scenario.tool_string
+        string = discretize(spec, units.in_to_m(0.25))
+        hole = self.scenario.wellbore.hole
+        md = np.linspace(self.head_md[k] - units.ft_to_m(margin_ft),
+                         min(self.nose_md[k] + units.ft_to_m(margin_ft), hole.md_bottom), 4000)
+        fig, ax = plt.subplots(figsize=(14, 4))
+        ax.plot(units.m_to_ft(md), -units.m_to_in(hole.radius(md, math.pi)), color="saddlebrown", lw=1)
+        ax.plot(units.m_to_ft(md), units.m_to_in(hole.radius(md, 0.0)), color="saddlebrown", lw=1)
+        ax.plot(units.m_to_ft(self.head_md[k] + string.node_x), units.m_to_in(self.lateral[k]), "b.-", lw=1)
+        offsets = string.interpolation @ self.lateral[k]
+        touching = self.normal_force[k] > 0 if self.normal_force is not None else np.zeros(string.n_contacts, bool)
+        for x, y, b, hit in zip(string.contact_x, offsets, string.contact_body, touching):
+            body = string.bodies[b]
+            ax.plot([units.m_to_ft(self.head_md[k] + x)] * 2, units.m_to_in(np.array([y - body.radius, y + body.radius])),
+                    color="red" if hit else "green", lw=2.5 if body.name != "body" else 0.8)
+        ax.set_xlabel("measured depth (ft)")
+        ax.set_ylabel("offset towards the high side (in)")
+        ax.set_title(f"t = {self.t[k]:.2f} s: tension {self.tension_lbf[k]:.0f} lbf, speed {self.speed_in_s[k]:.1f} in/s"
+                     f" (red: touching the wall)")
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=100)
             plt.close(fig)
         return fig
 

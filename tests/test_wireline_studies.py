@@ -87,3 +87,13 @@ def test_animation_writes_a_standalone_html(tmp_path):
         assert meshcat.HasPath(path)
     # the standalone page embeds the scene and the recorded animation (megabytes, not the empty viewer)
     assert (tmp_path / "run.html").stat().st_size > 1_000_000
+
+
+def test_run_plots(tmp_path):
+    result = run_wireline(load_scenario("thesis_wireline", {"run": {"t_final_s": 0.3, "start_nose_md_ft": 250.0}}),
+                          progress=False)
+    files = result.write(tmp_path)
+    result.plot_snapshot(0.2, tmp_path / "snapshot.png")
+    assert files["png"].stat().st_size > 0 and (tmp_path / "snapshot.png").stat().st_size > 0
+    rows = files["csv"].read_text().splitlines()
+    assert rows[0] == "t,depth_ft,tension_lbf,speed_in_s" and len(rows) == result.t.size + 1
