@@ -93,12 +93,7 @@ class Survey:
     def from_field(cls, md_ft: Sequence[float], inclination_deg: Sequence[float],
                    azimuth_deg: Sequence[float]) -> "Survey":
         """Survey from ft and degrees (the usual survey listing)."""
-        inc = np.asarray(inclination_deg, dtype=float)
-        bad = np.flatnonzero(~((inc >= 0) & (inc <= 180)))
-        if bad.size:
-            i = int(bad[0])
-            raise ParameterError(f"survey.inclination[{i}] = {fmt(inc[i])} deg: valid range is [0, 180] deg")
-        return cls(units.ft_to_m(np.asarray(md_ft, dtype=float)), np.radians(inc),
+        return cls(units.ft_to_m(np.asarray(md_ft, dtype=float)), np.radians(np.asarray(inclination_deg, dtype=float)),
                    np.radians(np.asarray(azimuth_deg, dtype=float)))
 
     @classmethod
