@@ -14,7 +14,8 @@ mode by mode with scipy DOP853 at rtol 1e-10 and event functions
 (tests/reference/rotor_stator_hybrid.py; its rolling onset converges to 1e-9 s
 between rtol 1e-8 and 1e-12). Its cost is reported too.
 
-Figures per contender: wall and CPU time, derivative evaluations, and the
+Figures per contender: wall and CPU time (exact and baseline: the median of
+three interleaved runs, since this shared machine's speed drifts), derivative evaluations, and the
 errors of: the first impact time; the rolling (backward whirl) onset, taken
 for every contender as the first time |V_rel| stays below the thesis's
 V_min = 1e-3 m/s for 0.1 s; the mean whirl speed over 8-10 s; and the largest
@@ -41,10 +42,27 @@ MU, T_FINAL, V_MIN, HOLD = 0.15, 10.0, 1e-3, 0.1
 R, CLEARANCE = TABLE2["R"], TABLE2["Rc"]
 
 
+REPEATS = 3   # exact and baseline are timed 3 times, interleaved: this shared VM's speed drifts by 30 %
+
+
 def _timed(function):
     wall, cpu = time.perf_counter(), time.process_time()
     out = function()
     return out, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def _timed_interleaved(functions: dict, repeats: int) -> dict:
+    """{name: (out, median wall, median cpu, all walls)}, the contenders alternating per round."""
+    walls = {name: [] for name in functions}
+    cpus = {name: [] for name in functions}
+    outs = {}
+    for _ in range(repeats):
+        for name, function in functions.items():
+            outs[name], wall, cpu = _timed(function)
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+    return {name: (outs[name], float(np.median(walls[name])), float(np.median(cpus[name])), walls[name])
+            for name in functions}
 
 
 def _onset(t, v_rel):
@@ -129,15 +147,20 @@ def run() -> dict:
     (ref, _), ref_wall, ref_cpu = _timed(run_reference)
     out["reference"] = {**ref, "wall_time_s": ref_wall, "cpu_time_s": ref_cpu,
                         "method": "scipy DOP853 rtol 1e-10, event functions, restart per mode"}
-    for name, function in (("exact", lambda: run_ours("exact")),
-                           ("exact_tight", lambda: run_ours("exact", accuracy=1e-8)),
-                           ("regularized", lambda: run_ours("regularized")),
-                           ("baseline_scipy", run_baseline)):
-        (figures, evaluations), wall, cpu = _timed(function)
+    contenders = {"exact": lambda: run_ours("exact"),
+                  "exact_tight": lambda: run_ours("exact", accuracy=1e-8),
+                  "regularized": lambda: run_ours("regularized"),
+                  "baseline_scipy": run_baseline}
+    timings = _timed_interleaved({k: contenders[k] for k in ("exact", "baseline_scipy")}, REPEATS)
+    for name in ("exact_tight", "regularized"):
+        out_, wall, cpu = _timed(contenders[name])
+        timings[name] = (out_, wall, cpu, [wall])
+    for name in contenders:
+        (figures, evaluations), wall, cpu, walls = timings[name]
         if name == "baseline_scipy":
             figures = baseline_figures(figures)
-        out[name] = {"wall_time_s": wall, "cpu_time_s": cpu, "derivative_evaluations": int(evaluations),
-                     **figures, **_errors(figures, ref)}
+        out[name] = {"wall_time_s": wall, "cpu_time_s": cpu, "wall_times_s": walls,
+                     "derivative_evaluations": int(evaluations), **figures, **_errors(figures, ref)}
     base, exact = out["baseline_scipy"], out["exact"]
     out["speedup_exact_vs_baseline_wall"] = base["wall_time_s"] / exact["wall_time_s"]
     out["speedup_exact_vs_baseline_cpu"] = base["cpu_time_s"] / exact["cpu_time_s"]
