@@ -2,7 +2,7 @@
 
 ::
 
-    rotor.kinematics_node1 --> stator.node_kinematics
+    rotor.state --(MatrixGain)--> stator.node_kinematics   (= rotor.kinematics_node1)
     stator.contact_wrench   --> rotor.wrench_node1
     stator.rolling_active   --> rotor.rolling_active
     rotor.rolling_force     --> stator.rolling_force
@@ -27,13 +27,14 @@ import tomllib
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import MatrixGain
 
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_finite, check_positive
 from systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams
+from systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams, kinematics_from_state
 
 __all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_rotor_stator",
            "run_rotor_stator", "THESIS_TABLE2", "CONTACT", "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY",
@@ -186,7 +187,12 @@ def build_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
         scenario.rotor, rolling_contacts=[(1, contact_params.contact_radius)] if rolling else [],
         thesis_torque_sign=scenario.thesis_torque_sign))
     contact = builder.AddSystem(BoreholeContact(contact_params, name=CONTACT))
-    builder.Connect(rotor.GetOutputPort("kinematics_node1"), contact.GetInputPort("node_kinematics"))
+    # the node kinematics are a selection of the state: a C++ MatrixGain on the state port
+    # gives them without a Python callback (about 10 % of a derivative evaluation)
+    kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
+    kinematics.set_name("rotor_kinematics")
+    builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
+    builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
     builder.Connect(contact.GetOutputPort("contact_wrench"), rotor.GetInputPort("wrench_node1"))
     if rolling:
         builder.Connect(contact.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))

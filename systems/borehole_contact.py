@@ -102,8 +102,8 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue, Value
-from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
+from pydrake.common.value import Value
+from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
@@ -221,12 +221,6 @@ class BoreholeContact(LeafSystem):
         self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
         self._lambda_port = self.DeclareVectorInputPort("rolling_force", 1)
 
-        # Geometry of the current kinematics, cached: witnesses, the step hint and the
-        # outputs all read it, several times per step.
-        self._geometry_entry = self.DeclareCacheEntry(
-            "contact geometry", ValueProducer(allocate=lambda: AbstractValue.Make(()),
-                                              calc=self._calc_geometry),
-            {self._kin_port.ticket()})
         mode_ticket = self.abstract_state_ticket(self._mode_index)
         law_ticket = self.abstract_state_ticket(self._law_index)
         kin_ticket = self._kin_port.ticket()
@@ -280,15 +274,14 @@ class BoreholeContact(LeafSystem):
     def get_fallback_report(self, context) -> list[str]:
         return list(context.get_abstract_state(self._notes_index).get_value())
 
-    def _calc_geometry(self, context, value):
+    def _kinematics(self, context) -> _Kinematics:
+        # Recomputed on every call: a few float operations cost less than a Drake
+        # cache entry's Python round trip (measured ~10 % of a rotor-stator evaluation).
         kin = self._kin_port.EvalBasicVector(context).value().tolist()  # floats: fast scalar math
         if not math.isfinite(sum(kin)):
             raise NonFiniteError(f"{self.get_name()!r}: non-finite node_kinematics at "
                                  f"t = {context.get_time():.9g} s: {list(kin)}")
-        value.set_value(_Kinematics(kin, self._R, self._c))
-
-    def _kinematics(self, context) -> _Kinematics:
-        return self._geometry_entry.Eval(context)
+        return _Kinematics(kin, self._R, self._c)
 
     def _normal_force(self, g: _Kinematics, mode: int) -> float:
         if mode == FREE:

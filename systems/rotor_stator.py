@@ -78,7 +78,7 @@ from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
 
-__all__ = ["RotorStator", "RotorStatorParams", "STATE_FIELDS"]
+__all__ = ["RotorStator", "RotorStatorParams", "STATE_FIELDS", "kinematics_from_state"]
 
 STATE_FIELDS = ("y", "z", "phi", "ydot", "zdot", "phidot")
 
@@ -105,6 +105,15 @@ class RotorStatorParams:
         check_nonnegative("torsional_damping", self.torsional_damping, "N*m*s/rad")
         check_nonnegative("eccentricity", self.eccentricity, "m")
         check_finite("drive_speed", self.drive_speed, "rad/s")
+
+
+def kinematics_from_state() -> np.ndarray:
+    """The 8x6 matrix taking the state (STATE_FIELDS) to ``kinematics_node1`` (NODE_KINEMATICS_FIELDS)."""
+    selection = np.zeros((len(NODE_KINEMATICS_FIELDS), len(STATE_FIELDS)))
+    for row, name in enumerate(NODE_KINEMATICS_FIELDS):
+        if name in STATE_FIELDS:
+            selection[row, STATE_FIELDS.index(name)] = 1.0
+    return selection
 
 
 class RotorStator(LeafSystem):

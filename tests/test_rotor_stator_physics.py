@@ -218,3 +218,15 @@ def test_mu_007_keeps_impacting_with_forward_whirl():
     last = whirl.time_fractions(res, CONTACT, t_from=8.0)
     assert 0.0 < 1.0 - last["no_contact"] < 0.2       # intermittent contact, mostly in flight
     assert whirl.whirl_statistics(res, CONTACT, t_from=8.0)["ratio"] > 0.9
+
+
+def test_kinematics_selection_matches_the_rotor_kinematics_port():
+    # the diagram feeds the contact through a MatrixGain on the state; it must equal kinematics_node1
+    from systems.rotor_stator import kinematics_from_state
+    rotor = RotorStator(TABLE2.rotor)
+    context = rotor.CreateDefaultContext()
+    state = np.array([1e-3, -2e-3, 0.7, 0.1, -0.2, 13.0])
+    context.SetContinuousState(state)
+    rotor.GetInputPort("wrench_node1").FixValue(context, np.zeros(6))
+    np.testing.assert_array_equal(kinematics_from_state() @ state,
+                                  rotor.GetOutputPort("kinematics_node1").Eval(context))
