@@ -11,6 +11,8 @@ its own output: only a stuck bit or a slip-stop decision reads it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import (EventStatus, LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
@@ -85,8 +87,9 @@ class BitSystem(LeafSystem):
 
     def inputs(self, context):
         """(node kinematics, spin direction +1/0/-1)."""
-        direction = self.spin_mode_port.Eval(context)[0]
-        return self.kinematics_port.Eval(context), (1 if direction > 0.5 else -1 if direction < -0.5 else 0)
+        direction = self.spin_mode_port.EvalBasicVector(context).GetAtIndex(0)
+        kinematics = self.kinematics_port.EvalBasicVector(context).value().tolist()   # floats: fast scalar math
+        return kinematics, (1 if direction > 0.5 else -1 if direction < -0.5 else 0)
 
     def contact_mode(self, context) -> int:
         return context.get_abstract_state(self.contact_index).get_value()
@@ -122,4 +125,4 @@ def wrench_from(wob: float, tob: float, lateral_ratio: float, phi: float) -> np.
     """Rock-on-bit node wrench: -WOB axially, -WOB tan(tilt) (cos phi, sin phi) laterally,
     -TOB about the axis."""
     lateral = wob * lateral_ratio
-    return np.array([-wob, -lateral * np.cos(phi), -lateral * np.sin(phi), -tob, 0.0, 0.0])
+    return np.array([-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0])

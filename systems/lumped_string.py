@@ -102,8 +102,8 @@ class AxialTorsionalString(LeafSystem):
 
     def holding_torque(self, context) -> float:
         """Torque the rock must resist to keep the bit at rest (lambda)."""
-        phidot = context.get_continuous_state_vector()[3]
-        return self.drive_torque_port.Eval(context)[0] - self.params.spin_damping * phidot
+        phidot = context.get_continuous_state_vector().GetAtIndex(3)
+        return self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0) - self.params.spin_damping * phidot
 
     def DoGetWitnessFunctions(self, context):
         return self.stick.witnesses(context)
@@ -112,25 +112,30 @@ class AxialTorsionalString(LeafSystem):
         return self.stick.get_modes(context)
 
     def DoCalcTimeDerivatives(self, context, derivatives):
+        # Python floats throughout: numpy scalar arithmetic and port copies cost several
+        # times more than the physics in this scalar right-hand side
         p = self.params
-        x, phi, xdot, phidot = context.get_continuous_state_vector().value()
-        wrench = self.bit_wrench_port.Eval(context)
-        xddot = (self.hook_load_port.Eval(context)[0] + wrench[0] - p.axial_damping * xdot) / p.axial_mass
+        x, phi, xdot, phidot = context.get_continuous_state_vector().value().tolist()
+        wrench = self.bit_wrench_port.EvalBasicVector(context).value().tolist()
+        xddot = (self.hook_load_port.EvalBasicVector(context).GetAtIndex(0) + wrench[0]
+                 - p.axial_damping * xdot) / p.axial_mass
         if self.stick.is_stuck(context):
             phiddot = 0.0
         else:
-            phiddot = (self.drive_torque_port.Eval(context)[0] + wrench[3] - p.spin_damping * phidot) / p.spin_inertia
-        xdot_all = np.array([xdot, phidot, xddot, phiddot])
-        require_finite(self, context, xdot_all, names=self.output_fields["state"])
-        derivatives.get_mutable_vector().SetFromVector(xdot_all)
+            phiddot = (self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0) + wrench[3]
+                       - p.spin_damping * phidot) / p.spin_inertia
+        xdot_all = (xdot, phidot, xddot, phiddot)
+        if not math.isfinite(sum(xdot_all)):
+            require_finite(self, context, xdot_all, names=self.output_fields["state"])
+        derivatives.get_mutable_vector().SetFromVector(np.array(xdot_all))
 
     def _calc_kinematics(self, context, output):
-        x, phi, xdot, phidot = context.get_continuous_state_vector().value()
-        output.SetFromVector([0.0, 0.0, 0.0, 0.0, phi, phidot, x, xdot])
+        x, phi, xdot, phidot = context.get_continuous_state_vector().value().tolist()
+        output.SetFromVector(np.array([0.0, 0.0, 0.0, 0.0, phi, phidot, x, xdot]))
 
     def _calc_top(self, context, output):
-        state = context.get_continuous_state_vector().value()
-        output.SetFromVector([state[1], state[3]])
+        _, phi, _, phidot = context.get_continuous_state_vector().value().tolist()
+        output.SetFromVector(np.array([phi, phidot]))
 
     def _calc_bit_torque(self, context, output):
         if self.stick.is_stuck(context):

@@ -185,8 +185,8 @@ class TopDrive(LeafSystem):
     # ------------------------------------------------------------------ physics
     def _pipe(self, context):
         """(spring windup, torque on the string top, torque on the table)."""
-        angle, speed, _ = context.get_continuous_state_vector().value()
-        top_angle, top_speed = self.string_top_port.Eval(context)
+        angle, speed, _ = context.get_continuous_state_vector().value().tolist()
+        top_angle, top_speed = self.string_top_port.EvalBasicVector(context).value().tolist()
         windup = angle - top_angle
         spring = self.params.pipe_stiffness * windup
         if self._relative:
@@ -196,9 +196,9 @@ class TopDrive(LeafSystem):
 
     def _motor_torque(self, context, on_table: float) -> tuple[float, bool]:
         """Motor torque and whether it is saturated."""
-        _, speed, integral = context.get_continuous_state_vector().value()
         if not self._controlled:
             return on_table, False       # kinematic table: the motor supplies whatever the pipe takes
+        _, speed, integral = context.get_continuous_state_vector().value().tolist()
         command = self._kp * (self.params.speed - speed) + self._ki * integral
         limit = self.params.motor_torque_limit
         if abs(command) > limit:
@@ -206,7 +206,7 @@ class TopDrive(LeafSystem):
         return command, False
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        _, speed, _ = context.get_continuous_state_vector().value()
+        speed = context.get_continuous_state_vector().GetAtIndex(1)
         if self._controlled:
             _, _, on_table = self._pipe(context)
             torque, saturated = self._motor_torque(context, on_table)
@@ -216,7 +216,8 @@ class TopDrive(LeafSystem):
             xdot = np.array([speed, (torque - on_table) / self.params.table_inertia, integrate])
         else:
             xdot = np.array([speed, 0.0, 0.0])
-        require_finite(self, context, xdot)
+        if not math.isfinite(xdot.sum()):
+            require_finite(self, context, xdot)
         derivatives.get_mutable_vector().SetFromVector(xdot)
 
     # ------------------------------------------------------------------ outputs
@@ -224,7 +225,7 @@ class TopDrive(LeafSystem):
         output.SetFromVector(context.get_continuous_state_vector().value()[:2])
 
     def _calc_drive_torque(self, context, output):
-        output.SetFromVector([self._pipe(context)[1]])
+        output.SetAtIndex(0, self._pipe(context)[1])
 
     def _calc_motor(self, context, output):
         _, _, on_table = self._pipe(context)
