@@ -328,27 +328,38 @@ def TimoshenkoBHA_(T):
                 return _solve_object(S, rhs), MJ
             return np.linalg.solve(S, rhs.astype(float)), MJ
 
-        def _constrained(self, context):
-            """(acceleration, lambda per rolling contact)."""
+        def _constrained(self, context, trial: bool = False):
+            """(acceleration, lambda per rolling contact).
+
+            With ``trial``, lambda of a contact that is not rolling is its trial
+            force: the multiplier it would carry if it started rolling now (the
+            KKT system of the active contacts plus itself); 0 where r = 0.
+            """
             pre = self._pre
             a, q, v, u, u_dot = self._free_acceleration(context)
             lam = np.zeros(len(pre.rolling), dtype=a.dtype)
             if not pre.rolling:
                 return a, lam
             active = self._active(context)
-            if not active.any():
+            if not (trial or active.any()):
                 return a, lam
             rows = self._rolling_rows(u, u_dot, a)
-            which = [k for k in range(len(rows)) if active[k]]
-            for k in which:
+            on = [k for k in range(len(rows)) if active[k]]
+            for k in on:
                 if rows[k] is None:
                     raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
                                          f"the node is not against the wall")
-            solution, MJ = self._kkt(rows, which)
-            a = a + MJ @ solution
-            for k, value in zip(which, solution):
-                lam[k] = value
-            return a, lam
+            constrained = a
+            if on:
+                solution, MJ = self._kkt(rows, on)
+                constrained = a + MJ @ solution
+                for k, value in zip(on, solution):
+                    lam[k] = value
+            if trial:
+                for k in range(len(rows)):
+                    if not active[k] and rows[k] is not None:
+                        lam[k] = self._kkt(rows, on + [k])[0][-1]
+            return constrained, lam
 
         # --- dynamics -----------------------------------------------------------
         def DoCalcTimeDerivatives(self, context, derivatives):
@@ -403,23 +414,9 @@ def TimoshenkoBHA_(T):
             output.SetFromVector([pre.drive_stiffness * (self._table(context)[0] - pre.drive_row @ q)])
 
         def _calc_rolling_force(self, context, output):
-            # Active contacts: their lambda. Inactive ones: the trial force, the
-            # multiplier the contact would carry if it started rolling now (KKT
-            # of the active contacts plus itself); a contact whose slip stops
-            # compares it with mu_s F_N to decide whether it rolls.
-            pre = self._pre
-            _, lam = self._constrained(context)
-            active = self._active(context)
-            if pre.rolling and not active.all():
-                a, _, _, u, u_dot = self._free_acceleration(context)
-                rows = self._rolling_rows(u, u_dot, a)
-                on = [k for k in range(len(rows)) if active[k]]
-                for k in range(len(rows)):
-                    if active[k] or rows[k] is None:
-                        continue
-                    solution, _ = self._kkt(rows, on + [k])
-                    lam[k] = solution[-1]
-            output.SetFromVector(lam)
+            # inactive contacts get their trial force: a contact whose slip stops
+            # compares it with mu_s F_N to decide whether it rolls
+            output.SetFromVector(self._constrained(context, trial=True)[1])
 
         # --- conveniences -----------------------------------------------------------
         def node_kinematics(self, context) -> np.ndarray:
