@@ -25,7 +25,6 @@ is refined until the requested modes are converged (``converged_mesh``).
 from __future__ import annotations
 
 import csv
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path

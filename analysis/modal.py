@@ -32,7 +32,6 @@ members (frequency change below 1e-9 relative).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np

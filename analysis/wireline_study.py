@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 import os
 import sys
 import time

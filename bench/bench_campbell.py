@@ -17,7 +17,6 @@ import scipy.linalg as sla
 from analysis.campbell import campbell
 from downhole_dynamics.blas import single_threaded_blas
 from downhole_dynamics.bha import thesis_bha
-from downhole_dynamics.fem import assemble
 from downhole_dynamics.units import RPM
 
 N_MODES = 10

@@ -61,7 +61,7 @@ def run_thesis_port(s) -> dict:
     """The thesis scheme, written plainly (see module docstring)."""
     from scipy.integrate import solve_ivp
     bit, string, top = s.bit, s.string, s.top_drive
-    n, a = bit.blades, bit.radius
+    n = bit.blades
     omega, k, c_g = top.speed, top.pipe_stiffness, top.pipe_damping
     M, J, c_a, c_m, W0 = string.axial_mass, string.spin_inertia, string.axial_damping, string.spin_damping, top.hook_load
     friction = StribeckFriction(**{**dataclasses.asdict(bit.friction), "regularization": "tanh"})

@@ -51,8 +51,36 @@ BITS = ("pdc", "stribeck")
 STARTS = ("steady", "rest")
 
 
+class _OperatingPoint:
+    """Operating-point views and changes shared by the lumped scenarios (frozen
+    dataclasses with ``top_drive`` and ``bit`` fields)."""
+
+    @property
+    def speed(self) -> float:
+        return self.top_drive.speed
+
+    @property
+    def applied_load(self) -> float:
+        return self.top_drive.hook_load
+
+    def at(self, rpm: float | None = None, wob: float | None = None):
+        """The same scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N):
+        the set-point weight on bit W0 (the Stribeck ROP law reads the same W0)."""
+        top, bit = self.top_drive, self.bit
+        if rpm is not None:
+            top = dataclasses.replace(top, speed=units.rpm_to_rad_s(check_positive("rpm", rpm, "rpm")))
+        if wob is not None:
+            top = dataclasses.replace(top, hook_load=check_positive("wob", wob, "N"))
+            if isinstance(bit, StribeckBitParameters):
+                bit = dataclasses.replace(bit, applied_load=wob)
+        return dataclasses.replace(self, top_drive=top, bit=bit)
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes)
+
+
 @dataclasses.dataclass(frozen=True)
-class AxialTorsionalScenario:
+class AxialTorsionalScenario(_OperatingPoint):
     """Everything a 2-DOF run needs, in SI. ``at()`` changes the operating point."""
 
     bit_kind: str
@@ -73,31 +101,6 @@ class AxialTorsionalScenario:
         check_range("initial.speed_ratio", self.speed_ratio, 0.0, 10.0)
         check_positive("simulation.max_step", self.max_step, "s")
         check_positive("simulation.accuracy", self.accuracy)
-
-    @property
-    def speed(self) -> float:
-        return self.top_drive.speed
-
-    @property
-    def applied_load(self) -> float:
-        return self.top_drive.hook_load
-
-    def at(self, rpm: float | None = None, wob: float | None = None) -> "AxialTorsionalScenario":
-        """The same scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N):
-        the set-point weight on bit W0 (the Stribeck ROP law reads the same W0)."""
-        top, bit = self.top_drive, self.bit
-        if rpm is not None:
-            check_positive("rpm", rpm, "rpm")
-            top = dataclasses.replace(top, speed=units.rpm_to_rad_s(rpm))
-        if wob is not None:
-            check_positive("wob", wob, "N")
-            top = dataclasses.replace(top, hook_load=wob)
-            if isinstance(bit, StribeckBitParameters):
-                bit = dataclasses.replace(bit, applied_load=wob)
-        return dataclasses.replace(self, top_drive=top, bit=bit)
-
-    def replace(self, **changes) -> "AxialTorsionalScenario":
-        return dataclasses.replace(self, **changes)
 
 
 # ---------------------------------------------------------------------------- scenario files

@@ -27,15 +27,14 @@ Logged signals: ``table.*``, ``drive.torque``, ``rotor.<x|y|z|phi|xdot|ydot|zdot
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _read, _reject_unknown
+from diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
+                                      _reject_unknown)
 from diagrams.simulate import SimulationResults, simulate
-from downhole_dynamics import units
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
@@ -60,7 +59,7 @@ _CONTACT = {"clearance": "length", "contact_radius": "length", "wall_stiffness":
 
 
 @dataclasses.dataclass(frozen=True)
-class SingleRotorScenario:
+class SingleRotorScenario(_OperatingPoint):
     """Everything a 4-DOF run needs, in SI. ``contact = None`` runs without a wall."""
 
     bit_kind: str
@@ -84,28 +83,6 @@ class SingleRotorScenario:
                                  f"{self.contact.clearance:g} m (start off the wall)")
         check_positive("simulation.max_step", self.max_step, "s")
         check_positive("simulation.accuracy", self.accuracy)
-
-    @property
-    def speed(self) -> float:
-        return self.top_drive.speed
-
-    @property
-    def applied_load(self) -> float:
-        return self.top_drive.hook_load
-
-    def at(self, rpm: float | None = None, wob: float | None = None) -> "SingleRotorScenario":
-        """The scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N)."""
-        top, bit = self.top_drive, self.bit
-        if rpm is not None:
-            top = dataclasses.replace(top, speed=units.rpm_to_rad_s(check_positive("rpm", rpm, "rpm")))
-        if wob is not None:
-            top = dataclasses.replace(top, hook_load=check_positive("wob", wob, "N"))
-            if isinstance(bit, StribeckBitParameters):
-                bit = dataclasses.replace(bit, applied_load=wob)
-        return dataclasses.replace(self, top_drive=top, bit=bit)
-
-    def replace(self, **changes) -> "SingleRotorScenario":
-        return dataclasses.replace(self, **changes)
 
 
 def load_single_rotor(path: str | Path | None = None, *, study: bool = False) -> SingleRotorScenario:

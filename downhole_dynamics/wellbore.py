@@ -54,6 +54,14 @@ LOW_SIDE = math.pi       # angle of the low side
 # Survey and minimum curvature
 # --------------------------------------------------------------------------------------
 
+def _require_increasing(md: np.ndarray, label: str, what: str) -> None:
+    """Refuse the first depth (m) that is not above the one before it."""
+    steps = np.diff(md)
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise ParameterError(f"{label}[{i}] = {fmt(md[i])} m: {what} (previous {fmt(md[i - 1])} m)")
+
+
 @dataclasses.dataclass(frozen=True)
 class Survey:
     """Survey stations: MD (m), inclination from vertical (rad), azimuth from north (rad)."""
@@ -75,11 +83,7 @@ class Survey:
             bad = np.flatnonzero(~np.isfinite(values))
             if bad.size:
                 raise ParameterError(f"survey.{name}[{bad[0]}] = {values[bad[0]]!r}: must be a finite number")
-        steps = np.diff(md)
-        if np.any(steps <= 0):
-            i = int(np.flatnonzero(steps <= 0)[0]) + 1
-            raise ParameterError(f"survey.md[{i}] = {fmt(md[i])} m: measured depth must increase from station "
-                                 f"to station (previous {fmt(md[i - 1])} m)")
+        _require_increasing(md, "survey.md", "measured depth must increase from station to station")
         bad = np.flatnonzero((inc < 0) | (inc > math.pi))
         if bad.size:
             i = int(bad[0])
@@ -272,10 +276,7 @@ class TabulatedHole:
         if radii.shape != (md.size, angles.size):
             raise ParameterError(f"hole{where}: radii have shape {radii.shape}, expected "
                                  f"({md.size}, {angles.size}) = (depths, angles)")
-        if np.any(np.diff(md) <= 0):
-            i = int(np.flatnonzero(np.diff(md) <= 0)[0]) + 1
-            raise ParameterError(f"hole{where}: md[{i}] = {fmt(md[i])} m: depths must increase "
-                                 f"(previous {fmt(md[i - 1])} m)")
+        _require_increasing(md, f"hole{where}: md", "depths must increase")
         if not np.all(np.isfinite(radii)):
             i, j = np.argwhere(~np.isfinite(radii))[0]
             raise ParameterError(f"hole{where}: radius at md = {fmt(md[i])} m, arm {j + 1} is missing (NaN)")

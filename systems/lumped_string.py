@@ -61,7 +61,24 @@ class AxialTorsionalStringParameters:
         check_nonnegative("string.spin_damping", self.spin_damping, "N m s/rad")
 
 
-class AxialTorsionalString(LeafSystem):
+class _StuckBitString:
+    """What both strings share about the bit's torsional stick (``self.stick``, a
+    TorsionalStick) and its reaction torque (``holding_torque``)."""
+
+    def DoGetWitnessFunctions(self, context):
+        return self.stick.witnesses(context)
+
+    def get_modes(self, context) -> dict:
+        return self.stick.get_modes(context)
+
+    def _calc_bit_torque(self, context, output):
+        if self.stick.is_stuck(context):
+            output.SetFromVector([self.holding_torque(context)])
+        else:
+            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
+
+
+class AxialTorsionalString(_StuckBitString, LeafSystem):
     output_fields = {
         "bit_kinematics": NODE_KINEMATICS_FIELDS,
         "string_top": ("angle", "speed"),
@@ -105,12 +122,6 @@ class AxialTorsionalString(LeafSystem):
         phidot = context.get_continuous_state_vector().GetAtIndex(3)
         return self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0) - self.params.spin_damping * phidot
 
-    def DoGetWitnessFunctions(self, context):
-        return self.stick.witnesses(context)
-
-    def get_modes(self, context) -> dict:
-        return self.stick.get_modes(context)
-
     def DoCalcTimeDerivatives(self, context, derivatives):
         # Python floats throughout: numpy scalar arithmetic and port copies cost several
         # times more than the physics in this scalar right-hand side
@@ -136,12 +147,6 @@ class AxialTorsionalString(LeafSystem):
     def _calc_top(self, context, output):
         _, phi, _, phidot = context.get_continuous_state_vector().value().tolist()
         output.SetFromVector(np.array([phi, phidot]))
-
-    def _calc_bit_torque(self, context, output):
-        if self.stick.is_stuck(context):
-            output.SetFromVector([self.holding_torque(context)])
-        else:
-            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
 
     def _calc_energy(self, context, output):
         p = self.params
@@ -180,7 +185,7 @@ class SingleRotorParameters:
         check_nonnegative("rotor.eccentricity", self.eccentricity, "m")
 
 
-class SingleRotor(LeafSystem):
+class SingleRotor(_StuckBitString, LeafSystem):
     """The 4-DOF single-rotor model: 2-DOF axial-torsional string plus lateral motion.
 
     ::
@@ -335,12 +340,6 @@ class SingleRotor(LeafSystem):
         """Torque the rock must resist to keep the bit at rest (lambda of the stick row, negated)."""
         return -self.solve(context, self._rolling(context), stuck=True)[2]
 
-    def DoGetWitnessFunctions(self, context):
-        return self.stick.witnesses(context)
-
-    def get_modes(self, context) -> dict:
-        return self.stick.get_modes(context)
-
     def DoCalcTimeDerivatives(self, context, derivatives):
         v = context.get_continuous_state_vector().value()
         accel, _, _ = self.solve(context, self._rolling(context), self.stick.is_stuck(context))
@@ -358,12 +357,6 @@ class SingleRotor(LeafSystem):
     def _calc_top(self, context, output):
         v = context.get_continuous_state_vector().value()
         output.SetFromVector([v[3], v[7]])
-
-    def _calc_bit_torque(self, context, output):
-        if self.stick.is_stuck(context):
-            output.SetFromVector([self.holding_torque(context)])
-        else:
-            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
 
     def _calc_rolling_force(self, context, output):
         output.SetFromVector([self.solve(context, True, self.stick.is_stuck(context))[1]])

@@ -50,7 +50,7 @@ from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
-                                           NODE_KINEMATICS_SOURCE, NODE_WRENCH_FIELDS, SPIN)
+                                           NODE_KINEMATICS_SOURCE, SPIN)
 from downhole_dynamics.fem import StructuralModel
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_integer, check_nonnegative, check_positive

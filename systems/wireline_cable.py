@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive, fmt

@@ -8,7 +8,7 @@ instant; the largest is 0.9056 (Sprott 2003) and needs long runs to settle.
 
 import numpy as np
 import pytest
-from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from analysis.lyapunov import lyapunov_spectrum
 

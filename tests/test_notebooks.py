@@ -4,7 +4,6 @@ Notebooks read ``DOWNHOLE_QUICK=1`` to shorten their runs; the quick path
 exercises the same code as the full one.
 """
 
-import os
 from pathlib import Path
 
 import nbformat

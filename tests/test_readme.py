@@ -3,6 +3,9 @@
 import re
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
@@ -28,17 +31,29 @@ def test_readme_whirl_example_runs(capsys):
     exec(compile(_block_after("## Borehole contact and whirl"), "README.md", "exec"), namespace)
     res = namespace["res"]
     stats = namespace["whirl_statistics"](res, "stator", t_from=8.0)
-    # mu = 0.15 ends in backward-whirl rolling: whirl = -(R/r) phidot, R/r = 0.05/0.0025 = 20 (r ~ clearance)
-    assert stats["ratio"] < -15.0
+    # mu = 0.15 ends in backward-whirl rolling: whirl / spin = -R / r with r the rolling radius
+    # (clearance plus the wall's deflection); the physics tests hold this to 0.5 %
+    late = res.t >= 8.0
+    radius = namespace["load_scenario"]().contact.contact_radius
+    expected = -radius / np.mean(res["stator.r"][late])
+    assert stats["ratio"] == pytest.approx(expected, rel=0.005)
     assert res.events[0].from_mode == "free"
 
 
 def test_readme_wireline_example_runs(capsys):
+    import math
+
+    from downhole_dynamics import units
     namespace = {}
     exec(compile(_block_after("## Wireline conveyance"), "README.md", "exec"), namespace)
-    result = namespace["result"]
-    # 20 s at 8000 ft/h = 44 ft: the string rides on its Teflon centralizers (mu_k 0.05), mostly in the
-    # 60 deg gauge hole (the nose enters the rugose section after 10 ft), so the mean stays within 5 % of
-    # the gauge hand calculation W (cos 60 - 0.05 sin 60) = 2620 lb * 0.457 = 1197 lbf
-    assert abs(result.mean_tension_lbf - 1197.0) < 0.05 * 1197.0
+    result, scenario = namespace["result"], namespace["scenario"]
+    # the nose starts at 140 ft, 10 ft above the rugose section: for the first 2 s (4.4 ft at
+    # 8000 ft/h) the whole string slides in the 60 deg gauge hole on Teflon centralizers (mu_k 0.05),
+    # where the tension is the hand calculation W (cos 60 - 0.05 sin 60) within the 1 %
+    weight = units.n_to_lbf(units.G0 * scenario.tool_string.mass)
+    hand = weight * (math.cos(math.pi / 3) - 0.05 * math.sin(math.pi / 3))
+    gauge = result.t < 2.0
+    assert np.mean(result.tension_lbf[gauge]) == pytest.approx(hand, rel=0.01)
+    # the flat-hole value is the upper limit (thesis Fig. 27): ledges and washouts only take tension away
+    assert result.mean_tension_lbf < hand
     assert result.stuck_seconds == 0.0

@@ -13,10 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from analysis import whirl
-from diagrams.rotor_stator import CONTACT, build_rotor_stator, load_scenario, run_rotor_stator
+from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
 from diagrams.simulate import SimulationResults
 from tests.reference.rotor_stator_hybrid import Model, rolling_force, simulate
-from systems.rotor_stator import RotorStator, RotorStatorParams
+from systems.rotor_stator import RotorStator
 from downhole_dynamics.validation import ParameterError
 
 OMEGA, R = 12.6491, 0.05

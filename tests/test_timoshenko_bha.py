@@ -10,7 +10,7 @@ from pydrake.systems.primitives import ConstantVectorSource, Sine
 
 from analysis.modal import craig_bampton, damped_modes, frequency_errors
 from diagrams.simulate import SimulationError, simulate
-from downhole_dynamics.bha import DrillPipe, MudDamping, thesis_bha
+from downhole_dynamics.bha import MudDamping, thesis_bha
 from downhole_dynamics.conventions import DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import assemble
 from systems.timoshenko_bha import TimoshenkoBHA
