@@ -43,7 +43,7 @@ from systems.stribeck_bit import StribeckBit
 from systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
-           "add_axial_torsional",
+           "add_axial_torsional", "add_drive_and_bit",
            "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
@@ -265,22 +265,30 @@ class AxialTorsionalModel:
         return setup
 
 
-def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
-    """Add top drive, 2-DOF string and bit to ``builder`` and wire them (``diagram`` is None
-    until the caller builds; use this to attach more systems to the same diagram)."""
+def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port: str):
+    """Add the top drive and the bit of ``scenario`` and wire them to ``string`` (a lumped
+    string: ports string_top, drive_torque, hook_load, spin_mode, bit_wrench, torque_capacity
+    and the bit node's kinematics ``kinematics_port``). Returns (top drive, bit)."""
     top = builder.AddSystem(TopDrive(scenario.top_drive))
     top.set_name("top_drive")
-    string = builder.AddSystem(AxialTorsionalString(scenario.string, label="bit_spin"))
-    string.set_name("string")
     bit = builder.AddSystem(PdcBit(scenario.bit) if scenario.bit_kind == "pdc" else StribeckBit(scenario.bit))
     bit.set_name("bit")
     builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
     builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
     builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
-    builder.Connect(string.GetOutputPort("bit_kinematics"), bit.GetInputPort("node_kinematics"))
+    builder.Connect(string.GetOutputPort(kinematics_port), bit.GetInputPort("node_kinematics"))
     builder.Connect(string.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
     builder.Connect(bit.GetOutputPort("bit_wrench"), string.GetInputPort("bit_wrench"))
     builder.Connect(bit.GetOutputPort("torque_capacity"), string.GetInputPort("torque_capacity"))
+    return top, bit
+
+
+def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+    """Add top drive, 2-DOF string and bit to ``builder`` and wire them (``diagram`` is None
+    until the caller builds; use this to attach more systems to the same diagram)."""
+    string = builder.AddSystem(AxialTorsionalString(scenario.string, label="bit_spin"))
+    string.set_name("string")
+    top, bit = add_drive_and_bit(builder, scenario, string, "bit_kinematics")
     return AxialTorsionalModel(scenario, None, top, string, bit)
 
 

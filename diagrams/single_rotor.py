@@ -33,7 +33,7 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
-                                      _reject_unknown)
+                                      _reject_unknown, add_drive_and_bit)
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
@@ -182,20 +182,10 @@ class SingleRotorModel:
 
 def build_single_rotor(scenario: SingleRotorScenario) -> SingleRotorModel:
     builder = DiagramBuilder()
-    top = builder.AddSystem(TopDrive(scenario.top_drive))
-    top.set_name("top_drive")
     radius = scenario.contact.contact_radius if scenario.contact is not None else None
     rotor = builder.AddSystem(SingleRotor(scenario.rotor, contact_radius=radius, label="bit_spin"))
     rotor.set_name("rotor")
-    bit = builder.AddSystem(PdcBit(scenario.bit) if scenario.bit_kind == "pdc" else StribeckBit(scenario.bit))
-    bit.set_name("bit")
-    builder.Connect(rotor.GetOutputPort("string_top"), top.GetInputPort("string_top"))
-    builder.Connect(top.GetOutputPort("drive_torque"), rotor.GetInputPort("drive_torque"))
-    builder.Connect(top.GetOutputPort("hook_load"), rotor.GetInputPort("hook_load"))
-    builder.Connect(rotor.GetOutputPort("node_kinematics"), bit.GetInputPort("node_kinematics"))
-    builder.Connect(rotor.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
-    builder.Connect(bit.GetOutputPort("bit_wrench"), rotor.GetInputPort("bit_wrench"))
-    builder.Connect(bit.GetOutputPort("torque_capacity"), rotor.GetInputPort("torque_capacity"))
+    top, bit = add_drive_and_bit(builder, scenario, rotor, "node_kinematics")
     wall = None
     if scenario.contact is not None:
         wall = builder.AddSystem(BoreholeContact(scenario.contact, name=WALL))
