@@ -187,8 +187,8 @@ class _Monitor:
         if force or self.log_period <= 0 or t >= self.next_log_time - 1e-12:
             self.times.append(t)
             for name, port in self.log.items():
-                context = port.get_system().GetMyContextFromRoot(root)
-                self.samples[name].append(np.array(port.Eval(context), dtype=float, copy=True))
+                # Eval returns a fresh array (a copy of the port's value)
+                self.samples[name].append(port.Eval(self.context_of(port.get_system(), root)))
             if self.log_period > 0:
                 self.next_log_time = t + self.log_period
             return True
@@ -196,10 +196,11 @@ class _Monitor:
 
     def __call__(self, root):
         t = root.get_time()
-        # NaN / divergence: find which subsystem's state went bad.
+        # NaN / divergence: find which subsystem's state went bad. A sum is NaN or
+        # inf whenever an entry is (one reduction instead of a mask: this runs every step).
         state = root.get_continuous_state_vector().CopyToVector()
-        if not np.all(np.isfinite(state)) or (self.max_state_abs is not None and
-                                               np.max(np.abs(state), initial=0.0) > self.max_state_abs):
+        if not math.isfinite(state.sum()) or (self.max_state_abs is not None and
+                                              np.max(np.abs(state), initial=0.0) > self.max_state_abs):
             self.failure = self._describe_bad_state(root, t)
             return EventStatus.Failed(self.diagram, self.failure)
 
@@ -229,11 +230,12 @@ class _Monitor:
         return EventStatus.Succeeded()
 
     def apply_step_hints(self, root):
-        hints = [h for h in (s.max_step_hint(self.context_of(s, root)) for s in self.hint_systems)
-                 if h is not None]
-        limit = self.max_step
-        if hints:
-            limit = min(limit, max(min(hints), self.min_hinted_step))
+        smallest = math.inf
+        for system in self.hint_systems:
+            hint = system.max_step_hint(self.context_of(system, root))
+            if hint is not None and hint < smallest:
+                smallest = hint
+        limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit

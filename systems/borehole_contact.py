@@ -120,6 +120,8 @@ MODE_NAMES = ("free", "sliding_positive", "sliding_negative", "rolling", "contac
 IN_CONTACT = (SLIDING_POSITIVE, SLIDING_NEGATIVE, ROLLING, REGULARIZED_CONTACT)
 SLIDE_SIGN = {SLIDING_POSITIVE: 1.0, SLIDING_NEGATIVE: -1.0}
 
+_NO_WRENCH = np.zeros(6)  # read-only use: copied into the output
+
 DIAGNOSTIC_FIELDS = ("gap", "r", "whirl_speed", "v_rel", "normal_force", "tangential_force",
                      "axial_force", "friction_power", "rolling_force", "phidot", "mode_code")
 
@@ -175,8 +177,7 @@ class _Kinematics:
 
     __slots__ = ("y", "z", "r", "rdot", "whirl", "v_rel", "phidot", "xdot", "penetration")
 
-    def __init__(self, kin, radius, clearance):
-        y, z, ydot, zdot, _phi, phidot, _x, xdot = kin
+    def __init__(self, y, z, ydot, zdot, phidot, xdot, radius, clearance):
         r = math.hypot(y, z)
         if r == 0.0:  # centred: any direction; no contact is possible there
             self.rdot, self.whirl, tangential = 0.0, 0.0, 0.0
@@ -277,11 +278,14 @@ class BoreholeContact(LeafSystem):
     def _kinematics(self, context) -> _Kinematics:
         # Recomputed on every call: a few float operations cost less than a Drake
         # cache entry's Python round trip (measured ~10 % of a rotor-stator evaluation).
-        kin = self._kin_port.EvalBasicVector(context).value().tolist()  # floats: fast scalar math
-        if not math.isfinite(sum(kin)):
+        # GetAtIndex reads floats directly; value() would build a numpy view (~1 us).
+        kin = self._kin_port.EvalBasicVector(context)
+        y, z, ydot, zdot = kin.GetAtIndex(0), kin.GetAtIndex(1), kin.GetAtIndex(2), kin.GetAtIndex(3)
+        phidot, xdot = kin.GetAtIndex(5), kin.GetAtIndex(7)
+        if not math.isfinite(y + z + ydot + zdot + phidot + xdot):
             raise NonFiniteError(f"{self.get_name()!r}: non-finite node_kinematics at "
-                                 f"t = {context.get_time():.9g} s: {list(kin)}")
-        return _Kinematics(kin, self._R, self._c)
+                                 f"t = {context.get_time():.9g} s: {kin.value().tolist()}")
+        return _Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c)
 
     def _normal_force(self, g: _Kinematics, mode: int) -> float:
         if mode == FREE:
@@ -336,12 +340,13 @@ class BoreholeContact(LeafSystem):
 
     # ------------------------------------------------------------------ outputs
     def _calc_wrench(self, context, output):
-        mode = self.mode(context)
+        # the hot path: evaluated once per derivative evaluation of the structure
+        mode = context.get_abstract_state(self._mode_index).get_value()
         if mode == FREE:
-            output.SetFromVector(np.zeros(6))
+            output.SetFromVector(_NO_WRENCH)
             return
         g = self._kinematics(context)
-        normal = self._normal_force(g, mode)
+        normal = self._k * g.penetration + self._d * g.rdot
         tangential, axial = self._friction(g, mode, normal)
         output.SetFromVector(self._wrench(g, normal, tangential, axial))
 
