@@ -61,7 +61,7 @@ def run_case(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT_ACCURAC
              progress: bool | None = None):
     """One run with the CLI's logging; returns SimulationResults."""
     return run_rotor_stator(scenario, accuracy=accuracy, log_period=log_period, progress=progress,
-                            raise_on_failure=False)
+                            raise_on_failure=False, log_energy=False)
 
 
 def _timeseries(res) -> dict[str, np.ndarray]:
@@ -220,7 +220,7 @@ def sweep(base: RotorStatorScenario, mus, omegas, *, accuracy: float = DEFAULT_A
             bar.set_postfix_str(f"mu={mu:g} omega={omega:g}")
             scenario = base.with_changes(mu=mu, omega=omega)
             res = run_rotor_stator(scenario, accuracy=accuracy, log_period=2e-3, progress=False,
-                                   raise_on_failure=False)
+                                   raise_on_failure=False, log_energy=False)
             if res.status == "interrupted":
                 raise KeyboardInterrupt
             summary = whirl.summarize(res, CONTACT)

@@ -110,8 +110,8 @@ X0_OURS = (X0[0], X0[2], X0[4], X0[1], X0[3], X0[5])   # listing (X, X', Y, Y', 
 
 def run_ours(friction_model, **settings):
     scenario = load_scenario().with_changes(mu=MU, friction_model=friction_model, t_final=T_FINAL)
-    # the CLI's sampling (5e-4 s); onset and slip figures are read from these samples
-    res = run_rotor_stator(scenario, log_period=5e-4, progress=False, **settings)
+    # the CLI's sampling (5e-4 s) and signals; onset and slip figures are read from these samples
+    res = run_rotor_stator(scenario, log_period=5e-4, progress=False, log_energy=False, **settings)
     first = next(e.t for e in res.events if e.from_mode == "free")
     return (_figures(res.t, res[f"{CONTACT}.r"], res[f"{CONTACT}.whirl_speed"], res[f"{CONTACT}.v_rel"], first),
             res.stats["derivative_evaluations"])

@@ -116,11 +116,12 @@ class RotorStatorDiagram:
     def set_initial_conditions(self, root_context):
         self.rotor.GetMyContextFromRoot(root_context).SetContinuousState(list(self.scenario.initial_state))
 
-    def log_ports(self) -> dict:
-        return {"rotor": self.rotor.GetOutputPort("state"),
-                CONTACT: self.contact.GetOutputPort("diagnostics"),
-                "energy": self.rotor.GetOutputPort("energy"),
-                "wall_energy": self.contact.GetOutputPort("wall_energy")}
+    def log_ports(self, energy: bool = True) -> dict:
+        ports = {"rotor": self.rotor.GetOutputPort("state"), CONTACT: self.contact.GetOutputPort("diagnostics")}
+        if energy:
+            ports["energy"] = self.rotor.GetOutputPort("energy")
+            ports["wall_energy"] = self.contact.GetOutputPort("wall_energy")
+        return ports
 
 
 def _take(table: dict, where: str, spec: dict) -> dict:
@@ -206,10 +207,15 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
                      event_accuracy: float = DEFAULT_EVENT_ACCURACY,
                      max_step_size: float = DEFAULT_MAX_STEP, log_period: float = 0.0,
                      integrator: str = DEFAULT_INTEGRATOR, progress: bool | None = None,
-                     max_events_per_second: float | None = 2000.0, **kwargs) -> SimulationResults:
-    """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`."""
+                     max_events_per_second: float | None = 2000.0, log_energy: bool = True,
+                     **kwargs) -> SimulationResults:
+    """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`.
+
+    ``log_energy=False`` leaves out the ``energy`` and ``wall_energy`` signals
+    (two Python port evaluations per sample, ~4 % of a run) when they are not used.
+    """
     built = build_rotor_stator(scenario)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
-                    log=built.log_ports(), log_period=log_period, integrator=integrator,
+                    log=built.log_ports(energy=log_energy), log_period=log_period, integrator=integrator,
                     accuracy=accuracy, event_accuracy=event_accuracy, max_step_size=max_step_size,
                     progress=progress, max_events_per_second=max_events_per_second, **kwargs)

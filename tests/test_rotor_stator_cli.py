@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from analysis.rotor_stator import TIMESERIES_COLUMNS, main
@@ -54,3 +55,15 @@ def test_sweep_writes_the_regime_map(tmp_path):
     assert all(r["status"] == "completed" for r in rows)
     for name in ("sweep_regimes.png", "fig42_friction.png", "fig43_speed.png"):
         assert (tmp_path / name).exists()
+
+
+def test_log_energy_false_leaves_out_only_the_energy_signals():
+    # the CLI and the benchmark skip the energy ports they do not use; the run itself is unchanged
+    from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
+    scenario = load_scenario().with_changes(mu=0.15, t_final=0.8)
+    full = run_rotor_stator(scenario, progress=False, log_period=1e-3)
+    lean = run_rotor_stator(scenario, progress=False, log_period=1e-3, log_energy=False)
+    assert "energy.energy" in full.signals and "wall_energy.wall_energy" in full.signals
+    assert "energy.energy" not in lean.signals and "wall_energy.wall_energy" not in lean.signals
+    assert lean.stats["derivative_evaluations"] == full.stats["derivative_evaluations"]
+    np.testing.assert_array_equal(lean[f"{CONTACT}.r"], full[f"{CONTACT}.r"])
