@@ -43,7 +43,7 @@ from downhole_dynamics.wireline import (Centralizer, Nose, StringSection, ToolSe
                                         discretize, soft_string_tension)
 from systems.wireline_cable import CableParams, WirelineCable, stiffness_from_elongation
 from systems.wireline_tool_string import SLIDING_DOWN, SLIDING_UP, STUCK, WirelineToolString
-from systems.wireline_wall_contact import ContactLaw, WirelineWallContact
+from systems.wireline_wall_contact import CONTACT_BLOCKS, ContactLaw, WirelineWallContact
 
 __all__ = ["WirelineScenario", "RunSettings", "load_scenario", "parse_scenario", "scenario_path",
            "build_wireline", "run_wireline", "WirelineResult", "WirelineHandles", "steady_state",
@@ -443,7 +443,7 @@ class _EntryOrder:
         self.contacts = contacts
 
     def evaluate(self, kinematics):
-        blocks = [c.evaluate(kinematics)["packed"].reshape(6, -1) for c in self.contacts]
+        blocks = [c.evaluate(kinematics)["packed"].reshape(len(CONTACT_BLOCKS), -1) for c in self.contacts]
         return {"packed": np.hstack(blocks).ravel()}
 
 

@@ -167,7 +167,9 @@ class ToolStringSpec:
     centralizer_positions: tuple | None = None
     nose: Nose = Nose()
     coated: bool = False
-    body_contact_spacing: float = units.ft_to_m(2.5)
+    # 0.5 ft: converged (bare steel in the rugose hole: min tension within 0.2 % of 0.25 ft; 2.5 ft
+    # spheres let ledge lips reach the body between them and read 5 % low). See the scenario TOML.
+    body_contact_spacing: float = units.ft_to_m(0.5)
 
     def __post_init__(self):
         sections = tuple(self.sections)

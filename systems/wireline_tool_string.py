@@ -3,7 +3,8 @@
 ::
 
     WirelineToolString
-      inputs:  cable_tension (T, N), contact (from WirelineWallContact: f_s, f_y, F_n, t_s, t_y, v_t per entry)
+      inputs:  cable_tension (T, N), contact (from WirelineWallContact: f_s, f_y, F_n, t_s, t_y, v_t,
+                                              v_t_bias per entry)
       outputs: kinematics (s, y_0..y_N, sdot, ydot_0..ydot_N): the state [state only]
                motion (head_md, nose_md, speed, mode, tension, gravity_axial, normal_axial,
                        friction_axial, static_capacity, free_force, slip_reversals, stuck_entries)
@@ -75,6 +76,7 @@ from downhole_dynamics import units
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
+from systems.wireline_wall_contact import CONTACT_BLOCKS
 
 __all__ = ["WirelineToolString", "MODE_NAMES", "SLIDING_DOWN", "STUCK", "SLIDING_UP"]
 
@@ -135,7 +137,8 @@ class WirelineToolString(LeafSystem):
         groups = [self.n_entries] if entry_groups is None else list(entry_groups)
         if sum(groups) != self.n_entries:
             raise ValueError(f"entry_groups {groups} do not add up to {self.n_entries} entries")
-        self.contact_ports = [self.DeclareVectorInputPort("contact" if len(groups) == 1 else f"contact{k}", 6 * g)
+        self.contact_ports = [self.DeclareVectorInputPort("contact" if len(groups) == 1 else f"contact{k}",
+                                                          len(CONTACT_BLOCKS) * g)
                               for k, g in enumerate(groups)]
         self.contact_port = self.contact_ports[0]
         with_inputs = {self.all_state_ticket(), self.tension_port.ticket()} | {p.ticket() for p in self.contact_ports}
@@ -183,10 +186,10 @@ class WirelineToolString(LeafSystem):
         return np.asarray(x, dtype=float)
 
     def _contact(self, context) -> np.ndarray:
-        """The contact input: per entry (f_s, f_y, F_n, t_s, t_y, v_t) blocks, gathered over the contact ports."""
+        """The contact input: per entry CONTACT_BLOCKS, gathered over the contact ports."""
         if len(self.contact_ports) == 1:
             return self.contact_port.Eval(context)
-        return np.hstack([p.Eval(context).reshape(6, -1) for p in self.contact_ports]).ravel()
+        return np.hstack([p.Eval(context).reshape(len(CONTACT_BLOCKS), -1) for p in self.contact_ports]).ravel()
 
     def mode(self, context) -> int:
         return context.get_abstract_state(self.mode_index).get_value()
@@ -235,14 +238,15 @@ class WirelineToolString(LeafSystem):
         return gravity_s, lateral_w, joint_s, joint_y, phi, phidot, elastic
 
     def unpack_contact(self, contact):
+        """The CONTACT_BLOCKS of a contact vector: f_s, f_y, normal, t_s, t_y, v_t, v_t_bias."""
         m = self.n_entries
-        return (contact[:m], contact[m:2 * m], contact[2 * m:3 * m], contact[3 * m:4 * m],
-                contact[4 * m:5 * m], contact[5 * m:6 * m])
+        return tuple(contact[k * m:(k + 1) * m] for k in range(len(CONTACT_BLOCKS)))
 
-    def constraint_forces(self, stuck, t_s, t_y, a_free, v_t):
+    def constraint_forces(self, stuck, t_s, t_y, a_free, v_t, v_t_bias):
         """Multipliers (friction along t) holding ``v_t = 0`` at the ``stuck`` entries, and their acceleration.
 
-        Solves ``J M^-1 J^T lambda = -J a_free - rate * J v`` with rows
+        Solves ``J M^-1 J^T lambda = -J a_free - Jdot v - rate * J v`` (``Jdot v``
+        is the wall contact's ``v_t_bias``: the tangent turns on a curved wall) with rows
         ``J_e = (t_s, t_y * interp_e)``; the rows are independent unless two
         stuck entries share a wall slope and a segment, then least squares.
         """
@@ -255,7 +259,7 @@ class WirelineToolString(LeafSystem):
         minv_jt[0] = jt[0] / self.axial_mass
         minv_jt[1:] = self.lateral_mass_inverse @ jt[1:]
         a = jt.T @ minv_jt
-        rhs = -(jt.T @ a_free) - CONSTRAINT_RATE * v_t[rows]
+        rhs = -(jt.T @ a_free) - v_t_bias[rows] - CONSTRAINT_RATE * v_t[rows]
         try:
             lam = np.linalg.solve(a, rhs)
         except np.linalg.LinAlgError:
@@ -266,8 +270,7 @@ class WirelineToolString(LeafSystem):
         """Accelerations, friction and everything the witnesses and outputs need."""
         gravity_s, gravity_y, joint_s, joint_y, phi, phidot, elastic = self.conservative_forces(x)
         m, n = self.n_entries, self.n_nodes
-        f_s, f_y, normal, t_s, t_y, v_t = (contact[:m], contact[m:2 * m], contact[2 * m:3 * m],
-                                           contact[3 * m:4 * m], contact[4 * m:5 * m], contact[5 * m:6 * m])
+        f_s, f_y, normal, t_s, t_y, v_t, v_t_bias = self.unpack_contact(contact)
         normal_s = float(f_s.sum())
         free = gravity_s + joint_s + normal_s - tension
         static = capacity = None
@@ -289,7 +292,7 @@ class WirelineToolString(LeafSystem):
             accel[1:] = self.lateral_mass_inverse @ lateral
             stuck = (entry_state == 0.0) & (normal > 0.0) if not entry_state.all() else None
             if stuck is not None and stuck.any():
-                rows, lam_rows, extra = self.constraint_forces(stuck, t_s, t_y, accel, v_t)
+                rows, lam_rows, extra = self.constraint_forces(stuck, t_s, t_y, accel, v_t, v_t_bias)
                 accel += extra
                 lam = np.zeros(m)
                 lam[rows] = lam_rows
@@ -404,7 +407,7 @@ class WirelineToolString(LeafSystem):
         elif mode == STUCK and abs(b["free"]) >= b["capacity"]:   # BreaksAway guards
             new_mode = SLIDING_DOWN if b["free"] > 0 else SLIDING_UP
         x = self.state_vector(s, y, sdot, ydot)
-        _, _, normal, t_s, t_y, _ = self.unpack_contact(contact)
+        _, _, normal, t_s, t_y, _, _ = self.unpack_contact(contact)
         v_t = t_s * sdot + t_y * (self.entry_interp @ ydot)       # with sdot zeroed if the string stopped
         new = old.copy()
         if new_mode != STUCK:

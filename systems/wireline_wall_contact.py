@@ -4,7 +4,7 @@
 
     WirelineWallContact
       inputs:  kinematics (s, y_0..y_N, sdot, ydot_0..ydot_N): the tool-string state
-      outputs: contact (per entry: f_s, f_y, F_n, t_s, t_y, v_t; 6 blocks of n_entries),
+      outputs: contact (per entry: f_s, f_y, F_n, t_s, t_y, v_t, v_t_bias; 7 blocks of n_entries),
                normal_force (one column per contact body: F_n summed over both walls, N),
                energy (elastic_energy J, damping_power W)
 
@@ -31,7 +31,12 @@ slope, a ledge (a wall narrowing down-hole) pushes the string back up-hole.
 
 Friction is not applied here: the tool-string system owns the stick/slip
 modes, and reads each entry's normal force ``F_n``, unit tangent
-``(t_s, t_y)`` (axial component >= 0) and tangential slip speed ``v_t``.
+``(t_s, t_y)`` (axial component >= 0), tangential slip speed ``v_t`` and
+``v_t_bias``, the part of dv_t/dt that is not from the accelerations
+(``dv_t/dt = t_s sddot + t_y yddot_e + v_t_bias``: the tangent turns as the
+entry moves over a curved wall). A stuck entry's constraint needs it, or its
+slip drifts at ``v_t_bias / CONSTRAINT_RATE`` (a millimetre per second on a
+ledge lip, and friction would do positive work).
 All entries are evaluated together with numpy; the envelopes are C^2
 B-splines so force and normal are continuous.
 """
@@ -50,7 +55,10 @@ from downhole_dynamics.wellbore import (HIGH_SIDE, LOW_SIDE, UniformCubicBSpline
                                         clearance_envelope)
 from downhole_dynamics.wireline import DiscreteString, body_profile
 
-__all__ = ["ContactLaw", "WallTables", "WirelineWallContact"]
+__all__ = ["ContactLaw", "WallTables", "WirelineWallContact", "CONTACT_BLOCKS"]
+
+# the blocks of the contact port, each n_entries long
+CONTACT_BLOCKS = ("f_s", "f_y", "normal", "t_s", "t_y", "v_t", "v_t_bias")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,7 +174,8 @@ class WirelineWallContact(LeafSystem):
             "contact state", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_cache),
             {self.kinematics_port.ticket()})
         deps = {self.kinematics_port.ticket()}
-        self.DeclareVectorOutputPort("contact", 6 * self.n_entries, self._calc_contact, prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("contact", len(CONTACT_BLOCKS) * self.n_entries, self._calc_contact,
+                                     prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("normal_force", n_c, self._calc_normal, prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("energy", 2, self._calc_energy, prerequisites_of_calc=deps)
         self.output_fields = {"normal_force": tuple(string.contact_label[k] for k in contacts),
@@ -203,14 +212,17 @@ class WirelineWallContact(LeafSystem):
         t = u - i
         a0, a1, a2, a3, b1, b2, b3, c0, c1 = self.table.take(self.row_base + i, axis=0).T
         g1 = b1 + t * (b2 + t * b3)
+        g2 = c0 + t * c1
         cc = 1.0 + g1 * g1
         gamma = cc ** -0.5
         gap = a0 + t * (a1 + t * (a2 + t * a3)) + self.entry_side * lateral[:m]      # radial gap (> 0: clear)
         delta = -gap * gamma                                # penetration along the normal
         # d delta / d md, with gamma' = -g1 g2 gamma / cc; d delta / d y = -side * gamma
-        grad_s = gamma * g1 * (gap * (c0 + t * c1) / cc - 1.0)
+        slope = g1 * (gap * g2 / cc - 1.0)                  # q = grad_s / gamma
+        grad_s = gamma * slope
         grad_y = self.neg_side * gamma
-        delta_dot = grad_s * sdot + grad_y * lateral[m:]
+        ydot_e = lateral[m:]
+        delta_dot = grad_s * sdot + grad_y * ydot_e
         law = self.law
         pen = np.maximum(delta, 0.0)
         elastic = law.stiffness * pen ** law.exponent
@@ -219,9 +231,15 @@ class WirelineWallContact(LeafSystem):
         inv_norm = (grad_s * grad_s + gamma * gamma) ** -0.5
         t_s = gamma * inv_norm                              # unit tangent, axial component >= 0
         t_y = self.entry_side * grad_s * inv_norm
+        # t = (1, side q) / sqrt(1 + q^2) turns at dq/dt = dq/dmd|gap sdot + dq/dgap (g1 sdot + side ydot_e),
+        # so dv_t/dt at fixed velocities is dq/dt (side ydot_e - q sdot) / (1 + q^2)^1.5
+        g3 = c1 * self.inv_h
+        dq_dmd = g2 * (gap * g2 / cc - 1.0) + g1 * gap * (g3 - 2.0 * g1 * g2 * g2 / cc) / cc
+        dq_dt = dq_dmd * sdot + (g1 * g2 / cc) * (g1 * sdot + self.entry_side * ydot_e)
+        v_t_bias = dq_dt * (self.entry_side * ydot_e - slope * sdot) * (1.0 + slope * slope) ** -1.5
         pull = -magnitude
         packed = np.concatenate((pull * grad_s, pull * grad_y, magnitude / inv_norm, t_s, t_y,
-                                 t_s * sdot + t_y * lateral[m:]))
+                                 t_s * sdot + t_y * ydot_e, v_t_bias))
         return {"packed": packed, "delta": delta, "pen": pen, "elastic": elastic, "magnitude": magnitude,
                 "delta_dot": delta_dot}
 
@@ -236,8 +254,7 @@ class WirelineWallContact(LeafSystem):
         c = self.evaluate(kinematics)
         m = self.n_entries
         out = c["packed"]
-        names = ("f_s", "f_y", "normal", "t_s", "t_y", "v_t")
-        c.update({name: out[k * m:(k + 1) * m] for k, name in enumerate(names)})
+        c.update({name: out[k * m:(k + 1) * m] for k, name in enumerate(CONTACT_BLOCKS)})
         return c
 
     def _calc_cache(self, context, value):

@@ -161,12 +161,36 @@ def test_gauge_section_tension_equals_hand_calculation_and_planner(case):
     assert mean == pytest.approx(profile.head_tension, rel=0.01)
 
 
+# -- discretization of the body contact -----------------------------------------------------------
+
+def _bare_rugose_summary(spacing_ft):
+    scenario = load_scenario("thesis_wireline", {
+        "centralizer": {"count": 0}, "cable": {"slack": False},
+        "tool_string": {"body_contact_spacing_ft": spacing_ft},
+        "run": {"t_final_s": 5.0, "start_nose_md_ft": 250.0}})
+    return run_wireline(scenario, progress=False).summary()
+
+
+@pytest.mark.slow
+def test_default_body_contact_spacing_is_converged():
+    # The bare steel string slides over the washouts and ledges of the rugose hole on its body spheres.
+    # Halving the default spacing must not move the tension (min within 1 %, mean within 0.5 %), while
+    # the old 2.5 ft spacing, whose spheres let ledge lips reach the body between them, reads the
+    # minimum > 2 % low: so the measure does resolve the discretization.
+    default_ft = units.m_to_ft(thesis_tool_string().body_contact_spacing)
+    coarse, default, fine = (_bare_rugose_summary(s) for s in (2.5, default_ft, default_ft / 2))
+    assert default["min_tension_lbf"] == pytest.approx(fine["min_tension_lbf"], rel=0.01)
+    assert default["mean_tension_lbf"] == pytest.approx(fine["mean_tension_lbf"], rel=0.005)
+    assert coarse["min_tension_lbf"] < 0.98 * fine["min_tension_lbf"]
+
+
 # -- energy ------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def rugose_energy_run():
-    """5.5 s onto a ledge of the thesis hole (the string bounces back, sticks, slides on), every step logged."""
-    scenario = load_scenario("thesis_wireline", {"run": {"t_final_s": 5.5, "start_nose_md_ft": 196.0,
+    """3 s onto the ledge where the thesis string hangs up (nose at 264.8 ft): it bounces back, slides
+    both ways, sticks; every step logged."""
+    scenario = load_scenario("thesis_wireline", {"run": {"t_final_s": 3.0, "start_nose_md_ft": 261.0,
                                                           "accuracy": 1e-5, "log_period_s": 1e-9}})
     return run_wireline(scenario, progress=False)
 
@@ -233,6 +257,31 @@ def test_contact_force_is_the_gradient_of_its_energy(y_shift, tilt, md_shift, sd
         force = c["f_s"].sum() if k == 0 else (contact.entry_interp.T @ c["f_y"])[k - 1]
         assert force == pytest.approx(-dU, rel=1e-4, abs=1e-3)
     assert contact.contact_energy(contact.evaluate(x))[1] <= 0.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
+       st.floats(-0.3, 0.3))
+def test_slip_speed_bias_is_its_rate_at_fixed_velocities(y_shift, tilt, md_shift, sdot, ydot):
+    """v_t_bias = dv_t/dt moving at constant velocities (central differences along the motion)."""
+    handles = _thesis_handles()
+    contact, tool = handles.contact, handles.tool_string
+    x = handles.initial_state.copy()
+    n = tool.n_nodes
+    x[0] += md_shift + 0.4 / contact.inv_h      # the body entries lie on the knot grid: start between knots
+    x[1:1 + n] += y_shift + tilt * np.arange(n)
+    x[1 + n] = sdot
+    x[2 + n:] = ydot * np.linspace(-1, 1, n)
+    velocity = np.concatenate([x[1 + n:], np.zeros(1 + n)])   # positions move, velocities stay
+    h = 1e-6
+    rate = (contact.unpacked(x + h * velocity)["v_t"] - contact.unpacked(x - h * velocity)["v_t"]) / (2 * h)
+    bias = contact.unpacked(x)["v_t_bias"]
+    # the envelopes are C^2 cubic B-splines: the bias holds their third derivative, which jumps at knots,
+    # so entries within 1e-3 of a knot interval of one are left out (a central difference there averages)
+    u = contact.u_offset + x[0] * contact.inv_h
+    away = np.abs(u - np.round(u)) > 1e-3
+    assert away.sum() > 0.5 * away.size
+    np.testing.assert_allclose(bias[away], rate[away], rtol=1e-4, atol=1e-6 * (1.0 + np.max(np.abs(rate))))
 
 
 _HANDLES = {}
