@@ -13,7 +13,8 @@ centralizers; Teflon ball 5/6/7 in; hemisphere vs ball vs front wheel) and
 writes, under ``--out``:
 
 * ``<run>/tension.csv`` (t, depth_ft, tension_lbf, speed_in_s) and ``<run>/tension.png``;
-* ``summary.csv`` (run, mean_tension_lbf, min_tension_lbf, stuck_seconds, depth_reached_ft);
+* ``summary.csv`` (run, mean_tension_lbf, min_tension_lbf, stuck_seconds, depth_reached_ft,
+  seconds_below_600_lbf: the time in dips below the thesis's 600 lbf threshold);
 * ``fig9.png``, ``fig17.png`` ... ``fig25.png``: the thesis comparison plots;
 * ``fig27.png``: mean and min tension per configuration by section;
 * ``table1.csv`` / ``table1.md``: the recommended accessories per hole condition,
@@ -207,10 +208,12 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     summaries = [results[r.name]["summary"] for r in runs]
     with (out / "summary.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft"])
+        writer.writerow(["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft",
+                         "seconds_below_600_lbf"])
         for s in summaries:
             writer.writerow([s["run"], f"{s['mean_tension_lbf']:.1f}", f"{s['min_tension_lbf']:.1f}",
-                             f"{s['stuck_seconds']:.3f}", f"{s['depth_reached_ft']:.2f}"])
+                             f"{s['stuck_seconds']:.3f}", f"{s['depth_reached_ft']:.2f}",
+                             f"{s['seconds_below_600_lbf']:.2f}"])
     with (out / "runs.csv").open("w", newline="") as handle:          # timing and stop messages per run
         writer = csv.writer(handle)
         writer.writerow(["run", "section", "sim_s", "wall_s", "steps", "message"])
@@ -226,7 +229,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
             writer.writerow([claim, holds, values])
     ensemble = None
     if seeds > 1:
-        metrics = ("mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft")
+        metrics = ("mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft", "seconds_below_600_lbf")
         ensemble = {}
         for r in runs:
             members = [results[r.name]["summary"]] + [results[(r.name, k)]["summary"] for k in range(2, seeds + 1)]
@@ -299,14 +302,20 @@ def orderings(s: dict) -> list[tuple[str, str, bool | None, str]]:
               and mean("coated_steel_0.75_5k") > mean("steel_fluted_0.75_5k"),
               lambda: f"bare {mean('bare_coated'):.0f} vs {mean('bare_steel'):.0f}; steel 0.75 in "
                       f"{mean('coated_steel_0.75_5k'):.0f} vs {mean('steel_fluted_0.75_5k'):.0f} lbf"),
-        check("soft_cable", "a softer (deeper) cable gives deeper dips and more stops (Teflon 1.5 in, 20,000 vs "
-              "5,000 ft)", ["teflon_fluted_1.5_20k", "teflon_fluted_1.5_5k"],
-              lambda: s["teflon_fluted_1.5_20k"]["min_tension_lbf"] < s["teflon_fluted_1.5_5k"]["min_tension_lbf"]
+        # The thesis (Fig. 19): at 20,000 ft "more dips [with] values lower than 600 lbf" and the string stops
+        # more often. Deepest dip reported too: it is not part of the claim (an impact's dip scales with
+        # sqrt(K m), so the stiffer cable can dip deeper once).
+        check("soft_cable", "a softer (deeper) cable gives more time in dips below 600 lbf and more stops "
+              "(Teflon 1.5 in, 20,000 vs 5,000 ft)", ["teflon_fluted_1.5_20k", "teflon_fluted_1.5_5k"],
+              lambda: s["teflon_fluted_1.5_20k"]["seconds_below_600_lbf"]
+              > s["teflon_fluted_1.5_5k"]["seconds_below_600_lbf"]
               and s["teflon_fluted_1.5_20k"]["stuck_seconds"] >= s["teflon_fluted_1.5_5k"]["stuck_seconds"],
-              lambda: f"min {s['teflon_fluted_1.5_20k']['min_tension_lbf']:.0f} vs "
-                      f"{s['teflon_fluted_1.5_5k']['min_tension_lbf']:.0f} lbf, stuck "
+              lambda: f"below 600 lbf {s['teflon_fluted_1.5_20k']['seconds_below_600_lbf']:.2f} vs "
+                      f"{s['teflon_fluted_1.5_5k']['seconds_below_600_lbf']:.2f} s, stuck "
                       f"{s['teflon_fluted_1.5_20k']['stuck_seconds']:.2f} vs "
-                      f"{s['teflon_fluted_1.5_5k']['stuck_seconds']:.2f} s"),
+                      f"{s['teflon_fluted_1.5_5k']['stuck_seconds']:.2f} s; deepest dip "
+                      f"{s['teflon_fluted_1.5_20k']['min_tension_lbf']:.0f} vs "
+                      f"{s['teflon_fluted_1.5_5k']['min_tension_lbf']:.0f} lbf"),
     ]
 
 

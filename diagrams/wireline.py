@@ -592,9 +592,18 @@ class WirelineResult:
     def stuck_seconds(self) -> float:
         return float(sum(b - a for a, b in self.stuck_intervals()))
 
+    def seconds_below(self, tension_lbf: float) -> float:
+        """Time the cable-head tension spends below ``tension_lbf`` (s; linear between samples)."""
+        below = self.tension_lbf < tension_lbf
+        if self.t.size < 2:
+            return 0.0
+        return float(np.sum(np.diff(self.t) * 0.5 * (below[1:].astype(float) + below[:-1])))
+
     def summary(self) -> dict:
+        # 600 lbf: the thesis's threshold for a tension dip at depth (Fig. 19, digest 1.3)
         return {"mean_tension_lbf": self.mean_tension_lbf, "min_tension_lbf": self.min_tension_lbf,
-                "stuck_seconds": self.stuck_seconds, "depth_reached_ft": self.depth_reached_ft}
+                "stuck_seconds": self.stuck_seconds, "depth_reached_ft": self.depth_reached_ft,
+                "seconds_below_600_lbf": self.seconds_below(600.0)}
 
     def write_csv(self, path) -> Path:
         path = Path(path)

@@ -35,7 +35,8 @@ def test_study_writes_the_files_the_issue_names(quick_study):
     out, study = quick_study
     with (out / "summary.csv").open() as handle:
         rows = list(csv.reader(handle))
-    assert rows[0] == ["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft"]
+    assert rows[0] == ["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft",
+                       "seconds_below_600_lbf"]
     assert {r[0] for r in rows[1:]} == set(ORDERING_RUNS)
     for name in ORDERING_RUNS:
         header = (out / name / "tension.csv").read_text().splitlines()[0]
