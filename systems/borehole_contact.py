@@ -340,13 +340,12 @@ class BoreholeContact(LeafSystem):
 
     # ------------------------------------------------------------------ outputs
     def _calc_wrench(self, context, output):
-        # the hot path: evaluated once per derivative evaluation of the structure
-        mode = context.get_abstract_state(self._mode_index).get_value()
+        mode = self.mode(context)
         if mode == FREE:
             output.SetFromVector(_NO_WRENCH)
             return
         g = self._kinematics(context)
-        normal = self._k * g.penetration + self._d * g.rdot
+        normal = self._normal_force(g, mode)
         tangential, axial = self._friction(g, mode, normal)
         output.SetFromVector(self._wrench(g, normal, tangential, axial))
 

@@ -153,7 +153,6 @@ class RotorStator(LeafSystem):
                                      "give no rolling contact and build the contact with allow_rolling=False")
             # effective inverse mass of the slip speed under a tangential force (> 0)
             self._slip_compliance = 1.0 / params.mass + self._R ** 2 / params.polar_inertia
-        self._mass_eccentricity = params.mass * params.eccentricity
 
         self.DeclareContinuousState(3, 3, 0)
         self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
@@ -177,7 +176,7 @@ class RotorStator(LeafSystem):
         """Generalized force f on (y, z, phi) without the rolling constraint force."""
         p = self.params
         y, z, phi, ydot, zdot, phidot = x
-        imbalance = self._mass_eccentricity * phidot * phidot
+        imbalance = p.mass * p.eccentricity * phidot * phidot
         fy = -p.lateral_stiffness * y - p.lateral_damping * ydot + imbalance * math.cos(phi)
         fz = -p.lateral_stiffness * z - p.lateral_damping * zdot + imbalance * math.sin(phi)
         mx = (-p.torsional_stiffness * (phi - p.drive_speed * context.get_time())
@@ -208,7 +207,7 @@ class RotorStator(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         p = self.params
-        x = context.get_continuous_state_vector().value().tolist()
+        x = self._state(context)
         fy, fz, mx = f = self._applied_forces(context, x)
         if self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5:
             lam = self._lambda(x, f)
@@ -217,7 +216,7 @@ class RotorStator(LeafSystem):
             fz += x[0] / r * lam
             mx += self._R * lam
         xdot = (x[3], x[4], x[5], fy / p.mass, fz / p.mass, mx / p.polar_inertia)
-        if not math.isfinite(x[3] + x[4] + x[5] + fy + fz + mx):  # cheap test; require_finite names entries
+        if not math.isfinite(sum(xdot)):  # cheap test first; require_finite names the entries
             require_finite(self, context, xdot, names=("ydot", "zdot", "phidot", "yddot", "zddot", "phiddot"))
         derivatives.SetFromVector(np.array(xdot))
 

@@ -236,14 +236,7 @@ def test_energy_balance_closes(rugose_energy_run):
        st.floats(-0.3, 0.3))
 def test_contact_force_is_the_gradient_of_its_energy(y_shift, tilt, md_shift, sdot, ydot):
     """Elastic contact force = -dU/dq (finite differences), damping power <= 0, for random states."""
-    handles = _thesis_handles()
-    contact, tool = handles.contact, handles.tool_string
-    x = handles.initial_state.copy()
-    n = tool.n_nodes
-    x[0] += md_shift
-    x[1:1 + n] += y_shift + tilt * np.arange(n)
-    x[1 + n] = sdot
-    x[2 + n:] = ydot * np.linspace(-1, 1, n)
+    contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
     static = x.copy()
     static[1 + n:] = 0.0
     c = contact.unpacked(static)
@@ -264,14 +257,8 @@ def test_contact_force_is_the_gradient_of_its_energy(y_shift, tilt, md_shift, sd
        st.floats(-0.3, 0.3))
 def test_slip_speed_bias_is_its_rate_at_fixed_velocities(y_shift, tilt, md_shift, sdot, ydot):
     """v_t_bias = dv_t/dt moving at constant velocities (central differences along the motion)."""
-    handles = _thesis_handles()
-    contact, tool = handles.contact, handles.tool_string
-    x = handles.initial_state.copy()
-    n = tool.n_nodes
-    x[0] += md_shift + 0.4 / contact.inv_h      # the body entries lie on the knot grid: start between knots
-    x[1:1 + n] += y_shift + tilt * np.arange(n)
-    x[1 + n] = sdot
-    x[2 + n:] = ydot * np.linspace(-1, 1, n)
+    # the body entries lie on the knot grid of the envelopes: start between knots
+    contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift + 0.4 / _thesis_handles().contact.inv_h, sdot, ydot)
     velocity = np.concatenate([x[1 + n:], np.zeros(1 + n)])   # positions move, velocities stay
     h = 1e-6
     rate = (contact.unpacked(x + h * velocity)["v_t"] - contact.unpacked(x - h * velocity)["v_t"]) / (2 * h)
@@ -285,6 +272,18 @@ def test_slip_speed_bias_is_its_rate_at_fixed_velocities(y_shift, tilt, md_shift
 
 
 _HANDLES = {}
+
+
+def _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot):
+    """(wall contact, state, n_nodes): the thesis string moved, tilted and set moving."""
+    handles = _thesis_handles()
+    x = handles.initial_state.copy()
+    n = handles.tool_string.n_nodes
+    x[0] += md_shift
+    x[1:1 + n] += y_shift + tilt * np.arange(n)
+    x[1 + n] = sdot
+    x[2 + n:] = ydot * np.linspace(-1, 1, n)
+    return handles.contact, x, n
 
 
 def _thesis_handles():
