@@ -14,7 +14,8 @@ writes, under ``--out``:
 
 * ``<run>/tension.csv`` (t, depth_ft, tension_lbf, speed_in_s) and ``<run>/tension.png``;
 * ``summary.csv`` (run, mean_tension_lbf, min_tension_lbf, stuck_seconds, depth_reached_ft,
-  seconds_below_600_lbf: the time in dips below the thesis's 600 lbf threshold);
+  seconds_below_600_lbf: the time in dips below the thesis's 600 lbf threshold,
+  tension_std_lbf: the time-weighted standard deviation, the thesis's "fluctuation");
 * ``fig9.png``, ``fig17.png`` ... ``fig25.png``: the thesis comparison plots;
 * ``fig27.png``: mean and min tension per configuration by section;
 * ``table1.csv`` / ``table1.md``: the recommended accessories per hole condition,
@@ -63,6 +64,10 @@ THESIS_NUMBERS = {
     "1.5 in Teflon centralizers, mean": 1100.0,
     "0.75 in Teflon centralizers, mean": 900.0,
 }
+# summary.csv columns after "run", with their formats; the seed ensemble averages the same metrics
+SUMMARY_METRICS = {"mean_tension_lbf": ".1f", "min_tension_lbf": ".1f", "stuck_seconds": ".3f",
+                   "depth_reached_ft": ".2f", "seconds_below_600_lbf": ".2f", "tension_std_lbf": ".1f"}
+TEFLON_DESIGNS = ("teflon_fluted_1.5", "teflon_fluted_0.75", "teflon_elliptical_1.5", "teflon_elliptical_0.75")
 QUICK_START_NOSE_FT = 250.0         # --quick: the nose 100 ft into the rugose section, string mostly in it
 QUICK_T_FINAL = 12.0
 QUICK_TABLE_T_FINAL = 5.0
@@ -208,12 +213,9 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     summaries = [results[r.name]["summary"] for r in runs]
     with (out / "summary.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft",
-                         "seconds_below_600_lbf"])
+        writer.writerow(["run", *SUMMARY_METRICS])
         for s in summaries:
-            writer.writerow([s["run"], f"{s['mean_tension_lbf']:.1f}", f"{s['min_tension_lbf']:.1f}",
-                             f"{s['stuck_seconds']:.3f}", f"{s['depth_reached_ft']:.2f}",
-                             f"{s['seconds_below_600_lbf']:.2f}"])
+            writer.writerow([s["run"]] + [format(s[m], f) for m, f in SUMMARY_METRICS.items()])
     with (out / "runs.csv").open("w", newline="") as handle:          # timing and stop messages per run
         writer = csv.writer(handle)
         writer.writerow(["run", "section", "sim_s", "wall_s", "steps", "message"])
@@ -229,7 +231,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
             writer.writerow([claim, holds, values])
     ensemble = None
     if seeds > 1:
-        metrics = ("mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft", "seconds_below_600_lbf")
+        metrics = tuple(SUMMARY_METRICS)
         ensemble = {}
         for r in runs:
             members = [results[r.name]["summary"]] + [results[(r.name, k)]["summary"] for k in range(2, seeds + 1)]
@@ -272,6 +274,9 @@ def orderings(s: dict) -> list[tuple[str, str, bool | None, str]]:
     def mean(name):
         return s[name]["mean_tension_lbf"]
 
+    def total(metric, depth):  # over the four Teflon designs at one cable depth
+        return sum(s[f"{design}_{depth}"][metric] for design in TEFLON_DESIGNS)
+
     def check(key, claim, names, test, values):
         if any(n not in s for n in names):
             return key, claim, None, "runs missing"
@@ -302,20 +307,23 @@ def orderings(s: dict) -> list[tuple[str, str, bool | None, str]]:
               and mean("coated_steel_0.75_5k") > mean("steel_fluted_0.75_5k"),
               lambda: f"bare {mean('bare_coated'):.0f} vs {mean('bare_steel'):.0f}; steel 0.75 in "
                       f"{mean('coated_steel_0.75_5k'):.0f} vs {mean('steel_fluted_0.75_5k'):.0f} lbf"),
-        # The thesis (Fig. 19): at 20,000 ft "more dips [with] values lower than 600 lbf" and the string stops
-        # more often. Deepest dip reported too: it is not part of the claim (an impact's dip scales with
-        # sqrt(K m), so the stiffer cable can dip deeper once).
-        check("soft_cable", "a softer (deeper) cable gives more time in dips below 600 lbf and more stops "
-              "(Teflon 1.5 in, 20,000 vs 5,000 ft)", ["teflon_fluted_1.5_20k", "teflon_fluted_1.5_5k"],
-              lambda: s["teflon_fluted_1.5_20k"]["seconds_below_600_lbf"]
-              > s["teflon_fluted_1.5_5k"]["seconds_below_600_lbf"]
-              and s["teflon_fluted_1.5_20k"]["stuck_seconds"] >= s["teflon_fluted_1.5_5k"]["stuck_seconds"],
-              lambda: f"below 600 lbf {s['teflon_fluted_1.5_20k']['seconds_below_600_lbf']:.2f} vs "
-                      f"{s['teflon_fluted_1.5_5k']['seconds_below_600_lbf']:.2f} s, stuck "
-                      f"{s['teflon_fluted_1.5_20k']['stuck_seconds']:.2f} vs "
-                      f"{s['teflon_fluted_1.5_5k']['stuck_seconds']:.2f} s; deepest dip "
-                      f"{s['teflon_fluted_1.5_20k']['min_tension_lbf']:.0f} vs "
-                      f"{s['teflon_fluted_1.5_5k']['min_tension_lbf']:.0f} lbf"),
+        # The thesis (Figs. 17 and 19, the four Teflon designs): at 20,000 ft the tension fluctuates more,
+        # shows "more dips [with] values lower than 600 lbf" and the string stops more often. Checked on
+        # the four designs together; the deepest dips are reported beside, not tested: a single impact's
+        # dip scales with sqrt(K m), so the stiffer cable can dip deeper once.
+        check("soft_cable", "a softer (deeper) cable fluctuates more, spends more time in dips below 600 lbf "
+              "and stops more (four Teflon designs, 20,000 vs 5,000 ft)",
+              [f"{d}_{k}" for d in TEFLON_DESIGNS for k in ("5k", "20k")],
+              lambda: all(total(m, "20k") > total(m, "5k")
+                          for m in ("tension_std_lbf", "seconds_below_600_lbf", "stuck_seconds")),
+              lambda: f"tension std {total('tension_std_lbf', '20k') / 4:.0f} vs "
+                      f"{total('tension_std_lbf', '5k') / 4:.0f} lbf (mean), below 600 lbf "
+                      f"{total('seconds_below_600_lbf', '20k'):.1f} vs {total('seconds_below_600_lbf', '5k'):.1f} s, "
+                      f"stuck {total('stuck_seconds', '20k'):.1f} vs {total('stuck_seconds', '5k'):.1f} s (sums); "
+                      f"deepest dip {total('min_tension_lbf', '20k') / 4:.0f} vs "
+                      f"{total('min_tension_lbf', '5k') / 4:.0f} lbf (mean), deeper in "
+                      f"{sum(s[d + '_20k']['min_tension_lbf'] < s[d + '_5k']['min_tension_lbf'] for d in TEFLON_DESIGNS)}"
+                      f" of 4 designs"),
     ]
 
 

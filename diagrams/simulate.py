@@ -48,7 +48,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import Diagram, EventStatus
+from pydrake.systems.framework import BasicVector, Diagram, EventStatus
 
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
@@ -152,6 +152,7 @@ class _Monitor:
         self.times: list[float] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
         self.mode_systems = [s for s in leaf_systems(diagram) if hasattr(s, "get_modes")]
+        self.state_systems = [s for s in leaf_systems(diagram) if s.num_continuous_states() > 0]
         self.mode_samples: dict[str, list[str]] = {}
         self.last_modes: dict[str, str] | None = None
         self.last_time = None
@@ -196,11 +197,8 @@ class _Monitor:
 
     def __call__(self, root):
         t = root.get_time()
-        # NaN / divergence: find which subsystem's state went bad. A sum is NaN or
-        # inf whenever an entry is (one reduction instead of a mask: this runs every step).
-        state = root.get_continuous_state_vector().CopyToVector()
-        if not math.isfinite(state.sum()) or (self.max_state_abs is not None and
-                                              np.max(np.abs(state), initial=0.0) > self.max_state_abs):
+        # NaN / divergence: find which subsystem's state went bad.
+        if not self._state_is_sound(root):
             self.failure = self._describe_bad_state(root, t)
             return EventStatus.Failed(self.diagram, self.failure)
 
@@ -228,6 +226,19 @@ class _Monitor:
             self.bar.update(t - self.bar_shown)
             self.bar_shown = t
         return EventStatus.Succeeded()
+
+    def _state_is_sound(self, root) -> bool:
+        """Every continuous state finite (and within max_state_abs). Runs every step, so: a sum is NaN or
+        inf whenever an entry is (one reduction instead of a mask), read as each leaf's numpy view
+        (half the cost of copying the diagram's whole state out)."""
+        for system in self.state_systems:
+            vector = self.context_of(system, root).get_continuous_state_vector()
+            x = vector.value() if isinstance(vector, BasicVector) else vector.CopyToVector()
+            if not math.isfinite(x.sum()):
+                return False
+            if self.max_state_abs is not None and np.max(np.abs(x)) > self.max_state_abs:
+                return False
+        return True
 
     def apply_step_hints(self, root):
         smallest = math.inf

@@ -599,11 +599,17 @@ class WirelineResult:
             return 0.0
         return float(np.sum(np.diff(self.t) * 0.5 * (below[1:].astype(float) + below[:-1])))
 
+    @property
+    def tension_std_lbf(self) -> float:
+        """Time-weighted standard deviation of the tension (lbf): the thesis's "fluctuation" (Figs. 17-19)."""
+        deviation = self.tension_lbf - self.mean_tension_lbf
+        return math.sqrt(max(self._time_mean(deviation * deviation), 0.0))
+
     def summary(self) -> dict:
         # 600 lbf: the thesis's threshold for a tension dip at depth (Fig. 19, digest 1.3)
         return {"mean_tension_lbf": self.mean_tension_lbf, "min_tension_lbf": self.min_tension_lbf,
                 "stuck_seconds": self.stuck_seconds, "depth_reached_ft": self.depth_reached_ft,
-                "seconds_below_600_lbf": self.seconds_below(600.0)}
+                "seconds_below_600_lbf": self.seconds_below(600.0), "tension_std_lbf": self.tension_std_lbf}
 
     def write_csv(self, path) -> Path:
         path = Path(path)

@@ -338,3 +338,20 @@ def test_cable_weight_and_drag_raise_the_surface_tension():
         pytest.approx(weight / units.G0 / 3, rel=1e-12)
     result = simulate_handles(handles, progress=False)
     np.testing.assert_allclose(result.surface_tension - result.tension, expected, rtol=1e-12)
+
+
+def test_tension_statistics_of_a_known_signal():
+    """Mean, fluctuation (std) and time below a level, on T = 1000 + 300 sin(2 pi t) lbf over 10 periods.
+
+    Exact values: mean 1000 lbf, std 300/sqrt(2) lbf, and T < 850 lbf when sin < -1/2, a third of each
+    period: 10/3 s. Trapezoids on 5e-4 s samples are good to ~1e-6 relative for the moments; the time
+    below is linear between samples, so each of the 20 crossings costs at most half a sample (5e-3 s).
+    """
+    import dataclasses
+    from diagrams.wireline import WirelineResult
+    t = np.linspace(0.0, 10.0, 20001)
+    unused = {f.name: None for f in dataclasses.fields(WirelineResult)}
+    result = WirelineResult(**{**unused, "t": t, "tension": units.lbf_to_n(1000.0 + 300.0 * np.sin(2 * np.pi * t))})
+    assert result.mean_tension_lbf == pytest.approx(1000.0, rel=1e-6)
+    assert result.tension_std_lbf == pytest.approx(300.0 / math.sqrt(2.0), rel=1e-5)
+    assert result.seconds_below(850.0) == pytest.approx(10.0 / 3.0, abs=5e-3)

@@ -36,7 +36,7 @@ def test_study_writes_the_files_the_issue_names(quick_study):
     with (out / "summary.csv").open() as handle:
         rows = list(csv.reader(handle))
     assert rows[0] == ["run", "mean_tension_lbf", "min_tension_lbf", "stuck_seconds", "depth_reached_ft",
-                       "seconds_below_600_lbf"]
+                       "seconds_below_600_lbf", "tension_std_lbf"]
     assert {r[0] for r in rows[1:]} == set(ORDERING_RUNS)
     for name in ORDERING_RUNS:
         header = (out / name / "tension.csv").read_text().splitlines()[0]
@@ -98,3 +98,22 @@ def test_run_plots(tmp_path):
     assert files["png"].stat().st_size > 0 and (tmp_path / "snapshot.png").stat().st_size > 0
     rows = files["csv"].read_text().splitlines()
     assert rows[0] == "t,depth_ft,tension_lbf,speed_in_s" and len(rows) == result.t.size + 1
+
+
+def test_soft_cable_claim_is_checked_on_all_four_teflon_designs():
+    """The cable-depth claim sums the four designs (thesis Figs. 17/19); one metric not larger fails it."""
+    def summary(std, below, stuck, deepest):
+        return {"tension_std_lbf": std, "seconds_below_600_lbf": below, "stuck_seconds": stuck,
+                "min_tension_lbf": deepest, "mean_tension_lbf": 1100.0}
+    s = {}
+    for design in ws.TEFLON_DESIGNS:
+        s[f"{design}_5k"] = summary(150.0, 2.0, 0.5, 400.0)
+        s[f"{design}_20k"] = summary(250.0, 6.0, 8.0, 100.0)
+    claims = {key: (holds, values) for key, _, holds, values in ws.orderings(s)}
+    assert claims["soft_cable"][0] is True
+    assert "deeper in 4 of 4 designs" in claims["soft_cable"][1]
+    for design in ws.TEFLON_DESIGNS:                      # no more stops at 20,000 ft than at 5,000 ft
+        s[f"{design}_20k"]["stuck_seconds"] = 0.5
+    assert {k: h for k, _, h, _ in ws.orderings(s)}["soft_cable"] is False
+    del s["teflon_fluted_0.75_5k"]
+    assert {k: h for k, _, h, _ in ws.orderings(s)}["soft_cable"] is None
