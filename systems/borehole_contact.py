@@ -120,6 +120,13 @@ MODE_NAMES = ("free", "sliding_positive", "sliding_negative", "rolling", "contac
 IN_CONTACT = (SLIDING_POSITIVE, SLIDING_NEGATIVE, ROLLING, REGULARIZED_CONTACT)
 SLIDE_SIGN = {SLIDING_POSITIVE: 1.0, SLIDING_NEGATIVE: -1.0}
 
+# Each step approaching an impact or separation ends at this fraction of the linearly predicted
+# time to it, so the remaining time shrinks tenfold per step down to the isolation window.
+# Measured on the rotor-stator, Table 2, 10 s (derivative evaluations at 0.5 / 0.9 / 1.0):
+# mu = 0.15: 123,753 / 116,102 / 121,765; mu = 0.07: 78,540 / 69,160; mu = 0.001: 163,919 / 142,849.
+# At 1.0 curvature makes steps overshoot and Drake bisects; 0.9 keeps every event and the first
+# impact within 2e-9 s of the reference.
+STEP_HINT_FRACTION = 0.9
 _NO_WRENCH = np.zeros(6)  # read-only use: copied into the output
 
 DIAGNOSTIC_FIELDS = ("gap", "r", "whirl_speed", "v_rel", "normal_force", "tangential_force",
@@ -376,7 +383,8 @@ class BoreholeContact(LeafSystem):
 
     # ------------------------------------------------------------------ step hint
     def max_step_hint(self, context) -> float | None:
-        """Half the linearly predicted time to the next impact or separation (simulate() protocol).
+        """STEP_HINT_FRACTION of the linearly predicted time to the next impact or separation
+        (simulate() protocol).
 
         Only a step-size hint (see diagrams.simulate): approaching a crossing
         with shrinking steps makes its isolation cheap. Slip stops are not
@@ -392,7 +400,7 @@ class BoreholeContact(LeafSystem):
             closing = -g.rdot
         if closing <= 0.0 or distance <= 0.0:
             return None
-        return 0.5 * distance / closing
+        return STEP_HINT_FRACTION * distance / closing
 
     # ------------------------------------------------------------------ witnesses
     def DoGetWitnessFunctions(self, context):

@@ -215,8 +215,8 @@ def test_chatter_fallback_switches_to_the_regularized_law_and_is_reported():
 
 
 def test_step_hints_keep_event_times_and_cut_the_isolation_cost(monkeypatch):
-    # simulate() lets systems bound the next step (max_step_hint); the contact asks for half the
-    # predicted time to impact or separation. Same events to the isolation window, fewer evaluations.
+    # simulate() lets systems bound the next step (max_step_hint); the contact asks for
+    # STEP_HINT_FRACTION of the predicted time to impact or separation. Same events to the isolation window, fewer evaluations.
     scenario = load_scenario().with_changes(mu=0.15, t_final=0.9)
     hinted = run_rotor_stator(scenario, progress=False)
     monkeypatch.delattr(BoreholeContact, "max_step_hint")
