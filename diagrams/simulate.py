@@ -23,8 +23,9 @@ Protocols a system may implement (duck typed, nothing to inherit):
 ``max_step_hint(context) -> float | None``
     The longest next step the system wants (s), typically a fraction of the
     predicted time to its next witness crossing (BoreholeContact: 0.9);
-    ``None`` for no limit. After every step the integrator's maximum step is set to the smallest hint, never
-    above ``max_step_size`` and never below 50 isolation windows
+    ``None`` for no limit. After every step the integrator's maximum step
+    is set to the smallest hint, never above ``max_step_size`` and never
+    below 50 isolation windows
     (0.5 * event_accuracy s). Drake isolates a witness crossing by
     bisection restarted from the step start, and after an unsuccessful
     bisection it resumes with the full step size, so the cost of one
