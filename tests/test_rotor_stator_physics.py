@@ -105,9 +105,12 @@ def test_energy_never_rises_and_friction_never_does_positive_work(mu, slip, inwa
     assert energy[-1] < energy[0]
     power = res[f"{CONTACT}.friction_power"]
     force = np.abs(res[f"{CONTACT}.tangential_force"])
-    # sliding: F_t V_rel <= 0 exactly, except at a slip-stop sample, logged just past V_rel = 0
-    # (isolated to 1e-8 s); rolling: lambda V_rel. Both bounded by |F_t| * 1e-6 m/s (no-slip bound)
-    assert np.all(power <= 1e-6 * force + 1e-12)
+    # sliding: F_t V_rel <= 0 exactly, except at a slip-stop sample, logged just past V_rel = 0:
+    # isolated to 1e-8 s, so past it by at most the slip deceleration |F_t| (1/m + R^2/J) times 1e-8 s
+    # (1.4e-6 m/s at mu = 0.4); rolling: lambda V_rel, bounded by the 1e-6 m/s no-slip bound
+    p = scenario.rotor
+    overshoot = np.maximum(1e-6, force * (1.0 / p.mass + R ** 2 / p.polar_inertia) * 1e-8)
+    assert np.all(power <= overshoot * force + 1e-12)
     sliding = np.char.startswith(res.mode_of(CONTACT).astype(str), "sliding")
     assert np.median(power[sliding]) < 0 if sliding.any() else True
 
