@@ -1,6 +1,7 @@
 # downhole-dynamics: every target sets up .venv (python3.12) itself.
 #   make demo   Campbell diagram of the built-in thesis BHA -> out/campbell
 #   make test   the whole test suite (notebooks included)
+#   make fuzz   every property test with many fresh random examples
 #   make bench  benchmarks -> bench/results.json
 
 SHELL := /bin/bash
@@ -14,7 +15,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	/root/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do \
 	if $$p -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' >/dev/null 2>&1; then echo $$p; break; fi; done)
 
-.PHONY: demo test bench venv clean
+.PHONY: demo test fuzz bench venv clean
 
 venv: $(VENV)/.installed
 
@@ -30,6 +31,14 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	MPLBACKEND=Agg $(PY) -m pytest -n 2 --dist loadfile -q
+
+# Every property test with FUZZ_FACTOR (20) times its examples, freshly random; the seed is
+# printed first and on failure (replay: make fuzz SEED=N).
+fuzz: $(VENV)/.installed
+	@seed=$${SEED:-$$(od -An -N4 -tu4 /dev/urandom | tr -d ' ')}; echo "fuzz seed: $$seed"; \
+	HYPOTHESIS_PROFILE=fuzz MPLBACKEND=Agg $(PY) -m pytest -n 2 -q -m property -p no:randomly \
+		--hypothesis-seed=$$seed --hypothesis-show-statistics || \
+		{ echo "fuzz FAILED with seed $$seed (replay: make fuzz SEED=$$seed)"; exit 1; }
 
 bench: $(VENV)/.installed
 	MPLBACKEND=Agg $(PY) bench/run.py --out bench/results.json

@@ -9,14 +9,14 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from analysis import whirl
-from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
+from diagrams.rotor_stator import CONTACT, DEFAULT_EVENT_ACCURACY, build_rotor_stator, load_scenario, run_rotor_stator
 from diagrams.simulate import SimulationResults
 from tests.reference.rotor_stator_hybrid import Model, rolling_force, simulate
-from systems.rotor_stator import RotorStator
+from systems.rotor_stator import STATE_FIELDS, RotorStator
 from downhole_dynamics.validation import ParameterError
 
 OMEGA, R = 12.6491, 0.05
@@ -87,8 +87,33 @@ def unforced(scenario):
                                                                    eccentricity=0.0))
 
 
+def slip_rate(scenario, res, i):
+    """dV_rel/dt of the logged state i in its logged mode, from the diagram's own derivatives."""
+    built = build_rotor_stator(scenario)
+    context = built.diagram.CreateDefaultContext()
+    context.SetTime(res.t[i])
+    state = np.array([res[f"rotor.{name}"][i] for name in STATE_FIELDS])
+    built.rotor.GetMyMutableContextFromRoot(context).SetContinuousState(state)
+    built.contact.set_mode(built.contact.GetMyMutableContextFromRoot(context), str(res.mode_of(CONTACT)[i]))
+    y, z, _, ydot, zdot, _ = state
+    yddot, zddot, phiddot = built.diagram.EvalTimeDerivatives(context).CopyToVector()[3:6]
+    r = math.hypot(y, z)
+    e_t = np.array([-z, y]) / r
+    whirl_speed, rdot = (y * zdot - z * ydot) / r**2, (y * ydot + z * zdot) / r
+    # V_rel = e_t . v + R phidot, de_t/dt = -whirl e_r
+    return e_t @ (yddot, zddot) - whirl_speed * rdot + R * phiddot
+
+
+# Draws that failed the earlier bound |F_t| (1/m + R^2/J) w, which leaves out the torsional
+# damping, spring and Coriolis terms of dV_rel/dt, and applied the rolling force, not the
+# sliding friction that decelerated the slip, to the first rolling sample (issue 17).
 @pytest.mark.slow
 @settings(max_examples=5, deadline=None)
+@example(mu=0.4, slip=-0.21124434925352642, inward=0.18564220459207392, damping=0.0)
+@example(mu=0.4, slip=-0.2892227786084663, inward=0.0585950134024172, damping=0.0)
+@example(mu=0.4, slip=7.430860077423107e-05, inward=0.08979267631464288, damping=300.0)
+@example(mu=0.05, slip=0.03690121624302767, inward=0.1926785576939652, damping=0.0)
+@example(mu=0.4, slip=-0.27040640677227956, inward=0.16037519305692993, damping=0.0)
 @given(mu=st.sampled_from([0.05, 0.15, 0.4]), slip=st.floats(-0.3, 0.3), inward=st.floats(0, 0.2),
        damping=st.sampled_from([0.0, 300.0]))
 def test_energy_never_rises_and_friction_never_does_positive_work(mu, slip, inward, damping):
@@ -103,15 +128,32 @@ def test_energy_never_rises_and_friction_never_does_positive_work(mu, slip, inwa
     # per-step increase bounded by the integration accuracy (1e-8 absolute on ~1 J states)
     assert np.max(np.diff(energy)) < 1e-8
     assert energy[-1] < energy[0]
+
+    # Friction power F_t V_rel. Samples are logged at step ends; a mode switch is applied at the
+    # start of the step after the isolated crossing, so the sample that ends a sliding interval is
+    # the state at the switch: past V_rel = 0 by at most the isolation window w = 0.01 * event
+    # accuracy (Drake) times |dV_rel/dt| there (curvature over 1e-8 s adds < 1 %). That sample may
+    # show F_t V_rel > 0 of that size; every other sliding sample must show F_t V_rel <= 0 exactly.
+    # Rolling then starts from that residual slip, and the stabilized constraint (V_rel' =
+    # -beta V_rel) only shrinks it: |V_rel| <= max(1e-6 m/s no-slip bound, slip at the switch).
+    window = 0.01 * DEFAULT_EVENT_ACCURACY
+    modes = res.mode_of(CONTACT).astype(str)
+    v_rel = res[f"{CONTACT}.v_rel"]
     power = res[f"{CONTACT}.friction_power"]
     force = np.abs(res[f"{CONTACT}.tangential_force"])
-    # sliding: F_t V_rel <= 0 exactly, except at a slip-stop sample, logged just past V_rel = 0:
-    # isolated to 1e-8 s, so past it by at most the slip deceleration |F_t| (1/m + R^2/J) times 1e-8 s
-    # (1.4e-6 m/s at mu = 0.4); rolling: lambda V_rel, bounded by the 1e-6 m/s no-slip bound
-    p = scenario.rotor
-    overshoot = np.maximum(1e-6, force * (1.0 / p.mass + R ** 2 / p.polar_inertia) * 1e-8)
-    assert np.all(power <= overshoot * force + 1e-12)
-    sliding = np.char.startswith(res.mode_of(CONTACT).astype(str), "sliding")
+    sliding = np.char.startswith(modes, "sliding")
+    switches_next = np.append(modes[1:] != modes[:-1], False)
+    assert np.all(power[sliding & ~switches_next] <= 1e-12)
+    for i in np.flatnonzero(sliding & switches_next & (power > 0)):
+        assert abs(v_rel[i]) <= 1.01 * window * abs(slip_rate(scenario, res, i)), (res.t[i], v_rel[i])
+    rolling = modes == "rolling"
+    slip_at_entry = 0.0
+    for i in np.flatnonzero(rolling):
+        if i > 0 and not rolling[i - 1]:
+            slip_at_entry = abs(v_rel[i - 1])
+        bound = max(1e-6, slip_at_entry)
+        assert abs(v_rel[i]) <= bound, (res.t[i], v_rel[i], bound)
+        assert power[i] <= force[i] * bound + 1e-12
     assert np.median(power[sliding]) < 0 if sliding.any() else True
 
 
