@@ -8,7 +8,7 @@ damping_ratio), ``critical_speeds.csv`` (excitation, mode, rpm, frequency_hz,
 whirl) and ``campbell.png``. Without BHA_FILE it analyses the built-in thesis
 BHA. The same analysis from Python::
 
-    from analysis.campbell import campbell
+    from downhole_dynamics.analysis.campbell import campbell
     result = campbell(thesis_bha(), rpm=np.linspace(0, 200, 41), n_modes=10)
     result.plot(); result.critical_speeds([1, 8])
 
@@ -32,11 +32,9 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq, linear_sum_assignment
 
-if __package__ in (None, ""):  # run as a script: python analysis/campbell.py
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
-from analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
                             mac_matrix, undamped_frequencies)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas

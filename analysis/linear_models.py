@@ -1,7 +1,7 @@
 """Bridge to python-control: a linearized Drake system or diagram as a
 ``control.StateSpace``.
 
-    from analysis.linear_models import linearize_to_control
+    from downhole_dynamics.analysis.linear_models import linearize_to_control
     sys_ss = linearize_to_control(bha, context, input_port=bha.GetInputPort("nodal_forces"),
                                   output_port=bha.GetOutputPort("node_kinematics"),
                                   inputs=[top_spin_dof], outputs=[bit_phidot_index])

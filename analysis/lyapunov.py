@@ -1,6 +1,6 @@
 """Lyapunov exponents of any diagram (Benettin's method with Gram-Schmidt).
 
-    from analysis.lyapunov import lyapunov_spectrum
+    from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
     result = lyapunov_spectrum(diagram, t_final=50.0, n_exponents=2, renormalize_every=0.1,
                                set_initial_conditions=setup, state_scale=scales)
     result.exponents          # 1/s, largest first

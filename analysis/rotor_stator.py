@@ -33,14 +33,12 @@ import sys
 import time
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 
-from analysis import whirl
-from analysis._cli import ArgumentParser, CliError, parse_range, run
-from diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_range, run
+from downhole_dynamics.diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
                                    run_rotor_stator)
 from downhole_dynamics.validation import check_positive
 

@@ -44,16 +44,15 @@ from pathlib import Path
 
 import numpy as np
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, run as run_cli
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, run as run_cli
 from downhole_dynamics import units
+from downhole_dynamics.resources import scenario_file
 
 __all__ = ["StudyRun", "load_study", "run_cell", "run_study", "orderings", "recommend", "main",
            "THESIS_NUMBERS"]
 
-STUDY_FILE = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "thesis_wireline_studies.toml"
+STUDY_FILE = scenario_file("thesis_wireline_studies.toml")
 SECTION_COLOURS = {"bare": "gray", "blue": "tab:blue", "violet": "tab:purple", "green": "tab:green",
                    "cyan": "tab:cyan", "orange": "tab:orange", "depth": "black"}
 # what the thesis reports (digest 1.3), for the side-by-side table
@@ -110,7 +109,7 @@ def load_study(path: Path = STUDY_FILE) -> dict:
 
 
 def _merge(a: dict, b: dict) -> dict:
-    from diagrams.wireline import merge_overrides
+    from downhole_dynamics.diagrams.wireline import merge_overrides
     return merge_overrides(a, b)
 
 
@@ -119,8 +118,8 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
     """One simulation in a worker process: writes its CSV and PNG, returns the summary and the curves."""
     import matplotlib
     matplotlib.use("Agg")
-    from diagrams.simulate import SimulationError
-    from diagrams.wireline import load_scenario, run_wireline
+    from downhole_dynamics.diagrams.simulate import SimulationError
+    from downhole_dynamics.diagrams.wireline import load_scenario, run_wireline
 
     run_overrides = dict(overrides)
     run_table = dict(run_overrides.get("run", {}))
@@ -137,7 +136,7 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
         result = run_wireline(scenario, progress=False)
     except SimulationError as error:       # keep what was simulated and say why it stopped
         message = str(error)
-        from diagrams.wireline import build_wireline, simulate_handles
+        from downhole_dynamics.diagrams.wireline import build_wireline, simulate_handles
         result = simulate_handles(build_wireline(scenario), progress=False, raise_on_failure=False)
     wall = time.perf_counter() - started
     if out_dir is not None:

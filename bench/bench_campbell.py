@@ -14,7 +14,7 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-from analysis.campbell import campbell
+from downhole_dynamics.analysis.campbell import campbell
 from downhole_dynamics.blas import single_threaded_blas
 from downhole_dynamics.bha import thesis_bha
 from downhole_dynamics.units import RPM

@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator  # noqa: E402
+from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator  # noqa: E402
 from tests.reference import rotor_stator_hybrid as reference_model  # noqa: E402
 from tests.reference.thesis_port import TABLE2, X0  # noqa: E402
 from tests.reference.thesis_port import run as run_port  # noqa: E402

@@ -32,9 +32,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis.drilling_metrics import drilling_metrics, stick_slip_severity  # noqa: E402
-from analysis.stick_slip_map import stick_slip_map  # noqa: E402
-from diagrams.axial_torsional import build_axial_torsional, load_scenario, simulate_axial_torsional  # noqa: E402
+from downhole_dynamics.analysis.drilling_metrics import drilling_metrics, stick_slip_severity  # noqa: E402
+from downhole_dynamics.analysis.stick_slip_map import stick_slip_map  # noqa: E402
+from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario, simulate_axial_torsional  # noqa: E402
 from downhole_dynamics.bit_rock import StribeckFriction  # noqa: E402
 
 T_FINAL = float(os.environ.get("BENCH_STICK_SLIP_T", 60.0))

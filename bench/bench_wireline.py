@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 
-from diagrams.wireline import build_wireline, load_scenario, run_wireline, simulate_handles
+from downhole_dynamics.diagrams.wireline import build_wireline, load_scenario, run_wireline, simulate_handles
 
 
 def _timed(function):

@@ -1,5 +1,5 @@
 """Diagram builders, scenario files and the :func:`simulate` entry point."""
 
-from diagrams.simulate import ModeEvent, SimulationError, SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import ModeEvent, SimulationError, SimulationResults, simulate
 
 __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent"]

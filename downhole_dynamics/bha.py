@@ -48,6 +48,7 @@ import numpy as np
 
 from downhole_dynamics import units
 from downhole_dynamics.conventions import DOF_NAMES
+from downhole_dynamics.resources import scenario_file
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_less,
                                           check_nonnegative, check_positive, check_range, fmt)
 
@@ -57,7 +58,7 @@ __all__ = [
     "load_bha", "bha_from_dict", "thesis_bha", "SPRING_DOFS", "THESIS_BHA_FILE",
 ]
 
-THESIS_BHA_FILE = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "thesis_bha.toml"
+THESIS_BHA_FILE = scenario_file("thesis_bha.toml")
 
 # DOF names a ground spring may act on; "lateral" means both y and z (isotropic).
 SPRING_DOFS = DOF_NAMES + ("lateral",)

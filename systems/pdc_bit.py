@@ -49,7 +49,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus
 
 from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
-from systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
+from downhole_dynamics.systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
 
 __all__ = ["PdcBit", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
 

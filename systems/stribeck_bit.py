@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from downhole_dynamics.bit_rock import StribeckBitParameters
-from systems._bit_base import OFF_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
+from downhole_dynamics.systems._bit_base import OFF_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
 
 __all__ = ["StribeckBit"]
 

@@ -10,8 +10,8 @@ backward whirl: the thesis's Table 6 "pure rolling of the bottom stabilizer".
 import numpy as np
 import pytest
 
-from analysis import whirl
-from diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl, run_bha_whirl
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl, run_bha_whirl
 
 
 def test_diagram_wires_three_contacts_to_the_bha():

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from diagrams.axial_torsional import load_scenario
+from downhole_dynamics.diagrams.axial_torsional import load_scenario
 from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters, StribeckBitParameters, StribeckFriction
 from downhole_dynamics.validation import ParameterError
 
@@ -102,8 +102,8 @@ def test_scenario_file_errors_name_the_key(tmp_path):
 @pytest.mark.parametrize("kind", ["stribeck", "pdc"])
 def test_tilt_gives_lateral_wob_components(kind):
     """Eqs. 95-96: WOB tan(alpha) (cos phi, sin phi), against the bit like the axial WOB."""
-    from systems.pdc_bit import PdcBit
-    from systems.stribeck_bit import StribeckBit
+    from downhole_dynamics.systems.pdc_bit import PdcBit
+    from downhole_dynamics.systems.stribeck_bit import StribeckBit
 
     alpha, phi = 0.05, 0.7
     if kind == "stribeck":

@@ -12,12 +12,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
-from diagrams.simulate import SimulationError
+from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
+from downhole_dynamics.diagrams.simulate import SimulationError
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.validation import ParameterError
-from systems.borehole_contact import DIAGNOSTIC_FIELDS, BoreholeContact, BoreholeContactParams
+from downhole_dynamics.systems.borehole_contact import DIAGNOSTIC_FIELDS, BoreholeContact, BoreholeContactParams
 
 C, R, K = 0.0025, 0.05, 4e5
 D = dict(zip(DIAGNOSTIC_FIELDS, range(len(DIAGNOSTIC_FIELDS))))

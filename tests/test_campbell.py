@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.campbell import CAMPBELL_COLUMNS, CRITICAL_COLUMNS, campbell, converged_mesh, main
-from analysis.modal import _DampedModeSolver, undamped_frequencies
+from downhole_dynamics.analysis.campbell import CAMPBELL_COLUMNS, CRITICAL_COLUMNS, campbell, converged_mesh, main
+from downhole_dynamics.analysis.modal import _DampedModeSolver, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from diagrams.axial_torsional import (add_axial_torsional, build_axial_torsional, load_scenario,
+from downhole_dynamics.diagrams.axial_torsional import (add_axial_torsional, build_axial_torsional, load_scenario,
                                      simulate_axial_torsional)
-from diagrams.simulate import simulate
+from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.bit_rock import PdcBitParameters
 
 

@@ -9,11 +9,11 @@ bit speed / top torque = s / (J s^2 + c s + kT).
 import numpy as np
 import pytest
 
-from analysis.linear_models import linearize_to_control
+from downhole_dynamics.analysis.linear_models import linearize_to_control
 from downhole_dynamics.bha import thesis_bha
 from downhole_dynamics.conventions import SPIN
 from downhole_dynamics.fem import assemble
-from systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 
 
 def test_torque_to_bit_speed_matches_rigid_string_at_low_frequency():

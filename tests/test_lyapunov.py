@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from analysis.lyapunov import lyapunov_spectrum
+from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
 
 
 class Lorenz(LeafSystem):

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.modal import damped_modes, modal_truncation, undamped_frequencies
+from downhole_dynamics.analysis.modal import damped_modes, modal_truncation, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, RayleighDamping, Section, thesis_bha
 from downhole_dynamics.fem import assemble
 

@@ -21,10 +21,10 @@ import pytest
 from pydrake.systems.framework import (DiagramBuilder, LeafSystem, PublishEvent, WitnessFunctionDirection)
 from scipy.optimize import brentq
 
-from diagrams.simulate import simulate
+from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
 from downhole_dynamics.validation import ParameterError
-from systems.pdc_bit import PdcBit
+from downhole_dynamics.systems.pdc_bit import PdcBit
 
 OMEGA = 4 * math.pi                 # 120 rpm
 AXIAL_FREQ = 2 * math.pi * 10.0     # 10 Hz axial oscillation

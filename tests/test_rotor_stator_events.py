@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
+from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
 from tests.reference.rotor_stator_hybrid import Model, simulate
 
 OMEGA = 12.6491

@@ -12,11 +12,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis import whirl
-from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
-from diagrams.simulate import SimulationResults
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
+from downhole_dynamics.diagrams.simulate import SimulationResults
 from tests.reference.rotor_stator_hybrid import Model, rolling_force, simulate
-from systems.rotor_stator import RotorStator
+from downhole_dynamics.systems.rotor_stator import RotorStator
 from downhole_dynamics.validation import ParameterError
 
 OMEGA, R = 12.6491, 0.05
@@ -225,7 +225,7 @@ def test_mu_007_keeps_impacting_with_forward_whirl():
 
 def test_kinematics_selection_matches_the_rotor_kinematics_port():
     # the diagram feeds the contact through a MatrixGain on the state; it must equal kinematics_node1
-    from systems.rotor_stator import kinematics_from_state
+    from downhole_dynamics.systems.rotor_stator import kinematics_from_state
     rotor = RotorStator(TABLE2.rotor)
     context = rotor.CreateDefaultContext()
     state = np.array([1e-3, -2e-3, 0.7, 0.1, -0.2, 13.0])

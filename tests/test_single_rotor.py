@@ -17,16 +17,16 @@ import math
 import numpy as np
 import pytest
 
-from diagrams.axial_torsional import load_scenario, simulate_axial_torsional
-from diagrams.rotor_stator import load_scenario as load_table2
-from diagrams.rotor_stator import run_rotor_stator
-from diagrams.simulate import simulate
-from diagrams.single_rotor import SingleRotorScenario, build_single_rotor, load_single_rotor, simulate_single_rotor
+from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
+from downhole_dynamics.diagrams.rotor_stator import load_scenario as load_table2
+from downhole_dynamics.diagrams.rotor_stator import run_rotor_stator
+from downhole_dynamics.diagrams.simulate import simulate
+from downhole_dynamics.diagrams.single_rotor import SingleRotorScenario, build_single_rotor, load_single_rotor, simulate_single_rotor
 from downhole_dynamics.bit_rock import StribeckBitParameters
 from downhole_dynamics.validation import ParameterError
-from systems._bit_base import OFF_BOTTOM
-from systems.lumped_string import SingleRotorParameters
-from systems.top_drive import TopDriveParameters
+from downhole_dynamics.systems._bit_base import OFF_BOTTOM
+from downhole_dynamics.systems.lumped_string import SingleRotorParameters
+from downhole_dynamics.systems.top_drive import TopDriveParameters
 
 
 @pytest.mark.slow
@@ -124,7 +124,7 @@ def test_rolling_force_matches_rotor_stator_kkt():
     """The force that keeps the wall contact rolling (the 4-DOF KKT row) equals issue 3's
     RotorStator value (its closed-form 1x1 KKT, eq. 26 with the terms the thesis drops)
     at random states in contact; the bit is off bottom, the imbalance force-only."""
-    from diagrams.rotor_stator import build_rotor_stator
+    from downhole_dynamics.diagrams.rotor_stator import build_rotor_stator
 
     table2 = load_table2()
     r = table2.rotor

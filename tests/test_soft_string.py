@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from analysis import soft_string
-from analysis.soft_string import WirelinePlan, lockup_depth, plan, tension_profile
+from downhole_dynamics.analysis import soft_string
+from downhole_dynamics.analysis.soft_string import WirelinePlan, lockup_depth, plan, tension_profile
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import Centreline, Survey

@@ -19,7 +19,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent / "reference"))
 from bit_stribeck_2dof import simulate_reference  # noqa: E402
 
-from diagrams.axial_torsional import load_scenario, simulate_axial_torsional  # noqa: E402
+from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional  # noqa: E402
 
 T_FINAL = 2.1
 

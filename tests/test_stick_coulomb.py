@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from diagrams.simulate import simulate
+from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.guards import require_finite
-from systems.torsional_stick import TorsionalStick
+from downhole_dynamics.systems.torsional_stick import TorsionalStick
 
 
 class CoulombOscillator(LeafSystem):

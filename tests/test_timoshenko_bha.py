@@ -8,13 +8,13 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Sine
 
-from analysis.modal import craig_bampton, damped_modes, frequency_errors
-from diagrams.simulate import SimulationError, simulate
+from downhole_dynamics.analysis.modal import craig_bampton, damped_modes, frequency_errors
+from downhole_dynamics.diagrams.simulate import SimulationError, simulate
 from downhole_dynamics.bha import MudDamping, thesis_bha
 from downhole_dynamics.conventions import DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import assemble
-from systems.timoshenko_bha import TimoshenkoBHA
-from analysis.linear_models import linearize_matrices
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.analysis.linear_models import linearize_matrices
 
 RPM120 = 120 * np.pi / 30
 

@@ -13,10 +13,10 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from scipy.linalg import expm
 
-from diagrams.simulate import simulate
+from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.validation import ParameterError
-from systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
-from systems.top_drive import TopDrive, TopDriveParameters, soft_torque_tuning, torsional_damping_ratio
+from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters, soft_torque_tuning, torsional_damping_ratio
 
 STRING = AxialTorsionalStringParameters(axial_mass=100.0, spin_inertia=10.0, axial_damping=50.0, spin_damping=5.0)
 
@@ -167,7 +167,7 @@ def test_rotary_table_drives_the_fe_bha():
     from downhole_dynamics import fem
     from downhole_dynamics.bha import thesis_bha
     from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
-    from systems.timoshenko_bha import TimoshenkoBHA
+    from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 
     bha = thesis_bha()
     builder = DiagramBuilder()

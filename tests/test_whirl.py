@@ -1,10 +1,10 @@
-"""analysis.whirl on hand-made results: intervals, fractions, statistics, regimes, flags."""
+"""downhole_dynamics.analysis.whirl on hand-made results: intervals, fractions, statistics, regimes, flags."""
 
 import numpy as np
 import pytest
 
-from analysis import whirl
-from diagrams.simulate import ModeEvent, SimulationResults
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.diagrams.simulate import ModeEvent, SimulationResults
 
 
 def results(t, modes, whirl_speed, spin, **extra):
