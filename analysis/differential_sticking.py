@@ -14,6 +14,15 @@ the blades of a centralizer that reach into the cake (digest 1.3, Figs. 13-15).
 ::
 
     python analysis/differential_sticking.py --out out/sticking    # Figs. 11-15
+
+writes each figure as PNG with its data beside it as CSV of the same name
+(units in the column names): ``fig11_sticking_uncoated`` and
+``fig12_sticking_coated`` (contact_length_ft, differential_pressure_psi,
+sticking_force_lbf over the chart's grid), ``fig13_centralizer_contact``
+(profile, axial_position_in, radius_in, embedded) and
+``fig14_sticking_steel_centralizer`` / ``fig15_sticking_teflon_centralizer``
+(differential_pressure_psi and one sticking-force column per profile and
+number of centralizers in contact).
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ if __package__ in (None, ""):
 
 from analysis._cli import ArgumentParser, run
 from downhole_dynamics import units
+from downhole_dynamics.results import write_table
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range, fmt
 from downhole_dynamics.wireline import Centralizer, body_profile
 
@@ -149,12 +159,16 @@ def main(argv=None) -> int:
         fig.tight_layout()
         fig.savefig(path, dpi=110)
         plt.close(fig)
-        written.append(path)
+        grid_length, grid_dp = np.meshgrid(length_in / 12.0, dp_psi)
+        written += [path, write_table(path.with_suffix(".csv"), {
+            "contact_length_ft": grid_length.ravel(), "differential_pressure_psi": grid_dp.ravel(),
+            "sticking_force_lbf": force.ravel()})]
 
     cake = args.cake_mm * 1e-3
     body_radius = 0.5 * THESIS_OD
     # Fig. 13: the contact length of a centralizer in the cake (profile and cake surface)
     fig, ax = plt.subplots(figsize=(8, 3.5))
+    profile_rows = {"profile": [], "axial_position_in": [], "radius_in": [], "embedded": []}
     for profile, color in (("fluted", "tab:blue"), ("elliptical", "tab:orange")):
         c = Centralizer(units.in_to_m(0.75), profile=profile)
         xi, r = body_profile(profile, c.length / 400, body_radius=body_radius, standoff=c.standoff,
@@ -162,7 +176,11 @@ def main(argv=None) -> int:
         ax.plot(units.m_to_in(xi), units.m_to_in(r), color=color, label=f"{profile} 0.75 in stand-off")
         embedded = r > body_radius + c.standoff - cake
         ax.fill_between(units.m_to_in(xi), units.m_to_in(body_radius + c.standoff - cake), units.m_to_in(r),
-                        where=embedded, color=color, alpha=0.3)
+                        where=embedded, color=color, alpha=0.3, label=f"{profile}: embedded in the cake")
+        profile_rows["profile"] += [profile] * xi.size
+        profile_rows["axial_position_in"] += list(units.m_to_in(xi))
+        profile_rows["radius_in"] += list(units.m_to_in(r))
+        profile_rows["embedded"] += [int(e) for e in embedded]
     ax.axhline(units.m_to_in(body_radius + units.in_to_m(0.75) - cake), color="saddlebrown", ls="--",
                label=f"mud-cake surface ({args.cake_mm:g} mm cake)")
     ax.axhline(units.m_to_in(body_radius), color="gray", lw=0.8, label="tool body")
@@ -174,27 +192,30 @@ def main(argv=None) -> int:
     path = out / "fig13_centralizer_contact.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    written.append(path)
+    written += [path, write_table(path.with_suffix(".csv"), profile_rows)]
 
     for fig_no, material in ((14, "steel"), (15, "teflon")):
         fig, ax = plt.subplots(figsize=(7, 5))
+        columns = {"differential_pressure_psi": dp_psi}
+        # colour: how many centralizers touch the cake; line style: the blade profile
         for profile, style in (("fluted", "-"), ("elliptical", "--")):
             c = Centralizer(units.in_to_m(0.75), profile=profile, material=material)
-            for count in (1, 3, 5, 9):
-                force = centralizer_sticking_force(c, body_radius, units.psi_to_pa(dp_psi), count, cake)
-                ax.plot(dp_psi, units.n_to_lbf(force), ls=style,
-                        label=f"{profile}, {count} in contact" if profile == "fluted" or count == 9 else None)
+            for count, colour in zip((1, 3, 5, 9), ("tab:blue", "tab:orange", "tab:green", "tab:red")):
+                force = units.n_to_lbf(centralizer_sticking_force(c, body_radius, units.psi_to_pa(dp_psi), count,
+                                                                  cake))
+                ax.plot(dp_psi, force, ls=style, color=colour, label=f"{profile}, {count} in contact")
+                columns[f"{profile}_{count}_in_contact_lbf"] = force
         ax.set_xlabel("differential pressure DP (psi)")
         ax.set_ylabel("sticking force (lbf)")
         mu = Centralizer(units.in_to_m(0.75), material=material).friction.mu_static
         ax.set_title(f"Fig. {fig_no}: {material} 0.75 in centralizers (mu = {mu:g}), {args.cake_mm:g} mm cake")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, ncol=2)
         fig.tight_layout()
         path = out / f"fig{fig_no}_sticking_{material}_centralizer.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
-        written.append(path)
+        written += [path, write_table(path.with_suffix(".csv"), columns)]
     c = Centralizer(units.in_to_m(0.75))
     print(f"bare tool: F_S = {bare_tool_coefficient(0.4) / units.IN:.4f} L_C DP (uncoated), "
           f"{bare_tool_coefficient(0.1) / units.IN:.4f} L_C DP (coated) lbf with L_C in in, DP in psi")

@@ -6,10 +6,11 @@ One run::
         [--mu-static MUS] [--omega W] [--friction exact|regularized]
         [--thesis-torque-sign] [--t-final T] [--scenario FILE.toml]
 
-writes ``timeseries.csv`` (t, x, y, r, phi, phi_dot, whirl_speed, v_rel,
-normal_force, tangential_force, rolling_force, friction_power, mode; x and y
-are the thesis's lateral X, Y = y, z of conventions.py; SI units),
-``events.csv`` (t, contact, from_mode, to_mode), ``summary.json`` (time
+writes ``timeseries.csv`` (t_s, x_m, y_m, r_m, phi_rad, phi_dot_rad_s,
+whirl_speed_rad_s, v_rel_m_s, normal_force_N, tangential_force_N,
+rolling_force_N, friction_power_W, mode; x and y are the thesis's lateral
+X, Y = y, z of conventions.py), ``events.csv`` (t_s, contact, from_mode,
+to_mode), ``summary.json`` (time
 fraction per mode, first contact and first rolling time, mean whirl speed
 over the last 2 s, regime, derivative evaluations, wall time) and the nine
 panels (a)-(i) of Figs. 39-41 as PNG (one file per panel and all nine in
@@ -47,8 +48,11 @@ from downhole_dynamics.validation import check_positive
 __all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "plot_sweep", "thesis_rolling_force",
            "TIMESERIES_COLUMNS"]
 
-TIMESERIES_COLUMNS = ("t", "x", "y", "r", "phi", "phi_dot", "whirl_speed", "v_rel", "normal_force",
-                      "tangential_force", "rolling_force", "friction_power", "mode")
+# timeseries.csv: each signal of _timeseries() with its unit in the column name
+SERIES_UNITS = {"t": "s", "x": "m", "y": "m", "r": "m", "phi": "rad", "phi_dot": "rad_s", "whirl_speed": "rad_s",
+                "v_rel": "m_s", "normal_force": "N", "tangential_force": "N", "rolling_force": "N",
+                "friction_power": "W", "mode": None}
+TIMESERIES_COLUMNS = tuple(name if unit is None else f"{name}_{unit}" for name, unit in SERIES_UNITS.items())
 PANELS = (("a", "orbit"), ("b", "radial_position"), ("c", "spin_speed"), ("d", "whirl_speed"),
           ("e", "slip_speed"), ("f", "normal_force"), ("g", "tangential_force"),
           ("h", "rolling_force"), ("i", "rolling_status"))
@@ -96,12 +100,12 @@ def write_outputs(res, scenario: RotorStatorScenario, out: Path, *, plots: bool 
     with open(out / "timeseries.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(TIMESERIES_COLUMNS)
-        columns = [series[name] for name in TIMESERIES_COLUMNS]
+        columns = [series[name] for name in SERIES_UNITS]
         for row in zip(*columns):
             writer.writerow([f"{v:.10g}" if isinstance(v, (float, np.floating)) else v for v in row])
     with open(out / "events.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(("t", "contact", "from_mode", "to_mode"))
+        writer.writerow(("t_s", "contact", "from_mode", "to_mode"))
         for event in res.events:
             writer.writerow((f"{event.t:.12g}", event.contact, event.from_mode, event.to_mode))
     summary = whirl.summarize(res, CONTACT)
@@ -122,8 +126,6 @@ def _scenario_record(scenario: RotorStatorScenario) -> dict:
 
 def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = "panel") -> list[Path]:
     """The nine panels (a)-(i) of Figs. 39-41: one PNG each and panels.png with all nine."""
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     s = _timeseries(res)
@@ -254,8 +256,6 @@ def write_sweep(rows: list[dict], out: Path) -> None:
 
 def plot_sweep(rows: list[dict], out: Path) -> list[Path]:
     """Regime map and the Fig. 42 / Fig. 43 style curves."""
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
@@ -328,6 +328,8 @@ def main(argv=None) -> int:
     parser.add_argument("--omega-range", default="12:16:5", help="START:STOP:N (rad/s) for --sweep")
     parser.add_argument("--no-plots", action="store_true", help="write the data files only")
     args = parser.parse_args(argv)
+    import matplotlib
+    matplotlib.use("Agg")                 # a CLI writes files: no display needed
 
     check_positive("--accuracy", args.accuracy)
     check_positive("--log-period", args.log_period, "s")

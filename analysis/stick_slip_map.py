@@ -100,8 +100,6 @@ def write_csv(rows, path: Path) -> None:
 
 def plot_map(rows, path: Path, title: str = "") -> None:
     """Heat maps of the metrics over (rpm, WOB)."""
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rpms = sorted({row["rpm"] for row in rows})
     wobs = sorted({row["wob_n"] for row in rows})
@@ -146,6 +144,8 @@ def main(argv=None) -> int:
                         help="keep the thesis mud damping (overdamped: no stick-slip)")
     parser.add_argument("--out", required=True, help="output folder")
     args = parser.parse_args(argv)
+    import matplotlib
+    matplotlib.use("Agg")                 # a CLI writes files: no display needed
     rpm = parse_range(args.rpm, "--rpm")
     wob = parse_range(args.wob, "--wob")
     if rpm[0] <= 0:

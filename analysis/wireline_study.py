@@ -12,7 +12,7 @@ Runs the matrix of ``diagrams/scenarios/thesis_wireline_studies.toml``
 centralizers; Teflon ball 5/6/7 in; hemisphere vs ball vs front wheel) and
 writes, under ``--out``:
 
-* ``<run>/tension.csv`` (t, depth_ft, tension_lbf, speed_in_s) and ``<run>/tension.png``;
+* ``<run>/tension.csv`` (t_s, depth_ft, tension_lbf, speed_in_s) and ``<run>/tension.png``;
 * ``summary.csv`` (run, mean_tension_lbf, min_tension_lbf, stuck_seconds, depth_reached_ft,
   seconds_below_600_lbf: the time in dips below the thesis's 600 lbf threshold,
   tension_std_lbf: the time-weighted standard deviation, the thesis's "fluctuation");
@@ -117,8 +117,6 @@ def _merge(a: dict, b: dict) -> dict:
 def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final: float | None,
              start_nose_ft: float | None, label: str = "") -> dict:
     """One simulation in a worker process: writes its CSV and PNG, returns the summary and the curves."""
-    import matplotlib
-    matplotlib.use("Agg")
     from diagrams.simulate import SimulationError
     from diagrams.wireline import load_scenario, run_wireline
 
@@ -221,7 +219,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
         writer.writerow(["run", "section", "sim_s", "wall_s", "steps", "message"])
         for r, s in zip(runs, summaries):
             writer.writerow([r.name, r.section, f"{s['sim_s']:.2f}", f"{s['wall_s']:.2f}", s["steps"], s["message"]])
-    _figures(out, runs, results, quick)
+    _figures(out, runs, results, quick, study["runs"])
     by_name = {s["run"]: s for s in summaries}
     checks = orderings(by_name)
     with (out / "orderings.csv").open("w", newline="") as handle:
@@ -358,28 +356,50 @@ FIGURES = {
 }
 
 
-def _figures(out: Path, runs, results, quick: bool):
-    import matplotlib
-    matplotlib.use("Agg")
+def _hangs_up(summary: dict) -> bool:
+    """The string stuck for more than WirelineResult.HANG_UP_FRACTION of its run (a hang-up, not stick-slip)."""
+    from diagrams.wireline import WirelineResult
+    return summary["sim_s"] > 0 and summary["stuck_seconds"] > WirelineResult.HANG_UP_FRACTION * summary["sim_s"]
+
+
+def _figures(out: Path, runs, results, quick: bool, study_runs=None):
+    """Figs. 9, 17-25 (tension and speed of each figure's runs) and Fig. 27 (bars by section).
+
+    Each figure draws the runs that were run; the title says when that is fewer than the figure's
+    runs in the study (``--quick``, ``--only``). Against the nose's descent depth like the thesis,
+    or against time when one of its runs hangs up (a hang-up against depth is a vertical line).
+    """
     import matplotlib.pyplot as plt
     for fig_no, title in FIGURES.items():
         members = [r for r in runs if fig_no in r.figures]
         if not members:
             continue
+        planned = [r for r in (study_runs or runs) if fig_no in r.figures]
+        hung = [r.label for r in members if _hangs_up(results[r.name]["summary"])]
+        x_key, x_label = ("t", "time (s)") if hung else ("descent_ft", "descent depth of the nose (ft)")
         fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
         for r in members:
             c = results[r.name]["curves"]
             colour = "tab:green" if (fig_no == "20" and r.section == "blue") else None
-            ax1.plot(c["descent_ft"], c["tension_lbf"], lw=0.9, label=r.label, color=colour)
-            ax2.plot(c["descent_ft"], c["speed_in_s"], lw=0.8, color=colour)
+            ax1.plot(c[x_key], c["tension_lbf"], lw=0.9, label=r.label, color=colour)
+            ax2.plot(c[x_key], c["speed_in_s"], lw=0.8, color=colour)      # colours as in the legend above
         ax1.set_ylabel("cable-head tension (lbf)")
-        ax1.set_title(f"Fig. {fig_no}: {title}" + (" [quick]" if quick else ""))
+        heading = f"Fig. {fig_no}: {title}"
+        if len(members) < len(planned):
+            heading += f"\n[{'quick: ' if quick else ''}{len(members)} of its {len(planned)} runs drawn]"
+        elif quick:
+            heading += " [quick]"
+        if hung:
+            heading += f"\nagainst time: {', '.join(hung)} hangs up"
+        ax1.set_title(heading, fontsize=10)
         ax1.legend(fontsize=8)
         ax1.grid(alpha=0.3)
-        ax2.axhline(units.m_to_in(units.ft_to_m(8000.0) / 3600.0), color="gray", ls="--", lw=0.8)
+        ax2.axhline(units.m_to_in(units.ft_to_m(8000.0) / 3600.0), color="gray", ls="--", lw=0.8,
+                    label="cable drive speed (8,000 ft/h)")
         ax2.set_ylabel("string speed (in/s)")
-        ax2.set_xlabel("descent depth of the nose (ft)")
+        ax2.set_xlabel(x_label)
         ax2.grid(alpha=0.3)
+        ax2.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
         fig.savefig(out / f"fig{fig_no}.png", dpi=110)
         plt.close(fig)
@@ -483,6 +503,8 @@ def main(argv=None) -> int:
                         help="compatibility: the cable is the thesis's linear spring, which also pushes when the "
                              "string hangs up (default: a cable that goes slack)")
     args = parser.parse_args(argv)
+    import matplotlib
+    matplotlib.use("Agg")                 # a CLI writes files: no display needed
     if args.jobs < 1:
         raise CliError(f"--jobs {args.jobs}: must be >= 1")
     if args.seeds < 1:

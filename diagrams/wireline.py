@@ -4,7 +4,7 @@
 
     scenario = load_scenario("thesis_wireline.toml", overrides={"centralizer": {"standoff_in": 0.75}})
     result = run_wireline(scenario)            # WirelineResult
-    result.write(out_dir)                      # tension.csv (t, depth_ft, tension_lbf, speed_in_s) + PNG
+    result.write(out_dir)                      # tension.csv (t_s, depth_ft, tension_lbf, speed_in_s) + PNG
     result.depth_reached_ft, result.mean_tension_lbf, result.stuck_seconds
 
 The diagram is three systems: the tool string (state, stick-slip modes),
@@ -616,32 +616,64 @@ class WirelineResult:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("w", newline="") as handle:
             writer = csv.writer(handle)
-            writer.writerow(["t", "depth_ft", "tension_lbf", "speed_in_s"])
+            writer.writerow(["t_s", "depth_ft", "tension_lbf", "speed_in_s"])
             for row in zip(self.t, self.descent_ft, self.tension_lbf, self.speed_in_s):
                 writer.writerow([f"{v:.6g}" for v in row])
         return path
 
-    def plot(self, path=None, title: str | None = None):
-        """Cable-head tension (black) with the nose impact force (blue, thesis Fig. 6) and string speed
-        vs descent depth (the thesis's plots)."""
+    # a run whose string is stuck longer than this fraction of it "hangs up": against depth its tension
+    # would be a vertical line, so the plots draw it against time
+    HANG_UP_FRACTION = 0.1
+
+    @property
+    def hangs_up(self) -> bool:
+        """True if the string spends more than ``HANG_UP_FRACTION`` of the run stuck."""
+        duration = float(self.t[-1] - self.t[0]) if self.t.size > 1 else 0.0
+        return duration > 0 and self.stuck_seconds > self.HANG_UP_FRACTION * duration
+
+    def plot(self, path=None, title: str | None = None, against: str = "auto"):
+        """Cable-head tension (black) with the nose contact force (blue, thesis Fig. 6) and string speed.
+
+        ``against="depth"``: vs the nose's descent depth (the thesis's plots); ``"time"``: vs time, with
+        the stuck intervals shaded and the descent depth in a third panel; ``"auto"`` (default) takes time
+        when the run hangs up (:attr:`hangs_up`) and depth otherwise. Returns the Figure (closed once
+        written if ``path`` is given).
+        """
         import matplotlib.pyplot as plt
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-        ax1.plot(self.descent_ft, self.tension_lbf, color="black", lw=0.8, label="cable-head tension")
+        check_choice("against", against, ("auto", "depth", "time"))
+        by_time = against == "time" or (against == "auto" and self.hangs_up)
+        if by_time:
+            fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+            x, xlabel = self.t, "time (s)"
+        else:
+            fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+            x, xlabel = self.descent_ft, "descent depth of the nose (ft)"
+        ax1.plot(x, self.tension_lbf, color="black", lw=0.8, label="cable-head tension")
         if self.normal_force is not None:
             nose = self.contact_labels.index("nose")
-            ax1.plot(self.descent_ft, units.n_to_lbf(self.normal_force[:, nose]), color="tab:blue", lw=0.6,
+            ax1.plot(x, units.n_to_lbf(self.normal_force[:, nose]), color="tab:blue", lw=0.6,
                      label="nose contact force")
-            ax1.legend(loc="upper right", fontsize=8)
         ax1.set_ylabel("force (lbf)")
-        ax1.grid(alpha=0.3)
-        ax2.plot(self.descent_ft, self.speed_in_s, color="tab:blue", lw=0.8)
+        ax2.plot(x, self.speed_in_s, color="tab:blue", lw=0.8, label="string speed")
         ax2.axhline(units.m_to_in(self.scenario.cable.drive_speed), color="gray", ls="--", lw=0.8,
-                    label="drive speed")
+                    label="cable drive speed")
         ax2.set_ylabel("string speed (in/s)")
-        ax2.set_xlabel("descent depth of the nose (ft)")
-        ax2.grid(alpha=0.3)
-        ax2.legend(loc="lower right")
-        ax1.set_title(title or self.scenario.name)
+        axes = (ax1, ax2)
+        if by_time:
+            ax3.plot(x, self.descent_ft, color="black", lw=0.8, label="nose descent depth")
+            ax3.set_ylabel("descent depth (ft)")
+            axes = (ax1, ax2, ax3)
+            for k, (a, b) in enumerate(self.stuck_intervals()):
+                for ax in axes:
+                    ax.axvspan(a, b, color="tab:red", alpha=0.15, lw=0,
+                               label="string stuck" if (k == 0 and ax is ax1) else None)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+            ax.legend(loc="upper right", fontsize=8)
+        axes[-1].set_xlabel(xlabel)
+        ax1.set_title((title or self.scenario.name)
+                      + (f" (stuck {self.stuck_seconds:.1f} of {self.t[-1] - self.t[0]:.1f} s: against time)"
+                         if by_time else ""))
         fig.tight_layout()
         if path is not None:
             fig.savefig(path, dpi=110)

@@ -86,3 +86,28 @@ def test_cli_draws_figs_11_to_15(tmp_path, capsys):
     assert [n[:5] for n in names] == ["fig11", "fig12", "fig13", "fig14", "fig15"]
     assert "1.0603 L_C DP" in capsys.readouterr().out
     assert ds.run(ds.main, ["--out", str(tmp_path), "--cake-mm", "-1"]) == 2
+
+
+def test_cli_writes_each_figure_s_data_beside_it(tmp_path, capsys):
+    import csv
+    assert ds.main(["--out", str(tmp_path)]) == 0
+    for png in tmp_path.glob("fig*.png"):
+        assert png.with_suffix(".csv").exists(), png.name
+
+    def rows(name):
+        with (tmp_path / name).open() as handle:
+            return list(csv.DictReader(handle))
+    # Fig. 11's grid is eq. 10 itself: F_S = 1.06 L_C[in] DP[psi] lbf (mu 0.4, a quarter of 3-3/8 in embedded)
+    grid = rows("fig11_sticking_uncoated.csv")
+    coefficient = ds.bare_tool_coefficient(0.4) / units.IN
+    for row in grid[::997]:
+        expected = coefficient * 12 * float(row["contact_length_ft"]) * float(row["differential_pressure_psi"])
+        assert float(row["sticking_force_lbf"]) == pytest.approx(expected, rel=1e-12, abs=1e-9)
+    # Fig. 14: n centralizers in the cake hold n times one (the areas add), at every pressure
+    chart = rows("fig14_sticking_steel_centralizer.csv")
+    for row in chart:
+        for profile in ("fluted", "elliptical"):
+            one = float(row[f"{profile}_1_in_contact_lbf"])
+            assert float(row[f"{profile}_9_in_contact_lbf"]) == pytest.approx(9 * one, rel=1e-12, abs=1e-12)
+    without_unit = [name for name in chart[0] if not name.endswith(("_lbf", "_psi"))]
+    assert not without_unit

@@ -19,7 +19,9 @@ def test_single_run_writes_timeseries_events_summary_and_nine_panels(tmp_path):
     with open(tmp_path / "timeseries.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert tuple(rows[0]) == TIMESERIES_COLUMNS
-    assert float(rows[-1]["t"]) == pytest.approx(1.0)
+    assert float(rows[-1]["t_s"]) == pytest.approx(1.0)
+    # every column but the mode label carries its unit (issue 16): the same names the Results tables use
+    assert all(name == "mode" or name.rsplit("_", 1)[-1] in ("s", "m", "rad", "N", "W") for name in rows[0])
     events = list(csv.DictReader(open(tmp_path / "events.csv")))
     assert events[0]["from_mode"] == "free" and events[0]["contact"] == "stator"
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -40,7 +40,7 @@ def test_study_writes_the_files_the_issue_names(quick_study):
     assert {r[0] for r in rows[1:]} == set(ORDERING_RUNS)
     for name in ORDERING_RUNS:
         header = (out / name / "tension.csv").read_text().splitlines()[0]
-        assert header == "t,depth_ft,tension_lbf,speed_in_s"
+        assert header == "t_s,depth_ft,tension_lbf,speed_in_s"
         assert (out / name / "tension.png").stat().st_size > 0
     for figure in ("fig9.png", "fig17.png", "fig20.png", "fig22.png", "fig27.png"):
         assert (out / figure).stat().st_size > 0
