@@ -787,17 +787,25 @@ def _to_meshcat(p):
 
 
 def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_path=None, angles: int = 24,
-            hole_step: float = units.in_to_m(3.0)):
+            hole_step: float = units.in_to_m(3.0), view_ft: float = 30.0):
     """Animate a run in Meshcat: the hole wall (translucent), the string, centralizers and nose.
 
     Returns the Meshcat instance (a new local server if none is given; Drake
     serves its page offline). ``html_path`` also writes a standalone HTML file
     of the recording (``Meshcat.StaticHtml``).
+
+    The view follows the nose: the scene moves so that the point a quarter of
+    ``view_ft`` above the nose stays at the origin, and the camera looks at it
+    from the side of the hole (square to the hole axis, from slightly above),
+    ``view_ft`` of hole across the window. A whole string framed at once would be a thin line (130 ft of
+    string in an 8.5 in hole); the viewer can still orbit and zoom out. The
+    grid and axes are hidden: they sit at the origin, inside the hole.
     """
     from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
 
     check_positive("fps", fps, "1/s")
+    check_positive("view_ft", view_ft, "ft")
     if meshcat is None:
         meshcat = Meshcat()
     scenario = result.scenario
@@ -851,11 +859,26 @@ def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_pat
         f = (x - string.node_x[s]) / string.segment_length[s]
         return nodes[s] + f * (nodes[s + 1] - nodes[s]), nodes[s], nodes[s + 1]
 
-    meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
-    times = np.arange(result.t[0], result.t[-1], 1.0 / fps)
-    samples = np.searchsorted(result.t, times).clip(0, result.t.size - 1)
-    for t, k in zip(times, samples):
+    # the camera: square to the hole axis at the nose's start, from 20 deg above the horizontal side
+    # view, far enough for view_ft of hole across a 75 deg (vertical) field of view at a 16:9 window
+    start_nodes = frame(0)
+    axis = start_nodes[-1] - start_nodes[-2]
+    axis /= np.linalg.norm(axis)
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    half_width = 0.5 * units.ft_to_m(view_ft)
+    distance = half_width / (math.tan(math.radians(37.5)) * 16.0 / 9.0)
+    look = math.radians(20.0)
+    lead = 0.5 * half_width * axis            # the view centre, up the string from the nose
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetCameraPose(distance * (math.cos(look) * side + math.sin(look) * np.array([0.0, 0.0, 1.0])),
+                          np.zeros(3))
+
+    def draw(k, t):
+        """The string at sample k; ``t`` None: now (what the page shows before it plays), else recorded."""
         nodes = frame(k)
+        meshcat.SetTransform("/wireline", RigidTransform(-(nodes[-1] - lead)), time_in_recording=t)   # follow the nose
         for s in range(string.n_nodes - 1):
             place(f"/wireline/string/segment{s}", nodes[s], nodes[s + 1], t)
         for m, x in enumerate(offsets):
@@ -863,6 +886,13 @@ def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_pat
             place(f"/wireline/string/centralizer{m}", point - 0.5 * (b - a) / np.linalg.norm(b - a) * 1e-3,
                   point + 0.5 * (b - a) / np.linalg.norm(b - a) * 1e-3, t)
         meshcat.SetTransform("/wireline/string/nose", RigidTransform(nodes[-1]), time_in_recording=t)
+
+    draw(0, None)
+    meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
+    times = np.arange(result.t[0], result.t[-1], 1.0 / fps)
+    samples = np.searchsorted(result.t, times).clip(0, result.t.size - 1)
+    for t, k in zip(times, samples):
+        draw(k, t)
     meshcat.StopRecording()
     meshcat.PublishRecording()
     if html_path is not None:

@@ -44,27 +44,47 @@ def _images(cell) -> int:
                if o.get("output_type") in ("display_data", "execute_result"))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_and_shows_every_figure(path, tmp_path, monkeypatch):
-    monkeypatch.setenv("DOWNHOLE_QUICK", "1")
-    monkeypatch.setenv("MPLBACKEND", INLINE)        # what a Jupyter kernel uses; conftest set Agg for pytest
-    monkeypatch.setenv("DOWNHOLE_OUT", str(tmp_path))
-    notebook = nbformat.read(path, as_version=4)
+def _run_counting_figures(notebook, folder: Path):
+    """Execute ``notebook`` on the inline backend; returns (backend at the end, [(cell, figures drawn)])."""
     code = [cell for cell in notebook.cells if cell.cell_type == "code"]
     notebook.cells = ([nbformat.v4.new_code_cell(COUNT_FIGURES)] + notebook.cells
                       + [nbformat.v4.new_code_cell(REPORT)])
-    client = NotebookClient(notebook, timeout=900, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}})
+    client = NotebookClient(notebook, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(folder)}})
     client.execute()
     errors = [o for cell in notebook.cells if cell.cell_type == "code"
               for o in cell.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
     assert "matplotlib_inline" in _text(notebook.cells[0])
     report = json.loads(_text(notebook.cells[-1]).strip().splitlines()[-1])
-    assert "matplotlib_inline" in report["backend"], "a cell switched the backend: later figures are not shown"
     assert len(report["figures"]) == len(code)
-    hidden = [(k, cell.source.splitlines()[0]) for k, (cell, drawn) in enumerate(zip(code, report["figures"]))
-              if drawn and not _images(cell)]
+    return report["backend"], list(zip(code, report["figures"]))
+
+
+def _hidden(cells):
+    return [(k, cell.source.splitlines()[0]) for k, (cell, drawn) in enumerate(cells) if drawn and not _images(cell)]
+
+
+def test_the_check_sees_a_figure_hidden_by_a_backend_switch(tmp_path, monkeypatch):
+    # the failure of issue 16: a library call switches to Agg, and the figures after it never show
+    monkeypatch.setenv("MPLBACKEND", INLINE)
+    notebook = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_code_cell("import matplotlib.pyplot as plt\nplt.plot([0, 1])"),
+        nbformat.v4.new_code_cell("import matplotlib\nmatplotlib.use('Agg')\nplt.plot([1, 0])"),
+    ])
+    backend, cells = _run_counting_figures(notebook, tmp_path)
+    assert [drawn for _, drawn in cells] == [1, 1]
+    assert _hidden(cells) == [(1, "import matplotlib")]
+    assert "matplotlib_inline" not in backend
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_runs_and_shows_every_figure(path, tmp_path, monkeypatch):
+    monkeypatch.setenv("DOWNHOLE_QUICK", "1")
+    monkeypatch.setenv("MPLBACKEND", INLINE)        # what a Jupyter kernel uses; conftest set Agg for pytest
+    monkeypatch.setenv("DOWNHOLE_OUT", str(tmp_path))
+    backend, cells = _run_counting_figures(nbformat.read(path, as_version=4), path.parent)
+    assert "matplotlib_inline" in backend, "a cell switched the backend: later figures are not shown"
+    hidden = _hidden(cells)
     assert not hidden, f"cells that draw a figure but show none: {hidden}"
-    assert sum(report["figures"]) > 0
+    assert sum(drawn for _, drawn in cells) > 0
