@@ -2,6 +2,8 @@
 #   make demo   Campbell diagram of the built-in thesis BHA -> out/campbell
 #   make test   the whole test suite (notebooks included)
 #   make bench  benchmarks -> bench/results.json
+#   make docs   API reference from the docstrings + figure gallery -> docs/_build/html (Sphinx, offline)
+#   make gallery  re-run the CLIs that draw docs/gallery/*.png (slow; commit the PNGs)
 
 SHELL := /bin/bash
 VENV  := .venv
@@ -14,7 +16,7 @@ PYTHON312 ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12*/bin/python
 	/root/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do \
 	if $$p -c 'import sys; sys.exit(sys.version_info[:2] != (3, 12))' >/dev/null 2>&1; then echo $$p; break; fi; done)
 
-.PHONY: demo test bench venv clean
+.PHONY: demo test bench docs gallery venv clean
 
 venv: $(VENV)/.installed
 
@@ -34,5 +36,16 @@ test: $(VENV)/.installed
 bench: $(VENV)/.installed
 	MPLBACKEND=Agg $(PY) bench/run.py --out bench/results.json
 
+$(VENV)/.docs-installed: $(VENV)/.installed pyproject.toml
+	$(PY) -m pip install --quiet -e '.[docs]'
+	@touch $@
+
+docs: $(VENV)/.docs-installed
+	MPLBACKEND=Agg $(PY) -m sphinx -q -b html docs docs/_build/html
+	@echo "open docs/_build/html/index.html"
+
+gallery: $(VENV)/.installed
+	MPLBACKEND=Agg $(PY) docs/make_gallery.py
+
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache docs/_build docs/generated docs/api.rst

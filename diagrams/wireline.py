@@ -669,7 +669,7 @@ class WirelineResult:
                                label="string stuck" if (k == 0 and ax is ax1) else None)
         for ax in axes:
             ax.grid(alpha=0.3)
-            ax.legend(loc="upper right", fontsize=8)
+            ax.legend(loc="best", fontsize=8)
         axes[-1].set_xlabel(xlabel)
         ax1.set_title((title or self.scenario.name)
                       + (f" (stuck {self.stuck_seconds:.1f} of {self.t[-1] - self.t[0]:.1f} s: against time)"
