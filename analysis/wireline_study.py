@@ -2,7 +2,7 @@
 
 ::
 
-    python analysis/wireline_study.py --quick --out out/wireline      # under 2 minutes
+    python analysis/wireline_study.py --quick --out out/wireline      # a preview: see README "Run times"
     python analysis/wireline_study.py --out out/wireline              # the full matrix (145 s runs)
     python analysis/wireline_study.py --only bare_steel,bare_coated --out out/fig9
 
@@ -493,7 +493,7 @@ def main(argv=None) -> int:
     parser = ArgumentParser(description="Thesis Part One wireline conveyance studies.")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--quick", action="store_true", help=f"runs marked quick, {QUICK_T_FINAL:g} s each "
-                        f"(under 2 minutes)")
+                        f"(a preview, not converged numbers)")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
     parser.add_argument("--only", default="", help="comma-separated run names")
     parser.add_argument("--no-table1", action="store_true", help="skip the Table 1 condition runs")

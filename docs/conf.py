@@ -20,7 +20,7 @@ DOCS = Path(__file__).resolve().parent
 project = "downhole-dynamics"
 author = "downhole-dynamics contributors"
 copyright = "downhole-dynamics contributors, BSD-3-Clause"
-extensions = ["sphinx.ext.autodoc", "sphinx.ext.autosummary", "sphinx.ext.napoleon", "sphinx.ext.mathjax"]
+extensions = ["sphinx.ext.autodoc", "sphinx.ext.autosummary", "sphinx.ext.napoleon"]
 autosummary_generate = True
 autosummary_imported_members = False
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": True}
@@ -32,7 +32,6 @@ exclude_patterns = ["_build"]
 html_theme = "alabaster"
 html_static_path: list[str] = []
 html_title = "downhole-dynamics"
-# MathJax is loaded by the reader's browser; the docstrings keep their formulas readable as text too
 suppress_warnings = ["autosummary.import_cycle"]
 
 
