@@ -97,7 +97,7 @@ def test_run_plots(tmp_path):
     result.plot_snapshot(0.2, tmp_path / "snapshot.png")
     assert files["png"].stat().st_size > 0 and (tmp_path / "snapshot.png").stat().st_size > 0
     rows = files["csv"].read_text().splitlines()
-    assert rows[0] == "t,depth_ft,tension_lbf,speed_in_s" and len(rows) == result.t.size + 1
+    assert rows[0] == "t_s,depth_ft,tension_lbf,speed_in_s" and len(rows) == result.t.size + 1
 
 
 def test_soft_cable_claim_is_checked_on_all_four_teflon_designs():
