@@ -30,6 +30,7 @@ napoleon_numpy_docstring = True
 napoleon_google_docstring = False
 exclude_patterns = ["_build"]
 html_theme = "alabaster"
+highlight_language = "none"      # docstring blocks are port tables and formulas, not Python
 html_static_path: list[str] = []
 html_title = "downhole-dynamics"
 suppress_warnings = ["autosummary.import_cycle"]
