@@ -39,9 +39,9 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 import numpy as np
 
-from analysis import whirl
-from analysis._cli import ArgumentParser, CliError, parse_range, run
-from diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_range, run
+from downhole_dynamics.diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
                                    run_rotor_stator)
 from downhole_dynamics.validation import check_positive
 

@@ -32,10 +32,10 @@ if __package__ in (None, ""):        # run as a script: make the package importa
 
 import numpy as np
 
-from analysis._cli import ArgumentParser, CliError, parse_range, run
-from analysis.drilling_metrics import drilling_metrics
-from diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, simulate_axial_torsional
-from diagrams.simulate import SimulationError
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_range, run
+from downhole_dynamics.analysis.drilling_metrics import drilling_metrics
+from downhole_dynamics.diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, simulate_axial_torsional
+from downhole_dynamics.diagrams.simulate import SimulationError
 
 __all__ = ["map_cell", "stick_slip_map", "plot_map", "write_csv", "COLUMNS", "main"]
 
@@ -73,7 +73,7 @@ def stick_slip_map(bit: str, rpms, wobs, t_final: float, *, transient: float = 0
     # spawn, not fork: pydrake runs threads, and forking a threaded process can deadlock
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers,
                                                   mp_context=multiprocessing.get_context("spawn"))
-    from analysis.stick_slip_map import map_cell as cell   # importable by name in the workers
+    from downhole_dynamics.analysis.stick_slip_map import map_cell as cell   # importable by name in the workers
     try:
         futures = [pool.submit(cell, bit, rpm, wob, t_final, transient, scenario_path, study)
                    for rpm, wob in cells]

@@ -47,7 +47,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, run as run_cli
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, run as run_cli
 from downhole_dynamics import units
 
 __all__ = ["StudyRun", "load_study", "run_cell", "run_study", "orderings", "recommend", "main",
@@ -110,15 +110,15 @@ def load_study(path: Path = STUDY_FILE) -> dict:
 
 
 def _merge(a: dict, b: dict) -> dict:
-    from diagrams.wireline import merge_overrides
+    from downhole_dynamics.diagrams.wireline import merge_overrides
     return merge_overrides(a, b)
 
 
 def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final: float | None,
              start_nose_ft: float | None, label: str = "") -> dict:
     """One simulation in a worker process: writes its CSV and PNG, returns the summary and the curves."""
-    from diagrams.simulate import SimulationError
-    from diagrams.wireline import load_scenario, run_wireline
+    from downhole_dynamics.diagrams.simulate import SimulationError
+    from downhole_dynamics.diagrams.wireline import load_scenario, run_wireline
 
     run_overrides = dict(overrides)
     run_table = dict(run_overrides.get("run", {}))
@@ -135,7 +135,7 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
         result = run_wireline(scenario, progress=False)
     except SimulationError as error:       # keep what was simulated and say why it stopped
         message = str(error)
-        from diagrams.wireline import build_wireline, simulate_handles
+        from downhole_dynamics.diagrams.wireline import build_wireline, simulate_handles
         result = simulate_handles(build_wireline(scenario), progress=False, raise_on_failure=False)
     wall = time.perf_counter() - started
     if out_dir is not None:
@@ -358,7 +358,7 @@ FIGURES = {
 
 def _hangs_up(summary: dict) -> bool:
     """The string stuck for more than WirelineResult.HANG_UP_FRACTION of its run (a hang-up, not stick-slip)."""
-    from diagrams.wireline import WirelineResult
+    from downhole_dynamics.diagrams.wireline import WirelineResult
     return summary["sim_s"] > 0 and summary["stuck_seconds"] > WirelineResult.HANG_UP_FRACTION * summary["sim_s"]
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from analysis import differential_sticking as ds
+from downhole_dynamics.analysis import differential_sticking as ds
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wireline import Centralizer, body_profile

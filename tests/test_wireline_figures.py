@@ -12,10 +12,10 @@ import types
 import numpy as np
 import pytest
 
-from diagrams.simulate import ModeEvent
-from diagrams.wireline import WirelineResult
+from downhole_dynamics.diagrams.simulate import ModeEvent
+from downhole_dynamics.diagrams.wireline import WirelineResult
 from downhole_dynamics import units
-from systems.wireline_tool_string import SLIDING_DOWN
+from downhole_dynamics.systems.wireline_tool_string import SLIDING_DOWN
 
 DRIVE = units.ft_to_m(8000.0) / 3600.0       # m/s, the thesis's 8,000 ft/h
 

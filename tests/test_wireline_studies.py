@@ -4,8 +4,8 @@ import csv
 
 import pytest
 
-from analysis import wireline_study as ws
-from diagrams.wireline import animate, load_scenario, run_wireline
+from downhole_dynamics.analysis import wireline_study as ws
+from downhole_dynamics.diagrams.wireline import animate, load_scenario, run_wireline
 
 ORDERING_RUNS = ["bare_steel", "bare_coated", "teflon_fluted_1.5_5k", "teflon_fluted_0.75_5k",
                  "steel_fluted_0.75_5k", "steel_fluted_1.5_5k", "coated_steel_0.75_5k"]
