@@ -4,7 +4,7 @@
 
     scenario = load_scenario("thesis_wireline.toml", overrides={"centralizer": {"standoff_in": 0.75}})
     result = run_wireline(scenario)            # WirelineResult
-    result.write(out_dir)                      # tension.csv (t, depth_ft, tension_lbf, speed_in_s) + PNG
+    result.write(out_dir)                      # tension.csv (t_s, depth_ft, tension_lbf, speed_in_s) + PNG
     result.depth_reached_ft, result.mean_tension_lbf, result.stuck_seconds
 
 The diagram is three systems: the tool string (state, stick-slip modes),
@@ -616,32 +616,64 @@ class WirelineResult:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("w", newline="") as handle:
             writer = csv.writer(handle)
-            writer.writerow(["t", "depth_ft", "tension_lbf", "speed_in_s"])
+            writer.writerow(["t_s", "depth_ft", "tension_lbf", "speed_in_s"])
             for row in zip(self.t, self.descent_ft, self.tension_lbf, self.speed_in_s):
                 writer.writerow([f"{v:.6g}" for v in row])
         return path
 
-    def plot(self, path=None, title: str | None = None):
-        """Cable-head tension (black) with the nose impact force (blue, thesis Fig. 6) and string speed
-        vs descent depth (the thesis's plots)."""
+    # a run whose string is stuck longer than this fraction of it "hangs up": against depth its tension
+    # would be a vertical line, so the plots draw it against time
+    HANG_UP_FRACTION = 0.1
+
+    @property
+    def hangs_up(self) -> bool:
+        """True if the string spends more than ``HANG_UP_FRACTION`` of the run stuck."""
+        duration = float(self.t[-1] - self.t[0]) if self.t.size > 1 else 0.0
+        return duration > 0 and self.stuck_seconds > self.HANG_UP_FRACTION * duration
+
+    def plot(self, path=None, title: str | None = None, against: str = "auto"):
+        """Cable-head tension (black) with the nose contact force (blue, thesis Fig. 6) and string speed.
+
+        ``against="depth"``: vs the nose's descent depth (the thesis's plots); ``"time"``: vs time, with
+        the stuck intervals shaded and the descent depth in a third panel; ``"auto"`` (default) takes time
+        when the run hangs up (:attr:`hangs_up`) and depth otherwise. Returns the Figure (closed once
+        written if ``path`` is given).
+        """
         import matplotlib.pyplot as plt
-        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-        ax1.plot(self.descent_ft, self.tension_lbf, color="black", lw=0.8, label="cable-head tension")
+        check_choice("against", against, ("auto", "depth", "time"))
+        by_time = against == "time" or (against == "auto" and self.hangs_up)
+        if by_time:
+            fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+            x, xlabel = self.t, "time (s)"
+        else:
+            fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+            x, xlabel = self.descent_ft, "descent depth of the nose (ft)"
+        ax1.plot(x, self.tension_lbf, color="black", lw=0.8, label="cable-head tension")
         if self.normal_force is not None:
             nose = self.contact_labels.index("nose")
-            ax1.plot(self.descent_ft, units.n_to_lbf(self.normal_force[:, nose]), color="tab:blue", lw=0.6,
+            ax1.plot(x, units.n_to_lbf(self.normal_force[:, nose]), color="tab:blue", lw=0.6,
                      label="nose contact force")
-            ax1.legend(loc="upper right", fontsize=8)
         ax1.set_ylabel("force (lbf)")
-        ax1.grid(alpha=0.3)
-        ax2.plot(self.descent_ft, self.speed_in_s, color="tab:blue", lw=0.8)
+        ax2.plot(x, self.speed_in_s, color="tab:blue", lw=0.8, label="string speed")
         ax2.axhline(units.m_to_in(self.scenario.cable.drive_speed), color="gray", ls="--", lw=0.8,
-                    label="drive speed")
+                    label="cable drive speed")
         ax2.set_ylabel("string speed (in/s)")
-        ax2.set_xlabel("descent depth of the nose (ft)")
-        ax2.grid(alpha=0.3)
-        ax2.legend(loc="lower right")
-        ax1.set_title(title or self.scenario.name)
+        axes = (ax1, ax2)
+        if by_time:
+            ax3.plot(x, self.descent_ft, color="black", lw=0.8, label="nose descent depth")
+            ax3.set_ylabel("descent depth (ft)")
+            axes = (ax1, ax2, ax3)
+            for k, (a, b) in enumerate(self.stuck_intervals()):
+                for ax in axes:
+                    ax.axvspan(a, b, color="tab:red", alpha=0.15, lw=0,
+                               label="string stuck" if (k == 0 and ax is ax1) else None)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+            ax.legend(loc="best", fontsize=8)
+        axes[-1].set_xlabel(xlabel)
+        ax1.set_title((title or self.scenario.name)
+                      + (f" (stuck {self.stuck_seconds:.1f} of {self.t[-1] - self.t[0]:.1f} s: against time)"
+                         if by_time else ""))
         fig.tight_layout()
         if path is not None:
             fig.savefig(path, dpi=110)
@@ -755,17 +787,25 @@ def _to_meshcat(p):
 
 
 def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_path=None, angles: int = 24,
-            hole_step: float = units.in_to_m(3.0)):
+            hole_step: float = units.in_to_m(3.0), view_ft: float = 30.0):
     """Animate a run in Meshcat: the hole wall (translucent), the string, centralizers and nose.
 
     Returns the Meshcat instance (a new local server if none is given; Drake
     serves its page offline). ``html_path`` also writes a standalone HTML file
     of the recording (``Meshcat.StaticHtml``).
+
+    The view follows the nose: the scene moves so that the point a quarter of
+    ``view_ft`` above the nose stays at the origin, and the camera looks at it
+    from the side of the hole (square to the hole axis, from slightly above),
+    ``view_ft`` of hole across the window. A whole string framed at once would be a thin line (130 ft of
+    string in an 8.5 in hole); the viewer can still orbit and zoom out. The
+    grid and axes are hidden: they sit at the origin, inside the hole.
     """
     from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
 
     check_positive("fps", fps, "1/s")
+    check_positive("view_ft", view_ft, "ft")
     if meshcat is None:
         meshcat = Meshcat()
     scenario = result.scenario
@@ -819,11 +859,26 @@ def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_pat
         f = (x - string.node_x[s]) / string.segment_length[s]
         return nodes[s] + f * (nodes[s + 1] - nodes[s]), nodes[s], nodes[s + 1]
 
-    meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
-    times = np.arange(result.t[0], result.t[-1], 1.0 / fps)
-    samples = np.searchsorted(result.t, times).clip(0, result.t.size - 1)
-    for t, k in zip(times, samples):
+    # the camera: square to the hole axis at the nose's start, from 20 deg above the horizontal side
+    # view, far enough for view_ft of hole across a 75 deg (vertical) field of view at a 16:9 window
+    start_nodes = frame(0)
+    axis = start_nodes[-1] - start_nodes[-2]
+    axis /= np.linalg.norm(axis)
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    half_width = 0.5 * units.ft_to_m(view_ft)
+    distance = half_width / (math.tan(math.radians(37.5)) * 16.0 / 9.0)
+    look = math.radians(20.0)
+    lead = 0.5 * half_width * axis            # the view centre, up the string from the nose
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetCameraPose(distance * (math.cos(look) * side + math.sin(look) * np.array([0.0, 0.0, 1.0])),
+                          np.zeros(3))
+
+    def draw(k, t):
+        """The string at sample k; ``t`` None: now (what the page shows before it plays), else recorded."""
         nodes = frame(k)
+        meshcat.SetTransform("/wireline", RigidTransform(-(nodes[-1] - lead)), time_in_recording=t)   # follow the nose
         for s in range(string.n_nodes - 1):
             place(f"/wireline/string/segment{s}", nodes[s], nodes[s + 1], t)
         for m, x in enumerate(offsets):
@@ -831,6 +886,13 @@ def animate(result: WirelineResult, meshcat=None, *, fps: float = 10.0, html_pat
             place(f"/wireline/string/centralizer{m}", point - 0.5 * (b - a) / np.linalg.norm(b - a) * 1e-3,
                   point + 0.5 * (b - a) / np.linalg.norm(b - a) * 1e-3, t)
         meshcat.SetTransform("/wireline/string/nose", RigidTransform(nodes[-1]), time_in_recording=t)
+
+    draw(0, None)
+    meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
+    times = np.arange(result.t[0], result.t[-1], 1.0 / fps)
+    samples = np.searchsorted(result.t, times).clip(0, result.t.size - 1)
+    for t, k in zip(times, samples):
+        draw(k, t)
     meshcat.StopRecording()
     meshcat.PublishRecording()
     if html_path is not None:
