@@ -30,9 +30,6 @@ COMMANDS = {
 def run_command(command: str, argv: Sequence[str] | None) -> int:
     from downhole_dynamics.analysis._cli import run
 
-    import matplotlib
-
-    matplotlib.use("Agg")  # a CLI draws to files (library code never switches the backend)
     module = importlib.import_module(f"downhole_dynamics.analysis.{COMMANDS[command][0]}")
     return run(module.main, argv)
 
