@@ -3,17 +3,30 @@
 from __future__ import annotations
 
 import argparse
+import shutil
+import signal
 import sys
+from pathlib import Path
 from typing import Callable, Sequence
 
 from downhole_dynamics.units import UnitError
 from downhole_dynamics.validation import ParameterError
 
-__all__ = ["ArgumentParser", "run", "parse_range", "parse_int_list", "CliError"]
+__all__ = ["ArgumentParser", "run", "parse_range", "parse_int_list", "CliError", "prepare_output_dir",
+           "add_output_arguments", "check_limit", "Interrupted"]
 
 
 class CliError(Exception):
     """A user error detected by a CLI itself (message printed as is)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a signal (SIGINT or SIGTERM); :func:`run` exits with 128 + the signal number."""
+
+    def __init__(self, signum: int = signal.SIGINT, message: str = "interrupted"):
+        super().__init__(message)
+        self.signum = int(signum)
+        self.message = message
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -50,6 +63,69 @@ def parse_int_list(text: str, name: str) -> list[int]:
     return values
 
 
+def check_limit(name: str, value: float, low: float, high: float, unit: str = "", why: str = "") -> float:
+    """A CLI number inside its plausible range ``(low, high]``: a one-line error naming both ends."""
+    import math
+    unit_text = f" {unit}" if unit else ""
+    if not (math.isfinite(value) and low < value <= high):
+        reason = f" ({why})" if why else ""
+        raise CliError(f"{name} {value:g}{unit_text}: valid range is ({low:g}, {high:g}]{unit_text}{reason}")
+    return value
+
+
+def add_output_arguments(parser: argparse.ArgumentParser, *, resume: bool = True) -> None:
+    """``--out DIR`` (required), ``--overwrite`` and, for sweeps, ``--resume``."""
+    parser.add_argument("--out", required=True, help="output folder (must be new or empty; see --overwrite)")
+    parser.add_argument("--overwrite", action="store_true", help="replace the contents of an existing --out folder")
+    if resume:
+        parser.add_argument("--resume", action="store_true",
+                            help="continue a sweep in --out: keep the finished cells, run the rest")
+
+
+def prepare_output_dir(text, *, resume: bool = False, overwrite: bool = False) -> Path:
+    """Check and create the output folder before any computation starts.
+
+    Refused with one line: an empty name, a path that is a file or lies below
+    a file, a folder we cannot write into, and an existing non-empty folder
+    unless ``resume`` (keep it) or ``overwrite`` (empty it first).
+    """
+    if text is None or not str(text).strip():
+        raise CliError("--out '': give an output folder")
+    if resume and overwrite:
+        raise CliError("--resume and --overwrite: give one (resume keeps the finished cells, overwrite deletes them)")
+    path = Path(text).expanduser()
+    if path.exists() and not path.is_dir():
+        raise CliError(f"--out {text}: is a file, not a folder")
+    for parent in path.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise CliError(f"--out {text}: {parent} is a file, not a folder")
+            break
+    if path.is_dir() and any(path.iterdir()):
+        if overwrite:
+            here = Path.cwd().resolve()
+            target = path.resolve()
+            if target == Path.home().resolve() or target == here or target in here.parents:
+                raise CliError(f"--out {text} --overwrite: refusing to empty the home or current folder "
+                               f"or one above it")
+            for child in target.iterdir():
+                if child.is_dir() and not child.is_symlink():
+                    shutil.rmtree(child)
+                else:
+                    child.unlink()
+        elif not resume:
+            raise CliError(f"--out {text}: folder exists and is not empty; --resume to continue it, "
+                           f"--overwrite to replace it")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write_test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as error:
+        raise CliError(f"--out {text}: cannot write there ({error.strerror or error})") from None
+    return path
+
+
 def run(main: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] | None = None) -> int:
     """Run ``main`` and turn user errors into one line on stderr with exit code 2."""
     try:
@@ -60,6 +136,9 @@ def run(main: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] 
             message = f"{error.filename}: {error.strerror}"
         print(f"error: {message}", file=sys.stderr)
         return 2
+    except Interrupted as stop:
+        print(stop.message, file=sys.stderr)
+        return 128 + stop.signum
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -19,16 +19,23 @@ Regime map (Figs. 42-43)::
 
     python analysis/rotor_stator.py --sweep --out out/rs_sweep
         [--mu-range 0:0.15:7] [--omega-range 12:16:5] [--t-final T]
+        [--workers N | --scheduler tcp://host:8786] [--resume | --overwrite]
 
-writes ``sweep.csv`` (one row per (mu, omega)) and ``sweep_regimes.png``,
-``fig42_friction.png`` (whirl-to-spin ratio vs mu), ``fig43_speed.png``
-(first rolling time vs omega). Ctrl-C stops a sweep and keeps the rows done.
+writes ``sweep.csv`` (one row per (mu, omega): regime, time fractions,
+first contact and rolling times in s, mean whirl speed in rad/s, ... and the
+runner's ``status``) and ``sweep_regimes.png``, ``fig42_friction.png``
+(whirl-to-spin ratio vs mu), ``fig43_speed.png`` (first rolling time vs
+omega). The cells run in parallel through the sweep runner
+(:mod:`analysis.sweep`); Ctrl-C or SIGTERM keep the finished cells (exit 130 /
+143) and ``--resume`` runs the rest.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -39,13 +46,15 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 import numpy as np
 
 from analysis import whirl
-from analysis._cli import ArgumentParser, CliError, parse_range, run
+from analysis._cli import (ArgumentParser, CliError, add_output_arguments, check_limit, parse_range,
+                           prepare_output_dir, run)
+from analysis.sweep import SweepResults, run_sweep
 from diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
                                    run_rotor_stator)
 from downhole_dynamics.validation import check_positive
 
-__all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "plot_sweep", "thesis_rolling_force",
-           "TIMESERIES_COLUMNS"]
+__all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "sweep_cell", "plot_sweep",
+           "RotorStatorSweep", "thesis_rolling_force", "TIMESERIES_COLUMNS", "SWEEP_COLUMNS"]
 
 TIMESERIES_COLUMNS = ("t", "x", "y", "r", "phi", "phi_dot", "whirl_speed", "v_rel", "normal_force",
                       "tangential_force", "rolling_force", "friction_power", "mode")
@@ -202,85 +211,103 @@ def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = 
     return paths
 
 
-SWEEP_COLUMNS = ("mu", "omega", "regime", "fraction_no_contact", "fraction_forward_sliding",
-                 "fraction_backward_sliding", "fraction_rolling", "first_contact_time", "first_rolling_time",
-                 "mean_whirl_last2", "whirl_to_spin_ratio_last2", "events", "derivative_evaluations",
-                 "wall_time_s", "status")
+SWEEP_COLUMNS = ("mu", "omega_rad_s", "regime", "fraction_no_contact", "fraction_forward_sliding",
+                 "fraction_backward_sliding", "fraction_rolling", "first_contact_time_s", "first_rolling_time_s",
+                 "mean_whirl_last2_rad_s", "whirl_to_spin_ratio_last2", "events", "derivative_evaluations",
+                 "wall_time_s", "run_status", "run_message", "status", "error")
+# Plausibility limits of the CLI (typos, not physics: the thesis runs 10 s at 12-16 rad/s)
+MAX_OMEGA_RAD_S = 1000.0     # ~9,500 rpm, above any drilling or test-rig rotor
+MAX_T_FINAL_S = 1e4          # s simulated per run
+MAX_ACCURACY = 1e-2          # integrator accuracy (m for positions): looser is meaningless at mm clearances
+
+
+def sweep_cell(cell: dict, *, base: RotorStatorScenario, accuracy: float = DEFAULT_ACCURACY) -> dict:
+    """One (mu, omega) cell of the regime map: the run's regime over its last 2 s and its statistics."""
+    scenario = base.with_changes(mu=cell["mu"], omega=cell["omega_rad_s"])
+    res = run_rotor_stator(scenario, accuracy=accuracy, log_period=2e-3, progress=False,
+                           raise_on_failure=False, log_energy=False)
+    if res.status == "interrupted":          # Ctrl-C inside the run: not a result
+        raise KeyboardInterrupt
+    summary = whirl.summarize(res, CONTACT)
+    last = summary["time_fraction_last"]
+    return {"regime": summary["regime"],
+            "fraction_no_contact": last["no_contact"],
+            "fraction_forward_sliding": last["forward_sliding"],
+            "fraction_backward_sliding": last["backward_sliding"],
+            "fraction_rolling": last["rolling"],
+            "first_contact_time_s": summary["first_contact_time_s"],
+            "first_rolling_time_s": summary["first_rolling_time_s"],
+            "mean_whirl_last2_rad_s": summary["mean_whirl_speed_last_rad_s"],
+            "whirl_to_spin_ratio_last2": summary["whirl_to_spin_ratio_last"],
+            "events": summary["events"], "derivative_evaluations": summary["derivative_evaluations"],
+            "wall_time_s": summary["wall_time_s"], "run_status": res.status, "run_message": res.message}
+
+
+class RotorStatorSweep(SweepResults):
+    """The regime map's rows (``sweep.csv``) and its three figures."""
+
+    def figures(self) -> dict:
+        return _sweep_figures(self.rows)
 
 
 def sweep(base: RotorStatorScenario, mus, omegas, *, accuracy: float = DEFAULT_ACCURACY,
-          progress: bool | None = None) -> list[dict]:
-    """Regime of every (mu, omega) pair; stops early (keeping the rows done) on Ctrl-C."""
-    from tqdm.auto import tqdm
-    rows = []
-    pairs = [(float(mu), float(omega)) for omega in omegas for mu in mus]
-    bar = tqdm(pairs, unit="run", disable=None if progress is None else not progress)
-    try:
-        for mu, omega in bar:
-            bar.set_postfix_str(f"mu={mu:g} omega={omega:g}")
-            scenario = base.with_changes(mu=mu, omega=omega)
-            res = run_rotor_stator(scenario, accuracy=accuracy, log_period=2e-3, progress=False,
-                                   raise_on_failure=False, log_energy=False)
-            if res.status == "interrupted":
-                raise KeyboardInterrupt
-            summary = whirl.summarize(res, CONTACT)
-            last = summary["time_fraction_last"]
-            rows.append({"mu": mu, "omega": omega, "regime": summary["regime"],
-                         "fraction_no_contact": last["no_contact"],
-                         "fraction_forward_sliding": last["forward_sliding"],
-                         "fraction_backward_sliding": last["backward_sliding"],
-                         "fraction_rolling": last["rolling"],
-                         "first_contact_time": summary["first_contact_time_s"],
-                         "first_rolling_time": summary["first_rolling_time_s"],
-                         "mean_whirl_last2": summary["mean_whirl_speed_last_rad_s"],
-                         "whirl_to_spin_ratio_last2": summary["whirl_to_spin_ratio_last"],
-                         "events": summary["events"], "derivative_evaluations": summary["derivative_evaluations"],
-                         "wall_time_s": summary["wall_time_s"], "status": res.status})
-    except KeyboardInterrupt:
-        print(f"interrupted: {len(rows)} of {len(pairs)} runs done", file=sys.stderr)
-    finally:
-        bar.close()
-    return rows
+          progress: bool | None = None, workers: int | None = 1, out_dir=None, resume: bool = False,
+          overwrite: bool = False, scheduler: str | None = None) -> RotorStatorSweep:
+    """Regime of every (mu, omega) pair through :func:`analysis.sweep.run_sweep` (rows: omega outer, mu inner).
+
+    Ctrl-C or SIGTERM return the cells finished so far (``status = "interrupted"``).
+    """
+    cells = [{"mu": float(mu), "omega_rad_s": float(omega)} for omega in omegas for mu in mus]
+    if not cells:
+        raise CliError("the sweep has no cells")
+    for cell in cells:                   # every cell validated here, before a worker starts
+        base.with_changes(mu=cell["mu"], omega=cell["omega_rad_s"])
+    workers = max(1, min(workers or os.cpu_count() or 1, len(cells)))
+    settings = {**_scenario_record(base), "accuracy": accuracy}
+    settings.pop("mu_kinetic"), settings.pop("mu_static"), settings.pop("omega_rad_s")
+    from analysis.rotor_stator import sweep_cell as cell_fn        # importable by name in the workers
+    return run_sweep(functools.partial(cell_fn, base=base, accuracy=accuracy), cells, out_dir, workers=workers,
+                     scheduler=scheduler, resume=resume, overwrite=overwrite, desc="rotor-stator sweep",
+                     settings=settings, table="sweep", progress=progress, results_type=RotorStatorSweep)
 
 
-def write_sweep(rows: list[dict], out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "sweep.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=SWEEP_COLUMNS)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if row[k] is None else row[k]) for k in SWEEP_COLUMNS})
+def plot_sweep(rows, out: Path) -> list[Path]:
+    """Write the regime map and the Fig. 42 / Fig. 43 style curves as PNG."""
+    import matplotlib.pyplot as plt
+    paths = []
+    for name, fig in _sweep_figures(rows).items():
+        paths.append(out / f"{name}.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
 
 
-def plot_sweep(rows: list[dict], out: Path) -> list[Path]:
-    """Regime map and the Fig. 42 / Fig. 43 style curves."""
-    import matplotlib
-    matplotlib.use("Agg")
+def _sweep_figures(rows) -> dict:
+    """Regime map and the Fig. 42 / Fig. 43 style curves (cells that are done)."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
+    rows = [r for r in rows if r.get("status", "done") == "done"]
     if not rows:
-        return []
+        return {}
     mus = sorted({r["mu"] for r in rows})
-    omegas = sorted({r["omega"] for r in rows})
-    paths = []
+    omegas = sorted({r["omega_rad_s"] for r in rows})
+    figures = {}
 
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     for row in rows:
-        ax.scatter(row["mu"], row["omega"], s=220, marker="s", color=REGIME_COLORS.get(row["regime"], "k"))
+        ax.scatter(row["mu"], row["omega_rad_s"], s=220, marker="s", color=REGIME_COLORS.get(row["regime"], "k"))
     present = [name for name in REGIME_COLORS if any(r["regime"] == name for r in rows)]
     ax.legend(handles=[Patch(color=REGIME_COLORS[n], label=n.replace("_", " ")) for n in present],
               loc="upper left", bbox_to_anchor=(1.01, 1), fontsize=8)
     ax.set(xlabel="friction coefficient mu (-)", ylabel="drive speed omega (rad/s)",
            title="regime over the last 2 s (Figs. 42-43)")
     ax.grid(True, lw=0.3)
-    paths.append(out / "sweep_regimes.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    figures["sweep_regimes"] = fig
 
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
     for omega in omegas:
-        sel = sorted((r for r in rows if r["omega"] == omega), key=lambda r: r["mu"])
+        sel = sorted((r for r in rows if r["omega_rad_s"] == omega), key=lambda r: r["mu"])
         ax.plot([r["mu"] for r in sel], [r["whirl_to_spin_ratio_last2"] for r in sel], "o-",
                 label=f"omega = {omega:g} rad/s")
     ax.axhline(1.0, color="grey", lw=0.8, ls=":")
@@ -288,31 +315,26 @@ def plot_sweep(rows: list[dict], out: Path) -> list[Path]:
            title="Fig. 42: effect of friction on whirl")
     ax.legend(fontsize=7)
     ax.grid(True, lw=0.3)
-    paths.append(out / "fig42_friction.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    figures["fig42_friction"] = fig
 
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
     for mu in mus:
-        sel = sorted((r for r in rows if r["mu"] == mu), key=lambda r: r["omega"])
-        times = [np.nan if r["first_rolling_time"] is None else r["first_rolling_time"] for r in sel]
+        sel = sorted((r for r in rows if r["mu"] == mu), key=lambda r: r["omega_rad_s"])
+        times = [np.nan if r["first_rolling_time_s"] is None else r["first_rolling_time_s"] for r in sel]
         if np.all(np.isnan(times)):
             continue
-        ax.plot([r["omega"] for r in sel], times, "o-", label=f"mu = {mu:g}")
+        ax.plot([r["omega_rad_s"] for r in sel], times, "o-", label=f"mu = {mu:g}")
     ax.set(xlabel="drive speed omega (rad/s)", ylabel="first rolling (backward whirl) time (s)",
            title="Fig. 43: effect of spin speed on backward whirl onset")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
     ax.grid(True, lw=0.3)
-    paths.append(out / "fig43_speed.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
+    figures["fig43_speed"] = fig
+    return figures
 
 
 def main(argv=None) -> int:
     parser = ArgumentParser(prog="rotor_stator.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--mu", type=float, help="kinetic (and, without --mu-static, static) friction coefficient")
     parser.add_argument("--mu-static", type=float, help="static friction coefficient (>= --mu)")
     parser.add_argument("--omega", type=float, help="drive speed (rad/s); the run starts spinning at it")
@@ -326,29 +348,46 @@ def main(argv=None) -> int:
     parser.add_argument("--sweep", action="store_true", help="map the regime over --mu-range x --omega-range")
     parser.add_argument("--mu-range", default="0:0.15:7", help="START:STOP:N for --sweep")
     parser.add_argument("--omega-range", default="12:16:5", help="START:STOP:N (rad/s) for --sweep")
+    parser.add_argument("--workers", type=int, default=None, help="--sweep: local processes (default: one per core)")
+    parser.add_argument("--scheduler", default=None, help="--sweep: run the cells on this Dask scheduler")
     parser.add_argument("--no-plots", action="store_true", help="write the data files only")
+    add_output_arguments(parser)
     args = parser.parse_args(argv)
 
-    check_positive("--accuracy", args.accuracy)
+    check_limit("--accuracy", args.accuracy, 0.0, MAX_ACCURACY)
     check_positive("--log-period", args.log_period, "s")
+    if args.t_final is not None:
+        check_limit("--t-final", args.t_final, 0.0, MAX_T_FINAL_S, "s")
+    if args.omega is not None:
+        check_limit("--omega", args.omega, 0.0, MAX_OMEGA_RAD_S, "rad/s")
+    if args.workers is not None and args.workers < 1:
+        raise CliError(f"--workers {args.workers}: must be >= 1")
+    if not args.sweep and (args.resume or args.workers is not None or args.scheduler is not None):
+        raise CliError("--resume, --workers and --scheduler apply to --sweep only")
+    if args.sweep:
+        mu_start, mu_stop, mu_count = parse_range(args.mu_range, "--mu-range")
+        omega_start, omega_stop, omega_count = parse_range(args.omega_range, "--omega-range")
+        if mu_start < 0 or omega_start <= 0:
+            raise CliError("--mu-range must be >= 0 and --omega-range > 0")
+        check_limit("--omega-range", omega_stop, 0.0, MAX_OMEGA_RAD_S, "rad/s")
+    elif args.mu is None and args.scenario is None:
+        raise CliError("give --mu (or a --scenario file), or --sweep")
     base = load_scenario(args.scenario)
     base = base.with_changes(mu=args.mu, mu_static=args.mu_static, omega=args.omega, friction_model=args.friction,
                              thesis_torque_sign=args.thesis_torque_sign, t_final=args.t_final)
-    out = Path(args.out)
+    out = prepare_output_dir(args.out, resume=args.resume, overwrite=args.overwrite)
     if args.sweep:
-        mus = np.linspace(*parse_range(args.mu_range, "--mu-range")[:2], parse_range(args.mu_range, "--mu-range")[2])
-        omega_start, omega_stop, omega_count = parse_range(args.omega_range, "--omega-range")
-        omegas = np.linspace(omega_start, omega_stop, omega_count)
-        if np.any(mus < 0) or np.any(omegas <= 0):
-            raise CliError("--mu-range must be >= 0 and --omega-range > 0")
-        rows = sweep(base, mus, omegas, accuracy=args.accuracy)
-        write_sweep(rows, out)
+        results = sweep(base, np.linspace(mu_start, mu_stop, mu_count),
+                        np.linspace(omega_start, omega_stop, omega_count), accuracy=args.accuracy,
+                        workers=args.workers, out_dir=out, resume=args.resume, scheduler=args.scheduler)
         if not args.no_plots:
-            plot_sweep(rows, out)
-        print(f"wrote {len(rows)} runs to {out / 'sweep.csv'}")
-        return 0 if len(rows) == mus.size * omegas.size else 130
-    if args.mu is None and args.scenario is None:
-        raise CliError("give --mu (or a --scenario file), or --sweep")
+            plot_sweep(results.rows, out)
+        for row in results.rows:
+            if row["status"] == "failed":
+                print(f"warning: mu = {row['mu']:g}, omega = {row['omega_rad_s']:g} rad/s failed: {row['error']}",
+                      file=sys.stderr)
+        print(f"wrote {out / 'sweep.csv'}: {results.message()}")
+        return results.exit_code
     start = time.perf_counter()
     res = run_case(base, accuracy=args.accuracy, log_period=args.log_period)
     summary = write_outputs(res, base, out, plots=not args.no_plots)
@@ -361,4 +400,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
+    import matplotlib
+    matplotlib.use("Agg")           # the CLI draws to files only
     sys.exit(run(main))

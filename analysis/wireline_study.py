@@ -21,8 +21,12 @@ writes, under ``--out``:
 * ``table1.csv`` / ``table1.md``: the recommended accessories per hole condition,
   from short runs of candidate configurations in each condition.
 
-Cells run in parallel on local processes (``--jobs``); progress shows with
-tqdm; Ctrl-C stops cleanly. ``--quick`` runs the runs marked quick over a
+Cells run through the sweep runner (:mod:`analysis.sweep`): local processes
+(``--jobs``) or a Dask cluster (``--scheduler``). Every finished run is
+written at once (its folder appears complete or not at all, and a line in
+``cells.jsonl``); Ctrl-C or SIGTERM stop every worker, keep the finished runs
+(exit 130 / 143) and ``--resume`` runs the rest; an existing non-empty
+``--out`` is refused unless ``--resume`` or ``--overwrite``. ``--quick`` runs the runs marked quick over a
 shorter window with the string in the rugose section, at a looser
 integrator accuracy, and Table 1 with shorter runs; it previews the files,
 not converged numbers. The orderings the thesis reports are checked in both
@@ -35,11 +39,11 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import os
+import shutil
 import sys
 import time
-import tomllib
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -47,10 +51,12 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, run as run_cli
+from analysis._cli import ArgumentParser, CliError, add_output_arguments, prepare_output_dir, run as run_cli
+from analysis.sweep import run_sweep
 from downhole_dynamics import units
+from downhole_dynamics.scenario import Table, read_toml
 
-__all__ = ["StudyRun", "load_study", "run_cell", "run_study", "orderings", "recommend", "main",
+__all__ = ["StudyRun", "load_study", "run_cell", "study_cell", "run_study", "orderings", "recommend", "main",
            "THESIS_NUMBERS"]
 
 STUDY_FILE = Path(__file__).resolve().parents[1] / "diagrams" / "scenarios" / "thesis_wireline_studies.toml"
@@ -96,16 +102,20 @@ def _cable_overrides(overrides: dict, elongation: float) -> dict:
 
 
 def load_study(path: Path = STUDY_FILE) -> dict:
-    with Path(path).open("rb") as handle:
-        table = tomllib.load(handle)
-    elongation = float(table.get("elongation_coefficient_mm_kN_km", 136.7))
-    runs = [StudyRun(r["name"], r["section"], tuple(r.get("figures", ())), r.get("label", r["name"]),
-                     _cable_overrides(r.get("overrides", {}), elongation), bool(r.get("quick", False)))
-            for r in table["run"]]
+    data = read_toml(path)
+    table = Table(data, Path(path).name)
+    elongation = table.number("elongation_coefficient_mm_kN_km", 136.7)
+    runs = []
+    for run in table.tables("run"):
+        name = run.string("name")
+        runs.append(StudyRun(name, run.string("section"), tuple(str(f) for f in run.raw("figures", ())),
+                             run.string("label", name),
+                             _cable_overrides(run.table("overrides", {}).data, elongation),
+                             run.boolean("quick", False)))
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise CliError(f"{path}: run names must be unique")
-    return {"base": table.get("base", "thesis_wireline"), "runs": runs, "table1": table.get("table1", {}),
+    return {"base": data.get("base", "thesis_wireline"), "runs": runs, "table1": data.get("table1", {}),
             "elongation": elongation}
 
 
@@ -116,9 +126,7 @@ def _merge(a: dict, b: dict) -> dict:
 
 def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final: float | None,
              start_nose_ft: float | None, label: str = "") -> dict:
-    """One simulation in a worker process: writes its CSV and PNG, returns the summary and the curves."""
-    import matplotlib
-    matplotlib.use("Agg")
+    """One simulation (in a worker process): writes its CSV and PNG, returns the summary and the curves."""
     from diagrams.simulate import SimulationError
     from diagrams.wireline import load_scenario, run_wireline
 
@@ -139,44 +147,94 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
         message = str(error)
         from diagrams.wireline import build_wireline, simulate_handles
         result = simulate_handles(build_wireline(scenario), progress=False, raise_on_failure=False)
+    if result.sim.status == "interrupted":  # Ctrl-C inside the run: a cut-short run is not a result
+        raise KeyboardInterrupt
     wall = time.perf_counter() - started
-    if out_dir is not None:
+    if out_dir is not None:                # the folder appears complete or not at all
         folder = Path(out_dir) / name
-        result.write_csv(folder / "tension.csv")
-        result.plot(folder / "tension.png", title=f"{name}: {label}")
+        partial = folder.with_name(folder.name + PARTIAL)
+        shutil.rmtree(partial, ignore_errors=True)
+        result.write_csv(partial / "tension.csv")
+        result.plot(partial / "tension.png", title=f"{name}: {label}")
+        shutil.rmtree(folder, ignore_errors=True)
+        partial.rename(folder)
     summary = {"run": name, **result.summary(), "wall_s": wall, "sim_s": float(result.t[-1]),
                "steps": int(result.sim.stats["steps"]), "message": message or result.sim.message}
-    every = max(1, result.t.size // 3000)
-    curves = {"t": result.t[::every], "descent_ft": result.descent_ft[::every],
-              "tension_lbf": result.tension_lbf[::every], "speed_in_s": result.speed_in_s[::every]}
-    return {"summary": summary, "curves": curves}
+    return {"summary": summary, "curves": _decimate(result.t, result.descent_ft, result.tension_lbf,
+                                                    result.speed_in_s)}
 
 
-def _execute(cells: list[tuple], jobs: int, desc: str) -> dict:
-    """Run ``cells`` ((key, args)) on ``jobs`` processes with a tqdm bar; Ctrl-C cancels the rest."""
-    from tqdm.auto import tqdm
-    results = {}
-    if jobs <= 1:
-        for key, args in tqdm(cells, desc=desc, disable=None):
-            results[key] = run_cell(*args)
-        return results
-    pool = ProcessPoolExecutor(max_workers=jobs)
-    try:
-        futures = {pool.submit(run_cell, *args): key for key, args in cells}
-        for future in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=None):
-            results[futures[future]] = future.result()
-    except BaseException:            # Ctrl-C or a failed cell: stop the others, then report
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in list(getattr(pool, "_processes", {}).values()):
-            process.terminate()
-        raise
-    pool.shutdown()
-    return results
+def _decimate(t, descent_ft, tension_lbf, speed_in_s) -> dict:
+    every = max(1, len(t) // 3000)
+    return {"t": t[::every], "descent_ft": descent_ft[::every], "tension_lbf": tension_lbf[::every],
+            "speed_in_s": speed_in_s[::every]}
+
+
+def _read_curves(folder: Path) -> dict:
+    """The figure curves of a finished run from its tension.csv."""
+    data = np.loadtxt(folder / "tension.csv", delimiter=",", skiprows=1, ndmin=2)
+    return _decimate(data[:, 0], data[:, 1], data[:, 2], data[:, 3])
+
+
+def _study_spec(study_file: str, thesis_spring: bool) -> dict:
+    study = load_study(Path(study_file))
+    if thesis_spring:
+        study["runs"] = [dataclasses.replace(r, overrides=_merge(r.overrides, {"cable": {"slack": False}}))
+                         for r in study["runs"]]
+        spec = dict(study["table1"])
+        spec["condition"] = [{**c, "overrides": _merge(c.get("overrides", {}), {"cable": {"slack": False}})}
+                             for c in spec["condition"]]
+        study["table1"] = spec
+    return study
+
+
+def study_cell(cell: dict, *, study_file: str, quick: bool, thesis_spring: bool, out: str) -> dict:
+    """One cell of the study in a worker: ``{"run": name, "seed": k}`` (the matrix; seed 1 is the
+    study's own hole) or ``{"condition": c, "candidate": d}`` (Table 1). Returns its summary row."""
+    study = _study_spec(study_file, thesis_spring)
+    start = QUICK_START_NOSE_FT if quick else None
+    if "condition" in cell:
+        spec = study["table1"]
+        cond = next(c for c in spec["condition"] if c["name"] == cell["condition"])
+        cand = next(c for c in spec["candidate"] if c["name"] == cell["candidate"])
+        t_final = QUICK_TABLE_T_FINAL if quick else float(spec.get("t_final_s", 60.0))
+        result = run_cell(study["base"], f"{cond['name']}__{cand['name']}",
+                          _merge(cond.get("overrides", {}), cand.get("overrides", {})), None, t_final,
+                          TABLE_START_NOSE_FT, "")
+    else:
+        r = next(r for r in study["runs"] if r.name == cell["run"])
+        seed = int(cell.get("seed", 1))
+        t_final = QUICK_T_FINAL if quick else None
+        if seed == 1:
+            result = run_cell(study["base"], r.name, r.overrides, out, t_final, start, r.label)
+        else:
+            result = run_cell(study["base"], f"{r.name}_seed{seed}", _merge(r.overrides, {"wellbore": {"seed": seed}}),
+                              str(Path(out) / "seeds"), t_final, start, f"{r.label}, hole seed {seed}")
+    summary = dict(result["summary"])
+    summary.pop("run")
+    return summary
+
+
+PARTIAL = ".partial"       # a run folder being written; renamed when complete
+
+
+def select_runs(study: dict, quick: bool, only: list[str] | None):
+    """The runs of the matrix: those marked quick (``quick``), or the named ones (``only``)."""
+    if only is not None:
+        if not only:
+            raise CliError("--only: give at least one run name")
+        unknown = sorted(set(only) - {r.name for r in study["runs"]})
+        if unknown:
+            raise CliError(f"--only: unknown run(s) {', '.join(unknown)}; known: "
+                           f"{', '.join(r.name for r in study['runs'])}")
+        return [r for r in study["runs"] if r.name in only]
+    return [r for r in study["runs"] if (r.quick or not quick)]
 
 
 def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | None = None,
               table1: bool = True, study_file: Path = STUDY_FILE, thesis_spring: bool = False,
-              seeds: int = 1) -> dict:
+              seeds: int = 1, *, resume: bool = False, overwrite: bool = False, scheduler: str | None = None,
+              progress: bool | None = None) -> dict:
     """Run the matrix. ``thesis_spring``: the cable is the thesis's linear spring, which also pushes
     (its simulator's spring element) instead of a cable that goes slack (the default).
 
@@ -185,32 +243,32 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     seeds) with the orderings checked on those means too: whether a string
     passes a marginal ledge or hangs on it is sensitive, so one hole decides
     little.
+
+    An interrupted study (Ctrl-C, SIGTERM) writes its files from the finished
+    runs only and returns ``status = "interrupted"`` with the exit code.
     """
-    study = load_study(study_file)
-    if thesis_spring:
-        study["runs"] = [dataclasses.replace(r, overrides=_merge(r.overrides, {"cable": {"slack": False}}))
-                         for r in study["runs"]]
-        spec = dict(study["table1"])
-        spec["condition"] = [{**c, "overrides": _merge(c.get("overrides", {}), {"cable": {"slack": False}})}
-                             for c in spec["condition"]]
-        study["table1"] = spec
-    runs = [r for r in study["runs"] if (r.quick or not quick)]
-    if only:
-        unknown = sorted(set(only) - {r.name for r in study["runs"]})
-        if unknown:
-            raise CliError(f"--only: unknown run(s) {', '.join(unknown)}; known: "
-                           f"{', '.join(r.name for r in study['runs'])}")
-        runs = [r for r in study["runs"] if r.name in only]
-    t_final = QUICK_T_FINAL if quick else None
-    start = QUICK_START_NOSE_FT if quick else None
-    out.mkdir(parents=True, exist_ok=True)
-    cells = [(r.name, (study["base"], r.name, r.overrides, str(out), t_final, start, r.label)) for r in runs]
-    for seed in range(2, seeds + 1):
-        cells += [((r.name, seed), (study["base"], f"{r.name}_seed{seed}",
-                                    _merge(r.overrides, {"wellbore": {"seed": seed}}), str(out / "seeds"),
-                                    t_final, start, f"{r.label}, hole seed {seed}")) for r in runs]
-    results = _execute(cells, jobs, "runs")
-    summaries = [results[r.name]["summary"] for r in runs]
+    study = _study_spec(str(study_file), thesis_spring)
+    runs = select_runs(study, quick, only)
+    out = prepare_output_dir(out, resume=resume, overwrite=overwrite)
+    settings = {"quick": bool(quick), "thesis_spring": bool(thesis_spring),
+                "study_file": str(Path(study_file).resolve())}
+    from analysis.wireline_study import study_cell as cell_fn       # importable by name in the workers
+    fn = functools.partial(cell_fn, study_file=str(study_file), quick=quick, thesis_spring=thesis_spring,
+                           out=str(out))
+    cells = [{"run": r.name, "seed": seed} for seed in range(1, seeds + 1) for r in runs]
+    sweep = run_sweep(fn, cells, out, workers=jobs, scheduler=scheduler, resume=resume, desc="runs",
+                      settings=settings, table="runs", progress=progress)
+    for partial in list(out.glob(f"*{PARTIAL}")) + list((out / "seeds").glob(f"*{PARTIAL}")):
+        shutil.rmtree(partial, ignore_errors=True)           # runs cut short by the interruption
+    results = {}
+    for row in sweep.done:
+        name, seed = row["run"], row["seed"]
+        summary = {"run": name if seed == 1 else f"{name}_seed{seed}",
+                   **{k: v for k, v in row.items() if k not in ("run", "seed", "status", "error")}}
+        folder = out / name if seed == 1 else out / "seeds" / f"{name}_seed{seed}"
+        results[name if seed == 1 else (name, seed)] = {"summary": summary, "curves": _read_curves(folder)}
+    done_runs = [r for r in runs if r.name in results]
+    summaries = [results[r.name]["summary"] for r in done_runs]
     with (out / "summary.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["run", *SUMMARY_METRICS])
@@ -219,9 +277,9 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     with (out / "runs.csv").open("w", newline="") as handle:          # timing and stop messages per run
         writer = csv.writer(handle)
         writer.writerow(["run", "section", "sim_s", "wall_s", "steps", "message"])
-        for r, s in zip(runs, summaries):
+        for r, s in zip(done_runs, summaries):
             writer.writerow([r.name, r.section, f"{s['sim_s']:.2f}", f"{s['wall_s']:.2f}", s["steps"], s["message"]])
-    _figures(out, runs, results, quick)
+    _figures(out, done_runs, results, quick)
     by_name = {s["run"]: s for s in summaries}
     checks = orderings(by_name)
     with (out / "orderings.csv").open("w", newline="") as handle:
@@ -230,10 +288,11 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
         for _, claim, holds, values in checks:
             writer.writerow([claim, holds, values])
     ensemble = None
-    if seeds > 1:
+    complete = [r for r in done_runs if all((r.name, k) in results for k in range(2, seeds + 1))]
+    if seeds > 1 and complete:
         metrics = tuple(SUMMARY_METRICS)
         ensemble = {}
-        for r in runs:
+        for r in complete:
             members = [results[r.name]["summary"]] + [results[(r.name, k)]["summary"] for k in range(2, seeds + 1)]
             ensemble[r.name] = {m: float(np.mean([x[m] for x in members])) for m in metrics}
         with (out / "ensemble.csv").open("w", newline="") as handle:
@@ -247,9 +306,11 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
             writer.writerow(["claim", "holds", "values", f"holds_mean_of_{seeds}_holes", "values_mean"])
             for key, claim, holds, values in checks:
                 writer.writerow([claim, holds, values, *ensemble_checks[key]])
-    table = None
-    if table1 and not only:
-        table = _table1(out, study, quick, jobs)
+    table, status, signum = None, sweep.status, sweep.signum
+    if table1 and not only and status == "completed":
+        table, table_sweep = _table1(out, study, quick, jobs, settings, fn, resume=resume, scheduler=scheduler,
+                                     progress=progress)
+        status, signum = table_sweep.status, table_sweep.signum
     flat = None
     reference = results.get("teflon_fluted_1.5_5k")
     if reference is not None and not quick:          # the first 10 ft, still in the flat gauge section
@@ -261,8 +322,10 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
         writer.writerow(["quantity", "thesis_lbf", "ours_lbf"])
         for quantity, thesis, ours in comparison:
             writer.writerow([quantity, f"{thesis:.0f}", "" if ours is None else f"{ours:.0f}"])
+    exit_code = {"completed": sweep.exit_code}.get(status, 128 + (signum or 2))
     return {"summaries": by_name, "orderings": checks, "table1": table, "results": results,
-            "comparison": comparison, "ensemble": ensemble}
+            "comparison": comparison, "ensemble": ensemble, "status": status, "exit_code": exit_code,
+            "sweep": sweep}
 
 
 # --------------------------------------------------------------------------------------
@@ -359,8 +422,6 @@ FIGURES = {
 
 
 def _figures(out: Path, runs, results, quick: bool):
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     for fig_no, title in FIGURES.items():
         members = [r for r in runs if fig_no in r.figures]
@@ -424,19 +485,18 @@ def recommend(scores: dict, candidates: list[dict], tolerance: float) -> dict:
     return candidates[-1]
 
 
-def _table1(out: Path, study: dict, quick: bool, jobs: int) -> list[dict]:
+def _table1(out: Path, study: dict, quick: bool, jobs: int, settings: dict, fn, *, resume: bool = False,
+            scheduler: str | None = None, progress: bool | None = None):
     spec = study["table1"]
     conditions, candidates = spec["condition"], spec["candidate"]
     tolerance = float(spec.get("tolerance", 0.05))
     t_final = QUICK_TABLE_T_FINAL if quick else float(spec.get("t_final_s", 60.0))
-    start = TABLE_START_NOSE_FT
-    cells = []
-    for cond in conditions:
-        for cand in candidates:
-            overrides = _merge(cond.get("overrides", {}), cand.get("overrides", {}))
-            cells.append(((cond["name"], cand["name"]),
-                          (study["base"], f"{cond['name']}__{cand['name']}", overrides, None, t_final, start, "")))
-    results = _execute(cells, jobs, "table 1")
+    cells = [{"condition": cond["name"], "candidate": cand["name"]} for cond in conditions for cand in candidates]
+    sweep = run_sweep(fn, cells, out / "table1_runs", workers=jobs, scheduler=scheduler, resume=resume,
+                      desc="table 1", settings=settings, table="table1_runs", progress=progress)
+    if sweep.status != "completed" or sweep.count("done") < len(cells):
+        return None, sweep
+    results = {(row["condition"], row["candidate"]): {"summary": row} for row in sweep.rows}
     rows = []
     for cond in conditions:
         scores = {c["name"]: score(results[(cond["name"], c["name"])]["summary"], t_final) for c in candidates}
@@ -462,7 +522,7 @@ def _table1(out: Path, study: dict, quick: bool, jobs: int) -> list[dict]:
             f"starting {TABLE_START_NOSE_FT:g} ft down the hole; the cheapest candidate within {100 * tolerance:g} % of the best is recommended "
             f"(cost order: {', '.join(c['name'] for c in candidates)}).\n")
     (out / "table1.md").write_text("\n".join(lines) + "\n" + note)
-    return rows
+    return rows, sweep
 
 
 # --------------------------------------------------------------------------------------
@@ -470,28 +530,33 @@ def _table1(out: Path, study: dict, quick: bool, jobs: int) -> list[dict]:
 # --------------------------------------------------------------------------------------
 
 def main(argv=None) -> int:
-    parser = ArgumentParser(description="Thesis Part One wireline conveyance studies.")
-    parser.add_argument("--out", required=True, help="output folder")
+    parser = ArgumentParser(prog="wireline_study.py", description="Thesis Part One wireline conveyance studies.")
     parser.add_argument("--quick", action="store_true", help=f"runs marked quick, {QUICK_T_FINAL:g} s each "
                         f"(under 2 minutes)")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel processes")
-    parser.add_argument("--only", default="", help="comma-separated run names")
+    parser.add_argument("--scheduler", default=None,
+                        help="run the cells on this Dask scheduler (tcp://host:8786) instead of local processes")
+    parser.add_argument("--only", default=None, help="comma-separated run names")
     parser.add_argument("--no-table1", action="store_true", help="skip the Table 1 condition runs")
     parser.add_argument("--seeds", type=int, default=1, help="also run the matrix in the holes of seeds 2..N "
                         "and check the orderings on the means (ensemble.csv)")
     parser.add_argument("--thesis-spring", action="store_true",
                         help="compatibility: the cable is the thesis's linear spring, which also pushes when the "
                              "string hangs up (default: a cable that goes slack)")
+    add_output_arguments(parser)
     args = parser.parse_args(argv)
     if args.jobs < 1:
         raise CliError(f"--jobs {args.jobs}: must be >= 1")
     if args.seeds < 1:
         raise CliError(f"--seeds {args.seeds}: must be >= 1")
-    only = [name for name in args.only.split(",") if name]
+    only = None if args.only is None else [name.strip() for name in args.only.split(",") if name.strip()]
     started = time.perf_counter()
-    study = run_study(Path(args.out), quick=args.quick, jobs=args.jobs, only=only or None,
-                      table1=not args.no_table1, thesis_spring=args.thesis_spring, seeds=args.seeds)
+    study = run_study(args.out, quick=args.quick, jobs=args.jobs, only=only,
+                      table1=not args.no_table1, thesis_spring=args.thesis_spring, seeds=args.seeds,
+                      resume=args.resume, overwrite=args.overwrite, scheduler=args.scheduler)
     print(f"{len(study['summaries'])} runs in {time.perf_counter() - started:.0f} s; wrote {args.out}/summary.csv")
+    if study["status"] != "completed":
+        print(f"interrupted: {study['sweep'].message()}", file=sys.stderr)
     for _, claim, holds, values in study["orderings"]:
         verdict = "n/a" if holds is None else ("holds" if holds else "DOES NOT HOLD")
         print(f"  [{verdict}] {claim}: {values}")
@@ -503,8 +568,10 @@ def main(argv=None) -> int:
             print(f"  [{verdict} on the mean of {args.seeds} holes] {claim}: {values}")
     if study["table1"]:
         print("  Table 1: " + "; ".join(f"{r['label']}: {r['candidate']}" for r in study["table1"]))
-    return 0
+    return study["exit_code"]
 
 
 if __name__ == "__main__":
+    import matplotlib
+    matplotlib.use("Agg")           # the CLI draws to files only
     sys.exit(run_cli(main))

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
@@ -36,6 +35,7 @@ from pydrake.systems.framework import DiagramBuilder
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters, StribeckFriction
+from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range
 from systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
 from systems.pdc_bit import PdcBit
@@ -104,23 +104,19 @@ class AxialTorsionalScenario(_OperatingPoint):
 
 
 # ---------------------------------------------------------------------------- scenario files
-def _reject_unknown(table: dict, where: str) -> None:
-    if table:
-        raise ParameterError(f"{where}: unknown key(s) {', '.join(sorted(table))}")
-
-
-def _read(table: dict, where: str, required: dict, optional: dict | None = None, plain: tuple = ()) -> dict:
+def _read(table: Table, required: dict, optional: dict | None = None, plain: dict | None = None) -> dict:
     """Quantities of a scenario section in SI: ``required``/``optional`` map field name to
-    dimension (units.DIMENSIONS), ``plain`` fields (counts, choices) are taken as written.
+    dimension (units.DIMENSIONS); ``plain`` fields map to their type ("integer", "string").
     Unknown keys are an error."""
-    table = dict(table)
-    values = {name: units.to_si(table, name, dimension, where=where) for name, dimension in required.items()}
+    values = {name: table.quantity(name, dimension) for name, dimension in required.items()}
     for name, dimension in (optional or {}).items():
-        value = units.to_si(table, name, dimension, required=False, where=where)
+        value = table.quantity(name, dimension, default=None)
         if value is not None:
             values[name] = value
-    values.update({name: table.pop(name) for name in plain if name in table})
-    _reject_unknown(table, where)
+    for name, kind in (plain or {}).items():
+        if name in table:
+            values[name] = table.integer(name) if kind == "integer" else table.string(name)
+    table.done()
     return values
 
 
@@ -138,14 +134,12 @@ _TOP_DRIVE_OPTIONAL = {"table_inertia": "moment_of_inertia", "proportional_gain"
                        "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque"}
 
 
-def _bit(kind: str, table: dict, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
-    table, where = dict(table), f"{kind}.bit"
-    friction = StribeckFriction(**_read(table.pop("friction", {}), f"{where}.friction", _FRICTION,
-                                        plain=("regularization",)))
+def _bit(kind: str, table: Table, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
+    friction = StribeckFriction(**_read(table.table("friction", {}), _FRICTION, plain={"regularization": "string"}))
     if kind == "pdc":
-        values = _read(table, where, _PDC, {"tilt": "angle"}, plain=("blades", "profile_nodes"))
+        values = _read(table, _PDC, {"tilt": "angle"}, plain={"blades": "integer", "profile_nodes": "integer"})
         return PdcBitParameters(friction=friction, **values)
-    values = _read(table, where, _STRIBECK, {"tilt": "angle"}, plain=("lobes",))
+    values = _read(table, _STRIBECK, {"tilt": "angle"}, plain={"lobes": "integer"})
     return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
 
 
@@ -156,41 +150,47 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
     ``bit`` overrides the file's ``bit``. ``study = True`` applies the file's
     ``[stick_slip_study]`` mud and axial damping (see the scenario file for why)."""
     path = Path(path) if path is not None else DEFAULT_SCENARIO
-    with open(path, "rb") as handle:
-        data = tomllib.load(handle)
-    kind = bit if bit is not None else data.pop("bit", "pdc")
-    data.pop("bit", None)
+    data = Table(read_toml(path), "")
+    written = data.string("bit", "pdc") if "bit" in data else "pdc"
+    kind = bit if bit is not None else written
     check_choice("bit", kind, BITS)
-    section = data.pop(kind, None)
-    if section is None:
+    if kind not in data:
         raise ParameterError(f"{path}: no [{kind}] section for bit = {kind!r}")
+    section = data.table(kind)
     for other in BITS:
-        data.pop(other, None)
-    section = dict(section)
-    top_drive = TopDriveParameters(**_read(section.pop("top_drive"), f"{kind}.top_drive", _TOP_DRIVE,
-                                           _TOP_DRIVE_OPTIONAL, plain=("damping_reference", "controller")))
-    string = AxialTorsionalStringParameters(**_read(section.pop("string"), f"{kind}.string", _STRING))
-    params = _bit(kind, section.pop("bit"), top_drive.hook_load)
-    _reject_unknown(section, kind)
-    study_table = dict(data.pop("stick_slip_study", {}))
+        if other != kind and other in data:
+            data.table(other)                  # the other bit's tables: checked to be tables, not read
+    top_drive = TopDriveParameters(**_read(section.table("top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                           plain={"damping_reference": "string", "controller": "string"}))
+    string = AxialTorsionalStringParameters(**_read(section.table("string"), _STRING))
+    params = _bit(kind, section.table("bit"), top_drive.hook_load)
+    section.done()
+    study_table = data.table("stick_slip_study", {})
+    spin = study_table.quantity(f"{kind}_spin_damping", "torsional_damping", default=None)
+    axial = study_table.quantity(f"{kind}_axial_damping", "damping", default=None)
+    for other in BITS:                         # the other bit's study values are read (checked) and unused
+        if other != kind:
+            study_table.quantity(f"{other}_spin_damping", "torsional_damping", default=None)
+            study_table.quantity(f"{other}_axial_damping", "damping", default=None)
+    study_table.done()
     if study:
-        spin = units.to_si(study_table, f"{kind}_spin_damping", "torsional_damping", where="stick_slip_study")
-        axial = units.to_si(study_table, f"{kind}_axial_damping", "damping", required=False,
-                            default=string.axial_damping, where="stick_slip_study")
-        string = dataclasses.replace(string, spin_damping=spin, axial_damping=axial)
-    initial = dict(data.pop("initial", {}))
-    simulation = dict(data.pop("simulation", {}))
+        if spin is None:
+            raise ParameterError(f"stick_slip_study.{kind}_spin_damping: missing (give it with a unit, "
+                                 f"e.g. {kind}_spin_damping_N_m_s_rad)")
+        string = dataclasses.replace(string, spin_damping=spin,
+                                     axial_damping=string.axial_damping if axial is None else axial)
+    initial = data.table("initial", {})
+    simulation = data.table("simulation", {})
     scenario = AxialTorsionalScenario(
         bit_kind=kind, bit=params, string=string, top_drive=top_drive,
-        start=initial.pop("start", "steady"),
-        speed_ratio=units.to_si(initial, "speed_ratio", "dimensionless", required=False, default=1.0,
-                                where="initial"),
-        max_step=units.to_si(simulation, "max_step", "time", required=False, default=2e-3, where="simulation"),
-        accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-9,
-                             where="simulation"))
-    _reject_unknown(initial, "initial")
-    _reject_unknown(simulation, "simulation")
-    _reject_unknown(data, str(path))
+        start=initial.string("start", "steady"),
+        speed_ratio=initial.quantity("speed_ratio", "dimensionless", default=1.0),
+        max_step=simulation.quantity("max_step", "time", default=2e-3),
+        accuracy=simulation.quantity("accuracy", "dimensionless", default=1e-9))
+    initial.done()
+    simulation.done()
+    data.where = str(path)
+    data.done()
     return scenario
 
 

@@ -23,15 +23,14 @@ Logged signals: ``rotor.<y|z|phi|ydot|zdot|phidot>``, ``stator.<diagnostic>``
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
 from diagrams.simulate import SimulationResults, simulate
-from downhole_dynamics import units
 from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import ParameterError, check_finite, check_positive
 from systems.borehole_contact import BoreholeContact, BoreholeContactParams
 from systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams, kinematics_from_state
@@ -124,45 +123,42 @@ class RotorStatorDiagram:
         return ports
 
 
-def _take(table: dict, where: str, spec: dict) -> dict:
-    out = {}
-    for field, (name, dimension) in spec.items():
-        out[field] = units.to_si(table, name, dimension, where=where)
-    if table:
-        raise ParameterError(f"{where}: unknown key(s) {', '.join(sorted(table))}")
+def _take(table: Table, spec: dict) -> dict:
+    """The quantities of ``spec`` (field: (key, dimension)) in SI; other keys are refused."""
+    out = {field: table.quantity(name, dimension) for field, (name, dimension) in spec.items()}
+    table.done()
     return out
 
 
 def load_scenario(path: str | Path | None = None) -> RotorStatorScenario:
     """Read a rotor-stator scenario TOML (default: thesis Table 2)."""
     path = Path(path) if path is not None else THESIS_TABLE2
-    with open(path, "rb") as handle:
-        data = tomllib.load(handle)
-    known = {"rotor", "drive", "contact", "initial", "run"}
-    unknown = set(data) - known
+    data = Table(read_toml(path), "")
+    known = ("rotor", "drive", "contact", "initial", "run")
+    unknown = set(data.data) - set(known)
     if unknown:
         raise ParameterError(f"{path.name}: unknown section(s) {', '.join(sorted(unknown))}")
-    missing = known - set(data)
+    missing = [name for name in known if name not in data]
     if missing:
         raise ParameterError(f"{path.name}: missing section(s) {', '.join(sorted(missing))}")
-    rotor = _take(dict(data["rotor"]), "rotor", {
+    rotor = _take(data.table("rotor"), {
         "mass": ("mass", "mass"), "polar_inertia": ("polar_inertia", "moment_of_inertia"),
         "eccentricity": ("eccentricity", "length"),
         "lateral_stiffness": ("lateral_stiffness", "stiffness"),
         "torsional_stiffness": ("torsional_stiffness", "torsional_stiffness"),
         "lateral_damping": ("lateral_damping", "damping"),
         "torsional_damping": ("torsional_damping", "torsional_damping")})
-    drive = _take(dict(data["drive"]), "drive", {"speed": ("speed", "angular_speed")})
-    contact = _take(dict(data["contact"]), "contact", {
+    drive = _take(data.table("drive"), {"speed": ("speed", "angular_speed")})
+    contact = _take(data.table("contact"), {
         "clearance": ("clearance", "length"), "contact_radius": ("contact_radius", "length"),
         "wall_stiffness": ("wall_stiffness", "stiffness"), "contact_damping": ("contact_damping", "damping"),
         "mu_kinetic": ("mu_kinetic", "dimensionless"), "mu_static": ("mu_static", "dimensionless"),
         "stribeck_speed": ("stribeck_speed", "speed"),
         "regularization_speed": ("regularization_speed", "speed")})
-    initial = _take(dict(data["initial"]), "initial", {
+    initial = _take(data.table("initial"), {
         "y": ("y", "length"), "z": ("z", "length"), "ydot": ("ydot", "speed"), "zdot": ("zdot", "speed"),
         "phi": ("phi", "angle"), "phidot": ("phidot", "angular_speed")})
-    run = _take(dict(data["run"]), "run", {"t_final": ("t_final", "time")})
+    run = _take(data.table("run"), {"t_final": ("t_final", "time")})
     check_positive("contact.stribeck_speed", contact["stribeck_speed"], "m/s")
     check_positive("contact.regularization_speed", contact["regularization_speed"], "m/s")
     law = FrictionLaw(mu_static=contact["mu_static"], mu_kinetic=contact["mu_kinetic"],

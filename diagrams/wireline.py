@@ -27,7 +27,6 @@ import copy
 import csv
 import dataclasses
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +34,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
-from downhole_dynamics.units import UnitError, to_si
+from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range, fmt
 from downhole_dynamics.wellbore import (AxisTable, Centreline, RugoseHoleSpec, Survey, TabulatedHole, Wellbore,
                                         generate_rugose_hole, read_caliper_csv, read_survey_csv)
@@ -137,203 +136,176 @@ def _same_quantity(a: str, b: str) -> bool:
 
 def load_scenario(name: str = "thesis_wireline", overrides: dict | None = None) -> WirelineScenario:
     path = scenario_path(name)
-    with path.open("rb") as handle:
-        table = tomllib.load(handle)
+    table = read_toml(path)
     return parse_scenario(merge_overrides(table, overrides), name=path.stem, base_dir=path.parent)
 
 
-def _take(table, key, default=None):
-    return table.pop(key, default)
-
-
-def _no_leftovers(table: dict, where: str):
-    if table:
-        raise UnitError(f"[{where}]: unknown key(s) {', '.join(sorted(table))}")
-
-
 def parse_scenario(table: dict, name: str = "scenario", base_dir: Path | None = None) -> WirelineScenario:
-    """Build a scenario from a parsed TOML table (consumed; unknown keys are errors)."""
-    table = copy.deepcopy(table)
-    title = _take(table, "name", name)
-    _take(table, "description")
-    wellbore = _parse_wellbore(table.pop("wellbore", {}), base_dir)
-    tool_string = _parse_tool_string(table.pop("tool_string", {}), table.pop("centralizer", None),
-                                     table.pop("nose", {}))
-    contact = _parse_contact(table.pop("contact", {}))
-    run = _parse_run(table.pop("run", {}))
-    cable, cable_w, cable_mu, cable_depth, ratio = _parse_cable(table.pop("cable", {}))
-    _no_leftovers(table, "top level")
+    """Build a scenario from a parsed TOML table (unknown keys are errors)."""
+    top = Table(copy.deepcopy(table), "")
+    title = top.string("name", name)
+    top.raw("description")
+    wellbore = _parse_wellbore(top.table("wellbore", {}), base_dir)
+    centralizer = top.table("centralizer", None)
+    tool_string = _parse_tool_string(top.table("tool_string", {}), centralizer, top.table("nose", {}))
+    contact = _parse_contact(top.table("contact", {}))
+    run = _parse_run(top.table("run", {}))
+    cable, cable_w, cable_mu, cable_depth, ratio = _parse_cable(top.table("cable", {}))
+    top.done()
     return WirelineScenario(title, wellbore, tool_string, contact, cable, run, cable_w, cable_mu, cable_depth, ratio)
 
 
-def _parse_wellbore(t: dict, base_dir) -> Wellbore:
-    t = dict(t)
-    kind = _take(t, "kind", "thesis")
-    check_choice("wellbore.kind", kind, ("thesis", "gauge", "caliper"))
-    inclination = to_si(t, "inclination", "angle", required=False, default=math.radians(60.0), where="wellbore")
+def _optional(t: Table, spec, out: dict) -> dict:
+    """The quantities of ``spec`` ((key, dimension), ...) that ``t`` gives, in SI, into ``out``."""
+    for key, dim in spec:
+        value = t.quantity(key, dim, default=None)
+        if value is not None:
+            out[key] = value
+    return out
+
+
+def _file(t: Table, key: str, base_dir) -> Path | None:
+    text = t.string(key, None)
+    if text is None:
+        return None
+    path = Path(text)
+    if base_dir is not None and not path.is_absolute() and not path.exists():
+        path = base_dir / path
+    return path
+
+
+def _parse_wellbore(t: Table, base_dir) -> Wellbore:
+    kind = t.string("kind", "thesis", choices=("thesis", "gauge", "caliper"))
+    inclination = t.quantity("inclination", "angle", default=math.radians(60.0))
     if kind == "thesis":
-        fields = {}
-        for key, dim in (("gauge_diameter", "length"), ("max_diameter", "length"), ("gauge_length", "length"),
-                         ("rugose_length", "length"), ("tail_length", "length"), ("mean_cell_length", "length"),
-                         ("hard_enlargement", "length"), ("roughness", "length"), ("roughness_length", "length"),
-                         ("resolution", "length"), ("breakout_angle_deg", None)):
-            if dim is None:
-                if key in t:
-                    fields[key] = float(t.pop(key))
-                continue
-            value = to_si(t, key, dim, required=False, where="wellbore")
-            if value is not None:
-                fields[key] = value
-        for key in ("washout_fraction", "washout_skew", "breakout_enlargement"):
+        fields = _optional(t, (("gauge_diameter", "length"), ("max_diameter", "length"), ("gauge_length", "length"),
+                               ("rugose_length", "length"), ("tail_length", "length"),
+                               ("mean_cell_length", "length"), ("hard_enlargement", "length"),
+                               ("roughness", "length"), ("roughness_length", "length"),
+                               ("resolution", "length")), {})
+        for key in ("breakout_angle_deg", "washout_fraction", "washout_skew", "breakout_enlargement"):
             if key in t:
-                fields[key] = float(t.pop(key))
+                fields[key] = t.number(key)
         for key in ("ledge_angle_deg", "opening_angle_deg"):
             if key in t:
-                fields[key] = tuple(float(v) for v in t.pop(key))
-        fields["seed"] = int(_take(t, "seed", 1))
+                fields[key] = t.numbers(key)
+        fields["seed"] = t.integer("seed", 1)
         hole = generate_rugose_hole(RugoseHoleSpec(**fields))
     elif kind == "gauge":
-        diameter = to_si(t, "diameter", "length", where="wellbore")
-        length = to_si(t, "length", "length", where="wellbore")
+        diameter = t.quantity("diameter", "length")
+        length = t.quantity("length", "length")
         check_positive("wellbore.diameter", diameter, "m")
         check_positive("wellbore.length", length, "m")
         hole = TabulatedHole(np.array([0.0, length]), np.full(2, 0.5 * diameter), source="gauge hole")
     else:
-        path = Path(_take(t, "caliper_csv"))
-        if base_dir is not None and not path.is_absolute() and not path.exists():
-            path = base_dir / path
+        path = _file(t, "caliper_csv", base_dir)
+        if path is None:
+            raise ParameterError("wellbore.caliper_csv: missing (kind = 'caliper' reads the hole from a CSV file)")
         hole = read_caliper_csv(path)
-    survey_csv = _take(t, "survey_csv")
-    _no_leftovers(t, "wellbore")
+    survey_csv = _file(t, "survey_csv", base_dir)
+    t.done()
     if survey_csv is None:
         survey = Survey.straight(hole.md_bottom - hole.md_top, inclination, md_top=hole.md_top)
     else:      # a survey from a file (the dynamic model refuses a hole that turns out of its vertical plane)
-        path = Path(survey_csv)
-        if base_dir is not None and not path.is_absolute() and not path.exists():
-            path = base_dir / path
-        survey = read_survey_csv(path)
+        survey = read_survey_csv(survey_csv)
     return Wellbore(survey, hole)
 
 
-def _parse_tool_string(t: dict, c: dict | None, n: dict) -> ToolStringSpec:
-    t, n = dict(t), dict(n)
-    od = to_si(t, "od", "length", where="tool_string")
-    sections = (ToolSection("tool_string", to_si(t, "length", "length", where="tool_string"), od,
-                            to_si(t, "weight", "mass", where="tool_string")),
-                ToolSection("nose_tool", to_si(t, "nose_tool_length", "length", where="tool_string"), od,
-                            to_si(t, "nose_tool_weight", "mass", where="tool_string")))
-    total = to_si(t, "total_weight", "mass", required=False, where="tool_string")
+def _parse_tool_string(t: Table, c: Table | None, n: Table) -> ToolStringSpec:
+    od = t.quantity("od", "length")
+    sections = (ToolSection("tool_string", t.quantity("length", "length"), od, t.quantity("weight", "mass")),
+                ToolSection("nose_tool", t.quantity("nose_tool_length", "length"), od,
+                            t.quantity("nose_tool_weight", "mass")))
+    total = t.quantity("total_weight", "mass", default=None)
     if total is not None:      # thesis text "about 2700 lbs" (digest 5.A.1): scale the parts to it
         check_positive("tool_string.total_weight", total, "kg")
         scale = total / (sections[0].mass + sections[1].mass)
         sections = tuple(dataclasses.replace(s, mass=s.mass * scale) for s in sections)
-    kwargs = {}
-    for key, dim in (("segment_length", "length"), ("limberness_sag", "length"), ("limberness_length", "length"),
-                     ("body_contact_spacing", "length"), ("knuckle_free_angle", "angle"),
-                     ("joint_stiffness", "torsional_stiffness"), ("joint_damping_time", "time")):
-        value = to_si(t, key, dim, required=False, where="tool_string")
-        if value is not None:
-            kwargs[key] = value
-    coated = bool(_take(t, "coated", False))
-    _no_leftovers(t, "tool_string")
+    kwargs = _optional(t, (("segment_length", "length"), ("limberness_sag", "length"),
+                           ("limberness_length", "length"), ("body_contact_spacing", "length"),
+                           ("knuckle_free_angle", "angle"), ("joint_stiffness", "torsional_stiffness"),
+                           ("joint_damping_time", "time")), {})
+    coated = t.boolean("coated", False)
+    t.done()
     centralizer, count = None, 0
-    if c:
-        c = dict(c)
-        count = int(_take(c, "count", 0))
+    if c is not None and c.data:
+        count = c.integer("count", 0, low=0)
         if count:
-            ckw = {"standoff": to_si(c, "standoff", "length", where="centralizer"),
-                   "profile": _take(c, "profile", "fluted"), "material": _take(c, "material", "teflon")}
-            for key, dim in (("length", "length"), ("lead_angle", "angle"), ("mass", "mass"),
-                             ("blade_width", "length")):
-                value = to_si(c, key, dim, required=False, where="centralizer")
-                if value is not None:
-                    ckw["lead_angle_deg" if key == "lead_angle" else key] = \
-                        math.degrees(value) if key == "lead_angle" else value
+            ckw = {"standoff": c.quantity("standoff", "length"), "profile": c.string("profile", "fluted"),
+                   "material": c.string("material", "teflon")}
+            optional = _optional(c, (("length", "length"), ("lead_angle", "angle"), ("mass", "mass"),
+                                     ("blade_width", "length")), {})
+            if "lead_angle" in optional:
+                optional["lead_angle_deg"] = math.degrees(optional.pop("lead_angle"))
+            ckw.update(optional)
             if "blade_count" in c:
-                ckw["blade_count"] = int(c.pop("blade_count"))
+                ckw["blade_count"] = c.integer("blade_count", low=1)
             centralizer = Centralizer(**ckw)
-            positions = _take(c, "positions_ft")          # explicit placement (ft below the cable head)
+            positions = c.numbers("positions_ft", None)          # explicit placement (ft below the cable head)
             if positions is not None:
                 if len(positions) != count:
                     raise ParameterError(f"centralizer.positions_ft has {len(positions)} values, count = {count}")
-                kwargs["centralizer_positions"] = tuple(units.ft_to_m(float(p)) for p in positions)
+                kwargs["centralizer_positions"] = tuple(units.ft_to_m(p) for p in positions)
         else:
-            c.clear()
-        _no_leftovers(c, "centralizer")
-    kind = _take(n, "kind", "hemisphere")
-    nose = Nose(kind=kind, diameter=to_si(n, "diameter", "length", required=False, where="nose"),
-                material=_take(n, "material"),
-                rolling_resistance=float(_take(n, "rolling_resistance", Nose().rolling_resistance)))
-    _no_leftovers(n, "nose")
+            c.data.clear()
+        c.done()
+    nose = Nose(kind=n.string("kind", "hemisphere"), diameter=n.quantity("diameter", "length", default=None),
+                material=n.string("material", None),
+                rolling_resistance=n.number("rolling_resistance", Nose().rolling_resistance))
+    n.done()
     return ToolStringSpec(sections=sections, centralizer=centralizer, centralizer_count=count, nose=nose,
                           coated=coated, **kwargs)
 
 
-def _parse_contact(t: dict) -> ContactLaw:
-    t = dict(t)
-    exponent = float(_take(t, "exponent", ContactLaw().exponent))
-    force = to_si(t, "force_at_reference", "force", required=False, where="contact")
-    penetration = to_si(t, "reference_penetration", "length", required=False, where="contact",
-                        default=1e-3)
-    kw = {}
-    damping = to_si(t, "max_damping", "damping", required=False, where="contact")
-    if damping is not None:
-        kw["max_damping"] = damping
-    ramp = to_si(t, "damping_ramp", "length", required=False, where="contact")
-    if ramp is not None:
-        kw["damping_ramp"] = ramp
-    _no_leftovers(t, "contact")
+def _parse_contact(t: Table) -> ContactLaw:
+    exponent = t.number("exponent", ContactLaw().exponent)
+    force = t.quantity("force_at_reference", "force", default=None)
+    penetration = t.quantity("reference_penetration", "length", default=1e-3)
+    kw = _optional(t, (("max_damping", "damping"), ("damping_ramp", "length")), {})
+    t.done()
     if force is None:
         return ContactLaw(exponent=exponent, **kw)
     return ContactLaw.from_reference(force, penetration, exponent, **kw)
 
 
-def _parse_cable(t: dict):
-    t = dict(t)
-    stiffness = to_si(t, "stiffness", "stiffness", required=False, where="cable")
-    depth = to_si(t, "depth", "length", required=False, where="cable")
-    el = to_si(t, "elongation_coefficient", "length_per_force_length", required=False, where="cable")
+def _parse_cable(t: Table):
+    stiffness = t.quantity("stiffness", "stiffness", default=None)
+    depth = t.quantity("depth", "length", default=None)
+    el = t.quantity("elongation_coefficient", "length_per_force_length", default=None)
     if stiffness is None:
         if depth is None or el is None:
-            raise UnitError("[cable]: give stiffness (e.g. stiffness_N_mm = 4.8) or depth and "
-                            "elongation_coefficient (e.g. depth_ft = 5000, elongation_coefficient_mm_kN_km = 136.7)")
+            raise ParameterError("cable: give stiffness (e.g. stiffness_N_mm = 4.8) or depth and "
+                                 "elongation_coefficient (e.g. depth_ft = 5000, elongation_coefficient_mm_kN_km = 136.7)")
         stiffness = stiffness_from_elongation(el, depth)
     elif el is not None:
-        raise UnitError("[cable]: give stiffness or elongation_coefficient (with depth), not both")
-    speed = to_si(t, "drive_speed", "speed", where="cable")
-    direction = _take(t, "direction", "run_in")
-    check_choice("cable.direction", direction, ("run_in", "pull_out"))
-    damping = to_si(t, "damping", "damping", required=False, default=0.0, where="cable")
-    ratio = _take(t, "damping_ratio")
+        raise ParameterError("cable: give stiffness or elongation_coefficient (with depth), not both")
+    speed = t.quantity("drive_speed", "speed")
+    direction = t.string("direction", "run_in", choices=("run_in", "pull_out"))
+    damping = t.quantity("damping", "damping", default=0.0)
+    ratio = t.number("damping_ratio", None) if "damping_ratio" in t else None
     if ratio is not None:
         if damping:
-            raise UnitError("[cable]: give damping or damping_ratio, not both")
+            raise ParameterError("cable: give damping or damping_ratio, not both")
         damping = None
         ratio = check_range("cable.damping_ratio", ratio, 0.0, 2.0)
-    slack = bool(_take(t, "slack", True))
-    weight = to_si(t, "weight_per_length", "mass_per_length", required=False, default=0.0, where="cable")
-    friction = float(_take(t, "friction", 0.0))
-    _no_leftovers(t, "cable")
+    slack = t.boolean("slack", True)
+    weight = t.quantity("weight_per_length", "mass_per_length", default=0.0)
+    friction = t.number("friction", 0.0)
+    t.done()
     speed = abs(speed) if direction == "run_in" else -abs(speed)
     return (CableParams(stiffness=stiffness, drive_speed=speed, damping=damping or 0.0, slack=slack),
             weight * units.G0, friction, depth, ratio)
 
 
-def _parse_run(t: dict) -> RunSettings:
-    t = dict(t)
-    kw = {}
-    for key, field, dim in (("t_final", "t_final", "time"), ("start_nose_md", "start_nose_md", "length"),
-                            ("log_period", "log_period", "time"), ("max_step", "max_step", "time"),
-                            ("start_tension", "start_tension", "force")):
-        value = to_si(t, key, dim, required=False, where="run")
-        if value is not None:
-            kw[field] = value
+def _parse_run(t: Table) -> RunSettings:
+    kw = _optional(t, (("t_final", "time"), ("start_nose_md", "length"), ("log_period", "time"),
+                       ("max_step", "time"), ("start_tension", "force")), {})
     for key in ("start", "integrator"):
         if key in t:
-            kw[key] = t.pop(key)
+            kw[key] = t.string(key)
     if "accuracy" in t:
-        kw["accuracy"] = float(t.pop("accuracy"))
-    _no_leftovers(t, "run")
+        kw["accuracy"] = t.number("accuracy")
+    t.done()
     return RunSettings(**kw)
 
 

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +47,7 @@ import numpy as np
 
 from downhole_dynamics import units
 from downhole_dynamics.conventions import DOF_NAMES
+from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_less,
                                           check_nonnegative, check_positive, check_range, fmt)
 
@@ -471,20 +471,26 @@ def _refuse_unknown(table: dict, where: str, accepted):
 def _quantities(table: dict, where: str, **spec) -> dict:
     """Read quantities in SI from ``table``: ``name=dimension`` (required) or
     ``name=(dimension, default)`` (optional). Keys read are removed."""
-    out = {}
-    for name, kind in spec.items():
-        if isinstance(kind, tuple):
-            out[name] = units.to_si(table, name, kind[0], where=where, required=False, default=kind[1])
-        else:
-            out[name] = units.to_si(table, name, kind, where=where)
-    return out
+    reader = Table(table, where, consume=True)
+    return {name: reader.quantity(name, *kind) if isinstance(kind, tuple) else reader.quantity(name, kind)
+            for name, kind in spec.items()}
+
+
+def _table(value, where: str) -> dict:
+    """A copy of a TOML table (``loads = 5`` is refused, naming the key)."""
+    return Table(value, where).data
+
+
+def _number(table: dict, key: str, where: str, default: float) -> float:
+    """A plain number (strings such as "abc" and booleans are refused)."""
+    return Table(table, where, consume=True).number(key, default)
 
 
 def _table_list(data: dict, key: str, read) -> list:
     """Read every ``[[key]]`` table with ``read(table, where)``, refusing leftover keys."""
     items = []
-    for i, raw in enumerate(data.pop(key, [])):
-        table, where = dict(raw), f"{key}[{i}]"
+    for reader in Table(data, "", consume=True).tables(key):
+        table, where = reader.data, reader.where
         item, accepted = read(table, where)
         _refuse_unknown(table, where, accepted)
         items.append(item)
@@ -544,7 +550,7 @@ def _single_table(data: dict, key: str, spec: dict, build, extra=()):
     table = data.pop(key, None)
     if table is None:
         return None
-    table = dict(table)
+    table = _table(table, key)
     values = _quantities(table, key, **spec)
     for name, default in extra:
         values[name] = table.pop(name, default)
@@ -581,16 +587,16 @@ def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
     rayleigh = RayleighDamping()
     t = data.pop("rayleigh", None)
     if t is not None:
-        t = dict(t)
-        a = t.pop("mass_coefficient_1_s", 0.0)
-        b = t.pop("stiffness_coefficient_s", 0.0)
+        t = _table(t, "rayleigh")
+        a = _number(t, "mass_coefficient_1_s", "rayleigh", 0.0)
+        b = _number(t, "stiffness_coefficient_s", "rayleigh", 0.0)
         _refuse_unknown(t, "rayleigh", "mass_coefficient_1_s, stiffness_coefficient_s")
-        rayleigh = RayleighDamping(float(a), float(b))
+        rayleigh = RayleighDamping(a, b)
 
     loads = StaticLoads()
     t = data.pop("loads", None)
     if t is not None:
-        t = dict(t)
+        t = _table(t, "loads")
         gravity = t.pop("gravity", False)
         if not isinstance(gravity, bool):
             raise ParameterError(f"loads.gravity = {gravity!r}: must be true or false")
@@ -609,15 +615,11 @@ def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
 def load_bha(path: str | Path) -> BHA:
     """Read a BHA TOML file; errors name the file, key, value and valid range."""
     path = Path(path)
-    try:
-        with path.open("rb") as handle:
-            data = tomllib.load(handle)
-    except tomllib.TOMLDecodeError as error:
-        raise ParameterError(f"{path}: not valid TOML: {error}") from None
+    data = read_toml(path)
     try:
         return bha_from_dict(data, source=path.stem)
     except (ParameterError, units.UnitError) as error:
-        raise type(error)(f"{path.name}: {error}") from None
+        raise ParameterError(f"{path.name}: {error}") from None
 
 
 def thesis_bha() -> BHA:

@@ -35,8 +35,8 @@ def test_single_run_writes_timeseries_events_summary_and_nine_panels(tmp_path):
     (["--mu", "-0.1"], "mu_kinetic = -0.1"),
     (["--mu", "0.2", "--mu-static", "0.1"], "mu_static = 0.1: must be >= mu_kinetic = 0.2"),
     (["--mu", "2.5"], "valid range is [0, 2]"),
-    (["--mu", "0.1", "--t-final", "-1"], "t_final = -1 s: must be > 0"),
-    (["--mu", "0.1", "--omega", "nan"], "drive_speed = nan rad/s"),
+    (["--mu", "0.1", "--t-final", "-1"], "--t-final -1 s: valid range is (0, 10000] s"),
+    (["--mu", "0.1", "--omega", "nan"], "--omega nan rad/s: valid range is (0, 1000] rad/s"),
     (["--mu", "0.1", "--friction", "smooth"], "invalid choice"),
     (["--sweep", "--mu-range", "0:0.1"], "expected START:STOP:N"),
 ])
@@ -51,8 +51,8 @@ def test_sweep_writes_the_regime_map(tmp_path):
                  "--out", str(tmp_path)])
     assert code == 0
     rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
-    assert [(float(r["mu"]), float(r["omega"])) for r in rows] == [(0.001, 13.0), (0.15, 13.0)]
-    assert all(r["status"] == "completed" for r in rows)
+    assert [(float(r["mu"]), float(r["omega_rad_s"])) for r in rows] == [(0.001, 13.0), (0.15, 13.0)]
+    assert all(r["status"] == "done" and r["run_status"] == "completed" for r in rows)
     for name in ("sweep_regimes.png", "fig42_friction.png", "fig43_speed.png"):
         assert (tmp_path / name).exists()
 

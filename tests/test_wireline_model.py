@@ -313,8 +313,8 @@ def test_run_past_the_bottom_is_refused():
 
 
 def test_unknown_scenario_key_is_refused():
-    from downhole_dynamics.units import UnitError
-    with pytest.raises(UnitError, match=r"\[centralizer\]: unknown key\(s\) colour"):
+    # one error type for every scenario reader (issue 11): ParameterError naming the table and key
+    with pytest.raises(ParameterError, match=r"centralizer: unknown key\(s\) colour"):
         load_scenario("thesis_wireline", {"centralizer": {"colour": "red"}})
 
 
