@@ -57,6 +57,10 @@ from downhole_dynamics.validation import ParameterError, check_nonnegative, chec
 
 __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "leaf_systems"]
 
+# Default divergence bound: this many times (1 + max|x0| + t_final max|xdot0|) per leaf system.
+STATE_BOUND_FACTOR = 1e6
+MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing before a run is stopped
+
 INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
                "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")
 
@@ -150,6 +154,8 @@ class _Monitor:
         self.max_events_per_second = max_events_per_second
         self.chatter_window_s = chatter_window_s
         self.max_state_abs = max_state_abs
+        self.bounds: dict[int, float] = {}      # per leaf system: the state bound (see simulate)
+        self.stalled_calls = 0                  # monitor calls in a row without time advancing
         self.times: list[float] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
         self.mode_systems = [s for s in leaf_systems(diagram) if hasattr(s, "get_modes")]
@@ -196,11 +202,37 @@ class _Monitor:
             return True
         return False
 
+    def set_bounds(self, root, t_final: float) -> None:
+        """The divergence bound of every leaf's state. Given: ``max_state_abs`` for all. Derived:
+        ``STATE_BOUND_FACTOR * (1 + max|x0| + t_final max|xdot0|)`` from the initial state and its rate, so
+        an angle that grows with the drive speed stays inside and a run that blows up stops."""
+        if not self.state_systems:
+            return
+        for system in self.state_systems:     # the derivatives at the start: NaN there stops here too
+            context = self.context_of(system, root)
+            x0 = context.get_continuous_state_vector().CopyToVector()
+            rate = system.EvalTimeDerivatives(context).CopyToVector()
+            if not (np.isfinite(x0).all() and np.isfinite(rate).all()):
+                entries = np.flatnonzero(~(np.isfinite(x0) & np.isfinite(rate)))[:6].tolist()
+                raise NonFiniteError(f"{system.get_name()!r}: non-finite initial state or time derivatives "
+                                     f"at t = {root.get_time():.9g} s (entries {entries})")
+            if self.max_state_abs is not None:
+                self.bounds[id(system)] = self.max_state_abs
+            else:
+                self.bounds[id(system)] = STATE_BOUND_FACTOR * (
+                    1.0 + float(np.max(np.abs(x0), initial=0.0)) + t_final * float(np.max(np.abs(rate), initial=0.0)))
+
     def __call__(self, root):
         t = root.get_time()
         # NaN / divergence: find which subsystem's state went bad.
         if not self._state_is_sound(root):
             self.failure = self._describe_bad_state(root, t)
+            return EventStatus.Failed(self.diagram, self.failure)
+        # No progress: a system whose derivatives are NaN (and that does not check them) makes
+        # Drake retry the same step forever; thousands of calls at one time are never legitimate.
+        self.stalled_calls = self.stalled_calls + 1 if t == self.last_time else 0
+        if self.stalled_calls >= MAX_STALLED_CALLS:
+            self.failure = self._describe_stall(root, t)
             return EventStatus.Failed(self.diagram, self.failure)
 
         modes = self.modes_now(root) if self.mode_systems else {}
@@ -237,9 +269,23 @@ class _Monitor:
             x = vector.value() if isinstance(vector, BasicVector) else vector.CopyToVector()
             if not math.isfinite(x.sum()):
                 return False
-            if self.max_state_abs is not None and np.max(np.abs(x)) > self.max_state_abs:
+            if x.size and np.max(np.abs(x)) > self.bounds.get(id(system), math.inf):
                 return False
         return True
+
+    def _describe_stall(self, root, t) -> str:
+        where = ""
+        try:
+            for system in self.state_systems:
+                rate = system.EvalTimeDerivatives(self.context_of(system, root)).CopyToVector()
+                bad = np.flatnonzero(~np.isfinite(rate))
+                if bad.size:
+                    where = (f": the time derivatives of {system.get_name()!r} are non-finite "
+                             f"(entries {bad[:6].tolist()}); check them with downhole_dynamics.guards.require_finite")
+                    break
+        except Exception as error:           # noqa: BLE001 - the description must not hide the stall
+            where = f": evaluating the derivatives raised {type(error).__name__}: {error}"
+        return f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}"
 
     def apply_step_hints(self, root):
         smallest = math.inf
@@ -277,10 +323,12 @@ class _Monitor:
             if bad.size:
                 return (f"state of {system.get_name()!r} became non-finite at t = {t:.9g} s "
                         f"(entries {bad[:6].tolist()}{'...' if bad.size > 6 else ''})")
-            if self.max_state_abs is not None and np.max(np.abs(x)) > self.max_state_abs:
+            bound = self.bounds.get(id(system), math.inf)
+            if x.size and np.max(np.abs(x)) > bound:
                 i = int(np.argmax(np.abs(x)))
+                source = "max_state_abs" if self.max_state_abs is not None else "the default bound"
                 return (f"state of {system.get_name()!r} diverged at t = {t:.9g} s: entry {i} = "
-                        f"{x[i]:.6g} exceeds max_state_abs = {self.max_state_abs:g}")
+                        f"{x[i]:.6g} exceeds {source} {bound:.6g} (pass max_state_abs to change it)")
         return f"state became non-finite or diverged at t = {t:.9g} s"
 
     def results(self, stats, status, message, fallbacks) -> SimulationResults:
@@ -336,7 +384,12 @@ def simulate(diagram, t_final: float, *, context=None,
         Chatter guard: more mode switches of one contact within
         ``chatter_window_s`` than this rate allows stops the run.
     max_state_abs:
-        Optional divergence bound on any continuous state entry.
+        Divergence bound on any continuous state entry. Default (None): per
+        leaf system, ``1e6 * (1 + max|x0| + t_final * max|xdot0|)`` from the
+        initial state and its time derivative, so growth stops the run before
+        it overflows to NaN; ``math.inf`` for no bound. A run whose
+        derivatives are NaN (a system that does not check them) is stopped
+        too, instead of Drake retrying its step forever.
     progress:
         ``None`` shows a tqdm bar on a terminal only; ``True`` always; ``False`` never.
 
@@ -351,6 +404,10 @@ def simulate(diagram, t_final: float, *, context=None,
         check_positive("max_step_size", max_step_size, "s")
     if max_events_per_second is not None:
         check_positive("max_events_per_second", max_events_per_second, "1/s")
+    if event_accuracy is not None:       # Drake aborts the process on SetAccuracy(0) or NaN
+        check_positive("event_accuracy", event_accuracy)
+    if max_state_abs is not None and not max_state_abs > 0:
+        raise ParameterError(f"max_state_abs = {max_state_abs!r}: must be > 0 (math.inf: no bound)")
     check_positive("chatter_window_s", chatter_window_s, "s")
     log = dict(log or {})
 
@@ -377,6 +434,7 @@ def simulate(diagram, t_final: float, *, context=None,
     status, message = "completed", ""
     try:
         simulator.Initialize()
+        monitor.set_bounds(root, t_final)
         monitor.record(root, force=True)
         monitor.last_modes = monitor.modes_now(root) if monitor.mode_systems else {}
         monitor.last_time = root.get_time()
