@@ -113,7 +113,10 @@ def _edges(values) -> np.ndarray:
         half = 0.05 * abs(values[0]) or 0.5
         return np.array([values[0] - half, values[0] + half])
     mids = 0.5 * (values[1:] + values[:-1])
-    return np.concatenate([[2 * values[0] - mids[0]], mids, [2 * values[-1] - mids[-1]]])
+    edges = np.concatenate([[2 * values[0] - mids[0]], mids, [2 * values[-1] - mids[-1]]])
+    if values[0] > 0:                # speeds and weights are positive: the first cell starts at 0 at most
+        edges[0] = max(edges[0], 0.0)
+    return edges
 
 
 def _value(row, key) -> float:
@@ -182,9 +185,9 @@ def map_figure(rows, title: str = ""):
         ax.set_ylabel("weight on bit W0 (kN)")
     notes = flat[-1]
     notes.axis("off")
-    handles = [Patch(facecolor="none", edgecolor="0.4", hatch="///", label="no drilling: ROP = 0, MSE infinite"),
-               plt.Line2D([], [], ls="", marker="x", color="crimson", mew=2, label="no result (failed, interrupted "
-                          "or stopped run; see map.csv)")]
+    handles = [Patch(facecolor="none", edgecolor="0.4", hatch="///", label="no drilling:\nROP = 0, MSE infinite"),
+               plt.Line2D([], [], ls="", marker="x", color="crimson", mew=2, label="no result: cell failed,\n"
+                          "interrupted or its run\nstopped (see map.csv)")]
     done = sum(row.get("status") == "done" for row in rows)
     notes.legend(handles=handles, loc="upper left", fontsize=9, frameon=False)
     notes.text(0.0, 0.55, f"{done} of {len(rows)} cells done\n{len(rpms)} speeds x {len(wobs)} weights on bit\n"

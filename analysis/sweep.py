@@ -288,6 +288,14 @@ def _error_text(error: BaseException) -> str:
     return f"{type(error).__name__}: {text[0] if text else ''}".strip()
 
 
+def _json_default(value):
+    if hasattr(value, "tolist"):            # numpy scalars and arrays
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
 class _Record:
     """``cells.jsonl``: one line per finished cell, flushed and synced at once."""
 
@@ -299,7 +307,8 @@ class _Record:
     def write(self, entry: dict) -> None:
         if self.handle is None:
             return
-        self.handle.write(json.dumps(to_json_value(entry)) + "\n")
+        # Python's JSON keeps inf and nan (Infinity, NaN): a resumed row equals the fresh one
+        self.handle.write(json.dumps(entry, default=_json_default) + "\n")
         self.handle.flush()
         os.fsync(self.handle.fileno())
 

@@ -538,6 +538,7 @@ def main(argv=None) -> int:
                         help="run the cells on this Dask scheduler (tcp://host:8786) instead of local processes")
     parser.add_argument("--only", default=None, help="comma-separated run names")
     parser.add_argument("--no-table1", action="store_true", help="skip the Table 1 condition runs")
+    parser.add_argument("--study-file", default=str(STUDY_FILE), help="the study matrix (TOML)")
     parser.add_argument("--seeds", type=int, default=1, help="also run the matrix in the holes of seeds 2..N "
                         "and check the orderings on the means (ensemble.csv)")
     parser.add_argument("--thesis-spring", action="store_true",
@@ -553,6 +554,7 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     study = run_study(args.out, quick=args.quick, jobs=args.jobs, only=only,
                       table1=not args.no_table1, thesis_spring=args.thesis_spring, seeds=args.seeds,
+                      study_file=Path(args.study_file),
                       resume=args.resume, overwrite=args.overwrite, scheduler=args.scheduler)
     print(f"{len(study['summaries'])} runs in {time.perf_counter() - started:.0f} s; wrote {args.out}/summary.csv")
     if study["status"] != "completed":
