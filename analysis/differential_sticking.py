@@ -116,6 +116,9 @@ def centralizer_sticking_force(centralizer: Centralizer, body_radius: float, dif
 # CLI: Figs. 11-15
 # --------------------------------------------------------------------------------------
 
+MAX_DP_PSI = 3e4      # differential pressure across the cake: drilling overbalance stays well below 30,000 psi
+
+
 def main(argv=None) -> int:
     parser = ArgumentParser(description="Differential sticking force charts (thesis Figs. 11-15).")
     parser.add_argument("--out", required=True, help="output folder")
@@ -123,7 +126,7 @@ def main(argv=None) -> int:
     parser.add_argument("--max-contact-length-ft", type=float, default=130.0)
     parser.add_argument("--cake-mm", type=float, default=8.0)
     args = parser.parse_args(argv)
-    check_positive("--max-dp-psi", args.max_dp_psi, "psi")
+    check_range("--max-dp-psi", args.max_dp_psi, 0.0, MAX_DP_PSI, "psi", low_inclusive=False)
     check_positive("--max-contact-length-ft", args.max_contact_length_ft, "ft")
     check_positive("--cake-mm", args.cake_mm, "mm")
 

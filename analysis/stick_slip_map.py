@@ -236,6 +236,7 @@ def main(argv=None) -> int:
         raise CliError(f"--transient {args.transient:g}: must be in [0, 1)")
     if args.workers is not None and args.workers < 1:
         raise CliError(f"--workers {args.workers}: must be >= 1")
+    load_scenario(args.scenario, bit=args.bit, study=not args.thesis_damping)     # bad files: before --out is made
     out = prepare_output_dir(args.out, resume=args.resume, overwrite=args.overwrite)
     results = stick_slip_map(args.bit, np.linspace(*rpm), np.linspace(*wob), args.t_final,
                              transient=args.transient, workers=args.workers, scenario_path=args.scenario,

@@ -178,7 +178,8 @@ def _duration(seconds: float) -> str:
 
 
 class _Progress:
-    """tqdm on a terminal; otherwise a line every ``interval`` seconds (logs and CI see progress)."""
+    """tqdm on a terminal (or with ``progress=True``); otherwise a line every ``interval`` seconds
+    (logs and CI see progress)."""
 
     def __init__(self, total: int, already: int, desc: str, progress: bool | None, interval: float):
         self.total, self.already, self.desc = total, already, desc or "sweep"
@@ -191,7 +192,7 @@ class _Progress:
         self.lines = False
         if progress is False:
             return
-        if sys.stderr.isatty():
+        if progress is True or sys.stderr.isatty():
             from tqdm import tqdm
             self.bar = tqdm(total=total, initial=already, desc=self.desc, unit="cell", file=sys.stderr)
         else:

@@ -257,7 +257,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
                            out=str(out))
     cells = [{"run": r.name, "seed": seed} for seed in range(1, seeds + 1) for r in runs]
     sweep = run_sweep(fn, cells, out, workers=jobs, scheduler=scheduler, resume=resume, desc="runs",
-                      settings=settings, table="runs", progress=progress)
+                      settings=settings, table="cells", progress=progress)
     for partial in list(out.glob(f"*{PARTIAL}")) + list((out / "seeds").glob(f"*{PARTIAL}")):
         shutil.rmtree(partial, ignore_errors=True)           # runs cut short by the interruption
     results = {}

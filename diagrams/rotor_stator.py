@@ -73,6 +73,8 @@ class RotorStatorScenario:
         for name, value, unit in zip(STATE_FIELDS, self.initial_state, state_units):
             check_finite(f"initial_state.{name}", value, unit)
         check_positive("t_final", self.t_final, "s")
+        if not isinstance(self.thesis_torque_sign, bool):       # "no" would read as true
+            raise ParameterError(f"thesis_torque_sign = {self.thesis_torque_sign!r}: must be true or false")
 
     def with_changes(self, *, mu: float | None = None, mu_static: float | None = None,
                      omega: float | None = None, friction_model: str | None = None,
@@ -158,7 +160,9 @@ def load_scenario(path: str | Path | None = None) -> RotorStatorScenario:
     initial = _take(data.table("initial"), {
         "y": ("y", "length"), "z": ("z", "length"), "ydot": ("ydot", "speed"), "zdot": ("zdot", "speed"),
         "phi": ("phi", "angle"), "phidot": ("phidot", "angular_speed")})
-    run = _take(data.table("run"), {"t_final": ("t_final", "time")})
+    run_table = data.table("run")
+    thesis_torque_sign = run_table.boolean("thesis_torque_sign", False)
+    run = _take(run_table, {"t_final": ("t_final", "time")})
     check_positive("contact.stribeck_speed", contact["stribeck_speed"], "m/s")
     check_positive("contact.regularization_speed", contact["regularization_speed"], "m/s")
     law = FrictionLaw(mu_static=contact["mu_static"], mu_kinetic=contact["mu_kinetic"],
@@ -170,7 +174,7 @@ def load_scenario(path: str | Path | None = None) -> RotorStatorScenario:
                                       wall_stiffness=contact["wall_stiffness"],
                                       contact_damping=contact["contact_damping"], friction=law),
         initial_state=tuple(initial[name] for name in STATE_FIELDS),
-        t_final=run["t_final"])
+        t_final=run["t_final"], thesis_torque_sign=thesis_torque_sign)
 
 
 def build_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:

@@ -191,8 +191,9 @@ class Table:
         self.read.append(f"[[{name}]]")
         raw = self.data.pop(name, [])
         if not isinstance(raw, list) or not all(isinstance(item, dict) for item in raw):
-            raise ParameterError(f"{self._label(name)} = {_describe(raw) if not isinstance(raw, list) else raw!r}: "
-                                 f"expected an array of tables ([[{self._label(name)}]])")
+            shown = repr(raw) if isinstance(raw, list) else _describe(raw)
+            raise ParameterError(f"{self._label(name)} = {shown}: expected an array of tables "
+                                 f"([[{self._label(name)}]])")
         return [Table(item, f"{self._label(name)}[{i}]") for i, item in enumerate(raw)]
 
     # ------------------------------------------------------------------ end

@@ -37,6 +37,7 @@ from typing import Sequence
 import numpy as np
 
 from downhole_dynamics import units
+from downhole_dynamics.scenario import read_text
 from downhole_dynamics.validation import (ParameterError, check_finite, check_nonnegative,
                                           check_positive, check_range, fmt)
 
@@ -493,9 +494,9 @@ _LENGTH_UNITS = units.DIMENSIONS["length"]
 def _csv_table(path, expected: str):
     """(path, header line number, stripped header, data rows as (line number, cells)); ``#`` lines skipped."""
     path = Path(path)
-    with path.open(newline="") as handle:
-        rows = [(n, row) for n, row in enumerate(csv.reader(handle), start=1)
-                if row and not row[0].lstrip().startswith("#")]
+    # read_text: UTF-8 with or without a BOM; binary and non-UTF-8 files are refused in one line
+    rows = [(n, row) for n, row in enumerate(csv.reader(read_text(path).splitlines()), start=1)
+            if row and not row[0].lstrip().startswith("#")]
     if not rows:
         raise ParameterError(f"{path}: no data (expected a header {expected})")
     header_line, header = rows[0]
@@ -718,6 +719,8 @@ def read_survey_csv(path) -> Survey:
             or header[2] != "azimuth_deg":
         raise ParameterError(f"{path}:{header_line}: columns {header}: expected md_<unit>,inclination_deg,azimuth_deg")
     factor = _column_unit(header[0], "md", path, header_line)
+    if len(rows) < 2:
+        raise ParameterError(f"{path}: {len(rows)} survey station(s) below the header; give at least 2")
     values = []
     for line, row in rows:
         if len(row) != 3:

@@ -76,7 +76,8 @@ def test_map_reproduces_thesis_trends(tmp_path):
     with open(tmp_path / "map.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert tuple(rows[0]) == stick_slip_map.COLUMNS
-    cell = {(float(r["rpm"]), float(r["wob_n"])): {k: float(v) for k, v in r.items()} for r in rows}
+    assert all(r["status"] == "done" for r in rows)
+    cell = {(float(r["rpm"]), float(r["wob_N"])): {k: float(r[k]) for k in stick_slip_map.METRICS} for r in rows}
     low_rpm_high_wob = cell[(30.0, 50e3)]
     # SSI falls as rpm rises at fixed WOB (negative friction slope fades with speed)
     assert low_rpm_high_wob["ssi"] > 0.3 > 10 * cell[(140.0, 50e3)]["ssi"]
