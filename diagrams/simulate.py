@@ -192,6 +192,8 @@ class _Monitor:
 
     def record(self, root, force: bool = False):
         t = root.get_time()
+        if not force and self.stalled_calls:
+            return False            # steps that do not advance (a stall) add no samples
         if force or self.log_period <= 0 or t >= self.next_log_time - 1e-12:
             self.times.append(t)
             for name, port in self.log.items():
@@ -230,7 +232,9 @@ class _Monitor:
             return EventStatus.Failed(self.diagram, self.failure)
         # No progress: a system whose derivatives are NaN (and that does not check them) makes
         # Drake retry the same step forever; thousands of calls at one time are never legitimate.
-        self.stalled_calls = self.stalled_calls + 1 if t == self.last_time else 0
+        # (a "step" of a few ulps is no progress either)
+        stalled = self.last_time is not None and t - self.last_time <= 16 * np.spacing(abs(t))
+        self.stalled_calls = self.stalled_calls + 1 if stalled else 0
         if self.stalled_calls >= MAX_STALLED_CALLS:
             self.failure = self._describe_stall(root, t)
             return EventStatus.Failed(self.diagram, self.failure)
@@ -285,6 +289,9 @@ class _Monitor:
                     break
         except Exception as error:           # noqa: BLE001 - the description must not hide the stall
             where = f": evaluating the derivatives raised {type(error).__name__}: {error}"
+        if not where:
+            where = (": a system's time derivatives are probably non-finite inside the step; check them with "
+                     "downhole_dynamics.guards.require_finite")
         return f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}"
 
     def apply_step_hints(self, root):

@@ -5,6 +5,7 @@ closed form, t_k = t_1 (1 + 2 e + 2 e^2 + ... + 2 e^(k-1)), t_1 = sqrt(2 h / g).
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -135,3 +136,55 @@ def test_bad_arguments_are_refused_before_running():
         simulate(diagram, -1.0)
     with pytest.raises(ParameterError, match="integrator = 'rk99'"):
         simulate(diagram, 1.0, integrator="rk99")
+
+
+class Unchecked(LeafSystem):
+    """A user-written system that does not call require_finite: xdot = rate * x, NaN from t_nan on."""
+
+    def __init__(self, rate=0.0, t_nan=math.inf):
+        super().__init__()
+        self.rate, self.t_nan = rate, t_nan
+        self.DeclareContinuousState(1)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = context.get_continuous_state_vector()[0]
+        value = math.nan if context.get_time() >= self.t_nan else self.rate * x
+        derivatives.get_mutable_vector().SetFromVector(np.array([value]))
+
+
+def run_unchecked(t_final, **options):
+    builder = DiagramBuilder()
+    system = builder.AddSystem(Unchecked(**{k: options.pop(k) for k in ("rate", "t_nan") if k in options}))
+    system.set_name("user_system")
+    diagram = builder.Build()
+    return simulate(diagram, t_final, raise_on_failure=False, max_step_size=0.01,
+                    set_initial_conditions=lambda root: system.GetMyContextFromRoot(root).SetContinuousState([1.0]),
+                    **options)
+
+
+def test_growth_stops_at_the_default_bound_before_it_overflows():
+    # x = exp(20 t) from x0 = 1, xdot0 = 20: the default bound is 1e6 (1 + 1 + 2 s x 20) = 4.2e7, crossed
+    # at t* = ln(4.2e7) / 20 = 0.8774 s; the monitor sees it at the end of that step (<= 10 ms later)
+    res = run_unchecked(2.0, rate=20.0)
+    assert res.status == "stopped" and "exceeds the default bound 4.2e+07" in res.message
+    t_star = math.log(4.2e7) / 20.0
+    assert t_star <= res.stats["t_end"] <= t_star + 0.01
+    # the bound is overridable: 1e3 stops at ln(1e3) / 20 = 0.345 s; math.inf lets a short run finish
+    res = run_unchecked(2.0, rate=20.0, max_state_abs=1e3)
+    assert "exceeds max_state_abs 1000" in res.message
+    assert math.log(1e3) / 20 <= res.stats["t_end"] <= math.log(1e3) / 20 + 0.01
+    res = run_unchecked(0.5, rate=20.0, max_state_abs=math.inf)
+    assert res.status == "completed" and res.stats["t_end"] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("t_nan, message", [
+    (0.0, r"'user_system': non-finite initial state or time derivatives at t = 0 s"),
+    (0.5, r"no progress at t = 0.5 s \(2000 steps\): .*non-finite.*require_finite"),
+])
+def test_a_system_returning_nan_stops_instead_of_hanging(t_nan, message):
+    # without the guard Drake retries the step forever (measured: millions of evaluations at one time)
+    res = run_unchecked(1.0, rate=-1.0, t_nan=t_nan)
+    assert res.status == "stopped"
+    assert re.search(message, res.message), res.message
+    assert res.stats["t_end"] == pytest.approx(t_nan, abs=1e-9)
+    assert res.t.size < 1000                    # the 2000 stalled steps added no samples
