@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import signal
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -13,20 +12,11 @@ from downhole_dynamics.units import UnitError
 from downhole_dynamics.validation import ParameterError
 
 __all__ = ["ArgumentParser", "run", "parse_range", "parse_int_list", "CliError", "prepare_output_dir",
-           "add_output_arguments", "check_limit", "Interrupted"]
+           "add_output_arguments", "check_limit"]
 
 
 class CliError(Exception):
     """A user error detected by a CLI itself (message printed as is)."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """A run stopped by a signal (SIGINT or SIGTERM); :func:`run` exits with 128 + the signal number."""
-
-    def __init__(self, signum: int = signal.SIGINT, message: str = "interrupted"):
-        super().__init__(message)
-        self.signum = int(signum)
-        self.message = message
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -136,9 +126,6 @@ def run(main: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] 
             message = f"{error.filename}: {error.strerror}"
         print(f"error: {message}", file=sys.stderr)
         return 2
-    except Interrupted as stop:
-        print(stop.message, file=sys.stderr)
-        return 128 + stop.signum
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -258,11 +258,20 @@ class _StopFlag:
             raise KeyboardInterrupt
 
 
-def _worker_init():
+def _worker_init(parent: int):
     """Local worker processes leave SIGINT to the parent (Ctrl-C reaches the whole process
-    group): the parent decides, and stops them with SIGTERM/SIGKILL."""
+    group): the parent decides, and stops them with SIGTERM/SIGKILL. On Linux a worker also
+    gets SIGTERM when the parent dies however it dies (even SIGKILL): no orphan keeps running."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        import ctypes
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))      # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:         # the parent died before the line above
+        os._exit(1)
 
 
 # --------------------------------------------------------------------------------------
@@ -458,7 +467,7 @@ def _run_pool(cell_fn, cells, todo, finish, stop: _StopFlag, bar: _Progress, wor
     from concurrent.futures import ProcessPoolExecutor
     # spawn, not fork: pydrake runs threads, and forking a threaded process can deadlock
     pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
+                               initializer=_worker_init, initargs=(os.getpid(),))
     started = {}
     futures = {}
     try:
