@@ -22,7 +22,9 @@ cell and returns one flat row of results. The runner:
   refused, ``overwrite=True`` empties it first;
 * stops on Ctrl-C (SIGINT) and SIGTERM: all workers are stopped (no orphan
   processes), every finished cell kept, the rest marked interrupted; the
-  results come back with ``status = "interrupted"`` and ``exit_code`` 130 / 143;
+  results come back with ``status = "interrupted"`` and ``exit_code`` 130 / 143
+  (the CLIs exit with it; a library caller that should end on SIGTERM must
+  check ``status`` itself: a second SIGTERM, after the sweep, ends the process);
 * shows a tqdm bar on a terminal and, when stderr is not a terminal (logs,
   CI), one progress line every ``progress_interval`` seconds (cells done /
   total, elapsed, estimated remaining).
