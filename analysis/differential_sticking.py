@@ -27,7 +27,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, run
+from downhole_dynamics.analysis._cli import ArgumentParser, run
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range, fmt
 from downhole_dynamics.wireline import Centralizer, body_profile

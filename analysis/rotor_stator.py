@@ -45,11 +45,11 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 import numpy as np
 
-from analysis import whirl
-from analysis._cli import (ArgumentParser, CliError, add_output_arguments, check_limit, parse_range,
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_output_arguments, check_limit, parse_range,
                            prepare_output_dir, run)
-from analysis.sweep import SweepResults, run_sweep
-from diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
+from downhole_dynamics.analysis.sweep import SweepResults, run_sweep
+from downhole_dynamics.diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
                                    run_rotor_stator)
 from downhole_dynamics.validation import check_positive
 
@@ -265,7 +265,7 @@ def sweep(base: RotorStatorScenario, mus, omegas, *, accuracy: float = DEFAULT_A
     workers = max(1, min(workers or os.cpu_count() or 1, len(cells)))
     settings = {**_scenario_record(base), "accuracy": accuracy}
     settings.pop("mu_kinetic"), settings.pop("mu_static"), settings.pop("omega_rad_s")
-    from analysis.rotor_stator import sweep_cell as cell_fn        # importable by name in the workers
+    from downhole_dynamics.analysis.rotor_stator import sweep_cell as cell_fn        # importable by name in the workers
     return run_sweep(functools.partial(cell_fn, base=base, accuracy=accuracy), cells, out_dir, workers=workers,
                      scheduler=scheduler, resume=resume, overwrite=overwrite, desc="rotor-stator sweep",
                      settings=settings, table="sweep", progress=progress, results_type=RotorStatorSweep)

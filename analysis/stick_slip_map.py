@@ -33,12 +33,12 @@ if __package__ in (None, ""):        # run as a script: make the package importa
 
 import numpy as np
 
-from analysis._cli import (ArgumentParser, CliError, add_output_arguments, check_limit, parse_range,
+from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_output_arguments, check_limit, parse_range,
                            prepare_output_dir, run)
-from analysis.drilling_metrics import drilling_metrics
-from analysis.sweep import SweepResults, grid, run_sweep
-from diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, simulate_axial_torsional
-from diagrams.simulate import SimulationError
+from downhole_dynamics.analysis.drilling_metrics import drilling_metrics
+from downhole_dynamics.analysis.sweep import SweepResults, grid, run_sweep
+from downhole_dynamics.diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, simulate_axial_torsional
+from downhole_dynamics.diagrams.simulate import SimulationError
 
 __all__ = ["map_cell", "stick_slip_map", "plot_map", "StickSlipMap", "COLUMNS", "main"]
 
@@ -91,7 +91,7 @@ def stick_slip_map(bit: str, rpms, wobs, t_final: float, *, transient: float = 0
     workers = max(1, min(workers or os.cpu_count() or 1, len(cells)))
     settings = {"bit": bit, "t_final_s": float(t_final), "transient": float(transient),
                 "scenario": str(Path(scenario).resolve()) if scenario else "default", "study": bool(study)}
-    from analysis.stick_slip_map import map_cell as cell_fn       # importable by name in the workers
+    from downhole_dynamics.analysis.stick_slip_map import map_cell as cell_fn       # importable by name in the workers
     fn = functools.partial(cell_fn, bit=bit, t_final_s=float(t_final), transient=float(transient),
                            scenario=scenario, study=study)
     results = run_sweep(fn, cells, out_dir, workers=workers, scheduler=scheduler, resume=resume,

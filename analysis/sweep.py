@@ -2,7 +2,7 @@
 
 ::
 
-    from analysis.sweep import grid, run_sweep
+    from downhole_dynamics.analysis.sweep import grid, run_sweep
     cells = grid(rpm=[40, 80, 120], wob_N=[40e3, 80e3])          # 6 cells, rpm outermost
     results = run_sweep(map_cell, cells, "out/map", workers=2)   # SweepResults
     results.rows          # [{"rpm": 40, "wob_N": 40e3, ..., "status": "done", "error": ""}, ...]
@@ -47,7 +47,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from analysis._cli import CliError, prepare_output_dir
+from downhole_dynamics.analysis._cli import CliError, prepare_output_dir
 from downhole_dynamics.results import Results, to_json_value, write_json, write_table
 
 __all__ = ["run_sweep", "SweepResults", "grid", "read_record", "cell_key", "RECORD_FILE", "SETTINGS_FILE",

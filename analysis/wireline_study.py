@@ -51,8 +51,8 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, add_output_arguments, prepare_output_dir, run as run_cli
-from analysis.sweep import run_sweep
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, add_output_arguments, prepare_output_dir, run as run_cli
+from downhole_dynamics.analysis.sweep import run_sweep
 from downhole_dynamics import units
 from downhole_dynamics.scenario import Table, read_toml
 
@@ -120,15 +120,15 @@ def load_study(path: Path = STUDY_FILE) -> dict:
 
 
 def _merge(a: dict, b: dict) -> dict:
-    from diagrams.wireline import merge_overrides
+    from downhole_dynamics.diagrams.wireline import merge_overrides
     return merge_overrides(a, b)
 
 
 def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final: float | None,
              start_nose_ft: float | None, label: str = "") -> dict:
     """One simulation (in a worker process): writes its CSV and PNG, returns the summary and the curves."""
-    from diagrams.simulate import SimulationError
-    from diagrams.wireline import load_scenario, run_wireline
+    from downhole_dynamics.diagrams.simulate import SimulationError
+    from downhole_dynamics.diagrams.wireline import load_scenario, run_wireline
 
     run_overrides = dict(overrides)
     run_table = dict(run_overrides.get("run", {}))
@@ -145,7 +145,7 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
         result = run_wireline(scenario, progress=False)
     except SimulationError as error:       # keep what was simulated and say why it stopped
         message = str(error)
-        from diagrams.wireline import build_wireline, simulate_handles
+        from downhole_dynamics.diagrams.wireline import build_wireline, simulate_handles
         result = simulate_handles(build_wireline(scenario), progress=False, raise_on_failure=False)
     if result.sim.status == "interrupted":  # Ctrl-C inside the run: a cut-short run is not a result
         raise KeyboardInterrupt
@@ -252,7 +252,7 @@ def run_study(out: Path, quick: bool = False, jobs: int = 2, only: list[str] | N
     out = prepare_output_dir(out, resume=resume, overwrite=overwrite)
     settings = {"quick": bool(quick), "thesis_spring": bool(thesis_spring),
                 "study_file": str(Path(study_file).resolve())}
-    from analysis.wireline_study import study_cell as cell_fn       # importable by name in the workers
+    from downhole_dynamics.analysis.wireline_study import study_cell as cell_fn       # importable by name in the workers
     fn = functools.partial(cell_fn, study_file=str(study_file), quick=quick, thesis_spring=thesis_spring,
                            out=str(out))
     cells = [{"run": r.name, "seed": seed} for seed in range(1, seeds + 1) for r in runs]

@@ -9,7 +9,7 @@
 
 Typical use::
 
-    from diagrams.rotor_stator import load_scenario, run_rotor_stator
+    from downhole_dynamics.diagrams.rotor_stator import load_scenario, run_rotor_stator
     scenario = load_scenario().with_changes(mu=0.15)      # thesis Table 2
     res = run_rotor_stator(scenario)
     res["stator.whirl_speed"], res.events
@@ -28,12 +28,12 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import ParameterError, check_finite, check_positive
-from systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams, kinematics_from_state
+from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from downhole_dynamics.systems.rotor_stator import STATE_FIELDS, RotorStator, RotorStatorParams, kinematics_from_state
 
 __all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_rotor_stator",
            "run_rotor_stator", "THESIS_TABLE2", "CONTACT", "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY",

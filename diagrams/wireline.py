@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range, fmt
@@ -40,9 +40,9 @@ from downhole_dynamics.wellbore import (AxisTable, Centreline, RugoseHoleSpec, S
                                         generate_rugose_hole, read_caliper_csv, read_survey_csv)
 from downhole_dynamics.wireline import (Centralizer, Nose, StringSection, ToolSection, ToolStringSpec,
                                         discretize, soft_string_tension)
-from systems.wireline_cable import CableParams, WirelineCable, stiffness_from_elongation
-from systems.wireline_tool_string import SLIDING_DOWN, SLIDING_UP, STUCK, WirelineToolString
-from systems.wireline_wall_contact import CONTACT_BLOCKS, ContactLaw, WirelineWallContact
+from downhole_dynamics.systems.wireline_cable import CableParams, WirelineCable, stiffness_from_elongation
+from downhole_dynamics.systems.wireline_tool_string import SLIDING_DOWN, SLIDING_UP, STUCK, WirelineToolString
+from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS, ContactLaw, WirelineWallContact
 
 __all__ = ["WirelineScenario", "RunSettings", "load_scenario", "parse_scenario", "scenario_path",
            "build_wireline", "run_wireline", "WirelineResult", "WirelineHandles", "steady_state",

@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from analysis import stick_slip_map
-from analysis._cli import run
-from analysis.drilling_metrics import (mechanical_specific_energy, mode_fraction, stick_slip_severity,
+from downhole_dynamics.analysis import stick_slip_map
+from downhole_dynamics.analysis._cli import run
+from downhole_dynamics.analysis.drilling_metrics import (mechanical_specific_energy, mode_fraction, stick_slip_severity,
                                        time_mean)
-from diagrams.simulate import ModeEvent, SimulationResults
+from downhole_dynamics.diagrams.simulate import ModeEvent, SimulationResults
 
 
 def test_time_mean_and_ssi_of_known_signals():

@@ -9,11 +9,11 @@ import math
 
 import pytest
 
-from analysis import differential_sticking, rotor_stator, stick_slip_map, wireline_study
-from analysis._cli import run
-from diagrams import axial_torsional
-from diagrams import rotor_stator as rs_diagram
-from diagrams.wireline import load_scenario as load_wireline
+from downhole_dynamics.analysis import differential_sticking, rotor_stator, stick_slip_map, wireline_study
+from downhole_dynamics.analysis._cli import run
+from downhole_dynamics.diagrams import axial_torsional
+from downhole_dynamics.diagrams import rotor_stator as rs_diagram
+from downhole_dynamics.diagrams.wireline import load_scenario as load_wireline
 from downhole_dynamics.bha import THESIS_BHA_FILE, bha_from_dict, load_bha
 from downhole_dynamics.scenario import read_toml
 from downhole_dynamics.validation import ParameterError

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.rotor_stator import TIMESERIES_COLUMNS, main
+from downhole_dynamics.analysis.rotor_stator import TIMESERIES_COLUMNS, main
 
 SCRIPT = Path(__file__).resolve().parents[1] / "analysis" / "rotor_stator.py"
 
@@ -59,7 +59,7 @@ def test_sweep_writes_the_regime_map(tmp_path):
 
 def test_log_energy_false_leaves_out_only_the_energy_signals():
     # the CLI and the benchmark skip the energy ports they do not use; the run itself is unchanged
-    from diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
+    from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
     scenario = load_scenario().with_changes(mu=0.15, t_final=0.8)
     full = run_rotor_stator(scenario, progress=False, log_period=1e-3)
     lean = run_rotor_stator(scenario, progress=False, log_period=1e-3, log_energy=False)

@@ -13,7 +13,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import (DiagramBuilder, LeafSystem, UnrestrictedUpdateEvent,
                                        WitnessFunctionDirection)
 
-from diagrams.simulate import SimulationError, simulate
+from downhole_dynamics.diagrams.simulate import SimulationError, simulate
 from downhole_dynamics.guards import require_finite
 
 G = 9.81

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from analysis import stick_slip_map
-from analysis._cli import CliError, prepare_output_dir
-from analysis.sweep import RECORD_FILE, grid, read_record, run_sweep
+from downhole_dynamics.analysis import stick_slip_map
+from downhole_dynamics.analysis._cli import CliError, prepare_output_dir
+from downhole_dynamics.analysis.sweep import RECORD_FILE, grid, read_record, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 CALLS = []
@@ -84,7 +84,7 @@ def test_unwritable_out_is_refused(tmp_path):
 
 
 def test_out_checks_come_before_the_map_runs(tmp_path, capsys):
-    from analysis._cli import run
+    from downhole_dynamics.analysis._cli import run
     used = tmp_path / "used"
     used.mkdir()
     (used / "old.csv").write_text("1\n")

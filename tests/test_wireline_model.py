@@ -15,15 +15,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from analysis.soft_string import WirelinePlan, tension_profile
-from diagrams.wireline import (build_wireline, load_scenario, parse_scenario, run_wireline, scenario_path,
+from downhole_dynamics.analysis.soft_string import WirelinePlan, tension_profile
+from downhole_dynamics.diagrams.wireline import (build_wireline, load_scenario, parse_scenario, run_wireline, scenario_path,
                                simulate_handles)
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import Centreline, Survey
 from downhole_dynamics.wireline import (Centralizer, cantilever_sag, discretize, joint_stiffness_from_limberness,
                                         thesis_tool_string)
-from systems.wireline_tool_string import WirelineToolString
+from downhole_dynamics.systems.wireline_tool_string import WirelineToolString
 
 
 def base_table():
@@ -141,7 +141,7 @@ def test_gauge_section_tension_equals_hand_calculation_and_planner(case):
     """From rest, the string breaks away, oscillates on the cable and settles to the steady value."""
     overrides, motion, mu = STEADY_CASES[case]
     table = gauge_table(start="rest", t_final_s=20.0, start_nose_md_ft=300.0 if motion == "pull_out" else 140.0)
-    from diagrams.wireline import merge_overrides
+    from downhole_dynamics.diagrams.wireline import merge_overrides
     table = merge_overrides(table, overrides)
     table["cable"]["direction"] = motion
     table["cable"]["damping_ratio"] = 0.3          # settle within the run; the steady value does not depend on it
@@ -348,7 +348,7 @@ def test_tension_statistics_of_a_known_signal():
     below is linear between samples, so each of the 20 crossings costs at most half a sample (5e-3 s).
     """
     import dataclasses
-    from diagrams.wireline import WirelineResult
+    from downhole_dynamics.diagrams.wireline import WirelineResult
     t = np.linspace(0.0, 10.0, 20001)
     unused = {f.name: None for f in dataclasses.fields(WirelineResult)}
     result = WirelineResult(**{**unused, "t": t, "tension": units.lbf_to_n(1000.0 + 300.0 * np.sin(2 * np.pi * t))})
