@@ -1,0 +1,656 @@
+"""The thesis's two coupled drillstring models as Diagrams of the existing systems.
+
+Lumped 3-mass model (thesis 6.2, Table 3, Fig. 46; ``build_lumped_drillstring``)::
+
+    TopDrive --drive_torque, hook_load--> LumpedDrillstring --kinematics_bit, spin_mode--> StribeckBit
+        ^                                   |  ^    ^                                     |
+        +------------ string_top -----------+  |    +---- bit_wrench, torque_capacity ----+
+                                               |
+        kinematics_<lump> --> BoreholeContact (upper_stabilizer, bha_collar, bit_gauge) --> wrench_<lump>
+        rolling_active / rolling_force between each contact and the string (exact rolling)
+
+FEM drillstring (thesis 6.3, Tables 4-6, Figs. 50-51; ``build_fem_drillstring``)::
+
+    TopDrive --rotary_table--> TimoshenkoBHA (drill-pipe lump, spring k_T to the table, gravity,
+                               K_G of the WOB distribution, gyroscopics at the actual spin,
+                               imbalance at a node, optional flywheel)
+        kinematics_node<N> --> BoreholeContact at every node (stabilizers, collar, bit gauge)
+        kinematics_node<bit> --> PdcBit (state-dependent delay); bit + gauge wrenches summed
+        constant hook force W0 - (buoyed weight) on the top node: the bit carries W0
+
+``run_drillstring(scenario)`` runs either and returns
+:class:`diagrams.simulate.SimulationResults`; ``load_drillstring_scenario(name_or_path)``
+reads ``diagrams/scenarios/thesis_table{3,5,6}.toml``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
+
+from diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, _bit, _read, _reject_unknown, add_drive_and_bit
+from diagrams.bha_whirl import contact_name
+from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics import units
+from downhole_dynamics.bha import BHA, Imbalance, PointMass, load_bha
+from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
+from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN
+from downhole_dynamics.fem import StructuralModel, assemble
+from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
+                                          check_positive)
+from systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
+from systems.pdc_bit import PdcBit
+from systems.timoshenko_bha import TimoshenkoBHA
+from systems.top_drive import TopDrive, TopDriveParameters
+
+__all__ = ["LumpedDrillstringScenario", "LumpedDrillstringDiagram", "LUMPED_CONTACTS",
+           "FemDrillstringScenario", "FemDrillstringDiagram", "fem_contact_name",
+           "load_drillstring_scenario", "build_lumped_drillstring", "build_fem_drillstring",
+           "build_drillstring", "run_drillstring", "simulation_options", "SCENARIO_DIR", "scenario_path"]
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+LUMPED_CONTACTS = ("upper_stabilizer", "bha_collar", "bit_gauge")   # one per lump: pipe, bha, bit
+
+
+def scenario_path(name_or_path) -> Path:
+    """``thesis_table6`` -> diagrams/scenarios/thesis_table6.toml; a path is taken as is."""
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix == ".toml" or path.exists():
+        if not path.exists():
+            raise ParameterError(f"scenario {text!r}: no such file")
+        return path
+    candidate = SCENARIO_DIR / f"{text}.toml"
+    if not candidate.exists():
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("thesis_table[0-9]*.toml"))
+        raise ParameterError(f"scenario {text!r}: unknown; drillstring scenarios are {', '.join(known)} "
+                             f"or a path to a .toml file")
+    return candidate
+
+
+def _toml(path: Path) -> dict:
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise ParameterError(f"{path}: not valid TOML: {error}") from None
+
+
+# ============================================================================ lumped model
+@dataclasses.dataclass(frozen=True)
+class LumpedDrillstringScenario:
+    """Everything a lumped 3-mass run needs, in SI (``thesis_table3.toml``)."""
+
+    string: LumpedDrillstringParameters
+    top_drive: TopDriveParameters
+    bit: StribeckBitParameters
+    contacts: tuple                  # BoreholeContactParams of (pipe, bha, bit)
+    thesis_torque_sign: bool = False
+    lateral_offset: float = 1e-5     # m, initial y = z of every lump
+    axial_offset: float = -1e-3      # m, initial x of every lump (< 0: bit above the rock)
+    t_final: float = 20.0
+    max_step: float = 1e-3
+    accuracy: float = 1e-6
+    name: str = "lumped drillstring"
+
+    model = "lumped"
+    bit_kind = "stribeck"            # read by diagrams.axial_torsional.add_drive_and_bit
+
+    def __post_init__(self):
+        if len(self.contacts) != len(LUMPS):
+            raise ParameterError(f"contacts: give {len(LUMPS)} contact parameter sets (pipe, bha, bit)")
+        check_positive("simulation.t_final", self.t_final, "s")
+        check_positive("simulation.max_step", self.max_step, "s")
+        check_positive("simulation.accuracy", self.accuracy)
+
+    @property
+    def speed(self) -> float:
+        return self.top_drive.speed
+
+    def replace(self, **changes) -> "LumpedDrillstringScenario":
+        return dataclasses.replace(self, **changes)
+
+
+_LUMP_MASS = {"mass": "mass", "polar_inertia": "moment_of_inertia", "transverse_inertia": "moment_of_inertia"}
+
+
+def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
+    top = TopDriveParameters(**_read(data.pop("top_drive"), "top_drive", _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                     plain=("damping_reference", "controller")))
+    pipe = _read(data.pop("pipe"), "pipe", dict(_LUMP_MASS, axial_stiffness="stiffness",
+                                                lateral_stiffness="stiffness",
+                                                tilt_stiffness="torsional_stiffness",
+                                                axial_damping="damping", lateral_damping="damping"))
+    bha = _read(data.pop("bha"), "bha", dict(_LUMP_MASS, eccentricity="length", axial_stiffness="stiffness",
+                                             lateral_stiffness="stiffness", tilt_stiffness="torsional_stiffness",
+                                             torsional_stiffness="torsional_stiffness",
+                                             axial_damping="damping", lateral_damping="damping"))
+    bit_lump = _read(data.pop("bit_lump"), "bit_lump", _LUMP_MASS)
+    mud = _read(data.pop("mud"), "mud", {"spin_damping": "torsional_damping", "tilt_damping": "torsional_damping"})
+    hole = _read(data.pop("borehole"), "borehole", {"diameter": "length", "wall_stiffness": "stiffness",
+                                                    "mu": "dimensionless"}, {"contact_damping": "damping"})
+    radii = _read(data.pop("contacts"), "contacts", {f"{lump}_radius": "length" for lump in LUMPS})
+    quirks = dict(data.pop("quirks", {}))
+    thesis_sign = quirks.pop("thesis_torque_sign", False)
+    if not isinstance(thesis_sign, bool):
+        raise ParameterError(f"quirks.thesis_torque_sign = {thesis_sign!r}: must be true or false")
+    _reject_unknown(quirks, "quirks")
+    # J_e = M_BHA e^2 on the BHA spin (eq. 63)
+    eccentric_inertia = bha["mass"] * bha["eccentricity"] ** 2
+    string = LumpedDrillstringParameters(
+        masses=(pipe["mass"], bha["mass"], bit_lump["mass"]),
+        polar_inertias=(pipe["polar_inertia"], bha["polar_inertia"] + eccentric_inertia, bit_lump["polar_inertia"]),
+        transverse_inertias=(pipe["transverse_inertia"], bha["transverse_inertia"], bit_lump["transverse_inertia"]),
+        pipe_axial_stiffness=pipe["axial_stiffness"], pipe_lateral_stiffness=pipe["lateral_stiffness"],
+        pipe_tilt_stiffness=pipe["tilt_stiffness"], pipe_axial_damping=pipe["axial_damping"],
+        pipe_lateral_damping=pipe["lateral_damping"], bha_axial_stiffness=bha["axial_stiffness"],
+        bha_lateral_stiffness=bha["lateral_stiffness"], bha_tilt_stiffness=bha["tilt_stiffness"],
+        bha_torsional_stiffness=bha["torsional_stiffness"], bha_axial_damping=bha["axial_damping"],
+        bha_lateral_damping=bha["lateral_damping"], spin_damping=mud["spin_damping"],
+        tilt_damping=mud["tilt_damping"], eccentricity=bha["eccentricity"],
+        contact_torque_sign=-1.0 if thesis_sign else 1.0)
+    friction = FrictionLaw.coulomb(hole["mu"])
+    contacts = []
+    for lump in LUMPS:
+        radius = radii[f"{lump}_radius"]
+        clearance = hole["diameter"] / 2 - radius
+        if not clearance > 0:
+            raise ParameterError(f"contacts.{lump}_radius = {radius:.6g} m: must be < the hole radius "
+                                 f"{hole['diameter'] / 2:.6g} m (clearance = {clearance:.6g} m)")
+        contacts.append(BoreholeContactParams(clearance=clearance, contact_radius=radius,
+                                              wall_stiffness=hole["wall_stiffness"],
+                                              contact_damping=hole.get("contact_damping", 0.0),
+                                              friction=friction, allow_rolling=not thesis_sign))
+    bit = _bit("stribeck", data.pop("bit"), top.hook_load)
+    initial = dict(data.pop("initial", {}))
+    simulation = dict(data.pop("simulation", {}))
+    scenario = LumpedDrillstringScenario(
+        string=string, top_drive=top, bit=bit, contacts=tuple(contacts), thesis_torque_sign=thesis_sign,
+        lateral_offset=units.to_si(initial, "lateral_offset", "length", required=False, default=1e-5,
+                                   where="initial"),
+        axial_offset=units.to_si(initial, "axial_offset", "length", required=False, default=-1e-3,
+                                 where="initial"),
+        t_final=units.to_si(simulation, "t_final", "time", required=False, default=20.0, where="simulation"),
+        max_step=units.to_si(simulation, "max_step", "time", required=False, default=1e-3, where="simulation"),
+        accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-6,
+                             where="simulation"),
+        name=str(data.pop("name", path.stem)))
+    _reject_unknown(initial, "initial")
+    _reject_unknown(simulation, "simulation")
+    _reject_unknown(data, str(path.name))
+    return scenario
+
+
+@dataclasses.dataclass
+class LumpedDrillstringDiagram:
+    """The built lumped diagram and handles to its systems."""
+
+    scenario: LumpedDrillstringScenario
+    diagram: object
+    string: LumpedDrillstring
+    top_drive: object
+    bit: object
+    contacts: dict                   # contact label -> BoreholeContact (upper_stabilizer, bha_collar, bit_gauge)
+
+    def log_ports(self) -> dict:
+        ports = {name: contact.GetOutputPort("diagnostics") for name, contact in self.contacts.items()}
+        ports.update({f"{name}.wrench": contact.GetOutputPort("contact_wrench")
+                      for name, contact in self.contacts.items()})
+        for lump in LUMPS:
+            ports[f"{lump}_lump"] = self.string.GetOutputPort(f"kinematics_{lump}")
+        ports.update({
+            "string_energy": self.string.GetOutputPort("energy"),
+            "bit_torque": self.string.GetOutputPort("bit_torque"),
+            "spin_mode": self.string.GetOutputPort("spin_mode"),
+            "bit": self.bit.GetOutputPort("bit_loads"),
+            "bit.wrench": self.bit.GetOutputPort("bit_wrench"),
+            "drive": self.top_drive.GetOutputPort("drive_torque"),
+            "table": self.top_drive.GetOutputPort("rotary_table"),
+            "pipe": self.top_drive.GetOutputPort("energy"),
+            "motor": self.top_drive.GetOutputPort("motor"),
+            "state": self.string.GetOutputPort("state"),
+        })
+        return ports
+
+    def initial_conditions(self):
+        """``set_initial_conditions``: the code's start (digest 3.3): every lump at y = z =
+        ``lateral_offset``, x = ``axial_offset``, spinning at omega; springs relaxed."""
+        s = self.scenario
+
+        def setup(root):
+            q, v = np.zeros(18), np.zeros(18)
+            for lump in LUMPS:
+                q[LumpedDrillstring.dof(lump, 1)] = q[LumpedDrillstring.dof(lump, 2)] = s.lateral_offset
+                q[LumpedDrillstring.dof(lump, 0)] = s.axial_offset
+                v[LumpedDrillstring.dof(lump, 3)] = s.speed
+            self.string.set_state(self.string.GetMyContextFromRoot(root), q, v)
+            self.top_drive.set_table(self.top_drive.GetMyContextFromRoot(root), angle=0.0)
+        return setup
+
+
+def build_lumped_drillstring(scenario: LumpedDrillstringScenario) -> LumpedDrillstringDiagram:
+    """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump."""
+    builder = DiagramBuilder()
+    rolling = not scenario.thesis_torque_sign
+    radii = tuple(c.contact_radius if rolling else None for c in scenario.contacts)
+    string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii))
+    string.set_name("string")
+    top, bit = add_drive_and_bit(builder, scenario, string, "kinematics_bit")
+    contacts = {}
+    for lump, name, params in zip(LUMPS, LUMPED_CONTACTS, scenario.contacts):
+        contact = builder.AddSystem(BoreholeContact(params, name=name))
+        builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
+        builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
+        contacts[name] = contact
+    if rolling:
+        _wire_rolling(builder, list(contacts.values()), string)
+    diagram = builder.Build()
+    diagram.set_name("lumped_drillstring")
+    return LumpedDrillstringDiagram(scenario, diagram, string, top, bit, contacts)
+
+
+def _wire_rolling(builder, contacts, structure):
+    """rolling_active of every contact (mux) -> structure; structure.rolling_force (demux) -> contacts."""
+    active = builder.AddSystem(Multiplexer([1] * len(contacts)))
+    forces = builder.AddSystem(Demultiplexer(len(contacts), 1))
+    for k, contact in enumerate(contacts):
+        builder.Connect(contact.GetOutputPort("rolling_active"), active.get_input_port(k))
+        builder.Connect(forces.get_output_port(k), contact.GetInputPort("rolling_force"))
+    builder.Connect(active.get_output_port(), structure.GetInputPort("rolling_active"))
+    builder.Connect(structure.GetOutputPort("rolling_force"), forces.get_input_port())
+
+
+# ============================================================================ FEM drillstring
+START_OPTIONS = ("steady", "thesis", "rest")
+IMBALANCE_MASS = ("bha", "node")
+
+
+@dataclasses.dataclass(frozen=True)
+class FemDrillstringScenario:
+    """Everything an FEM drillstring run needs, in SI (``thesis_table5.toml``, ``thesis_table6.toml``).
+
+    ``bha`` is the BHA description with this scenario's collar ID, wall
+    stiffness, imbalance, flywheel and WOB already in it. ``start``:
+    ``"steady"`` (drilling at omega from t = 0, pipe spring wound up),
+    ``"thesis"`` (FEM_Drillstring.m: every node at omega, the spring relaxed:
+    the spin collapses within J/C ~ 7 ms and rises again with tau = C/k_T),
+    ``"rest"`` (all at rest, spring relaxed; bit off only).
+    """
+
+    bha: BHA
+    top_drive: TopDriveParameters
+    bit: PdcBitParameters
+    contact_nodes: tuple
+    friction: FrictionLaw
+    contact_damping: float = 1000.0
+    bit_on: bool = True
+    gravity: bool = True
+    start: str = "steady"
+    refine: int = 1
+    code_wall_stiffness: float | None = None     # K_f of FEM_Drillstring.m (2e9), an option
+    t_final: float = 50.0
+    max_step: float = 2e-3
+    accuracy: float = 1e-7
+    event_accuracy: float = 1e-7
+    name: str = "FEM drillstring"
+
+    model = "fem"
+
+    def __post_init__(self):
+        n = self.bha.n_nodes
+        for node in self.contact_nodes:
+            if not isinstance(node, int) or not 1 <= node <= n:
+                raise ParameterError(f"contacts.nodes: node = {node!r}: valid range is 1..{n} "
+                                     f"(the BHA mesh has {n} nodes, 1 = top)")
+        if len(set(self.contact_nodes)) != len(self.contact_nodes):
+            raise ParameterError(f"contacts.nodes = {list(self.contact_nodes)}: a node is listed twice")
+        check_choice("initial.start", self.start, START_OPTIONS)
+        if self.start == "rest" and self.bit_on:
+            raise ParameterError("initial.start = 'rest' with the bit on: the FE BHA has no stick mode at the "
+                                 "bit; start 'steady' or 'thesis', or switch the bit off")
+        if abs(self.top_drive.pipe_stiffness - self.bha.drill_pipe.torsional_stiffness) > 1e-9:
+            raise ParameterError("top_drive.pipe_stiffness must equal drill_pipe.torsional_stiffness "
+                                 "(the BHA model holds the pipe spring)")
+        check_nonnegative("borehole.contact_damping", self.contact_damping, "N*s/m")
+        check_positive("simulation.t_final", self.t_final, "s")
+        check_positive("simulation.max_step", self.max_step, "s")
+        check_positive("simulation.accuracy", self.accuracy)
+        check_positive("simulation.event_accuracy", self.event_accuracy)
+
+    @property
+    def speed(self) -> float:
+        return self.top_drive.speed
+
+    @property
+    def static_load(self) -> float:
+        return self.top_drive.hook_load
+
+    def replace(self, **changes) -> "FemDrillstringScenario":
+        return dataclasses.replace(self, **changes)
+
+    def with_code_wall_stiffness(self) -> "FemDrillstringScenario":
+        """The same scenario with FEM_Drillstring.m's K_f (2e9 N/m instead of the tables' 2e8)."""
+        if self.code_wall_stiffness is None:
+            raise ParameterError(f"{self.name}: no code_wall_stiffness in this scenario")
+        hole = dataclasses.replace(self.bha.borehole, wall_stiffness=self.code_wall_stiffness)
+        return self.replace(bha=self.bha.replace(borehole=hole))
+
+
+def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
+    bha_file = path.parent / str(data.pop("bha", "thesis_bha.toml"))
+    base = load_bha(bha_file)
+    operating = _read(data.pop("operating"), "operating", {"speed": "angular_speed", "static_load": "force"})
+    collars = _read(data.pop("collars", {}), "collars", {}, {"id": "length"})
+    hole = _read(data.pop("borehole"), "borehole", {"wall_stiffness": "stiffness"},
+                 {"contact_damping": "damping", "code_wall_stiffness": "stiffness"})
+    friction = _read(data.pop("friction"), "friction", {"mu0": "dimensionless"},
+                     {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
+    contacts = dict(data.pop("contacts", {}))
+    nodes = contacts.pop("nodes", "all")
+    _reject_unknown(contacts, "contacts")
+    if nodes == "all":
+        nodes = list(range(1, base.n_nodes + 1))
+    if not isinstance(nodes, list):
+        raise ParameterError(f"contacts.nodes = {nodes!r}: a list of node numbers, [] or \"all\"")
+    imbalance = dict(data.pop("imbalance", {}))
+    flywheel = dict(data.pop("flywheel", {}))
+    physics = dict(data.pop("physics", {}))
+    initial = dict(data.pop("initial", {}))
+    simulation = dict(data.pop("simulation", {}))
+
+    sections = tuple(dataclasses.replace(s, id=collars["id"]) if "id" in collars else s for s in base.sections)
+    bha = base.replace(sections=sections)
+    imbalances = ()
+    if imbalance:
+        node = check_integer("imbalance.node", imbalance.pop("node"), low=1)
+        e = units.to_si(imbalance, "eccentricity", "length", where="imbalance")
+        check_nonnegative("imbalance.eccentricity", e, "m")
+        basis = imbalance.pop("mass", "bha")
+        check_choice("imbalance.mass", basis, IMBALANCE_MASS)
+        _reject_unknown(imbalance, "imbalance")
+        if not 1 <= node <= base.n_nodes:
+            raise ParameterError(f"imbalance.node = {node}: valid range is 1..{base.n_nodes} "
+                                 f"(the BHA mesh has {base.n_nodes} nodes)")
+        # thesis: e times the whole BHA mass (digest D.14); "node": e times the node's share of it
+        mass = bha.mass if basis == "bha" else bha.mass / (bha.n_nodes - 1) * (0.5 if node in (1, bha.n_nodes) else 1.0)
+        imbalances = (Imbalance(node=node, unbalance=mass * e),)
+    point_masses = tuple(bha.point_masses)
+    if flywheel:
+        enabled = flywheel.pop("enabled", True)
+        fw = _read(flywheel, "flywheel", {"mass": "mass", "polar_inertia": "moment_of_inertia"}, plain=("node",))
+        if enabled and fw["mass"] > 0:
+            point_masses += (PointMass(node=check_integer("flywheel.node", fw["node"], low=1), mass=fw["mass"],
+                                       polar_inertia=fw["polar_inertia"], name="flywheel"),)
+    loads = dataclasses.replace(bha.loads, wob=operating["static_load"])
+    bha = bha.replace(imbalances=imbalances, point_masses=point_masses, loads=loads,
+                      borehole=dataclasses.replace(bha.borehole, wall_stiffness=hole["wall_stiffness"]))
+    mu0 = friction["mu0"]
+    law = FrictionLaw(mu_static=friction.get("static_to_kinetic", 1.2) * mu0, mu_kinetic=mu0,
+                      stribeck_decay=friction.get("stribeck_decay", 1e2))
+    dp = bha.drill_pipe
+    top = TopDriveParameters(speed=operating["speed"], pipe_stiffness=dp.torsional_stiffness, pipe_damping=0.0,
+                             hook_load=operating["static_load"], controller="constant_speed")
+    bit = _bit("pdc", data.pop("bit"), operating["static_load"])
+    bit_on = physics.pop("bit", True)
+    gravity = physics.pop("gravity", True)
+    refine = physics.pop("refine", 1)
+    for key, value in (("physics.bit", bit_on), ("physics.gravity", gravity)):
+        if not isinstance(value, bool):
+            raise ParameterError(f"{key} = {value!r}: must be true or false")
+    _reject_unknown(physics, "physics")
+    scenario = FemDrillstringScenario(
+        bha=bha, top_drive=top, bit=bit, contact_nodes=tuple(nodes), friction=law,
+        contact_damping=hole.get("contact_damping", 1000.0), bit_on=bit_on, gravity=gravity,
+        start=initial.pop("start", "steady"), refine=check_integer("physics.refine", refine, low=1, high=50),
+        code_wall_stiffness=hole.get("code_wall_stiffness"),
+        t_final=units.to_si(simulation, "t_final", "time", required=False, default=50.0, where="simulation"),
+        max_step=units.to_si(simulation, "max_step", "time", required=False, default=2e-3, where="simulation"),
+        accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-7,
+                             where="simulation"),
+        event_accuracy=units.to_si(simulation, "event_accuracy", "dimensionless", required=False, default=1e-7,
+                                   where="simulation"),
+        name=str(data.pop("name", path.stem)))
+    _reject_unknown(initial, "initial")
+    _reject_unknown(simulation, "simulation")
+    _reject_unknown(data, str(path.name))
+    return scenario
+
+
+def fem_contact_name(bha: BHA, node: int) -> str:
+    """Label of the contact at ``node``: top_stabilizer, stabilizer_node<N>, bit_gauge or collar_node<N>."""
+    if node == 1 or node == bha.bit_node or any(s.node == node for s in bha.stabilizers):
+        return contact_name(bha, node)
+    return f"collar_node{node}"
+
+
+@dataclasses.dataclass
+class FemDrillstringDiagram:
+    """The built FEM diagram and handles to its systems."""
+
+    scenario: FemDrillstringScenario
+    diagram: object
+    bha: TimoshenkoBHA
+    model: StructuralModel           # the structure simulated (full or reduced)
+    full_model: StructuralModel      # the full FE model (statics, energy checks)
+    contacts: dict                   # node -> BoreholeContact
+    top_drive: object
+    bit: object | None
+    hook_force: float                # N, constant axial force on the top node (down-hole positive)
+    steady: dict                     # steady drilling values (depth_of_cut, rop, wob, tob) or {}
+
+    def contact_names(self) -> dict:
+        return {node: contact.get_name() for node, contact in self.contacts.items()}
+
+    def log_ports(self) -> dict:
+        ports = {c.get_name(): c.GetOutputPort("diagnostics") for c in self.contacts.values()}
+        ports.update({f"{c.get_name()}.wrench": c.GetOutputPort("contact_wrench") for c in self.contacts.values()})
+        ports.update({
+            "energy": self.bha.GetOutputPort("energy"),
+            "drive": self.bha.GetOutputPort("drive_torque"),
+            "table": self.top_drive.GetOutputPort("rotary_table"),
+            "state": self.bha.GetOutputPort("state"),
+            "nodes": self.bha.GetOutputPort("node_kinematics"),
+        })
+        if self.bit is not None:
+            ports["bit"] = self.bit.GetOutputPort("bit_loads")
+            ports["bit.wrench"] = self.bit.GetOutputPort("bit_wrench")
+        return ports
+
+    def static_state(self, spin_speed: float, axial_speed: float, tob: float, wob: float):
+        """(u physical displacement, table angle): the axial and torsional deflection of steady
+        motion at ``spin_speed`` / ``axial_speed`` under gravity, the hook force, the mud and pipe
+        damping and the bit loads, with the bit at x = 0, phi = 0. Lateral DOFs stay 0."""
+        model = self.full_model
+        n_nodes = model.n_nodes
+        dofs = np.sort(np.concatenate([np.arange(n_nodes) * 6 + AXIAL, np.arange(n_nodes) * 6 + SPIN]))
+        v = np.zeros(model.n_phys)
+        v[AXIAL::6], v[SPIN::6] = axial_speed, spin_speed
+        f = -model.C @ v
+        if self.scenario.gravity:
+            f = f + model.f_gravity
+        f[AXIAL] += self.hook_force
+        bit = model.node_of(self.scenario.bha.bit_node)
+        f[model.phys_dof(bit, AXIAL)] -= wob
+        f[model.phys_dof(bit, SPIN)] -= tob
+        m = dofs.size
+        A = np.zeros((m + 2, m + 2))
+        b = np.zeros(m + 2)
+        A[:m, :m] = model.K[np.ix_(dofs, dofs)]
+        b[:m] = f[dofs]
+        where = {int(d): i for i, d in enumerate(dofs)}
+        top_spin, bit_axial, bit_spin = where[SPIN], where[model.phys_dof(bit, AXIAL)], where[model.phys_dof(bit, SPIN)]
+        A[top_spin, m] = -model.drive_stiffness          # kT theta_table pulls the top spin
+        A[bit_axial, m + 1] = -1.0                        # axial reaction at the bit (absorbs residuals)
+        A[m, bit_spin] = 1.0                              # phi_bit = 0
+        A[m + 1, bit_axial] = 1.0                         # x_bit = 0
+        solution = np.linalg.solve(A, b)
+        u = np.zeros(model.n_phys)
+        u[dofs] = solution[:m]
+        return u, float(solution[m])
+
+    def initial_conditions(self, lateral: dict | None = None):
+        """``set_initial_conditions`` for the scenario's start; ``lateral`` = {node: (y, z, ydot, zdot)}."""
+        s = self.scenario
+        omega = s.speed
+        if s.start == "rest":
+            u, table = np.zeros(self.full_model.n_phys), 0.0
+            spin, axial = 0.0, 0.0
+        else:
+            axial = self.steady.get("rop", 0.0)
+            u, table = self.static_state(omega, axial, self.steady.get("tob", 0.0), self.steady.get("wob", 0.0))
+            spin = omega
+            if s.start == "thesis":      # FEM_Drillstring.m: zero displacement, spring relaxed
+                u, table = np.zeros_like(u), 0.0
+        u_dot = np.zeros_like(u)
+        u_dot[AXIAL::6], u_dot[SPIN::6] = axial, spin
+        for node, (y, z, ydot, zdot) in (lateral or {}).items():
+            physical = self.full_model.node_of(node)
+            u[self.full_model.phys_dof(physical, LAT_Y)], u[self.full_model.phys_dof(physical, LAT_Z)] = y, z
+            u_dot[self.full_model.phys_dof(physical, LAT_Y)] = ydot
+            u_dot[self.full_model.phys_dof(physical, LAT_Z)] = zdot
+
+        def setup(root):
+            context = self.bha.GetMyContextFromRoot(root)
+            self.bha.set_state(context, self.bha.generalized_from_physical(u),
+                               self.bha.generalized_from_physical(u_dot))
+            self.top_drive.set_table(self.top_drive.GetMyContextFromRoot(root), angle=table)
+            if self.bit is not None:
+                bit_node = self.full_model.node_of(s.bha.bit_node)
+                depth = self.steady["depth_of_cut"]
+                self.bit.set_steady_drilling(self.bit.GetMyContextFromRoot(root), angle=u[self.full_model.phys_dof(bit_node, SPIN)],
+                                             position=u[self.full_model.phys_dof(bit_node, AXIAL)], depth_of_cut=depth)
+        return setup
+
+
+def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None) -> FemDrillstringDiagram:
+    """Wire the FEM drillstring. ``reduction``: optional callable full model -> reduced model with
+    the same physical boundary DOFs at the contact, imbalance and bit nodes (e.g.
+    ``lambda m: analysis.modal.craig_bampton(m, nodes, 20)``)."""
+    bha_desc = scenario.bha
+    full = assemble(bha_desc, refine=scenario.refine)
+    model = full if reduction is None else reduction(full)
+    nodes = tuple(scenario.contact_nodes)
+    bit_node = bha_desc.bit_node
+    attachments = sorted(set(nodes) | {i.node for i in bha_desc.imbalances} | {1, bit_node})
+    builder = DiagramBuilder()
+    bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments,
+                                          rolling_contacts=[(node, bha_desc.contact_radius(node)[0]) for node in nodes],
+                                          gravity=scenario.gravity))
+    bha.set_name("bha")
+    # the hook carries the buoyed weight less W0, so the bit carries W0; without the bit it carries it all
+    weight = float(np.sum(full.f_gravity[AXIAL::6])) if scenario.gravity else 0.0
+    hook_force = (scenario.static_load if scenario.bit_on else 0.0) - weight
+    top_force = np.zeros(model.n_phys)
+    top_force[AXIAL] = hook_force
+    builder.Connect(builder.AddSystem(ConstantVectorSource(top_force)).get_output_port(),
+                    bha.GetInputPort("nodal_forces"))
+    top = builder.AddSystem(TopDrive(scenario.top_drive))
+    top.set_name("top_drive")
+    builder.Connect(top.GetOutputPort("rotary_table"), bha.GetInputPort("rotary_table"))
+    select = np.zeros((2, 8))
+    select[0, 4] = select[1, 5] = 1.0        # (phi, phidot) of the top node's kinematics
+    string_top = builder.AddSystem(MatrixGain(select))
+    builder.Connect(bha.GetOutputPort("kinematics_node1"), string_top.get_input_port())
+    builder.Connect(string_top.get_output_port(), top.GetInputPort("string_top"))
+    bit = None
+    steady = {}
+    if scenario.bit_on:
+        bit = builder.AddSystem(PdcBit(scenario.bit))
+        bit.set_name("bit")
+        builder.Connect(bha.GetOutputPort(f"kinematics_node{bit_node}"), bit.GetInputPort("node_kinematics"))
+        # no stick mode at the FE bit: the slip direction is forward; the thesis's tanh law is odd in speed
+        builder.Connect(builder.AddSystem(ConstantVectorSource([1.0])).get_output_port(),
+                        bit.GetInputPort("spin_mode"))
+        axial_damping = bha_desc.drill_pipe.axial_damping + bha_desc.mud_damping.axial * bha_desc.length
+        steady = scenario.bit.steady_state(scenario.static_load, scenario.speed, axial_damping)
+    contacts = {}
+    for node in nodes:
+        R, clearance = bha_desc.contact_radius(node)
+        params = BoreholeContactParams(clearance=clearance, contact_radius=R,
+                                       wall_stiffness=bha_desc.borehole.wall_stiffness,
+                                       contact_damping=scenario.contact_damping, friction=scenario.friction)
+        contact = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
+        builder.Connect(bha.GetOutputPort(f"kinematics_node{node}"), contact.GetInputPort("node_kinematics"))
+        contacts[node] = contact
+    for node in attachments:
+        sources = []
+        if node in contacts:
+            sources.append(contacts[node].GetOutputPort("contact_wrench"))
+        if bit is not None and node == bit_node:
+            sources.append(bit.GetOutputPort("bit_wrench"))
+        if len(sources) == 1:
+            builder.Connect(sources[0], bha.GetInputPort(f"wrench_node{node}"))
+        elif sources:
+            total = builder.AddSystem(Adder(len(sources), 6))
+            for k, port in enumerate(sources):
+                builder.Connect(port, total.get_input_port(k))
+            builder.Connect(total.get_output_port(), bha.GetInputPort(f"wrench_node{node}"))
+    if nodes:
+        _wire_rolling(builder, [contacts[node] for node in nodes], bha)
+    diagram = builder.Build()
+    diagram.set_name("fem_drillstring")
+    return FemDrillstringDiagram(scenario, diagram, bha, model, full, contacts, top, bit, hook_force, steady)
+
+
+# ============================================================================ loading / running
+def load_drillstring_scenario(name_or_path):
+    """Read a drillstring scenario (``thesis_table3``, ``thesis_table5``, ``thesis_table6`` or a path)."""
+    path = scenario_path(name_or_path)
+    data = dict(_toml(path))
+    model = data.pop("model", None)
+    try:
+        if model == "lumped":
+            return _load_lumped(data, path)
+        if model == "fem":
+            return _load_fem(data, path)
+    except KeyError as error:
+        raise ParameterError(f"{path.name}: section or key {error.args[0]!r} missing") from None
+    except (ParameterError, units.UnitError) as error:
+        raise type(error)(f"{path.name}: {error}") from None
+    raise ParameterError(f"{path.name}: model = {model!r}: must be 'lumped' or 'fem'")
+
+
+def build_drillstring(scenario, **kwargs):
+    """build_lumped_drillstring or build_fem_drillstring, by the scenario's model."""
+    if scenario.model == "lumped":
+        return build_lumped_drillstring(scenario)
+    return build_fem_drillstring(scenario, **kwargs)
+
+
+def simulation_options(scenario) -> dict:
+    """Integrator settings of a scenario (see run_drillstring)."""
+    if scenario.model == "lumped":
+        return dict(integrator="runge_kutta5", accuracy=scenario.accuracy, event_accuracy=1e-7,
+                    max_step_size=scenario.max_step)
+    # as diagrams.bha_whirl: RK5 verified there against the reference; the PDC bit's rule:
+    # no step turns the bit by more than a blade pitch (at 4x the table speed)
+    step = min(scenario.max_step, scenario.bit.pitch / (4.0 * scenario.speed)) if scenario.bit_on else scenario.max_step
+    return dict(integrator="runge_kutta5", accuracy=scenario.accuracy, event_accuracy=scenario.event_accuracy,
+                max_step_size=step)
+
+
+def run_drillstring(scenario, *, t_final: float | None = None, log_period: float = 1e-3,
+                    progress: bool | None = None, reduction=None, lateral=None, built=None,
+                    **simulate_options) -> SimulationResults:
+    """Build and run a drillstring scenario (lumped or FEM); returns SimulationResults.
+
+    ``reduction`` (FEM): full model -> reduced model; ``lateral`` (FEM): initial
+    {node: (y, z, ydot, zdot)}; ``built``: an already built diagram of this scenario.
+    """
+    t_final = scenario.t_final if t_final is None else t_final
+    if built is None:
+        built = build_lumped_drillstring(scenario) if scenario.model == "lumped" else \
+            build_fem_drillstring(scenario, reduction=reduction)
+    setup = built.initial_conditions() if scenario.model == "lumped" else built.initial_conditions(lateral)
+    options = simulation_options(scenario)
+    options.update(simulate_options)
+    return simulate(built.diagram, t_final, set_initial_conditions=setup, log=built.log_ports(),
+                    log_period=log_period, progress=progress, **options)

@@ -1,0 +1,393 @@
+"""The lumped 3-mass, 6-DOF-per-mass drillstring (thesis section 6.2, eqs. 54-101; digest 2.3, 3.3-3.4).
+
+Three rigid lumps on springs, each with the six DOFs of
+:mod:`downhole_dynamics.conventions` (axial x down-hole, lateral y and z,
+spin phi about +x, tilts theta_y, theta_z):
+
+1. ``pipe``: the drill pipe with the upper stabilizer (M_dp, J_dp, I_dp),
+   tied to ground by the drill pipe's axial, lateral and tilt springs and
+   driven in spin by the rotary table through the pipe's torsional spring
+   (that spring is the :class:`systems.top_drive.TopDrive`'s, the torque
+   arrives on ``drive_torque``); the static load W0 pushes it down
+   (``hook_load``);
+2. ``bha``: the first half of the collars, carrying the eccentricity: a
+   rotating force ``e m_BHA phidot^2 (cos phi, sin phi)`` (eqs. 84-86) and
+   the eccentric inertia J_e = m_BHA e^2 on its spin (eq. 63);
+3. ``bit``: the second half of the collars with the bit and the lower
+   stabilizer; the bit-rock wrench arrives on ``bit_wrench``.
+
+Neighbouring lumps are coupled by the BHA springs and dampers (axial,
+lateral, tilt, torsion; Table 3 with the code's values). Mud damps every
+spin (C_f) and every tilt (C_fz, the code's use of Table 3's "mud axial
+damping"). Each lump has a borehole contact of its own radius and clearance
+(``wrench_<lump>`` in, ``kinematics_<lump>`` out).
+
+::
+
+    LumpedDrillstring
+      inputs:  drive_torque (torque) from TopDrive, hook_load (force) from TopDrive,
+               bit_wrench (fx, fy, fz, mx, my, mz) from the bit,
+               torque_capacity (forward, backward) from the bit,
+               wrench_pipe, wrench_bha, wrench_bit (fx, fy, fz, mx, my, mz) from the contacts,
+               rolling_active (one 0/1 per lump) from the contacts
+      outputs: kinematics_pipe, kinematics_bha, kinematics_bit (y, z, ydot, zdot, phi, phidot, x, xdot)
+               string_top (angle, speed)  of the pipe's spin (what the pipe spring drives)
+               spin_mode (direction)       bit slip direction +1 / 0 / -1 (TorsionalStick)
+               bit_torque (torque)         rock torque against the bit's spin (reaction while stuck)
+               rolling_force (pipe, bha, bit)  lambda of each contact (trial force when not rolling)
+               energy (kinetic, potential, dissipation_rate, imbalance_power)
+               state (q: 18, v: 18), lump-major, conventions DOF order
+
+Exact constraints, solved together in one small KKT system
+(``M a = f + G^T lambda``, ``G a = b``, M diagonal):
+
+* a rolling contact on lump k (issue-3 interface, like TimoshenkoBHA): row
+  ``[-z/r, y/r, R]`` on (ydot, zdot, phidot) of lump k,
+  ``b = Omega rdot - beta V_rel``;
+* the bit stuck (:class:`systems.torsional_stick.TorsionalStick`): row on
+  the bit's spin, ``b = 0``.
+
+Thesis quirks kept as switches (parameters): ``contact_torque_sign = -1``
+is the code's ``T_z = -sign(phidot) F_t R`` (digest C.10), under which the
+contact friction torque drives the spin in forward sliding; with it a
+contact must not roll (``allow_rolling = False`` on the contacts), as for the
+rotor-stator's thesis sign. The imbalance is the thesis's prescribed force:
+it does work on the lateral motion that the spin does not pay for; that
+power is the ``imbalance_power`` output, so energy budgets can close.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, SPIN, TILT_Y, TILT_Z
+from downhole_dynamics.guards import require_finite
+from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
+from systems.torsional_stick import TorsionalStick
+
+__all__ = ["LumpedDrillstring", "LumpedDrillstringParameters", "LUMPS"]
+
+LUMPS = ("pipe", "bha", "bit")
+N_LUMPS = 3
+N_DOF = N_LUMPS * DOFS_PER_NODE
+
+
+@dataclasses.dataclass(frozen=True)
+class LumpedDrillstringParameters:
+    """Masses, inertias, springs and dampers of the 3-mass model (SI).
+
+    Per lump (pipe, bha, bit): ``masses`` (kg), ``polar_inertias`` (kg m^2,
+    the BHA's includes J_e), ``transverse_inertias`` (kg m^2).
+    ``pipe_*``: drill pipe to ground, on the pipe lump. ``bha_*``: each of
+    the two couplings pipe-bha and bha-bit. Torsion of the pipe is the top
+    drive's spring, not here.
+    """
+
+    masses: tuple
+    polar_inertias: tuple
+    transverse_inertias: tuple
+    pipe_axial_stiffness: float        # K_z,dp, N/m
+    pipe_lateral_stiffness: float      # K_xy,dp, N/m
+    pipe_tilt_stiffness: float         # K_phixy,dp, N m/rad
+    pipe_axial_damping: float          # C_z,dp, N s/m
+    pipe_lateral_damping: float        # C_xy,dp, N s/m
+    bha_axial_stiffness: float         # K_z,BHA, N/m
+    bha_lateral_stiffness: float       # K_xy,BHA, N/m
+    bha_tilt_stiffness: float          # K_phixy,BHA, N m/rad
+    bha_torsional_stiffness: float     # K_phiz,BHA, N m/rad
+    bha_axial_damping: float           # C_z,BHA, N s/m
+    bha_lateral_damping: float         # C_xy,BHA, N s/m
+    spin_damping: float                # C_f (mud), N m s/rad, on every lump's spin
+    tilt_damping: float                # C_fz, N m s/rad, on every lump's tilts
+    eccentricity: float = 0.0          # e, m: imbalance e m_BHA on the bha lump
+    contact_torque_sign: float = 1.0   # +1 physical; -1 the code's (contacts must not roll)
+
+    def __post_init__(self):
+        for name in ("masses", "polar_inertias", "transverse_inertias"):
+            values = tuple(getattr(self, name))
+            object.__setattr__(self, name, values)
+            if len(values) != N_LUMPS:
+                raise ParameterError(f"lumped.{name}: give {N_LUMPS} values (pipe, bha, bit), got {len(values)}")
+            unit = "kg" if name == "masses" else "kg m^2"
+            for lump, value in zip(LUMPS, values):
+                check_positive(f"lumped.{name}[{lump}]", value, unit)
+        for name, unit in (("pipe_axial_stiffness", "N/m"), ("pipe_lateral_stiffness", "N/m"),
+                           ("pipe_tilt_stiffness", "N m/rad"), ("pipe_axial_damping", "N s/m"),
+                           ("pipe_lateral_damping", "N s/m"), ("bha_axial_stiffness", "N/m"),
+                           ("bha_lateral_stiffness", "N/m"), ("bha_tilt_stiffness", "N m/rad"),
+                           ("bha_torsional_stiffness", "N m/rad"), ("bha_axial_damping", "N s/m"),
+                           ("bha_lateral_damping", "N s/m"), ("spin_damping", "N m s/rad"),
+                           ("tilt_damping", "N m s/rad"), ("eccentricity", "m")):
+            check_nonnegative(f"lumped.{name}", getattr(self, name), unit)
+        check_choice("lumped.contact_torque_sign", self.contact_torque_sign, (1.0, -1.0))
+
+    @property
+    def unbalance(self) -> float:
+        """e m_BHA (kg m), eq. 86."""
+        return self.eccentricity * self.masses[1]
+
+    def matrices(self):
+        """(M diagonal (18,), K (18, 18), C (18, 18)) in lump-major conventions order."""
+        M = np.zeros(N_DOF)
+        for k in range(N_LUMPS):
+            base = DOFS_PER_NODE * k
+            M[base + AXIAL] = M[base + LAT_Y] = M[base + LAT_Z] = self.masses[k]
+            M[base + SPIN] = self.polar_inertias[k]
+            M[base + TILT_Y] = M[base + TILT_Z] = self.transverse_inertias[k]
+        K, C = np.zeros((N_DOF, N_DOF)), np.zeros((N_DOF, N_DOF))
+
+        def ground(matrix, lump, dof, value):
+            i = DOFS_PER_NODE * lump + dof
+            matrix[i, i] += value
+
+        def couple(matrix, dof, value):
+            for upper in (0, 1):
+                i, j = DOFS_PER_NODE * upper + dof, DOFS_PER_NODE * (upper + 1) + dof
+                matrix[i, i] += value
+                matrix[j, j] += value
+                matrix[i, j] -= value
+                matrix[j, i] -= value
+
+        ground(K, 0, AXIAL, self.pipe_axial_stiffness)
+        ground(C, 0, AXIAL, self.pipe_axial_damping)
+        for dof in (LAT_Y, LAT_Z):
+            ground(K, 0, dof, self.pipe_lateral_stiffness)
+            ground(C, 0, dof, self.pipe_lateral_damping)
+            couple(K, dof, self.bha_lateral_stiffness)
+            couple(C, dof, self.bha_lateral_damping)
+        for dof in (TILT_Y, TILT_Z):
+            ground(K, 0, dof, self.pipe_tilt_stiffness)
+            couple(K, dof, self.bha_tilt_stiffness)
+            for lump in range(N_LUMPS):
+                ground(C, lump, dof, self.tilt_damping)
+        couple(K, AXIAL, self.bha_axial_stiffness)
+        couple(C, AXIAL, self.bha_axial_damping)
+        couple(K, SPIN, self.bha_torsional_stiffness)
+        for lump in range(N_LUMPS):
+            ground(C, lump, SPIN, self.spin_damping)
+        return M, K, C
+
+
+def _index(lump: int, dof: int) -> int:
+    return DOFS_PER_NODE * lump + dof
+
+
+# (dof, derivative order) of each node-kinematics field
+_KINEMATICS = ((LAT_Y, 0), (LAT_Z, 0), (LAT_Y, 1), (LAT_Z, 1), (SPIN, 0), (SPIN, 1), (AXIAL, 0), (AXIAL, 1))
+
+
+class LumpedDrillstring(LeafSystem):
+    __doc__ = __doc__
+
+    BIT_SPIN_INDEX = N_DOF + _index(2, SPIN)   # bit phidot in the continuous state (q, v)
+
+    def __init__(self, params: LumpedDrillstringParameters, *, contact_radii=(None, None, None),
+                 rolling_drift_rate: float = 200.0, label: str = "bit_spin"):
+        super().__init__()
+        if not isinstance(params, LumpedDrillstringParameters):
+            raise ParameterError("params: expected a LumpedDrillstringParameters")
+        contact_radii = tuple(contact_radii)
+        if len(contact_radii) != N_LUMPS:
+            raise ParameterError(f"contact_radii: give {N_LUMPS} values (pipe, bha, bit; None: no rolling)")
+        self.params = params
+        self._radii = [None if r is None else check_positive(f"contact radius of the {lump}", r, "m")
+                       for lump, r in zip(LUMPS, contact_radii)]
+        self._rolling_lumps = [k for k, r in enumerate(self._radii) if r is not None]
+        self._beta = check_nonnegative("rolling_drift_rate", rolling_drift_rate, "1/s")
+        M, K, C = params.matrices()
+        self._M, self._K, self._C = M, K, C
+        self._M_inv = 1.0 / M
+        self._sign = float(params.contact_torque_sign)
+        self.DeclareContinuousState(N_DOF, N_DOF, 0)
+
+        self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
+        self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
+        self.bit_wrench_port = self.DeclareVectorInputPort("bit_wrench", 6)
+        self.capacity_port = self.DeclareVectorInputPort("torque_capacity", 2)
+        self.wrench_ports = [self.DeclareVectorInputPort(f"wrench_{lump}", 6) for lump in LUMPS]
+        self.rolling_active_port = (self.DeclareVectorInputPort("rolling_active", len(self._rolling_lumps))
+                                    if self._rolling_lumps else None)
+        self.stick = TorsionalStick(self, label, speed=lambda c: c.get_continuous_state_vector()[self.BIT_SPIN_INDEX],
+                                    holding_torque=self.holding_torque,
+                                    capacity=lambda c: self.capacity_port.Eval(c),
+                                    speed_index=self.BIT_SPIN_INDEX)
+        state_only = {self.xc_ticket()}
+        for k, lump in enumerate(LUMPS):
+            self.DeclareVectorOutputPort(f"kinematics_{lump}", 8, self._make_kinematics(k),
+                                         prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort("string_top", 2, self._calc_top, prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort("spin_mode", 1, lambda c, o: o.SetFromVector([self.stick.direction(c)]),
+                                     prerequisites_of_calc={self.abstract_state_ticket(self.stick.mode_index)})
+        self.DeclareVectorOutputPort("bit_torque", 1, self._calc_bit_torque,
+                                     prerequisites_of_calc={self.all_sources_ticket()})
+        if self._rolling_lumps:
+            self.DeclareVectorOutputPort("rolling_force", len(self._rolling_lumps), self._calc_rolling_force,
+                                         prerequisites_of_calc={self.all_sources_ticket()})
+        self.DeclareVectorOutputPort("energy", 4, self._calc_energy, prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort("state", 2 * N_DOF, lambda c, o: o.SetFromVector(
+            c.get_continuous_state_vector().CopyToVector()), prerequisites_of_calc=state_only)
+        self.output_fields = {f"kinematics_{lump}": NODE_KINEMATICS_FIELDS for lump in LUMPS}
+        self.output_fields.update({
+            "string_top": ("angle", "speed"), "spin_mode": ("direction",), "bit_torque": ("torque",),
+            "rolling_force": tuple(LUMPS[k] for k in self._rolling_lumps),
+            "energy": ("kinetic", "potential", "dissipation_rate", "imbalance_power"),
+            "state": tuple(f"q{i}" for i in range(N_DOF)) + tuple(f"v{i}" for i in range(N_DOF)),
+        })
+
+    # ------------------------------------------------------------------ mechanics
+    def _qv(self, context):
+        x = context.get_continuous_state_vector().CopyToVector()
+        return x[:N_DOF], x[N_DOF:]
+
+    def _imbalance(self, q, v):
+        """(Fy, Fz) of the eccentricity on the bha lump (eqs. 84-86)."""
+        unbalance = self.params.unbalance
+        if unbalance == 0.0:
+            return 0.0, 0.0
+        phi, phidot = q[_index(1, SPIN)], v[_index(1, SPIN)]
+        force = unbalance * phidot * phidot
+        return force * math.cos(phi), force * math.sin(phi)
+
+    def _forces(self, context, q, v, held: bool):
+        """Generalized forces (18,). ``held``: the bit's kinetic torque is replaced by the stick row."""
+        f = -(self._K @ q) - (self._C @ v)
+        f[_index(0, AXIAL)] += self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+        f[_index(0, SPIN)] += self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        bit = np.array(self.bit_wrench_port.Eval(context))
+        if held:
+            bit[3] = 0.0
+        f[_index(2, 0):_index(2, 0) + 6] += bit
+        for k, port in enumerate(self.wrench_ports):
+            if port.HasValue(context):
+                wrench = np.array(port.Eval(context))
+                wrench[3] *= self._sign
+                f[_index(k, 0):_index(k, 0) + 6] += wrench
+        fy, fz = self._imbalance(q, v)
+        f[_index(1, LAT_Y)] += fy
+        f[_index(1, LAT_Z)] += fz
+        return f
+
+    def _rolling_row(self, k, q, v):
+        """(row (18,), right-hand side) of lump k's no-slip constraint, None where r = 0."""
+        y, z = q[_index(k, LAT_Y)], q[_index(k, LAT_Z)]
+        yd, zd, phid = v[_index(k, LAT_Y)], v[_index(k, LAT_Z)], v[_index(k, SPIN)]
+        r = math.hypot(y, z)
+        if r == 0.0:
+            return None
+        row = np.zeros(N_DOF)
+        row[_index(k, LAT_Y)], row[_index(k, LAT_Z)], row[_index(k, SPIN)] = -z / r, y / r, self._radii[k]
+        whirl = (y * zd - z * yd) / (r * r)
+        rdot = (y * yd + z * zd) / r
+        v_rel = self._radii[k] * phid + whirl * r
+        return row, whirl * rdot - self._beta * v_rel
+
+    def _active(self, context):
+        if self.rolling_active_port is None or not self.rolling_active_port.HasValue(context):
+            return [False] * len(self._rolling_lumps)
+        return [value > 0.5 for value in self.rolling_active_port.Eval(context)]
+
+    def solve(self, context, *, stuck: bool, rolling=None, trial: int | None = None):
+        """(acceleration (18,), {constraint: multiplier}) with the chosen constraints.
+
+        ``rolling``: which rolling contacts hold (default: the active ones);
+        ``trial``: index of one more rolling contact to hold (its trial force).
+        Multipliers: ``("rolling", j)`` for contact j, ``"stick"`` for the bit.
+        """
+        q, v = self._qv(context)
+        f = self._forces(context, q, v, held=stuck)
+        free = self._M_inv * f
+        active = self._active(context) if rolling is None else list(rolling)
+        if trial is not None:
+            active[trial] = True
+        rows, rhs, kinds = [], [], []
+        for j, k in enumerate(self._rolling_lumps):
+            if active[j]:
+                entry = self._rolling_row(k, q, v)
+                if entry is not None:
+                    rows.append(entry[0])
+                    rhs.append(entry[1])
+                    kinds.append(("rolling", j))
+        if stuck:
+            row = np.zeros(N_DOF)
+            row[_index(2, SPIN)] = 1.0
+            rows.append(row)
+            rhs.append(0.0)
+            kinds.append("stick")
+        if not rows:
+            return free, {}
+        G = np.array(rows)
+        Minv_Gt = self._M_inv[:, None] * G.T
+        lam = np.linalg.solve(G @ Minv_Gt, np.array(rhs) - G @ free)
+        return free + Minv_Gt @ lam, dict(zip(kinds, lam))
+
+    def holding_torque(self, context) -> float:
+        """Torque the rock must resist to keep the bit at rest (the stick multiplier, negated)."""
+        return -float(self.solve(context, stuck=True)[1]["stick"])
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        stuck = self.stick.is_stuck(context)
+        accel, _ = self.solve(context, stuck=stuck)
+        _, v = self._qv(context)
+        xdot = np.concatenate([v, accel])
+        if stuck:
+            xdot[_index(2, SPIN)] = xdot[self.BIT_SPIN_INDEX] = 0.0
+        require_finite(self, context, xdot)
+        derivatives.get_mutable_vector().SetFromVector(xdot)
+
+    def DoGetWitnessFunctions(self, context):
+        return self.stick.witnesses(context)
+
+    def get_modes(self, context) -> dict:
+        return self.stick.get_modes(context)
+
+    # ------------------------------------------------------------------ outputs
+    def _make_kinematics(self, k):
+        index = [_index(k, dof) + order * N_DOF for dof, order in _KINEMATICS]
+
+        def calc(context, output):
+            x = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(x[index])
+        return calc
+
+    def _calc_top(self, context, output):
+        x = context.get_continuous_state_vector()
+        output.SetFromVector([x[_index(0, SPIN)], x[N_DOF + _index(0, SPIN)]])
+
+    def _calc_bit_torque(self, context, output):
+        if self.stick.is_stuck(context):
+            output.SetFromVector([self.holding_torque(context)])
+        else:
+            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
+
+    def _calc_rolling_force(self, context, output):
+        stuck = self.stick.is_stuck(context)
+        active = self._active(context)
+        _, held = self.solve(context, stuck=stuck)
+        out = np.zeros(len(self._rolling_lumps))
+        for j in range(len(self._rolling_lumps)):
+            if active[j]:
+                out[j] = held.get(("rolling", j), 0.0)
+            else:
+                out[j] = self.solve(context, stuck=stuck, trial=j)[1].get(("rolling", j), 0.0)
+        output.SetFromVector(out)
+
+    def _calc_energy(self, context, output):
+        q, v = self._qv(context)
+        fy, fz = self._imbalance(q, v)
+        imbalance_power = fy * v[_index(1, LAT_Y)] + fz * v[_index(1, LAT_Z)]
+        output.SetFromVector([0.5 * v @ (self._M * v), 0.5 * q @ (self._K @ q), v @ (self._C @ v),
+                              imbalance_power])
+
+    # ------------------------------------------------------------------ conveniences
+    def set_state(self, context, q, v) -> None:
+        context.SetContinuousState(np.concatenate([np.asarray(q, float), np.asarray(v, float)]))
+
+    @staticmethod
+    def dof(lump: str, dof: int) -> int:
+        """Index in q (or v) of ``dof`` (conventions) of lump ``lump`` (pipe, bha, bit)."""
+        check_choice("lump", lump, LUMPS)
+        return _index(LUMPS.index(lump), dof)

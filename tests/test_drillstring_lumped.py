@@ -1,0 +1,151 @@
+"""The lumped 3-mass, 6-DOF-per-mass drillstring (thesis Table 3, Fig. 46).
+
+Facts checked: the scenario's numbers are the listing's formulas (digest 2.3 verified
+values); the imbalance orbit of the time-domain model is the frequency-domain
+steady state of the same lateral chain; energy closes over a run with impacts and
+bit-rock contact; bad input is refused with a message naming the field.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from diagrams.drillstring import LUMPED_CONTACTS, build_lumped_drillstring, load_drillstring_scenario, \
+    run_drillstring
+from downhole_dynamics.conventions import LAT_Y, LAT_Z
+from downhole_dynamics.validation import ParameterError
+from systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
+
+IN = 0.0254
+
+
+@pytest.fixture(scope="module")
+def table3():
+    return load_drillstring_scenario("thesis_table3")
+
+
+def test_table3_values_are_the_listings_formulas(table3):
+    # Lumped_Drillstring.m block I: 6.75 x 4 in collar, 90 m, steel 7850 kg/m^3, E = 200 GPa
+    od, id_, length, rho, E = 6.75 * IN, 4 * IN, 90.0, 7850.0, 200e9
+    area = math.pi / 4 * (od**2 - id_**2)
+    mass = rho * area * length
+    transverse = mass / 96 * (3 * (od**2 + id_**2) + length**2)     # the code's formula
+    p = table3.string
+    assert p.masses[1] == pytest.approx(mass, rel=1e-4)                # 10,583 kg (Table 3's 1.30583e4 is a typo)
+    assert p.transverse_inertias[1] == pytest.approx(transverse, rel=1e-4)   # 8.9296e5
+    assert p.bha_lateral_stiffness == pytest.approx(0.5 * 12 * E * transverse / length**3 / 1000, rel=1e-4)
+    assert p.bha_axial_stiffness == pytest.approx(5 * area * E / length, rel=1e-4)
+    # J_e = M_BHA e^2 = 192.88 kg m^2 on the BHA spin (eq. 63)
+    j_bha = (mass + 1.0) / 8 * (od**2 + id_**2)
+    assert p.polar_inertias[1] == pytest.approx(j_bha + mass * 0.135**2, rel=1e-4)
+    assert p.bha_tilt_stiffness == 2e6                                 # the code's 2 K_phixy,dp
+    # F_e = e M_BHA omega^2 = 307 kN at 140 rpm (digest 2.3)
+    assert p.unbalance * table3.speed**2 == pytest.approx(307.08e3, rel=1e-3)
+    # clearances 0.2 in (stabilizer, bit) and 0.325 in (collar) in the 7.4 in hole
+    clearances = [c.clearance for c in table3.contacts]
+    np.testing.assert_allclose(clearances, [0.2 * IN, 0.325 * IN, 0.2 * IN], rtol=1e-9)
+
+
+def test_imbalance_orbit_is_the_frequency_domain_steady_state(table3):
+    """Contacts out of reach, no load and no spin damping: the string spins at omega exactly,
+    the imbalance is the force u omega^2 (cos omega t, sin omega t) on the BHA lump, and the
+    lateral chain (springs, dampers, diagonal masses) answers with the steady orbit
+    Re[(K - omega^2 M + i omega C)^-1 F e^{i omega t}]. Started on that orbit, the time-domain
+    model must stay on it (to the integrator's accuracy)."""
+    far = tuple(dataclasses.replace(c, clearance=1.0) for c in table3.contacts)
+    # no spin damping and no axial spring to ground: nothing loads the spin or lifts the bit
+    # (1 mm above the rock) onto the formation
+    string = dataclasses.replace(table3.string, spin_damping=0.0, pipe_axial_stiffness=0.0)
+    scenario = table3.replace(contacts=far, string=string,
+                              top_drive=dataclasses.replace(table3.top_drive, hook_load=0.0))
+    built = build_lumped_drillstring(scenario)
+    M, K, C = string.matrices()
+    omega = scenario.speed
+    y = [LumpedDrillstring.dof(lump, LAT_Y) for lump in LUMPS]
+    # complex amplitude of y + i z: the y-chain driven by F = u omega^2 at the BHA lump
+    Ky, Cy, My = K[np.ix_(y, y)], C[np.ix_(y, y)], np.diag(M[y])
+    force = np.array([0.0, string.unbalance * omega**2, 0.0])
+    amplitude = np.linalg.solve(Ky - omega**2 * My + 1j * omega * Cy, force)
+    setup = built.initial_conditions()
+
+    def start_on_orbit(root):
+        setup(root)
+        context = built.string.GetMyContextFromRoot(root)
+        x = context.get_continuous_state_vector().CopyToVector()
+        for k, lump in enumerate(LUMPS):
+            iy, iz = LumpedDrillstring.dof(lump, LAT_Y), LumpedDrillstring.dof(lump, LAT_Z)
+            x[iy], x[iz] = amplitude[k].real, amplitude[k].imag
+            x[18 + iy], x[18 + iz] = (1j * omega * amplitude[k]).real, (1j * omega * amplitude[k]).imag
+        context.SetContinuousState(x)
+
+    from diagrams.simulate import simulate
+    from diagrams.drillstring import simulation_options
+    res = simulate(built.diagram, 0.25, set_initial_conditions=start_on_orbit, log=built.log_ports(),
+                   log_period=5e-3, progress=False, **simulation_options(scenario))
+    t = res.t
+    for k, lump in enumerate(LUMPS):
+        orbit = amplitude[k] * np.exp(1j * omega * t)
+        simulated = res[f"{lump}_lump.y"] + 1j * res[f"{lump}_lump.z"]
+        # within 1e-4 of the orbit radius (accuracy 1e-6 on mm-size states over ~1 revolution)
+        assert np.max(np.abs(simulated - orbit)) < 1e-4 * abs(amplitude[k]), lump
+    assert not res.events
+
+
+def _trapezoid(t, power):
+    return float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+
+
+@pytest.mark.slow
+def test_energy_closes_over_impacts_and_bit_contact(table3):
+    """Drive + hook + imbalance + contact + rock work = change of mechanical energy + damping,
+    within 1 % of the drive work, over 0.45 s with the bit landing and the bit gauge (clearance
+    reduced to 1 mm so it hits early) impacting and sliding."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.replace(contacts=tuple(contacts))
+    res = run_drillstring(scenario, t_final=0.45, log_period=0.0, progress=False)
+    assert any(e.contact == "bit_gauge" and e.from_mode == "free" for e in res.events)
+    assert any(e.contact == "bit" and e.to_mode == "on_bottom" for e in res.events)
+    t = res.t
+    kinetic, potential, dissipation, imbalance = res["string_energy"].T
+    mechanical = kinetic + potential + res["pipe.spring"]
+    v = res["state"][:, 18:]
+    drive = _trapezoid(t, res["motor.power"])           # constant-speed table: torque x omega
+    work_in = {"drive": drive, "hook": _trapezoid(t, scenario.top_drive.hook_load * v[:, 0]),
+               "imbalance": _trapezoid(t, imbalance)}
+    # contact and rock wrenches (fx, fy, fz, mx, my, mz) on each lump's six velocities
+    contact_work = sum(_trapezoid(t, np.sum(res[f"{name}.wrench"] * v[:, 6 * k:6 * k + 6], axis=1))
+                       for k, name in enumerate(LUMPED_CONTACTS))
+    rock_work = _trapezoid(t, np.sum(res["bit.wrench"] * v[:, 12:18], axis=1))
+    damping = _trapezoid(t, dissipation)
+    balance = sum(work_in.values()) + contact_work + rock_work - (mechanical[-1] - mechanical[0]) - damping
+    print(f"energy (J): in {work_in}, contacts {contact_work:.6g}, rock {rock_work:.6g}, "
+          f"change {mechanical[-1] - mechanical[0]:.6g}, damping {damping:.6g}, residual {balance:.3g}")
+    assert abs(balance) < 0.01 * abs(drive)
+
+
+def test_bad_input_is_refused_with_the_field_named(table3, tmp_path):
+    with pytest.raises(ParameterError, match="masses"):
+        dataclasses.replace(table3.string, masses=(1.0, 2.0))
+    with pytest.raises(ParameterError, match="eccentricity"):
+        dataclasses.replace(table3.string, eccentricity=-0.1)
+    text = (load_path := __import__("diagrams.drillstring", fromlist=["scenario_path"]).scenario_path(
+        "thesis_table3")).read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("bha_radius_in = 3.375", "bha_radius_in = 3.8"))
+    with pytest.raises(ParameterError, match="clearance"):
+        load_drillstring_scenario(bad)
+    with pytest.raises(ParameterError, match="unknown"):
+        load_drillstring_scenario("thesis_table99")
+    assert load_path.exists()
+
+
+def test_parameters_refuse_a_wrong_lump_count():
+    with pytest.raises(ParameterError, match="3 values"):
+        LumpedDrillstringParameters(masses=(1, 1), polar_inertias=(1, 1, 1), transverse_inertias=(1, 1, 1),
+                                    pipe_axial_stiffness=1, pipe_lateral_stiffness=1, pipe_tilt_stiffness=1,
+                                    pipe_axial_damping=0, pipe_lateral_damping=0, bha_axial_stiffness=1,
+                                    bha_lateral_stiffness=1, bha_tilt_stiffness=1, bha_torsional_stiffness=1,
+                                    bha_axial_damping=0, bha_lateral_damping=0, spin_damping=0, tilt_damping=0)
