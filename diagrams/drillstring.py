@@ -70,7 +70,8 @@ def scenario_path(name_or_path) -> Path:
         return path
     candidate = SCENARIO_DIR / f"{text}.toml"
     if not candidate.exists():
-        known = sorted(p.stem for p in SCENARIO_DIR.glob("thesis_table[0-9]*.toml"))
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("thesis_table[0-9]*.toml")
+                       if any(line.startswith("model = ") for line in p.read_text().splitlines()))
         raise ParameterError(f"scenario {text!r}: unknown; drillstring scenarios are {', '.join(known)} "
                              f"or a path to a .toml file")
     return candidate

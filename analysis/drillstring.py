@@ -1,0 +1,282 @@
+"""Drillstring whirl, bounce and stick-slip (thesis Figs. 46, 50, 51) from the command line.
+
+::
+
+    python analysis/drillstring.py --scenario thesis_table6 [--model fem|lumped] [--reduced N]
+        [--refine R] [--t-final T] [--start steady|thesis] [--code-kf] [--contact-nodes 1,6,7]
+        [--eccentricity-node N] [--no-meshcat] [--no-plots] --out DIR
+
+writes to DIR:
+
+* ``timeseries.csv``: t, then per component (each borehole contact: stabilizers, collar
+  nodes, bit gauge) y, z, r, phi_dot, whirl_speed, v_rel, normal_force, mode; then the bit's
+  depth, rop, wob, tob (SI, unit suffixes in the header);
+* ``events.csv``: t, contact, from_mode, to_mode;
+* ``summary.json``: per component the time fractions free / sliding / rolling, the mean
+  whirl-to-spin ratio, the max normal force and a regime name; for the bit the mean ROP, the
+  bounce fraction, SSI and MSE; integrator statistics;
+* the panels of Fig. 46 (a-k, lumped), Fig. 50 (a-l, Table 5) or Fig. 51 (a-o, Table 6 and
+  other FEM scenarios) as ``fig<NN>_<panel>_<name>.png``;
+* ``drillstring.html``: a Meshcat recording of the string whirling in the hole (lateral
+  motion magnified, the factor is in the page's object names and summary.json).
+
+``--model`` picks the default scenario (lumped: thesis_table3, fem: thesis_table6) or checks
+the one given. Bad input is one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from pathlib import Path
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+from analysis import whirl
+from analysis._cli import ArgumentParser, CliError, parse_int_list, run
+from analysis.drilling_metrics import mechanical_specific_energy, mode_fraction, stick_slip_severity, time_mean
+from diagrams.drillstring import (LUMPED_CONTACTS, build_drillstring, load_drillstring_scenario,
+                                  run_drillstring)
+from downhole_dynamics.bha import Imbalance
+from downhole_dynamics.results import Results, write_json
+from downhole_dynamics.validation import ParameterError, check_integer, check_positive
+
+__all__ = ["main", "DrillstringResults", "simulate_drillstring", "COMPONENT_FIELDS"]
+
+COMPONENT_FIELDS = (("y", "m"), ("z", "m"), ("r", "m"), ("phi_dot", "rad_s"), ("whirl_speed", "rad_s"),
+                    ("v_rel", "m_s"), ("normal_force", "N"))
+DEFAULT_SCENARIO = {"lumped": "thesis_table3", "fem": "thesis_table6"}
+LUMPED_LUMP = dict(zip(LUMPED_CONTACTS, ("pipe", "bha", "bit")))
+
+
+def simulate_drillstring(scenario, *, t_final=None, reduction=None, progress=None, log_period=1e-3):
+    """Build and run ``scenario``; returns :class:`DrillstringResults`."""
+    built = build_drillstring(scenario, **({} if scenario.model == "lumped" else {"reduction": reduction}))
+    res = run_drillstring(scenario, t_final=t_final, built=built, progress=progress, log_period=log_period,
+                          raise_on_failure=False)
+    return DrillstringResults(res, scenario, built)
+
+
+class DrillstringResults(Results):
+    """A drillstring run with its thesis panels (tables, summary, figures)."""
+
+    def __init__(self, res, scenario, built):
+        self.res, self.scenario, self.built = res, scenario, built
+        if scenario.model == "lumped":
+            self.components = list(LUMPED_CONTACTS)
+            self.geometry = {name: (c.contact_radius, c.clearance) for name, c in zip(LUMPED_CONTACTS, scenario.contacts)}
+        else:
+            self.components = [c.get_name() for c in built.contacts.values()]
+            self.geometry = {c.get_name(): (c.params.contact_radius, c.params.clearance)
+                             for c in built.contacts.values()}
+            self.node_of = {c.get_name(): node for node, c in built.contacts.items()}
+
+    # ------------------------------------------------------------------ signals
+    def lateral(self, component: str):
+        """(y, z) of the component's node (m)."""
+        res = self.res
+        if self.scenario.model == "lumped":
+            lump = LUMPED_LUMP[component]
+            return res[f"{lump}_lump.y"], res[f"{lump}_lump.z"]
+        base = 8 * (self.built.full_model.node_of(self.node_of[component]) - 1)
+        return res["nodes"][:, base], res["nodes"][:, base + 1]
+
+    def bit_axial(self):
+        """(x, xdot) of the bit (m, m/s, down-hole positive)."""
+        res = self.res
+        if self.scenario.model == "lumped":
+            return res["bit_lump.x"], res["bit_lump.xdot"]
+        base = 8 * (self.built.full_model.node_of(self.scenario.bha.bit_node) - 1)
+        return res["nodes"][:, base + 6], res["nodes"][:, base + 7]
+
+    def bit_speed(self):
+        if self.scenario.model == "lumped":
+            return self.res["bit_lump.phidot"]
+        base = 8 * (self.built.full_model.node_of(self.scenario.bha.bit_node) - 1)
+        return self.res["nodes"][:, base + 5]
+
+    def has_bit(self) -> bool:
+        return "bit.wob" in self.res
+
+    # ------------------------------------------------------------------ Results API
+    def tables(self):
+        res = self.res
+        columns = {"t_s": res.t}
+        for c in self.components:
+            y, z = self.lateral(c)
+            values = {"y": y, "z": z, "r": res[f"{c}.r"], "phi_dot": res[f"{c}.phidot"],
+                      "whirl_speed": res[f"{c}.whirl_speed"], "v_rel": res[f"{c}.v_rel"],
+                      "normal_force": res[f"{c}.normal_force"]}
+            for field, unit in COMPONENT_FIELDS:
+                columns[f"{c}.{field}_{unit}"] = values[field]
+            columns[f"{c}.mode"] = res.mode_of(c)
+        if self.has_bit():
+            x, _ = self.bit_axial()
+            columns.update({"bit.depth_m": x, "bit.rop_m_s": res["bit.rop"], "bit.wob_N": res["bit.wob"],
+                            "bit.tob_N_m": res["bit.tob"], "bit.mode": res.mode_of("bit")})
+        events = {"t": [e.t for e in res.events], "contact": [e.contact for e in res.events],
+                  "from_mode": [e.from_mode for e in res.events], "to_mode": [e.to_mode for e in res.events]}
+        return {"timeseries": columns, "events": events}
+
+    def summary(self):
+        res = self.res
+        t = res.t
+        out = {"scenario": self.scenario.name, "model": self.scenario.model, "status": res.status,
+               "message": res.message, "t_end_s": float(t[-1]) if t.size else 0.0,
+               "steps": int(res.stats["steps"]), "derivative_evaluations": int(res.stats["derivative_evaluations"]),
+               "events": len(res.events), "wall_time_s": float(res.stats["wall_time_s"]),
+               "fallbacks": list(res.fallbacks), "components": {}}
+        last = min(2.0, 0.5 * float(t[-1])) if t.size > 1 else 0.0
+        for c in self.components:
+            kinds = whirl.time_fractions(res, c)
+            stats = whirl.whirl_statistics(res, c)
+            out["components"][c] = {
+                "contact_radius_m": self.geometry[c][0], "clearance_m": self.geometry[c][1],
+                "time_fraction": {"free": kinds["no_contact"],
+                                  "sliding": kinds["forward_sliding"] + kinds["backward_sliding"],
+                                  "rolling": kinds["rolling"],
+                                  "backward_sliding": kinds["backward_sliding"]},
+                "mean_whirl_to_spin_ratio": stats["ratio"],
+                "min_whirl_speed_rad_s": stats["min"], "max_whirl_speed_rad_s": stats["max"],
+                "max_normal_force_N": float(np.max(res[f"{c}.normal_force"])),
+                "impacts": sum(1 for e in res.events_for(c) if e.from_mode == "free"),
+                "rolling_intervals": sum(1 for i in whirl.intervals(res, c) if i.kind == "rolling"),
+                "regime_last": whirl.classify_regime(res, c, last=last) if last > 0 else "unknown",
+                "first_contact_s": whirl.first_time(res, c, "contact"),
+                "first_rolling_s": whirl.first_time(res, c, "rolling"),
+            }
+        if self.has_bit() and t.size > 1:
+            radius = self.scenario.bit.radius
+            speed = self.bit_speed()
+            rop = time_mean(t, res["bit.rop"])
+            wob = time_mean(t, res["bit.wob"])
+            power = time_mean(t, res["bit.tob"] * speed)
+            out["bit"] = {"mean_rop_m_s": rop, "mean_rop_m_h": 3600 * rop, "mean_wob_N": wob,
+                          "mean_tob_N_m": time_mean(t, res["bit.tob"]),
+                          "bounce_fraction": mode_fraction(res, "bit", "off_bottom"),
+                          "ssi": stick_slip_severity(t, speed),
+                          "mse_Pa": mechanical_specific_energy(wob, power, rop, radius),
+                          "bounces": sum(1 for e in res.events_for("bit") if e.to_mode == "off_bottom"),
+                          "first_bounce_s": next((e.t for e in res.events_for("bit") if e.to_mode == "off_bottom"),
+                                                 None)}
+            if "bit_spin" in res.modes:
+                out["bit"]["stick_fraction"] = mode_fraction(res, "bit_spin", "stuck")
+        return out
+
+    def figures(self):
+        from analysis import _drillstring_panels as panels
+        return panels.figures(self)
+
+    def save(self, folder, *, figures: bool = True):
+        """timeseries.csv, events.csv, summary.json and the panels (see Results.save)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        written = {}
+        tables = self.tables()
+        written["timeseries.csv"] = _write_csv(folder / "timeseries.csv", tables["timeseries"])
+        written["events.csv"] = _write_csv(folder / "events.csv", tables["events"])
+        written["summary.json"] = write_json(folder / "summary.json", self.summary())
+        if figures:
+            import matplotlib.pyplot as plt
+            for name, fig in self.figures().items():
+                path = folder / f"{name}.png"
+                fig.savefig(path, dpi=110, bbox_inches="tight")
+                plt.close(fig)
+                written[path.name] = path
+        return written
+
+
+def _write_csv(path: Path, columns: dict) -> Path:
+    names = list(columns)
+    arrays = [np.asarray(columns[n]) for n in names]
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(names)
+        for row in zip(*(a.tolist() for a in arrays)):
+            writer.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in row])
+    return path
+
+
+# ---------------------------------------------------------------------------- CLI
+def _prepare(args):
+    model = args.model
+    name = args.scenario or DEFAULT_SCENARIO[model or "fem"]
+    scenario = load_drillstring_scenario(name)
+    if model is not None and scenario.model != model:
+        raise CliError(f"--model {model}: scenario {name!r} is a {scenario.model} model")
+    changes = {}
+    if args.t_final is not None:
+        changes["t_final"] = check_positive("--t-final", args.t_final, "s")
+    if scenario.model == "lumped":
+        for flag in ("reduced", "refine", "contact_nodes", "eccentricity_node", "start"):
+            if getattr(args, flag) is not None:
+                raise CliError(f"--{flag.replace('_', '-')}: only for the FEM model")
+        if args.code_kf:
+            raise CliError("--code-kf: only for the FEM model (the lumped code's K_f is already in Table 3's file)")
+        return scenario.replace(**changes), None
+    if args.code_kf:
+        scenario = scenario.with_code_wall_stiffness()
+    if args.refine is not None:
+        changes["refine"] = check_integer("--refine", args.refine, low=1, high=50)
+    if args.start is not None:
+        changes["start"] = args.start
+    if args.contact_nodes is not None:
+        changes["contact_nodes"] = tuple(parse_int_list(args.contact_nodes, "--contact-nodes"))
+    if args.eccentricity_node is not None:
+        node = args.eccentricity_node
+        (old,) = scenario.bha.imbalances or (Imbalance(node=1, unbalance=0.0),)
+        if not 1 <= node <= scenario.bha.n_nodes:
+            raise ParameterError(f"--eccentricity-node = {node}: valid range is 1..{scenario.bha.n_nodes} "
+                                 f"(the BHA mesh has {scenario.bha.n_nodes} nodes)")
+        changes["bha"] = scenario.bha.replace(imbalances=(Imbalance(node=node, unbalance=old.unbalance),))
+    scenario = scenario.replace(**changes)
+    reduction = None
+    if args.reduced is not None:
+        modes = check_integer("--reduced", args.reduced, low=0, high=500)
+        from analysis.modal import craig_bampton
+        boundary = sorted(set(scenario.contact_nodes) | {i.node for i in scenario.bha.imbalances}
+                          | {1, scenario.bha.bit_node})
+        reduction = lambda full: craig_bampton(full, boundary, modes)   # noqa: E731
+    return scenario, reduction
+
+
+def main(argv=None):
+    parser = ArgumentParser(prog="drillstring", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", help="thesis_table3 | thesis_table5 | thesis_table6 | path to a .toml")
+    parser.add_argument("--model", choices=("fem", "lumped"))
+    parser.add_argument("--reduced", type=int, help="Craig-Bampton reduction with N interior modes (FEM)")
+    parser.add_argument("--refine", type=int, help="split each description element into R (FEM)")
+    parser.add_argument("--t-final", type=float, help="simulated time, s (default: the scenario's)")
+    parser.add_argument("--start", choices=("steady", "thesis"), help="FEM initial state")
+    parser.add_argument("--code-kf", action="store_true", help="FEM_Drillstring.m's K_f = 2e9 N/m (tables: 2e8)")
+    parser.add_argument("--contact-nodes", help="comma-separated node numbers with a borehole contact (FEM)")
+    parser.add_argument("--eccentricity-node", type=int, help="node of the imbalance (FEM)")
+    parser.add_argument("--no-meshcat", action="store_true", help="skip the 3-D Meshcat HTML")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG panels")
+    parser.add_argument("--out", required=True, help="output folder")
+    args = parser.parse_args(argv)
+    scenario, reduction = _prepare(args)
+    out = Path(args.out)
+    import matplotlib
+    matplotlib.use("Agg")
+    results = simulate_drillstring(scenario, reduction=reduction, progress=True)
+    results.save(out, figures=not args.no_plots)
+    if not args.no_meshcat:
+        from analysis._drillstring_panels import meshcat_html
+        meshcat_html(results, out / "drillstring.html")
+    summary = results.summary()
+    print(f"{scenario.name}: {summary['status']} at t = {summary['t_end_s']:.6g} s, {summary['steps']} steps, "
+          f"{summary['derivative_evaluations']} evaluations, {summary['events']} events, "
+          f"{summary['wall_time_s']:.1f} s wall -> {out}")
+    if results.res.status != "completed":
+        print(f"stopped: {results.res.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(main))
