@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis import whirl
 
 RPM = 60.0 / (2.0 * math.pi)
 

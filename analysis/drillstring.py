@@ -27,7 +27,6 @@ the one given. Bad input is one line on stderr and exit code 2.
 from __future__ import annotations
 
 import csv
-import math
 import sys
 from pathlib import Path
 

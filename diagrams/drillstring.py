@@ -26,7 +26,6 @@ reads ``diagrams/scenarios/thesis_table{3,5,6}.toml``.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from pathlib import Path
 

@@ -7,9 +7,10 @@ import pytest
 
 from analysis import drillstring
 from analysis._cli import run
+from diagrams.drillstring import SCENARIO_DIR
 
 
-def test_short_lumped_run_writes_every_output(tmp_path, monkeypatch):
+def test_short_lumped_run_writes_every_output(tmp_path):
     out = tmp_path / "lumped"
     assert run(drillstring.main, ["--model", "lumped", "--t-final", "0.02", "--out", str(out)]) == 0
     header = next(csv.reader(open(out / "timeseries.csv")))
@@ -44,7 +45,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
 
 
 def test_negative_clearance_in_a_scenario_file_is_refused(tmp_path, capsys):
-    text = (drillstring.load_drillstring_scenario.__globals__["SCENARIO_DIR"] / "thesis_table3.toml").read_text()
+    text = (SCENARIO_DIR / "thesis_table3.toml").read_text()
     bad = tmp_path / "tight.toml"
     bad.write_text(text.replace("pipe_radius_in = 3.5", "pipe_radius_in = 3.9"))
     assert run(drillstring.main, ["--scenario", str(bad), "--out", str(tmp_path / "x")]) == 2

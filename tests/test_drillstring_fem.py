@@ -179,3 +179,39 @@ def test_bad_input_is_refused_before_simulation(table6, tmp_path):
         bad.write_text(text.replace(old, new))
         with pytest.raises(ParameterError, match=message):
             load_drillstring_scenario(bad)
+
+
+@pytest.mark.slow
+def test_table5_starts_with_discrete_impacts_at_the_bottom_stabilizer(table5):
+    """Table 5 (mu 0.07), steady start, 0.3 s: the node-6 stabilizer, which carries the
+    imbalance, hits the wall repeatedly and leaves it each time (contact intervals of ~10 ms,
+    under a tenth of the 0.6 s revolution: discrete impacts, the thesis's Fig. 50 (e)), never rolls;
+    the upper stabilizer, 167 m away, stays free."""
+    res = run_drillstring(table5, t_final=0.3, progress=False, log_period=1e-3)
+    impacts = [e for e in res.events if e.contact == "stabilizer_node6" and e.from_mode == "free"]
+    separations = [e for e in res.events if e.contact == "stabilizer_node6" and e.to_mode == "free"]
+    assert len(impacts) >= 2 and len(separations) >= 2
+    durations = [s.t - i.t for i, s in zip(impacts, separations)]
+    assert max(durations) < 0.1 * 2 * np.pi / table5.speed             # a tenth of a revolution
+    assert "rolling" not in set(res.mode_of("stabilizer_node6"))
+    assert set(res.mode_of("top_stabilizer")) == {"free"}
+
+
+@pytest.mark.slow
+def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
+    """Exact rolling in the full drillstring (bit, gravity, seven contacts): the node-6
+    stabilizer started against the wall (2.5 mm into the 2e8 N/m wall, which carries the
+    m Omega^2 r of its ~107 rad/s backward whirl) with no slip, V_rel = R phidot + Omega r = 0.
+    While it rolls: |V_rel| <= 1e-6 m/s and whirl = -(R/r) phidot within 0.5 % (r = c + 2.5 mm;
+    the thesis's -(R/c) phidot differs from it by the wall penetration, 0.3 % here at most)."""
+    R, c = table6.bha.contact_radius(6)
+    r0 = c + 2.5e-3
+    lateral = {6: (r0, 0.0, 0.0, -R * table6.speed)}
+    res = run_drillstring(table6, t_final=0.03, progress=False, log_period=2e-4, lateral=lateral)
+    rolling = res.mode_of("stabilizer_node6") == "rolling"
+    assert rolling.sum() > 20, res.events[:5]
+    name = "stabilizer_node6"
+    assert np.max(np.abs(res[f"{name}.v_rel"][rolling])) <= 1e-6
+    theory = -(R / res[f"{name}.r"]) * res[f"{name}.phidot"]
+    np.testing.assert_allclose(res[f"{name}.whirl_speed"][rolling], theory[rolling], rtol=5e-3)
+    assert np.all(res[f"{name}.whirl_speed"][rolling] < 0)             # backward whirl

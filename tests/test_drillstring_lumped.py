@@ -12,8 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from diagrams.drillstring import LUMPED_CONTACTS, build_lumped_drillstring, load_drillstring_scenario, \
-    run_drillstring
+from diagrams.drillstring import (LUMPED_CONTACTS, SCENARIO_DIR, build_lumped_drillstring,
+                                  load_drillstring_scenario, run_drillstring, simulation_options)
+from diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, LAT_Z
 from downhole_dynamics.validation import ParameterError
 from systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
@@ -80,8 +81,6 @@ def test_imbalance_orbit_is_the_frequency_domain_steady_state(table3):
             x[18 + iy], x[18 + iz] = (1j * omega * amplitude[k]).real, (1j * omega * amplitude[k]).imag
         context.SetContinuousState(x)
 
-    from diagrams.simulate import simulate
-    from diagrams.drillstring import simulation_options
     res = simulate(built.diagram, 0.25, set_initial_conditions=start_on_orbit, log=built.log_ports(),
                    log_period=5e-3, progress=False, **simulation_options(scenario))
     t = res.t
@@ -131,15 +130,13 @@ def test_bad_input_is_refused_with_the_field_named(table3, tmp_path):
         dataclasses.replace(table3.string, masses=(1.0, 2.0))
     with pytest.raises(ParameterError, match="eccentricity"):
         dataclasses.replace(table3.string, eccentricity=-0.1)
-    text = (load_path := __import__("diagrams.drillstring", fromlist=["scenario_path"]).scenario_path(
-        "thesis_table3")).read_text()
+    text = (SCENARIO_DIR / "thesis_table3.toml").read_text()
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("bha_radius_in = 3.375", "bha_radius_in = 3.8"))
     with pytest.raises(ParameterError, match="clearance"):
         load_drillstring_scenario(bad)
     with pytest.raises(ParameterError, match="unknown"):
         load_drillstring_scenario("thesis_table99")
-    assert load_path.exists()
 
 
 def test_parameters_refuse_a_wrong_lump_count():

@@ -1,0 +1,72 @@
+"""Drillstring models: the FEM drillstring (Table 6) against a faithful scipy port of
+FEM_Drillstring.m, and the lumped 3-mass model (Table 3).
+
+Contenders, in one run, interleaved (this shared machine's speed drifts):
+
+``fem_exact``       ours: diagrams.drillstring, Table 6 (120 rpm, mu 0.2, ID 4.5 in, K_f 2e8), full
+                    FE model (6 elements, 42 DOFs), a contact with exact modes at every node, PDC
+                    bit with delay, gravity, K_G, gyroscopics; the thesis's start (every node at
+                    omega, the pipe spring relaxed) so both contenders simulate the same motion
+``baseline_scipy``  the thesis code ported to scipy (tests/reference/fem_drillstring_port.py):
+                    numpy RHS zdot = A0 z + B0 F, the code's atan Stribeck and tanh bit laws, ode45
+                    = RK45 (rtol 1e-3, atol 1e-4) restarted every 0.0025 s as the code does
+``lumped``          ours: Table 3, the lumped 3-mass model with exact contacts and bit stick
+
+Figures: wall time, simulated time, wall / simulated, derivative evaluations, steps, events.
+The issue's targets: FEM 50 s simulated faster than real time and >= 10x the port; lumped
+50 s in under 10 s. ``run(t_fem, t_lumped)`` takes shorter windows for a quick measurement.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from diagrams.drillstring import load_drillstring_scenario, run_drillstring  # noqa: E402
+from tests.reference.fem_drillstring_port import FemDrillstringPort, thesis_parameters  # noqa: E402
+
+
+def _ours(scenario, t_final):
+    start = time.perf_counter()
+    res = run_drillstring(scenario, t_final=t_final, progress=False, log_period=0.01, raise_on_failure=False)
+    wall = time.perf_counter() - start
+    return {"wall_time_s": wall, "simulated_s": float(res.stats["t_end"]), "wall_per_simulated": wall / t_final,
+            "derivative_evaluations": int(res.stats["derivative_evaluations"]), "steps": int(res.stats["steps"]),
+            "events": len(res.events), "status": res.status, "message": res.message}
+
+
+def _port(t_final):
+    out = FemDrillstringPort(thesis_parameters(rpm=120, mu0=0.2, kf=2e8, id_in=4.5)).run(t_final)
+    return {"wall_time_s": out["wall_time_s"], "simulated_s": out["t_end"],
+            "wall_per_simulated": out["wall_time_s"] / t_final,
+            "derivative_evaluations": out["derivative_evaluations"], "steps": out["steps"], "events": 0}
+
+
+def run(t_fem: float = 50.0, t_lumped: float = 50.0, repeats: int = 2) -> dict:
+    table6 = load_drillstring_scenario("thesis_table6").replace(start="thesis")
+    table3 = load_drillstring_scenario("thesis_table3")
+    fem, port = [], []
+    for _ in range(repeats):
+        fem.append(_ours(table6, t_fem))
+        port.append(_port(t_fem))
+    best = min(fem, key=lambda r: r["wall_time_s"])
+    base = min(port, key=lambda r: r["wall_time_s"])
+    lumped = _ours(table3, t_lumped)
+    return {
+        "fem_exact": best, "fem_exact_runs": fem,
+        "baseline_scipy": base, "baseline_scipy_runs": port,
+        "speedup_vs_port": base["wall_time_s"] / best["wall_time_s"],
+        "fem_faster_than_real_time": best["wall_time_s"] < t_fem,
+        "lumped": lumped, "lumped_under_10s_per_50s": lumped["wall_time_s"] * (50.0 / t_lumped) < 10.0,
+    }
+
+
+if __name__ == "__main__":
+    import json
+    t_fem = float(sys.argv[1]) if len(sys.argv) > 1 else 50.0
+    t_lumped = float(sys.argv[2]) if len(sys.argv) > 2 else 50.0
+    print(json.dumps(run(t_fem, t_lumped, repeats=1), indent=2, default=str))
