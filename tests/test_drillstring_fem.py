@@ -207,7 +207,8 @@ def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
     R, c = table6.bha.contact_radius(6)
     r0 = c + 2.5e-3
     lateral = {6: (r0, 0.0, 0.0, -R * table6.speed)}
-    res = run_drillstring(table6, t_final=0.03, progress=False, log_period=2e-4, lateral=lateral)
+    # it rolls for ~5.7 ms, slides back and rolls again (measured over 0.03 s): the first interval suffices
+    res = run_drillstring(table6, t_final=0.008, progress=False, log_period=2e-4, lateral=lateral)
     rolling = res.mode_of("stabilizer_node6") == "rolling"
     assert rolling.sum() > 20, res.events[:5]
     name = "stabilizer_node6"

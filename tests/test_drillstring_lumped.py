@@ -146,3 +146,32 @@ def test_parameters_refuse_a_wrong_lump_count():
                                     pipe_axial_damping=0, pipe_lateral_damping=0, bha_axial_stiffness=1,
                                     bha_lateral_stiffness=1, bha_tilt_stiffness=1, bha_torsional_stiffness=1,
                                     bha_axial_damping=0, bha_lateral_damping=0, spin_damping=0, tilt_damping=0)
+
+
+def test_thesis_torque_sign_flips_the_contact_torque_on_the_spin(table3):
+    """quirks.thesis_torque_sign: the code's T_z = -sign(phidot) F_t R (digest C.10). With the bit
+    lump 1 mm into the wall and sliding, the bit's spin acceleration differs between the two
+    signs by exactly 2 R F_t / J_bit, and the thesis-sign contacts cannot roll."""
+    accelerations, friction = {}, {}
+    for thesis in (False, True):
+        scenario = table3.replace(thesis_torque_sign=thesis,
+                                  string=dataclasses.replace(table3.string,
+                                                             contact_torque_sign=-1.0 if thesis else 1.0),
+                                  contacts=tuple(dataclasses.replace(c, allow_rolling=not thesis)
+                                                 for c in table3.contacts))
+        built = build_lumped_drillstring(scenario)
+        root = built.diagram.CreateDefaultContext()
+        built.initial_conditions()(root)
+        context = built.string.GetMyContextFromRoot(root)
+        x = context.get_continuous_state_vector().CopyToVector()
+        x[LumpedDrillstring.dof("bit", LAT_Y)] = scenario.contacts[2].clearance + 1e-3
+        context.SetContinuousState(x)
+        gauge = built.contacts["bit_gauge"]
+        gauge.set_mode(gauge.GetMyContextFromRoot(root), "sliding_positive")
+        derivatives = built.string.EvalTimeDerivatives(context).CopyToVector()
+        accelerations[thesis] = derivatives[18 + LumpedDrillstring.dof("bit", 3)]
+        friction[thesis] = gauge.GetOutputPort("diagnostics").Eval(gauge.GetMyContextFromRoot(root))[5]
+        assert all(c.params.allow_rolling != thesis for c in built.contacts.values())
+    assert friction[False] == pytest.approx(friction[True]) and friction[False] < 0
+    R, J = table3.contacts[2].contact_radius, table3.string.polar_inertias[2]
+    assert accelerations[False] - accelerations[True] == pytest.approx(2 * R * friction[False] / J, rel=1e-9)
