@@ -202,8 +202,9 @@ def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
     """Exact rolling in the full drillstring (bit, gravity, seven contacts): the node-6
     stabilizer started against the wall (2.5 mm into the 2e8 N/m wall, which carries the
     m Omega^2 r of its ~107 rad/s backward whirl) with no slip, V_rel = R phidot + Omega r = 0.
-    While it rolls: |V_rel| <= 1e-6 m/s and whirl = -(R/r) phidot within 0.5 % (r = c + 2.5 mm;
-    the thesis's -(R/c) phidot differs from it by the wall penetration, 0.3 % here at most)."""
+    While it rolls: |V_rel| <= 1e-6 m/s and whirl = -(R/r) phidot within 0.5 %. The rolling
+    radius is the actual r, not the clearance c of the thesis's -(R/c) phidot: the elastic wall
+    is penetrated by F_N / K_f, here 2.5 mm of 12.7 mm (a fast start), so R/c would be 20 % off."""
     R, c = table6.bha.contact_radius(6)
     r0 = c + 2.5e-3
     lateral = {6: (r0, 0.0, 0.0, -R * table6.speed)}
