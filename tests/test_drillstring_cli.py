@@ -50,3 +50,16 @@ def test_negative_clearance_in_a_scenario_file_is_refused(tmp_path, capsys):
     bad.write_text(text.replace("pipe_radius_in = 3.5", "pipe_radius_in = 3.9"))
     assert run(drillstring.main, ["--scenario", str(bad), "--out", str(tmp_path / "x")]) == 2
     assert "clearance" in capsys.readouterr().err
+
+
+def test_reduced_option_keeps_the_contact_nodes_physical():
+    """--refine 3 --reduced 6: Craig-Bampton keeps the 7 contact nodes' 42 DOFs physical and adds
+    6 interior modes (114 -> 48 DOFs); the contact kinematics stay those of the physical nodes."""
+    import argparse
+    from diagrams.drillstring import build_fem_drillstring
+    args = argparse.Namespace(model="fem", scenario="thesis_table6", t_final=None, reduced=6, refine=3,
+                              contact_nodes=None, eccentricity_node=None, start=None, code_kf=False)
+    scenario, reduction = drillstring._prepare(args)
+    built = build_fem_drillstring(scenario, reduction=reduction)
+    assert (built.full_model.n, built.model.n) == (114, 48)
+    assert built.model.info["reduction"] == "craig_bampton"
