@@ -35,10 +35,10 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
 
 import numpy as np
 
-from analysis import whirl
-from analysis._cli import ArgumentParser, CliError, parse_int_list, run
-from analysis.drilling_metrics import mechanical_specific_energy, mode_fraction, stick_slip_severity, time_mean
-from diagrams.drillstring import (LUMPED_CONTACTS, build_drillstring, load_drillstring_scenario,
+from downhole_dynamics.analysis import whirl
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, run
+from downhole_dynamics.analysis.drilling_metrics import mechanical_specific_energy, mode_fraction, stick_slip_severity, time_mean
+from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, build_drillstring, load_drillstring_scenario,
                                   run_drillstring)
 from downhole_dynamics.bha import Imbalance
 from downhole_dynamics.results import Results, write_json
@@ -167,7 +167,7 @@ class DrillstringResults(Results):
         return out
 
     def figures(self):
-        from analysis import _drillstring_panels as panels
+        from downhole_dynamics.analysis import _drillstring_panels as panels
         return panels.figures(self)
 
     def save(self, folder, *, figures: bool = True):
@@ -236,7 +236,7 @@ def _prepare(args):
     reduction = None
     if args.reduced is not None:
         modes = check_integer("--reduced", args.reduced, low=0, high=500)
-        from analysis.modal import craig_bampton
+        from downhole_dynamics.analysis.modal import craig_bampton
         boundary = sorted(set(scenario.contact_nodes) | {i.node for i in scenario.bha.imbalances}
                           | {1, scenario.bha.bit_node})
         reduction = lambda full: craig_bampton(full, boundary, modes)   # noqa: E731
@@ -265,7 +265,7 @@ def main(argv=None):
     results = simulate_drillstring(scenario, reduction=reduction, progress=True)
     results.save(out, figures=not args.no_plots)
     if not args.no_meshcat:
-        from analysis._drillstring_panels import meshcat_html
+        from downhole_dynamics.analysis._drillstring_panels import meshcat_html
         meshcat_html(results, out / "drillstring.html")
     summary = results.summary()
     print(f"{scenario.name}: {summary['status']} at t = {summary['t_end_s']:.6g} s, {summary['steps']} steps, "

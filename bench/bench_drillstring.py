@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from diagrams.drillstring import load_drillstring_scenario, run_drillstring  # noqa: E402
+from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring  # noqa: E402
 from tests.reference.fem_drillstring_port import FemDrillstringPort, thesis_parameters  # noqa: E402
 
 

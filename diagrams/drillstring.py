@@ -33,9 +33,9 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
 
-from diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, _bit, _read, _reject_unknown, add_drive_and_bit
-from diagrams.bha_whirl import contact_name
-from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, _bit, _read, _reject_unknown, add_drive_and_bit
+from downhole_dynamics.diagrams.bha_whirl import contact_name
+from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bha import BHA, Imbalance, PointMass, load_bha
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
@@ -44,11 +44,11 @@ from downhole_dynamics.fem import StructuralModel, assemble
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive)
-from systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
-from systems.pdc_bit import PdcBit
-from systems.timoshenko_bha import TimoshenkoBHA
-from systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
+from downhole_dynamics.systems.pdc_bit import PdcBit
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["LumpedDrillstringScenario", "LumpedDrillstringDiagram", "LUMPED_CONTACTS",
            "FemDrillstringScenario", "FemDrillstringDiagram", "fem_contact_name",

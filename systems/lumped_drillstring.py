@@ -67,7 +67,7 @@ from pydrake.systems.framework import LeafSystem
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
-from systems.torsional_stick import TorsionalStick
+from downhole_dynamics.systems.torsional_stick import TorsionalStick
 
 __all__ = ["LumpedDrillstring", "LumpedDrillstringParameters", "LUMPS"]
 

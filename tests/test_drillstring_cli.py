@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from analysis import drillstring
-from analysis._cli import run
-from diagrams.drillstring import SCENARIO_DIR
+from downhole_dynamics.analysis import drillstring
+from downhole_dynamics.analysis._cli import run
+from downhole_dynamics.diagrams.drillstring import SCENARIO_DIR
 
 
 def test_short_lumped_run_writes_every_output(tmp_path):
@@ -56,7 +56,7 @@ def test_reduced_option_keeps_the_contact_nodes_physical():
     """--refine 3 --reduced 6: Craig-Bampton keeps the 7 contact nodes' 42 DOFs physical and adds
     6 interior modes (114 -> 48 DOFs); the contact kinematics stay those of the physical nodes."""
     import argparse
-    from diagrams.drillstring import build_fem_drillstring
+    from downhole_dynamics.diagrams.drillstring import build_fem_drillstring
     args = argparse.Namespace(model="fem", scenario="thesis_table6", t_final=None, reduced=6, refine=3,
                               contact_nodes=None, eccentricity_node=None, start=None, code_kf=False)
     scenario, reduction = drillstring._prepare(args)

@@ -18,7 +18,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from diagrams.drillstring import load_drillstring_scenario, run_drillstring
+from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring
 from tests.reference.lumped_drillstring_events import simulate_reference
 
 

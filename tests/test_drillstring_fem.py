@@ -10,10 +10,10 @@ same structure; energy closes over a Table 5 run with impacts; the scenarios rea
 import numpy as np
 import pytest
 
-from analysis.modal import craig_bampton, damped_modes
-from diagrams.drillstring import (SCENARIO_DIR, build_fem_drillstring, fem_contact_name, load_drillstring_scenario,
+from downhole_dynamics.analysis.modal import craig_bampton, damped_modes
+from downhole_dynamics.diagrams.drillstring import (SCENARIO_DIR, build_fem_drillstring, fem_contact_name, load_drillstring_scenario,
                                   run_drillstring, simulation_options)
-from diagrams.simulate import simulate
+from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, SPIN
 from downhole_dynamics.validation import ParameterError
 

@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from diagrams.drillstring import (LUMPED_CONTACTS, SCENARIO_DIR, build_lumped_drillstring,
+from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, SCENARIO_DIR, build_lumped_drillstring,
                                   load_drillstring_scenario, run_drillstring, simulation_options)
-from diagrams.simulate import simulate
+from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, LAT_Z
 from downhole_dynamics.validation import ParameterError
-from systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
+from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
 
 IN = 0.0254
 
