@@ -26,10 +26,13 @@ from __future__ import annotations
 
 import csv
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg as sla
+from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, linear_sum_assignment
 
 if __package__ in (None, ""):  # run as a script: python analysis/campbell.py
@@ -37,7 +40,7 @@ if __package__ in (None, ""):  # run as a script: python analysis/campbell.py
 
 from analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
 from analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
-                            mac_matrix, undamped_frequencies)
+                            mac_matrix, rigid_body_basis)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
@@ -45,47 +48,92 @@ from downhole_dynamics.units import RPM
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive, check_range)
 
-__all__ = ["campbell", "CampbellResults", "converged_mesh", "main"]
+__all__ = ["campbell", "CampbellResults", "converged_mesh", "describe_supports", "MissedCrossingsWarning",
+           "main"]
 
 WHIRL_COLORS = {"forward": "tab:blue", "backward": "tab:red", "mixed": "tab:gray", "axial": "tab:green",
                 "torsional": "tab:purple"}
 CAMPBELL_COLUMNS = ("rpm", "mode", "frequency_hz", "whirl", "log_dec", "damping_ratio")
 CRITICAL_COLUMNS = ("excitation", "mode", "rpm", "frequency_hz", "whirl")
+# a crossing is taken from the spline of the tracked curve when it and the straight line of its
+# bracket agree to this (relative); otherwise it is refined with eigensolves (brentq)
+CROSSING_INTERPOLATION_TOL = 1e-8
 
 
-@with_single_threaded_blas
-def converged_mesh(bha: BHA, n_modes: int = 10, tolerance: float = 1e-3, supports: str = "pinned",
-                   mass: str = "consistent", axial_preload: bool = True, start_length: float | None = None):
-    """Largest element length at which the lowest ``n_modes`` + 4 undamped
-    frequencies change by less than ``tolerance`` (relative) when the elements
-    are halved. Returns ``(max_element_length, relative_change)``; the change
-    bounds the error of the returned mesh with a wide margin (frequencies of
-    cubic elements converge as h^4, so its own error is about change / 15).
-    """
-    n = n_modes + 4
+# Refinement stops (with a message) past this many elements: the dense eigh of
+# 1,500 elements (9,006 DOFs) takes about a minute and 4 GB; lumped mass, which
+# converges like h^2, would otherwise refine until memory runs out.
+MAX_CONVERGENCE_ELEMENTS = 1500
+
+
+def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, below_hz: float | None = None):
+    """Undamped non-spinning elastic frequencies (Hz), rigid-body modes left out: the lowest
+    ``n_modes`` (+ the rigid ones), or all below ``below_hz``."""
+    K, M = 0.5 * (model.K + model.K.T), 0.5 * (model.M + model.M.T)
+    n_rigid = rigid_body_basis(model.K, model.M).shape[1]
+    if below_hz is not None:
+        w2 = sla.eigh(K, M, eigvals_only=True, subset_by_value=(-np.inf, (2 * np.pi * below_hz) ** 2))
+    else:
+        w2 = sla.eigh(K, M, eigvals_only=True, subset_by_index=[0, min(n_modes + n_rigid, model.n) - 1])
+    return np.sqrt(np.clip(w2[n_rigid:], 0, None)) / (2 * np.pi)
+
+
+def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolerance: float, supports: str,
+                   mass: str, axial_preload: bool, start_length: float | None, max_elements: int):
+    """(max_element_length, relative_change, model at that length); see :func:`converged_mesh`."""
     h = start_length or min(bha.length / 8.0, min(s.length / s.elements for s in bha.sections))
 
-    def frequencies(length):
+    def solve(length):
         model = assemble(bha, max_element_length=length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
-        f = undamped_frequencies(model, n + 8)
-        # rigid-body modes (free supports) are numerically ~0: not part of the test
-        return f[f > 1e-4 * f.max()][:n]
+        if below_hz is None:
+            f = _elastic_frequencies(model, n_modes + 4)
+            return model, f[:n_modes + 4]
+        # every mode below the top excitation frequency (and 4 more) must converge
+        f = _elastic_frequencies(model, below_hz=2.0 * below_hz)
+        n = min(int(np.sum(f < below_hz)) + 4, f.size)
+        return model, f[:max(n, 1)]
 
-    coarse = frequencies(h)
-    for _ in range(10):
-        if bha.length / (h / 2) > 20000:
-            raise ParameterError(f"mesh refinement did not converge the lowest {n} frequencies to {tolerance:g} "
-                                 f"before 20000 elements; give max_element_length")
-        fine = frequencies(h / 2)
+    _, coarse = solve(h)
+    change = np.inf
+    for _ in range(16):
+        elements = bha.mesh(max_element_length=h / 2).n_elements
+        if elements > max_elements:
+            hint = ("lumped mass converges like h^2: use mass='consistent' (h^4), or "
+                    if mass == "lumped" else "")
+            raise ParameterError(
+                f"mesh refinement stopped before {elements} elements (limit {max_elements}): the lowest "
+                f"{coarse.size} frequencies still changed by {change:.3g} > tolerance {tolerance:g} on the last "
+                f"halving; {hint}give max_element_length (or fewer modes)")
+        model, fine = solve(h / 2)
         k = min(coarse.size, fine.size)
         change = float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
         h /= 2
         if change < tolerance:
-            return h, change
+            return h, change, model
         coarse = fine
-    raise ParameterError(f"mesh refinement did not converge the lowest {n} frequencies to {tolerance:g}; "
+    raise ParameterError(f"mesh refinement did not converge the lowest {coarse.size} frequencies to {tolerance:g}; "
                          f"give max_element_length")
+
+
+@with_single_threaded_blas
+def converged_mesh(bha: BHA, n_modes: int | None = 10, tolerance: float = 1e-3, supports: str = "pinned",
+                   mass: str = "consistent", axial_preload: bool = True, start_length: float | None = None,
+                   below_hz: float | None = None, max_elements: int = MAX_CONVERGENCE_ELEMENTS):
+    """Largest element length at which the lowest ``n_modes`` + 4 undamped
+    elastic frequencies (or, with ``below_hz``, all below it and 4 more)
+    change by less than ``tolerance`` (relative) when the elements are
+    halved. Returns ``(max_element_length, relative_change)``; the change
+    bounds the error of the returned mesh with a wide margin (frequencies of
+    cubic elements converge as h^4, so its own error is about change / 15).
+    Refinement past ``max_elements`` stops with a ParameterError that says
+    how far it got.
+    """
+    if n_modes is None and below_hz is None:
+        raise ParameterError("converged_mesh: give n_modes or below_hz")
+    h, change, _ = _converge_mesh(bha, n_modes, below_hz, tolerance, supports, mass, axial_preload, start_length,
+                                  max_elements)
+    return h, change
 
 
 @dataclass
@@ -138,13 +186,37 @@ class CampbellResults:
                         out.append(self._critical_row(k, j, self.rpm[i], self.frequency_hz[i, j], self.whirl[i, j]))
                         continue
                     if g[i] * g[i + 1] < 0:
-                        out.append(self._refine_crossing(k, j, i))
+                        out.append(self._interpolated_crossing(k, j, i) or self._refine_crossing(k, j, i))
             out_sorted = sorted(out, key=lambda r: (r["excitation"], r["rpm"]))
             out = out_sorted
         return out
 
     def _critical_row(self, k, j, rpm, f, whirl):
         return dict(excitation=int(k), mode=j + 1, rpm=float(rpm), frequency_hz=float(f), whirl=str(whirl))
+
+    def _interpolated_crossing(self, k, j, i):
+        """The crossing from a cubic spline of the tracked curve, when it is flat enough to trust it.
+
+        Accepted when the spline root and the straight-line root of the bracket
+        agree to CROSSING_INTERPOLATION_TOL (relative): the curvature that
+        separates them is then far too small to move the root. BHA modes
+        barely change with speed, so most crossings need no extra eigensolve.
+        """
+        if len(self.rpm) < 4:
+            return None
+        lo, hi = float(self.rpm[i]), float(self.rpm[i + 1])
+        g0 = self.frequency_hz[i, j] - k * lo / 60
+        g1 = self.frequency_hz[i + 1, j] - k * hi / 60
+        linear = lo + (hi - lo) * g0 / (g0 - g1)
+        spline = CubicSpline(self.rpm, self.frequency_hz[:, j])
+        try:
+            root = brentq(lambda r: float(spline(r)) - k * r / 60.0, lo, hi, xtol=1e-12 * max(hi, 1.0))
+        except ValueError:
+            return None
+        if abs(root - linear) > CROSSING_INTERPOLATION_TOL * root:
+            return None
+        whirl = self.whirl[i, j] if root - lo <= hi - root else self.whirl[i + 1, j]
+        return self._critical_row(k, j, root, k * root / 60.0, whirl)
 
     def _refine_crossing(self, k, j, i):
         reference = self._shapes[i][:, j]
@@ -191,12 +263,15 @@ class CampbellResults:
                 writer.writerow({**row, "rpm": f"{row['rpm']:.8g}", "frequency_hz": f"{row['frequency_hz']:.10g}"})
         return campbell_path, critical_path
 
-    def plot(self, ax=None, excitations=None, show_critical: bool = True):
-        """The Campbell diagram: modes coloured by whirl, excitation lines, critical speeds."""
+    def plot(self, ax=None, excitations=None, show_critical: bool = True, windows=None):
+        """The Campbell diagram: modes coloured by whirl, excitation lines, critical
+        speeds (forward filled, backward hollow) and, given ``windows`` (a
+        :class:`analysis.speed_windows.SpeedWindows`), the speed ranges to avoid shaded."""
         import matplotlib.pyplot as plt
         from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
         if ax is None:
-            _, ax = plt.subplots(figsize=(8, 5.5))
+            _, ax = plt.subplots(figsize=(9, 6))
         excitations = tuple(excitations or self.excitations)
         for j in range(self.n_modes):
             f = self.frequency_hz[:, j]
@@ -208,58 +283,100 @@ class CampbellResults:
                         lw=3.2 if kind == "backward" else 1.4, zorder=1 if kind == "backward" else 2)
             if len(self.rpm) == 1:
                 ax.plot(self.rpm, f, "o", color=WHIRL_COLORS[self.whirl[0, j]])
-        # mode numbers at the right edge, grouped when curves end together
-        ends = sorted((self.frequency_hz[-1, j], j + 1) for j in range(self.n_modes))
+        line_top = max(k * self.rpm[-1] / 60 for k in excitations)
+        f_top = 1.08 * (min(np.nanmax(self.frequency_hz), line_top) if line_top > 0 else np.nanmax(self.frequency_hz))
+        f_top = f_top or 1.0
+        x_right = self.rpm[-1] if self.rpm[-1] > self.rpm[0] else self.rpm[0] + 1
+        if windows is not None:
+            for lo, hi in windows.avoid:
+                ax.axvspan(lo, hi, color="tab:red", alpha=0.10, lw=0, zorder=0)
+        # mode numbers at the right edge, grouped (as ranges) when the curves end together
+        ends = sorted((self.frequency_hz[-1, j], j + 1) for j in range(self.n_modes) if self.frequency_hz[-1, j] < f_top)
         groups: list[list] = []
         for f_end, mode in ends:
-            if groups and abs(f_end - groups[-1][0]) < 0.01 * (ends[-1][0] or 1.0):
+            if groups and abs(f_end - groups[-1][0]) < 0.025 * f_top:
                 groups[-1][1].append(mode)
             else:
                 groups.append([f_end, [mode]])
         for f_end, modes in groups:
-            ax.annotate(",".join(map(str, modes)), (self.rpm[-1], f_end), fontsize=7, xytext=(3, 0),
-                        textcoords="offset points", va="center")
-        f_top = np.nanmax(self.frequency_hz) * 1.1
+            ax.annotate(_compress(modes), (x_right, f_end), fontsize=6.5, xytext=(3, 0),
+                        textcoords="offset points", va="center", annotation_clip=False)
         for k in excitations:
-            rpm_line = np.array([self.rpm[0], min(self.rpm[-1], f_top * 60 / k)])
-            ax.plot(rpm_line, k * rpm_line / 60, "k--", lw=0.9)
-            ax.annotate(f"{k}X", (rpm_line[-1], k * rpm_line[-1] / 60), fontsize=8, xytext=(2, 2),
-                        textcoords="offset points")
-        if show_critical:
-            crit = self.critical_speeds(excitations)
-            if crit:
-                ax.plot([c["rpm"] for c in crit], [c["frequency_hz"] for c in crit], "o", mfc="none", mec="k",
-                        ms=6, label="critical speed")
-        handles = [Line2D([], [], color=WHIRL_COLORS[w], lw=2, label=w) for w in WHIRL_LABELS
-                   if np.any(self.whirl == w)]
+            rpm_end = min(x_right, f_top * 60 / k)
+            ax.plot([self.rpm[0], rpm_end], [k * self.rpm[0] / 60, k * rpm_end / 60], "k--", lw=0.9, zorder=3)
+            # label on the line, inside the axes (at 80 % of its visible length), never over the title
+            x_label = self.rpm[0] + 0.8 * (rpm_end - self.rpm[0])
+            ax.annotate(f"{k}X", (x_label, k * x_label / 60), fontsize=8, xytext=(5, -2), ha="left", va="top",
+                        textcoords="offset points", zorder=5,
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+        handles = [Line2D([], [], color=WHIRL_COLORS[w], lw=2, label=f"{w} whirl" if w in ("forward", "backward",
+                   "mixed") else w) for w in WHIRL_LABELS if np.any(self.whirl == w)]
         handles.append(Line2D([], [], color="k", ls="--", label="excitation kX"))
         if show_critical:
-            handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="k", label="critical speed"))
-        ax.legend(handles=handles, fontsize=8, loc="lower right", framealpha=0.9)
-        ax.set_xlim(self.rpm[0], self.rpm[-1] if self.rpm[-1] > self.rpm[0] else self.rpm[0] + 1)
+            crit = self.critical_speeds(excitations)
+            forward = [c for c in crit if c["whirl"] != "backward"]
+            backward = [c for c in crit if c["whirl"] == "backward"]
+            # backward hollow and larger, drawn over the filled forward ones: both members
+            # of a pair split by 1e-4 stay visible
+            if forward:
+                ax.plot([c["rpm"] for c in forward], [c["frequency_hz"] for c in forward], "o", color="k",
+                        ms=4.5, zorder=6)
+            if backward:
+                ax.plot([c["rpm"] for c in backward], [c["frequency_hz"] for c in backward], "o", mfc="none",
+                        mec="k", mew=1.1, ms=8, zorder=7)
+            handles.append(Line2D([], [], marker="o", ls="", color="k", ms=4.5,
+                                  label="critical speed, forward (excited by unbalance)"))
+            handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="k", ms=8,
+                                  label="critical speed, backward"))
+        if windows is not None and windows.avoid:
+            handles.append(Patch(color="tab:red", alpha=0.15, label=f"avoid (±{100 * windows.margin:g} %)"))
+        # legend outside the axes, below them: it covers neither curves nor mode labels
+        ax.legend(handles=handles, fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.11),
+                  ncol=3, framealpha=0.9)
+        ax.set_xlim(self.rpm[0], x_right)
         ax.set_ylim(0, f_top)
         ax.set_xlabel("rotary speed (rpm)")
         ax.set_ylabel("damped natural frequency (Hz)")
         name = self.model.bha.name if self.model.bha is not None else "model"
-        ax.set_title(f"Campbell diagram: {name} ({self.info.get('supports', '')} supports)", fontsize=10)
+        supports = self.info.get("support_description") or f"{self.info.get('supports', '')} supports"
+        ax.set_title(f"Campbell diagram: {name}\n{supports}", fontsize=9.5)
         ax.grid(alpha=0.3)
         return ax
 
 
-def _model_for(bha: BHA, n_modes, supports, mass, axial_preload, max_element_length):
+def _compress(numbers) -> str:
+    """[1, 2, 3, 5, 7, 8] -> '1-3,5,7-8' (mode labels that stay short)."""
+    numbers = sorted(numbers)
+    runs, start = [], numbers[0]
+    for previous, current in zip(numbers, numbers[1:] + [None]):
+        if current != previous + 1:
+            runs.append(str(start) if start == previous else f"{start}-{previous}")
+            start = current
+    return ",".join(runs)
+
+
+def _model_for(bha: BHA, n_modes, below_hz, supports, mass, axial_preload, max_element_length):
     info = {}
     if max_element_length is None:
-        max_element_length, change = converged_mesh(bha, n_modes, supports=supports, mass=mass,
-                                                    axial_preload=axial_preload)
+        max_element_length, change, model = _converge_mesh(
+            bha, n_modes, below_hz if n_modes is None else None, 1e-3, supports, mass, axial_preload, None,
+            MAX_CONVERGENCE_ELEMENTS)
         info["mesh_convergence_change"] = change
-    model = assemble(bha, max_element_length=max_element_length, supports=supports, mass=mass,
-                     axial_preload=axial_preload)
+    else:
+        model = assemble(bha, max_element_length=max_element_length, supports=supports, mass=mass,
+                         axial_preload=axial_preload)
     info["max_element_length_m"] = max_element_length
     return model, info
 
 
+def _count_below(solver: _DampedModeSolver, spin_speed: float, limit_hz, candidates: int):
+    """Number of oscillatory modes below each frequency in ``limit_hz`` at one speed."""
+    modes = solver.solve(spin_speed, candidates)
+    return [int(np.sum(modes.frequency_hz < f)) for f in np.atleast_1d(limit_hz)], modes.eigenvalues.size
+
+
 @with_single_threaded_blas
-def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitations=None, *,
+def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None, excitations=None, *,
              supports: str = "pinned", mass: str = "consistent", axial_preload: bool = True,
              max_element_length: float | None = None, method: str = "auto",
              progress: bool | None = None) -> CampbellResults:
@@ -268,10 +385,16 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
     Given a :class:`BHA`, it is assembled with ``supports``, ``mass`` and
     ``axial_preload`` on a mesh refined until the modes converge (or with
     ``max_element_length``). ``excitations`` defaults to 1X and the bit's
-    blade count.
+    blade count. ``n_modes=None`` (default) tracks every mode that can cross
+    an excitation line below the top speed (all modes below
+    ``max(excitations) * rpm[-1] / 60`` Hz at the first and the last speed,
+    plus a pair); a smaller ``n_modes`` that misses crossings warns with the
+    count missed (``info["missed_crossings"]``). Rigid-body (zero-frequency)
+    modes are never tracked.
     """
     rpm = np.linspace(0.0, 200.0, 41) if rpm is None else np.asarray(rpm, float)
-    n_modes = check_integer("n_modes", n_modes, low=1, high=500)
+    if n_modes is not None:
+        n_modes = check_integer("n_modes", n_modes, low=1, high=500)
     if rpm.ndim != 1 or rpm.size < 1:
         raise ParameterError("rpm: give at least one speed")
     for value in rpm:
@@ -279,21 +402,37 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
     if np.any(np.diff(rpm) <= 0):
         raise ParameterError("rpm: speeds must be strictly increasing")
     check_choice("supports", supports, SUPPORT_OPTIONS)
-    info = {"supports": supports}
+    bha = model if isinstance(model, BHA) else model.bha
+    if excitations is None:
+        blades = bha.bit.blades if bha is not None and bha.bit is not None else 1
+        excitations = (1, blades) if blades > 1 else (1,)
+    excitations = tuple(int(check_range("excitation", k, 1, 1000)) for k in excitations)
+    line_top_hz = np.array(excitations, float) * rpm[-1] / 60.0   # each line's frequency at the top speed
+    f_top = float(line_top_hz.max())
+    if n_modes is None and f_top <= 0:
+        n_modes = 10      # a single speed of 0 rpm: no line to cross, the ten lowest modes
+    info = {"supports": supports, "auto_modes": n_modes is None, "top_excitation_hz": f_top}
     if isinstance(model, BHA):
-        bha = model
-        model, mesh_info = _model_for(bha, n_modes, supports, mass, axial_preload, max_element_length)
+        model, mesh_info = _model_for(bha, n_modes, f_top, supports, mass, axial_preload, max_element_length)
         info.update(mesh_info)
     else:
-        bha = model.bha
         info["supports"] = model.info.get("supports", supports)
-    if excitations is None:
-        excitations = (1, bha.bit.blades) if bha is not None and bha.bit.blades > 1 else (1,)
-    excitations = tuple(int(check_range("excitation", k, 1, 1000)) for k in excitations)
+    info["support_description"] = describe_supports(model, info["supports"])
     check_stability(model)
 
-    candidates = n_modes + max(6, n_modes // 2)
+    if f_top > 0:
+        # how many modes lie below the top excitation frequency at the first and last speed
+        # (its own solver: the sweep's Ritz basis is then sized for the modes it tracks)
+        counter = _DampedModeSolver(model, method)
+        guess = int(np.sum(_elastic_frequencies(model, below_hz=1.5 * f_top) < 1.5 * f_top)) + 8
+        guess = max(guess, (n_modes or 0) + 8)
+        counter.calibrate(rpm[-1] * RPM, guess)
+        (below_first,), available = _count_below(counter, rpm[0] * RPM, f_top, guess)
+        below_last, _ = _count_below(counter, rpm[-1] * RPM, line_top_hz, guess)
+        if n_modes is None:
+            n_modes = max(min(max(below_first, max(below_last)) + 2, available), 1)
     solver = _DampedModeSolver(model, method)
+    candidates = n_modes + max(6, n_modes // 2)
     solver.calibrate(rpm[-1] * RPM, candidates)
     weights = np.sqrt(_phys_mass_weights(model))
     shape = (rpm.size, n_modes)
@@ -301,10 +440,12 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
     whirl = np.empty(shape, dtype=object)
     shapes_per_speed = []
     previous = None
+    n_rigid = 0
     from tqdm import tqdm
     for i, speed in enumerate(tqdm(rpm, desc="Campbell", unit="speed", disable=None if progress is None else not progress,
                                    leave=False)):
         modes: ModeSet = solver.solve(speed * RPM, candidates)
+        n_rigid = max(n_rigid, modes.n_rigid)
         if modes.eigenvalues.size < n_modes:
             raise ParameterError(f"only {modes.eigenvalues.size} oscillatory modes exist at {speed:g} rpm; "
                                  f"ask for n_modes <= {modes.eigenvalues.size}")
@@ -319,26 +460,79 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int = 10, excitati
                                                  chosen.whirl)
         previous = chosen.shapes
         shapes_per_speed.append(chosen.shapes)
+    # a mode below line k at the top speed crosses it somewhere below the top speed (it starts above
+    # the line at 0 rpm): untracked ones are crossings at least this many are missing
+    missed = 0
+    if f_top > 0:
+        tracked_below = [int(np.sum(freq[-1] < f)) for f in line_top_hz]
+        missed = int(sum(max(0, b - t) for b, t in zip(below_last, tracked_below)))
     info.update(method=solver.method, candidates=candidates, n_coordinates=model.n,
-                basis_change=solver.basis_change, n_elements=model.info.get("n_elements"))
+                basis_change=solver.basis_change, n_elements=model.info.get("n_elements"),
+                n_rigid_eigenvalues=n_rigid, missed_crossings=missed, n_modes=n_modes)
+    if missed:
+        warnings.warn(f"n_modes = {n_modes} stops short: at least {missed} crossing(s) of the excitation lines "
+                      f"{', '.join(f'{k}X' for k in excitations)} below {rpm[-1]:g} rpm are missing; "
+                      f"leave n_modes unset (CLI: omit --modes) to track every mode that crosses",
+                      MissedCrossingsWarning, stacklevel=2)
     return CampbellResults(rpm=rpm, frequency_hz=freq, damping_ratio=zeta, log_dec=logdec, whirl=whirl,
                            model=model, excitations=excitations, info=info, _solver=solver,
                            _shapes=shapes_per_speed)
 
 
+class MissedCrossingsWarning(UserWarning):
+    """A mode cap left crossings below the top speed untracked."""
+
+
+def _node_list(nodes) -> str:
+    nodes = [str(n) for n in nodes]
+    return nodes[0] if len(nodes) == 1 else ", ".join(nodes[:-1]) + " and " + nodes[-1]
+
+
+def describe_supports(model: StructuralModel, supports: str) -> str:
+    """What actually carries the rotor laterally, in words (for titles and reports)."""
+    bha = model.bha
+    if bha is None:
+        return f"{supports} supports"
+    parts = []
+    places = []
+    if bha.stabilizers:
+        places.append(f"stabilizers at node{'s' if len(bha.stabilizers) > 1 else ''} "
+                      f"{_node_list(sorted(s.node for s in bha.stabilizers))}")
+    if bha.bit is not None:
+        places.append("bit")
+    if supports == "pinned" and places:
+        parts.append(" and ".join(places) + " pinned")
+    elif supports == "wall_springs" and places:
+        parts.append(" and ".join(places) + f" on wall springs ({bha.borehole.wall_stiffness:.3g} N/m)")
+    if bha.supports:
+        parts.append(f"bearing{'s' if len(bha.supports) > 1 else ''} at node{'s' if len(bha.supports) > 1 else ''} "
+                     f"{_node_list([b.node for b in bha.supports])}")
+    lateral = sorted({s.node for s in bha.springs if s.dof in ("lateral", "y", "z") and s.stiffness > 0})
+    if lateral:
+        parts.append(f"lateral spring{'s' if len(lateral) > 1 else ''} at node{'s' if len(lateral) > 1 else ''} "
+                     f"{_node_list(lateral)}")
+    return "; ".join(parts) if parts else "free-free (no lateral support)"
+
+
 def main(argv=None) -> int:
-    parser = ArgumentParser(prog="campbell.py", description="Campbell diagram and critical speeds of a BHA.")
+    parser = ArgumentParser(prog="campbell.py", description="Campbell diagram, critical speeds and safe "
+                                                            "rotary-speed windows of a BHA.")
     parser.add_argument("bha_file", nargs="?", help="BHA TOML file (default: the built-in thesis BHA)")
     parser.add_argument("--rpm", default="0:200:41", help="START:STOP:N rotary speeds in rpm (default 0:200:41)")
-    parser.add_argument("--modes", type=int, default=10, help="number of modes to track (default 10)")
+    parser.add_argument("--modes", type=int, default=None,
+                        help="number of modes to track (default: every mode an excitation line can cross "
+                             "below the top speed)")
     parser.add_argument("--excitation", default=None,
                         help="comma-separated excitation orders (default: 1 and the bit's blade count)")
     parser.add_argument("--supports", default="pinned", choices=SUPPORT_OPTIONS,
-                        help="lateral support at stabilizers and bit (default pinned)")
+                        help="lateral support at stabilizers and bit (default pinned); bearings in the file "
+                             "act in every case")
     parser.add_argument("--mass", default="consistent", choices=("consistent", "lumped"))
     parser.add_argument("--no-preload", action="store_true", help="ignore the static axial load (K_G)")
     parser.add_argument("--max-element-length", type=float, default=None,
                         help="mesh size in m (default: refined until the modes converge)")
+    parser.add_argument("--margin", type=float, default=10.0,
+                        help="separation margin around each critical speed for the speed windows, %% (default 10)")
     parser.add_argument("--out", default="out/campbell", help="output folder (default out/campbell)")
     args = parser.parse_args(argv)
 
@@ -346,7 +540,7 @@ def main(argv=None) -> int:
     if start < 0:
         raise CliError(f"--rpm {args.rpm!r}: START = {start:g} rpm must be >= 0")
     rpm = np.linspace(start, stop, count)
-    if args.modes < 1 or args.modes > 500:
+    if args.modes is not None and (args.modes < 1 or args.modes > 500):
         raise CliError(f"--modes {args.modes}: valid range is 1..500")
     excitations = None
     if args.excitation is not None:
@@ -355,29 +549,40 @@ def main(argv=None) -> int:
             raise CliError(f"--excitation {args.excitation!r}: orders must be >= 1")
     if args.max_element_length is not None:
         check_positive("--max-element-length", args.max_element_length, "m")
+    check_range("--margin", args.margin, 0.0, 100.0, "%", low_inclusive=False, high_inclusive=False)
     bha = load_bha(args.bha_file) if args.bha_file else thesis_bha()
-    result = campbell(bha, rpm, args.modes, excitations, supports=args.supports, mass=args.mass,
-                      axial_preload=not args.no_preload, max_element_length=args.max_element_length,
-                      progress=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MissedCrossingsWarning)
+        result = campbell(bha, rpm, args.modes, excitations, supports=args.supports, mass=args.mass,
+                          axial_preload=not args.no_preload, max_element_length=args.max_element_length,
+                          progress=True)
+    from analysis.speed_windows import speed_windows
+    windows = speed_windows(result, margin=args.margin / 100.0)
     out = Path(args.out)
     campbell_csv, critical_csv = result.to_csv(out)
+    windows_csv = windows.to_csv(out / "speed_windows.csv")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    ax = result.plot()
+    ax = result.plot(windows=windows)
     png = out / "campbell.png"
-    ax.figure.tight_layout()
-    ax.figure.savefig(png, dpi=130)
+    ax.figure.savefig(png, dpi=130, bbox_inches="tight")
     plt.close(ax.figure)
     crit = result.critical_speeds()
     print(f"{bha.name}: {result.n_modes} modes over {rpm[0]:g}-{rpm[-1]:g} rpm "
-          f"({result.info['n_elements']} elements, {result.info['method']} solver)")
+          f"({result.info['n_elements']} elements, {result.info['method']} solver; "
+          f"{result.info['support_description']})")
     for row in crit[:12]:
         print(f"  {row['excitation']}X crosses mode {row['mode']} ({row['whirl']}) at {row['rpm']:.4g} rpm, "
               f"{row['frequency_hz']:.4g} Hz")
     if len(crit) > 12:
         print(f"  ... {len(crit) - 12} more in {critical_csv}")
-    print(f"wrote {campbell_csv}, {critical_csv}, {png}")
+    print(windows.describe())
+    for warning in caught:
+        if issubclass(warning.category, MissedCrossingsWarning):
+            print(f"warning: {str(warning.message).replace('leave n_modes unset (CLI: omit --modes)', 'omit --modes')}",
+                  file=sys.stderr)
+    print(f"wrote {campbell_csv}, {critical_csv}, {windows_csv}, {png}")
     return 0
 
 

@@ -39,25 +39,30 @@ import scipy.linalg as sla
 
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
-from downhole_dynamics.fem import StructuralModel
+from downhole_dynamics.fem import StructuralModel, check_dense_memory
 from downhole_dynamics.validation import ParameterError, check_choice, check_integer
 
 __all__ = [
     "ModeSet", "damped_modes", "modal_analysis", "ModalResults", "classify_modes", "mac_matrix",
     "modal_truncation", "craig_bampton", "frequency_errors", "undamped_frequencies",
-    "check_stability", "ZERO_SPEED_EPS", "WHIRL_LABELS",
+    "check_stability", "ZERO_SPEED_EPS", "WHIRL_LABELS", "rigid_body_basis", "RIGID_TOL",
 ]
 
 ZERO_SPEED_EPS = 1e-3  # rad/s, used in place of exactly zero spin (see module docstring)
 WHIRL_LABELS = ("forward", "backward", "mixed", "axial", "torsional")
 OSCILLATORY_TOL = 1e-7   # |Im lambda| / |lambda| below this: an overdamped (real) eigenvalue
+# K eigenvalues below RIGID_TOL times the largest are its null space (rigid-body motions): they
+# come out at ~1e-16 of it; the softest real restraint of the thesis BHA (FEM_BHA.m's 1 N/m axial
+# spring on a 1 m mesh) sits at 1e-10.
+RIGID_TOL = 1e-13
 
 
 @dataclass
 class ModeSet:
     """Complex modes at one spin speed, sorted by damped frequency.
 
-    ``eigenvalues`` lambda (1/s) with Im > 0, ``shapes`` the physical DOF
+    ``eigenvalues`` lambda (1/s) with Im > 0 (rigid-body, zero-frequency
+    eigenvalues excluded and counted in ``n_rigid``), ``shapes`` the physical DOF
     vectors (n_phys, n_modes), ``whirl`` labels, ``basis_change`` the
     relative eigenvalue change on the last doubling of the projected solver's
     Ritz basis (0 for the dense solver).
@@ -68,6 +73,7 @@ class ModeSet:
     shapes: np.ndarray
     whirl: np.ndarray
     basis_change: float = 0.0
+    n_rigid: int = 0     # near-zero (rigid-body) eigenvalues left out
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -85,7 +91,7 @@ class ModeSet:
 
     def take(self, index) -> "ModeSet":
         return ModeSet(self.spin_speed, self.eigenvalues[index], self.shapes[:, index], self.whirl[index],
-                       self.basis_change)
+                       self.basis_change, self.n_rigid)
 
 
 def _phys_mass_weights(model: StructuralModel) -> np.ndarray:
@@ -173,13 +179,52 @@ def _first_order_eig(M, D, K):
     return lam, vec[:n]
 
 
-def _select_oscillatory(lam, vec):
+def rigid_body_basis(K: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """M-orthonormal basis (n, n_rigid) of the null space of K: the rigid-body motions.
+
+    Found from K alone (eigenvalues below RIGID_TOL times the largest, bounded
+    by the largest row sum), so massless or very light DOFs, which push the
+    highest frequency up, do not move the threshold.
+    """
+    Ks = _sym(K)
+    scale = float(np.abs(Ks).sum(axis=1).max()) or 1.0
+    mu, vec = sla.eigh(Ks, subset_by_value=(-np.inf, RIGID_TOL * scale))
+    null = vec[:, np.abs(mu) <= RIGID_TOL * scale]
+    if null.shape[1] == 0:
+        return null
+    factor = np.linalg.cholesky(_sym(null.T @ M @ null))
+    return np.linalg.solve(factor, null.T).T
+
+
+def _rigid_fraction(null: np.ndarray, M: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Share of each column's kinetic energy (M-norm) in the rigid-body subspace."""
+    if null.shape[1] == 0 or vec.shape[1] == 0:
+        return np.zeros(vec.shape[1])
+    Mv = M @ vec
+    inside = np.sum(np.abs(null.T @ Mv) ** 2, axis=0)
+    return inside / np.maximum(np.real(np.sum(np.conj(vec) * Mv, axis=0)), 1e-300)
+
+
+def _select_oscillatory(lam, vec, null=None, M=None):
+    """Oscillatory eigenpairs (Im > 0), sorted by frequency, without rigid-body ones.
+
+    A rigid-body eigenvalue comes out of the dense solver near, not at, zero
+    (about sqrt(eps) times the highest frequency) and may pass the
+    oscillatory test; it is recognised by its shape: more than half its
+    kinetic energy in the null space of K (``null``, see
+    :func:`rigid_body_basis`). Returns ``(lam, vec, n_rigid)``.
+    """
     finite = np.isfinite(lam)
     lam, vec = lam[finite], vec[:, finite]
     keep = lam.imag > OSCILLATORY_TOL * np.maximum(np.abs(lam), 1e-300)
     lam, vec = lam[keep], vec[:, keep]
+    n_rigid = 0
+    if null is not None and null.shape[1]:
+        elastic = _rigid_fraction(null, M, vec) < 0.5
+        n_rigid = int(np.sum(~elastic))
+        lam, vec = lam[elastic], vec[:, elastic]
     order = np.argsort(lam.imag)
-    return lam[order], vec[:, order]
+    return lam[order], vec[:, order], n_rigid
 
 
 class _DampedModeSolver:
@@ -199,6 +244,11 @@ class _DampedModeSolver:
             raise ParameterError("method = 'projected' needs a model whose axial, torsional and lateral "
                                  "coordinates decouple (an unreduced straight BHA); use method='dense'")
         self.method = method
+        self.rigid = rigid_body_basis(model.K, model.M)
+        if method == "dense":
+            # state matrix (2n)^2 real, eigenvectors and work complex: ~40 bytes per entry
+            check_dense_memory(40.0 * (2 * model.n) ** 2, f"the dense eigensolver on {model.n} coordinates",
+                               "use a coarser mesh or method='projected'")
         self.tolerance = tolerance
         self.basis_size = basis_size
         self.basis_change = 0.0
@@ -230,10 +280,12 @@ class _DampedModeSolver:
         self.lateral = lateral
         # speed-independent axial and torsional modes, once
         fixed_lam, fixed_vec = [], []
+        self.fixed_rigid = 0
         for group in (axial, torsion):
             sub = np.ix_(group, group)
             lam, vec = _first_order_eig(m.M[sub], m.C[sub], m.K[sub])
-            lam, vec = _select_oscillatory(lam, vec)
+            lam, vec, n_rigid = _select_oscillatory(lam, vec, rigid_body_basis(m.K[sub], m.M[sub]), m.M[sub])
+            self.fixed_rigid += n_rigid
             full = np.zeros((m.n, lam.size), complex)
             full[group] = vec
             fixed_lam.append(lam)
@@ -242,6 +294,7 @@ class _DampedModeSolver:
         self.fixed_vec = np.concatenate(fixed_vec, axis=1)
         sub = np.ix_(lateral, lateral)
         self.M_lat, self.K_lat, self.C_lat, self.G_lat = m.M[sub], m.K[sub], m.C[sub], self.G[sub]
+        self.rigid_lat = rigid_body_basis(self.K_lat, self.M_lat)
         self._basis = None
 
     def _lateral_basis(self, size):
@@ -256,8 +309,11 @@ class _DampedModeSolver:
         V = self._lateral_basis(size)
         Dl = self.C_lat + omega * self.G_lat
         # V is M-orthonormal, so the reduced mass is the identity
-        lam, vec = _select_oscillatory(*_first_order_eig(np.eye(V.shape[1]), V.T @ Dl @ V, V.T @ self.K_lat @ V))
-        return lam, V @ vec
+        # V is M-orthonormal: rigid-body content of a Ritz vector is that of V @ vec
+        lam, vec, n_rigid = _select_oscillatory(
+            *_first_order_eig(np.eye(V.shape[1]), V.T @ Dl @ V, V.T @ self.K_lat @ V), V.T @ self.M_lat @ self.rigid_lat,
+            np.eye(V.shape[1]))
+        return lam, V @ vec, n_rigid
 
     def calibrate(self, max_spin_speed: float, n_modes: int) -> float:
         """Pick the Ritz basis size: the smallest (doubling from n + 8) whose
@@ -268,11 +324,11 @@ class _DampedModeSolver:
             return 0.0
         omega = max(abs(max_spin_speed), ZERO_SPEED_EPS)
         size = min(self.basis_size or n_modes + 8, self.lateral.size)
-        lam, _ = self._lateral_eigenvalues(omega, size)
+        lam, _, _ = self._lateral_eigenvalues(omega, size)
         change = 0.0
         while size < self.lateral.size:
             bigger = min(2 * size, self.lateral.size)
-            lam2, _ = self._lateral_eigenvalues(omega, bigger)
+            lam2, _, _ = self._lateral_eigenvalues(omega, bigger)
             k = min(n_modes, lam.size, lam2.size)
             change = float(np.max(np.abs(lam2[:k] - lam[:k]) / np.abs(lam2[:k]))) if k else 0.0
             if change < self.tolerance:
@@ -286,12 +342,14 @@ class _DampedModeSolver:
         m = self.model
         omega = spin_speed if abs(spin_speed) >= ZERO_SPEED_EPS else ZERO_SPEED_EPS
         if self.method == "dense":
-            lam, vec = _select_oscillatory(*_first_order_eig(m.M, m.C + omega * self.G, m.K))
+            lam, vec, n_rigid = _select_oscillatory(*_first_order_eig(m.M, m.C + omega * self.G, m.K),
+                                                    self.rigid, m.M)
             accuracy = 0.0
         else:
             if self.basis_size is None:
                 self.calibrate(spin_speed, n_modes)
-            lam_r, vec_lat = self._lateral_eigenvalues(omega, self.basis_size)
+            lam_r, vec_lat, n_rigid = self._lateral_eigenvalues(omega, self.basis_size)
+            n_rigid += self.fixed_rigid
             lam = np.concatenate([lam_r, self.fixed_lam])
             vec = np.zeros((m.n, lam.size), complex)
             vec[self.lateral, :lam_r.size] = vec_lat
@@ -304,7 +362,7 @@ class _DampedModeSolver:
         # normalize: unit peak, largest component real
         peak = np.argmax(np.abs(shapes), axis=0)
         shapes = shapes / shapes[peak, np.arange(shapes.shape[1])][None, :]
-        return ModeSet(spin_speed, lam, shapes, classify_modes(m, shapes), accuracy)
+        return ModeSet(spin_speed, lam, shapes, classify_modes(m, shapes), accuracy, n_rigid)
 
 
 @with_single_threaded_blas

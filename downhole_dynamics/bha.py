@@ -48,11 +48,12 @@ import numpy as np
 
 from downhole_dynamics import units
 from downhole_dynamics.conventions import DOF_NAMES
+from downhole_dynamics.fem import Mesh, mesh_bha  # Mesh lives with the FE code; re-exported here
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_less,
-                                          check_nonnegative, check_positive, check_range, fmt)
+                                          check_finite, check_nonnegative, check_positive, check_range, fmt)
 
 __all__ = [
-    "Section", "PointMass", "Stabilizer", "GroundSpring", "Imbalance", "DrillPipe", "Bit",
+    "Section", "PointMass", "Stabilizer", "GroundSpring", "Bearing", "Imbalance", "DrillPipe", "Bit",
     "Borehole", "MudDamping", "RayleighDamping", "StaticLoads", "BHA", "Mesh",
     "load_bha", "bha_from_dict", "thesis_bha", "SPRING_DOFS", "THESIS_BHA_FILE",
 ]
@@ -178,6 +179,46 @@ class GroundSpring:
 
 
 @dataclass(frozen=True)
+class Bearing:
+    """A bearing or support to ground at a node: lateral stiffness and damping.
+
+    Rotordynamics convention: the bearing's x and y are the two lateral
+    directions, the model's y and z (the rotor axis is our x). Cross terms
+    (kxy, kyx, cxy, cyx) model fluid-film bearings; kxy != kyx makes the
+    stiffness non-symmetric (destabilising circulatory forces).
+    """
+
+    node: int
+    kxx: float = 0.0   # N/m
+    kyy: float = 0.0   # N/m
+    cxx: float = 0.0   # N s/m
+    cyy: float = 0.0   # N s/m
+    kxy: float = 0.0
+    kyx: float = 0.0
+    cxy: float = 0.0
+    cyx: float = 0.0
+    name: str = ""
+
+    def __post_init__(self):
+        check_integer("supports.node", self.node, low=1)
+        for key in ("kxx", "kyy"):
+            check_nonnegative(f"supports.{key}", getattr(self, key), "N/m")
+        for key in ("cxx", "cyy"):
+            check_nonnegative(f"supports.{key}", getattr(self, key), "N s/m")
+        for key in ("kxy", "kyx", "cxy", "cyx"):
+            check_finite(f"supports.{key}", getattr(self, key), "N/m" if key[0] == "k" else "N s/m")
+
+    @property
+    def stiffness_matrix(self) -> np.ndarray:
+        """[[kxx, kxy], [kyx, kyy]] on the model's (y, z), N/m."""
+        return np.array([[self.kxx, self.kxy], [self.kyx, self.kyy]])
+
+    @property
+    def damping_matrix(self) -> np.ndarray:
+        return np.array([[self.cxx, self.cxy], [self.cyx, self.cyy]])
+
+
+@dataclass(frozen=True)
 class Imbalance:
     """Mass imbalance at a node: unbalance m*e (kg m) at angle ``phase`` from +y at phi = 0."""
 
@@ -285,7 +326,7 @@ class StaticLoads:
     """Loads that set the static axial-force distribution used by K_G.
 
     The axial force at depth s below the BHA top is (tension positive)
-    ``T(s) = w_b * cos(inclination) * (L - s) - wob`` with the buoyed weight
+    ``T(s) = w_b * cos(inclination) * (L - s) - wob + axial_force`` with the buoyed weight
     per length ``w_b = rho_steel * A * g * (1 - rho_mud / rho_steel)``, so the
     bit end is in compression by the WOB and the neutral point sits where the
     buoyed weight below it equals the WOB.
@@ -296,51 +337,24 @@ class StaticLoads:
     mud_density: float = 0.0        # kg/m^3, buoyancy
     inclination: float = 0.0        # rad from vertical
     hook_load_at_top: bool = True   # the top is hung from the drill pipe (tension there)
+    axial_force: float = 0.0        # N, uniform axial force added everywhere (tension positive)
 
     def __post_init__(self):
         check_nonnegative("loads.wob", self.wob, "N")
+        check_finite("loads.axial_force", self.axial_force, "N")
         check_nonnegative("loads.gravity", self.gravity, "m/s^2")
         check_nonnegative("loads.mud_density", self.mud_density, "kg/m^3")
         check_range("loads.inclination", self.inclination, 0.0, math.pi, "rad")
 
 
 @dataclass(frozen=True)
-class Mesh:
-    """A refined FE mesh of a BHA.
-
-    ``node_x`` are node depths below the BHA top (m), ``element_section`` the
-    section index of each element, ``description_node`` maps description node
-    number (1-based, index 0 unused) to mesh node number (1-based).
-    """
-
-    node_x: np.ndarray
-    element_section: np.ndarray
-    description_node: np.ndarray
-
-    @property
-    def n_nodes(self) -> int:
-        return int(self.node_x.size)
-
-    @property
-    def n_elements(self) -> int:
-        return int(self.element_section.size)
-
-    @property
-    def element_length(self) -> np.ndarray:
-        return np.diff(self.node_x)
-
-    def node_of(self, description_node: int) -> int:
-        """Mesh node number (1-based) of a description node number."""
-        if not 1 <= description_node < self.description_node.size:
-            raise ParameterError(f"node = {description_node}: valid range is 1..{self.description_node.size - 1}")
-        return int(self.description_node[description_node])
-
-
-@dataclass(frozen=True)
 class BHA:
+    """Sections from the top down plus attachments; ``bit`` and ``borehole``
+    may be None for a machine rotor (then carried by ``supports``, bearings)."""
+
     sections: tuple[Section, ...]
-    bit: Bit
-    borehole: Borehole
+    bit: Bit | None = None
+    borehole: Borehole | None = None
     stabilizers: tuple[Stabilizer, ...] = ()
     point_masses: tuple[PointMass, ...] = ()
     springs: tuple[GroundSpring, ...] = ()
@@ -350,22 +364,29 @@ class BHA:
     rayleigh: RayleighDamping = field(default_factory=RayleighDamping)
     loads: StaticLoads = field(default_factory=StaticLoads)
     name: str = "BHA"
+    supports: tuple[Bearing, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "sections", tuple(self.sections))
-        for attr in ("stabilizers", "point_masses", "springs", "imbalances"):
+        for attr in ("stabilizers", "point_masses", "springs", "imbalances", "supports"):
             object.__setattr__(self, attr, tuple(getattr(self, attr)))
         if not self.sections:
             raise ParameterError("sections: give at least one section")
         n = self.n_nodes
         for kind, items in (("stabilizers", self.stabilizers), ("point_masses", self.point_masses),
-                            ("springs", self.springs), ("imbalances", self.imbalances)):
+                            ("springs", self.springs), ("imbalances", self.imbalances),
+                            ("supports", self.supports)):
             for i, item in enumerate(items):
                 if not 1 <= item.node <= n:
                     raise ParameterError(f"{kind}[{i}].node = {item.node}: valid range is 1..{n} "
                                          f"(the description mesh has {n} nodes, 1 = top)")
+        if self.borehole is None:
+            if self.stabilizers:
+                raise ParameterError("stabilizers: need a [borehole] (their blades are sized against it)")
+            return
         hole = self.borehole.diameter
-        check_less("bit.od", self.bit.od, hole, "borehole.diameter", "m", strict=False)
+        if self.bit is not None:
+            check_less("bit.od", self.bit.od, hole, "borehole.diameter", "m", strict=False)
         for i, stab in enumerate(self.stabilizers):
             check_less(f"stabilizers[{i}].blade_od", stab.blade_od, hole, "borehole.diameter", "m")
             body = self.section_at_node(stab.node).od
@@ -416,11 +437,13 @@ class BHA:
 
         A stabilizer's blades, else the bit at the bit node, else the body OD.
         """
+        if self.borehole is None:
+            raise ParameterError("contact_radius: the BHA has no [borehole]")
         hole_radius = self.borehole.diameter / 2
         for stab in self.stabilizers:
             if stab.node == node:
                 return stab.blade_od / 2, hole_radius - stab.blade_od / 2
-        if node == self.bit_node:
+        if node == self.bit_node and self.bit is not None:
             return self.bit.od / 2, hole_radius - self.bit.od / 2
         radius = self.section_at_node(node).od / 2
         return radius, hole_radius - radius
@@ -431,21 +454,7 @@ class BHA:
         ``refine`` sub-elements each, or as many as needed for none to exceed
         ``max_element_length`` (m), whichever gives more.
         """
-        refine = check_integer("refine", refine, low=1, high=10000)
-        if max_element_length is not None:
-            check_positive("max_element_length", max_element_length, "m")
-        xs, sections, description = [0.0], [], [0, 1]
-        for index, s in enumerate(self.sections):
-            element = s.length / s.elements
-            pieces = refine
-            if max_element_length is not None:
-                pieces = max(pieces, math.ceil(element / max_element_length - 1e-9))
-            for _ in range(s.elements):
-                start = xs[-1]
-                xs.extend(start + element * np.arange(1, pieces + 1) / pieces)
-                sections.extend([index] * pieces)
-                description.append(len(xs))
-        return Mesh(np.array(xs), np.array(sections, dtype=int), np.array(description, dtype=int))
+        return mesh_bha(self, max_element_length=max_element_length, refine=refine)
 
     def replace(self, **changes) -> "BHA":
         return dataclasses.replace(self, **changes)
@@ -539,6 +548,14 @@ def _imbalance(table, where):
     return Imbalance(node=node, unbalance=unbalance, phase=phase), "node, unbalance_kg_m | (mass, eccentricity), phase"
 
 
+def _bearing(table, where):
+    node = _take_node(table, where)
+    values = _quantities(table, where, **{k: ("stiffness", 0.0) for k in ("kxx", "kyy", "kxy", "kyx")},
+                         **{c: ("damping", 0.0) for c in ("cxx", "cyy", "cxy", "cyx")})
+    return (Bearing(node=node, name=str(table.pop("name", "")), **values),
+            ("node", "kxx", "kyy", "kxy", "kyx", "cxx", "cyy", "cxy", "cyx", "name"))
+
+
 def _single_table(data: dict, key: str, spec: dict, build, extra=()):
     """Read the ``[key]`` table's quantities per ``spec`` (plus plain keys ``extra``) into ``build``."""
     table = data.pop(key, None)
@@ -564,12 +581,10 @@ def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
     springs = _table_list(data, "springs", _spring)
     imbalances = _table_list(data, "imbalances", _imbalance)
 
+    bearings = _table_list(data, "supports", _bearing)
+    # bit and borehole are optional: a machine rotor is carried by its [[supports]]
     bit = _single_table(data, "bit", {"od": "length"}, Bit, extra=(("blades", 1),))
-    if bit is None:
-        raise ParameterError(f"{source}: [bit] table missing (od, blades)")
     borehole = _single_table(data, "borehole", {"diameter": "length", "wall_stiffness": ("stiffness", 2e8)}, Borehole)
-    if borehole is None:
-        raise ParameterError(f"{source}: [borehole] table missing (diameter)")
     drill_pipe = _single_table(data, "drill_pipe", {
         "mass": ("mass", 0.0), "polar_inertia": ("moment_of_inertia", 0.0),
         "torsional_stiffness": ("torsional_stiffness", 0.0), "torsional_damping": ("torsional_damping", 0.0),
@@ -595,15 +610,16 @@ def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
         if not isinstance(gravity, bool):
             raise ParameterError(f"loads.gravity = {gravity!r}: must be true or false")
         values = _quantities(t, "loads", wob=("force", 0.0), mud_density=("density", 0.0),
-                             inclination=("angle", 0.0))
-        _refuse_unknown(t, "loads", "wob, gravity, mud_density, inclination")
+                             inclination=("angle", 0.0), axial_force=("force", 0.0))
+        _refuse_unknown(t, "loads", "wob, gravity, mud_density, inclination, axial_force")
         loads = StaticLoads(gravity=units.G0 if gravity else 0.0, **values)
 
-    _refuse_unknown(data, source, "name, sections, stabilizers, point_masses, springs, imbalances, bit, "
-                                  "borehole, drill_pipe, mud_damping, rayleigh, loads")
+    _refuse_unknown(data, source, "name, sections, stabilizers, point_masses, springs, supports, imbalances, "
+                                  "bit, borehole, drill_pipe, mud_damping, rayleigh, loads")
     return BHA(sections=tuple(sections), bit=bit, borehole=borehole, stabilizers=tuple(stabilizers),
                point_masses=tuple(point_masses), springs=tuple(springs), imbalances=tuple(imbalances),
-               drill_pipe=drill_pipe, mud_damping=mud, rayleigh=rayleigh, loads=loads, name=name)
+               drill_pipe=drill_pipe, mud_damping=mud, rayleigh=rayleigh, loads=loads, name=name,
+               supports=tuple(bearings))
 
 
 def load_bha(path: str | Path) -> BHA:

@@ -44,17 +44,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from downhole_dynamics.bha import BHA, Mesh
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
-from downhole_dynamics.validation import ParameterError, check_choice
+from downhole_dynamics.validation import ParameterError, check_choice, check_integer, check_positive
+
+if TYPE_CHECKING:  # bha.py imports Mesh from here
+    from downhole_dynamics.bha import BHA
 
 __all__ = [
     "cowper_shear_coefficient", "element_matrices", "ElementMatrices", "StructuralModel",
-    "assemble", "axial_force_at_nodes", "SUPPORT_OPTIONS",
+    "assemble", "axial_force_at_nodes", "SUPPORT_OPTIONS", "Mesh", "mesh_bha", "check_mesh_size",
+    "check_dense_memory", "dense_assembly_bytes", "available_memory_bytes",
 ]
 
 # Gauss-Legendre points on [0, 1]
@@ -211,31 +216,252 @@ def _lumped_element_mass(length, area, density, od, id_):
     return out, ip
 
 
-def axial_force_at_nodes(bha: BHA, mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+# --------------------------------------------------------------------------
+# mesh
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """A refined FE mesh of a BHA.
+
+    ``node_x`` are node depths below the BHA top (m), ``element_section`` the
+    section index of each element, ``description_node`` maps description node
+    number (1-based, index 0 unused) to mesh node number (1-based).
+    """
+
+    node_x: np.ndarray
+    element_section: np.ndarray
+    description_node: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.node_x.size)
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.element_section.size)
+
+    @property
+    def element_length(self) -> np.ndarray:
+        return np.diff(self.node_x)
+
+    def node_of(self, description_node: int) -> int:
+        """Mesh node number (1-based) of a description node number."""
+        if not 1 <= description_node < self.description_node.size:
+            raise ParameterError(f"node = {description_node}: valid range is 1..{self.description_node.size - 1}")
+        return int(self.description_node[description_node])
+
+    def dof(self, description_node: int, dof: int) -> int:
+        """Physical DOF index of a description node's DOF."""
+        return DOFS_PER_NODE * (self.node_of(description_node) - 1) + dof
+
+
+def available_memory_bytes() -> float:
+    """Physical memory available now (bytes); inf where the OS does not say."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def dense_assembly_bytes(n_elements: int) -> float:
+    """Memory of the dense assembly (bytes): about six (n x n) float64 matrices
+    (M, K, C, K_beam, the gyroscopic matrix and a work copy), n = 6 (elements + 1)."""
+    n = DOFS_PER_NODE * (n_elements + 1)
+    return 6 * 8.0 * n * n
+
+
+def check_dense_memory(needed_bytes: float, what: str, advice: str) -> None:
+    """Refuse, before allocating, work that needs more than half the available memory."""
+    budget = 0.5 * available_memory_bytes()
+    if needed_bytes > budget:
+        raise ParameterError(f"{what} would need about {needed_bytes / 1e9:.3g} GB of memory "
+                             f"(half the available memory is {budget / 1e9:.3g} GB); {advice}")
+
+
+def check_mesh_size(n_elements: int) -> None:
+    """Refuse a mesh whose dense matrices do not fit in memory, with the memory it would need."""
+    check_dense_memory(dense_assembly_bytes(n_elements), f"a mesh of {n_elements} elements (dense matrices)",
+                       "give a larger max_element_length (or a smaller refine)")
+
+
+def mesh_bha(bha: "BHA", max_element_length: float | None = None, refine: int = 1) -> Mesh:
+    """Split every description element of ``bha`` into equal sub-elements.
+
+    ``refine`` sub-elements each, or as many as needed for none to exceed
+    ``max_element_length`` (m), whichever gives more.
+    """
+    refine = check_integer("refine", refine, low=1, high=10000)
+    if max_element_length is not None:
+        check_positive("max_element_length", max_element_length, "m")
+    pieces_per_section = []
+    for s in bha.sections:
+        pieces = refine
+        if max_element_length is not None:
+            pieces = max(pieces, math.ceil(s.length / s.elements / max_element_length - 1e-9))
+        pieces_per_section.append(pieces)
+    check_mesh_size(sum(p * s.elements for p, s in zip(pieces_per_section, bha.sections)))
+    xs, sections, description = [0.0], [], [0, 1]
+    for index, (s, pieces) in enumerate(zip(bha.sections, pieces_per_section)):
+        element = s.length / s.elements
+        for _ in range(s.elements):
+            start = xs[-1]
+            xs.extend(start + element * np.arange(1, pieces + 1) / pieces)
+            sections.extend([index] * pieces)
+            description.append(len(xs))
+    return Mesh(np.array(xs), np.array(sections, dtype=int), np.array(description, dtype=int))
+
+
+# --------------------------------------------------------------------------
+# static loads
+
+
+def _buoyancy_factor(bha: "BHA", density) -> np.ndarray:
+    """1 - rho_mud / rho: the weight fraction left in mud (Archimedes)."""
+    return 1.0 - bha.loads.mud_density / np.asarray(density, float)
+
+
+def _buoyed_weights(bha: "BHA", mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Buoyed weight (N, full gravity, not yet projected) of each element and at each node.
+
+    Point masses and stabilizers take the density of the section they sit on.
+    """
+    g = bha.loads.gravity
+    rho = np.array([bha.sections[s].density for s in mesh.element_section])
+    area = np.array([bha.sections[s].area for s in mesh.element_section])
+    element_weight = rho * area * _buoyancy_factor(bha, rho) * g * mesh.element_length
+    node_weight = np.zeros(mesh.n_nodes)
+    for lump in tuple(bha.point_masses) + tuple(bha.stabilizers):
+        density = bha.section_at_node(lump.node).density
+        node_weight[mesh.node_of(lump.node) - 1] += lump.mass * g * _buoyancy_factor(bha, density)
+    return element_weight, node_weight
+
+
+def axial_force_at_nodes(bha: "BHA", mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """Static axial force (tension positive, N) at the start and end of each element.
 
     Buoyed weight of everything below the point, times cos(inclination), minus
-    the WOB. Point masses and stabilizer masses step the force at their nodes.
+    the WOB, plus the uniform ``loads.axial_force``. Point masses and
+    stabilizer masses step the force at their nodes.
     """
     loads = bha.loads
-    g_axial = loads.gravity * math.cos(loads.inclination)
-    sections = bha.sections
+    cos_inclination = math.cos(loads.inclination)
+    element_weight, node_weight = _buoyed_weights(bha, mesh)
+    weight_el, node_weight = element_weight * cos_inclination, node_weight * cos_inclination
     n_el = mesh.n_elements
-    L = mesh.element_length
-    weight_el = np.array([sections[s].density * sections[s].area * (1 - loads.mud_density / sections[s].density)
-                          for s in mesh.element_section]) * L * g_axial
-    node_weight = np.zeros(mesh.n_nodes)
-    for pm in bha.point_masses:
-        node_weight[mesh.node_of(pm.node) - 1] += pm.mass * g_axial * (1 - loads.mud_density / 7850.0)
-    for st in bha.stabilizers:
-        node_weight[mesh.node_of(st.node) - 1] += st.mass * g_axial * (1 - loads.mud_density / 7850.0)
     # weight strictly below each node, from the bit upwards
     below_node = np.zeros(mesh.n_nodes)
     for i in range(mesh.n_nodes - 2, -1, -1):
         below_node[i] = below_node[i + 1] + weight_el[i] + node_weight[i + 1]
-    start = below_node[:n_el] - loads.wob          # just below the element's top node
-    end = below_node[1:] + node_weight[1:] - loads.wob  # just above its bottom node
+    uniform = getattr(loads, "axial_force", 0.0) - loads.wob
+    start = below_node[:n_el] + uniform              # just below the element's top node
+    end = below_node[1:] + node_weight[1:] + uniform  # just above its bottom node
     return start, end
+
+
+def _gravity_load(bha: "BHA", mesh: Mesh, dofs: np.ndarray) -> np.ndarray:
+    """Consistent nodal load of the buoyed weight: axial component on +x, lateral on +y (low side)."""
+    f_gravity = np.zeros(DOFS_PER_NODE * mesh.n_nodes)
+    if bha.loads.gravity <= 0:
+        return f_gravity
+    cos_i, sin_i = math.cos(bha.loads.inclination), math.sin(bha.loads.inclination)
+    element_weight, node_weight = _buoyed_weights(bha, mesh)
+    L = mesh.element_length
+    axial, lateral = element_weight * cos_i, element_weight * sin_i
+    np.add.at(f_gravity, dofs[:, AXIAL], axial / 2)
+    np.add.at(f_gravity, dofs[:, 6 + AXIAL], axial / 2)
+    np.add.at(f_gravity, dofs[:, LAT_Y], lateral / 2)
+    np.add.at(f_gravity, dofs[:, 6 + LAT_Y], lateral / 2)
+    np.add.at(f_gravity, dofs[:, TILT_Z], lateral * L / 12)
+    np.add.at(f_gravity, dofs[:, 6 + TILT_Z], -lateral * L / 12)
+    base = np.arange(mesh.n_nodes) * DOFS_PER_NODE
+    f_gravity[base + AXIAL] += node_weight * cos_i
+    f_gravity[base + LAT_Y] += node_weight * sin_i
+    return f_gravity
+
+
+# --------------------------------------------------------------------------
+# attachments: each adds its own terms to the assembled physical matrices
+
+
+def _add_point_masses(M, node_ip, bha: "BHA", mesh: Mesh) -> None:
+    """Rigid disks: mass on the three translations, polar and transverse inertia."""
+    for pm in bha.point_masses:
+        for k in (AXIAL, LAT_Y, LAT_Z):
+            M[mesh.dof(pm.node, k), mesh.dof(pm.node, k)] += pm.mass
+        M[mesh.dof(pm.node, SPIN), mesh.dof(pm.node, SPIN)] += pm.polar_inertia
+        for k in (TILT_Y, TILT_Z):
+            M[mesh.dof(pm.node, k), mesh.dof(pm.node, k)] += pm.transverse_inertia
+        node_ip[mesh.node_of(pm.node) - 1] += pm.polar_inertia
+
+
+def _add_stabilizer_masses(M, bha: "BHA", mesh: Mesh) -> None:
+    for st in bha.stabilizers:
+        for k in (AXIAL, LAT_Y, LAT_Z):
+            M[mesh.dof(st.node, k), mesh.dof(st.node, k)] += st.mass
+
+
+def _add_drill_pipe(M, C, K, bha: "BHA", mesh: Mesh) -> None:
+    """The drill-pipe lump at the top node (FEM_Drillstring.m)."""
+    dp = bha.drill_pipe
+    top_axial, top_spin = mesh.dof(1, AXIAL), mesh.dof(1, SPIN)
+    M[top_axial, top_axial] += dp.mass
+    M[top_spin, top_spin] += dp.polar_inertia
+    C[top_axial, top_axial] += dp.axial_damping
+    C[top_spin, top_spin] += dp.torsional_damping
+    K[top_axial, top_axial] += dp.axial_stiffness
+    K[top_spin, top_spin] += dp.torsional_stiffness
+
+
+_SPRING_TARGETS = {"axial": (AXIAL,), "y": (LAT_Y,), "z": (LAT_Z,), "spin": (SPIN,), "tilt_y": (TILT_Y,),
+                   "tilt_z": (TILT_Z,), "lateral": (LAT_Y, LAT_Z)}
+
+
+def _add_springs(K, C, bha: "BHA", mesh: Mesh) -> None:
+    """Ground springs and dampers on single DOFs ("lateral": y and z alike)."""
+    for spring in bha.springs:
+        for k in _SPRING_TARGETS[spring.dof]:
+            i = mesh.dof(spring.node, k)
+            K[i, i] += spring.stiffness
+            C[i, i] += spring.damping
+
+
+def _add_bearings(K, C, bha: "BHA", mesh: Mesh) -> None:
+    """Bearing/support elements: 2x2 lateral stiffness and damping to ground.
+
+    The bearing's (x, y) are the model's lateral (y, z): the rotordynamics
+    convention with the rotor axis along our x.
+    """
+    for bearing in getattr(bha, "supports", ()):
+        lateral = [mesh.dof(bearing.node, LAT_Y), mesh.dof(bearing.node, LAT_Z)]
+        K[np.ix_(lateral, lateral)] += bearing.stiffness_matrix
+        C[np.ix_(lateral, lateral)] += bearing.damping_matrix
+
+
+def _add_mud_damping(C, bha: "BHA", mesh: Mesh, el: ElementMatrices, mass: str, assemble_blocks) -> None:
+    """Viscous mud damping per unit length, distributed like the mass (or per node as the thesis)."""
+    mud = bha.mud_damping
+    per_dof = ((LAT_Y, mud.lateral), (LAT_Z, mud.lateral), (SPIN, mud.torsional), (AXIAL, mud.axial))
+    if mud.distribution == "thesis_per_node":
+        share = bha.length / bha.n_nodes
+        for node in range(1, bha.n_nodes + 1):
+            for k, value in per_dof:
+                i = mesh.dof(node, k)
+                C[i, i] += value * share
+    elif mass == "lumped":
+        L, n_el = mesh.element_length, mesh.n_elements
+        for k, value in per_dof:
+            diag = np.zeros(mesh.n_nodes)
+            np.add.at(diag, np.arange(n_el), value * L / 2)
+            np.add.at(diag, np.arange(n_el) + 1, value * L / 2)
+            idx = np.arange(mesh.n_nodes) * DOFS_PER_NODE + k
+            C[idx, idx] += diag
+    else:
+        C += mud.lateral * assemble_blocks(el.lateral_shape)
+        line = el.line_shape.copy()
+        line[:, _AX[:, None], _AX[None, :]] *= mud.axial
+        line[:, _TOR[:, None], _TOR[None, :]] *= mud.torsional
+        C += assemble_blocks(line)
 
 
 @dataclass
@@ -409,15 +635,49 @@ class StructuralModel:
         return np.sort(np.concatenate([base + k for k in parts]))
 
     def support_nodes(self) -> list[int]:
-        """Physical nodes of the stabilizers and the bit (lateral supports)."""
+        """Physical nodes of the stabilizers and the bit (lateral supports); a machine rotor without a bit
+        has only its stabilizers (if any)."""
         if self.bha is None:
             return []
         nodes = {self.node_of(s.node) for s in self.bha.stabilizers}
-        nodes.add(self.node_of(self.bha.bit_node))
+        if self.bha.bit is not None:
+            nodes.add(self.node_of(self.bha.bit_node))
         return sorted(nodes)
 
 
-def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int = 1,
+def _section_properties(bha: "BHA", mesh: Mesh, shear_coefficient: str) -> dict:
+    """Per-element arrays of the section properties (SI), and the shear coefficient."""
+    secs = [bha.sections[s] for s in mesh.element_section]
+    props = {name: np.array([getattr(s, attr) for s in secs]) for name, attr in (
+        ("E", "youngs_modulus"), ("G", "G"), ("A", "area"), ("I", "second_moment"), ("rho", "density"),
+        ("od", "od"), ("id", "id"), ("nu", "nu"))}
+    props["kappa"] = cowper_shear_coefficient(props["nu"], props["od"], props["id"],
+                                              thesis_solid=shear_coefficient == "thesis_solid")
+    return props
+
+
+def _apply_supports(model: StructuralModel, supports: str) -> StructuralModel:
+    """Lateral supports at the stabilizers and the bit: wall springs, pins, or none ("free")."""
+    if supports == "free":
+        return model
+    nodes = model.support_nodes()
+    if supports == "wall_springs":
+        if model.bha.borehole is None:
+            raise ParameterError("supports = 'wall_springs': the BHA has no [borehole] (wall_stiffness)")
+        for node in nodes:
+            for k in (LAT_Y, LAT_Z):
+                i = model.phys_dof(node, k)
+                model.K[i, i] += model.bha.borehole.wall_stiffness
+        model.info["support_nodes"] = nodes
+        return model
+    pinned = {model.phys_dof(node, k) for node in nodes for k in (LAT_Y, LAT_Z)}
+    keep = np.array([i for i in range(model.n_phys) if i not in pinned])
+    restricted = model.restrict(keep)
+    restricted.info["support_nodes"] = nodes
+    return restricted
+
+
+def assemble(bha: "BHA", *, max_element_length: float | None = None, refine: int = 1,
              mass: str = "consistent", shear_coefficient: str = "cowper",
              axial_preload: bool = True, gyroscopic: bool = True,
              supports: str = "free", mesh: Mesh | None = None,
@@ -428,6 +688,8 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
     ----------
     max_element_length, refine:
         Mesh refinement of the description mesh (see :meth:`BHA.mesh`).
+        A mesh whose dense matrices would not fit in half the available
+        memory is refused up front with the memory it would need.
     mass:
         ``"consistent"`` (default) or ``"lumped"`` (FEM_BHA.m's nodal values).
     shear_coefficient:
@@ -443,24 +705,17 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
         linear analyses: ``"pinned"`` (y = z = 0), ``"wall_springs"`` (the
         borehole wall stiffness on y and z) or ``"free"`` (FEM_BHA.m's
         free-free lateral setting; also what time-domain contact models use).
+        Bearings (``bha.supports``) and springs act whatever this is.
     """
     check_choice("mass", mass, ("consistent", "lumped"))
     check_choice("shear_coefficient", shear_coefficient, ("cowper", "thesis_solid"))
     check_choice("supports", supports, SUPPORT_OPTIONS)
-    mesh = mesh if mesh is not None else bha.mesh(max_element_length=max_element_length, refine=refine)
+    mesh = mesh if mesh is not None else mesh_bha(bha, max_element_length=max_element_length, refine=refine)
+    check_mesh_size(mesh.n_elements)
     n_nodes, n_el = mesh.n_nodes, mesh.n_elements
     n_phys = DOFS_PER_NODE * n_nodes
-    secs = [bha.sections[s] for s in mesh.element_section]
     L = mesh.element_length
-    E = np.array([s.youngs_modulus for s in secs])
-    G = np.array([s.G for s in secs])
-    A = np.array([s.area for s in secs])
-    I = np.array([s.second_moment for s in secs])
-    rho = np.array([s.density for s in secs])
-    od = np.array([s.od for s in secs])
-    id_ = np.array([s.id for s in secs])
-    nu = np.array([s.nu for s in secs])
-    kappa = cowper_shear_coefficient(nu, od, id_, thesis_solid=shear_coefficient == "thesis_solid")
+    p = _section_properties(bha, mesh, shear_coefficient)
     if axial_force is not None:
         p_start, p_end = (np.broadcast_to(np.asarray(a, float), (n_el,)).copy() for a in axial_force)
         axial_preload = True
@@ -468,7 +723,7 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
         p_start, p_end = axial_force_at_nodes(bha, mesh)
     else:
         p_start, p_end = np.zeros(n_el), np.zeros(n_el)
-    el = element_matrices(L, E, G, A, I, rho, kappa, p_start, p_end)
+    el = element_matrices(L, p["E"], p["G"], p["A"], p["I"], p["rho"], p["kappa"], p_start, p_end)
 
     dofs = (np.arange(n_el)[:, None] * DOFS_PER_NODE + np.arange(12)[None, :])
     rows, cols = dofs[:, :, None], dofs[:, None, :]
@@ -479,119 +734,42 @@ def assemble(bha: BHA, *, max_element_length: float | None = None, refine: int =
         return out
 
     K_beam = assemble_blocks(el.stiffness)
+    node_ip = np.zeros(n_nodes)
     if mass == "lumped":
-        m_blocks, ip_el = _lumped_element_mass(L, A, rho, od, id_)
+        m_blocks, ip_el = _lumped_element_mass(L, p["A"], p["rho"], p["od"], p["id"])
         M = assemble_blocks(m_blocks)
-        node_ip = np.zeros(n_nodes)
+        # lumped disks carry the polar inertia: their gyroscopic coupling is nodal
         np.add.at(node_ip, np.arange(n_el), ip_el / 2)
         np.add.at(node_ip, np.arange(n_el) + 1, ip_el / 2)
         element_gyro = np.zeros_like(el.gyroscopic)
     else:
         M = assemble_blocks(el.mass)
-        node_ip = np.zeros(n_nodes)
         element_gyro = el.gyroscopic
-    K = K_beam + (assemble_blocks(el.geometric) if axial_preload else 0.0)
+    K = (K_beam + assemble_blocks(el.geometric)) if axial_preload else K_beam.copy()
+    C = np.zeros((n_phys, n_phys))
 
-    def node_dof(description_node, dof):
-        return DOFS_PER_NODE * (mesh.node_of(description_node) - 1) + dof
-
-    # attachments
-    for pm in bha.point_masses:
-        for k in (AXIAL, LAT_Y, LAT_Z):
-            M[node_dof(pm.node, k), node_dof(pm.node, k)] += pm.mass
-        M[node_dof(pm.node, SPIN), node_dof(pm.node, SPIN)] += pm.polar_inertia
-        for k in (TILT_Y, TILT_Z):
-            M[node_dof(pm.node, k), node_dof(pm.node, k)] += pm.transverse_inertia
-        node_ip[mesh.node_of(pm.node) - 1] += pm.polar_inertia
-    for st in bha.stabilizers:
-        for k in (AXIAL, LAT_Y, LAT_Z):
-            M[node_dof(st.node, k), node_dof(st.node, k)] += st.mass
+    _add_point_masses(M, node_ip, bha, mesh)
+    _add_stabilizer_masses(M, bha, mesh)
     if not gyroscopic:
         element_gyro = np.zeros_like(el.gyroscopic)
         node_ip = np.zeros(n_nodes)
+    _add_drill_pipe(M, C, K, bha, mesh)
+    _add_springs(K, C, bha, mesh)
+    _add_bearings(K, C, bha, mesh)
+    _add_mud_damping(C, bha, mesh, el, mass, assemble_blocks)
+    # Rayleigh damping on the whole mass (lumps included) and the beam stiffness
+    C += bha.rayleigh.mass_coefficient * M + bha.rayleigh.stiffness_coefficient * K_beam
+
     dp = bha.drill_pipe
-    top_axial, top_spin = node_dof(1, AXIAL), node_dof(1, SPIN)
-    M[top_axial, top_axial] += dp.mass
-    M[top_spin, top_spin] += dp.polar_inertia
-
-    C = np.zeros((n_phys, n_phys))
-    C[top_axial, top_axial] += dp.axial_damping
-    C[top_spin, top_spin] += dp.torsional_damping
-    K[top_axial, top_axial] += dp.axial_stiffness
-    K[top_spin, top_spin] += dp.torsional_stiffness
-    for spring in bha.springs:
-        targets = (LAT_Y, LAT_Z) if spring.dof == "lateral" else (
-            {"axial": AXIAL, "y": LAT_Y, "z": LAT_Z, "spin": SPIN, "tilt_y": TILT_Y, "tilt_z": TILT_Z}[spring.dof],)
-        for k in targets:
-            i = node_dof(spring.node, k)
-            K[i, i] += spring.stiffness
-            C[i, i] += spring.damping
-
-    # mud damping
-    mud = bha.mud_damping
-    if mud.distribution == "thesis_per_node":
-        share = bha.length / bha.n_nodes
-        for node in range(1, bha.n_nodes + 1):
-            for k, value in ((LAT_Y, mud.lateral), (LAT_Z, mud.lateral), (SPIN, mud.torsional), (AXIAL, mud.axial)):
-                i = node_dof(node, k)
-                C[i, i] += value * share
-    elif mass == "lumped":
-        for k, value in ((LAT_Y, mud.lateral), (LAT_Z, mud.lateral), (SPIN, mud.torsional), (AXIAL, mud.axial)):
-            diag = np.zeros(n_nodes)
-            np.add.at(diag, np.arange(n_el), value * L / 2)
-            np.add.at(diag, np.arange(n_el) + 1, value * L / 2)
-            idx = np.arange(n_nodes) * DOFS_PER_NODE + k
-            C[idx, idx] += diag
-    else:
-        C += mud.lateral * assemble_blocks(el.lateral_shape)
-        line = el.line_shape.copy()
-        line[:, _AX[:, None], _AX[None, :]] *= mud.axial
-        line[:, _TOR[:, None], _TOR[None, :]] *= mud.torsional
-        C += assemble_blocks(line)
-
-    structural_mass = M.copy()
-    C += bha.rayleigh.mass_coefficient * structural_mass + bha.rayleigh.stiffness_coefficient * K_beam
-
-    # gravity (buoyed weight), consistent axial load; lateral component on +y (low side) when inclined
-    loads = bha.loads
-    f_gravity = np.zeros(n_phys)
-    if loads.gravity > 0:
-        w = rho * A * (1 - loads.mud_density / rho) * loads.gravity * L  # element weights
-        axial = w * math.cos(loads.inclination)
-        lateral = w * math.sin(loads.inclination)
-        np.add.at(f_gravity, dofs[:, AXIAL], axial / 2)
-        np.add.at(f_gravity, dofs[:, 6 + AXIAL], axial / 2)
-        np.add.at(f_gravity, dofs[:, LAT_Y], lateral / 2)
-        np.add.at(f_gravity, dofs[:, 6 + LAT_Y], lateral / 2)
-        np.add.at(f_gravity, dofs[:, TILT_Z], lateral * L / 12)
-        np.add.at(f_gravity, dofs[:, 6 + TILT_Z], -lateral * L / 12)
-        for pm in list(bha.point_masses) + list(bha.stabilizers):
-            weight = pm.mass * loads.gravity * (1 - loads.mud_density / 7850.0)
-            f_gravity[node_dof(pm.node, AXIAL)] += weight * math.cos(loads.inclination)
-            f_gravity[node_dof(pm.node, LAT_Y)] += weight * math.sin(loads.inclination)
-
+    top_spin = mesh.dof(1, SPIN)
     model = StructuralModel(
         M=M, K=K, C=C, node_x=mesh.node_x.copy(), element_dofs=dofs,
-        element_gyroscopic=element_gyro, node_polar_inertia=node_ip, f_gravity=f_gravity,
+        element_gyroscopic=element_gyro, node_polar_inertia=node_ip, f_gravity=_gravity_load(bha, mesh, dofs),
         drive_dof=top_spin if dp.torsional_stiffness > 0 else None,
         drive_stiffness=dp.torsional_stiffness, T=None, description_node=mesh.description_node,
         bha=bha, mesh=mesh,
-        info=dict(phys_mass_diag=np.diag(M).copy(), mass=mass, shear_coefficient=shear_coefficient, axial_preload=axial_preload,
-                  supports=supports, n_elements=n_el, axial_force_start=p_start, axial_force_end=p_end,
-                  shear_parameter=12.0 * E * I / (kappa * G * A * L**2), shear_coefficient_values=kappa))
-    if supports == "free":
-        return model
-    nodes = model.support_nodes()
-    if supports == "wall_springs":
-        k_wall = bha.borehole.wall_stiffness
-        for node in nodes:
-            for k in (LAT_Y, LAT_Z):
-                i = model.phys_dof(node, k)
-                model.K[i, i] += k_wall
-        model.info["support_nodes"] = nodes
-        return model
-    pinned = {model.phys_dof(node, k) for node in nodes for k in (LAT_Y, LAT_Z)}
-    keep = np.array([i for i in range(n_phys) if i not in pinned])
-    restricted = model.restrict(keep)
-    restricted.info["support_nodes"] = nodes
-    return restricted
+        info=dict(phys_mass_diag=np.diag(M).copy(), mass=mass, shear_coefficient=shear_coefficient,
+                  axial_preload=axial_preload, supports=supports, n_elements=n_el, axial_force_start=p_start,
+                  axial_force_end=p_end, shear_parameter=12.0 * p["E"] * p["I"] / (p["kappa"] * p["G"] * p["A"] * L**2),
+                  shear_coefficient_values=p["kappa"]))
+    return _apply_supports(model, supports)
