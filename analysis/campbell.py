@@ -25,13 +25,13 @@ is refined until the requested modes are converged (``converged_mesh``).
 from __future__ import annotations
 
 import csv
+import math
 import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, linear_sum_assignment
 
@@ -40,7 +40,7 @@ if __package__ in (None, ""):  # run as a script: python analysis/campbell.py
 
 from analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
 from analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
-                            mac_matrix, rigid_body_basis)
+                            lowest_eigenpairs, mac_matrix, rigid_body_basis)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
@@ -69,12 +69,11 @@ MAX_CONVERGENCE_ELEMENTS = 1500
 def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, below_hz: float | None = None):
     """Undamped non-spinning elastic frequencies (Hz), rigid-body modes left out: the lowest
     ``n_modes`` (+ the rigid ones), or all below ``below_hz``."""
-    K, M = 0.5 * (model.K + model.K.T), 0.5 * (model.M + model.M.T)
     n_rigid = rigid_body_basis(model.K, model.M).shape[1]
     if below_hz is not None:
-        w2 = sla.eigh(K, M, eigvals_only=True, subset_by_value=(-np.inf, (2 * np.pi * below_hz) ** 2))
+        w2 = lowest_eigenpairs(model.K, model.M, below=(2 * np.pi * below_hz) ** 2)
     else:
-        w2 = sla.eigh(K, M, eigvals_only=True, subset_by_index=[0, min(n_modes + n_rigid, model.n) - 1])
+        w2 = lowest_eigenpairs(model.K, model.M, n_modes=min(n_modes + n_rigid, model.n))
     return np.sqrt(np.clip(w2[n_rigid:], 0, None)) / (2 * np.pi)
 
 
@@ -94,20 +93,28 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
         n = min(int(np.sum(f < below_hz)) + 4, f.size)
         return model, f[:max(n, 1)]
 
+    def give_up(elements, change, why):
+        hint = "lumped mass converges like h^2: use mass='consistent' (h^4), or " if mass == "lumped" else ""
+        raise ParameterError(
+            f"mesh refinement stopped at {bha.mesh(max_element_length=h).n_elements} elements: the lowest "
+            f"{coarse.size} frequencies still change by {change:.3g} > tolerance {tolerance:g} per halving and "
+            f"{why} {elements} elements (limit {max_elements}); {hint}give max_element_length (or fewer modes)")
+
     _, coarse = solve(h)
-    change = np.inf
+    change = previous_change = np.inf
     for _ in range(16):
         elements = bha.mesh(max_element_length=h / 2).n_elements
         if elements > max_elements:
-            hint = ("lumped mass converges like h^2: use mass='consistent' (h^4), or "
-                    if mass == "lumped" else "")
-            raise ParameterError(
-                f"mesh refinement stopped before {elements} elements (limit {max_elements}): the lowest "
-                f"{coarse.size} frequencies still changed by {change:.3g} > tolerance {tolerance:g} on the last "
-                f"halving; {hint}give max_element_length (or fewer modes)")
+            give_up(elements, change, "the next halving needs")
+        order = math.log2(previous_change / change) if np.isfinite(previous_change) and change > 0 else 0.0
+        if change < 0.05 and order > 0.5:
+            # asymptotic regime, observed order p (change ~ h^p): elements to reach the tolerance
+            needed = bha.mesh(max_element_length=h).n_elements * (change / tolerance) ** (1 / order)
+            if needed > 2 * max_elements:
+                give_up(int(needed), change, f"converging like h^{order:.2g} they would need about")
         model, fine = solve(h / 2)
         k = min(coarse.size, fine.size)
-        change = float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
+        previous_change, change = change, float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
         h /= 2
         if change < tolerance:
             return h, change, model

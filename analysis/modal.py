@@ -45,7 +45,7 @@ from downhole_dynamics.validation import ParameterError, check_choice, check_int
 __all__ = [
     "ModeSet", "damped_modes", "modal_analysis", "ModalResults", "classify_modes", "mac_matrix",
     "modal_truncation", "craig_bampton", "frequency_errors", "undamped_frequencies",
-    "check_stability", "ZERO_SPEED_EPS", "WHIRL_LABELS", "rigid_body_basis", "RIGID_TOL",
+    "check_stability", "ZERO_SPEED_EPS", "WHIRL_LABELS", "rigid_body_basis", "RIGID_TOL", "lowest_eigenpairs",
 ]
 
 ZERO_SPEED_EPS = 1e-3  # rad/s, used in place of exactly zero spin (see module docstring)
@@ -147,11 +147,50 @@ def mac_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return num / np.where(den > 0, den, 1.0)
 
 
+# Above this many coordinates the lowest undamped eigenpairs come from sparse shift-invert
+# Lanczos on the banded FE matrices (seconds) instead of a dense eigh (O(n^3): minutes at 5,000).
+DENSE_EIGH_LIMIT = 800
+
+
+def lowest_eigenpairs(A, B=None, n_modes: int | None = None, below: float | None = None,
+                      vectors: bool = False):
+    """Lowest eigenvalues (and eigenvectors) of the symmetric pencil (A, B): the ``n_modes``
+    lowest, or all below ``below``. Dense ``eigh`` for small models, sparse shift-invert
+    Lanczos (``scipy.sparse.linalg.eigsh``) about a small negative shift above
+    DENSE_EIGH_LIMIT coordinates (singular A, rigid-body modes, allowed)."""
+    A = _sym(np.asarray(A))
+    B = None if B is None else _sym(np.asarray(B))
+    size = A.shape[0]
+    if size <= DENSE_EIGH_LIMIT:
+        kwargs = dict(subset_by_value=(-np.inf, below)) if below is not None else dict(
+            subset_by_index=[0, min(n_modes, size) - 1])
+        result = sla.eigh(A, B, eigvals_only=not vectors, **kwargs)
+        return result
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import eigsh
+    A_s = sp.csc_matrix(A)
+    B_s = None if B is None else sp.csc_matrix(B)
+    norm_b = 1.0 if B is None else np.abs(B).sum(axis=0).max()
+    shift = -1e-12 * np.abs(A).sum(axis=0).max() / norm_b   # keeps A - shift B regular when A is singular
+    k = min(n_modes if n_modes is not None else 16, size - 2)
+    while True:
+        values, vecs = eigsh(A_s, k=k, M=B_s, sigma=shift, which="LM")
+        order = np.argsort(values)
+        values, vecs = values[order], vecs[:, order]
+        if below is None or values[-1] > below or k >= size - 2:
+            break
+        k = min(2 * k, size - 2)
+    if below is not None:
+        keep = values <= below
+        values, vecs = values[keep], vecs[:, keep]
+    return (values, vecs) if vectors else values
+
+
 @with_single_threaded_blas
 def check_stability(model: StructuralModel) -> None:
     """Refuse a model whose stiffness has a negative eigenvalue (buckled or unstable)."""
     K = 0.5 * (model.K + model.K.T)
-    lowest = sla.eigh(K, 0.5 * (model.M + model.M.T), eigvals_only=True, subset_by_index=[0, 0])[0]
+    lowest = lowest_eigenpairs(K, model.M, n_modes=1)[0]
     scale = np.abs(np.diag(K)).max() / np.abs(np.diag(model.M)).max()
     if lowest < -1e-9 * scale:
         loads = model.bha.loads if model.bha is not None else None
@@ -188,7 +227,7 @@ def rigid_body_basis(K: np.ndarray, M: np.ndarray) -> np.ndarray:
     """
     Ks = _sym(K)
     scale = float(np.abs(Ks).sum(axis=1).max()) or 1.0
-    mu, vec = sla.eigh(Ks, subset_by_value=(-np.inf, RIGID_TOL * scale))
+    mu, vec = lowest_eigenpairs(Ks, below=RIGID_TOL * scale, vectors=True)
     null = vec[:, np.abs(mu) <= RIGID_TOL * scale]
     if null.shape[1] == 0:
         return null
@@ -300,8 +339,7 @@ class _DampedModeSolver:
     def _lateral_basis(self, size):
         size = min(size, self.lateral.size)
         if self._basis is None or self._basis.shape[1] < size:
-            _, vec = sla.eigh(0.5 * (self.K_lat + self.K_lat.T), 0.5 * (self.M_lat + self.M_lat.T),
-                              subset_by_index=[0, size - 1])
+            _, vec = lowest_eigenpairs(self.K_lat, self.M_lat, n_modes=size, vectors=True)
             self._basis = vec
         return self._basis[:, :size]
 
@@ -376,8 +414,7 @@ def damped_modes(model: StructuralModel, spin_speed: float = 0.0, n_modes: int =
 @with_single_threaded_blas
 def undamped_frequencies(model: StructuralModel, n_modes: int) -> np.ndarray:
     """Lowest natural frequencies (Hz) of the undamped, non-spinning model (rigid modes = 0)."""
-    w2 = sla.eigh(0.5 * (model.K + model.K.T), 0.5 * (model.M + model.M.T), eigvals_only=True,
-                  subset_by_index=[0, min(n_modes, model.n) - 1])
+    w2 = lowest_eigenpairs(model.K, model.M, n_modes=min(n_modes, model.n))
     return np.sqrt(np.clip(w2, 0, None)) / (2 * np.pi)
 
 

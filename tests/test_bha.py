@@ -162,3 +162,59 @@ def test_python_api_equals_file():
                  bit=Bit(od=8.5 * 0.0254, blades=6), borehole=Borehole(diameter=8.75 * 0.0254), name="api")
     assert from_dict.sections == direct.sections and from_dict.bit == direct.bit
     assert math.isclose(from_dict.borehole.diameter, direct.borehole.diameter)
+
+
+# --- machine rotors: [[supports]] bearings, [loads] axial_force, no bit/borehole (issue 15) ---
+
+ROTOR = textwrap.dedent("""
+    name = "machine rotor"
+    [[sections]]
+    length_m = 1.2
+    od_mm = 60
+    id_mm = 0
+    youngs_modulus_GPa = 210
+    poisson_ratio = 0.3
+    density_kg_m3 = 7850
+    elements = 4
+    [[supports]]
+    node = 1
+    kxx_N_m = 1e7
+    kyy = "2e4 N/mm"
+    cxx_N_s_m = 500
+    cyy_N_s_m = 500
+    kxy_N_m = -3e5
+    [[supports]]
+    node = 5
+    kxx_N_m = 1e7
+    kyy_N_m = 1e7
+    [loads]
+    axial_force_kN = 12
+""")
+
+
+def test_machine_rotor_file_with_bearings_and_axial_force(tmp_path):
+    bha = load_bha(write(tmp_path, ROTOR))
+    assert bha.bit is None and bha.borehole is None
+    first, second = bha.supports
+    assert (first.node, first.kxx, first.kyy, first.kxy, first.kyx, first.cxx) == (1, 1e7, 2e7, -3e5, 0.0, 500.0)
+    assert second.node == 5 and second.cxx == 0.0
+    assert bha.loads.axial_force == pytest.approx(12e3)
+
+
+@pytest.mark.parametrize("change,pattern", [
+    (("node = 5\nkxx_N_m = 1e7", "node = 5\nkxx_N_m = -1e7"), r"supports.kxx = -1e\+07 N/m: must be >= 0"),
+    (("node = 5", "node = 6"), r"supports\[1\].node = 6: valid range is 1..5"),
+    (("kxy_N_m = -3e5", "kzz_N_m = 1"), r"supports\[0\]: unknown key\(s\) kzz_N_m"),
+    (("axial_force_kN = 12", "axial_force = 12"), r"loads.axial_force = 12: missing unit"),
+])
+def test_bad_bearing_and_load_input_is_named(tmp_path, change, pattern):
+    text = ROTOR.replace(*change)
+    assert text != ROTOR
+    with pytest.raises((ParameterError, units.UnitError), match=pattern):
+        load_bha(write(tmp_path, text))
+
+
+def test_stabilizers_need_a_borehole(tmp_path):
+    text = MINIMAL.split("[bit]")[0]
+    with pytest.raises(ParameterError, match=r"stabilizers: need a \[borehole\]"):
+        load_bha(write(tmp_path, text))

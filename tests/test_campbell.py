@@ -9,12 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.campbell import CAMPBELL_COLUMNS, CRITICAL_COLUMNS, campbell, converged_mesh, main
+from analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossingsWarning, campbell, converged_mesh,
+                               main)
 from analysis.modal import _DampedModeSolver, undamped_frequencies
-from downhole_dynamics.bha import BHA, Bit, Borehole, PointMass, Section, thesis_bha
-from downhole_dynamics.conventions import LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
+from downhole_dynamics.bha import BHA, Bit, Borehole, GroundSpring, PointMass, Section, thesis_bha
+from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble
 from downhole_dynamics.units import RPM
+from downhole_dynamics.validation import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, str(ROOT / "analysis" / "campbell.py")]
@@ -165,3 +167,87 @@ def test_unstable_assembly_is_refused():
 
 def test_main_returns_zero(tmp_path):
     assert main(["--rpm", "0:100:3", "--modes", "2", "--out", str(tmp_path)]) == 0
+
+
+# --- rigid-body modes, mode count, refinement limits (issue 15) ----------------------------
+
+
+def free_free_beam(elements=40):
+    """Slender steel tube, no supports, no drill pipe: six rigid-body modes."""
+    section = Section(length=10.0, od=0.05, id=0.03, youngs_modulus=210e9, density=7850, elements=elements,
+                      poisson_ratio=0.3)
+    return BHA(sections=(section,), bit=Bit(od=0.05), borehole=Borehole(diameter=0.2))
+
+
+def test_free_free_beam_has_no_rigid_body_critical_speeds():
+    bha = free_free_beam()
+    section = bha.sections[0]
+    # Euler-Bernoulli free-free: (beta L)^2 = 22.373; shear and rotary inertia at L/r = 340: < 1e-4
+    f1 = 4.730040745**2 / (2 * np.pi * section.length**2) * np.sqrt(
+        section.youngs_modulus * section.second_moment / (section.density * section.area))
+    result = campbell(bha, rpm=np.linspace(0, 1.2 * 60 * f1, 25), excitations=(1,), supports="free",
+                      axial_preload=False, max_element_length=0.25)
+    assert result.info["n_rigid_eigenvalues"] > 0            # they were there, and left out
+    assert result.frequency_hz[0, 0] == pytest.approx(f1, rel=1e-4)
+    assert np.all(result.damping_ratio > -1e-9)             # no fake unstable (zeta = -1) mode
+    crit = result.critical_speeds()
+    assert crit, "the first bending pair crosses 1X below 1.2 f1"
+    assert min(c["rpm"] for c in crit) == pytest.approx(60 * f1, rel=2e-4)
+
+
+def test_rotor_on_springs_with_free_axial_and_spin_equals_its_lateral_model():
+    """Two disks on y/z springs, axial and spin unrestrained (rigid): the critical speeds are those
+    of the same rotor with the axial and spin DOFs removed, to solver precision."""
+    disks = (PointMass(node=3, mass=30.0, polar_inertia=0.6, transverse_inertia=0.3),
+             PointMass(node=7, mass=30.0, polar_inertia=0.6, transverse_inertia=0.3))
+    springs = tuple(GroundSpring(node=n, dof="lateral", stiffness=5e6, damping=50.0) for n in (1, 9))
+    section = Section(length=1.2, od=0.06, id=0.0, youngs_modulus=210e9, density=7850, elements=8, poisson_ratio=0.3)
+    bha = BHA(sections=(section,), point_masses=disks, springs=springs)
+    model = assemble(bha, axial_preload=False, supports="free")
+    lateral = model.restrict([i for i in range(model.n_phys) if i % 6 not in (AXIAL, SPIN)])
+    rpm = np.linspace(0, 30000, 31)
+    full = campbell(model, rpm, n_modes=6, excitations=(1,), method="dense")
+    reference = campbell(lateral, rpm, n_modes=6, excitations=(1,), method="dense")
+    assert full.info["n_rigid_eigenvalues"] > 0
+    np.testing.assert_allclose(full.frequency_hz, reference.frequency_hz, rtol=1e-8)
+    a, b = full.critical_speeds(), reference.critical_speeds()
+    assert [c["whirl"] for c in a] == [c["whirl"] for c in b]
+    np.testing.assert_allclose([c["rpm"] for c in a], [c["rpm"] for c in b], rtol=1e-8)
+    assert min(c["rpm"] for c in a) > 1000      # no false "critical speed" near 0 rpm
+
+
+def test_default_mode_count_finds_every_1x_crossing_and_a_cap_warns():
+    bha = thesis_bha()
+    rpm = np.linspace(0, 200, 41)
+    auto = campbell(bha, rpm, excitations=(1,))
+    forward = [c for c in auto.critical_speeds() if c["whirl"] == "forward"]
+    # independent count: pinned lateral bending pairs below 200 rpm = 3.33 Hz (undamped, no spin)
+    model = auto.model
+    lateral = model.restrict([i for i in range(model.n) if model.T[i] % 6 in (LAT_Y, LAT_Z, TILT_Y, TILT_Z)])
+    pairs = np.sum(undamped_frequencies(lateral, 80) < 200 / 60) // 2
+    assert len(forward) == pairs == 16            # the issue's 16 forward crossings below 200 rpm
+    with pytest.warns(MissedCrossingsWarning, match="crossing"):
+        capped = campbell(bha, rpm, n_modes=10, excitations=(1,), max_element_length=auto.info["max_element_length_m"])
+    assert capped.info["missed_crossings"] == len(auto.critical_speeds()) - len(capped.critical_speeds())
+
+
+def test_lumped_mass_refinement_stops_with_a_message():
+    with pytest.raises(ParameterError, match="lumped mass converges like h\\^2"):
+        converged_mesh(thesis_bha(), 38, mass="lumped", max_elements=200)
+
+
+def test_too_large_mesh_is_refused_with_the_memory_it_needs():
+    with pytest.raises(ParameterError, match=r"20000 elements .* would need about [0-9.]+ GB"):
+        assemble(thesis_bha(), max_element_length=0.01)
+
+
+def test_cli_free_supports_without_preload_title_and_no_rigid_crossings(tmp_path):
+    out = tmp_path / "free"
+    proc = run_cli("--supports", "free", "--no-preload", "--rpm", "0:60:13", "--excitation", "1",
+                   "--max-element-length", "12.5", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    _, crit = read_csv(out / "critical_speeds.csv")
+    assert crit and min(float(r["rpm"]) for r in crit) > 1.0     # rigid modes gave 1e-8..0.002 rpm
+    assert "free-free" in proc.stdout
+    fields, windows = read_csv(out / "speed_windows.csv")
+    assert {r["kind"] for r in windows} <= {"avoid", "use"}

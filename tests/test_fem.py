@@ -324,3 +324,42 @@ def test_lumped_mass_reproduces_fem_bha_nodal_values():
     assert M[0, AXIAL] == pytest.approx(ref_mass[0] + 10877.0, rel=1e-4)
     # FEM_BHA.m: the gyroscopic matrix couples tilts with the nodal polar inertia
     np.testing.assert_allclose(model.node_polar_inertia, [8.9063] + [17.8126] * 5 + [8.9063], rtol=1e-4)
+
+
+# --- file-level loads and bearings (issue 15) -------------------------------------------
+
+
+def test_loads_axial_force_is_a_uniform_tension_added_to_the_distribution():
+    from downhole_dynamics.bha import StaticLoads
+    P, elements = 5000.0, 20
+    direct, L, od = _pinned_pinned_with_force(P, elements)
+    bha = beam(L, od, elements=elements).replace(loads=StaticLoads(axial_force=P))
+    from_file = plane_model(assemble(bha), pin=[1, elements + 1])
+    np.testing.assert_array_equal(from_file.K, direct.K)
+    # with the WOB and weight: the uniform part shifts the whole distribution by P
+    thesis = thesis_bha()
+    shifted = thesis.replace(loads=StaticLoads(wob=thesis.loads.wob, gravity=thesis.loads.gravity,
+                                               mud_density=thesis.loads.mud_density, axial_force=P))
+    a, b = assemble(thesis, max_element_length=20.0), assemble(shifted, max_element_length=20.0)
+    np.testing.assert_allclose(b.info["axial_force_start"] - a.info["axial_force_start"], P, rtol=1e-12)
+
+
+def test_bearing_adds_its_2x2_stiffness_and_damping_on_y_and_z():
+    from downhole_dynamics.bha import Bearing
+    bearing = Bearing(node=3, kxx=2e7, kyy=1e7, kxy=3e5, kyx=-4e5, cxx=100.0, cyy=200.0, cxy=5.0, cyx=-6.0)
+    plain = assemble(beam(1.0, 0.05, elements=4), axial_preload=False)
+    model = assemble(beam(1.0, 0.05, elements=4).replace(supports=(bearing,)), axial_preload=False)
+    y, z = model.phys_dof(3, LAT_Y), model.phys_dof(3, LAT_Z)
+    dK, dC = model.K - plain.K, model.C - plain.C
+    np.testing.assert_array_equal(dK[np.ix_([y, z], [y, z])], [[2e7, 3e5], [-4e5, 1e7]])
+    np.testing.assert_array_equal(dC[np.ix_([y, z], [y, z])], [[100.0, 5.0], [-6.0, 200.0]])
+    dK[np.ix_([y, z], [y, z])] = 0
+    dC[np.ix_([y, z], [y, z])] = 0
+    assert not dK.any() and not dC.any()
+
+
+def test_mesh_is_importable_from_bha_and_fem():
+    from downhole_dynamics import bha as bha_module, fem
+    assert bha_module.Mesh is fem.Mesh
+    mesh = thesis_bha().mesh(refine=3)
+    assert isinstance(mesh, fem.Mesh) and mesh.n_elements == 18
