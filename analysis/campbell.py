@@ -60,6 +60,10 @@ CRITICAL_COLUMNS = ("excitation", "mode", "rpm", "frequency_hz", "whirl")
 CROSSING_INTERPOLATION_TOL = 1e-8
 
 
+# The default mode count (every mode that can cross) stops here, with a warning of the crossings
+# left out: the thesis BHA's 8X line at 200 rpm crosses ~130 modes, a sweep of several minutes.
+MAX_AUTO_MODES = 60
+
 # Refinement stops (with a message) past this many elements: the dense eigh of
 # 1,500 elements (9,006 DOFs) takes about a minute and 4 GB; lumped mass, which
 # converges like h^2, would otherwise refine until memory runs out.
@@ -78,19 +82,22 @@ def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, bel
 
 
 def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolerance: float, supports: str,
-                   mass: str, axial_preload: bool, start_length: float | None, max_elements: int):
+                   mass: str, axial_preload: bool, start_length: float | None, max_elements: int,
+                   max_modes: int = 500):
     """(max_element_length, relative_change, model at that length); see :func:`converged_mesh`."""
     h = start_length or min(bha.length / 8.0, min(s.length / s.elements for s in bha.sections))
 
     def solve(length):
         model = assemble(bha, max_element_length=length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
+        check_stability(model)      # a buckled mesh has no frequencies to converge
         if below_hz is None:
             f = _elastic_frequencies(model, n_modes + 4)
             return model, f[:n_modes + 4]
         # every mode below the top excitation frequency (and 4 more) must converge
         f = _elastic_frequencies(model, below_hz=2.0 * below_hz)
-        n = min(int(np.sum(f < below_hz)) + 4, f.size)
+        n = min(int(np.sum(f < below_hz)), max_modes) + 4
+        n = min(n, f.size)
         return model, f[:max(n, 1)]
 
     def give_up(elements, change, why):
@@ -106,7 +113,8 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
         elements = bha.mesh(max_element_length=h / 2).n_elements
         if elements > max_elements:
             give_up(elements, change, "the next halving needs")
-        order = math.log2(previous_change / change) if np.isfinite(previous_change) and change > 0 else 0.0
+        order = (math.log2(previous_change / change) if np.isfinite(previous_change) and previous_change > 0
+                 and change > 0 else 0.0)
         if change < 0.05 and order > 0.5:
             # asymptotic regime, observed order p (change ~ h^p): elements to reach the tolerance
             needed = bha.mesh(max_element_length=h).n_elements * (change / tolerance) ** (1 / order)
@@ -296,7 +304,7 @@ class CampbellResults:
         x_right = self.rpm[-1] if self.rpm[-1] > self.rpm[0] else self.rpm[0] + 1
         if windows is not None:
             for lo, hi in windows.avoid:
-                ax.axvspan(lo, hi, color="tab:red", alpha=0.10, lw=0, zorder=0)
+                ax.axvspan(lo, hi, color="tab:red", alpha=0.07, lw=0, zorder=0)
         # mode numbers at the right edge, grouped (as ranges) when the curves end together
         ends = sorted((self.frequency_hz[-1, j], j + 1) for j in range(self.n_modes) if self.frequency_hz[-1, j] < f_top)
         groups: list[list] = []
@@ -362,12 +370,12 @@ def _compress(numbers) -> str:
     return ",".join(runs)
 
 
-def _model_for(bha: BHA, n_modes, below_hz, supports, mass, axial_preload, max_element_length):
+def _model_for(bha: BHA, n_modes, below_hz, supports, mass, axial_preload, max_element_length, max_modes=500):
     info = {}
     if max_element_length is None:
         max_element_length, change, model = _converge_mesh(
             bha, n_modes, below_hz if n_modes is None else None, 1e-3, supports, mass, axial_preload, None,
-            MAX_CONVERGENCE_ELEMENTS)
+            MAX_CONVERGENCE_ELEMENTS, max_modes)
         info["mesh_convergence_change"] = change
     else:
         model = assemble(bha, max_element_length=max_element_length, supports=supports, mass=mass,
@@ -386,7 +394,7 @@ def _count_below(solver: _DampedModeSolver, spin_speed: float, limit_hz, candida
 def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None, excitations=None, *,
              supports: str = "pinned", mass: str = "consistent", axial_preload: bool = True,
              max_element_length: float | None = None, method: str = "auto",
-             progress: bool | None = None) -> CampbellResults:
+             progress: bool | None = None, max_auto_modes: int = MAX_AUTO_MODES) -> CampbellResults:
     """Campbell analysis of a BHA (or an assembled model) over ``rpm``.
 
     Given a :class:`BHA`, it is assembled with ``supports``, ``mass`` and
@@ -395,9 +403,10 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     blade count. ``n_modes=None`` (default) tracks every mode that can cross
     an excitation line below the top speed (all modes below
     ``max(excitations) * rpm[-1] / 60`` Hz at the first and the last speed,
-    plus a pair); a smaller ``n_modes`` that misses crossings warns with the
-    count missed (``info["missed_crossings"]``). Rigid-body (zero-frequency)
-    modes are never tracked.
+    plus a pair), at most ``max_auto_modes``; a ``n_modes`` (or that cap)
+    that misses crossings warns with the count missed
+    (``info["missed_crossings"]``). Rigid-body (zero-frequency) modes are
+    never tracked.
     """
     rpm = np.linspace(0.0, 200.0, 41) if rpm is None else np.asarray(rpm, float)
     if n_modes is not None:
@@ -420,7 +429,8 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
         n_modes = 10      # a single speed of 0 rpm: no line to cross, the ten lowest modes
     info = {"supports": supports, "auto_modes": n_modes is None, "top_excitation_hz": f_top}
     if isinstance(model, BHA):
-        model, mesh_info = _model_for(bha, n_modes, f_top, supports, mass, axial_preload, max_element_length)
+        model, mesh_info = _model_for(bha, n_modes, f_top, supports, mass, axial_preload, max_element_length,
+                                      max_auto_modes)
         info.update(mesh_info)
     else:
         info["supports"] = model.info.get("supports", supports)
@@ -431,13 +441,14 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
         # how many modes lie below the top excitation frequency at the first and last speed
         # (its own solver: the sweep's Ritz basis is then sized for the modes it tracks)
         counter = _DampedModeSolver(model, method)
-        guess = int(np.sum(_elastic_frequencies(model, below_hz=1.5 * f_top) < 1.5 * f_top)) + 8
-        guess = max(guess, (n_modes or 0) + 8)
+        undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
+        guess = int(np.sum(undamped < 1.5 * f_top)) + 8
+        guess = min(max(guess, (n_modes or 0) + 8), max(max_auto_modes, n_modes or 0) + 8)
         counter.calibrate(rpm[-1] * RPM, guess)
         (below_first,), available = _count_below(counter, rpm[0] * RPM, f_top, guess)
         below_last, _ = _count_below(counter, rpm[-1] * RPM, line_top_hz, guess)
         if n_modes is None:
-            n_modes = max(min(max(below_first, max(below_last)) + 2, available), 1)
+            n_modes = max(min(max(below_first, max(below_last)) + 2, available, max_auto_modes), 1)
     solver = _DampedModeSolver(model, method)
     candidates = n_modes + max(6, n_modes // 2)
     solver.calibrate(rpm[-1] * RPM, candidates)
@@ -473,13 +484,18 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     if f_top > 0:
         tracked_below = [int(np.sum(freq[-1] < f)) for f in line_top_hz]
         missed = int(sum(max(0, b - t) for b, t in zip(below_last, tracked_below)))
+        # the counting solve stops at its candidates; the non-spinning frequencies estimate the rest
+        estimate = int(sum(max(0, int(np.sum(undamped < f)) - t) for f, t in zip(line_top_hz, tracked_below)))
     info.update(method=solver.method, candidates=candidates, n_coordinates=model.n,
                 basis_change=solver.basis_change, n_elements=model.info.get("n_elements"),
-                n_rigid_eigenvalues=n_rigid, missed_crossings=missed, n_modes=n_modes)
+                n_rigid_eigenvalues=n_rigid, missed_crossings=missed, n_modes=n_modes,
+                missed_crossings_estimate=max(missed, estimate) if missed else 0)
     if missed:
-        warnings.warn(f"n_modes = {n_modes} stops short: at least {missed} crossing(s) of the excitation lines "
+        cap = "the default cap max_auto_modes" if info["auto_modes"] else "n_modes"
+        about = f" (about {estimate} by the non-spinning frequencies)" if estimate > missed else ""
+        warnings.warn(f"{cap} = {n_modes} stops short: at least {missed} crossing(s){about} of the excitation lines "
                       f"{', '.join(f'{k}X' for k in excitations)} below {rpm[-1]:g} rpm are missing; "
-                      f"leave n_modes unset (CLI: omit --modes) to track every mode that crosses",
+                      f"give a larger n_modes (CLI: --modes) to track every mode that crosses",
                       MissedCrossingsWarning, stacklevel=2)
     return CampbellResults(rpm=rpm, frequency_hz=freq, damping_ratio=zeta, log_dec=logdec, whirl=whirl,
                            model=model, excitations=excitations, info=info, _solver=solver,
@@ -528,7 +544,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rpm", default="0:200:41", help="START:STOP:N rotary speeds in rpm (default 0:200:41)")
     parser.add_argument("--modes", type=int, default=None,
                         help="number of modes to track (default: every mode an excitation line can cross "
-                             "below the top speed)")
+                             f"below the top speed, at most {MAX_AUTO_MODES})")
     parser.add_argument("--excitation", default=None,
                         help="comma-separated excitation orders (default: 1 and the bit's blade count)")
     parser.add_argument("--supports", default="pinned", choices=SUPPORT_OPTIONS,
@@ -587,8 +603,7 @@ def main(argv=None) -> int:
     print(windows.describe())
     for warning in caught:
         if issubclass(warning.category, MissedCrossingsWarning):
-            print(f"warning: {str(warning.message).replace('leave n_modes unset (CLI: omit --modes)', 'omit --modes')}",
-                  file=sys.stderr)
+            print(f"warning: {warning.message}", file=sys.stderr)
     print(f"wrote {campbell_csv}, {critical_csv}, {windows_csv}, {png}")
     return 0
 

@@ -7,6 +7,11 @@ forms the first-order state matrix at each speed and calls scipy.linalg.eig
 (what one writes without exploiting the structure). We report wall times,
 the speedup and the largest relative difference of the 10 tracked
 frequencies between the two.
+
+Issue 15 adds: the default mode count (every mode 1X can cross below 200
+rpm) on the thesis BHA, and the unbalance response of the thesis BHA (401
+speeds) against a plain loop of dense complex solves of the full
+6-DOF-per-node system.
 """
 
 import time
@@ -54,12 +59,48 @@ def case(bha, rpm, max_element_length):
     }
 
 
+def auto_modes_case(bha, rpm):
+    start = time.perf_counter()
+    result = campbell(bha, rpm, None, excitations=(1,))
+    elapsed = time.perf_counter() - start
+    return {"modes": int(result.n_modes), "elements": int(result.info["n_elements"]),
+            "critical_speeds": len(result.critical_speeds()), "seconds": elapsed}
+
+
+def unbalance_case(bha):
+    from analysis.unbalance_response import unbalance_force, unbalance_response
+    rpm = np.linspace(0, 200, 401)
+    start = time.perf_counter()
+    result = unbalance_response(bha, rpm, max_element_length=2.0)
+    ours = time.perf_counter() - start
+    model = result.model
+    G = model.gyroscopic_matrix()
+    with single_threaded_blas():
+        start = time.perf_counter()
+        nodes = [model.phys_dof(model.node_of(n), 1) for n in result.nodes]
+        baseline_y = []
+        for speed in rpm:
+            w = speed * RPM
+            A = model.K - w**2 * model.M + 1j * w * (model.C + w * G)
+            f = model.to_generalized(unbalance_force(model, bha.imbalances, w))
+            u = model.to_physical(np.linalg.solve(A, f)) if w > 0 else np.zeros(model.n_phys)
+            baseline_y.append(u[nodes])
+        baseline = time.perf_counter() - start
+    baseline_y = np.array(baseline_y)
+    scale = np.abs(baseline_y).max()
+    return {"elements": int(model.info["n_elements"]), "speeds": int(rpm.size), "ours_s": ours,
+            "baseline_full_solve_s": baseline, "speedup": baseline / ours,
+            "max_difference_relative_to_peak": float(np.abs(result.y - baseline_y).max() / scale)}
+
+
 def run():
     rpm = np.linspace(0, 200, 41)
     bha = thesis_bha()
     thesis = case(bha, rpm, None)   # default: mesh refined until converged (included in the time)
     hundred = case(bha, rpm, 2.0)   # 200 m / 2 m = 100 elements
     return {"thesis_bha_41_speeds": thesis, "bha_100_elements_41_speeds": hundred,
+            "thesis_bha_every_1x_crossing": auto_modes_case(bha, rpm),
+            "thesis_unbalance_response_401_speeds": unbalance_case(bha),
             "goal": "thesis Campbell < 1 s; 100-element case well under 10 s"}
 
 

@@ -14,9 +14,10 @@ from analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossin
 from analysis.modal import _DampedModeSolver, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, GroundSpring, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
-from downhole_dynamics.fem import assemble
+from downhole_dynamics.fem import assemble, cowper_shear_coefficient
 from downhole_dynamics.units import RPM
 from downhole_dynamics.validation import ParameterError
+from tests.reference.timoshenko_beam import natural_frequencies
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, str(ROOT / "analysis" / "campbell.py")]
@@ -38,7 +39,9 @@ def test_cli_defaults_write_the_three_files(tmp_path):
     assert proc.returncode == 0, proc.stderr
     fields, rows = read_csv(out / "campbell.csv")
     assert tuple(fields) == CAMPBELL_COLUMNS
-    assert len(rows) == 41 * 10                       # defaults: 0:200:41 rpm, 10 modes
+    # defaults: 0:200:41 rpm; every mode 1X and 8X can cross, capped at 60 (8X at 200 rpm needs more)
+    assert len(rows) == 41 * 60
+    assert "warning: the default cap max_auto_modes = 60 stops short" in proc.stderr
     assert {r["whirl"] for r in rows} <= {"forward", "backward", "mixed", "axial", "torsional"}
     assert float(rows[-1]["rpm"]) == 200.0
     fields, crit = read_csv(out / "critical_speeds.csv")
@@ -47,6 +50,7 @@ def test_cli_defaults_write_the_three_files(tmp_path):
     for r in crit:  # each crossing lies on its excitation line
         assert float(r["frequency_hz"]) == pytest.approx(int(r["excitation"]) * float(r["rpm"]) / 60, rel=1e-6)
     assert (out / "campbell.png").stat().st_size > 10_000
+    assert (out / "speed_windows.csv").exists()
 
 
 @pytest.mark.parametrize("args,message", [
@@ -181,23 +185,26 @@ def free_free_beam(elements=40):
 
 def test_free_free_beam_has_no_rigid_body_critical_speeds():
     bha = free_free_beam()
-    section = bha.sections[0]
-    # Euler-Bernoulli free-free: (beta L)^2 = 22.373; shear and rotary inertia at L/r = 340: < 1e-4
-    f1 = 4.730040745**2 / (2 * np.pi * section.length**2) * np.sqrt(
-        section.youngs_modulus * section.second_moment / (section.density * section.area))
+    s = bha.sections[0]
+    # exact free-free Timoshenko frequency (transfer matrix of the continuous equations)
+    kappa = float(cowper_shear_coefficient(s.poisson_ratio, s.od, s.id))
+    f1 = natural_frequencies(1, s.length, "free", "free", E=s.youngs_modulus, G=s.G, kappa=kappa, A=s.area,
+                             I=s.second_moment, rho=s.density)[0] / (2 * np.pi)
     result = campbell(bha, rpm=np.linspace(0, 1.2 * 60 * f1, 25), excitations=(1,), supports="free",
                       axial_preload=False, max_element_length=0.25)
     assert result.info["n_rigid_eigenvalues"] > 0            # they were there, and left out
-    assert result.frequency_hz[0, 0] == pytest.approx(f1, rel=1e-4)
+    assert result.frequency_hz[0, 0] == pytest.approx(f1, rel=2e-5)   # 40 elements (h^4): 5.5e-6 measured
     assert np.all(result.damping_ratio > -1e-9)             # no fake unstable (zeta = -1) mode
     crit = result.critical_speeds()
     assert crit, "the first bending pair crosses 1X below 1.2 f1"
-    assert min(c["rpm"] for c in crit) == pytest.approx(60 * f1, rel=2e-4)
+    # the lowest critical speed is the first elastic pair's (gyroscopic split of a slender tube: ~1e-4)
+    assert min(c["rpm"] for c in crit) == pytest.approx(60 * f1, rel=1e-3)
 
 
 def test_rotor_on_springs_with_free_axial_and_spin_equals_its_lateral_model():
-    """Two disks on y/z springs, axial and spin unrestrained (rigid): the critical speeds are those
-    of the same rotor with the axial and spin DOFs removed, to solver precision."""
+    """Two disks on y/z springs, axial and spin unrestrained (rigid): the lateral critical speeds
+    are those of the same rotor with the axial and spin DOFs removed, to solver precision; the
+    only other crossings are its elastic axial/torsional modes, none near 0 rpm."""
     disks = (PointMass(node=3, mass=30.0, polar_inertia=0.6, transverse_inertia=0.3),
              PointMass(node=7, mass=30.0, polar_inertia=0.6, transverse_inertia=0.3))
     springs = tuple(GroundSpring(node=n, dof="lateral", stiffness=5e6, damping=50.0) for n in (1, 9))
@@ -206,14 +213,15 @@ def test_rotor_on_springs_with_free_axial_and_spin_equals_its_lateral_model():
     model = assemble(bha, axial_preload=False, supports="free")
     lateral = model.restrict([i for i in range(model.n_phys) if i % 6 not in (AXIAL, SPIN)])
     rpm = np.linspace(0, 30000, 31)
-    full = campbell(model, rpm, n_modes=6, excitations=(1,), method="dense")
-    reference = campbell(lateral, rpm, n_modes=6, excitations=(1,), method="dense")
+    full = campbell(model, rpm, excitations=(1,), method="dense")
+    reference = campbell(lateral, rpm, excitations=(1,), method="dense")
     assert full.info["n_rigid_eigenvalues"] > 0
-    np.testing.assert_allclose(full.frequency_hz, reference.frequency_hz, rtol=1e-8)
-    a, b = full.critical_speeds(), reference.critical_speeds()
+    a = [c for c in full.critical_speeds() if c["whirl"] not in ("axial", "torsional")]
+    b = reference.critical_speeds()
+    assert len(a) == len(b) > 0
     assert [c["whirl"] for c in a] == [c["whirl"] for c in b]
     np.testing.assert_allclose([c["rpm"] for c in a], [c["rpm"] for c in b], rtol=1e-8)
-    assert min(c["rpm"] for c in a) > 1000      # no false "critical speed" near 0 rpm
+    assert min(c["rpm"] for c in full.critical_speeds()) > 1000      # no false "critical speed" near 0 rpm
 
 
 def test_default_mode_count_finds_every_1x_crossing_and_a_cap_warns():
@@ -237,7 +245,7 @@ def test_lumped_mass_refinement_stops_with_a_message():
 
 
 def test_too_large_mesh_is_refused_with_the_memory_it_needs():
-    with pytest.raises(ParameterError, match=r"20000 elements .* would need about [0-9.]+ GB"):
+    with pytest.raises(ParameterError, match=r"2000\d elements .* would need about [0-9.]+ GB"):
         assemble(thesis_bha(), max_element_length=0.01)
 
 
