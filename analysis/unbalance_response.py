@@ -266,11 +266,18 @@ class UnbalanceResponse(Results):
         for column, node in enumerate(self.nodes):
             line, = amp_ax.semilogy(self.rpm, major[:, column], label=f"node {node}")
             phase_ax.plot(self.rpm, phase[:, column], color=line.get_color())
-        for p in self.peaks():
-            amp_ax.plot(p["peak_rpm"], p["peak_amplitude_m"], "kv", ms=5)
-            amp_ax.annotate(f"{p['peak_rpm']:.4g} rpm\nAF {p['amplification_factor']:.3g}",
-                            (p["peak_rpm"], p["peak_amplitude_m"]), xytext=(0, 6), textcoords="offset points",
-                            ha="center", fontsize=7)
+        peaks = self.peaks()
+        # every peak marked; only the six largest labelled, so the labels stay readable
+        labelled = sorted(peaks, key=lambda p: -p["peak_amplitude_m"])[:6]
+        for p in peaks:
+            amp_ax.plot(p["peak_rpm"], p["peak_amplitude_m"], "kv", ms=4)
+        for p in labelled:
+            af = f"AF {p['amplification_factor']:.3g}" if math.isfinite(p["amplification_factor"]) else "AF n/a"
+            amp_ax.annotate(f"{p['peak_rpm']:.4g} rpm\n{af}", (p["peak_rpm"], p["peak_amplitude_m"]), xytext=(0, 6),
+                            textcoords="offset points", ha="center", fontsize=7)
+        if peaks:
+            low, high = amp_ax.get_ylim()
+            amp_ax.set_ylim(low, high * 30)    # room for the labels under the title
         if self.operating_range:
             for ax in axes:
                 ax.axvspan(*self.operating_range, color="tab:green", alpha=0.12, lw=0,
@@ -437,8 +444,10 @@ def main(argv=None) -> int:
     for p in result.peaks()[:12]:
         margin = "" if not math.isfinite(p["actual_margin_pct"]) else (
             f", margin {p['actual_margin_pct']:.3g} % ({'ok' if p['margin_ok'] == 'yes' else 'NOT ok'})")
+        af = (f"AF {p['amplification_factor']:.4g}" if math.isfinite(p["amplification_factor"])
+              else "AF n/a (half-power points not resolved: neighbouring peaks)")
         print(f"  node {p['node']}: peak {p['peak_amplitude_m']:.4g} m at {p['peak_rpm']:.5g} rpm, "
-              f"AF {p['amplification_factor']:.4g}, API 684 margin required "
+              f"{af}, API 684 margin required "
               f"{p['required_margin_below_pct']:.3g} % below / {p['required_margin_above_pct']:.3g} % above{margin}")
     if len(result.peaks()) > 12:
         print(f"  ... {len(result.peaks()) - 12} more in {written['peaks.csv']}")
