@@ -8,7 +8,7 @@ damping_ratio), ``critical_speeds.csv`` (excitation, mode, rpm, frequency_hz,
 whirl) and ``campbell.png``. Without BHA_FILE it analyses the built-in thesis
 BHA. The same analysis from Python::
 
-    from analysis.campbell import campbell
+    from downhole_dynamics.analysis.campbell import campbell
     result = campbell(thesis_bha(), rpm=np.linspace(0, 200, 41), n_modes=10)
     result.plot(); result.critical_speeds([1, 8])
 
@@ -38,8 +38,8 @@ from scipy.optimize import brentq, linear_sum_assignment
 if __package__ in (None, ""):  # run as a script: python analysis/campbell.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
-from analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
                             lowest_eigenpairs, mac_matrix, rigid_body_basis)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
@@ -579,7 +579,7 @@ def main(argv=None) -> int:
         result = campbell(bha, rpm, args.modes, excitations, supports=args.supports, mass=args.mass,
                           axial_preload=not args.no_preload, max_element_length=args.max_element_length,
                           progress=True)
-    from analysis.speed_windows import speed_windows
+    from downhole_dynamics.analysis.speed_windows import speed_windows
     windows = speed_windows(result, margin=args.margin / 100.0)
     out = Path(args.out)
     campbell_csv, critical_csv = result.to_csv(out)

@@ -15,8 +15,8 @@ range is the set of windows to use. Which crossings count:
 
 From Python::
 
-    from analysis.campbell import campbell
-    from analysis.speed_windows import speed_windows
+    from downhole_dynamics.analysis.campbell import campbell
+    from downhole_dynamics.analysis.speed_windows import speed_windows
     result = campbell(thesis_bha(), rpm=np.linspace(0, 200, 41), excitations=(1,))
     windows = speed_windows(result, margin=0.10)
     windows.avoid, windows.use          # lists of (start_rpm, end_rpm)

@@ -24,7 +24,7 @@ Writes ``response.csv``, ``peaks.csv``, ``summary.json``, ``bode.png`` and
 ``polar.png``. Without BHA_FILE it uses the thesis BHA and its imbalance
 (60.41 kg m at node 6). The same from Python::
 
-    from analysis.unbalance_response import unbalance_response
+    from downhole_dynamics.analysis.unbalance_response import unbalance_response
     result = unbalance_response(thesis_bha(), rpm=np.linspace(1, 200, 400), nodes=[6, 7])
     result.peaks(); result.save("out/unbalance")
 """
@@ -43,7 +43,7 @@ from scipy.optimize import brentq, minimize_scalar
 if __package__ in (None, ""):  # run as a script: python analysis/unbalance_response.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
 from downhole_dynamics.bha import BHA, Imbalance, load_bha, thesis_bha
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
@@ -335,7 +335,7 @@ def unbalance_response(model: StructuralModel | BHA, rpm=None, nodes=None, imbal
     if isinstance(model, BHA):
         bha = model
         if max_element_length is None:
-            from analysis.campbell import converged_mesh
+            from downhole_dynamics.analysis.campbell import converged_mesh
             max_element_length, change = converged_mesh(bha, None, supports=supports, mass=mass,
                                                         axial_preload=axial_preload,
                                                         below_hz=max(1.5 * rpm[-1] / 60.0, 1e-3))
@@ -362,7 +362,7 @@ def unbalance_response(model: StructuralModel | BHA, rpm=None, nodes=None, imbal
         if not high > low:
             raise ParameterError(f"operating_range = ({low:g}, {high:g}) rpm: the end must exceed the start")
         operating_range = (low, high)
-    from analysis.campbell import describe_supports
+    from downhole_dynamics.analysis.campbell import describe_supports
     info["support_description"] = describe_supports(model, model.info.get("supports", supports))
     solver = _SynchronousSolver(model)
     y = np.zeros((rpm.size, len(nodes)), complex)

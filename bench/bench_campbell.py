@@ -19,7 +19,7 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
-from analysis.campbell import campbell
+from downhole_dynamics.analysis.campbell import campbell
 from downhole_dynamics.blas import single_threaded_blas
 from downhole_dynamics.bha import thesis_bha
 from downhole_dynamics.units import RPM
@@ -68,7 +68,7 @@ def auto_modes_case(bha, rpm):
 
 
 def unbalance_case(bha):
-    from analysis.unbalance_response import unbalance_force, unbalance_response
+    from downhole_dynamics.analysis.unbalance_response import unbalance_force, unbalance_response
     rpm = np.linspace(0, 200, 401)
     start = time.perf_counter()
     result = unbalance_response(bha, rpm, max_element_length=2.0)

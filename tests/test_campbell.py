@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossingsWarning, campbell, converged_mesh,
+from downhole_dynamics.analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossingsWarning, campbell, converged_mesh,
                                main)
-from analysis.modal import _DampedModeSolver, undamped_frequencies
+from downhole_dynamics.analysis.modal import _DampedModeSolver, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, GroundSpring, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient

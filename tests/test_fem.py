@@ -15,7 +15,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from analysis.modal import classify_modes, damped_modes, undamped_frequencies
+from downhole_dynamics.analysis.modal import classify_modes, damped_modes, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient, element_matrices

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from analysis.campbell import campbell
-from analysis.speed_windows import merge_bands, speed_windows
+from downhole_dynamics.analysis.campbell import campbell
+from downhole_dynamics.analysis.speed_windows import merge_bands, speed_windows
 from downhole_dynamics.bha import BHA, PointMass, Section
 from downhole_dynamics.conventions import LAT_Y, LAT_Z, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from analysis.campbell import campbell
-from analysis.unbalance_response import api684_required_margin, synchronous_response, unbalance_response
+from downhole_dynamics.analysis.campbell import campbell
+from downhole_dynamics.analysis.unbalance_response import api684_required_margin, synchronous_response, unbalance_response
 from downhole_dynamics.bha import (BHA, Bearing, GroundSpring, Imbalance, MudDamping, PointMass, Section, bha_from_dict,
                                    thesis_bha)
 from downhole_dynamics.conventions import LAT_Y, LAT_Z
@@ -121,7 +121,7 @@ def test_direct_solve_equals_undamped_modal_expansion():
     speeds = np.array([5.0, 37.0, 111.0, 190.0]) * RPM
     direct = synchronous_response(model, bha.imbalances, speeds)
     for row, w in zip(direct, speeds):
-        from analysis.unbalance_response import unbalance_force
+        from downhole_dynamics.analysis.unbalance_response import unbalance_force
         f = model.to_generalized(unbalance_force(model, bha.imbalances, w))
         q = modes @ ((modes.T @ f) / (w2 - w**2))
         expansion = model.to_physical(q)
