@@ -24,6 +24,8 @@ COMMANDS = {
     "soft-string": ("soft_string", "soft-string torque and drag planner (Johancsik)"),
     "wireline-study": ("wireline_study", "wireline conveyance studies (thesis Figs. 9-26, Table 1)"),
     "differential-sticking": ("differential_sticking", "differential sticking of a wireline tool (Figs. 11-15)"),
+    "unbalance-response": ("unbalance_response", "steady unbalance response, peaks, AF and API 684 margins"),
+    "drillstring": ("drillstring", "coupled drillstring, lumped 3-mass or FEM (Tables 3, 5, 6; Figs. 46, 50, 51)"),
 }
 
 
@@ -69,6 +71,8 @@ stick_slip_map = _entry_point("stick-slip-map")
 soft_string = _entry_point("soft-string")
 wireline_study = _entry_point("wireline-study")
 differential_sticking = _entry_point("differential-sticking")
+unbalance_response = _entry_point("unbalance-response")
+drillstring = _entry_point("drillstring")
 
 
 def console() -> None:

@@ -55,3 +55,21 @@ def test_wheel_beside_pypi_diagrams_runs_its_cli_and_survives_its_removal(tmp_pa
     run(*pip, "--python", python, "uninstall", "--quiet", "--yes", "diagrams", cwd=tmp_path)
     assert (site / "downhole_dynamics" / "diagrams" / "__init__.py").exists()
     rotor_stator_cli(tmp_path / "out3")
+
+
+def test_every_cli_module_with_a_main_has_a_subcommand():
+    from downhole_dynamics.cli import COMMANDS
+
+    with_main = {p.stem for p in (ROOT / "analysis").glob("*.py")
+                 if not p.stem.startswith("_") and "\ndef main(" in p.read_text()}
+    assert with_main == {module for module, _ in COMMANDS.values()}
+    scripts = (ROOT / "pyproject.toml").read_text()
+    for command in COMMANDS:
+        assert f'downhole-{command} = "downhole_dynamics.cli:{command.replace("-", "_")}"' in scripts
+
+
+def test_unknown_subcommand_is_one_line_and_exit_2(capsys):
+    from downhole_dynamics.cli import main
+
+    assert main(["no-such-thing"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
