@@ -3,7 +3,8 @@
 ::
 
     drive (angle, speed) --> bha.rotary_table
-    bha.kinematics_node<N> --> contact<N>.node_kinematics
+    bha.state --(MatrixGain: the node-N gather, C++)--> contact<N>.node_kinematics
+                (the same values as bha.kinematics_node<N>, without a Python callback)
     contact<N>.contact_wrench --> bha.wrench_node<N>
     contact<N>.rolling_active --(mux)--> bha.rolling_active
     bha.rolling_force --(demux)--> contact<N>.rolling_force
@@ -34,7 +35,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Integrator, Multiplexer
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Integrator, MatrixGain, Multiplexer
 
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.bha import BHA, thesis_bha
@@ -47,7 +48,7 @@ from systems.borehole_contact import BoreholeContact, BoreholeContactParams
 from systems.timoshenko_bha import TimoshenkoBHA
 
 __all__ = ["BHAWhirlScenario", "BHAWhirlDiagram", "build_bha_whirl", "run_bha_whirl", "contact_name",
-           "TABLE6_FRICTION"]
+           "connect_node_kinematics", "TABLE6_FRICTION"]
 
 # Table 6 (mu_0 = 0.2) with the FEM code's Stribeck law: mu_s = 1.2 mu_0, delta = 1e2 s/m
 TABLE6_FRICTION = FrictionLaw(mu_static=0.24, mu_kinetic=0.2, stribeck_decay=1e2)
@@ -120,6 +121,17 @@ class BHAWhirlDiagram:
         return ports
 
 
+def connect_node_kinematics(builder: DiagramBuilder, bha: TimoshenkoBHA, node: int, input_port) -> MatrixGain:
+    """Feed ``kinematics_node<node>`` of ``bha`` to ``input_port`` through a C++ MatrixGain on the
+    BHA's (C++) state port: the same values as the Python output port, but no Python callback
+    in each derivative evaluation (measured: see README, performance)."""
+    gain = builder.AddSystem(MatrixGain(bha.kinematics_matrix(node)))
+    gain.set_name(f"kinematics_node{node}")
+    builder.Connect(bha.GetOutputPort("state"), gain.get_input_port())
+    builder.Connect(gain.get_output_port(), input_port)
+    return gain
+
+
 def build_bha_whirl(scenario: BHAWhirlScenario) -> BHAWhirlDiagram:
     bha_desc = scenario.bha
     model = assemble(bha_desc, refine=scenario.refine)
@@ -136,7 +148,7 @@ def build_bha_whirl(scenario: BHAWhirlScenario) -> BHAWhirlDiagram:
                                        wall_stiffness=bha_desc.borehole.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction)
         contact = builder.AddSystem(BoreholeContact(params, name=contact_name(bha_desc, node)))
-        builder.Connect(bha.GetOutputPort(f"kinematics_node{node}"), contact.GetInputPort("node_kinematics"))
+        connect_node_kinematics(builder, bha, node, contact.GetInputPort("node_kinematics"))
         builder.Connect(contact.GetOutputPort("contact_wrench"), bha.GetInputPort(f"wrench_node{node}"))
         contacts[node] = contact
     active = builder.AddSystem(Multiplexer([1] * len(nodes)))

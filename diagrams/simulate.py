@@ -136,8 +136,9 @@ class _Monitor:
 
     def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
                  chatter_window_s, max_state_abs, progress, integrator=None, max_step=None,
-                 min_hinted_step=None):
+                 min_hinted_step=None, step_observer=None):
         self.diagram = diagram
+        self.step_observer = step_observer
         self.integrator = integrator
         self.max_step = max_step
         self.min_hinted_step = min_hinted_step
@@ -223,6 +224,8 @@ class _Monitor:
         self.last_time = t
         if self.hint_systems and self.integrator is not None:
             self.apply_step_hints(root)
+        if self.step_observer is not None:
+            self.step_observer(root, self.integrator)
         if self.bar is not None and (t - self.bar_shown >= 0.002 * self.t_final or t >= self.t_final):
             self.bar.update(t - self.bar_shown)
             self.bar_shown = t
@@ -309,7 +312,8 @@ def simulate(diagram, t_final: float, *, context=None,
              max_step_size: float | None = None, event_accuracy: float | None = None,
              fixed_step: bool = False, max_events_per_second: float | None = 2000.0,
              chatter_window_s: float = 1.0, max_state_abs: float | None = None,
-             progress: bool | None = None, raise_on_failure: bool = True) -> SimulationResults:
+             progress: bool | None = None, raise_on_failure: bool = True,
+             step_observer: Callable | None = None) -> SimulationResults:
     """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
 
     Parameters
@@ -339,6 +343,9 @@ def simulate(diagram, t_final: float, *, context=None,
         Optional divergence bound on any continuous state entry.
     progress:
         ``None`` shows a tqdm bar on a terminal only; ``True`` always; ``False`` never.
+    step_observer:
+        Optional ``f(root_context, integrator)`` called after every accepted step
+        (profiling: the bench's step breakdown reads the integrator's error estimate).
 
     Ctrl-C returns the results so far with ``status = "interrupted"``.
     """
@@ -371,7 +378,7 @@ def simulate(diagram, t_final: float, *, context=None,
     # Drake's isolation window is 0.01 * accuracy (s); hinted steps stay above 50 windows.
     monitor = _Monitor(diagram, log, log_period, t_final, max_events_per_second,
                        chatter_window_s, max_state_abs, progress, integrator=integ, max_step=step,
-                       min_hinted_step=0.5 * event_accuracy)
+                       min_hinted_step=0.5 * event_accuracy, step_observer=step_observer)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""

@@ -60,10 +60,10 @@ class BitSystem(LeafSystem):
                                      prerequisites_of_calc=cached)
         falls = WitnessFunctionDirection.kPositiveThenNonPositive
         self._leaves_bottom = self.MakeWitnessFunction(
-            f"{label}: leaves the bottom (LeavesBottomGuard)", falls, self.penetration,
+            f"{label}: leaves the bottom (LeavesBottomGuard)", falls, self._leaves_bottom_witness,
             UnrestrictedUpdateEvent(self._on_leaves_bottom))
         self._lands = self.MakeWitnessFunction(
-            f"{label}: lands on the bottom (LandsGuard)", falls, lambda c: -self.penetration(c),
+            f"{label}: lands on the bottom (LandsGuard)", falls, self._lands_witness,
             UnrestrictedUpdateEvent(self._on_lands))
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_contact)
 
@@ -108,6 +108,12 @@ class BitSystem(LeafSystem):
         if mode == OFF_BOTTOM and depth > 0.0:
             return ON_BOTTOM
         return mode
+
+    def _leaves_bottom_witness(self, context) -> float:
+        return self.penetration(context)
+
+    def _lands_witness(self, context) -> float:
+        return -self.penetration(context)
 
     def _on_leaves_bottom(self, context, event, state):
         state.get_mutable_abstract_state(self.contact_index).set_value(OFF_BOTTOM)

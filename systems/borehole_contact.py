@@ -106,6 +106,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent,
                                        WitnessFunctionDirection)
 
+from downhole_dynamics.contact_geometry import wall_kinematics
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.guards import NonFiniteError
@@ -185,17 +186,11 @@ class _Kinematics:
     __slots__ = ("y", "z", "r", "rdot", "whirl", "v_rel", "phidot", "xdot", "penetration")
 
     def __init__(self, y, z, ydot, zdot, phidot, xdot, radius, clearance):
-        r = math.hypot(y, z)
-        if r == 0.0:  # centred: any direction; no contact is possible there
-            self.rdot, self.whirl, tangential = 0.0, 0.0, 0.0
-        else:
-            self.rdot = (y * ydot + z * zdot) / r
-            tangential = (y * zdot - z * ydot) / r  # Omega r
-            self.whirl = tangential / r
-        self.y, self.z, self.r = y, z, r
+        # centred (r = 0): any direction; rdot = whirl = 0 and no contact is possible there
+        self.r, self.rdot, self.whirl, self.v_rel = wall_kinematics(y, z, ydot, zdot, phidot, radius)
+        self.y, self.z = y, z
         self.phidot, self.xdot = phidot, xdot
-        self.v_rel = phidot * radius + tangential
-        self.penetration = r - clearance
+        self.penetration = self.r - clearance
 
 
 class BoreholeContact(LeafSystem):

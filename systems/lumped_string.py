@@ -35,6 +35,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import check_nonnegative, check_positive
@@ -219,7 +220,8 @@ class SingleRotor(_StuckBitString, LeafSystem):
     * the bit stuck (``TorsionalStick``): row (0, 0, 0, 1), ``phidot = 0``;
     * the wall contact rolling (issue-3 interface, ``rolling_active``): row
       (0, -z/r, y/r, R), ``V_rel = R phidot + Omega r = 0``,
-      ``b = Omega rdot - beta V_rel`` (``beta``: ``rolling_drift_rate``).
+      ``b = Omega rdot - beta V_rel`` (``beta``: ``constraint_stabilization``, see
+      :mod:`downhole_dynamics.contact_geometry`; ``rolling_drift_rate`` is its earlier name).
 
     ``rolling_force`` is the rolling lambda while rolling and, while not, the
     force that would be needed to start rolling now; the stick's holding
@@ -238,13 +240,15 @@ class SingleRotor(_StuckBitString, LeafSystem):
     SPEED_INDEX = 7
 
     def __init__(self, params: SingleRotorParameters, *, contact_radius: float | None = None,
-                 rolling_drift_rate: float = 100.0, label: str = "bit_spin"):
+                 constraint_stabilization: float = CONSTRAINT_STABILIZATION,
+                 rolling_drift_rate: float | None = None, label: str = "bit_spin"):
         super().__init__()
         if not isinstance(params, SingleRotorParameters):
             raise TypeError("params must be a SingleRotorParameters")
         self.params = params
         self._radius = None if contact_radius is None else check_positive("contact_radius", contact_radius, "m")
-        self._beta = check_nonnegative("rolling_drift_rate", rolling_drift_rate, "1/s")
+        self._beta = (check_stabilization(rolling_drift_rate, "rolling_drift_rate") if rolling_drift_rate is not None
+                      else check_stabilization(constraint_stabilization))
         self.DeclareContinuousState(4, 4, 0)
         self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
         self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
@@ -298,14 +302,11 @@ class SingleRotor(_StuckBitString, LeafSystem):
 
     def _rolling_row(self, v):
         x, y, z, phi, xdot, ydot, zdot, phidot = v
-        r = math.hypot(y, z)
-        if r == 0.0:
+        row = no_slip_row(y, z, ydot, zdot, phidot, self._radius, self._beta)
+        if row is None:
             return None
-        row = np.array([0.0, -z / r, y / r, self._radius])
-        rdot = (y * ydot + z * zdot) / r
-        whirl = (y * zdot - z * ydot) / (r * r)
-        v_rel = row @ np.array([xdot, ydot, zdot, phidot])
-        return row, whirl * rdot - self._beta * v_rel
+        (jy, jz, jphi), rhs, _ = row
+        return np.array([0.0, jy, jz, jphi]), rhs
 
     def solve(self, context, rolling: bool, stuck: bool):
         """(generalized acceleration, rolling lambda, stick torque) with the chosen constraints."""

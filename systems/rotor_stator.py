@@ -42,7 +42,8 @@ scalar 1/m + R^2/J, and
 which is the thesis's eq. (26) with the physical torque sign, plus the terms
 eq. (26) drops (Omega rdot from the changing radius, the imbalance force's
 tangential part F_e,t, and the drift correction). ``beta``
-(``rolling_drift_rate``, 1/s) only pulls round-off drift of V_rel back to
+(``constraint_stabilization``, 1/s, default
+``contact_geometry.CONSTRAINT_STABILIZATION``; ``rolling_drift_rate`` is its earlier name) only pulls round-off drift of V_rel back to
 zero. ``rolling_force`` is that lambda while rolling and, while not rolling,
 the tangential force that would have to be *added* to the forces now applied
 (the contact's own sliding friction among them) to start rolling now; the
@@ -74,6 +75,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
 
+from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
@@ -127,8 +129,9 @@ class RotorStator(LeafSystem):
     }
 
     def __init__(self, params: RotorStatorParams, *, rolling_contacts=(),
-                 thesis_torque_sign: bool = False, rolling_drift_rate: float = 100.0,
-                 name: str = "rotor"):
+                 thesis_torque_sign: bool = False,
+                 constraint_stabilization: float = CONSTRAINT_STABILIZATION,
+                 rolling_drift_rate: float | None = None, name: str = "rotor"):
         super().__init__()
         if not isinstance(params, RotorStatorParams):
             raise ParameterError(f"params = {params!r}: must be a RotorStatorParams")
@@ -136,7 +139,9 @@ class RotorStator(LeafSystem):
         self.set_name(name)
         self.thesis_torque_sign = bool(thesis_torque_sign)
         self._torque_sign = -1.0 if thesis_torque_sign else 1.0
-        self._beta = check_nonnegative("rolling_drift_rate", rolling_drift_rate, "1/s")
+        # rolling_drift_rate: the earlier name of constraint_stabilization (kept for callers)
+        self._beta = (check_stabilization(rolling_drift_rate, "rolling_drift_rate") if rolling_drift_rate is not None
+                      else check_stabilization(constraint_stabilization))
         self._R = None
         rolling_contacts = list(rolling_contacts)
         if len(rolling_contacts) > 1:
@@ -196,16 +201,13 @@ class RotorStator(LeafSystem):
         p = self.params
         y, z, _phi, ydot, zdot, phidot = x
         fy, fz, mx = f
-        r = math.hypot(y, z)
-        if r == 0.0:
+        row = no_slip_row(y, z, ydot, zdot, phidot, self._R, self._beta)
+        if row is None:
             return 0.0
-        ety, etz = -z / r, y / r
-        rdot = (y * ydot + z * zdot) / r
-        whirl = (y * zdot - z * ydot) / (r * r)
-        v_rel = ety * ydot + etz * zdot + self._R * phidot
-        free_slip_acceleration = (ety * fy + etz * fz) / p.mass + self._R * mx / p.polar_inertia
-        # J qdd = -Jdot v - beta V_rel with Jdot v = -Omega rdot
-        return (whirl * rdot - self._beta * v_rel - free_slip_acceleration) / self._slip_compliance
+        (ety, etz, radius), rhs, _ = row
+        free_slip_acceleration = (ety * fy + etz * fz) / p.mass + radius * mx / p.polar_inertia
+        # J qdd = -Jdot v - beta V_rel (contact_geometry.no_slip_row)
+        return (rhs - free_slip_acceleration) / self._slip_compliance
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         p = self.params

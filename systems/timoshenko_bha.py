@@ -46,9 +46,10 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import ContinuousStateIndex, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
                                            NODE_KINEMATICS_SOURCE, SPIN)
 from downhole_dynamics.fem import StructuralModel
@@ -77,6 +78,8 @@ class _Precomputed:
         self.M_inv = np.linalg.inv(0.5 * (model.M + model.M.T))
         self.A_q = -self.M_inv @ model.K
         self.A_v = -self.M_inv @ model.C
+        self.A_x = np.hstack([self.A_q, self.A_v])     # a_linear = A_x @ [q; v]: one product per evaluation
+        basis = model.basis()                           # u = basis @ q (n_phys x n)
         self.has_gyro = bool(np.any(model.element_gyroscopic) or np.any(model.node_polar_inertia))
         self._prepare_gyroscopic(model)
         self.T_is_identity = model.T is None
@@ -87,6 +90,11 @@ class _Precomputed:
         for j, (dof, order) in enumerate(NODE_KINEMATICS_SOURCE):
             index[:, j] = np.arange(n_nodes) * DOFS_PER_NODE + dof + order * model.n_phys
         self.kinematics_index = index
+        # the same gather as a matrix on the state [q; v] (a C++ MatrixGain can evaluate it)
+        both = np.zeros((2 * model.n_phys, 2 * n))
+        both[:model.n_phys, :n] = basis
+        both[model.n_phys:, n:] = basis
+        self.kinematics_matrix = both[index.reshape(-1)].reshape(n_nodes, len(NODE_KINEMATICS_FIELDS), 2 * n)
         self.attachment_nodes = tuple(attachment_nodes)
         self.attachment_phys_node = [model.node_of(node) for node in self.attachment_nodes]
         self.gravity = bool(gravity)
@@ -155,7 +163,8 @@ def TimoshenkoBHA_(T):
 
         def _construct(self, model: StructuralModel, attachment_nodes=None, rolling_contacts=(),
                        gravity: bool = False, include_imbalance: bool = True,
-                       constraint_stabilization: float = 200.0, converter=None, _shared=None):
+                       constraint_stabilization: float = CONSTRAINT_STABILIZATION, converter=None,
+                       _shared=None):
             LeafSystem_[T].__init__(self, converter)
             if not isinstance(model, StructuralModel):
                 raise ParameterError("model: expected a downhole_dynamics.fem.StructuralModel (use fem.assemble)")
@@ -168,7 +177,7 @@ def TimoshenkoBHA_(T):
             for node, radius in rolling_contacts:
                 check_integer("rolling contact node", node, low=1, high=n_desc)
                 check_positive(f"rolling contact radius at node {node}", radius, "m")
-            check_nonnegative("constraint_stabilization", constraint_stabilization, "1/s")
+            check_stabilization(constraint_stabilization)
             self._args = (model, tuple(attachment_nodes), rolling_contacts, gravity, include_imbalance,
                           constraint_stabilization)
             pre = _shared or _Precomputed(model, attachment_nodes, rolling_contacts, gravity, include_imbalance)
@@ -189,7 +198,7 @@ def TimoshenkoBHA_(T):
 
             state_only = {self.xc_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
-            self.DeclareVectorOutputPort("state", 2 * n, self._calc_state, prerequisites_of_calc=state_only)
+            self.DeclareStateOutputPort("state", ContinuousStateIndex(0))   # C++: no Python callback
             n_nodes = model.n_nodes
             self.DeclareVectorOutputPort("node_kinematics", 8 * n_nodes, self._calc_node_kinematics,
                                          prerequisites_of_calc=state_only)
@@ -275,9 +284,10 @@ def TimoshenkoBHA_(T):
         def _free_acceleration(self, context):
             """(a_free, q, v, u, u_dot): acceleration without rolling constraints."""
             pre = self._pre
-            q, v = self._q_v(context)
+            x = context.get_continuous_state_vector().CopyToVector()
+            q, v = x[:pre.n], x[pre.n:]
             u, u_dot = self._physical(q), self._physical(v)
-            force = pre.A_q @ q + pre.A_v @ v
+            force = pre.A_x @ x
             rhs = None
             f_phys = self._physical_forces(context, u, u_dot)
             if pre.has_gyro:
@@ -294,23 +304,24 @@ def TimoshenkoBHA_(T):
                 force = force + pre.M_inv @ rhs
             return force, q, v, u, u_dot
 
-        def _rolling_rows(self, u, u_dot, a):
-            """Per rolling contact: (constraint row J, right-hand side) or None where r = 0."""
+        def _rolling_rows(self, u, u_dot, a, which=None):
+            """Per rolling contact (those in ``which``, default all): (constraint row J,
+            right-hand side) or None where r = 0 or not asked for."""
             pre = self._pre
             rows = []
-            for physical, radius, T_rows in pre.rolling:
-                base = DOFS_PER_NODE * (physical - 1)
-                y, z = u[base + LAT_Y], u[base + LAT_Z]
-                yd, zd, phid = u_dot[base + LAT_Y], u_dot[base + LAT_Z], u_dot[base + SPIN]
-                r = np.sqrt(y * y + z * z)
-                if not r > 0:
+            for k, (physical, radius, T_rows) in enumerate(pre.rolling):
+                if which is not None and k not in which:
                     rows.append(None)
                     continue
-                whirl = (y * zd - z * yd) / (r * r)
-                r_dot = (y * yd + z * zd) / r
-                v_rel = radius * phid + whirl * r
-                J = (-z / r) * T_rows[0] + (y / r) * T_rows[1] + radius * T_rows[2]
-                rows.append((J, whirl * r_dot - self.beta * v_rel - J @ a))
+                base = DOFS_PER_NODE * (physical - 1)
+                row = no_slip_row(u[base + LAT_Y], u[base + LAT_Z], u_dot[base + LAT_Y], u_dot[base + LAT_Z],
+                                  u_dot[base + SPIN], radius, self.beta)
+                if row is None:
+                    rows.append(None)
+                    continue
+                (jy, jz, jphi), rhs, _ = row
+                J = jy * T_rows[0] + jz * T_rows[1] + jphi * T_rows[2]
+                rows.append((J, rhs - J @ a))
             return rows
 
         def _active(self, context):
@@ -343,8 +354,8 @@ def TimoshenkoBHA_(T):
             active = self._active(context)
             if not (trial or active.any()):
                 return a, lam
-            rows = self._rolling_rows(u, u_dot, a)
-            on = [k for k in range(len(rows)) if active[k]]
+            on = [k for k in range(len(pre.rolling)) if active[k]]
+            rows = self._rolling_rows(u, u_dot, a, None if trial else on)
             for k in on:
                 if rows[k] is None:
                     raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
@@ -419,6 +430,12 @@ def TimoshenkoBHA_(T):
             output.SetFromVector(self._constrained(context, trial=True)[1])
 
         # --- conveniences -----------------------------------------------------------
+        def kinematics_matrix(self, node: int) -> np.ndarray:
+            """(8, 2n) matrix taking the ``state`` output [q; v] to ``kinematics_node<node>``
+            (description node number): a C++ ``MatrixGain`` on ``state`` gives the node
+            kinematics without a Python callback per evaluation."""
+            return self._pre.kinematics_matrix[self.model.node_of(node) - 1].copy()
+
         def node_kinematics(self, context) -> np.ndarray:
             """(n_nodes, 8) array of node kinematics (see conventions)."""
             return self._all_kinematics(context)

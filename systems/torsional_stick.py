@@ -66,9 +66,9 @@ class TorsionalStick:
         make = host.MakeWitnessFunction
         falls = WitnessFunctionDirection.kPositiveThenNonPositive
         self._forward_slip_stops = make(f"{label}: forward slip stops (SlipStopsGuard)", falls,
-                                        lambda c: self.speed(c), UnrestrictedUpdateEvent(self._on_slip_stops))
+                                        self._forward_slip_witness, UnrestrictedUpdateEvent(self._on_slip_stops))
         self._backward_slip_stops = make(f"{label}: backward slip stops (SlipStopsGuard)", falls,
-                                         lambda c: -self.speed(c), UnrestrictedUpdateEvent(self._on_slip_stops))
+                                         self._backward_slip_witness, UnrestrictedUpdateEvent(self._on_slip_stops))
         self._breaks_forward = make(f"{label}: stick breaks forward (BreaksForwardGuard)", falls,
                                     self._forward_margin, UnrestrictedUpdateEvent(self._on_breaks_forward))
         self._breaks_backward = make(f"{label}: stick breaks backward (BreaksBackwardGuard)", falls,
@@ -107,6 +107,12 @@ class TorsionalStick:
         return [self._breaks_forward, self._breaks_backward]
 
     # ------------------------------------------------------------ guards/resets
+    def _forward_slip_witness(self, context) -> float:
+        return self.speed(context)
+
+    def _backward_slip_witness(self, context) -> float:
+        return -self.speed(context)
+
     def _forward_margin(self, context) -> float:
         return self.capacity(context)[0] - self.holding_torque(context)
 

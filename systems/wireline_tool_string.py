@@ -73,6 +73,7 @@ from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, Valu
                                        WitnessFunctionDirection)
 
 from downhole_dynamics import units
+from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
@@ -84,7 +85,8 @@ SLIDING_DOWN, STUCK, SLIDING_UP = 1, 0, -1
 MODE_NAMES = {SLIDING_DOWN: "sliding_down", STUCK: "stuck", SLIDING_UP: "sliding_up"}
 SLIP_TOLERANCE = 1e-6          # m/s: slower entries are decided by the stick test, not by the sign of v_t
 FLAT_WALL = 1e-6               # |t_y| below this: the entry's slip is the string's axial slip
-CONSTRAINT_RATE = 200.0        # 1/s: Baumgarte rate pulling a stuck entry's drift v_t back to 0
+# 1/s: Baumgarte rate pulling a stuck entry's drift v_t back to 0 (the project's one constraint rate)
+CONSTRAINT_RATE = CONSTRAINT_STABILIZATION
 MAX_REVERSALS_PER_SECOND = 5000.0
 
 
