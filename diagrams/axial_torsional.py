@@ -32,6 +32,7 @@ import tomllib
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import MatrixGain
 
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
@@ -265,6 +266,19 @@ class AxialTorsionalModel:
         return setup
 
 
+def _connect_state_output(builder: DiagramBuilder, string, port_name: str, input_port) -> None:
+    """Connect the state-only output ``port_name`` of ``string`` to ``input_port``: through a C++
+    MatrixGain on the string's (C++) state port where the string offers ``state_selection`` (the
+    same values, one Python callback fewer per derivative evaluation), else directly."""
+    if not hasattr(string, "state_selection"):
+        builder.Connect(string.GetOutputPort(port_name), input_port)
+        return
+    gain = builder.AddSystem(MatrixGain(string.state_selection(port_name)))
+    gain.set_name(f"{string.get_name()}_{port_name}")
+    builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
+    builder.Connect(gain.get_output_port(), input_port)
+
+
 def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port: str):
     """Add the top drive and the bit of ``scenario`` and wire them to ``string`` (a lumped
     string: ports string_top, drive_torque, hook_load, spin_mode, bit_wrench, torque_capacity
@@ -273,10 +287,10 @@ def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port
     top.set_name("top_drive")
     bit = builder.AddSystem(PdcBit(scenario.bit) if scenario.bit_kind == "pdc" else StribeckBit(scenario.bit))
     bit.set_name("bit")
-    builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+    _connect_state_output(builder, string, "string_top", top.GetInputPort("string_top"))
     builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
     builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
-    builder.Connect(string.GetOutputPort(kinematics_port), bit.GetInputPort("node_kinematics"))
+    _connect_state_output(builder, string, kinematics_port, bit.GetInputPort("node_kinematics"))
     builder.Connect(string.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
     builder.Connect(bit.GetOutputPort("bit_wrench"), string.GetInputPort("bit_wrench"))
     builder.Connect(bit.GetOutputPort("torque_capacity"), string.GetInputPort("torque_capacity"))

@@ -79,12 +79,13 @@ class StribeckFriction:
         (a slip mode a hair past its zero before the event is isolated): the law
         is extended smoothly there."""
         v = speed
+        scalar = isinstance(v, float)       # Python floats: math is ~10x cheaper than numpy ufuncs
         if self.regularization == "sign":
             base = 1.0
         elif self.regularization == "tanh":
-            base = np.tanh(v)
+            base = math.tanh(v) if scalar else np.tanh(v)
         else:
-            base = np.arctan(v)
+            base = math.atan(v) if scalar else np.arctan(v)
         # (v^2)^gamma, not v^(2 gamma): defined for v slightly below 0 with any gamma
         hump = self.alpha * v / (1.0 + self.beta * (v * v) ** self.gamma)
         return self.mu0 * (base + hump + self.nu * v)

@@ -33,12 +33,13 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
 
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import check_nonnegative, check_positive
+from systems.borehole_contact import STEP_HINT_FRACTION
 from systems.torsional_stick import TorsionalStick
 
 __all__ = ["AxialTorsionalString", "AxialTorsionalStringParameters", "SingleRotor", "SingleRotorParameters"]
@@ -62,12 +63,30 @@ class AxialTorsionalStringParameters:
         check_nonnegative("string.spin_damping", self.spin_damping, "N m s/rad")
 
 
+def _selection(fields, state_fields) -> np.ndarray:
+    """0/1 matrix picking ``fields`` out of ``state_fields`` (fields not in the state are 0)."""
+    out = np.zeros((len(fields), len(state_fields)))
+    for row, name in enumerate(fields):
+        if name in state_fields:
+            out[row, state_fields.index(name)] = 1.0
+    return out
+
+
 class _StuckBitString:
     """What both strings share about the bit's torsional stick (``self.stick``, a
     TorsionalStick) and its reaction torque (``holding_torque``)."""
 
     def DoGetWitnessFunctions(self, context):
         return self.stick.witnesses(context)
+
+    def state_selection(self, port_name: str) -> np.ndarray:
+        """Matrix taking the ``state`` output to the state-only output ``port_name`` (the
+        kinematics port or ``string_top``): builders feed those through a C++ ``MatrixGain``
+        on ``state``, which gives the same values without a Python callback per evaluation."""
+        sources = NODE_KINEMATICS_FIELDS if port_name in ("bit_kinematics", "node_kinematics") else ("phi", "phidot")
+        if port_name not in self.output_fields or port_name == "state":
+            raise ValueError(f"port {port_name!r}: not a state-only output of {type(self).__name__}")
+        return _selection(sources, self.output_fields["state"])
 
     def get_modes(self, context) -> dict:
         return self.stick.get_modes(context)
@@ -118,6 +137,21 @@ class AxialTorsionalString(_StuckBitString, LeafSystem):
         self.DeclareVectorOutputPort("state", 4, lambda c, o: o.SetFromVector(
             c.get_continuous_state_vector().value()), prerequisites_of_calc=state_only)
 
+    def max_step_hint(self, context) -> float | None:
+        """STEP_HINT_FRACTION of the linearly predicted time to the bit's slip stopping,
+        phidot / (-phiddot) (simulate() protocol); None while stuck or accelerating."""
+        direction = self.stick.direction(context)
+        if direction == 0:
+            return None
+        phidot = context.get_continuous_state_vector().GetAtIndex(3)
+        phiddot = (self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+                   + self.bit_wrench_port.EvalBasicVector(context).GetAtIndex(3)
+                   - self.params.spin_damping * phidot) / self.params.spin_inertia
+        closing = -direction * phiddot
+        if closing <= 0.0 or direction * phidot <= 0.0:
+            return None
+        return STEP_HINT_FRACTION * direction * phidot / closing
+
     def holding_torque(self, context) -> float:
         """Torque the rock must resist to keep the bit at rest (lambda)."""
         phidot = context.get_continuous_state_vector().GetAtIndex(3)
@@ -125,21 +159,26 @@ class AxialTorsionalString(_StuckBitString, LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         # Python floats throughout: numpy scalar arithmetic and port copies cost several
-        # times more than the physics in this scalar right-hand side
+        # times more than the physics in this scalar right-hand side (indexing a vector
+        # reads a float directly; SetAtIndex avoids building an array)
         p = self.params
-        x, phi, xdot, phidot = context.get_continuous_state_vector().value().tolist()
-        wrench = self.bit_wrench_port.EvalBasicVector(context).value().tolist()
-        xddot = (self.hook_load_port.EvalBasicVector(context).GetAtIndex(0) + wrench[0]
+        state = context.get_continuous_state_vector()
+        xdot, phidot = state[2], state[3]
+        wrench = self.bit_wrench_port.EvalBasicVector(context)
+        xddot = (self.hook_load_port.EvalBasicVector(context).GetAtIndex(0) + wrench.GetAtIndex(0)
                  - p.axial_damping * xdot) / p.axial_mass
         if self.stick.is_stuck(context):
             phiddot = 0.0
         else:
-            phiddot = (self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0) + wrench[3]
+            phiddot = (self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0) + wrench.GetAtIndex(3)
                        - p.spin_damping * phidot) / p.spin_inertia
-        xdot_all = (xdot, phidot, xddot, phiddot)
-        if not math.isfinite(sum(xdot_all)):
-            require_finite(self, context, xdot_all, names=self.output_fields["state"])
-        derivatives.get_mutable_vector().SetFromVector(np.array(xdot_all))
+        if not math.isfinite(xdot + phidot + xddot + phiddot):
+            require_finite(self, context, (xdot, phidot, xddot, phiddot), names=self.output_fields["state"])
+        out = derivatives.get_mutable_vector()
+        out.SetAtIndex(0, xdot)
+        out.SetAtIndex(1, phidot)
+        out.SetAtIndex(2, xddot)
+        out.SetAtIndex(3, phiddot)
 
     def _calc_kinematics(self, context, output):
         x, phi, xdot, phidot = context.get_continuous_state_vector().value().tolist()
@@ -272,8 +311,7 @@ class SingleRotor(_StuckBitString, LeafSystem):
             self.DeclareVectorOutputPort("rolling_force", 1, self._calc_rolling_force,
                                          prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("state", 8, lambda c, o: o.SetFromVector(
-            c.get_continuous_state_vector().value()), prerequisites_of_calc=state_only)
+        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))   # C++: no Python callback
 
     # ------------------------------------------------------------------ mechanics
     def _mass_matrix(self, phi):

@@ -49,7 +49,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus
 
 from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
-from systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
+from systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
+from systems.borehole_contact import STEP_HINT_FRACTION
 
 __all__ = ["PdcBit", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
 
@@ -103,9 +104,9 @@ class PdcBit(BitSystem):
         kin, direction = self.inputs(context)
         phi, speed, x = kin[PHI], kin[PHIDOT], kin[X]
         d = self.profile.depth_of_cut(self.profile_data(context), phi, x, "behind" if direction < 0 else "ahead")
-        out = np.zeros(6 + len(self.LOAD_FIELDS))
-        out[_DEPTH] = d
         if self.contact_mode(context) == OFF_BOTTOM:
+            out = np.zeros(6 + len(self.LOAD_FIELDS))
+            out[_DEPTH] = d
             return out
         w_c, t_c, w_f = self._cut_force * d, self._cut_torque * d, self._flat_force
         if direction == 0:
@@ -114,10 +115,11 @@ class PdcBit(BitSystem):
             t_c = direction * t_c
             t_f = direction * self._flat_torque * self._friction(direction * speed)
         wob, tob = w_c + w_f, t_c + t_f
-        out[0:6] = wrench_from(wob, tob, self._tan_tilt, phi)
+        lateral = wob * self._tan_tilt
         rop = d * speed / (2.0 * math.pi) if direction > 0 else 0.0
-        out[6:] = (wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * kin[XDOT] + tob * speed)
-        return out
+        # one array from one list (wrench_from's layout): cheaper than filling slices of zeros
+        return np.array([-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0,
+                         wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * kin[XDOT] + tob * speed])
 
     def capacity(self, context) -> tuple[float, float]:
         """Static torque the rock holds a stuck bit with: forward T_c(d ahead) + T_f(mu_s),
@@ -130,6 +132,30 @@ class PdcBit(BitSystem):
         behind = self.profile.depth_of_cut(data, kin[PHI], kin[X], "behind")
         return (self._cut_torque * max(ahead, 0.0) + self._static_friction,
                 self._cut_torque * max(behind, 0.0) + self._static_friction)
+
+    # ------------------------------------------------------------ step hint
+    def max_step_hint(self, context) -> float | None:
+        """STEP_HINT_FRACTION of the linearly predicted time to the bit leaving or landing on
+        the bottom (simulate() protocol): ``d / (-d')`` with ``d' = n (xdot - S' phidot)``, S'
+        the slope of the rock surface the blade faces. Approaching the crossing with shrinking
+        steps makes its isolation cheap (see diagrams.simulate)."""
+        kin, direction = self.inputs(context)
+        depth = self.penetration(context)
+        data = self.profile_data(context)
+        side = "behind" if direction < 0 else "ahead"
+        h = self.profile.spacing
+        phi = kin[PHI]
+        # the surface is linear inside a grid cell: its slope from the cell's two ends
+        cell = math.floor(phi / h) if side == "ahead" else math.ceil(phi / h) - 1
+        left = self.profile.surface(data, cell * h + 0.25 * h, side)
+        right = self.profile.surface(data, cell * h + 0.75 * h, side)
+        slope = (right - left) / (0.5 * h)
+        rate = self.profile.blades * (kin[XDOT] - slope * kin[PHIDOT])
+        closing = -rate if self.contact_mode(context) == ON_BOTTOM else rate
+        distance = depth if self.contact_mode(context) == ON_BOTTOM else -depth
+        if closing <= 0.0 or distance <= 0.0:
+            return None
+        return STEP_HINT_FRACTION * distance / closing
 
     # ------------------------------------------------------------ events
     def _start_record(self, context, state):

@@ -185,8 +185,11 @@ class TopDrive(LeafSystem):
     # ------------------------------------------------------------------ physics
     def _pipe(self, context):
         """(spring windup, torque on the string top, torque on the table)."""
-        angle, speed, _ = context.get_continuous_state_vector().value().tolist()
-        top_angle, top_speed = self.string_top_port.EvalBasicVector(context).value().tolist()
+        # indexing / GetAtIndex read floats directly (value().tolist() builds a numpy view first)
+        state = context.get_continuous_state_vector()
+        angle, speed = state[0], state[1]
+        top = self.string_top_port.EvalBasicVector(context)
+        top_angle, top_speed = top.GetAtIndex(0), top.GetAtIndex(1)
         windup = angle - top_angle
         spring = self.params.pipe_stiffness * windup
         if self._relative:
@@ -215,7 +218,13 @@ class TopDrive(LeafSystem):
             integrate = 0.0 if saturated and error * torque > 0 else error
             xdot = np.array([speed, (torque - on_table) / self.params.table_inertia, integrate])
         else:
-            xdot = np.array([speed, 0.0, 0.0])
+            out = derivatives.get_mutable_vector()    # kinematic table: three SetAtIndex, no array
+            if not math.isfinite(speed):
+                require_finite(self, context, (speed, 0.0, 0.0))
+            out.SetAtIndex(0, speed)
+            out.SetAtIndex(1, 0.0)
+            out.SetAtIndex(2, 0.0)
+            return
         if not math.isfinite(xdot.sum()):
             require_finite(self, context, xdot)
         derivatives.get_mutable_vector().SetFromVector(xdot)
