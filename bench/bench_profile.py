@@ -10,7 +10,7 @@ wireline) one short window is run twice:
   steps that ran at the maximum step (``max_step_size`` or a system's step
   hint) against those cut by error control.
 * ``profile`` (the same run under cProfile): wall time inside Drake's C++
-  (``AdvanceTo``'s own time) against the Python callbacks, by kind
+  (``AdvanceTo``'s own time, which cProfile books to ``simulate``) against the Python callbacks, by kind
   (derivatives, output ports, witnesses, unrestricted updates, monitor).
   cProfile slows Python down, so the split is an upper bound on the Python share.
 
@@ -131,7 +131,9 @@ def _categorize(stats: pstats.Stats) -> dict:
     drake = 0.0
     kinds = collections.defaultdict(lambda: [0, 0.0])
     for (filename, _line, func), (cc, nc, tt, ct, _callers) in stats.stats.items():
-        if "AdvanceTo" in func and filename == "~":
+        # pybind11 methods are not profiled as C calls: Simulator.AdvanceTo's own C++ time
+        # (integrator, event isolation, caching) shows as simulate()'s own time
+        if func == "simulate" and filename.endswith("simulate.py"):
             drake += tt
         if "/work/" not in filename and "downhole" not in filename:
             continue
@@ -222,7 +224,7 @@ def profile_case(run_case, accuracy: float) -> dict:
 
 # ------------------------------------------------------------------------------ cases
 def case_rotor_stator(t_final):
-    from diagrams.rotor_stator import DEFAULT_ACCURACY, load_scenario, run_rotor_stator
+    from diagrams.rotor_stator import DEFAULT_ACCURACY, load_scenario
     import dataclasses
     scenario = load_scenario()
     scenario = dataclasses.replace(scenario, t_final=t_final)

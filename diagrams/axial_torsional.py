@@ -44,7 +44,7 @@ from systems.stribeck_bit import StribeckBit
 from systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
-           "add_axial_torsional", "add_drive_and_bit",
+           "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
            "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
@@ -266,7 +266,7 @@ class AxialTorsionalModel:
         return setup
 
 
-def _connect_state_output(builder: DiagramBuilder, string, port_name: str, input_port) -> None:
+def connect_state_output(builder: DiagramBuilder, string, port_name: str, input_port) -> None:
     """Connect the state-only output ``port_name`` of ``string`` to ``input_port``: through a C++
     MatrixGain on the string's (C++) state port where the string offers ``state_selection`` (the
     same values, one Python callback fewer per derivative evaluation), else directly."""
@@ -274,7 +274,7 @@ def _connect_state_output(builder: DiagramBuilder, string, port_name: str, input
         builder.Connect(string.GetOutputPort(port_name), input_port)
         return
     gain = builder.AddSystem(MatrixGain(string.state_selection(port_name)))
-    gain.set_name(f"{string.get_name()}_{port_name}")
+    gain.set_name(f"{string.get_name()}_{port_name}_to_{input_port.get_system().get_name()}")
     builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
     builder.Connect(gain.get_output_port(), input_port)
 
@@ -287,10 +287,10 @@ def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port
     top.set_name("top_drive")
     bit = builder.AddSystem(PdcBit(scenario.bit) if scenario.bit_kind == "pdc" else StribeckBit(scenario.bit))
     bit.set_name("bit")
-    _connect_state_output(builder, string, "string_top", top.GetInputPort("string_top"))
+    connect_state_output(builder, string, "string_top", top.GetInputPort("string_top"))
     builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
     builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
-    _connect_state_output(builder, string, kinematics_port, bit.GetInputPort("node_kinematics"))
+    connect_state_output(builder, string, kinematics_port, bit.GetInputPort("node_kinematics"))
     builder.Connect(string.GetOutputPort("spin_mode"), bit.GetInputPort("spin_mode"))
     builder.Connect(bit.GetOutputPort("bit_wrench"), string.GetInputPort("bit_wrench"))
     builder.Connect(bit.GetOutputPort("torque_capacity"), string.GetInputPort("torque_capacity"))

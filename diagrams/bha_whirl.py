@@ -126,7 +126,7 @@ def connect_node_kinematics(builder: DiagramBuilder, bha: TimoshenkoBHA, node: i
     BHA's (C++) state port: the same values as the Python output port, but no Python callback
     in each derivative evaluation (measured: see README, performance)."""
     gain = builder.AddSystem(MatrixGain(bha.kinematics_matrix(node)))
-    gain.set_name(f"kinematics_node{node}")
+    gain.set_name(f"{bha.get_name()}_kinematics_node{node}")
     builder.Connect(bha.GetOutputPort("state"), gain.get_input_port())
     builder.Connect(gain.get_output_port(), input_port)
     return gain

@@ -33,7 +33,7 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 
 from diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
-                                      _reject_unknown, add_drive_and_bit)
+                                      _reject_unknown, add_drive_and_bit, connect_state_output)
 from diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
@@ -189,7 +189,7 @@ def build_single_rotor(scenario: SingleRotorScenario) -> SingleRotorModel:
     wall = None
     if scenario.contact is not None:
         wall = builder.AddSystem(BoreholeContact(scenario.contact, name=WALL))
-        builder.Connect(rotor.GetOutputPort("node_kinematics"), wall.GetInputPort("node_kinematics"))
+        connect_state_output(builder, rotor, "node_kinematics", wall.GetInputPort("node_kinematics"))
         builder.Connect(wall.GetOutputPort("contact_wrench"), rotor.GetInputPort("contact_wrench"))
         builder.Connect(wall.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
         builder.Connect(rotor.GetOutputPort("rolling_force"), wall.GetInputPort("rolling_force"))

@@ -54,7 +54,7 @@ from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, N
                                            NODE_KINEMATICS_SOURCE, SPIN)
 from downhole_dynamics.fem import StructuralModel
 from downhole_dynamics.guards import require_finite
-from downhole_dynamics.validation import ParameterError, check_integer, check_nonnegative, check_positive
+from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
 
@@ -381,9 +381,6 @@ def TimoshenkoBHA_(T):
             derivatives.get_mutable_vector().SetFromVector(xdot)
 
         # --- outputs --------------------------------------------------------------
-        def _calc_state(self, context, output):
-            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
-
         def _all_kinematics(self, context):
             q, v = self._q_v(context)
             both = np.concatenate([self._physical(q), self._physical(v)])

@@ -154,3 +154,17 @@ def test_pdc_step_hint_predicts_the_bit_leaving_the_bottom():
     lifts = [e.t for e in res.events if e.contact == "bit" and e.to_mode == "off_bottom"]
     assert lifts, "the bit did not leave the bottom"
     assert hint < lifts[0] < 1.25 * linear
+
+
+def test_single_rotor_gains_equal_the_python_ports():
+    from diagrams.single_rotor import build_single_rotor, load_single_rotor
+    model = build_single_rotor(load_single_rotor())
+    root = model.diagram.CreateDefaultContext()
+    rotor_context = model.rotor.GetMyContextFromRoot(root)
+    rotor_context.SetContinuousState([0.3, 0.011, -0.004, 12.0, 0.004, 0.2, -0.1, 3.9])
+    expected = model.rotor.GetOutputPort("node_kinematics").Eval(rotor_context)
+    for consumer in (model.bit, model.wall):
+        fed = consumer.GetInputPort("node_kinematics").Eval(consumer.GetMyContextFromRoot(root))
+        np.testing.assert_array_equal(fed, expected)
+    top_in = model.top_drive.GetInputPort("string_top").Eval(model.top_drive.GetMyContextFromRoot(root))
+    np.testing.assert_array_equal(top_in, model.rotor.GetOutputPort("string_top").Eval(rotor_context))
