@@ -46,6 +46,8 @@ _WITNESSES = [
     ("systems._bit_base", "BitSystem", ("_leaves_bottom_witness", "_lands_witness")),
     ("systems.torsional_stick", "TorsionalStick",
      ("_forward_slip_witness", "_backward_slip_witness", "_forward_margin", "_backward_margin")),
+    ("systems.wireline_tool_string", "WirelineToolString",
+     ("_stops_value", "_reverses_value", "_slips_value", "_breaks_down_value", "_breaks_up_value")),
 ]
 _PER_STEP_UPDATES = [
     ("systems.pdc_bit", "PdcBit", ("_record_step",)),
@@ -56,6 +58,7 @@ _EVENT_UPDATES = [
      ("_on_impact", "_on_separation", "_on_slip_stops", "_on_rolling_breaks")),
     ("systems._bit_base", "BitSystem", ("_on_leaves_bottom", "_on_lands")),
     ("systems.torsional_stick", "TorsionalStick", ("_on_slip_stops", "_on_breaks_forward", "_on_breaks_backward")),
+    ("systems.wireline_tool_string", "WirelineToolString", ("_switch_modes",)),
 ]
 
 
@@ -139,9 +142,10 @@ def _categorize(stats: pstats.Stats) -> dict:
             continue
         if func == "DoCalcTimeDerivatives":
             kind = "derivatives"
-        elif "witness" in func or func in ("_forward_margin", "_backward_margin"):
+        elif "witness" in func or func in ("_forward_margin", "_backward_margin") or (
+                func.endswith("_value") and "wireline_tool_string" in filename):
             kind = "witnesses"
-        elif func.startswith("_on_") or func in ("_record_step", "_check_mode"):
+        elif func.startswith("_on_") or func in ("_record_step", "_check_mode", "_switch_modes"):
             kind = "unrestricted_updates"
         elif func.startswith("_calc_") or (func == "<lambda>" and "_bit_base" in filename):
             kind = "output_ports"
@@ -312,7 +316,7 @@ CASES = {
     "rotor_stator_mu0.15": (case_rotor_stator, 3.0),
     "axial_torsional_2dof_pdc": (case_axial_torsional, 5.0),
     "single_rotor_4dof": (case_single_rotor, 2.0),
-    "bha_whirl": (case_bha_whirl, 0.3),
+    "bha_whirl": (case_bha_whirl, 0.6),
     "wireline": (case_wireline, 10.0),
 }
 
