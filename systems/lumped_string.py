@@ -134,8 +134,7 @@ class AxialTorsionalString(_StuckBitString, LeafSystem):
                                      prerequisites_of_calc=mode_only)
         self.DeclareVectorOutputPort("bit_torque", 1, self._calc_bit_torque, prerequisites_of_calc=torque_needs)
         self.DeclareVectorOutputPort("energy", 2, self._calc_energy, prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("state", 4, lambda c, o: o.SetFromVector(
-            c.get_continuous_state_vector().value()), prerequisites_of_calc=state_only)
+        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))   # C++: no Python callback
 
     def max_step_hint(self, context) -> float | None:
         """STEP_HINT_FRACTION of the linearly predicted time to the bit's slip stopping,
