@@ -41,24 +41,24 @@ SCALE = float(os.environ.get("BENCH_PROFILE_SCALE", 1.0))
 
 # (module, class, method names) counted as witness functions / unrestricted updates
 _WITNESSES = [
-    ("systems.borehole_contact", "BoreholeContact",
+    ("downhole_dynamics.systems.borehole_contact", "BoreholeContact",
      ("_impact_witness", "_separation_witness", "_slip_witness", "_rolling_margin_witness")),
-    ("systems._bit_base", "BitSystem", ("_leaves_bottom_witness", "_lands_witness")),
-    ("systems.torsional_stick", "TorsionalStick",
+    ("downhole_dynamics.systems._bit_base", "BitSystem", ("_leaves_bottom_witness", "_lands_witness")),
+    ("downhole_dynamics.systems.torsional_stick", "TorsionalStick",
      ("_forward_slip_witness", "_backward_slip_witness", "_forward_margin", "_backward_margin")),
-    ("systems.wireline_tool_string", "WirelineToolString",
+    ("downhole_dynamics.systems.wireline_tool_string", "WirelineToolString",
      ("_stops_value", "_reverses_value", "_slips_value", "_breaks_down_value", "_breaks_up_value")),
 ]
 _PER_STEP_UPDATES = [
-    ("systems.pdc_bit", "PdcBit", ("_record_step",)),
-    ("systems.torsional_stick", "TorsionalStick", ("_check_mode",)),
+    ("downhole_dynamics.systems.pdc_bit", "PdcBit", ("_record_step",)),
+    ("downhole_dynamics.systems.torsional_stick", "TorsionalStick", ("_check_mode",)),
 ]
 _EVENT_UPDATES = [
-    ("systems.borehole_contact", "BoreholeContact",
+    ("downhole_dynamics.systems.borehole_contact", "BoreholeContact",
      ("_on_impact", "_on_separation", "_on_slip_stops", "_on_rolling_breaks")),
-    ("systems._bit_base", "BitSystem", ("_on_leaves_bottom", "_on_lands")),
-    ("systems.torsional_stick", "TorsionalStick", ("_on_slip_stops", "_on_breaks_forward", "_on_breaks_backward")),
-    ("systems.wireline_tool_string", "WirelineToolString", ("_switch_modes",)),
+    ("downhole_dynamics.systems._bit_base", "BitSystem", ("_on_leaves_bottom", "_on_lands")),
+    ("downhole_dynamics.systems.torsional_stick", "TorsionalStick", ("_on_slip_stops", "_on_breaks_forward", "_on_breaks_backward")),
+    ("downhole_dynamics.systems.wireline_tool_string", "WirelineToolString", ("_switch_modes",)),
 ]
 
 
@@ -116,7 +116,7 @@ class _StepObserver:
 
 
 def _state_names(diagram) -> list[str]:
-    from diagrams.simulate import leaf_systems
+    from downhole_dynamics.diagrams.simulate import leaf_systems
     names = []
     for system in leaf_systems(diagram):
         n = system.num_continuous_states()
@@ -228,16 +228,16 @@ def profile_case(run_case, accuracy: float) -> dict:
 
 # ------------------------------------------------------------------------------ cases
 def case_rotor_stator(t_final):
-    from diagrams.rotor_stator import DEFAULT_ACCURACY, load_scenario
+    from downhole_dynamics.diagrams.rotor_stator import DEFAULT_ACCURACY, load_scenario
     import dataclasses
     scenario = load_scenario()
     scenario = dataclasses.replace(scenario, t_final=t_final)
 
     def run_case(on_built):
-        from diagrams import rotor_stator as module
+        from downhole_dynamics.diagrams import rotor_stator as module
         built = module.build_rotor_stator(scenario)
         observer = on_built(built.diagram)
-        from diagrams.simulate import simulate
+        from downhole_dynamics.diagrams.simulate import simulate
         return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
                         log=built.log_ports(energy=False), integrator=module.DEFAULT_INTEGRATOR,
                         accuracy=DEFAULT_ACCURACY, event_accuracy=module.DEFAULT_EVENT_ACCURACY,
@@ -247,8 +247,8 @@ def case_rotor_stator(t_final):
 
 def case_axial_torsional(t_final):
     from bench_stick_slip import scenario as stick_slip_scenario
-    from diagrams.axial_torsional import build_axial_torsional, max_step_for
-    from diagrams.simulate import simulate
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, max_step_for
+    from downhole_dynamics.diagrams.simulate import simulate
     s = stick_slip_scenario("tanh")
 
     def run_case(on_built):
@@ -261,8 +261,8 @@ def case_axial_torsional(t_final):
 
 
 def case_single_rotor(t_final):
-    from diagrams.single_rotor import build_single_rotor, load_single_rotor
-    from diagrams.simulate import simulate
+    from downhole_dynamics.diagrams.single_rotor import build_single_rotor, load_single_rotor
+    from downhole_dynamics.diagrams.simulate import simulate
     s = load_single_rotor()
 
     def run_case(on_built):
@@ -278,11 +278,11 @@ def case_single_rotor(t_final):
 
 
 def case_bha_whirl(t_final):
-    from diagrams.bha_whirl import BHAWhirlScenario, run_bha_whirl
+    from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, run_bha_whirl
     scenario = BHAWhirlScenario(t_final=t_final)
 
     def run_case(on_built):
-        from diagrams import bha_whirl as module
+        from downhole_dynamics.diagrams import bha_whirl as module
         original = module.simulate
 
         def simulate_observed(diagram, *args, **kwargs):
@@ -296,7 +296,7 @@ def case_bha_whirl(t_final):
 
 
 def case_wireline(t_final):
-    from diagrams import wireline as module
+    from downhole_dynamics.diagrams import wireline as module
     scenario = module.load_scenario("thesis_wireline").with_run(t_final=t_final)
 
     def run_case(on_built):

@@ -10,7 +10,7 @@
 
 Usage::
 
-    from diagrams.axial_torsional import load_scenario, simulate_axial_torsional
+    from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
     scenario = load_scenario(bit="pdc").at(rpm=60, wob=80e3)
     res = simulate_axial_torsional(scenario, t_final=20.0)
     res["bit_state.phidot"], res["bit.wob"], res.events
@@ -34,14 +34,14 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters, StribeckFriction
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range
-from systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
-from systems.pdc_bit import PdcBit
-from systems.stribeck_bit import StribeckBit
-from systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
+from downhole_dynamics.systems.pdc_bit import PdcBit
+from downhole_dynamics.systems.stribeck_bit import StribeckBit
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
            "add_axial_torsional", "add_drive_and_bit", "connect_state_output",

@@ -24,7 +24,7 @@ of collapsing and spinning up over ~24 s as in the thesis (digest section 2.4).
 
 Typical use::
 
-    from diagrams.bha_whirl import BHAWhirlScenario, run_bha_whirl
+    from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, run_bha_whirl
     res = run_bha_whirl(BHAWhirlScenario(t_final=0.5))
     res.events, res["stabilizer_node6.whirl_speed"]
 """
@@ -37,15 +37,15 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Integrator, MatrixGain, Multiplexer
 
-from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.bha import BHA, thesis_bha
 from downhole_dynamics.conventions import DOFS_PER_NODE, SPIN
 from downhole_dynamics.fem import assemble
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.units import rpm_to_rad_s
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
-from systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 
 __all__ = ["BHAWhirlScenario", "BHAWhirlDiagram", "build_bha_whirl", "run_bha_whirl", "contact_name",
            "connect_node_kinematics", "TABLE6_FRICTION"]

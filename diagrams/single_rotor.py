@@ -13,7 +13,7 @@ rigid rotor with axial, lateral and spin motion.
 
 Usage::
 
-    from diagrams.single_rotor import load_single_rotor, simulate_single_rotor
+    from downhole_dynamics.diagrams.single_rotor import load_single_rotor, simulate_single_rotor
     scenario = load_single_rotor(study=True).at(rpm=60, wob=80e3)
     res = simulate_single_rotor(scenario, t_final=10.0)
     res["rotor.y"], res["wall.whirl_speed"], res.events
@@ -32,17 +32,17 @@ from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
 
-from diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
+from downhole_dynamics.diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
                                       _reject_unknown, add_drive_and_bit, connect_state_output)
-from diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
-from systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from systems.lumped_string import SingleRotor, SingleRotorParameters
-from systems.pdc_bit import PdcBit
-from systems.stribeck_bit import StribeckBit
-from systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
+from downhole_dynamics.systems.lumped_string import SingleRotor, SingleRotorParameters
+from downhole_dynamics.systems.pdc_bit import PdcBit
+from downhole_dynamics.systems.stribeck_bit import StribeckBit
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["SingleRotorScenario", "SingleRotorModel", "load_single_rotor", "build_single_rotor",
            "simulate_single_rotor", "SINGLE_ROTOR_SCENARIO", "WALL"]
@@ -149,8 +149,8 @@ class SingleRotorModel:
         ``lateral_offset`` off centre at rest laterally; or, ``start = "rest"``, the bit
         at rest on bottom."""
         s = self.scenario
-        from diagrams.axial_torsional import AxialTorsionalModel, AxialTorsionalScenario
-        from systems.lumped_string import AxialTorsionalStringParameters
+        from downhole_dynamics.diagrams.axial_torsional import AxialTorsionalModel, AxialTorsionalScenario
+        from downhole_dynamics.systems.lumped_string import AxialTorsionalStringParameters
         r = s.rotor
         twin = AxialTorsionalScenario(bit_kind=s.bit_kind, bit=s.bit, top_drive=s.top_drive, start=s.start,
                                       speed_ratio=s.speed_ratio,

@@ -39,8 +39,8 @@ from downhole_dynamics.contact_geometry import LUMPED_ROTOR_STABILIZATION, check
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import check_nonnegative, check_positive
-from systems.borehole_contact import STEP_HINT_FRACTION
-from systems.torsional_stick import TorsionalStick
+from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
+from downhole_dynamics.systems.torsional_stick import TorsionalStick
 
 __all__ = ["AxialTorsionalString", "AxialTorsionalStringParameters", "SingleRotor", "SingleRotorParameters"]
 

@@ -49,8 +49,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus
 
 from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
-from systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
-from systems.borehole_contact import STEP_HINT_FRACTION
+from downhole_dynamics.systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
+from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
 
 __all__ = ["PdcBit", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
 

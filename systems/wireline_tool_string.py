@@ -77,7 +77,7 @@ from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
-from systems.wireline_wall_contact import CONTACT_BLOCKS
+from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS
 
 __all__ = ["WirelineToolString", "MODE_NAMES", "SLIDING_DOWN", "STUCK", "SLIDING_UP"]
 

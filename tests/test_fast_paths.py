@@ -19,13 +19,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydrake.autodiffutils import AutoDiffXd
 
-from analysis.modal import craig_bampton
-from diagrams.axial_torsional import build_axial_torsional, load_scenario
-from diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl
+from downhole_dynamics.analysis.modal import craig_bampton
+from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario
+from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl
 from downhole_dynamics.bha import thesis_bha
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, no_slip_row, wall_kinematics
 from downhole_dynamics.fem import assemble
-from systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 
 coordinate = st.floats(-0.02, 0.02, allow_nan=False)
 speed = st.floats(-2.0, 2.0, allow_nan=False)
@@ -130,7 +130,7 @@ def test_pdc_step_hint_predicts_the_bit_leaving_the_bottom():
     """From a state where the bit lifts off (axial speed up-hole), the hint is 0.9 of the linear
     time to d = 0; the simulated crossing lies after the hint and, the depth's curvature being
     small over that time, within 25 % of the linear prediction."""
-    from diagrams.axial_torsional import simulate_axial_torsional
+    from downhole_dynamics.diagrams.axial_torsional import simulate_axial_torsional
     s = load_scenario(bit="pdc", study=True).at(rpm=40, wob=100e3)
     model = build_axial_torsional(s)
     root = model.diagram.CreateDefaultContext()
@@ -148,7 +148,7 @@ def test_pdc_step_hint_predicts_the_bit_leaving_the_bottom():
     def start(r):
         model.initial_conditions()(r)
         model.string.GetMyContextFromRoot(r).SetContinuousState([x, phi, lift, phidot])
-    from diagrams.simulate import simulate
+    from downhole_dynamics.diagrams.simulate import simulate
     res = simulate(model.diagram, 5 * linear, set_initial_conditions=start, accuracy=1e-9,
                    max_step_size=linear / 20, progress=False)
     lifts = [e.t for e in res.events if e.contact == "bit" and e.to_mode == "off_bottom"]
@@ -157,7 +157,7 @@ def test_pdc_step_hint_predicts_the_bit_leaving_the_bottom():
 
 
 def test_single_rotor_gains_equal_the_python_ports():
-    from diagrams.single_rotor import build_single_rotor, load_single_rotor
+    from downhole_dynamics.diagrams.single_rotor import build_single_rotor, load_single_rotor
     model = build_single_rotor(load_single_rotor())
     root = model.diagram.CreateDefaultContext()
     rotor_context = model.rotor.GetMyContextFromRoot(root)
