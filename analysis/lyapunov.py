@@ -1,96 +1,658 @@
-"""Lyapunov exponents of any diagram (Benettin's method with Gram-Schmidt).
+"""Lyapunov exponents of any diagram: exact tangent dynamics with saltation at events.
 
     from analysis.lyapunov import lyapunov_spectrum
-    result = lyapunov_spectrum(diagram, t_final=50.0, n_exponents=2, renormalize_every=0.1,
-                               set_initial_conditions=setup, state_scale=scales)
-    result.exponents          # 1/s, largest first
-    result.plot()             # running estimates against time
+    result = lyapunov_spectrum(diagram, t_final=500.0, n_exponents=3, transient=10.0,
+                               set_initial_conditions=setup, tolerance=0.005)
+    result.exponents, result.standard_errors     # 1/s, largest first
+    result.plot()["convergence"]                   # running estimates against time
 
-The diagram is integrated ``n_exponents + 1`` times side by side: a
-reference trajectory and perturbed copies ``d0`` away in scaled state space.
-Every ``renormalize_every`` seconds the separations are orthonormalized (QR),
-their log growth accumulated, and the copies reset onto the reference along
-the orthonormal directions. Each copy also takes the reference's discrete
-and abstract state (hybrid modes) at each reset, so the method works on our
-hybrid diagrams as long as separations stay small between resets.
+Tangent method (default, ``method="tangent"``)
+----------------------------------------------
+A Drake Simulator integrates the diagram with error control and event
+isolation; after every accepted step (the simulator's monitor) the
+variational equation ``dPhi/dt = A(t) Phi``, ``A = df/dx``, is carried over
+the same step by classical RK4 on ``n_exponents`` tangent vectors, with the
+trajectory inside the step given by the cubic Hermite interpolant of the step's
+end states and derivatives (so the tangent error is O(h^4) per unit time,
+far below the finite-time spread at the steps error control takes). ``A`` is
+taken by AutoDiff when the whole diagram converts (``diagram.ToAutoDiffXd()``)
+and by central differences of the diagram's time derivatives otherwise; the
+modes (abstract state) are those of the step. Every step the vectors are
+re-orthonormalized (QR) and ``log |R_ii|`` accumulated.
 
-``state_scale`` divides each continuous state before distances are
-measured, so metres, radians and rad/s weigh alike (Drake's accuracy is
-absolute, see simulate()). This is a finite-time estimate: run long enough
-for the running estimate to settle (``result.plot()`` shows it).
+Hybrid events: saltation matrix
+-------------------------------
+A mode switch (``get_modes`` of any leaf, as ``diagrams.simulate`` reads
+them) between two monitor calls happened at the earlier call's time t_e
+(Drake applies the unrestricted update at the start of the next step).
+There the tangent vectors are mapped by the saltation matrix. With the
+guard g(t, x) = 0 reached from x^- with vector field f^-, the reset
+x^+ = R(x^-) and the vector field f^+ after it: a perturbation dx of x^-
+reaches the guard at dt = -(grad g . dx) / (grad g . f^- + dg/dt); it is
+reset at the shifted time, R(x^- + dx + f^- dt) ~ x^+ + DR (dx + f^- dt),
+and is then a dt shorter (or longer) on the flow after the event, -f^+ dt.
+Collecting terms::
+
+    S = DR + (f^+ - DR f^-) grad g^T / (grad g . f^- + dg/dt)
+
+which maps the flow direction onto itself (S f^- = f^+). For a velocity
+reversal v^+ = -r v^- at a stop g = gap - x, det S = r^2, so each impact
+adds 2 ln r to the sum of the exponents (tests/test_lyapunov.py checks this
+on a forced impact oscillator and a bouncing ball in closed form).
+
+What the leaf system that switched must provide (duck typed):
+
+``guard_values(context) -> {name: float}``
+    The values of its active witness functions (the guards); the analysis
+    takes their gradients by central differences in the diagram state and
+    uses the one closest to zero at t_e. A system that switches modes
+    without it is refused (``method="two_trajectory"`` still works).
+``event_count(context) -> int`` (only if a reset can leave the modes unchanged)
+    The number of its resets so far (an impact with restitution keeps its
+    mode): a change marks an event as a mode switch does.
+``event_reset(context) -> (x_plus, jacobian)`` (optional)
+    Its own continuous state after the reset and the reset's Jacobian, both
+    for its own states, at the pre-event context. Without it the reset is
+    the identity (true of every reset in ``systems/``).
+
+Convergence
+-----------
+The log-growth is summed in blocks of ``block_time``; the standard error
+of each exponent is the spread of the block means over sqrt(blocks - 1).
+With ``tolerance`` the run stops once every standard error is below it
+(after at least ``min_blocks`` blocks).
+
+Two-trajectory method (``method="two_trajectory"``)
+----------------------------------------------------
+Benettin's method on ``n_exponents + 1`` copies of the diagram ``d0`` apart,
+kept as an independent check. Integration error between reference and copies
+reads as divergence unless the accuracy is far below ``d0``; measured on
+Lorenz with RK3, accuracy 1e-7 and d0 = 1e-8: lambda_1 = 1.18 at T = 110
+(+30 %). So it refuses ``accuracy > d0 / 100``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import time as _time
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
+from diagrams.simulate import leaf_systems
 from downhole_dynamics.blas import with_single_threaded_blas
-from downhole_dynamics.validation import ParameterError, check_integer, check_positive
+from downhole_dynamics.results import Results
+from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
+                                          check_positive)
 
-__all__ = ["lyapunov_spectrum", "LyapunovResults"]
+__all__ = ["lyapunov_spectrum", "map_lyapunov_spectrum", "tangent_map", "LyapunovResults", "saltation_matrix",
+           "HybridEventError"]
+
+METHODS = ("tangent", "two_trajectory")
+JACOBIANS = ("auto", "autodiff", "finite_difference")
+
+
+class HybridEventError(RuntimeError):
+    """A mode switch the tangent method cannot linearize (no guard information)."""
+
+
+def saltation_matrix(reset_jacobian, f_minus, f_plus, guard_gradient, guard_time_derivative: float = 0.0):
+    """S = DR + (f+ - DR f-) grad_g^T / (grad_g . f- + dg/dt) (see the module docstring)."""
+    DR = np.asarray(reset_jacobian, float)
+    f_minus, f_plus, n = (np.asarray(v, float) for v in (f_minus, f_plus, guard_gradient))
+    rate = float(n @ f_minus) + float(guard_time_derivative)
+    if rate == 0.0:
+        raise HybridEventError("the trajectory grazes the guard (grad g . f = 0): the saltation matrix is unbounded")
+    return DR + np.outer(f_plus - DR @ f_minus, n) / rate
+
+
+# --------------------------------------------------------------------------- statistics
+class _Accumulator:
+    """Sums of log-growth, block means and running estimates (shared by every method)."""
+
+    def __init__(self, k, t_start, block_time, sample_every):
+        self.k = k
+        self.t_start = t_start
+        self.sums = np.zeros(k)
+        self.block_time = block_time
+        self.block_start_t, self.block_start_sums = t_start, np.zeros(k)
+        self.block_means: list[np.ndarray] = []
+        self.sample_every = sample_every
+        self.next_sample = t_start + sample_every
+        self.times: list[float] = []
+        self.running: list[np.ndarray] = []
+
+    def add(self, t, log_growth):
+        self.sums += log_growth
+        if t >= self.next_sample - 1e-12:
+            self.times.append(t)
+            self.running.append(self.sums / (t - self.t_start))
+            self.next_sample = t + self.sample_every
+        # blocks end at the first renormalization on or after each multiple of block_time
+        if t >= self.t_start + (len(self.block_means) + 1) * self.block_time - 1e-9 * self.block_time:
+            self.block_means.append((self.sums - self.block_start_sums) / (t - self.block_start_t))
+            self.block_start_t, self.block_start_sums = t, self.sums.copy()
+
+    def standard_errors(self):
+        if len(self.block_means) < 2:
+            return np.full(self.k, np.inf)
+        return np.std(np.array(self.block_means), axis=0, ddof=1) / math.sqrt(len(self.block_means))
+
+    def converged(self, tolerance, min_blocks):
+        return (tolerance is not None and len(self.block_means) >= min_blocks
+                and bool(np.all(self.standard_errors() < tolerance)))
+
+    def estimates(self, t):
+        return self.sums / max(t - self.t_start, 1e-300)
+
+
+def _qr_step(vectors):
+    """Orthonormalize the columns; returns (Q, R, log |diag R|) with diag R >= 0."""
+    Q, R = np.linalg.qr(vectors)
+    signs = np.where(np.diag(R) < 0, -1.0, 1.0)
+    Q, R = Q * signs, R * signs[:, None]
+    with np.errstate(divide="ignore"):
+        growth = np.log(np.diag(R))
+    # a vector mapped to zero (a stick reset) has exponent -inf; keep the sums finite
+    return Q, R, np.maximum(growth, -745.0)
 
 
 @dataclasses.dataclass
-class LyapunovResults:
-    exponents: np.ndarray          # 1/s, largest first
-    times: np.ndarray              # renormalization times, s
+class LyapunovResults(Results):
+    exponents: np.ndarray          # 1/s (or per iteration for maps), largest first
+    standard_errors: np.ndarray    # block standard error of each exponent, same unit
+    times: np.ndarray              # times of the running estimates (s, or iterations)
     running: np.ndarray            # (n_times, n_exponents) running estimates
-    renormalizations: int
+    method: str = "tangent"
+    converged: bool = False
+    averaging_time: float = 0.0    # s (or iterations) averaged over
+    blocks: int = 0
+    events: int = 0                # hybrid events crossed with a saltation matrix
+    steps: int = 0                 # integrator steps (tangent) or renormalizations (two-trajectory)
+    wall_time_s: float = 0.0
+    time_unit: str = "s"
 
-    def plot(self, ax=None):
-        import matplotlib.pyplot as plt
-        if ax is None:
-            _, ax = plt.subplots(figsize=(7, 4))
+    @property
+    def renormalizations(self) -> int:
+        return self.steps
+
+    def tables(self):
+        unit = "per_s" if self.time_unit == "s" else "per_iteration"
+        table = {f"time_{self.time_unit}": self.times}
         for k in range(self.running.shape[1]):
-            ax.plot(self.times, self.running[:, k], label=f"lambda_{k + 1}")
+            table[f"lambda_{k + 1}_{unit}"] = self.running[:, k]
+        return {"running_estimates": table}
+
+    def summary(self):
+        return {"method": self.method, "exponents": self.exponents, "standard_errors": self.standard_errors,
+                "sum_of_exponents": float(np.sum(self.exponents)), "converged": self.converged,
+                "averaging_time": self.averaging_time, "time_unit": self.time_unit, "blocks": self.blocks,
+                "events": self.events, "steps": self.steps, "wall_time_s": self.wall_time_s}
+
+    def figures(self):
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for k in range(self.running.shape[1]):
+            line, = ax.plot(self.times, self.running[:, k], label=f"lambda_{k + 1} = {self.exponents[k]:.4g} "
+                            f"+- {self.standard_errors[k]:.2g}")
+            ax.axhspan(self.exponents[k] - 2 * self.standard_errors[k], self.exponents[k] + 2 * self.standard_errors[k],
+                       color=line.get_color(), alpha=0.15)
         ax.axhline(0.0, color="k", lw=0.7)
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("running Lyapunov exponent estimate (1/s)")
-        ax.legend()
+        per = "1/s" if self.time_unit == "s" else "1/iteration"
+        ax.set_xlabel("time (s)" if self.time_unit == "s" else "iteration")
+        ax.set_ylabel(f"running Lyapunov exponent estimate ({per})")
+        ax.set_title(f"{self.method}: band = 2 standard errors from {self.blocks} blocks")
+        ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-        return ax
+        return {"convergence": fig}
+
+
+# --------------------------------------------------------------------------- the vector field
+class _VectorField:
+    """f(t, x) and A = df/dx of a diagram at given modes, on scratch contexts."""
+
+    def __init__(self, diagram, n, jacobian, scale):
+        self.diagram = diagram
+        self.n = n
+        self.scale = scale
+        self.derivatives = diagram.AllocateTimeDerivatives()
+        self.autodiff = None
+        if jacobian in ("auto", "autodiff"):
+            try:
+                ad_diagram = diagram.ToAutoDiffXd()
+            except (RuntimeError, TypeError) as error:
+                if jacobian == "autodiff":
+                    raise ParameterError(f"jacobian = 'autodiff': the diagram does not convert to AutoDiffXd "
+                                         f"({str(error).splitlines()[0]}); use 'finite_difference'") from None
+            else:
+                self.autodiff = (ad_diagram, ad_diagram.CreateDefaultContext())
+        self.evaluations = 0
+
+    def f(self, context):
+        self.diagram.CalcTimeDerivatives(context, self.derivatives)
+        self.evaluations += 1
+        return self.derivatives.get_vector().CopyToVector()
+
+    def at(self, context, t, x):
+        context.SetTime(t)
+        context.SetContinuousState(x)
+        return self.f(context)
+
+    def jacobian(self, context, t, x, f_x=None):
+        """A at (t, x) with the modes of ``context`` (left at (t, x)); ``f_x`` = f(t, x) if known.
+
+        Forward differences with steps sqrt(eps) * max(|x_j|, scale_j): relative
+        error ~1e-8, n (+1) evaluations (central differences cost 2n and gain nothing
+        the exponents can see)."""
+        if self.autodiff is not None:
+            from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+            ad_diagram, ad_context = self.autodiff
+            ad_context.SetTime(t)
+            ad_context.SetContinuousState(InitializeAutoDiff(x).ravel())
+            derivatives = ad_diagram.EvalTimeDerivatives(ad_context).CopyToVector()
+            self.evaluations += 1
+            context.SetTime(t)
+            context.SetContinuousState(x)
+            return ExtractGradient(derivatives)
+        A = np.empty((self.n, self.n))
+        if f_x is None:
+            f_x = self.at(context, t, x)
+        else:
+            context.SetTime(t)
+        x = np.array(x, float)
+        for j in range(self.n):
+            h = 1.5e-8 * max(abs(x[j]), self.scale[j])
+            saved = x[j]
+            x[j] = saved + h
+            context.SetContinuousState(x)
+            A[:, j] = (self.f(context) - f_x) / h
+            x[j] = saved
+        context.SetContinuousState(x)
+        return A
+
+
+def _state_indices(diagram, system) -> np.ndarray:
+    """Indices of ``system``'s continuous states in the diagram's continuous state vector."""
+    context = diagram.CreateDefaultContext()
+    n_local = system.num_continuous_states()
+    sub = system.GetMyContextFromRoot(context)
+    context.SetContinuousState(np.zeros(context.num_continuous_states()))
+    sub.SetContinuousState(np.arange(1, n_local + 1, dtype=float))
+    full = context.get_continuous_state_vector().CopyToVector()
+    indices = np.zeros(n_local, dtype=int)
+    for local in range(n_local):
+        indices[local] = int(np.flatnonzero(full == local + 1)[0])
+    return indices
+
+
+class _EventLinearizer:
+    """Saltation matrix of a mode switch seen between two monitor calls."""
+
+    def __init__(self, diagram, field: _VectorField, scale):
+        self.diagram = diagram
+        self.field = field
+        self.scale = scale
+        self.mode_systems = [s for s in leaf_systems(diagram)
+                             if hasattr(s, "get_modes") or hasattr(s, "event_count")]
+        self._indices: dict[int, np.ndarray] = {}
+
+    def modes(self, root):
+        modes = {}
+        for system in self.mode_systems:
+            context = system.GetMyContextFromRoot(root)
+            if hasattr(system, "get_modes"):
+                for label, mode in system.get_modes(context).items():
+                    modes[(id(system), label)] = mode
+            if hasattr(system, "event_count"):
+                modes[(id(system), "event_count")] = system.event_count(context)
+        return modes
+
+    def switched_systems(self, before, after):
+        ids = {key[0] for key in after if before.get(key) != after[key]}
+        return [s for s in self.mode_systems if id(s) in ids]
+
+    def indices(self, system):
+        if id(system) not in self._indices:
+            self._indices[id(system)] = _state_indices(self.diagram, system)
+        return self._indices[id(system)]
+
+    def guard_gradient(self, system, context, t, x):
+        """(value, grad_x g, dg/dt) of the active guard of ``system`` closest to zero (its own scale)."""
+        sub = system.GetMyContextFromRoot(context)
+        context.SetTime(t)
+        context.SetContinuousState(x)
+        values = system.guard_values(sub)
+        if not values:
+            raise HybridEventError(f"{system.get_name()!r} switched modes but reports no active guard")
+        n = x.size
+        gradients = {name: np.empty(n) for name in values}
+        xp = np.array(x, float)
+        for j in range(n):
+            h = 1e-6 * max(abs(x[j]), self.scale[j])
+            xp[j] = x[j] + h
+            context.SetContinuousState(xp)
+            plus = system.guard_values(sub)
+            xp[j] = x[j] - h
+            context.SetContinuousState(xp)
+            minus = system.guard_values(sub)
+            xp[j] = x[j]
+            for name in values:
+                gradients[name][j] = (plus[name] - minus[name]) / (2 * h)
+        ht = 1e-6 * max(abs(t), 1.0)
+        context.SetContinuousState(x)
+        context.SetTime(t + ht)
+        later = system.guard_values(sub)
+        context.SetTime(t - ht)
+        earlier = system.guard_values(sub)
+        context.SetTime(t)
+
+        def closeness(name):
+            size = np.linalg.norm(gradients[name] * self.scale)
+            return abs(values[name]) / size if size > 0 else math.inf
+
+        name = min(values, key=closeness)
+        return values[name], gradients[name], (later[name] - earlier[name]) / (2 * ht)
+
+    def saltation(self, before, after, t, x_minus, systems):
+        """(S, x_plus) for the switch of ``systems`` at t; ``before``/``after`` are contexts with
+        the modes before and after (their time and continuous state are overwritten)."""
+        n = x_minus.size
+        DR, x_plus = np.eye(n), np.array(x_minus, float)
+        for system in systems:
+            if hasattr(system, "event_reset"):
+                before.SetTime(t)
+                before.SetContinuousState(x_minus)
+                local_plus, local_jacobian = system.event_reset(system.GetMyContextFromRoot(before))
+                idx = self.indices(system)
+                x_plus[idx] = local_plus
+                DR[np.ix_(idx, idx)] = local_jacobian
+        S = np.eye(n)
+        f_minus = self.field.at(before, t, x_minus)
+        f_plus = self.field.at(after, t, x_plus)
+        for system in systems:
+            if not hasattr(system, "guard_values"):
+                raise HybridEventError(
+                    f"{system.get_name()!r} switched modes at t = {t:.9g} s but has no guard_values(context): "
+                    f"its saltation matrix is unknown (give it guard_values, or use method='two_trajectory')")
+            _, gradient, rate_t = self.guard_gradient(system, before, t, x_minus)
+            # several systems switching at once: compose in order (exact when their guards are independent)
+            S = saltation_matrix(DR if system is systems[0] else np.eye(n), f_minus, f_plus, gradient, rate_t) @ S
+        return S, x_plus
+
+
+# --------------------------------------------------------------------------- the tangent method
+class _TangentMonitor:
+    QR_EVERY = 8
+
+    def __init__(self, diagram, field, linearizer, basis, accumulator, t_final, tolerance, min_blocks, bar):
+        self.diagram = diagram
+        self.field = field
+        self.linearizer = linearizer
+        self.Q = basis
+        self.acc = accumulator
+        self.t_final = t_final
+        self.tolerance = tolerance
+        self.min_blocks = min_blocks
+        self.bar = bar
+        self.previous = diagram.CreateDefaultContext()   # modes of the last monitor call
+        self.current = diagram.CreateDefaultContext()
+        self.t = None
+        self.x = self.fx = self.A = None
+        self.modes = None
+        self.events = 0
+        self.events_since_qr = False
+        self.unnormalized_steps = 0
+        self.R_total = None            # product of the R factors, kept by tangent_map()
+        self.steps = 0
+        self.stop = False
+        self.error = None
+
+    def start(self, root):
+        self.previous.SetTimeStateAndParametersFrom(root)
+        self.t = root.get_time()
+        self.x = root.get_continuous_state_vector().CopyToVector()
+        self.fx = self.field.at(self.previous, self.t, self.x)
+        self.A = self.field.jacobian(self.previous, self.t, self.x, self.fx)
+        self.modes = self.linearizer.modes(root) if self.linearizer.mode_systems else {}
+
+    def __call__(self, root):
+        from pydrake.systems.framework import EventStatus
+        try:
+            return self._step(root, EventStatus)
+        except HybridEventError as error:
+            self.error = error
+            return EventStatus.ReachedTermination(self.diagram, str(error))
+
+    def _step(self, root, EventStatus):
+        t1 = root.get_time()
+        if t1 <= self.t:
+            return EventStatus.DidNothing()
+        current = self.current
+        current.SetTimeStateAndParametersFrom(root)
+        x1 = root.get_continuous_state_vector().CopyToVector()
+        t0, x0, f0, A0 = self.t, self.x, self.fx, self.A
+        if self.linearizer.mode_systems:
+            modes = self.linearizer.modes(root)
+            switched = self.linearizer.switched_systems(self.modes, modes) if modes != self.modes else []
+            self.modes = modes
+            if switched:
+                S, x0 = self.linearizer.saltation(self.previous, current, t0, x0, switched)
+                self.Q = S @ self.Q
+                self.events += 1
+                self.events_since_qr = True
+                f0 = self.field.at(current, t0, x0)
+                A0 = self.field.jacobian(current, t0, x0, f0)
+        h = t1 - t0
+        f1 = self.field.at(current, t1, x1)
+        # cubic Hermite midpoint of the step
+        x_mid = 0.5 * (x0 + x1) + 0.125 * h * (f0 - f1)
+        A_mid = self.field.jacobian(current, t0 + 0.5 * h, x_mid)
+        A1 = self.field.jacobian(current, t1, x1, f1)
+        Q = self.Q
+        k1 = A0 @ Q
+        k2 = A_mid @ (Q + 0.5 * h * k1)
+        k3 = A_mid @ (Q + 0.5 * h * k2)
+        k4 = A1 @ (Q + h * k3)
+        self.Q = Q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        self.unnormalized_steps += 1
+        # QR every few steps (it costs as much as the RK4 update); the vectors grow by
+        # at most exp(|lambda| h) per step, far from overflow or loss of rank over 8 steps
+        if self.unnormalized_steps >= self.QR_EVERY or self.events_since_qr:
+            self.Q, R, growth = _qr_step(self.Q)
+            self.acc.add(t1, growth)
+            if self.R_total is not None:
+                self.R_total = R @ self.R_total
+            self.unnormalized_steps = 0
+            self.events_since_qr = False
+        self.t, self.x, self.fx, self.A = t1, x1, f1, A1
+        self.previous, self.current = current, self.previous
+        self.steps += 1
+        if self.bar is not None:
+            self.bar.update(t1 - t0)
+        if self.acc.converged(self.tolerance, self.min_blocks):
+            self.stop = True
+            return EventStatus.ReachedTermination(self.diagram, "converged")
+        return EventStatus.DidNothing()
+
+
+def _check_common(t_final, transient, tolerance, block_time, min_blocks):
+    t_final = check_positive("t_final", t_final, "s")
+    transient = check_nonnegative("transient", transient, "s")
+    if tolerance is not None:
+        check_positive("tolerance", tolerance, "1/s")
+    block_time = t_final / 20.0 if block_time is None else check_positive("block_time", block_time, "s")
+    if block_time > t_final:
+        raise ParameterError(f"block_time = {block_time:g} s: must be <= t_final = {t_final:g} s")
+    min_blocks = check_integer("min_blocks", min_blocks, low=2)
+    return t_final, transient, block_time, min_blocks
+
+
+def _configure(simulator, integrator, accuracy, max_step_size, event_accuracy):
+    ResetIntegratorFromFlags(simulator, integrator, max_step_size)
+    simulator.get_mutable_integrator().set_target_accuracy(accuracy)
+    simulator.get_mutable_context().SetAccuracy(event_accuracy if event_accuracy is not None else accuracy)
+
+
+def _progress_bar(total, progress, desc):
+    if progress is False:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=float(total), desc=desc, unit="s sim", disable=None if progress is None else False,
+                leave=False, bar_format="{l_bar}{bar}| {n:.4g}/{total:.4g} [{elapsed}<{remaining}]")
 
 
 @with_single_threaded_blas
-def lyapunov_spectrum(diagram, t_final: float, *, n_exponents: int = 1, renormalize_every: float = 0.1,
-                      d0: float = 1e-8, set_initial_conditions=None, state_scale=None,
-                      integrator: str = "runge_kutta3", accuracy: float = 1e-10,
-                      max_step_size: float | None = None, transient: float = 0.0,
-                      progress: bool | None = None) -> LyapunovResults:
-    """The ``n_exponents`` largest Lyapunov exponents of ``diagram`` (see module docstring).
+def lyapunov_spectrum(diagram, t_final: float, *, n_exponents: int = 1, method: str = "tangent",
+                      set_initial_conditions=None, transient: float = 0.0, tolerance: float | None = None,
+                      block_time: float | None = None, min_blocks: int = 10, integrator: str = "runge_kutta5",
+                      accuracy: float = 1e-9, event_accuracy: float | None = None,
+                      max_step_size: float | None = None, state_scale=None, jacobian: str = "auto",
+                      renormalize_every: float = 0.1, d0: float = 1e-6, progress: bool | None = None,
+                      seed: int = 0) -> LyapunovResults:
+    """The ``n_exponents`` largest Lyapunov exponents of ``diagram`` (see the module docstring).
 
-    ``transient`` seconds are integrated first and not counted.
+    ``transient`` seconds are integrated first and not counted; ``t_final``
+    is the longest averaging time after it (the run stops earlier once every
+    block standard error is below ``tolerance``). ``max_step_size`` defaults
+    to ``block_time / 10``; bound it by the shortest interval between events
+    (a step can cross two zero crossings of one witness unseen, a grazing
+    impact among them). ``state_scale`` (one positive entry per state)
+    sets the finite-difference steps (tangent) or the metric (two-trajectory)
+    so metres, radians and rad/s weigh alike. ``renormalize_every`` and ``d0``
+    are the two-trajectory method's.
     """
+    check_choice("method", method, METHODS)
+    check_choice("jacobian", jacobian, JACOBIANS)
+    t_final, transient, block_time, min_blocks = _check_common(t_final, transient, tolerance, block_time, min_blocks)
+    check_positive("accuracy", accuracy)
+    max_step = block_time / 10.0 if max_step_size is None else check_positive("max_step_size", max_step_size, "s")
+    if method == "two_trajectory":
+        return _two_trajectory(diagram, t_final, n_exponents, set_initial_conditions, transient, tolerance,
+                               block_time, min_blocks, integrator, accuracy, event_accuracy, max_step,
+                               state_scale, renormalize_every, d0, progress, seed)
+    monitor, accumulator, wall = _run_tangent(
+        diagram, t_final, n_exponents, set_initial_conditions, transient, tolerance, block_time, min_blocks,
+        integrator, accuracy, event_accuracy, max_step, state_scale, jacobian, progress, seed)
+    return _results(accumulator, monitor.t, "tangent", tolerance, min_blocks, monitor.events, monitor.steps, wall)
+
+
+def _run_tangent(diagram, t_final, n_exponents, set_initial_conditions, transient, tolerance, block_time,
+                 min_blocks, integrator, accuracy, event_accuracy, max_step, state_scale, jacobian, progress, seed,
+                 basis=None, keep_map=False):
+    wall = _time.perf_counter()
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    if set_initial_conditions is not None:
+        set_initial_conditions(root)
+    _configure(simulator, integrator, accuracy, max_step, event_accuracy)
+    n = root.num_continuous_states()
+    k = check_integer("n_exponents", n_exponents, low=1, high=n)
+    scale = _scale_of(state_scale, n)
+    simulator.Initialize()
+    t0 = root.get_time()
+    if transient > 0:
+        simulator.AdvanceTo(t0 + transient)
+    field = _VectorField(diagram, n, jacobian, scale)
+    linearizer = _EventLinearizer(diagram, field, scale)
+    if basis is None:
+        basis, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, k)))
+    t_start = root.get_time()
+    accumulator = _Accumulator(k, t_start, block_time, sample_every=min(block_time / 5.0, t_final / 200.0))
+    bar = _progress_bar(t_final, progress, "Lyapunov (tangent)")
+    monitor = _TangentMonitor(diagram, field, linearizer, basis, accumulator, t_final, tolerance, min_blocks, bar)
+    if keep_map:
+        monitor.R_total = np.eye(k)
+    monitor.start(root)
+    simulator.set_monitor(monitor)
+    try:
+        simulator.AdvanceTo(t_start + t_final)
+    except RuntimeError:
+        if monitor.error is not None:
+            raise monitor.error from None
+        if not monitor.stop:
+            raise
+    finally:
+        if bar is not None:
+            bar.close()
+        simulator.clear_monitor()
+    if monitor.error is not None:
+        raise monitor.error
+    if monitor.unnormalized_steps:   # count the growth of the last steps too
+        monitor.Q, R, growth = _qr_step(monitor.Q)
+        if keep_map:
+            monitor.R_total = R @ monitor.R_total
+        accumulator.add(monitor.t, growth)
+    monitor.final_state = root.get_continuous_state_vector().CopyToVector()
+    return monitor, accumulator, _time.perf_counter() - wall
+
+
+@with_single_threaded_blas
+def tangent_map(diagram, t_final: float, *, set_initial_conditions=None, integrator: str = "runge_kutta5",
+                accuracy: float = 1e-9, event_accuracy: float | None = None, max_step_size: float | None = None,
+                state_scale=None, jacobian: str = "auto"):
+    """(x(t_final), Phi): the final state and the state-transition matrix dx(t_final)/dx(0) of the
+    hybrid flow from the initial conditions, saltation matrices included.
+
+    Over one period of a periodic orbit Phi is its monodromy matrix (Floquet multipliers = eigenvalues).
+    """
+    check_choice("jacobian", jacobian, JACOBIANS)
     t_final = check_positive("t_final", t_final, "s")
+    max_step = t_final / 20.0 if max_step_size is None else check_positive("max_step_size", max_step_size, "s")
+    n = diagram.CreateDefaultContext().num_continuous_states()
+    monitor, _, _ = _run_tangent(diagram, t_final, n, set_initial_conditions, 0.0, None, t_final, 2,
+                                 integrator, accuracy, event_accuracy, max_step, state_scale, jacobian, False, 0,
+                                 basis=np.eye(n), keep_map=True)
+    return monitor.final_state, monitor.Q @ monitor.R_total
+
+
+def _scale_of(state_scale, n):
+    scale = np.ones(n) if state_scale is None else np.asarray(state_scale, float)
+    if scale.shape != (n,) or np.any(~np.isfinite(scale)) or np.any(scale <= 0):
+        raise ParameterError(f"state_scale = {state_scale!r}: expected {n} positive entries")
+    return scale
+
+
+def _results(acc: _Accumulator, t_end, method, tolerance, min_blocks, events, steps, wall, time_unit="s"):
+    estimates = acc.estimates(t_end)
+    errors = acc.standard_errors()
+    running = np.array(acc.running) if acc.running else estimates[None, :]
+    times = np.array(acc.times) if acc.times else np.array([t_end])
+    order = np.argsort(-estimates)
+    return LyapunovResults(exponents=estimates[order], standard_errors=errors[order], times=times,
+                           running=running[:, order], method=method,
+                           converged=acc.converged(tolerance, min_blocks) if tolerance is not None else False,
+                           averaging_time=t_end - acc.t_start, blocks=len(acc.block_means), events=events,
+                           steps=steps, wall_time_s=wall, time_unit=time_unit)
+
+
+# --------------------------------------------------------------------------- the two-trajectory check
+def _two_trajectory(diagram, t_final, n_exponents, set_initial_conditions, transient, tolerance, block_time,
+                    min_blocks, integrator, accuracy, event_accuracy, max_step, state_scale, renormalize_every,
+                    d0, progress, seed):
     tau = check_positive("renormalize_every", renormalize_every, "s")
     check_positive("d0", d0)
-    transient = float(transient)
-    if transient < 0:
-        raise ParameterError(f"transient = {transient:g} s: must be >= 0")
+    if accuracy > d0 / 100.0:
+        raise ParameterError(f"accuracy = {accuracy:g}: the two-trajectory method needs accuracy <= d0 / 100 "
+                             f"= {d0 / 100:g} (integration error between the copies reads as divergence); "
+                             f"lower accuracy or raise d0")
+    wall = _time.perf_counter()
 
     def new_simulator():
         simulator = Simulator(diagram)
-        context = simulator.get_mutable_context()
         if set_initial_conditions is not None:
-            set_initial_conditions(context)
-        ResetIntegratorFromFlags(simulator, integrator, max_step_size or tau)
-        simulator.get_mutable_integrator().set_target_accuracy(accuracy)
-        context.SetAccuracy(accuracy)
+            set_initial_conditions(simulator.get_mutable_context())
+        _configure(simulator, integrator, accuracy, min(max_step, tau), event_accuracy)
         simulator.Initialize()
         return simulator
 
     reference = new_simulator()
-    x0 = reference.get_context().get_continuous_state_vector().CopyToVector()
-    n = x0.size
+    n = reference.get_context().num_continuous_states()
     k = check_integer("n_exponents", n_exponents, low=1, high=n)
-    scale = np.ones(n) if state_scale is None else np.asarray(state_scale, float)
-    if scale.shape != (n,) or np.any(scale <= 0):
-        raise ParameterError(f"state_scale: expected {n} positive entries")
+    scale = _scale_of(state_scale, n)
+    t = reference.get_context().get_time()
     if transient > 0:
-        reference.AdvanceTo(transient)
+        reference.AdvanceTo(t + transient)
     copies = [new_simulator() for _ in range(k)]
 
     def reset_copies(directions):
@@ -102,33 +664,64 @@ def lyapunov_spectrum(diagram, t_final: float, *, n_exponents: int = 1, renormal
             context.SetContinuousState(x_ref + d0 * scale * direction)
             sim.Initialize()
 
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     basis, _ = np.linalg.qr(rng.standard_normal((n, k)))
     reset_copies(basis)
-    sums = np.zeros(k)
-    times, running = [], []
-    t = reference.get_context().get_time()
-    steps = int(np.ceil((t_final - t) / tau - 1e-9))
-    from tqdm import tqdm
-    for _ in tqdm(range(steps), desc="Lyapunov", unit="interval", disable=None if progress is None else not progress,
-                  leave=False):
-        t = min(t + tau, t_final)
-        reference.AdvanceTo(t)
-        for sim in copies:
-            sim.AdvanceTo(t)
-        x_ref = reference.get_context().get_continuous_state_vector().CopyToVector()
-        separation = np.column_stack([(sim.get_context().get_continuous_state_vector().CopyToVector() - x_ref)
-                                      / scale for sim in copies]) / d0
-        Q, R = np.linalg.qr(separation)
-        signs = np.sign(np.diag(R))
-        signs[signs == 0] = 1.0
-        Q, R = Q * signs, (R.T * signs).T
-        sums += np.log(np.abs(np.diag(R)))
-        elapsed = t - (transient if transient > 0 else 0.0)
-        times.append(t)
-        running.append(sums / max(elapsed, 1e-300))
-        reset_copies(Q)
-    running = np.array(running)
-    order = np.argsort(-running[-1])
-    return LyapunovResults(exponents=running[-1][order], times=np.array(times), running=running[:, order],
-                           renormalizations=len(times))
+    t_start = reference.get_context().get_time()
+    acc = _Accumulator(k, t_start, block_time, sample_every=min(block_time / 5.0, t_final / 200.0))
+    bar = _progress_bar(t_final, progress, "Lyapunov (two trajectories)")
+    steps, t = 0, t_start
+    try:
+        while t < t_start + t_final - 1e-12 and not acc.converged(tolerance, min_blocks):
+            t_next = min(t + tau, t_start + t_final)
+            reference.AdvanceTo(t_next)
+            for sim in copies:
+                sim.AdvanceTo(t_next)
+            x_ref = reference.get_context().get_continuous_state_vector().CopyToVector()
+            separation = np.column_stack([(sim.get_context().get_continuous_state_vector().CopyToVector() - x_ref)
+                                          / scale for sim in copies]) / d0
+            Q, _, growth = _qr_step(separation)
+            acc.add(t_next, growth)
+            if bar is not None:
+                bar.update(t_next - t)
+            t = t_next
+            steps += 1
+            reset_copies(Q)
+    finally:
+        if bar is not None:
+            bar.close()
+    return _results(acc, t, "two_trajectory", tolerance, min_blocks, 0, steps, _time.perf_counter() - wall)
+
+
+# --------------------------------------------------------------------------- maps
+@with_single_threaded_blas
+def map_lyapunov_spectrum(step, jacobian, x0, n_iterations: int, *, n_exponents: int | None = None,
+                          transient: int = 0, tolerance: float | None = None, block_iterations: int | None = None,
+                          min_blocks: int = 10, seed: int = 0) -> LyapunovResults:
+    """Lyapunov exponents (per iteration) of the map ``x -> step(x)`` with Jacobian ``jacobian(x)``.
+
+    For a stroboscopic or Poincare map of a flow, divide by the period.
+    """
+    n_iterations = check_integer("n_iterations", n_iterations, low=2)
+    transient = check_integer("transient", transient, low=0)
+    x = np.asarray(x0, float).copy()
+    n = x.size
+    k = check_integer("n_exponents", n if n_exponents is None else n_exponents, low=1, high=n)
+    block = n_iterations // 20 if block_iterations is None else check_integer("block_iterations",
+                                                                               block_iterations, low=1)
+    block = max(block, 1)
+    if tolerance is not None:
+        check_positive("tolerance", tolerance)
+    wall = _time.perf_counter()
+    for _ in range(transient):
+        x = step(x)
+    Q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, k)))
+    acc = _Accumulator(k, 0, block, sample_every=max(1, min(block // 5, n_iterations // 200)))
+    i = 0
+    while i < n_iterations and not acc.converged(tolerance, min_blocks):
+        Q, _, growth = _qr_step(np.asarray(jacobian(x), float) @ Q)
+        x = step(x)
+        i += 1
+        acc.add(i, growth)
+    return _results(acc, i, "tangent (map)", tolerance, min_blocks, 0, i, _time.perf_counter() - wall,
+                    time_unit="iteration")

@@ -100,6 +100,12 @@ class BitSystem(LeafSystem):
     def DoGetWitnessFunctions(self, context):
         return [self._leaves_bottom] if self.contact_mode(context) == ON_BOTTOM else [self._lands]
 
+    def guard_values(self, context) -> dict:
+        """The active witness function's value by guard name (for ``analysis.lyapunov``)."""
+        if self.contact_mode(context) == ON_BOTTOM:
+            return {"LeavesBottomGuard": self.penetration(context)}
+        return {"LandsGuard": -self.penetration(context)}
+
     def consistent_contact(self, context) -> int:
         """The contact mode the penetration's sign says (for jumps no witness sees)."""
         mode, depth = self.contact_mode(context), self.penetration(context)

@@ -406,6 +406,16 @@ class BoreholeContact(LeafSystem):
     def DoGetWitnessFunctions(self, context):
         return self._witnesses_by_mode[self.mode(context)]
 
+    def guard_values(self, context) -> dict:
+        """The active witness functions' values by guard name (``analysis.lyapunov``
+        differentiates them to build saltation matrices at mode switches)."""
+        calcs = {"ImpactGuard": self._impact_witness, "SeparationGuard": self._separation_witness,
+                 "SlipStopsGuard": self._slip_witness, "RollingBreaksGuard": self._rolling_margin_witness}
+        active = {FREE: ("ImpactGuard",), SLIDING_POSITIVE: ("SeparationGuard", "SlipStopsGuard"),
+                  SLIDING_NEGATIVE: ("SeparationGuard", "SlipStopsGuard"),
+                  ROLLING: ("SeparationGuard", "RollingBreaksGuard"), REGULARIZED_CONTACT: ("SeparationGuard",)}
+        return {name: calcs[name](context) for name in active[self.mode(context)]}
+
     def _impact_witness(self, context):
         g = self._kinematics(context)
         return min(g.penetration, g.penetration + self._damping_time * g.rdot)

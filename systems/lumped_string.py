@@ -71,6 +71,9 @@ class _StuckBitString:
     def get_modes(self, context) -> dict:
         return self.stick.get_modes(context)
 
+    def guard_values(self, context) -> dict:
+        return self.stick.guard_values(context)
+
     def _calc_bit_torque(self, context, output):
         if self.stick.is_stuck(context):
             output.SetFromVector([self.holding_torque(context)])

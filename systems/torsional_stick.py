@@ -106,6 +106,16 @@ class TorsionalStick:
             return [self._backward_slip_stops]
         return [self._breaks_forward, self._breaks_backward]
 
+    def guard_values(self, context) -> dict:
+        """The active witness functions' values by guard name (for ``analysis.lyapunov``)."""
+        mode = self.direction(context)
+        if mode == SLIP_FORWARD:
+            return {"SlipStopsGuard": self.speed(context)}
+        if mode == SLIP_BACKWARD:
+            return {"SlipStopsGuard": -self.speed(context)}
+        return {"BreaksForwardGuard": self._forward_margin(context),
+                "BreaksBackwardGuard": self._backward_margin(context)}
+
     # ------------------------------------------------------------ guards/resets
     def _forward_margin(self, context) -> float:
         return self.capacity(context)[0] - self.holding_torque(context)

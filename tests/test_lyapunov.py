@@ -1,28 +1,37 @@
-"""Lyapunov exponents against known values.
+"""Lyapunov spectra against published values, closed forms and conservation laws.
 
-Damped oscillator x'' + 2 zeta w x' + w^2 x = 0 (underdamped): both exponents
-are exactly -zeta w. Lorenz (sigma 10, rho 28, beta 8/3): the exponents sum
-to the trace of the Jacobian, -(sigma + 1 + beta) = -13.667, at every
-instant; the largest is 0.9056 (Sprott 2003) and needs long runs to settle.
+Published spectra (Sprott 2003, table A.1): Lorenz (10, 28, 8/3) 0.9056, 0,
+-14.5723; Rossler (0.2, 0.2, 5.7) 0.0714, 0, -5.3943; Henon (1.4, 0.3)
+0.41922, -1.62319. The sum of a flow's exponents is the time average of the
+trace of its Jacobian (-13.667 for Lorenz at every instant); a map's is the
+average log |det J| (ln 0.3 for Henon). At an impact with restitution r the
+saltation matrix has determinant r^2, so a forced impact oscillator's exponents
+sum to -2 zeta + 2 ln r x (its impact rate).
+
+Finite-time spread, measured here (tangent method, 6 initial conditions,
+T = 100 after a 5 s transient): Lorenz lambda_1 0.901 +- 0.030 (std). The
+tolerances below are about 3 of those standard deviations; the old
+two-trajectory settings (RK3, accuracy 1e-7, d0 1e-8) gave 1.178 at T = 110
+and 1.023 at T = 210, outside them.
 """
 
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from analysis.lyapunov import lyapunov_spectrum
+from analysis.lyapunov import (HybridEventError, lyapunov_spectrum, map_lyapunov_spectrum, saltation_matrix,
+                               tangent_map)
+from analysis.reference_systems import (HENON_SPECTRUM, LORENZ_SPECTRUM, BouncingBall, ImpactOscillator, Lorenz,
+                                        henon_jacobian, henon_map)
+from downhole_dynamics.validation import ParameterError
+
+LORENZ_TRACE = -(10 + 1 + 8 / 3)
 
 
-class Lorenz(LeafSystem):
-    def __init__(self, sigma=10.0, rho=28.0, beta=8.0 / 3.0):
-        super().__init__()
-        self.p = (sigma, rho, beta)
-        self.DeclareContinuousState(3)
-
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        x, y, z = context.get_continuous_state_vector().CopyToVector()
-        s, r, b = self.p
-        derivatives.get_mutable_vector().SetFromVector([s * (y - x), x * (r - z) - y, x * y - b * z])
+def diagram_of(system):
+    builder = DiagramBuilder()
+    builder.AddSystem(system)
+    return builder.Build()
 
 
 class Oscillator(LeafSystem):
@@ -36,29 +45,176 @@ class Oscillator(LeafSystem):
         derivatives.get_mutable_vector().SetFromVector([v, -2 * self.zeta * self.omega * v - self.omega**2 * x])
 
 
-def diagram_of(system):
-    builder = DiagramBuilder()
-    builder.AddSystem(system)
-    return builder.Build()
+def lorenz_start(context):
+    context.SetContinuousState([1.0, 1.0, 20.0])
 
 
 def test_damped_oscillator_exponents_are_minus_zeta_omega():
     omega, zeta = 3.0, 0.05
-    diagram = diagram_of(Oscillator(omega, zeta))
-    result = lyapunov_spectrum(diagram, 20.0, n_exponents=2, renormalize_every=0.5,
+    result = lyapunov_spectrum(diagram_of(Oscillator(omega, zeta)), 20.0, n_exponents=2,
                                set_initial_conditions=lambda c: c.SetContinuousState([1.0, 0.0]))
     # the finite-time estimate converges like 1/T (phase of the decay); 20 s = 9.5 periods
     np.testing.assert_allclose(result.exponents, [-zeta * omega, -zeta * omega], atol=0.01)
+    # the sum is the trace -2 zeta omega exactly (up to the tangent integration error)
+    assert result.exponents.sum() == pytest.approx(-2 * zeta * omega, rel=1e-4)
 
 
-def test_lorenz_sum_and_largest_exponent():
+def test_finite_difference_jacobian_matches_autodiff_and_closed_form():
+    from analysis.lyapunov import _VectorField
     diagram = diagram_of(Lorenz())
-    result = lyapunov_spectrum(diagram, 45.0, n_exponents=3, renormalize_every=0.2, transient=5.0,
-                               set_initial_conditions=lambda c: c.SetContinuousState([1.0, 1.0, 20.0]),
-                               accuracy=1e-7, max_step_size=0.02)
-    assert result.exponents.sum() == pytest.approx(-(10 + 1 + 8 / 3), rel=1e-2)
-    # 40 s of averaging: finite-time fluctuations of the largest exponent are ~10% (measured 0.7%)
-    assert result.exponents[0] == pytest.approx(0.9056, rel=0.1)
-    assert abs(result.exponents[1]) < 0.1                           # the flow direction: zero exponent
-    ax = result.plot()
-    assert ax.get_xlabel() == "time (s)"
+    context = diagram.CreateDefaultContext()
+    x = np.array([3.0, -2.0, 25.0])
+    closed_form = np.array([[-10.0, 10.0, 0.0], [28.0 - x[2], -1.0, -x[0]], [x[1], x[0], -8.0 / 3.0]])
+    for jacobian in ("autodiff", "finite_difference"):
+        field = _VectorField(diagram, 3, jacobian, np.ones(3))
+        assert (field.autodiff is not None) == (jacobian == "autodiff")
+        np.testing.assert_allclose(field.jacobian(context, 0.0, x), closed_form, atol=1e-6)
+
+
+def test_lorenz_third_exponent_and_trace_sum():
+    result = lyapunov_spectrum(diagram_of(Lorenz()), 30.0, n_exponents=3, transient=5.0, accuracy=1e-6,
+                               set_initial_conditions=lorenz_start, progress=False)
+    # the trace is constant, so the sum is exact up to the tangent integration error
+    assert result.exponents.sum() == pytest.approx(LORENZ_TRACE, rel=2e-3)
+    # lambda_3 fluctuates little (measured spread 0.02 at T = 100): 1 % at T = 30
+    assert result.exponents[2] == pytest.approx(LORENZ_SPECTRUM[2], rel=0.01)
+    assert abs(result.exponents[1]) < 0.1          # the flow direction
+    assert np.all(result.standard_errors > 0) and result.blocks == 20
+
+
+@pytest.mark.slow
+def test_lorenz_largest_exponent_matches_published_value():
+    result = lyapunov_spectrum(diagram_of(Lorenz()), 100.0, n_exponents=3, transient=5.0, accuracy=1e-6,
+                               set_initial_conditions=lorenz_start, progress=False)
+    # 3 finite-time standard deviations at T = 100 (see the module docstring): 10 %
+    assert result.exponents[0] == pytest.approx(LORENZ_SPECTRUM[0], rel=0.1)
+    assert abs(result.exponents[0] - LORENZ_SPECTRUM[0]) < 3 * result.standard_errors[0]
+    assert result.exponents.sum() == pytest.approx(LORENZ_TRACE, rel=1e-3)
+
+
+def test_two_trajectory_refuses_accuracy_not_far_below_d0():
+    with pytest.raises(ParameterError, match="d0 / 100"):
+        lyapunov_spectrum(diagram_of(Lorenz()), 10.0, method="two_trajectory", accuracy=1e-7, d0=1e-8,
+                          set_initial_conditions=lorenz_start)
+
+
+def test_henon_spectrum_matches_published_values():
+    result = map_lyapunov_spectrum(henon_map, henon_jacobian, [0.1, 0.1], 20000, transient=100)
+    # the map's |det J| = b everywhere: the sum is ln 0.3 to round-off
+    assert result.exponents.sum() == pytest.approx(np.log(0.3), abs=1e-9)
+    # block standard error 0.002 at 20,000 iterations: 1.5 % is 3 of them
+    np.testing.assert_allclose(result.exponents, HENON_SPECTRUM, rtol=0.015)
+    assert result.time_unit == "iteration"
+
+
+def test_map_run_stops_when_tolerance_is_reached():
+    result = map_lyapunov_spectrum(henon_map, henon_jacobian, [0.1, 0.1], 200000, transient=100,
+                                   tolerance=0.01, block_iterations=500)
+    assert result.converged
+    assert np.all(result.standard_errors < 0.01)
+    assert result.steps < 200000                     # it stopped early
+    assert result.blocks >= 10
+
+
+def test_saltation_matrix_of_an_impact_maps_the_flow_and_has_determinant_r_squared():
+    r, velocity, a_minus, a_plus = 0.7, 1.3, -0.4, 0.9
+    S = saltation_matrix(np.diag([1.0, -r]), [velocity, a_minus], [-r * velocity, a_plus], [-1.0, 0.0])
+    assert np.linalg.det(S) == pytest.approx(r ** 2, rel=1e-12)
+    np.testing.assert_allclose(S @ [velocity, a_minus], [-r * velocity, a_plus], rtol=1e-12)
+    with pytest.raises(HybridEventError, match="grazes"):
+        saltation_matrix(np.eye(2), [0.0, 1.0], [0.0, 1.0], [1.0, 0.0])
+
+
+def test_bouncing_ball_tangent_map_matches_closed_form():
+    """Three bounces of a ball dropped from H: flights are [[1, tau], [0, 1]] and each impact
+    at speed V is S = [[-r, 0], [g (1 + r) / V, -r]] (the saltation formula worked by hand)."""
+    g, r, height, t_final = 9.81, 0.8, 1.0, 2.0
+    x, phi = tangent_map(diagram_of(BouncingBall(g, r)), t_final, accuracy=1e-10, max_step_size=0.05,
+                         set_initial_conditions=lambda c: c.SetContinuousState([height, 0.0]))
+
+    def flight(tau):
+        return np.array([[1.0, tau], [0.0, 1.0]])
+
+    t = np.sqrt(2 * height / g)
+    speed, expected = g * t, flight(t)
+    bounces = 0
+    while True:
+        expected = np.array([[-r, 0.0], [g * (1 + r) / speed, -r]]) @ expected
+        bounces += 1
+        tau = 2 * r * speed / g
+        if t + tau > t_final:
+            break
+        expected, t, speed = flight(tau) @ expected, t + tau, r * speed
+    expected = flight(t_final - t) @ expected
+    assert bounces == 3
+    np.testing.assert_allclose(phi, expected, rtol=1e-6, atol=1e-8)
+    assert np.linalg.det(phi) == pytest.approx(r ** (2 * bounces), rel=1e-6)
+
+
+def _impact_oscillator_run(method, **options):
+    oscillator = ImpactOscillator(zeta=0.05, amplitude=1.0, omega=2.8, gap=0.0, restitution=0.8)
+    period = 2 * np.pi / oscillator.omega
+    result = lyapunov_spectrum(diagram_of(oscillator), options.pop("periods", 60) * period, n_exponents=2,
+                               method=method, transient=10 * period, max_step_size=period / 20,
+                               set_initial_conditions=lambda c: c.SetContinuousState([0.0, 0.0]),
+                               progress=False, **options)
+    return oscillator, result
+
+
+def test_impact_oscillator_exponents_obey_the_impact_sum_rule():
+    oscillator, result = _impact_oscillator_run("tangent", accuracy=1e-8)
+    impact_rate = result.events / result.averaging_time
+    assert impact_rate > 0.3                         # this orbit impacts about once per period
+    expected = -2 * oscillator.zeta + 2 * np.log(oscillator.restitution) * impact_rate
+    # 1 %: leaving the saltation out (S = DR: ln r per impact) would be off by 35 %, S = I by 70 %
+    assert result.exponents.sum() == pytest.approx(expected, rel=0.01)
+    assert result.exponents[0] > 0.05                # chaotic: measured 0.16 +- 0.03
+
+
+@pytest.mark.slow
+def test_impact_oscillator_largest_exponent_agrees_with_two_trajectory_method():
+    _, tangent = _impact_oscillator_run("tangent", accuracy=1e-9, periods=150)
+    _, copies = _impact_oscillator_run("two_trajectory", accuracy=1e-11, d0=1e-7, renormalize_every=0.5,
+                                       event_accuracy=1e-11, periods=150)
+    spread = np.hypot(tangent.standard_errors[0], copies.standard_errors[0])
+    assert abs(tangent.exponents[0] - copies.exponents[0]) < 3 * spread
+
+
+class _SwitchesWithoutGuards(LeafSystem):
+    """Switches its mode at x = 0.5 but publishes no guard_values."""
+
+    def __init__(self):
+        super().__init__()
+        from pydrake.common.value import Value
+        from pydrake.systems.framework import UnrestrictedUpdateEvent, WitnessFunctionDirection
+        self.DeclareContinuousState(1)
+        self.mode_index = self.DeclareAbstractState(Value(0))
+        self.witness = self.MakeWitnessFunction(
+            "reaches_half", WitnessFunctionDirection.kNegativeThenNonNegative,
+            lambda c: c.get_continuous_state_vector()[0] - 0.5,
+            UnrestrictedUpdateEvent(lambda c, e, s: s.get_mutable_abstract_state(self.mode_index).set_value(1)))
+
+    def DoGetWitnessFunctions(self, context):
+        return [self.witness] if context.get_abstract_state(self.mode_index).get_value() == 0 else []
+
+    def get_modes(self, context):
+        return {"switch": str(context.get_abstract_state(self.mode_index).get_value())}
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetAtIndex(0, 1.0)
+
+
+def test_mode_switch_without_guard_information_is_refused():
+    with pytest.raises(HybridEventError, match="guard_values"):
+        lyapunov_spectrum(diagram_of(_SwitchesWithoutGuards()), 2.0, max_step_size=0.1, progress=False)
+
+
+def test_results_table_and_figure_have_units():
+    result = lyapunov_spectrum(diagram_of(Oscillator(3.0, 0.05)), 5.0, n_exponents=2,
+                               set_initial_conditions=lambda c: c.SetContinuousState([1.0, 0.0]))
+    table = result.tables()["running_estimates"]
+    assert set(table) == {"time_s", "lambda_1_per_s", "lambda_2_per_s"}
+    ax = result.plot()["convergence"].axes[0]
+    assert ax.get_xlabel() == "time (s)" and "1/s" in ax.get_ylabel()
+    with pytest.raises(ParameterError, match="block_time"):
+        lyapunov_spectrum(diagram_of(Oscillator(3.0, 0.05)), 5.0, block_time=10.0)
