@@ -384,6 +384,7 @@ class _EventLinearizer:
 # --------------------------------------------------------------------------- the tangent method
 class _TangentMonitor:
     QR_EVERY = 8
+    TANGENT_STEP = 0.3
 
     def __init__(self, diagram, field, linearizer, basis, accumulator, t_final, tolerance, min_blocks, bar):
         self.diagram = diagram
@@ -404,9 +405,23 @@ class _TangentMonitor:
         self.events_since_qr = False
         self.unnormalized_steps = 0
         self.R_total = None            # product of the R factors, kept by tangent_map()
+        self.integrator = self.max_step = None
+        self.min_hinted_step = 0.0
+        self.hint_systems = [s for s in leaf_systems(diagram) if hasattr(s, "max_step_hint")]
         self.steps = 0
         self.stop = False
         self.error = None
+
+    def _limit_step(self, root, A):
+        """Keep h |eig(A)| <= TANGENT_STEP (RK4 on the tangent vectors then errs by ~1e-5 of
+        their growth per step) and honour the systems' max_step_hint (diagrams.simulate's protocol)."""
+        rate = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.all(np.isfinite(A)) else 0.0
+        limit = self.max_step if rate == 0.0 else min(self.max_step, self.TANGENT_STEP / rate)
+        for system in self.hint_systems:
+            hint = system.max_step_hint(system.GetMyContextFromRoot(root))
+            if hint is not None:
+                limit = min(limit, max(hint, self.min_hinted_step))
+        self.integrator.set_maximum_step_size(max(limit, self.min_hinted_step))
 
     def start(self, root):
         self.previous.SetTimeStateAndParametersFrom(root)
@@ -459,6 +474,7 @@ class _TangentMonitor:
         # QR every few steps (it costs as much as the RK4 update); the vectors grow by
         # at most exp(|lambda| h) per step, far from overflow or loss of rank over 8 steps
         if self.unnormalized_steps >= self.QR_EVERY or self.events_since_qr:
+            self._limit_step(root, A1)
             self.Q, R, growth = _qr_step(self.Q)
             self.acc.add(t1, growth)
             if self.R_total is not None:
@@ -563,7 +579,10 @@ def _run_tangent(diagram, t_final, n_exponents, set_initial_conditions, transien
     monitor = _TangentMonitor(diagram, field, linearizer, basis, accumulator, t_final, tolerance, min_blocks, bar)
     if keep_map:
         monitor.R_total = np.eye(k)
+    monitor.integrator, monitor.max_step = simulator.get_mutable_integrator(), max_step
+    monitor.min_hinted_step = 0.5 * (event_accuracy if event_accuracy is not None else accuracy)
     monitor.start(root)
+    monitor._limit_step(root, monitor.A)
     simulator.set_monitor(monitor)
     try:
         simulator.AdvanceTo(t_start + t_final)
