@@ -106,6 +106,12 @@ class DrillingLinearModel:
         """Largest real part of the eigenvalues (1/s); > 0 is unstable steady drilling."""
         return float(np.max(np.linalg.eigvals(self.A()).real))
 
+    @property
+    def torsional_growth_rate(self) -> float:
+        """Real part of the torsional pair, -(c + k_b) / 2J (1/s): the axial mode only forces it."""
+        torsional = np.linalg.eigvals(self.A()[np.ix_([1, 3], [1, 3])])
+        return float(np.max(torsional.real))
+
     def mobility(self):
         """control.TransferFunction G(s): bit speed (rad/s) per torque on the bit (N m)."""
         import control

@@ -21,8 +21,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from analysis.lyapunov import (HybridEventError, lyapunov_spectrum, map_lyapunov_spectrum, saltation_matrix,
                                tangent_map)
-from analysis.reference_systems import (HENON_SPECTRUM, LORENZ_SPECTRUM, BouncingBall, ImpactOscillator, Lorenz,
-                                        henon_jacobian, henon_map)
+from analysis.reference_systems import (HENON_SPECTRUM, LORENZ_SPECTRUM, ROSSLER_SPECTRUM, BouncingBall,
+                                        ImpactOscillator, Lorenz, Rossler, henon_jacobian, henon_map)
 from downhole_dynamics.validation import ParameterError
 
 LORENZ_TRACE = -(10 + 1 + 8 / 3)
@@ -90,6 +90,18 @@ def test_lorenz_largest_exponent_matches_published_value():
     assert result.exponents[0] == pytest.approx(LORENZ_SPECTRUM[0], rel=0.1)
     assert abs(result.exponents[0] - LORENZ_SPECTRUM[0]) < 3 * result.standard_errors[0]
     assert result.exponents.sum() == pytest.approx(LORENZ_TRACE, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_rossler_spectrum_matches_published_values():
+    result = lyapunov_spectrum(diagram_of(Rossler()), 300.0, n_exponents=3, transient=50.0, accuracy=1e-6,
+                               block_time=15.0, progress=False,
+                               set_initial_conditions=lambda c: c.SetContinuousState([1.0, 1.0, 0.0]))
+    # measured spread at T = 300 over three starts: lambda_1 0.057-0.070 (block SE 0.015), lambda_3 0.3 %.
+    # A tangent step not limited by |eig A| (Drake's 1.5 s steps) gave lambda_3 = -4.58: 15 % off.
+    assert result.exponents[0] == pytest.approx(ROSSLER_SPECTRUM[0], abs=3 * result.standard_errors[0])
+    assert 0 < result.exponents[0] and abs(result.exponents[1]) < 0.03
+    assert result.exponents[2] == pytest.approx(ROSSLER_SPECTRUM[2], rel=0.02)
 
 
 def test_two_trajectory_refuses_accuracy_not_far_below_d0():
