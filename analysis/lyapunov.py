@@ -651,7 +651,7 @@ def _two_trajectory(diagram, t_final, n_exponents, set_initial_conditions, trans
                     d0, progress, seed):
     tau = check_positive("renormalize_every", renormalize_every, "s")
     check_positive("d0", d0)
-    if accuracy > d0 / 100.0:
+    if accuracy > d0 / 100.0 * (1 + 1e-9):
         raise ParameterError(f"accuracy = {accuracy:g}: the two-trajectory method needs accuracy <= d0 / 100 "
                              f"= {d0 / 100:g} (integration error between the copies reads as divergence); "
                              f"lower accuracy or raise d0")

@@ -5,9 +5,7 @@
   accuracy 1e-6, AutoDiff Jacobians; reported with the wall time at which the
   running lambda_1 entered, and stayed within, 1 % of the published 0.9056.
   ``two_trajectory``: the old method at settings it gets right (RK5, accuracy
-  1e-9, d0 1e-7, renormalized every 0.1 s) over the same time, and at the old
-  test's settings (RK3, 1e-7, d0 1e-8, which the method now refuses; run with
-  the guard lifted by d0 = 1e-5 to show the time only).
+  1e-9, d0 1e-7, renormalized every 0.1 s) over the same time.
 * ``impact_oscillator``: zeta 0.05, A 1, omega 2.8, stop at 0, r 0.8 over
   ``BENCH_LYAPUNOV_PERIODS`` forcing periods (default 1,500): tangent at
   accuracy 1e-8, two-trajectory at 1e-11 with d0 1e-7 over a tenth of the
