@@ -200,3 +200,16 @@ def test_simulated_speed_oscillation_grows_at_the_linear_rate(factor):
     # peaks sampled every 1 ms of a 5.9 Hz oscillation: the fitted rate is good to a few per cent
     assert _speed_envelope_growth(scenario, 3.0) == pytest.approx(predicted, rel=0.1)
     assert math.copysign(1.0, predicted) == (1.0 if factor > 1 else -1.0)
+
+
+def test_readme_lyapunov_example_runs(capsys):
+    import re
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = re.search(r"## Stability studies.*?```python\n(.*?)```", text, re.S).group(1)
+    namespace = {}
+    exec(compile(block, "README.md", "exec"), namespace)
+    result = namespace["result"]
+    # Lorenz's trace is constant: the sum of the three exponents is -(sigma + 1 + beta) to the tangent error
+    assert result.exponents.sum() == pytest.approx(-(10 + 1 + 8 / 3), rel=2e-3)
+    assert result.exponents[2] == pytest.approx(-14.5723, rel=0.02)
