@@ -17,8 +17,10 @@ end states and derivatives (so the tangent error is O(h^4) per unit time,
 far below the finite-time spread at the steps error control takes). ``A`` is
 taken by AutoDiff when the whole diagram converts (``diagram.ToAutoDiffXd()``)
 and by central differences of the diagram's time derivatives otherwise; the
-modes (abstract state) are those of the step. Every step the vectors are
-re-orthonormalized (QR) and ``log |R_ii|`` accumulated.
+modes (abstract state) are those of the step. The step is bounded so that
+h |eig A| <= 0.3 (and by the systems' ``max_step_hint``). Every 8 steps and
+after every event the vectors are re-orthonormalized (QR) and ``log R_ii``
+accumulated.
 
 Hybrid events: saltation matrix
 -------------------------------
@@ -248,6 +250,8 @@ class _VectorField:
         if self.autodiff is not None:
             from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
             ad_diagram, ad_context = self.autodiff
+            if context.num_abstract_states():            # the modes of this step
+                ad_context.SetTimeStateAndParametersFrom(context)
             ad_context.SetTime(t)
             ad_context.SetContinuousState(InitializeAutoDiff(x).ravel())
             derivatives = ad_diagram.EvalTimeDerivatives(ad_context).CopyToVector()
@@ -260,15 +264,15 @@ class _VectorField:
             f_x = self.at(context, t, x)
         else:
             context.SetTime(t)
-        x = np.array(x, float)
-        for j in range(self.n):
-            h = 1.5e-8 * max(abs(x[j]), self.scale[j])
-            saved = x[j]
-            x[j] = saved + h
             context.SetContinuousState(x)
+        # perturbed in place (no vector built); every get_mutable_* call invalidates the caches
+        # that depend on the state (a mutable reference kept across evaluations would not)
+        for j in range(self.n):
+            value = float(x[j])
+            h = 1.5e-8 * max(abs(value), self.scale[j])
+            context.get_mutable_continuous_state_vector().SetAtIndex(j, value + h)
             A[:, j] = (self.f(context) - f_x) / h
-            x[j] = saved
-        context.SetContinuousState(x)
+            context.get_mutable_continuous_state_vector().SetAtIndex(j, value)
         return A
 
 
@@ -386,13 +390,12 @@ class _TangentMonitor:
     QR_EVERY = 8
     TANGENT_STEP = 0.3
 
-    def __init__(self, diagram, field, linearizer, basis, accumulator, t_final, tolerance, min_blocks, bar):
+    def __init__(self, diagram, field, linearizer, basis, accumulator, tolerance, min_blocks, bar):
         self.diagram = diagram
         self.field = field
         self.linearizer = linearizer
         self.Q = basis
         self.acc = accumulator
-        self.t_final = t_final
         self.tolerance = tolerance
         self.min_blocks = min_blocks
         self.bar = bar
@@ -405,18 +408,22 @@ class _TangentMonitor:
         self.events_since_qr = False
         self.unnormalized_steps = 0
         self.R_total = None            # product of the R factors, kept by tangent_map()
-        self.integrator = self.max_step = None
+        self.integrator = self.max_step = self.tangent_limit = None
         self.min_hinted_step = 0.0
         self.hint_systems = [s for s in leaf_systems(diagram) if hasattr(s, "max_step_hint")]
         self.steps = 0
         self.stop = False
         self.error = None
 
-    def _limit_step(self, root, A):
+    def _limit_step(self, root, A=None):
         """Keep h |eig(A)| <= TANGENT_STEP (RK4 on the tangent vectors then errs by ~1e-5 of
-        their growth per step) and honour the systems' max_step_hint (diagrams.simulate's protocol)."""
-        rate = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.all(np.isfinite(A)) else 0.0
-        limit = self.max_step if rate == 0.0 else min(self.max_step, self.TANGENT_STEP / rate)
+        their growth per step; A given every few steps) and honour the systems' max_step_hint
+        (diagrams.simulate's protocol: approaching an event with shrinking steps makes its
+        isolation cost grow with log2(step / window), not its square)."""
+        if A is not None:
+            rate = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.all(np.isfinite(A)) else 0.0
+            self.tangent_limit = self.max_step if rate == 0.0 else min(self.max_step, self.TANGENT_STEP / rate)
+        limit = self.tangent_limit
         for system in self.hint_systems:
             hint = system.max_step_hint(system.GetMyContextFromRoot(root))
             if hint is not None:
@@ -471,6 +478,8 @@ class _TangentMonitor:
         k4 = A1 @ (Q + h * k3)
         self.Q = Q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         self.unnormalized_steps += 1
+        if self.hint_systems and self.unnormalized_steps < self.QR_EVERY and not self.events_since_qr:
+            self._limit_step(root)
         # QR every few steps (it costs as much as the RK4 update); the vectors grow by
         # at most exp(|lambda| h) per step, far from overflow or loss of rank over 8 steps
         if self.unnormalized_steps >= self.QR_EVERY or self.events_since_qr:
@@ -576,7 +585,7 @@ def _run_tangent(diagram, t_final, n_exponents, set_initial_conditions, transien
     t_start = root.get_time()
     accumulator = _Accumulator(k, t_start, block_time, sample_every=min(block_time / 5.0, t_final / 200.0))
     bar = _progress_bar(t_final, progress, "Lyapunov (tangent)")
-    monitor = _TangentMonitor(diagram, field, linearizer, basis, accumulator, t_final, tolerance, min_blocks, bar)
+    monitor = _TangentMonitor(diagram, field, linearizer, basis, accumulator, tolerance, min_blocks, bar)
     if keep_map:
         monitor.R_total = np.eye(k)
     monitor.integrator, monitor.max_step = simulator.get_mutable_integrator(), max_step

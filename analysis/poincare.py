@@ -13,7 +13,9 @@ the diagram's context, written like a witness function) crosses zero in the
 chosen direction: a sign change between two accepted steps is located on the
 cubic Hermite interpolant of the step (error O(h^4), below the integrator's
 own) by bisection on the surface evaluated there. Bound ``max_step_size`` so a
-step cannot cross the surface twice.
+step cannot cross the surface twice. A crossing in the step right after a
+reset that moves the state (an impact) is interpolated from the pre-reset
+state: put the surface away from the impacts.
 """
 
 from __future__ import annotations

@@ -116,6 +116,12 @@ class _RestitutionImpact:
         r = self.restitution
         return np.array([position, -r * velocity]), np.diag([1.0, -r])
 
+    def max_step_hint(self, context):
+        """0.9 of the predicted time to impact (diagrams.simulate's step-hint protocol)."""
+        distance = self._distance(context)
+        closing = -self._distance_rate(context)            # d(distance)/dt < 0 while approaching
+        return 0.9 * distance / closing if distance > 0.0 and closing > 0.0 else None
+
     def event_count(self, context) -> int:
         """Impacts so far (the reset keeps the mode, so this marks each event)."""
         return context.get_abstract_state(self.impacts_index).get_value()
@@ -145,6 +151,9 @@ class ImpactOscillator(_RestitutionImpact, LeafSystem):
     def _distance(self, context):
         return self.gap - context.get_continuous_state_vector()[0]
 
+    def _distance_rate(self, context):
+        return -context.get_continuous_state_vector()[1]
+
     def DoCalcTimeDerivatives(self, context, derivatives):
         x = context.get_continuous_state_vector()
         position, velocity = x[0], x[1]
@@ -166,6 +175,9 @@ class BouncingBall(_RestitutionImpact, LeafSystem):
 
     def _distance(self, context):
         return context.get_continuous_state_vector()[0]
+
+    def _distance_rate(self, context):
+        return context.get_continuous_state_vector()[1]
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         out = derivatives.get_mutable_vector()
