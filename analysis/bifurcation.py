@@ -248,7 +248,7 @@ def rotor_stator_cell(cell: dict) -> dict:
         c = scenario.contact.clearance
         result = lyapunov_spectrum(built.diagram, t_final - transient, transient=transient, accuracy=accuracy,
                                    event_accuracy=DEFAULT_EVENT_ACCURACY, max_step_size=DEFAULT_MAX_STEP,
-                                   block_time=(t_final - transient) / 10,
+                                   block_time=(t_final - transient) / 100,
                                    state_scale=[c, c, 1.0, c * omega, c * omega, omega],
                                    set_initial_conditions=built.set_initial_conditions, progress=False)
         row.update(_lyapunov_row(result))
@@ -286,7 +286,7 @@ def drilling_cell(cell: dict) -> dict:
         model = build_axial_torsional(scenario)
         result = lyapunov_spectrum(model.diagram, t_final - transient, transient=transient,
                                    accuracy=scenario.accuracy, max_step_size=max_step_for(scenario),
-                                   block_time=(t_final - transient) / 10,
+                                   block_time=(t_final - transient) / 100,
                                    set_initial_conditions=model.initial_conditions(), progress=False)
         row.update(_lyapunov_row(result))
     return row

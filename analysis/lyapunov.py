@@ -59,10 +59,11 @@ What the leaf system that switched must provide (duck typed):
 
 Convergence
 -----------
-The log-growth is summed in blocks of ``block_time``; the standard error
-of each exponent is the spread of the block means over sqrt(blocks - 1).
-With ``tolerance`` the run stops once every standard error is below it
-(after at least ``min_blocks`` blocks).
+The log-growth is summed in blocks of ``block_time`` (default t_final / 200);
+the standard error of each exponent is the spread of 10 batch means (the
+blocks so far in 10 equal groups) over sqrt(10). With ``tolerance`` the run
+stops once every standard error is below it (after at least ``min_blocks``
+blocks).
 
 Two-trajectory method (``method="two_trajectory"``)
 ----------------------------------------------------
@@ -136,13 +137,24 @@ class _Accumulator:
             self.block_means.append((self.sums - self.block_start_sums) / (t - self.block_start_t))
             self.block_start_t, self.block_start_sums = t, self.sums.copy()
 
+    BATCHES = 10
+
     def standard_errors(self):
-        if len(self.block_means) < 2:
+        """Batch-means standard error: the blocks so far regrouped into BATCHES equal batches.
+
+        The log-growth over a window is a random walk plus a bounded term set by where the
+        tangent vectors point at its ends; that term makes short-block means scatter like
+        1/length and would inflate the error of long runs (a damped oscillator, whose exact
+        error falls like 1/T, kept a constant 0.03 with 2 s blocks). Batches that lengthen with
+        the run shrink it like 1/T^2."""
+        if len(self.block_means) < self.BATCHES:
             return np.full(self.k, np.inf)
-        return np.std(np.array(self.block_means), axis=0, ddof=1) / math.sqrt(len(self.block_means))
+        means = np.array(self.block_means)
+        batches = np.array([chunk.mean(axis=0) for chunk in np.array_split(means, self.BATCHES)])
+        return np.std(batches, axis=0, ddof=1) / math.sqrt(self.BATCHES)
 
     def converged(self, tolerance, min_blocks):
-        return (tolerance is not None and len(self.block_means) >= min_blocks
+        return (tolerance is not None and len(self.block_means) >= max(min_blocks, self.BATCHES)
                 and bool(np.all(self.standard_errors() < tolerance)))
 
     def estimates(self, t):
@@ -204,7 +216,7 @@ class LyapunovResults(Results):
         per = "1/s" if self.time_unit == "s" else "1/iteration"
         ax.set_xlabel("time (s)" if self.time_unit == "s" else "iteration")
         ax.set_ylabel(f"running Lyapunov exponent estimate ({per})")
-        ax.set_title(f"{self.method}: band = 2 standard errors from {self.blocks} blocks")
+        ax.set_title(f"{self.method}: band = 2 standard errors (10 batches of {self.blocks} blocks)")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
         return {"convergence": fig}
@@ -506,10 +518,10 @@ def _check_common(t_final, transient, tolerance, block_time, min_blocks):
     transient = check_nonnegative("transient", transient, "s")
     if tolerance is not None:
         check_positive("tolerance", tolerance, "1/s")
-    block_time = t_final / 20.0 if block_time is None else check_positive("block_time", block_time, "s")
+    block_time = t_final / 200.0 if block_time is None else check_positive("block_time", block_time, "s")
     if block_time > t_final:
         raise ParameterError(f"block_time = {block_time:g} s: must be <= t_final = {t_final:g} s")
-    min_blocks = check_integer("min_blocks", min_blocks, low=2)
+    min_blocks = check_integer("min_blocks", min_blocks, low=10)
     return t_final, transient, block_time, min_blocks
 
 
@@ -540,7 +552,7 @@ def lyapunov_spectrum(diagram, t_final: float, *, n_exponents: int = 1, method: 
     ``transient`` seconds are integrated first and not counted; ``t_final``
     is the longest averaging time after it (the run stops earlier once every
     block standard error is below ``tolerance``). ``max_step_size`` defaults
-    to ``block_time / 10``; bound it by the shortest interval between events
+    to ``block_time``; bound it by the shortest interval between events
     (a step can cross two zero crossings of one witness unseen, a grazing
     impact among them). ``state_scale`` (one positive entry per state)
     sets the finite-difference steps (tangent) or the metric (two-trajectory)
@@ -551,7 +563,7 @@ def lyapunov_spectrum(diagram, t_final: float, *, n_exponents: int = 1, method: 
     check_choice("jacobian", jacobian, JACOBIANS)
     t_final, transient, block_time, min_blocks = _check_common(t_final, transient, tolerance, block_time, min_blocks)
     check_positive("accuracy", accuracy)
-    max_step = block_time / 10.0 if max_step_size is None else check_positive("max_step_size", max_step_size, "s")
+    max_step = block_time if max_step_size is None else check_positive("max_step_size", max_step_size, "s")
     if method == "two_trajectory":
         return _two_trajectory(diagram, t_final, n_exponents, set_initial_conditions, transient, tolerance,
                                block_time, min_blocks, integrator, accuracy, event_accuracy, max_step,
@@ -735,7 +747,7 @@ def map_lyapunov_spectrum(step, jacobian, x0, n_iterations: int, *, n_exponents:
     x = np.asarray(x0, float).copy()
     n = x.size
     k = check_integer("n_exponents", n if n_exponents is None else n_exponents, low=1, high=n)
-    block = n_iterations // 20 if block_iterations is None else check_integer("block_iterations",
+    block = n_iterations // 200 if block_iterations is None else check_integer("block_iterations",
                                                                                block_iterations, low=1)
     block = max(block, 1)
     if tolerance is not None:

@@ -66,12 +66,12 @@ def _row(result, extra=None):
 
 def lorenz() -> dict:
     tangent = lyapunov_spectrum(_diagram(Lorenz()), LORENZ_T, n_exponents=3, transient=5.0, accuracy=1e-6,
-                                block_time=LORENZ_T / 20, set_initial_conditions=_lorenz_start, progress=False)
+                                set_initial_conditions=_lorenz_start, progress=False)
     entered = _entered_and_stayed(tangent, LORENZ_SPECTRUM[0], 0.01)
     per_second = tangent.wall_time_s / tangent.averaging_time
     copies = lyapunov_spectrum(_diagram(Lorenz()), LORENZ_T, n_exponents=3, method="two_trajectory",
                                transient=5.0, integrator="runge_kutta5", accuracy=1e-9, d0=1e-7,
-                               renormalize_every=0.1, block_time=LORENZ_T / 20,
+                               renormalize_every=0.1,
                                set_initial_conditions=_lorenz_start, progress=False)
     return {
         "tangent": _row(tangent, {"lambda_1_error_percent": 100 * (tangent.exponents[0] / LORENZ_SPECTRUM[0] - 1),

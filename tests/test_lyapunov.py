@@ -79,7 +79,7 @@ def test_lorenz_third_exponent_and_trace_sum():
     # lambda_3 fluctuates little (measured spread 0.02 at T = 100): 1 % at T = 30
     assert result.exponents[2] == pytest.approx(LORENZ_SPECTRUM[2], rel=0.01)
     assert abs(result.exponents[1]) < 0.1          # the flow direction
-    assert np.all(result.standard_errors > 0) and result.blocks == 20
+    assert np.all(result.standard_errors > 0) and result.blocks == 200      # t_final / 200 by default
 
 
 @pytest.mark.slow
@@ -95,7 +95,7 @@ def test_lorenz_largest_exponent_matches_published_value():
 @pytest.mark.slow
 def test_rossler_spectrum_matches_published_values():
     result = lyapunov_spectrum(diagram_of(Rossler()), 300.0, n_exponents=3, transient=50.0, accuracy=1e-6,
-                               block_time=15.0, progress=False,
+                               progress=False,
                                set_initial_conditions=lambda c: c.SetContinuousState([1.0, 1.0, 0.0]))
     # measured spread at T = 300 over three starts: lambda_1 0.057-0.070 (block SE 0.015), lambda_3 0.3 %.
     # A tangent step not limited by |eig A| (Drake's 1.5 s steps) gave lambda_3 = -4.58: 15 % off.
@@ -126,6 +126,14 @@ def test_map_run_stops_when_tolerance_is_reached():
     assert np.all(result.standard_errors < 0.01)
     assert result.steps < 200000                     # it stopped early
     assert result.blocks >= 10
+
+
+def test_flow_run_stops_when_tolerance_is_reached():
+    result = lyapunov_spectrum(diagram_of(Oscillator(3.0, 0.05)), 200.0, n_exponents=2, block_time=2.0,
+                               tolerance=0.01, set_initial_conditions=lambda c: c.SetContinuousState([1.0, 0.0]))
+    assert result.converged and np.all(result.standard_errors < 0.01)
+    assert 20.0 <= result.averaging_time < 200.0            # at least min_blocks = 10 blocks, then it stopped
+    np.testing.assert_allclose(result.exponents, -0.15, atol=3 * 0.01)
 
 
 def test_saltation_matrix_of_an_impact_maps_the_flow_and_has_determinant_r_squared():
