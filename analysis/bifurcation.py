@@ -1,6 +1,6 @@
 """Bifurcation diagrams and Lyapunov maps over model parameters, run through the sweep runner.
 
-    from analysis.bifurcation import bifurcation_diagram, lyapunov_map, impact_oscillator_cell
+    from downhole_dynamics.analysis.bifurcation import bifurcation_diagram, lyapunov_map, impact_oscillator_cell
     diagram = bifurcation_diagram(impact_oscillator_cell, "omega", np.linspace(2.0, 3.2, 25),
                                   base={"gap": 0.0, "n_periods": 60})
     diagram.plot()["bifurcation"]          # section samples (and lambda_max) against omega
@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from analysis.sweep import run_sweep
+from downhole_dynamics.analysis.sweep import run_sweep
 from downhole_dynamics.results import Results
 from downhole_dynamics.validation import ParameterError
 
@@ -191,9 +191,9 @@ def impact_oscillator_cell(cell: dict) -> dict:
     """Section of x and lambda_max of the forced impact oscillator (analysis.reference_systems)."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from analysis.lyapunov import lyapunov_spectrum
-    from analysis.poincare import stroboscopic_section
-    from analysis.reference_systems import ImpactOscillator
+    from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
+    from downhole_dynamics.analysis.poincare import stroboscopic_section
+    from downhole_dynamics.analysis.reference_systems import ImpactOscillator
     known = {"omega", "gap", "zeta", "amplitude", "restitution", "n_periods", "transient_periods", "lyapunov"}
     unknown = set(cell) - known
     if unknown:
@@ -221,9 +221,9 @@ def impact_oscillator_cell(cell: dict) -> dict:
 
 def rotor_stator_cell(cell: dict) -> dict:
     """Section of r (mm) once per drive revolution and lambda_max of the thesis rotor-stator."""
-    from analysis.lyapunov import lyapunov_spectrum
-    from analysis.poincare import stroboscopic_section
-    from diagrams.rotor_stator import (DEFAULT_EVENT_ACCURACY, DEFAULT_MAX_STEP, build_rotor_stator,
+    from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
+    from downhole_dynamics.analysis.poincare import stroboscopic_section
+    from downhole_dynamics.diagrams.rotor_stator import (DEFAULT_EVENT_ACCURACY, DEFAULT_MAX_STEP, build_rotor_stator,
                                        load_scenario)
     known = {"mu", "omega", "eccentricity", "t_final", "transient", "lyapunov", "accuracy"}
     unknown = set(cell) - known
@@ -258,9 +258,9 @@ def rotor_stator_cell(cell: dict) -> dict:
 def drilling_cell(cell: dict) -> dict:
     """Section of the bit speed (rpm) once per table revolution and lambda_max of the 2-DOF
     axial-torsional string with the Stribeck bit (the scenario's stick-slip study damping)."""
-    from analysis.lyapunov import lyapunov_spectrum
-    from analysis.poincare import stroboscopic_section
-    from diagrams.axial_torsional import build_axial_torsional, load_scenario, max_step_for
+    from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
+    from downhole_dynamics.analysis.poincare import stroboscopic_section
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario, max_step_for
     from downhole_dynamics import units
     known = {"rpm", "wob", "t_final", "transient", "lyapunov", "bit"}
     unknown = set(cell) - known
@@ -293,5 +293,5 @@ def drilling_cell(cell: dict) -> dict:
 
 
 def _state_indices_of(diagram, system):
-    from analysis.lyapunov import _state_indices
+    from downhole_dynamics.analysis.lyapunov import _state_indices
     return _state_indices(diagram, system)

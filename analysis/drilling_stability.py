@@ -1,6 +1,6 @@
 """Linear stability of steady drilling: the 2-DOF axial-torsional string with the Stribeck bit.
 
-    from analysis.drilling_stability import linear_model, stability_map
+    from downhole_dynamics.analysis.drilling_stability import linear_model, stability_map
     model = linear_model(load_scenario(bit="stribeck", study=True).at(rpm=60, wob=80e3))
     model.eigenvalues(), model.margins()        # growth rate, gain margin of the bit loop
     result = stability_map(rpms, wobs)          # growth rate and gain margin over rpm x WOB
@@ -155,8 +155,8 @@ def diagram_jacobian(scenario) -> np.ndarray:
     differences (the systems have no AutoDiff); its nonzero eigenvalues are the linear model's."""
     from pydrake.systems.analysis import Simulator
 
-    from analysis.lyapunov import _VectorField
-    from diagrams.axial_torsional import build_axial_torsional
+    from downhole_dynamics.analysis.lyapunov import _VectorField
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional
     scenario = _flat(scenario)
     model = build_axial_torsional(scenario)
     simulator = Simulator(model.diagram)
@@ -229,7 +229,7 @@ class StabilityMapResults(Results):
 
 def stability_map(rpms, wobs, scenario=None, simulated=None) -> StabilityMapResults:
     """Growth rate, gain margin and effective damping over ``rpms`` x ``wobs`` (N), and the boundary."""
-    from diagrams.axial_torsional import load_scenario
+    from downhole_dynamics.diagrams.axial_torsional import load_scenario
     scenario = scenario if scenario is not None else load_scenario(bit="stribeck", study=True)
     rpms, wobs = np.asarray(rpms, float), np.asarray(wobs, float)
     if rpms.size == 0 or wobs.size == 0:

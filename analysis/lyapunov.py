@@ -1,6 +1,6 @@
 """Lyapunov exponents of any diagram: exact tangent dynamics with saltation at events.
 
-    from analysis.lyapunov import lyapunov_spectrum
+    from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
     result = lyapunov_spectrum(diagram, t_final=500.0, n_exponents=3, transient=10.0,
                                set_initial_conditions=setup, tolerance=0.005)
     result.exponents, result.standard_errors     # 1/s, largest first
@@ -83,7 +83,7 @@ import time as _time
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
-from diagrams.simulate import leaf_systems
+from downhole_dynamics.diagrams.simulate import leaf_systems
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.results import Results
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,

@@ -1,6 +1,6 @@
 """Stroboscopic and Poincare sections of any diagram.
 
-    from analysis.poincare import stroboscopic_section, poincare_section
+    from downhole_dynamics.analysis.poincare import stroboscopic_section, poincare_section
     section = stroboscopic_section(diagram, period=2 * np.pi / omega, n_periods=200, transient_periods=50,
                                    set_initial_conditions=setup, names=("x", "v"))
     section.points            # (n_points, n_states), the continuous state at t0 + k T

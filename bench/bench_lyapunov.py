@@ -28,8 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pydrake.systems.framework import DiagramBuilder  # noqa: E402
 
-from analysis.lyapunov import lyapunov_spectrum  # noqa: E402
-from analysis.reference_systems import LORENZ_SPECTRUM, ImpactOscillator, Lorenz  # noqa: E402
+from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum  # noqa: E402
+from downhole_dynamics.analysis.reference_systems import LORENZ_SPECTRUM, ImpactOscillator, Lorenz  # noqa: E402
 
 LORENZ_T = float(os.environ.get("BENCH_LYAPUNOV_LORENZ_T", 200.0))
 PERIODS = int(os.environ.get("BENCH_LYAPUNOV_PERIODS", 1500))

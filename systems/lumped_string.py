@@ -38,7 +38,7 @@ from pydrake.systems.framework import LeafSystem
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import check_nonnegative, check_positive
-from systems.torsional_stick import TorsionalStick
+from downhole_dynamics.systems.torsional_stick import TorsionalStick
 
 __all__ = ["AxialTorsionalString", "AxialTorsionalStringParameters", "SingleRotor", "SingleRotorParameters"]
 

@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from analysis.lyapunov import (HybridEventError, lyapunov_spectrum, map_lyapunov_spectrum, saltation_matrix,
+from downhole_dynamics.analysis.lyapunov import (HybridEventError, lyapunov_spectrum, map_lyapunov_spectrum, saltation_matrix,
                                tangent_map)
-from analysis.reference_systems import (HENON_SPECTRUM, LORENZ_SPECTRUM, ROSSLER_SPECTRUM, BouncingBall,
+from downhole_dynamics.analysis.reference_systems import (HENON_SPECTRUM, LORENZ_SPECTRUM, ROSSLER_SPECTRUM, BouncingBall,
                                         ImpactOscillator, Lorenz, Rossler, henon_jacobian, henon_map)
 from downhole_dynamics.validation import ParameterError
 
@@ -60,7 +60,7 @@ def test_damped_oscillator_exponents_are_minus_zeta_omega():
 
 
 def test_finite_difference_jacobian_matches_autodiff_and_closed_form():
-    from analysis.lyapunov import _VectorField
+    from downhole_dynamics.analysis.lyapunov import _VectorField
     diagram = diagram_of(Lorenz())
     context = diagram.CreateDefaultContext()
     x = np.array([3.0, -2.0, 25.0])

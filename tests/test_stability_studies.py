@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from analysis.bifurcation import (bifurcation_diagram, decode_samples, encode_samples, impact_oscillator_cell,
+from downhole_dynamics.analysis.bifurcation import (bifurcation_diagram, decode_samples, encode_samples, impact_oscillator_cell,
                                   lyapunov_map)
-from analysis.drilling_stability import critical_wob, diagram_jacobian, linear_model, stability_map
-from analysis.lyapunov import tangent_map
-from analysis.poincare import poincare_section, stroboscopic_section
-from analysis.reference_systems import ImpactOscillator
-from analysis.sweep import run_sweep
-from diagrams.axial_torsional import load_scenario
+from downhole_dynamics.analysis.drilling_stability import critical_wob, diagram_jacobian, linear_model, stability_map
+from downhole_dynamics.analysis.lyapunov import tangent_map
+from downhole_dynamics.analysis.poincare import poincare_section, stroboscopic_section
+from downhole_dynamics.analysis.reference_systems import ImpactOscillator
+from downhole_dynamics.analysis.sweep import run_sweep
+from downhole_dynamics.diagrams.axial_torsional import load_scenario
 from downhole_dynamics.validation import ParameterError
 
 
@@ -180,7 +180,7 @@ def test_stability_map_boundary_separates_stable_from_unstable():
 
 
 def _speed_envelope_growth(scenario, t_final):
-    from diagrams.axial_torsional import simulate_axial_torsional
+    from downhole_dynamics.diagrams.axial_torsional import simulate_axial_torsional
     res = simulate_axial_torsional(scenario, t_final, log_period=1e-3, progress=False)
     deviation = res["bit_state.phidot"] - scenario.speed
     peaks = [i for i in range(1, deviation.size - 1)
