@@ -40,8 +40,6 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq, minimize_scalar
 
-if __package__ in (None, ""):  # run as a script: python analysis/unbalance_response.py
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
 from downhole_dynamics.bha import BHA, Imbalance, load_bha, thesis_bha
