@@ -130,3 +130,25 @@ def run(main: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] 
         print("interrupted", file=sys.stderr)
         return 130
     return int(code or 0)
+
+
+def add_fe_model_arguments(parser: argparse.ArgumentParser, *, supports_default: str, supports_help: str,
+                           mesh_help: str) -> None:
+    """--supports, --mass, --no-preload, --max-element-length: how a BHA file becomes an FE model
+    (one set of options for every analysis that assembles one)."""
+    from downhole_dynamics.fem import SUPPORT_OPTIONS
+
+    parser.add_argument("--supports", default=supports_default, choices=SUPPORT_OPTIONS, help=supports_help)
+    parser.add_argument("--mass", default="consistent", choices=("consistent", "lumped"))
+    parser.add_argument("--no-preload", action="store_true", help="ignore the static axial load (K_G)")
+    parser.add_argument("--max-element-length", type=float, default=None, help=mesh_help)
+
+
+def fe_model_options(args) -> dict:
+    """The keyword arguments of :func:`add_fe_model_arguments`'s options, checked."""
+    if args.max_element_length is not None:
+        from downhole_dynamics.validation import check_positive
+
+        check_positive("--max-element-length", args.max_element_length, "m")
+    return {"supports": args.supports, "mass": args.mass, "axial_preload": not args.no_preload,
+            "max_element_length": args.max_element_length}

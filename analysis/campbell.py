@@ -36,7 +36,7 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, linear_sum_assignment
 
 
-from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis._cli import add_fe_model_arguments, fe_model_options, ArgumentParser, CliError, parse_int_list, parse_range, run
 from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
                             lowest_eigenpairs, mac_matrix, rigid_body_basis)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
@@ -44,7 +44,7 @@ from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_bl
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
 from downhole_dynamics.units import RPM
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
-                                          check_positive, check_range)
+                                          check_range)
 
 __all__ = ["campbell", "CampbellResults", "converged_mesh", "describe_supports", "MissedCrossingsWarning",
            "main"]
@@ -545,13 +545,10 @@ def main(argv=None) -> int:
                              f"below the top speed, at most {MAX_AUTO_MODES})")
     parser.add_argument("--excitation", default=None,
                         help="comma-separated excitation orders (default: 1 and the bit's blade count)")
-    parser.add_argument("--supports", default="pinned", choices=SUPPORT_OPTIONS,
-                        help="lateral support at stabilizers and bit (default pinned); bearings in the file "
-                             "act in every case")
-    parser.add_argument("--mass", default="consistent", choices=("consistent", "lumped"))
-    parser.add_argument("--no-preload", action="store_true", help="ignore the static axial load (K_G)")
-    parser.add_argument("--max-element-length", type=float, default=None,
-                        help="mesh size in m (default: refined until the modes converge)")
+    add_fe_model_arguments(parser, supports_default="pinned",
+                           supports_help="lateral support at stabilizers and bit (default pinned); bearings in the "
+                                         "file act in every case",
+                           mesh_help="mesh size in m (default: refined until the modes converge)")
     parser.add_argument("--margin", type=float, default=10.0,
                         help="separation margin around each critical speed for the speed windows, %% (default 10)")
     parser.add_argument("--out", default="out/campbell", help="output folder (default out/campbell)")
@@ -568,15 +565,12 @@ def main(argv=None) -> int:
         excitations = parse_int_list(args.excitation, "--excitation")
         if min(excitations) < 1:
             raise CliError(f"--excitation {args.excitation!r}: orders must be >= 1")
-    if args.max_element_length is not None:
-        check_positive("--max-element-length", args.max_element_length, "m")
+    model_options = fe_model_options(args)
     check_range("--margin", args.margin, 0.0, 100.0, "%", low_inclusive=False, high_inclusive=False)
     bha = load_bha(args.bha_file) if args.bha_file else thesis_bha()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MissedCrossingsWarning)
-        result = campbell(bha, rpm, args.modes, excitations, supports=args.supports, mass=args.mass,
-                          axial_preload=not args.no_preload, max_element_length=args.max_element_length,
-                          progress=True)
+        result = campbell(bha, rpm, args.modes, excitations, **model_options, progress=True)
     from downhole_dynamics.analysis.speed_windows import speed_windows
     windows = speed_windows(result, margin=args.margin / 100.0)
     out = Path(args.out)

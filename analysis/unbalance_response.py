@@ -41,14 +41,14 @@ import scipy.linalg as sla
 from scipy.optimize import brentq, minimize_scalar
 
 
-from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis._cli import add_fe_model_arguments, fe_model_options, ArgumentParser, CliError, parse_int_list, parse_range, run
 from downhole_dynamics.bha import BHA, Imbalance, load_bha, thesis_bha
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
 from downhole_dynamics.results import Results
 from downhole_dynamics.units import RPM
-from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
+from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative
 
 __all__ = ["unbalance_response", "UnbalanceResponse", "unbalance_force", "api684_required_margin",
            "synchronous_response", "main"]
@@ -401,13 +401,11 @@ def main(argv=None) -> int:
                         help="an unbalance (repeatable); default: the [[imbalances]] of the file")
     parser.add_argument("--operating", default=None, metavar="MIN:MAX",
                         help="operating speed range in rpm, for the actual separation margins")
-    parser.add_argument("--supports", default="wall_springs", choices=SUPPORT_OPTIONS,
-                        help="lateral support at stabilizers and bit (default wall_springs: the borehole wall "
-                             "stiffness; pinned would ground an unbalance at a stabilizer)")
-    parser.add_argument("--mass", default="consistent", choices=("consistent", "lumped"))
-    parser.add_argument("--no-preload", action="store_true", help="ignore the static axial load (K_G)")
-    parser.add_argument("--max-element-length", type=float, default=None,
-                        help="mesh size in m (default: refined until the modes below 1.5x the top speed converge)")
+    add_fe_model_arguments(parser, supports_default="wall_springs",
+                           supports_help="lateral support at stabilizers and bit (default wall_springs: the borehole "
+                                         "wall stiffness; pinned would ground an unbalance at a stabilizer)",
+                           mesh_help="mesh size in m (default: refined until the modes below 1.5x the top speed "
+                                     "converge)")
     parser.add_argument("--out", default="out/unbalance", help="output folder (default out/unbalance)")
     args = parser.parse_args(argv)
 
@@ -427,12 +425,10 @@ def main(argv=None) -> int:
             operating = ()
         if len(operating) != 2 or not operating[1] > operating[0] or operating[0] < 0:
             raise CliError(f"--operating {args.operating!r}: expected MIN:MAX rpm with 0 <= MIN < MAX")
-    if args.max_element_length is not None:
-        check_positive("--max-element-length", args.max_element_length, "m")
+    model_options = fe_model_options(args)
     bha = load_bha(args.bha_file) if args.bha_file else thesis_bha()
-    result = unbalance_response(bha, np.linspace(start, stop, count), nodes, imbalances, supports=args.supports,
-                                mass=args.mass, axial_preload=not args.no_preload,
-                                max_element_length=args.max_element_length, operating_range=operating,
+    result = unbalance_response(bha, np.linspace(start, stop, count), nodes, imbalances, **model_options,
+                                operating_range=operating,
                                 progress=True)
     import matplotlib
     matplotlib.use("Agg")
