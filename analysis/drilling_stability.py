@@ -191,7 +191,7 @@ class StabilityMapResults(Results):
     gain_margin: np.ndarray     # (n_wob, n_rpm)
     effective_damping: np.ndarray   # (n_wob, n_rpm) N m s/rad
     boundary_wob: np.ndarray    # N, critical WOB per rpm (NaN where none in range)
-    simulated: list | None = None   # rows of analysis.stick_slip_map (rpm, wob_n, ssi, ...)
+    simulated: list | None = None   # rows of analysis.stick_slip_map (rpm, wob_N, ssi, ...): SweepResults.rows
 
     def tables(self):
         rpm, wob = np.meshgrid(self.rpm, self.wob)
@@ -215,9 +215,9 @@ class StabilityMapResults(Results):
             rows = [r for r in self.simulated if np.isfinite(r.get("ssi", np.nan))]
             sticking = [r for r in rows if r.get("stick_fraction", 0) > 0]
             smooth = [r for r in rows if r.get("stick_fraction", 0) <= 0]
-            ax.plot([r["rpm"] for r in sticking], [r["wob_n"] / 1e3 for r in sticking], "kx", ms=7,
+            ax.plot([r["rpm"] for r in sticking], [r["wob_N"] / 1e3 for r in sticking], "kx", ms=7,
                     label="simulated: bit sticks")
-            ax.plot([r["rpm"] for r in smooth], [r["wob_n"] / 1e3 for r in smooth], "ko", mfc="none", ms=6,
+            ax.plot([r["rpm"] for r in smooth], [r["wob_N"] / 1e3 for r in smooth], "ko", mfc="none", ms=6,
                     label="simulated: no sticking")
         ax.set_xlabel("rotary speed (rpm)")
         ax.set_ylabel("weight on bit W0 (kN)")

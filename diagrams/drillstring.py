@@ -26,14 +26,13 @@ reads ``diagrams/scenarios/thesis_table{3,5,6}.toml``.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
 
-from downhole_dynamics.diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, _bit, _read, _reject_unknown, add_drive_and_bit
+from downhole_dynamics.diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, _bit, _read, add_drive_and_bit
 from downhole_dynamics.diagrams.bha_whirl import contact_name
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
@@ -42,6 +41,7 @@ from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import StructuralModel, assemble
 from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive)
 from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
@@ -77,11 +77,7 @@ def scenario_path(name_or_path) -> Path:
 
 
 def _toml(path: Path) -> dict:
-    try:
-        with path.open("rb") as handle:
-            return tomllib.load(handle)
-    except tomllib.TOMLDecodeError as error:
-        raise ParameterError(f"{path}: not valid TOML: {error}") from None
+    return read_toml(path)       # the shared reader: BOM, encoding and syntax errors as one ParameterError
 
 
 # ============================================================================ lumped model
@@ -123,26 +119,26 @@ _LUMP_MASS = {"mass": "mass", "polar_inertia": "moment_of_inertia", "transverse_
 
 
 def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
-    top = TopDriveParameters(**_read(data.pop("top_drive"), "top_drive", _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
-                                     plain=("damping_reference", "controller")))
-    pipe = _read(data.pop("pipe"), "pipe", dict(_LUMP_MASS, axial_stiffness="stiffness",
+    top = TopDriveParameters(**_read(Table(data.pop("top_drive"), "top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                     plain={"damping_reference": "string", "controller": "string"}))
+    pipe = _read(Table(data.pop("pipe"), "pipe"), dict(_LUMP_MASS, axial_stiffness="stiffness",
                                                 lateral_stiffness="stiffness",
                                                 tilt_stiffness="torsional_stiffness",
                                                 axial_damping="damping", lateral_damping="damping"))
-    bha = _read(data.pop("bha"), "bha", dict(_LUMP_MASS, eccentricity="length", axial_stiffness="stiffness",
+    bha = _read(Table(data.pop("bha"), "bha"), dict(_LUMP_MASS, eccentricity="length", axial_stiffness="stiffness",
                                              lateral_stiffness="stiffness", tilt_stiffness="torsional_stiffness",
                                              torsional_stiffness="torsional_stiffness",
                                              axial_damping="damping", lateral_damping="damping"))
-    bit_lump = _read(data.pop("bit_lump"), "bit_lump", _LUMP_MASS)
-    mud = _read(data.pop("mud"), "mud", {"spin_damping": "torsional_damping", "tilt_damping": "torsional_damping"})
-    hole = _read(data.pop("borehole"), "borehole", {"diameter": "length", "wall_stiffness": "stiffness",
+    bit_lump = _read(Table(data.pop("bit_lump"), "bit_lump"), _LUMP_MASS)
+    mud = _read(Table(data.pop("mud"), "mud"), {"spin_damping": "torsional_damping", "tilt_damping": "torsional_damping"})
+    hole = _read(Table(data.pop("borehole"), "borehole"), {"diameter": "length", "wall_stiffness": "stiffness",
                                                     "mu": "dimensionless"}, {"contact_damping": "damping"})
-    radii = _read(data.pop("contacts"), "contacts", {f"{lump}_radius": "length" for lump in LUMPS})
+    radii = _read(Table(data.pop("contacts"), "contacts"), {f"{lump}_radius": "length" for lump in LUMPS})
     quirks = dict(data.pop("quirks", {}))
     thesis_sign = quirks.pop("thesis_torque_sign", False)
     if not isinstance(thesis_sign, bool):
         raise ParameterError(f"quirks.thesis_torque_sign = {thesis_sign!r}: must be true or false")
-    _reject_unknown(quirks, "quirks")
+    Table(quirks, "quirks", consume=True).done()
     # J_e = M_BHA e^2 on the BHA spin (eq. 63)
     eccentric_inertia = bha["mass"] * bha["eccentricity"] ** 2
     string = LumpedDrillstringParameters(
@@ -169,7 +165,7 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
                                               wall_stiffness=hole["wall_stiffness"],
                                               contact_damping=hole.get("contact_damping", 0.0),
                                               friction=friction, allow_rolling=not thesis_sign))
-    bit = _bit("stribeck", data.pop("bit"), top.hook_load)
+    bit = _bit("stribeck", Table(data.pop("bit"), "bit"), top.hook_load)
     initial = dict(data.pop("initial", {}))
     simulation = dict(data.pop("simulation", {}))
     scenario = LumpedDrillstringScenario(
@@ -183,9 +179,9 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
         accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-6,
                              where="simulation"),
         name=str(data.pop("name", path.stem)))
-    _reject_unknown(initial, "initial")
-    _reject_unknown(simulation, "simulation")
-    _reject_unknown(data, str(path.name))
+    Table(initial, "initial", consume=True).done()
+    Table(simulation, "simulation", consume=True).done()
+    Table(data, str(path.name), consume=True).done()
     return scenario
 
 
@@ -347,15 +343,15 @@ class FemDrillstringScenario:
 def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     bha_file = path.parent / str(data.pop("bha", "thesis_bha.toml"))
     base = load_bha(bha_file)
-    operating = _read(data.pop("operating"), "operating", {"speed": "angular_speed", "static_load": "force"})
-    collars = _read(data.pop("collars", {}), "collars", {}, {"id": "length"})
-    hole = _read(data.pop("borehole"), "borehole", {"wall_stiffness": "stiffness"},
+    operating = _read(Table(data.pop("operating"), "operating"), {"speed": "angular_speed", "static_load": "force"})
+    collars = _read(Table(data.pop("collars", {}), "collars"), {}, {"id": "length"})
+    hole = _read(Table(data.pop("borehole"), "borehole"), {"wall_stiffness": "stiffness"},
                  {"contact_damping": "damping", "code_wall_stiffness": "stiffness"})
-    friction = _read(data.pop("friction"), "friction", {"mu0": "dimensionless"},
+    friction = _read(Table(data.pop("friction"), "friction"), {"mu0": "dimensionless"},
                      {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
     contacts = dict(data.pop("contacts", {}))
     nodes = contacts.pop("nodes", "all")
-    _reject_unknown(contacts, "contacts")
+    Table(contacts, "contacts", consume=True).done()
     if nodes == "all":
         nodes = list(range(1, base.n_nodes + 1))
     if not isinstance(nodes, list):
@@ -375,7 +371,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
         check_nonnegative("imbalance.eccentricity", e, "m")
         basis = imbalance.pop("mass", "bha")
         check_choice("imbalance.mass", basis, IMBALANCE_MASS)
-        _reject_unknown(imbalance, "imbalance")
+        Table(imbalance, "imbalance", consume=True).done()
         if not 1 <= node <= base.n_nodes:
             raise ParameterError(f"imbalance.node = {node}: valid range is 1..{base.n_nodes} "
                                  f"(the BHA mesh has {base.n_nodes} nodes)")
@@ -385,7 +381,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     point_masses = tuple(bha.point_masses)
     if flywheel:
         enabled = flywheel.pop("enabled", True)
-        fw = _read(flywheel, "flywheel", {"mass": "mass", "polar_inertia": "moment_of_inertia"}, plain=("node",))
+        fw = _read(Table(flywheel, "flywheel"), {"mass": "mass", "polar_inertia": "moment_of_inertia"}, plain={"node": "integer"})
         if enabled and fw["mass"] > 0:
             point_masses += (PointMass(node=check_integer("flywheel.node", fw["node"], low=1), mass=fw["mass"],
                                        polar_inertia=fw["polar_inertia"], name="flywheel"),)
@@ -398,14 +394,14 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     dp = bha.drill_pipe
     top = TopDriveParameters(speed=operating["speed"], pipe_stiffness=dp.torsional_stiffness, pipe_damping=0.0,
                              hook_load=operating["static_load"], controller="constant_speed")
-    bit = _bit("pdc", data.pop("bit"), operating["static_load"])
+    bit = _bit("pdc", Table(data.pop("bit"), "bit"), operating["static_load"])
     bit_on = physics.pop("bit", True)
     gravity = physics.pop("gravity", True)
     refine = physics.pop("refine", 1)
     for key, value in (("physics.bit", bit_on), ("physics.gravity", gravity)):
         if not isinstance(value, bool):
             raise ParameterError(f"{key} = {value!r}: must be true or false")
-    _reject_unknown(physics, "physics")
+    Table(physics, "physics", consume=True).done()
     scenario = FemDrillstringScenario(
         bha=bha, top_drive=top, bit=bit, contact_nodes=tuple(nodes), friction=law,
         contact_damping=hole.get("contact_damping", 1000.0), bit_on=bit_on, gravity=gravity,
@@ -418,9 +414,9 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
         event_accuracy=units.to_si(simulation, "event_accuracy", "dimensionless", required=False, default=1e-7,
                                    where="simulation"),
         name=str(data.pop("name", path.stem)))
-    _reject_unknown(initial, "initial")
-    _reject_unknown(simulation, "simulation")
-    _reject_unknown(data, str(path.name))
+    Table(initial, "initial", consume=True).done()
+    Table(simulation, "simulation", consume=True).done()
+    Table(data, str(path.name), consume=True).done()
     return scenario
 
 

@@ -27,14 +27,14 @@ Logged signals: ``table.*``, ``drive.torque``, ``rotor.<x|y|z|phi|xdot|ydot|zdot
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
 
 from downhole_dynamics.diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
-                                      _reject_unknown, add_drive_and_bit, connect_state_output)
+                                      add_drive_and_bit, connect_state_output)
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.scenario import Table, read_toml
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
@@ -89,32 +89,31 @@ def load_single_rotor(path: str | Path | None = None, *, study: bool = False) ->
     """Read a 4-DOF scenario file (default: thesis values, see the file's header).
     ``study = True`` applies its ``[study]`` mud and axial damping."""
     path = Path(path) if path is not None else SINGLE_ROTOR_SCENARIO
-    with open(path, "rb") as handle:
-        data = tomllib.load(handle)
-    top_drive = TopDriveParameters(**_read(data.pop("top_drive"), "top_drive", _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
-                                           plain=("damping_reference", "controller")))
+    data = read_toml(path)
+    top_drive = TopDriveParameters(**_read(Table(data.pop("top_drive"), "top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                           plain={"damping_reference": "string", "controller": "string"}))
     bit_table = dict(data.pop("bit"))
     kind = bit_table.pop("kind", "pdc")
     check_choice("bit.kind", kind, BITS)
-    bit = _bit(kind, bit_table, top_drive.hook_load)
-    rotor_values = _read(data.pop("rotor"), "rotor", _ROTOR)
-    study_values = _read(data.pop("study", {}), "study", {}, {"spin_damping": "torsional_damping",
+    bit = _bit(kind, Table(bit_table, "bit"), top_drive.hook_load)
+    rotor_values = _read(Table(data.pop("rotor"), "rotor"), _ROTOR)
+    study_values = _read(Table(data.pop("study", {}), "study"), {}, {"spin_damping": "torsional_damping",
                                                                "axial_damping": "damping"})
     if study:
         rotor_values.update(study_values)
     contact = None
     if "contact" in data:
-        c = _read(data.pop("contact"), "contact", _CONTACT)
+        c = _read(Table(data.pop("contact"), "contact"), _CONTACT)
         contact = BoreholeContactParams(
             clearance=c["clearance"], contact_radius=c["contact_radius"], wall_stiffness=c["wall_stiffness"],
             contact_damping=c["contact_damping"],
             friction=FrictionLaw(mu_static=c["mu_static"], mu_kinetic=c["mu_kinetic"],
                                  stribeck_decay=c["stribeck_decay"]))
-    initial = _read(data.pop("initial", {}), "initial", {}, {"speed_ratio": "dimensionless",
-                                                             "lateral_offset": "length"}, plain=("start",))
-    simulation = _read(data.pop("simulation", {}), "simulation", {}, {"max_step": "time",
+    initial = _read(Table(data.pop("initial", {}), "initial"), {}, {"speed_ratio": "dimensionless",
+                                                             "lateral_offset": "length"}, plain={"start": "string"})
+    simulation = _read(Table(data.pop("simulation", {}), "simulation"), {}, {"max_step": "time",
                                                                       "accuracy": "dimensionless"})
-    _reject_unknown(data, str(path))
+    Table(data, str(path), consume=True).done()
     return SingleRotorScenario(bit_kind=kind, bit=bit, rotor=SingleRotorParameters(**rotor_values),
                                contact=contact, top_drive=top_drive, **initial, **simulation)
 
