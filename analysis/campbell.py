@@ -43,7 +43,7 @@ from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
 from downhole_dynamics.units import RPM
-from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
+from downhole_dynamics.validation import (check_speed_grid, ParameterError, check_choice, check_integer,
                                           check_range)
 
 __all__ = ["campbell", "CampbellResults", "converged_mesh", "describe_supports", "MissedCrossingsWarning",
@@ -409,12 +409,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     rpm = np.linspace(0.0, 200.0, 41) if rpm is None else np.asarray(rpm, float)
     if n_modes is not None:
         n_modes = check_integer("n_modes", n_modes, low=1, high=500)
-    if rpm.ndim != 1 or rpm.size < 1:
-        raise ParameterError("rpm: give at least one speed")
-    for value in rpm:
-        check_nonnegative("rpm", value, "rpm")
-    if np.any(np.diff(rpm) <= 0):
-        raise ParameterError("rpm: speeds must be strictly increasing")
+    rpm = check_speed_grid("rpm", rpm)
     check_choice("supports", supports, SUPPORT_OPTIONS)
     bha = model if isinstance(model, BHA) else model.bha
     if excitations is None:

@@ -48,7 +48,7 @@ from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SP
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
 from downhole_dynamics.results import Results
 from downhole_dynamics.units import RPM
-from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative
+from downhole_dynamics.validation import check_speed_grid, ParameterError, check_choice, check_nonnegative
 
 __all__ = ["unbalance_response", "UnbalanceResponse", "unbalance_force", "api684_required_margin",
            "synchronous_response", "main"]
@@ -322,12 +322,7 @@ def unbalance_response(model: StructuralModel | BHA, rpm=None, nodes=None, imbal
     top speed.
     """
     rpm = np.linspace(0.0, 200.0, 401) if rpm is None else np.asarray(rpm, float)
-    if rpm.ndim != 1 or rpm.size < 1:
-        raise ParameterError("rpm: give at least one speed")
-    for value in rpm:
-        check_nonnegative("rpm", value, "rpm")
-    if np.any(np.diff(rpm) <= 0):
-        raise ParameterError("rpm: speeds must be strictly increasing")
+    rpm = check_speed_grid("rpm", rpm)
     check_choice("supports", supports, SUPPORT_OPTIONS)
     info = {}
     if isinstance(model, BHA):

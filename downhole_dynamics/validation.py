@@ -108,3 +108,17 @@ def check_choice(name: str, value, choices: Iterable):
     if value not in choices:
         raise ParameterError(f"{name} = {value!r}: must be one of {', '.join(map(repr, choices))}")
     return value
+
+
+def check_speed_grid(name: str, values, unit: str = "rpm"):
+    """A 1-D array of at least one non-negative, strictly increasing speed (a sweep's speed axis)."""
+    import numpy as np
+
+    values = np.asarray(values, float)
+    if values.ndim != 1 or values.size < 1:
+        raise ParameterError(f"{name}: give at least one speed")
+    for value in values:
+        check_nonnegative(name, value, unit)
+    if np.any(np.diff(values) <= 0):
+        raise ParameterError(f"{name}: speeds must be strictly increasing")
+    return values
