@@ -29,7 +29,7 @@ $(VENV)/.installed: pyproject.toml
 	@touch $@
 
 demo: $(VENV)/.installed
-	$(PY) analysis/campbell.py --out out/campbell
+	$(PY) analysis/campbell.py --out out/campbell --overwrite
 
 test: $(VENV)/.installed
 	MPLBACKEND=Agg $(PY) -m pytest -n 2 --dist loadfile -q

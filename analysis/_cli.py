@@ -63,9 +63,11 @@ def check_limit(name: str, value: float, low: float, high: float, unit: str = ""
     return value
 
 
-def add_output_arguments(parser: argparse.ArgumentParser, *, resume: bool = True) -> None:
-    """``--out DIR`` (required), ``--overwrite`` and, for sweeps, ``--resume``."""
-    parser.add_argument("--out", required=True, help="output folder (must be new or empty; see --overwrite)")
+def add_output_arguments(parser: argparse.ArgumentParser, *, resume: bool = True, default: str | None = None) -> None:
+    """``--out DIR`` (required unless ``default``), ``--overwrite`` and, for sweeps, ``--resume``."""
+    where = f"default {default}; " if default else ""
+    parser.add_argument("--out", required=default is None, default=default,
+                        help=f"output folder ({where}must be new or empty; see --overwrite)")
     parser.add_argument("--overwrite", action="store_true", help="replace the contents of an existing --out folder")
     if resume:
         parser.add_argument("--resume", action="store_true",

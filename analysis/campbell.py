@@ -36,7 +36,8 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import brentq, linear_sum_assignment
 
 
-from downhole_dynamics.analysis._cli import add_fe_model_arguments, fe_model_options, ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_fe_model_arguments, add_output_arguments,
+                                             fe_model_options, parse_int_list, parse_range, prepare_output_dir, run)
 from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
                             lowest_eigenpairs, mac_matrix, rigid_body_basis)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
@@ -546,7 +547,7 @@ def main(argv=None) -> int:
                            mesh_help="mesh size in m (default: refined until the modes converge)")
     parser.add_argument("--margin", type=float, default=10.0,
                         help="separation margin around each critical speed for the speed windows, %% (default 10)")
-    parser.add_argument("--out", default="out/campbell", help="output folder (default out/campbell)")
+    add_output_arguments(parser, resume=False, default="out/campbell")
     args = parser.parse_args(argv)
 
     start, stop, count = parse_range(args.rpm, "--rpm")
@@ -563,12 +564,12 @@ def main(argv=None) -> int:
     model_options = fe_model_options(args)
     check_range("--margin", args.margin, 0.0, 100.0, "%", low_inclusive=False, high_inclusive=False)
     bha = load_bha(args.bha_file) if args.bha_file else thesis_bha()
+    out = prepare_output_dir(args.out, overwrite=args.overwrite)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MissedCrossingsWarning)
         result = campbell(bha, rpm, args.modes, excitations, **model_options, progress=True)
     from downhole_dynamics.analysis.speed_windows import speed_windows
     windows = speed_windows(result, margin=args.margin / 100.0)
-    out = Path(args.out)
     campbell_csv, critical_csv = result.to_csv(out)
     windows_csv = windows.to_csv(out / "speed_windows.csv")
     import matplotlib

@@ -29,12 +29,11 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 
 
-from downhole_dynamics.analysis._cli import ArgumentParser, run
+from downhole_dynamics.analysis._cli import ArgumentParser, add_output_arguments, prepare_output_dir, run
 from downhole_dynamics import units
 from downhole_dynamics.results import write_table
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range, fmt
@@ -129,7 +128,7 @@ MAX_DP_PSI = 3e4      # differential pressure across the cake: drilling overbala
 
 def main(argv=None) -> int:
     parser = ArgumentParser(description="Differential sticking force charts (thesis Figs. 11-15).")
-    parser.add_argument("--out", required=True, help="output folder")
+    add_output_arguments(parser, resume=False)
     parser.add_argument("--max-dp-psi", type=float, default=1000.0)
     parser.add_argument("--max-contact-length-ft", type=float, default=130.0)
     parser.add_argument("--cake-mm", type=float, default=8.0)
@@ -137,13 +136,12 @@ def main(argv=None) -> int:
     check_range("--max-dp-psi", args.max_dp_psi, 0.0, MAX_DP_PSI, "psi", low_inclusive=False)
     check_positive("--max-contact-length-ft", args.max_contact_length_ft, "ft")
     check_positive("--cake-mm", args.cake_mm, "mm")
+    out = prepare_output_dir(args.out, overwrite=args.overwrite)
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     dp_psi = np.linspace(0.0, args.max_dp_psi, 101)
     length_in = np.linspace(0.0, args.max_contact_length_ft * 12.0, 101)
     written = []

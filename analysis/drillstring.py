@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from downhole_dynamics.analysis import whirl
-from downhole_dynamics.analysis._cli import ArgumentParser, CliError, parse_int_list, run
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, add_output_arguments, parse_int_list, prepare_output_dir, run
 from downhole_dynamics.analysis.drilling_metrics import mechanical_specific_energy, mode_fraction, stick_slip_severity, time_mean
 from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, build_drillstring, load_drillstring_scenario,
                                   run_drillstring)
@@ -254,10 +254,10 @@ def main(argv=None):
     parser.add_argument("--eccentricity-node", type=int, help="node of the imbalance (FEM)")
     parser.add_argument("--no-meshcat", action="store_true", help="skip the 3-D Meshcat HTML")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG panels")
-    parser.add_argument("--out", required=True, help="output folder")
+    add_output_arguments(parser, resume=False)
     args = parser.parse_args(argv)
     scenario, reduction = _prepare(args)
-    out = Path(args.out)
+    out = prepare_output_dir(args.out, overwrite=args.overwrite)
     import matplotlib
     matplotlib.use("Agg")
     results = simulate_drillstring(scenario, reduction=reduction, progress=True)

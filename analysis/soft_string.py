@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 
-from downhole_dynamics.analysis._cli import ArgumentParser, CliError, run
+from downhole_dynamics.analysis._cli import ArgumentParser, CliError, add_output_arguments, prepare_output_dir, run
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range, fmt
 from downhole_dynamics.wellbore import Centreline, Survey, read_survey_csv
@@ -196,7 +196,7 @@ def main(argv=None) -> int:
     parser.add_argument("--cable-friction", type=float, default=0.3)
     parser.add_argument("--buoyancy-factor", type=float, default=1.0)
     parser.add_argument("--method", choices=("johancsik", "ode"), default="johancsik")
-    parser.add_argument("--out", required=True, help="output folder")
+    add_output_arguments(parser, resume=False)
     args = parser.parse_args(argv)
 
     survey = read_survey_csv(args.survey) if args.survey else _thesis_survey()
@@ -208,8 +208,7 @@ def main(argv=None) -> int:
     if not survey.md_top + string.tool_length <= depth <= survey.md_bottom + 1e-6:
         raise CliError(f"--depth-ft {units.m_to_ft(depth):g}: must lie between "
                        f"{units.m_to_ft(survey.md_top + string.tool_length):g} and {units.m_to_ft(survey.md_bottom):g} ft")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(args.out, overwrite=args.overwrite)
     profiles = plan(centreline, depth, string, method=args.method)
     _write_profiles(profiles, out / "profile.csv")
     depths = np.linspace(survey.md_top + string.tool_length, survey.md_bottom, 60)

@@ -34,14 +34,14 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq, minimize_scalar
 
 
-from downhole_dynamics.analysis._cli import add_fe_model_arguments, fe_model_options, ArgumentParser, CliError, parse_int_list, parse_range, run
+from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_fe_model_arguments, add_output_arguments,
+                                             fe_model_options, parse_int_list, parse_range, prepare_output_dir, run)
 from downhole_dynamics.bha import BHA, Imbalance, load_bha, thesis_bha
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
@@ -401,7 +401,7 @@ def main(argv=None) -> int:
                                          "wall stiffness; pinned would ground an unbalance at a stabilizer)",
                            mesh_help="mesh size in m (default: refined until the modes below 1.5x the top speed "
                                      "converge)")
-    parser.add_argument("--out", default="out/unbalance", help="output folder (default out/unbalance)")
+    add_output_arguments(parser, resume=False, default="out/unbalance")
     args = parser.parse_args(argv)
 
     start, stop, count = parse_range(args.rpm, "--rpm")
@@ -422,12 +422,13 @@ def main(argv=None) -> int:
             raise CliError(f"--operating {args.operating!r}: expected MIN:MAX rpm with 0 <= MIN < MAX")
     model_options = fe_model_options(args)
     bha = load_bha(args.bha_file) if args.bha_file else thesis_bha()
+    out = prepare_output_dir(args.out, overwrite=args.overwrite)
     result = unbalance_response(bha, np.linspace(start, stop, count), nodes, imbalances, **model_options,
                                 operating_range=operating,
                                 progress=True)
     import matplotlib
     matplotlib.use("Agg")
-    written = result.save(args.out)
+    written = result.save(out)
     print(f"{bha.name}: unbalance response at node(s) {', '.join(map(str, result.nodes))}, "
           f"{start:g}-{stop:g} rpm ({result.info['n_elements']} elements; {result.info['support_description']})")
     for p in result.peaks()[:12]:

@@ -193,7 +193,7 @@ def test_free_free_beam_has_no_rigid_body_critical_speeds():
     result = campbell(bha, rpm=np.linspace(0, 1.2 * 60 * f1, 25), excitations=(1,), supports="free",
                       axial_preload=False, max_element_length=0.25)
     assert result.info["n_rigid_eigenvalues"] > 0            # they were there, and left out
-    assert result.frequency_hz[0, 0] == pytest.approx(f1, rel=2e-5)   # 40 elements (h^4): 5.5e-6 measured
+    assert result.frequency_hz[0, 0] == pytest.approx(f1, rel=2e-6)   # 40 elements (h^4): 2.6e-7 measured
     assert np.all(result.damping_ratio > -1e-9)             # no fake unstable (zeta = -1) mode
     crit = result.critical_speeds()
     assert crit, "the first bending pair crosses 1X below 1.2 f1"

@@ -363,3 +363,17 @@ def test_mesh_is_importable_from_bha_and_fem():
     assert bha_module.Mesh is fem.Mesh
     mesh = thesis_bha().mesh(refine=3)
     assert isinstance(mesh, fem.Mesh) and mesh.n_elements == 18
+
+
+@pytest.mark.parametrize("L, od", [(10.0, 0.05), (1.0, 0.2)])      # slender (L/r 800) and thick (L/r 20)
+def test_exact_timoshenko_reference_matches_the_pinned_closed_form(L, od):
+    """The transfer-matrix reference (tests/reference/timoshenko_beam.py) against the closed form of
+    a pinned-pinned beam, w = sin(k pi x / L): rho^2 I/(kappa G) w^4 - (rho A + rho I a^2
+    (1 + E/(kappa G))) w^2 + E I a^4 = 0. Its own error must sit far below the FE tolerances it
+    checks (a 2x2 determinant in (w, psi, w', psi') scattered by 1e-5 on the slender tube)."""
+    A, I, kappa = section_props(od)
+    a = np.arange(1, 4) * np.pi / L
+    c4, c2, c0 = RHO**2 * I / (kappa * G), -(RHO * A + RHO * I * a**2 * (1 + E / (kappa * G))), E * I * a**4
+    closed = np.sqrt((-c2 - np.sqrt(c2**2 - 4 * c4 * c0)) / (2 * c4))
+    exact = natural_frequencies(3, L, "pinned", "pinned", E=E, G=G, kappa=kappa, A=A, I=I, rho=RHO, samples=400)
+    np.testing.assert_allclose(exact, closed, rtol=2e-8)       # 6.9e-9 measured

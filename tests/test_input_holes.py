@@ -169,3 +169,37 @@ def test_bad_out_is_refused_before_a_run_starts(tmp_path, capsys, make, message)
     err = one_line_exit_2(rotor_stator.main, ["--mu", "0.1", "--out", str(out)], capsys)
     assert message in err
     assert not list(tmp_path.glob("**/timeseries.csv"))
+
+
+# every CLI's minimal arguments; a new CLI must be added here (the test below checks the list is whole)
+CLI_ARGUMENTS = {
+    "campbell": [],
+    "rotor-stator": ["--mu", "0.1"],
+    "stick-slip-map": ["--rpm", "60:80:2", "--wob", "50e3:60e3:2"],
+    "soft-string": ["--thesis"],
+    "wireline-study": ["--quick"],
+    "differential-sticking": [],
+    "unbalance-response": [],
+    "drillstring": ["--model", "lumped"],
+}
+
+
+def test_every_cli_is_in_the_out_check():
+    from downhole_dynamics.cli import COMMANDS
+    assert set(CLI_ARGUMENTS) == set(COMMANDS)
+
+
+@pytest.mark.parametrize("command", sorted(CLI_ARGUMENTS))
+@pytest.mark.parametrize("make, message", [
+    (lambda p: (p.mkdir(), (p / "old.csv").write_text("1"), p)[2], "folder exists and is not empty"),
+    (lambda p: (p.write_text("data"), p / "run")[1], "is a file, not a folder"),
+])
+def test_every_cli_refuses_a_taken_out_before_it_computes(tmp_path, capsys, command, make, message):
+    import importlib
+    from downhole_dynamics.cli import COMMANDS
+    main = importlib.import_module(f"downhole_dynamics.analysis.{COMMANDS[command][0]}").main
+    out = make(tmp_path / "taken")
+    err = one_line_exit_2(main, CLI_ARGUMENTS[command] + ["--out", str(out)], capsys)
+    assert message in err
+    # nothing was computed: the taken folder holds only what was there
+    assert sorted(p.name for p in tmp_path.rglob("*")) in (["old.csv", "taken"], ["taken"])

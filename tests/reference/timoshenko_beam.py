@@ -5,10 +5,10 @@ The continuous equations, for harmonic motion at omega,
     kGA (w'' - psi') + rho A omega^2 w = 0
     EI psi'' + kGA (w' - psi) + rho I omega^2 psi = 0
 
-are a linear ODE y' = A(omega) y in y = (w, psi, w', psi'); the transfer
-matrix expm(A L) carries the left boundary conditions to the right end, and
-the frequency equation is a 2x2 determinant, solved by bracketing and Brent.
-Moment M = EI psi', shear V = kGA (w' - psi).
+are a linear ODE y' = A(omega) y in y = (w, psi, M, V), moment M = EI psi',
+shear V = kGA (w' - psi); the transfer matrix expm(A L) carries the left
+boundary conditions to the right end, and the frequency equation is a 2x2
+determinant, solved by bracketing and Brent.
 """
 
 from __future__ import annotations
@@ -17,31 +17,30 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-# rows selecting what vanishes at an end, acting on y = (w, psi, w', psi')
-_CONDITIONS = {
-    "clamped": np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0]]),
-    "pinned": np.array([[1.0, 0, 0, 0], [0, 0, 0, 1.0]]),
-    "free": np.array([[0, 0, 0, 1.0], [0, -1.0, 1.0, 0]]),
-}
+# In the state y = (w, psi, M, V) (moment M = EI psi', shear force V = kGA (w' - psi)), made
+# dimensionless with the length and EI (z = (w/L, psi, M L/EI, V L^2/EI), xi = x/L), an end
+# condition is two components that vanish. (The state (w, psi, w', psi') would make a free end's
+# V = 0 the difference w' - psi of two nearly equal numbers in a slender beam: roots then scatter
+# by 1e-5 and false ones appear near omega = 0.)
+_CONDITIONS = {"clamped": (0, 1), "pinned": (0, 2), "free": (2, 3)}
 
 
-def _system(omega, E, G, kappa, A, I, rho):
-    kga = kappa * G * A
+def _system(omega, L, E, G, kappa, A, I, rho):
+    shear_flexibility = E * I / (kappa * G * A * L**2)
+    rotary = rho * I * omega**2 * L**2 / (E * I)
+    translational = rho * A * omega**2 * L**4 / (E * I)
     return np.array([
-        [0, 0, 1, 0],
-        [0, 0, 0, 1],
-        [-rho * A * omega**2 / kga, 0, 0, 1],
-        [0, (kga - rho * I * omega**2) / (E * I), -kga / (E * I), 0],
+        [0, 1.0, 0, shear_flexibility],     # w' = psi + V / kGA
+        [0, 0, 1.0, 0],                     # psi' = M / EI
+        [0, -rotary, 0, -1.0],              # M' = -V - rho I omega^2 psi
+        [-translational, 0, 0, 0],          # V' = -rho A omega^2 w
     ])
 
 
 def frequency_determinant(omega, L, left, right, **props):
-    P = sla.expm(_system(omega, **props) * L)
-    left_rows = _CONDITIONS[left]
-    null = sla.null_space(left_rows)          # y(0) = null @ c
-    D = _CONDITIONS[right] @ P @ null
-    scale = np.linalg.norm(_CONDITIONS[right] @ P) + 1e-300
-    return np.linalg.det(D) / scale**2
+    P = sla.expm(_system(omega, L, **props))
+    free_at_left = [k for k in range(4) if k not in _CONDITIONS[left]]     # y(0) spans these
+    return np.linalg.det(P[np.ix_(_CONDITIONS[right], free_at_left)])
 
 
 def natural_frequencies(n, L, left, right, *, E, G, kappa, A, I, rho, omega_max=None, samples=4000):
