@@ -12,7 +12,7 @@ The tool string hangs below the cable head; the cable runs from surface to
 the head. Each has its own buoyed weight per length and friction factor.
 Positive tension pulls. The model is the soft string: the string follows the
 hole axis, bending stiffness ignored, normal force from weight and from
-tension in curvature (``downhole_dynamics.wireline.soft_string_tension``).
+tension in curvature (``downhole_dynamics.soft_string.soft_string_tension``).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from downhole_dynamics.analysis._cli import ArgumentParser, CliError, run
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range, fmt
 from downhole_dynamics.wellbore import Centreline, Survey, read_survey_csv
-from downhole_dynamics.wireline import MOTIONS, StringSection, soft_string_tension
+from downhole_dynamics.soft_string import MOTIONS, StringSection, soft_string_tension
 
 __all__ = ["WirelinePlan", "Profile", "tension_profile", "plan", "tension_vs_depth", "lockup_depth", "main"]
 

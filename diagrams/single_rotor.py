@@ -39,7 +39,7 @@ from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
 from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from downhole_dynamics.systems.lumped_string import SingleRotor, SingleRotorParameters
+from downhole_dynamics.systems.single_rotor import SingleRotor, SingleRotorParameters
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters

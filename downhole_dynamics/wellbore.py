@@ -154,7 +154,7 @@ class Centreline:
         ell = md - survey.md[i]                 # distance into the interval (may extend beyond the ends)
         return i, ell
 
-    def _arc(self, md):
+    def arc(self, md):
         """Tangent, position, and curvature vector at ``md`` (arrays with a last axis of 3)."""
         i, ell = self._locate(md)
         t1 = self.tangents[i]
@@ -183,10 +183,10 @@ class Centreline:
 
     def position(self, md) -> np.ndarray:
         """(north, east, TVD) in m at ``md``."""
-        return self._arc(md)[1]
+        return self.arc(md)[1]
 
     def tangent(self, md) -> np.ndarray:
-        return self._arc(md)[0]
+        return self.arc(md)[0]
 
     def inclination(self, md) -> np.ndarray:
         return np.arccos(np.clip(self.tangent(md)[..., 2], -1.0, 1.0))
@@ -198,7 +198,7 @@ class Centreline:
         h is the direction perpendicular to the axis pointing up (towards the
         high side); for a vertical axis (no high side) it points north.
         """
-        t, p, k = self._arc(md)
+        t, p, k = self.arc(md)
         up = np.array([0.0, 0.0, -1.0])
         h = up - (t @ up)[..., None] * t
         norm = np.linalg.norm(h, axis=-1)

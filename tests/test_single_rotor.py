@@ -25,7 +25,7 @@ from downhole_dynamics.diagrams.single_rotor import SingleRotorScenario, build_s
 from downhole_dynamics.bit_rock import StribeckBitParameters
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM
-from downhole_dynamics.systems.lumped_string import SingleRotorParameters
+from downhole_dynamics.systems.single_rotor import SingleRotorParameters
 from downhole_dynamics.systems.top_drive import TopDriveParameters
 
 

@@ -10,7 +10,7 @@ from downhole_dynamics.analysis.soft_string import WirelinePlan, lockup_depth, p
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import Centreline, Survey
-from downhole_dynamics.wireline import StringSection, soft_string_tension
+from downhole_dynamics.soft_string import StringSection, soft_string_tension
 
 SIGN = {"run_in": -1.0, "pull_out": 1.0, "static": 0.0}
 

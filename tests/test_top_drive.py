@@ -16,7 +16,8 @@ from scipy.linalg import expm
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
-from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters, soft_torque_tuning, torsional_damping_ratio
+from downhole_dynamics.analysis.soft_torque import soft_torque_tuning, torsional_damping_ratio
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
 STRING = AxialTorsionalStringParameters(axial_mass=100.0, spin_inertia=10.0, axial_damping=50.0, spin_damping=5.0)
 
