@@ -293,5 +293,5 @@ def drilling_cell(cell: dict) -> dict:
 
 
 def _state_indices_of(diagram, system):
-    from downhole_dynamics.analysis.lyapunov import _state_indices
-    return _state_indices(diagram, system)
+    from downhole_dynamics.analysis.lyapunov import state_indices
+    return state_indices(diagram, system)

@@ -37,7 +37,7 @@ from scipy.optimize import brentq, linear_sum_assignment
 
 
 from downhole_dynamics.analysis._cli import add_fe_model_arguments, fe_model_options, ArgumentParser, CliError, parse_int_list, parse_range, run
-from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, _DampedModeSolver, _phys_mass_weights, check_stability,
+from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, DampedModeSolver, physical_mass_weights, check_stability,
                             lowest_eigenpairs, mac_matrix, rigid_body_basis)
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
@@ -233,7 +233,7 @@ class CampbellResults:
 
     def _refine_crossing(self, k, j, i):
         reference = self._shapes[i][:, j]
-        weights = np.sqrt(_phys_mass_weights(self.model))
+        weights = np.sqrt(physical_mass_weights(self.model))
         cache = {}
 
         def tracked(rpm):
@@ -382,7 +382,7 @@ def _model_for(bha: BHA, n_modes, below_hz, supports, mass, axial_preload, max_e
     return model, info
 
 
-def _count_below(solver: _DampedModeSolver, spin_speed: float, limit_hz, candidates: int):
+def _count_below(solver: DampedModeSolver, spin_speed: float, limit_hz, candidates: int):
     """Number of oscillatory modes below each frequency in ``limit_hz`` at one speed."""
     modes = solver.solve(spin_speed, candidates)
     return [int(np.sum(modes.frequency_hz < f)) for f in np.atleast_1d(limit_hz)], modes.eigenvalues.size
@@ -433,7 +433,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     if f_top > 0:
         # how many modes lie below the top excitation frequency at the first and last speed
         # (its own solver: the sweep's Ritz basis is then sized for the modes it tracks)
-        counter = _DampedModeSolver(model, method)
+        counter = DampedModeSolver(model, method)
         undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
         guess = int(np.sum(undamped < 1.5 * f_top)) + 8
         guess = min(max(guess, (n_modes or 0) + 8), max(max_auto_modes, n_modes or 0) + 8)
@@ -442,10 +442,10 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
         below_last, _ = _count_below(counter, rpm[-1] * RPM, line_top_hz, guess)
         if n_modes is None:
             n_modes = max(min(max(below_first, max(below_last)) + 2, available, max_auto_modes), 1)
-    solver = _DampedModeSolver(model, method)
+    solver = DampedModeSolver(model, method)
     candidates = n_modes + max(6, n_modes // 2)
     solver.calibrate(rpm[-1] * RPM, candidates)
-    weights = np.sqrt(_phys_mass_weights(model))
+    weights = np.sqrt(physical_mass_weights(model))
     shape = (rpm.size, n_modes)
     freq, zeta, logdec = np.zeros(shape), np.zeros(shape), np.zeros(shape)
     whirl = np.empty(shape, dtype=object)

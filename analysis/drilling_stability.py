@@ -155,7 +155,7 @@ def diagram_jacobian(scenario) -> np.ndarray:
     differences (the systems have no AutoDiff); its nonzero eigenvalues are the linear model's."""
     from pydrake.systems.analysis import Simulator
 
-    from downhole_dynamics.analysis.lyapunov import _VectorField
+    from downhole_dynamics.analysis.lyapunov import VectorField
     from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional
     scenario = _flat(scenario)
     model = build_axial_torsional(scenario)
@@ -164,7 +164,7 @@ def diagram_jacobian(scenario) -> np.ndarray:
     model.initial_conditions()(context)
     simulator.Initialize()            # modes: on bottom, slipping forward
     x = context.get_continuous_state_vector().CopyToVector()
-    field = _VectorField(model.diagram, x.size, "finite_difference", np.maximum(np.abs(x), 1e-3))
+    field = VectorField(model.diagram, x.size, "finite_difference", np.maximum(np.abs(x), 1e-3))
     scratch = model.diagram.CreateDefaultContext()
     scratch.SetTimeStateAndParametersFrom(context)
     return field.jacobian(scratch, context.get_time(), x)

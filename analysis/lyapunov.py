@@ -42,17 +42,18 @@ reversal v^+ = -r v^- at a stop g = gap - x, det S = r^2, so each impact
 adds 2 ln r to the sum of the exponents (tests/test_lyapunov.py checks this
 on a forced impact oscillator and a bouncing ball in closed form).
 
-What the leaf system that switched must provide (duck typed):
+What the leaf system that switched must provide (the protocols of
+:mod:`downhole_dynamics.systems.protocols`, checked with ``isinstance``):
 
-``guard_values(context) -> {name: float}``
+``guard_values(context) -> {name: float}`` (``GuardValues``)
     The values of its active witness functions (the guards); the analysis
     takes their gradients by central differences in the diagram state and
     uses the one closest to zero at t_e. A system that switches modes
     without it is refused (``method="two_trajectory"`` still works).
-``event_count(context) -> int`` (only if a reset can leave the modes unchanged)
+``event_count(context) -> int`` (``EventCount``; only if a reset can leave the modes unchanged)
     The number of its resets so far (an impact with restitution keeps its
     mode): a change marks an event as a mode switch does.
-``event_reset(context) -> (x_plus, jacobian)`` (optional)
+``event_reset(context) -> (x_plus, jacobian)`` (``EventReset``; optional)
     Its own continuous state after the reset and the reset's Jacobian, both
     for its own states, at the pre-event context. Without it the reset is
     the identity (true of every reset in ``systems/``).
@@ -84,13 +85,14 @@ import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
 from downhole_dynamics.diagrams.simulate import leaf_systems
+from downhole_dynamics.systems.protocols import EventCount, EventReset, GuardValues, HybridModes, StepHints
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.results import Results
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive)
 
 __all__ = ["lyapunov_spectrum", "map_lyapunov_spectrum", "tangent_map", "LyapunovResults", "saltation_matrix",
-           "HybridEventError"]
+           "HybridEventError", "VectorField", "state_indices"]
 
 METHODS = ("tangent", "two_trajectory")
 JACOBIANS = ("auto", "autodiff", "finite_difference")
@@ -223,7 +225,7 @@ class LyapunovResults(Results):
 
 
 # --------------------------------------------------------------------------- the vector field
-class _VectorField:
+class VectorField:
     """f(t, x) and A = df/dx of a diagram at given modes, on scratch contexts."""
 
     def __init__(self, diagram, n, jacobian, scale):
@@ -288,7 +290,7 @@ class _VectorField:
         return A
 
 
-def _state_indices(diagram, system) -> np.ndarray:
+def state_indices(diagram, system) -> np.ndarray:
     """Indices of ``system``'s continuous states in the diagram's continuous state vector."""
     context = diagram.CreateDefaultContext()
     n_local = system.num_continuous_states()
@@ -305,22 +307,22 @@ def _state_indices(diagram, system) -> np.ndarray:
 class _EventLinearizer:
     """Saltation matrix of a mode switch seen between two monitor calls."""
 
-    def __init__(self, diagram, field: _VectorField, scale):
+    def __init__(self, diagram, field: VectorField, scale):
         self.diagram = diagram
         self.field = field
         self.scale = scale
         self.mode_systems = [s for s in leaf_systems(diagram)
-                             if hasattr(s, "get_modes") or hasattr(s, "event_count")]
+                             if isinstance(s, (HybridModes, EventCount))]
         self._indices: dict[int, np.ndarray] = {}
 
     def modes(self, root):
         modes = {}
         for system in self.mode_systems:
             context = system.GetMyContextFromRoot(root)
-            if hasattr(system, "get_modes"):
+            if isinstance(system, HybridModes):
                 for label, mode in system.get_modes(context).items():
                     modes[(id(system), label)] = mode
-            if hasattr(system, "event_count"):
+            if isinstance(system, EventCount):
                 modes[(id(system), "event_count")] = system.event_count(context)
         return modes
 
@@ -330,7 +332,7 @@ class _EventLinearizer:
 
     def indices(self, system):
         if id(system) not in self._indices:
-            self._indices[id(system)] = _state_indices(self.diagram, system)
+            self._indices[id(system)] = state_indices(self.diagram, system)
         return self._indices[id(system)]
 
     def guard_gradient(self, system, context, t, x):
@@ -376,7 +378,7 @@ class _EventLinearizer:
         n = x_minus.size
         DR, x_plus = np.eye(n), np.array(x_minus, float)
         for system in systems:
-            if hasattr(system, "event_reset"):
+            if isinstance(system, EventReset):
                 before.SetTime(t)
                 before.SetContinuousState(x_minus)
                 local_plus, local_jacobian = system.event_reset(system.GetMyContextFromRoot(before))
@@ -387,7 +389,7 @@ class _EventLinearizer:
         f_minus = self.field.at(before, t, x_minus)
         f_plus = self.field.at(after, t, x_plus)
         for system in systems:
-            if not hasattr(system, "guard_values"):
+            if not isinstance(system, GuardValues):
                 raise HybridEventError(
                     f"{system.get_name()!r} switched modes at t = {t:.9g} s but has no guard_values(context): "
                     f"its saltation matrix is unknown (give it guard_values, or use method='two_trajectory')")
@@ -422,7 +424,7 @@ class _TangentMonitor:
         self.R_total = None            # product of the R factors, kept by tangent_map()
         self.integrator = self.max_step = self.tangent_limit = None
         self.min_hinted_step = 0.0
-        self.hint_systems = [s for s in leaf_systems(diagram) if hasattr(s, "max_step_hint")]
+        self.hint_systems = [s for s in leaf_systems(diagram) if isinstance(s, StepHints)]
         self.steps = 0
         self.stop = False
         self.error = None
@@ -590,7 +592,7 @@ def _run_tangent(diagram, t_final, n_exponents, set_initial_conditions, transien
     t0 = root.get_time()
     if transient > 0:
         simulator.AdvanceTo(t0 + transient)
-    field = _VectorField(diagram, n, jacobian, scale)
+    field = VectorField(diagram, n, jacobian, scale)
     linearizer = _EventLinearizer(diagram, field, scale)
     if basis is None:
         basis, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, k)))

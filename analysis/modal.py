@@ -45,7 +45,7 @@ from downhole_dynamics.validation import ParameterError, check_choice, check_int
 __all__ = [
     "ModeSet", "damped_modes", "modal_analysis", "ModalResults", "classify_modes", "mac_matrix",
     "modal_truncation", "craig_bampton", "frequency_errors", "undamped_frequencies",
-    "check_stability", "ZERO_SPEED_EPS", "WHIRL_LABELS", "rigid_body_basis", "RIGID_TOL", "lowest_eigenpairs",
+    "check_stability", "DampedModeSolver", "physical_mass_weights", "ZERO_SPEED_EPS", "WHIRL_LABELS", "rigid_body_basis", "RIGID_TOL", "lowest_eigenpairs",
 ]
 
 ZERO_SPEED_EPS = 1e-3  # rad/s, used in place of exactly zero spin (see module docstring)
@@ -94,7 +94,7 @@ class ModeSet:
                        self.basis_change, self.n_rigid)
 
 
-def _phys_mass_weights(model: StructuralModel) -> np.ndarray:
+def physical_mass_weights(model: StructuralModel) -> np.ndarray:
     """Per physical DOF weights for kinetic-energy fractions (diagonal of the physical mass)."""
     weights = model.info.get("phys_mass_diag")
     if weights is None:
@@ -108,7 +108,7 @@ def _phys_mass_weights(model: StructuralModel) -> np.ndarray:
 
 def classify_modes(model: StructuralModel, shapes: np.ndarray) -> np.ndarray:
     """Whirl label of each physical mode shape column (see module docstring)."""
-    w = _phys_mass_weights(model)
+    w = physical_mass_weights(model)
     n_nodes = model.n_nodes
     u = shapes.reshape(n_nodes, DOFS_PER_NODE, -1)
     wn = w.reshape(n_nodes, DOFS_PER_NODE)[:, :, None]
@@ -266,7 +266,7 @@ def _select_oscillatory(lam, vec, null=None, M=None):
     return lam[order], vec[:, order], n_rigid
 
 
-class _DampedModeSolver:
+class DampedModeSolver:
     """Caches what does not depend on spin so a speed sweep is cheap."""
 
     def __init__(self, model: StructuralModel, method: str = "auto", tolerance: float = 1e-7,
@@ -274,7 +274,7 @@ class _DampedModeSolver:
         check_choice("method", method, ("auto", "dense", "projected"))
         self.model = model
         self.G = model.gyroscopic_matrix()
-        _phys_mass_weights(model)
+        physical_mass_weights(model)
         if method == "auto":
             # the projected solver is exact to 1e-7 and much faster once the model has
             # more than a few dozen coordinates; coupled (reduced) models need dense
@@ -408,7 +408,7 @@ def damped_modes(model: StructuralModel, spin_speed: float = 0.0, n_modes: int =
                  method: str = "auto") -> ModeSet:
     """The ``n_modes`` lowest oscillatory complex modes at ``spin_speed`` (rad/s)."""
     check_integer("n_modes", n_modes, low=1)
-    return _DampedModeSolver(model, method).solve(spin_speed, n_modes)
+    return DampedModeSolver(model, method).solve(spin_speed, n_modes)
 
 
 @with_single_threaded_blas

@@ -7,7 +7,7 @@ Contenders, in one run, interleaved (this shared machine's speed drifts):
                     FE model (6 elements, 42 DOFs), a contact with exact modes at every node, PDC
                     bit with delay, gravity, K_G, gyroscopics; the thesis's start (every node at
                     omega, the pipe spring relaxed) so both contenders simulate the same motion
-``baseline_scipy``  the thesis code ported to scipy (tests/reference/fem_drillstring_port.py):
+``baseline_scipy``  the thesis code ported to scipy (reference/fem_drillstring_port.py):
                     numpy RHS zdot = A0 z + B0 F, the code's atan Stribeck and tanh bit laws, ode45
                     = RK45 (rtol 1e-3, atol 1e-4) restarted every 0.0025 s as the code does
 ``lumped``          ours: Table 3, the lumped 3-mass model with exact contacts and bit stick
@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring  # noqa: E402
-from tests.reference.fem_drillstring_port import FemDrillstringPort, thesis_parameters  # noqa: E402
+from reference.fem_drillstring_port import FemDrillstringPort, thesis_parameters  # noqa: E402
 
 
 def _ours(scenario, t_final):

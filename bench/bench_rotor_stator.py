@@ -7,11 +7,11 @@ Contenders, all in one run:
 ``regularized``       ours: the same diagram with friction_model="regularized" (eq. 17)
 ``baseline_scipy``    the thesis code ported to scipy as is, with the regularized law (eq. 17,
                       eps 1e4 s/m, delta 1e3 s/m), RK45 at the thesis tolerances (rtol 1e-5,
-                      atol 1e-6, first and max step 0.01 s): tests/reference/thesis_port.py
+                      atol 1e-6, first and max step 0.01 s): reference/thesis_port.py
 
 Accuracy is measured against ``reference``: the same exact hybrid model integrated
 mode by mode with scipy DOP853 at rtol 1e-10 and event functions
-(tests/reference/rotor_stator_hybrid.py; its rolling onset converges to 1e-9 s
+(reference/rotor_stator_hybrid.py; its rolling onset converges to 1e-9 s
 between rtol 1e-8 and 1e-12). Its cost is reported too.
 
 Figures per contender: wall and CPU time (exact and baseline: the median of
@@ -34,9 +34,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator  # noqa: E402
-from tests.reference import rotor_stator_hybrid as reference_model  # noqa: E402
-from tests.reference.thesis_port import TABLE2, X0  # noqa: E402
-from tests.reference.thesis_port import run as run_port  # noqa: E402
+from reference import rotor_stator_hybrid as reference_model  # noqa: E402
+from reference.thesis_port import TABLE2, X0  # noqa: E402
+from reference.thesis_port import run as run_port  # noqa: E402
 
 MU, T_FINAL, V_MIN, HOLD = 0.15, 10.0, 1e-3, 0.1
 R, CLEARANCE = TABLE2["R"], TABLE2["Rc"]

@@ -36,15 +36,17 @@ from pydrake.systems.primitives import MatrixGain
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters, StribeckFriction
-from downhole_dynamics.scenario import Table, read_toml
+from downhole_dynamics.scenario import Table, read_fields, read_toml
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range
 from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
+from downhole_dynamics.systems.protocols import StateSelection
 from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
-           "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
+           "add_axial_torsional", "add_drive_and_bit", "connect_state_output", "read_bit", "read_top_drive",
+           "OperatingPoint",
            "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
@@ -52,7 +54,7 @@ BITS = ("pdc", "stribeck")
 STARTS = ("steady", "rest")
 
 
-class _OperatingPoint:
+class OperatingPoint:
     """Operating-point views and changes shared by the lumped scenarios (frozen
     dataclasses with ``top_drive`` and ``bit`` fields)."""
 
@@ -81,7 +83,7 @@ class _OperatingPoint:
 
 
 @dataclasses.dataclass(frozen=True)
-class AxialTorsionalScenario(_OperatingPoint):
+class AxialTorsionalScenario(OperatingPoint):
     """Everything a 2-DOF run needs, in SI. ``at()`` changes the operating point."""
 
     bit_kind: str
@@ -105,22 +107,6 @@ class AxialTorsionalScenario(_OperatingPoint):
 
 
 # ---------------------------------------------------------------------------- scenario files
-def _read(table: Table, required: dict, optional: dict | None = None, plain: dict | None = None) -> dict:
-    """Quantities of a scenario section in SI: ``required``/``optional`` map field name to
-    dimension (units.DIMENSIONS); ``plain`` fields map to their type ("integer", "string").
-    Unknown keys are an error."""
-    values = {name: table.quantity(name, dimension) for name, dimension in required.items()}
-    for name, dimension in (optional or {}).items():
-        value = table.quantity(name, dimension, default=None)
-        if value is not None:
-            values[name] = value
-    for name, kind in (plain or {}).items():
-        if name in table:
-            values[name] = table.integer(name) if kind == "integer" else table.string(name)
-    table.done()
-    return values
-
-
 _FRICTION = {name: "dimensionless" for name in ("mu0", "alpha", "beta", "gamma", "nu")}
 _PDC = {"radius": "length", "cutting_inclination": "dimensionless", "wear_flat_factor": "dimensionless",
         "intrinsic_specific_energy": "pressure", "contact_stress": "pressure", "wear_flat_length": "length"}
@@ -135,12 +121,21 @@ _TOP_DRIVE_OPTIONAL = {"table_inertia": "moment_of_inertia", "proportional_gain"
                        "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque"}
 
 
-def _bit(kind: str, table: Table, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
-    friction = StribeckFriction(**_read(table.table("friction", {}), _FRICTION, plain={"regularization": "string"}))
+def read_top_drive(table: Table) -> TopDriveParameters:
+    """The ``[top_drive]`` section of a lumped scenario (speed, pipe spring and damper, hook load;
+    optionally the controller and its gains)."""
+    return TopDriveParameters(**read_fields(table, _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                            plain={"damping_reference": "string", "controller": "string"}))
+
+
+def read_bit(kind: str, table: Table, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
+    """The ``[bit]`` section of a lumped scenario (and its ``[bit.friction]``) as the parameters of
+    bit ``kind`` ("pdc" or "stribeck"); ``applied_load`` (N) is the Stribeck ROP law's W0."""
+    friction = StribeckFriction(**read_fields(table.table("friction", {}), _FRICTION, plain={"regularization": "string"}))
     if kind == "pdc":
-        values = _read(table, _PDC, {"tilt": "angle"}, plain={"blades": "integer", "profile_nodes": "integer"})
+        values = read_fields(table, _PDC, {"tilt": "angle"}, plain={"blades": "integer", "profile_nodes": "integer"})
         return PdcBitParameters(friction=friction, **values)
-    values = _read(table, _STRIBECK, {"tilt": "angle"}, plain={"lobes": "integer"})
+    values = read_fields(table, _STRIBECK, {"tilt": "angle"}, plain={"lobes": "integer"})
     return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
 
 
@@ -161,10 +156,9 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
     for other in BITS:
         if other != kind and other in data:
             data.table(other)                  # the other bit's tables: checked to be tables, not read
-    top_drive = TopDriveParameters(**_read(section.table("top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
-                                           plain={"damping_reference": "string", "controller": "string"}))
-    string = AxialTorsionalStringParameters(**_read(section.table("string"), _STRING))
-    params = _bit(kind, section.table("bit"), top_drive.hook_load)
+    top_drive = read_top_drive(section.table("top_drive"))
+    string = AxialTorsionalStringParameters(**read_fields(section.table("string"), _STRING))
+    params = read_bit(kind, section.table("bit"), top_drive.hook_load)
     section.done()
     study_table = data.table("stick_slip_study", {})
     spin = study_table.quantity(f"{kind}_spin_damping", "torsional_damping", default=None)
@@ -270,7 +264,7 @@ def connect_state_output(builder: DiagramBuilder, string, port_name: str, input_
     """Connect the state-only output ``port_name`` of ``string`` to ``input_port``: through a C++
     MatrixGain on the string's (C++) state port where the string offers ``state_selection`` (the
     same values, one Python callback fewer per derivative evaluation), else directly."""
-    if not hasattr(string, "state_selection"):
+    if not isinstance(string, StateSelection):
         builder.Connect(string.GetOutputPort(port_name), input_port)
         return
     gain = builder.AddSystem(MatrixGain(string.state_selection(port_name)))

@@ -32,7 +32,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
 
-from downhole_dynamics.diagrams.axial_torsional import _TOP_DRIVE, _TOP_DRIVE_OPTIONAL, _bit, _read, add_drive_and_bit
+from downhole_dynamics.diagrams.axial_torsional import add_drive_and_bit, read_bit, read_top_drive
 from downhole_dynamics.diagrams.bha_whirl import contact_name
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
@@ -41,7 +41,7 @@ from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import StructuralModel, assemble
 from downhole_dynamics.friction import FrictionLaw
-from downhole_dynamics.scenario import Table, read_toml
+from downhole_dynamics.scenario import Table, read_fields, read_toml
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive)
 from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
@@ -119,21 +119,20 @@ _LUMP_MASS = {"mass": "mass", "polar_inertia": "moment_of_inertia", "transverse_
 
 
 def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
-    top = TopDriveParameters(**_read(Table(data.pop("top_drive"), "top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
-                                     plain={"damping_reference": "string", "controller": "string"}))
-    pipe = _read(Table(data.pop("pipe"), "pipe"), dict(_LUMP_MASS, axial_stiffness="stiffness",
+    top = read_top_drive(Table(data.pop("top_drive"), "top_drive"))
+    pipe = read_fields(Table(data.pop("pipe"), "pipe"), dict(_LUMP_MASS, axial_stiffness="stiffness",
                                                 lateral_stiffness="stiffness",
                                                 tilt_stiffness="torsional_stiffness",
                                                 axial_damping="damping", lateral_damping="damping"))
-    bha = _read(Table(data.pop("bha"), "bha"), dict(_LUMP_MASS, eccentricity="length", axial_stiffness="stiffness",
+    bha = read_fields(Table(data.pop("bha"), "bha"), dict(_LUMP_MASS, eccentricity="length", axial_stiffness="stiffness",
                                              lateral_stiffness="stiffness", tilt_stiffness="torsional_stiffness",
                                              torsional_stiffness="torsional_stiffness",
                                              axial_damping="damping", lateral_damping="damping"))
-    bit_lump = _read(Table(data.pop("bit_lump"), "bit_lump"), _LUMP_MASS)
-    mud = _read(Table(data.pop("mud"), "mud"), {"spin_damping": "torsional_damping", "tilt_damping": "torsional_damping"})
-    hole = _read(Table(data.pop("borehole"), "borehole"), {"diameter": "length", "wall_stiffness": "stiffness",
+    bit_lump = read_fields(Table(data.pop("bit_lump"), "bit_lump"), _LUMP_MASS)
+    mud = read_fields(Table(data.pop("mud"), "mud"), {"spin_damping": "torsional_damping", "tilt_damping": "torsional_damping"})
+    hole = read_fields(Table(data.pop("borehole"), "borehole"), {"diameter": "length", "wall_stiffness": "stiffness",
                                                     "mu": "dimensionless"}, {"contact_damping": "damping"})
-    radii = _read(Table(data.pop("contacts"), "contacts"), {f"{lump}_radius": "length" for lump in LUMPS})
+    radii = read_fields(Table(data.pop("contacts"), "contacts"), {f"{lump}_radius": "length" for lump in LUMPS})
     quirks = dict(data.pop("quirks", {}))
     thesis_sign = quirks.pop("thesis_torque_sign", False)
     if not isinstance(thesis_sign, bool):
@@ -165,7 +164,7 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
                                               wall_stiffness=hole["wall_stiffness"],
                                               contact_damping=hole.get("contact_damping", 0.0),
                                               friction=friction, allow_rolling=not thesis_sign))
-    bit = _bit("stribeck", Table(data.pop("bit"), "bit"), top.hook_load)
+    bit = read_bit("stribeck", Table(data.pop("bit"), "bit"), top.hook_load)
     initial = dict(data.pop("initial", {}))
     simulation = dict(data.pop("simulation", {}))
     scenario = LumpedDrillstringScenario(
@@ -343,11 +342,11 @@ class FemDrillstringScenario:
 def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     bha_file = path.parent / str(data.pop("bha", "thesis_bha.toml"))
     base = load_bha(bha_file)
-    operating = _read(Table(data.pop("operating"), "operating"), {"speed": "angular_speed", "static_load": "force"})
-    collars = _read(Table(data.pop("collars", {}), "collars"), {}, {"id": "length"})
-    hole = _read(Table(data.pop("borehole"), "borehole"), {"wall_stiffness": "stiffness"},
+    operating = read_fields(Table(data.pop("operating"), "operating"), {"speed": "angular_speed", "static_load": "force"})
+    collars = read_fields(Table(data.pop("collars", {}), "collars"), {}, {"id": "length"})
+    hole = read_fields(Table(data.pop("borehole"), "borehole"), {"wall_stiffness": "stiffness"},
                  {"contact_damping": "damping", "code_wall_stiffness": "stiffness"})
-    friction = _read(Table(data.pop("friction"), "friction"), {"mu0": "dimensionless"},
+    friction = read_fields(Table(data.pop("friction"), "friction"), {"mu0": "dimensionless"},
                      {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
     contacts = dict(data.pop("contacts", {}))
     nodes = contacts.pop("nodes", "all")
@@ -381,7 +380,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     point_masses = tuple(bha.point_masses)
     if flywheel:
         enabled = flywheel.pop("enabled", True)
-        fw = _read(Table(flywheel, "flywheel"), {"mass": "mass", "polar_inertia": "moment_of_inertia"}, plain={"node": "integer"})
+        fw = read_fields(Table(flywheel, "flywheel"), {"mass": "mass", "polar_inertia": "moment_of_inertia"}, plain={"node": "integer"})
         if enabled and fw["mass"] > 0:
             point_masses += (PointMass(node=check_integer("flywheel.node", fw["node"], low=1), mass=fw["mass"],
                                        polar_inertia=fw["polar_inertia"], name="flywheel"),)
@@ -394,7 +393,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     dp = bha.drill_pipe
     top = TopDriveParameters(speed=operating["speed"], pipe_stiffness=dp.torsional_stiffness, pipe_damping=0.0,
                              hook_load=operating["static_load"], controller="constant_speed")
-    bit = _bit("pdc", Table(data.pop("bit"), "bit"), operating["static_load"])
+    bit = read_bit("pdc", Table(data.pop("bit"), "bit"), operating["static_load"])
     bit_on = physics.pop("bit", True)
     gravity = physics.pop("gravity", True)
     refine = physics.pop("refine", 1)

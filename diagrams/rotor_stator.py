@@ -41,7 +41,7 @@ __all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_
 
 THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.toml"
 CONTACT = "stator"             # the contact's name: its label in results and event logs
-# Integration defaults, measured against the scipy reference (tests/reference/rotor_stator_hybrid.py,
+# Integration defaults, measured against the scipy reference (reference/rotor_stator_hybrid.py,
 # bench/bench_rotor_stator.py): runge_kutta5 keeps its per-step error at the requested accuracy
 # (absolute for positions in m and for speeds below 1, relative above). With 1e-7 the Table 2,
 # mu = 0.15 run: first impact within 1e-8 s, rolling onset within 0.05 s of the reference's 7.3254 s

@@ -5,33 +5,20 @@ step (or at a period), records every hybrid mode switch, shows progress, can
 be interrupted with Ctrl-C, and stops a run that diverges, produces NaN or
 chatters without end with a message that says when and where.
 
-Protocols a system may implement (duck typed, nothing to inherit):
+What a system may offer the runner (event log, step hints, named columns,
+fallback reports) is declared beside the systems, as runtime-checkable
+protocols in :mod:`downhole_dynamics.systems.protocols` (``NamedOutputs``,
+``HybridModes``, ``StepHints``, ``FallbackReport``); :func:`simulate` checks
+every leaf system against them with ``isinstance``.
 
-``output_fields: dict[str, Sequence[str]]``
-    Column names of a vector output port, by port name. Logged ports get
-    named columns ``"<label>.<field>"`` in the results.
-
-``get_modes(context) -> dict[str, str]``
-    The current hybrid mode of each contact/element the system owns, by
-    label, read from its abstract state. :func:`simulate` compares them step
-    to step to build the event log and to enforce the chatter guard.
-
-``get_fallback_report(context) -> list[str]``
-    Fallbacks the system took (e.g. a documented chatter fallback) that the
-    results must report.
-
-``max_step_hint(context) -> float | None``
-    The longest next step the system wants (s), typically a fraction of the
-    predicted time to its next witness crossing (BoreholeContact: 0.9);
-    ``None`` for no limit. After every step the integrator's maximum step
-    is set to the smallest hint, never above ``max_step_size`` and never
-    below 50 isolation windows
-    (0.5 * event_accuracy s). Drake isolates a witness crossing by
-    bisection restarted from the step start, and after an unsuccessful
-    bisection it resumes with the full step size, so the cost of one
-    event grows with log2(step / window)^2; approaching it with shrinking
-    steps makes it grow with log2 only (measured on the rotor-stator:
-    several times fewer derivative evaluations per impact).
+Step hints: after every step the integrator's maximum step is set to the
+smallest ``max_step_hint``, never above ``max_step_size`` and never below 50
+isolation windows (0.5 * event_accuracy s). Drake isolates a witness crossing
+by bisection restarted from the step start, and after an unsuccessful
+bisection it resumes with the full step size, so the cost of one event grows
+with log2(step / window)^2; approaching it with shrinking steps makes it grow
+with log2 only (measured on the rotor-stator: several times fewer derivative
+evaluations per impact).
 
 Event timing: Drake handles an unrestricted update (a mode switch triggered
 by a witness function) at the *start* of the step that follows the isolated
@@ -54,6 +41,7 @@ from pydrake.systems.framework import BasicVector, Diagram, EventStatus
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
+from downhole_dynamics.systems.protocols import FallbackReport, HybridModes, NamedOutputs, StepHints
 
 __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "leaf_systems"]
 
@@ -130,8 +118,9 @@ def leaf_systems(system) -> list:
 
 
 def _port_columns(port) -> list[str] | None:
-    fields = getattr(port.get_system(), "output_fields", None) or {}
-    names = fields.get(port.get_name())
+    system = port.get_system()
+    fields = system.output_fields if isinstance(system, NamedOutputs) else {}
+    names = (fields or {}).get(port.get_name())
     return list(names) if names is not None else None
 
 
@@ -146,7 +135,7 @@ class _Monitor:
         self.integrator = integrator
         self.max_step = max_step
         self.min_hinted_step = min_hinted_step
-        self.hint_systems = [s for s in leaf_systems(diagram) if hasattr(s, "max_step_hint")]
+        self.hint_systems = [s for s in leaf_systems(diagram) if isinstance(s, StepHints)]
         self.contexts: dict[int, object] = {}
         self.current_max_step = max_step
         self.log = log
@@ -159,7 +148,7 @@ class _Monitor:
         self.stalled_calls = 0                  # monitor calls in a row without time advancing
         self.times: list[float] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
-        self.mode_systems = [s for s in leaf_systems(diagram) if hasattr(s, "get_modes")]
+        self.mode_systems = [s for s in leaf_systems(diagram) if isinstance(s, HybridModes)]
         self.state_systems = [s for s in leaf_systems(diagram) if s.num_continuous_states() > 0]
         self.mode_samples: dict[str, list[str]] = {}
         self.last_modes: dict[str, str] | None = None
@@ -480,7 +469,7 @@ def simulate(diagram, t_final: float, *, context=None,
     }
     fallbacks = []
     for system in leaf_systems(diagram):
-        if hasattr(system, "get_fallback_report"):
+        if isinstance(system, FallbackReport):
             fallbacks.extend(system.get_fallback_report(system.GetMyContextFromRoot(root)))
     results = monitor.results(stats, status, message, fallbacks)
     if status == "stopped" and raise_on_failure:

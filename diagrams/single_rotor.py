@@ -31,10 +31,10 @@ from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
 
-from downhole_dynamics.diagrams.axial_torsional import (_TOP_DRIVE, _TOP_DRIVE_OPTIONAL, BITS, _bit, _OperatingPoint, _read,
-                                      add_drive_and_bit, connect_state_output)
+from downhole_dynamics.diagrams.axial_torsional import (BITS, OperatingPoint, add_drive_and_bit, connect_state_output,
+                                                      read_bit, read_top_drive)
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
-from downhole_dynamics.scenario import Table, read_toml
+from downhole_dynamics.scenario import Table, read_fields, read_toml
 from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
@@ -59,7 +59,7 @@ _CONTACT = {"clearance": "length", "contact_radius": "length", "wall_stiffness":
 
 
 @dataclasses.dataclass(frozen=True)
-class SingleRotorScenario(_OperatingPoint):
+class SingleRotorScenario(OperatingPoint):
     """Everything a 4-DOF run needs, in SI. ``contact = None`` runs without a wall."""
 
     bit_kind: str
@@ -90,28 +90,27 @@ def load_single_rotor(path: str | Path | None = None, *, study: bool = False) ->
     ``study = True`` applies its ``[study]`` mud and axial damping."""
     path = Path(path) if path is not None else SINGLE_ROTOR_SCENARIO
     data = read_toml(path)
-    top_drive = TopDriveParameters(**_read(Table(data.pop("top_drive"), "top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
-                                           plain={"damping_reference": "string", "controller": "string"}))
+    top_drive = read_top_drive(Table(data.pop("top_drive"), "top_drive"))
     bit_table = dict(data.pop("bit"))
     kind = bit_table.pop("kind", "pdc")
     check_choice("bit.kind", kind, BITS)
-    bit = _bit(kind, Table(bit_table, "bit"), top_drive.hook_load)
-    rotor_values = _read(Table(data.pop("rotor"), "rotor"), _ROTOR)
-    study_values = _read(Table(data.pop("study", {}), "study"), {}, {"spin_damping": "torsional_damping",
+    bit = read_bit(kind, Table(bit_table, "bit"), top_drive.hook_load)
+    rotor_values = read_fields(Table(data.pop("rotor"), "rotor"), _ROTOR)
+    study_values = read_fields(Table(data.pop("study", {}), "study"), {}, {"spin_damping": "torsional_damping",
                                                                "axial_damping": "damping"})
     if study:
         rotor_values.update(study_values)
     contact = None
     if "contact" in data:
-        c = _read(Table(data.pop("contact"), "contact"), _CONTACT)
+        c = read_fields(Table(data.pop("contact"), "contact"), _CONTACT)
         contact = BoreholeContactParams(
             clearance=c["clearance"], contact_radius=c["contact_radius"], wall_stiffness=c["wall_stiffness"],
             contact_damping=c["contact_damping"],
             friction=FrictionLaw(mu_static=c["mu_static"], mu_kinetic=c["mu_kinetic"],
                                  stribeck_decay=c["stribeck_decay"]))
-    initial = _read(Table(data.pop("initial", {}), "initial"), {}, {"speed_ratio": "dimensionless",
+    initial = read_fields(Table(data.pop("initial", {}), "initial"), {}, {"speed_ratio": "dimensionless",
                                                              "lateral_offset": "length"}, plain={"start": "string"})
-    simulation = _read(Table(data.pop("simulation", {}), "simulation"), {}, {"max_step": "time",
+    simulation = read_fields(Table(data.pop("simulation", {}), "simulation"), {}, {"max_step": "time",
                                                                       "accuracy": "dimensionless"})
     Table(data, str(path), consume=True).done()
     return SingleRotorScenario(bit_kind=kind, bit=bit, rotor=SingleRotorParameters(**rotor_values),

@@ -1,7 +1,7 @@
 """Bit-rock interaction laws shared by the bit systems (thesis §6.2, digest §2.2).
 
 Three pieces, all plain numpy (no Drake), so the systems, the references in
-``tests/reference`` and the benchmarks read the same formulas:
+``reference`` and the benchmarks read the same formulas:
 
 * :class:`StribeckFriction`: the thesis's bit-rock friction coefficient
   (eq. 53; eq. 98 with alpha = 2, beta = 1, gamma = 1, nu = 0.01).

@@ -26,7 +26,7 @@ from typing import Any, Iterable
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError, fmt
 
-__all__ = ["read_toml", "read_text", "Table", "REQUIRED"]
+__all__ = ["read_toml", "read_text", "read_fields", "Table", "REQUIRED"]
 
 
 class _Required:
@@ -214,3 +214,22 @@ class Table:
                 raise ParameterError(f"{self._label(name)}: missing")
             return default
         return self.data.pop(name)
+
+
+def read_fields(table: Table, required: dict, optional: dict | None = None, plain: dict | None = None) -> dict:
+    """A whole scenario section as a dict of keyword arguments (SI): ``required``/``optional``
+    map field name to dimension (units.DIMENSIONS); ``plain`` fields map to their type
+    ("integer", "string"). Reads the section to the end: unknown keys are an error.
+
+        top_drive = TopDriveParams(**read_fields(table.table("top_drive"), {"speed": "angular_speed"}))
+    """
+    values = {name: table.quantity(name, dimension) for name, dimension in required.items()}
+    for name, dimension in (optional or {}).items():
+        value = table.quantity(name, dimension, default=None)
+        if value is not None:
+            values[name] = value
+    for name, kind in (plain or {}).items():
+        if name in table:
+            values[name] = table.integer(name) if kind == "integer" else table.string(name)
+    table.done()
+    return values

@@ -184,7 +184,7 @@ def test_nan_initial_state_is_refused_before_the_run():
 
 
 # A pressed start with mu = 0.3 rolls, slides, then bounces: 3 switches within 10 ms
-# between 25 and 36 ms (reference: tests/reference/rotor_stator_hybrid.py).
+# between 25 and 36 ms (reference: reference/rotor_stator_hybrid.py).
 BURST_START = (2.74e-3, 0.0, 0.0, 0.0, -0.5, 12.6491)
 
 
@@ -219,7 +219,8 @@ def test_step_hints_keep_event_times_and_cut_the_isolation_cost(monkeypatch):
     # STEP_HINT_FRACTION of the predicted time to impact or separation. Same events to the isolation window, fewer evaluations.
     scenario = load_scenario().with_changes(mu=0.15, t_final=0.9)
     hinted = run_rotor_stator(scenario, progress=False)
-    monkeypatch.delattr(BoreholeContact, "max_step_hint")
+    # no hint (None), not a deleted method: isinstance(StepHints) is cached per class
+    monkeypatch.setattr(BoreholeContact, "max_step_hint", lambda self, context: None)
     plain = run_rotor_stator(scenario, progress=False)
     assert [e.to_mode for e in hinted.events] == [e.to_mode for e in plain.events]
     # different steps, different integration error (accuracy 1e-7): the first impact agrees to

@@ -11,13 +11,13 @@ import pytest
 
 from downhole_dynamics.analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossingsWarning, campbell, converged_mesh,
                                main)
-from downhole_dynamics.analysis.modal import _DampedModeSolver, undamped_frequencies
+from downhole_dynamics.analysis.modal import DampedModeSolver, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, GroundSpring, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient
 from downhole_dynamics.units import RPM
 from downhole_dynamics.validation import ParameterError
-from tests.reference.timoshenko_beam import natural_frequencies
+from reference.timoshenko_beam import natural_frequencies
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, str(ROOT / "analysis" / "campbell.py")]
@@ -80,7 +80,7 @@ def test_results_object_and_plot_labels():
 
 def test_projected_solver_equals_dense_on_the_thesis_bha():
     model = assemble(thesis_bha(), max_element_length=12.5, supports="pinned")
-    dense, projected = _DampedModeSolver(model, "dense"), _DampedModeSolver(model, "projected")
+    dense, projected = DampedModeSolver(model, "dense"), DampedModeSolver(model, "projected")
     projected.calibrate(200 * RPM, 16)
     for rpm in (0.0, 110.0, 200.0):
         a, b = dense.solve(rpm * RPM, 16), projected.solve(rpm * RPM, 16)
@@ -130,7 +130,7 @@ def test_critical_speed_of_overhung_rotor_matches_direct_solve():
     result = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,))
     crit = [c for c in result.critical_speeds() if c["whirl"] == "forward"][0]
     # synchronous forward whirl: the mode frequency at that speed equals the speed itself
-    solver = _DampedModeSolver(model, "dense")
+    solver = DampedModeSolver(model, "dense")
     modes = solver.solve(crit["rpm"] * RPM, 4)
     forward = modes.frequency_hz[[i for i, w in enumerate(modes.whirl) if w == "forward"][0]]
     assert forward == pytest.approx(crit["rpm"] / 60, rel=1e-8)

@@ -1,5 +1,5 @@
 """Event times of the lumped drillstring against an independent scipy reference
-(tests/reference/lumped_drillstring_events.py: the thesis's equations written out again,
+(reference/lumped_drillstring_events.py: the thesis's equations written out again,
 DOP853 at rtol 1e-12 with event functions).
 
 Table 3 with two changes that bring the events early in a short run: a rougher formation
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring
-from tests.reference.lumped_drillstring_events import simulate_reference
+from reference.lumped_drillstring_events import simulate_reference
 
 
 def _scenario():

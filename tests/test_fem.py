@@ -1,7 +1,7 @@
 """Timoshenko finite elements against closed forms and an independent reference.
 
 References: Timoshenko cantilever deflection PL^3/3EI + PL/kGA; Euler-Bernoulli
-beta_n L tables; the exact Timoshenko frequency equation (tests/reference,
+beta_n L tables; the exact Timoshenko frequency equation (reference,
 transfer matrix of the continuous equations); the pinned-pinned beam-column
 frequency omega^2 = [(n pi/L)^4 EI + (n pi/L)^2 P] / rho A; Euler's buckling load
 pi^2 EI / L^2; the overhung-disk gyroscopic frequency equation; and the
@@ -19,7 +19,7 @@ from downhole_dynamics.analysis.modal import classify_modes, damped_modes, undam
 from downhole_dynamics.bha import BHA, Bit, Borehole, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient, element_matrices
-from tests.reference.timoshenko_beam import natural_frequencies
+from reference.timoshenko_beam import natural_frequencies
 
 E, NU, RHO = 210e9, 0.3, 7850.0
 G = E / (2 * (1 + NU))

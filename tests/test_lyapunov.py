@@ -60,13 +60,13 @@ def test_damped_oscillator_exponents_are_minus_zeta_omega():
 
 
 def test_finite_difference_jacobian_matches_autodiff_and_closed_form():
-    from downhole_dynamics.analysis.lyapunov import _VectorField
+    from downhole_dynamics.analysis.lyapunov import VectorField
     diagram = diagram_of(Lorenz())
     context = diagram.CreateDefaultContext()
     x = np.array([3.0, -2.0, 25.0])
     closed_form = np.array([[-10.0, 10.0, 0.0], [28.0 - x[2], -1.0, -x[0]], [x[1], x[0], -8.0 / 3.0]])
     for jacobian in ("autodiff", "finite_difference"):
-        field = _VectorField(diagram, 3, jacobian, np.ones(3))
+        field = VectorField(diagram, 3, jacobian, np.ones(3))
         assert (field.autodiff is not None) == (jacobian == "autodiff")
         np.testing.assert_allclose(field.jacobian(context, 0.0, x), closed_form, atol=1e-6)
 

@@ -1,6 +1,6 @@
 """Event times of the exact hybrid rotor-stator against an independent scipy reference.
 
-The reference (tests/reference/rotor_stator_hybrid.py) integrates the same
+The reference (reference/rotor_stator_hybrid.py) integrates the same
 model mode by mode with DOP853 at rtol 1e-10 and locates every switch with
 event functions; its Table 2 run converges to 1e-9 s in the rolling onset
 time between rtol 1e-8 and 1e-12, so it is exact at the 1e-6 s scale.
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from downhole_dynamics.diagrams.rotor_stator import CONTACT, load_scenario, run_rotor_stator
-from tests.reference.rotor_stator_hybrid import Model, simulate
+from reference.rotor_stator_hybrid import Model, simulate
 
 OMEGA = 12.6491
 TABLE2_START = (1e-6, 1e-5, 0.0, 0.0, 0.0, OMEGA)   # (y, z, phi, ydot, zdot, phidot), the listing's x0

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from downhole_dynamics.analysis import whirl
 from downhole_dynamics.diagrams.rotor_stator import CONTACT, DEFAULT_EVENT_ACCURACY, build_rotor_stator, load_scenario, run_rotor_stator
 from downhole_dynamics.diagrams.simulate import SimulationResults
-from tests.reference.rotor_stator_hybrid import Model, rolling_force, simulate
+from reference.rotor_stator_hybrid import Model, rolling_force, simulate
 from downhole_dynamics.systems.rotor_stator import STATE_FIELDS, RotorStator
 from downhole_dynamics.validation import ParameterError
 

@@ -5,21 +5,17 @@ Stribeck bit on a soft formation (K_c = 1e6 N/m), soft drill pipe (2000 N m/rad)
 2.1 s the bit breaks away, bounces off the formation, lands, its forward slip
 stops with the pipe unwound past zero so it slips backward, stops again and
 sticks, and breaks away: every transition of both mode sets. The reference
-(tests/reference/bit_stribeck_2dof.py) writes the same equations out again in
+(reference/bit_stribeck_2dof.py) writes the same equations out again in
 plain scipy (DOP853, rtol 1e-12, terminal events).
 """
 
 import dataclasses
 import math
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "reference"))
-from bit_stribeck_2dof import simulate_reference  # noqa: E402
+from reference.bit_stribeck_2dof import simulate_reference
 
-from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional  # noqa: E402
+from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
 
 T_FINAL = 2.1
 
