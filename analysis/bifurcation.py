@@ -271,7 +271,7 @@ def drilling_cell(cell: dict) -> dict:
         # the PDC bit's delay memory is state the tangent method does not perturb
         raise ParameterError(f"bit = {bit!r}: drilling_cell supports 'stribeck' (the PDC bit's delay "
                              f"is infinite-dimensional state; use lyapunov_spectrum(method='two_trajectory'))")
-    scenario = load_scenario(bit=bit, study=True).at(rpm=cell.get("rpm"), wob=cell.get("wob"))
+    scenario = load_scenario(bit=bit, study=True).with_changes(rpm=cell.get("rpm"), wob=cell.get("wob"))
     period = 2 * math.pi / scenario.speed
     t_final, transient = float(cell.get("t_final", 20.0)), float(cell.get("transient", 10.0))
     model = build_axial_torsional(scenario)

@@ -519,7 +519,7 @@ def describe_supports(model: StructuralModel, supports: str) -> str:
     if supports == "pinned" and places:
         parts.append(" and ".join(places) + " pinned")
     elif supports == "wall_springs" and places:
-        parts.append(" and ".join(places) + f" on wall springs ({bha.borehole.wall_stiffness:.3g} N/m)")
+        parts.append(" and ".join(places) + f" on wall springs ({bha.wellbore.wall_stiffness:.3g} N/m)")
     if bha.supports:
         parts.append(f"bearing{'s' if len(bha.supports) > 1 else ''} at node{'s' if len(bha.supports) > 1 else ''} "
                      f"{_node_list([b.node for b in bha.supports])}")

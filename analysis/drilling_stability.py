@@ -1,7 +1,7 @@
 """Linear stability of steady drilling: the 2-DOF axial-torsional string with the Stribeck bit.
 
     from downhole_dynamics.analysis.drilling_stability import linear_model, stability_map
-    model = linear_model(load_scenario(bit="stribeck", study=True).at(rpm=60, wob=80e3))
+    model = linear_model(load_scenario(bit="stribeck", study=True).with_changes(rpm=60, wob=80e3))
     model.eigenvalues(), model.margins()        # growth rate, gain margin of the bit loop
     result = stability_map(rpms, wobs)          # growth rate and gain margin over rpm x WOB
     result.plot()["stability_map"]              # the predicted stick-slip boundary (over a simulated map)
@@ -60,7 +60,7 @@ def _flat(scenario):
         raise ParameterError(f"top_drive.controller = {top.controller!r}, damping_reference = "
                              f"{top.damping_reference!r}: the linear model covers a constant-speed table "
                              f"with pipe damping to ground")
-    return scenario.replace(bit=dataclasses.replace(scenario.bit, surface_amplitude=0.0), speed_ratio=1.0,
+    return scenario.with_changes(bit=dataclasses.replace(scenario.bit, surface_amplitude=0.0), speed_ratio=1.0,
                             start="steady")
 
 
@@ -175,7 +175,7 @@ def critical_wob(scenario, rpm: float, wob_range=(1e3, 1e6)) -> float:
     from scipy.optimize import brentq
 
     def damping(wob):
-        return linear_model(scenario.at(rpm=rpm, wob=wob)).effective_damping
+        return linear_model(scenario.with_changes(rpm=rpm, wob=wob)).effective_damping
 
     low, high = wob_range
     if damping(low) * damping(high) > 0:
@@ -239,7 +239,7 @@ def stability_map(rpms, wobs, scenario=None, simulated=None) -> StabilityMapResu
     damping = np.empty_like(growth)
     for i, wob in enumerate(wobs):
         for j, rpm in enumerate(rpms):
-            model = linear_model(scenario.at(rpm=rpm, wob=wob))
+            model = linear_model(scenario.with_changes(rpm=rpm, wob=wob))
             growth[i, j] = model.growth_rate
             damping[i, j] = model.effective_damping
             margin[i, j] = model.margins()["gain_margin"] if model.bit_speed_slope < 0 else math.inf

@@ -214,7 +214,7 @@ def _prepare(args):
                 raise CliError(f"--{flag.replace('_', '-')}: only for the FEM model")
         if args.code_kf:
             raise CliError("--code-kf: only for the FEM model (the lumped code's K_f is already in Table 3's file)")
-        return scenario.replace(**changes), None
+        return scenario.with_changes(**changes), None
     if args.code_kf:
         scenario = scenario.with_code_wall_stiffness()
     if args.refine is not None:
@@ -229,8 +229,8 @@ def _prepare(args):
         if not 1 <= node <= scenario.bha.n_nodes:
             raise ParameterError(f"--eccentricity-node = {node}: valid range is 1..{scenario.bha.n_nodes} "
                                  f"(the BHA mesh has {scenario.bha.n_nodes} nodes)")
-        changes["bha"] = scenario.bha.replace(imbalances=(Imbalance(node=node, unbalance=old.unbalance),))
-    scenario = scenario.replace(**changes)
+        changes["bha"] = scenario.bha.with_changes(imbalances=(Imbalance(node=node, unbalance=old.unbalance),))
+    scenario = scenario.with_changes(**changes)
     reduction = None
     if args.reduced is not None:
         modes = check_integer("--reduced", args.reduced, low=0, high=500)

@@ -35,7 +35,7 @@ from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_outpu
                            prepare_output_dir, run)
 from downhole_dynamics.analysis.drilling_metrics import drilling_metrics
 from downhole_dynamics.analysis.sweep import SweepResults, grid, run_sweep
-from downhole_dynamics.diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, simulate_axial_torsional
+from downhole_dynamics.diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, run_axial_torsional
 from downhole_dynamics.diagrams.simulate import SimulationError
 
 __all__ = ["map_cell", "stick_slip_map", "plot_map", "StickSlipMap", "COLUMNS", "main"]
@@ -52,9 +52,9 @@ MAX_T_FINAL_S = 1e4       # s of simulated time per cell (~3 h at the 20 s of th
 def map_cell(cell: dict, *, bit: str, t_final_s: float, transient: float = 0.5,
              scenario: str | None = None, study: bool = True) -> dict:
     """Run one cell ``{"rpm": ..., "wob_N": ...}``; NaN metrics and a ``message`` if the run stopped."""
-    model = load_scenario(scenario, bit=bit, study=study).at(rpm=cell["rpm"], wob=cell["wob_N"])
+    model = load_scenario(scenario, bit=bit, study=study).with_changes(rpm=cell["rpm"], wob=cell["wob_N"])
     try:
-        res = simulate_axial_torsional(model, t_final_s, progress=False, log_period=1e-3)
+        res = run_axial_torsional(model, t_final_s, progress=False, log_period=1e-3)
     except SimulationError as error:
         return {**{name: math.nan for name in METRICS}, "message": str(error)}
     if res.status == "interrupted":          # Ctrl-C inside the run: not a result
@@ -85,7 +85,7 @@ def stick_slip_map(bit: str, rpms, wobs, t_final: float, *, transient: float = 0
     # validate in this process, before any worker starts
     base = load_scenario(scenario, bit=bit, study=study)
     for cell in cells:
-        base.at(rpm=cell["rpm"], wob=cell["wob_N"])
+        base.with_changes(rpm=cell["rpm"], wob=cell["wob_N"])
     workers = max(1, min(workers or os.cpu_count() or 1, len(cells)))
     settings = {"bit": bit, "t_final_s": float(t_final), "transient": float(transient),
                 "scenario": str(Path(scenario).resolve()) if scenario else "default", "study": bool(study)}

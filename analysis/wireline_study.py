@@ -144,8 +144,7 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
         result = run_wireline(scenario, progress=False)
     except SimulationError as error:       # keep what was simulated and say why it stopped
         message = str(error)
-        from downhole_dynamics.diagrams.wireline import build_wireline, simulate_handles
-        result = simulate_handles(build_wireline(scenario), progress=False, raise_on_failure=False)
+        result = run_wireline(scenario, progress=False, raise_on_failure=False)
     if result.sim.status == "interrupted":  # Ctrl-C inside the run: a cut-short run is not a result
         raise KeyboardInterrupt
     wall = time.perf_counter() - started

@@ -47,7 +47,7 @@ def _port(t_final):
 
 
 def run(t_fem: float = 50.0, t_lumped: float = 50.0, repeats: int = 2) -> dict:
-    table6 = load_drillstring_scenario("thesis_table6").replace(start="thesis")
+    table6 = load_drillstring_scenario("thesis_table6").with_changes(start="thesis")
     table3 = load_drillstring_scenario("thesis_table3")
     fem, port = [], []
     for _ in range(repeats):

@@ -297,7 +297,7 @@ def case_bha_whirl(t_final):
 
 def case_wireline(t_final):
     from downhole_dynamics.diagrams import wireline as module
-    scenario = module.load_scenario("thesis_wireline").with_run(t_final=t_final)
+    scenario = module.load_scenario("thesis_wireline").with_changes(t_final=t_final)
 
     def run_case(on_built):
         original = module.simulate

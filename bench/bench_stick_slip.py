@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from downhole_dynamics.analysis.drilling_metrics import drilling_metrics, stick_slip_severity  # noqa: E402
 from downhole_dynamics.analysis.stick_slip_map import stick_slip_map  # noqa: E402
-from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario, simulate_axial_torsional  # noqa: E402
+from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario, run_axial_torsional  # noqa: E402
 from downhole_dynamics.bit_rock import StribeckFriction  # noqa: E402
 
 T_FINAL = float(os.environ.get("BENCH_STICK_SLIP_T", 60.0))
@@ -42,13 +42,13 @@ RPM, WOB = 40.0, 100e3
 
 
 def scenario(regularization="sign"):
-    s = load_scenario(bit="pdc", study=True).at(rpm=RPM, wob=WOB)
+    s = load_scenario(bit="pdc", study=True).with_changes(rpm=RPM, wob=WOB)
     friction = dataclasses.replace(s.bit.friction, regularization=regularization)
-    return s.replace(bit=dataclasses.replace(s.bit, friction=friction))
+    return s.with_changes(bit=dataclasses.replace(s.bit, friction=friction))
 
 
 def run_ours(s) -> dict:
-    res = simulate_axial_torsional(s, T_FINAL, progress=False, log_period=2.5e-3)
+    res = run_axial_torsional(s, T_FINAL, progress=False, log_period=2.5e-3)
     metrics = drilling_metrics(res, s.bit.radius, t_start=T_FINAL / 2)
     stats = res.stats
     return {"wall_time_s": stats["wall_time_s"], "derivative_evaluations": stats["derivative_evaluations"],
@@ -143,7 +143,7 @@ def map_scaling() -> dict:
 def run() -> dict:
     ours = run_ours(scenario("sign"))
     ours_tanh = run_ours(scenario("tanh"))
-    ours_loose = run_ours(scenario("tanh").replace(accuracy=1e-4))
+    ours_loose = run_ours(scenario("tanh").with_changes(accuracy=1e-4))
     baseline = run_thesis_port(scenario("tanh"))
     return {
         "case": f"2-DOF PDC, {RPM:g} rpm, W0 = {WOB:g} N, stick-slip study damping, {T_FINAL:g} s",

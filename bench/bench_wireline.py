@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 
-from downhole_dynamics.diagrams.wireline import build_wireline, load_scenario, run_wireline, simulate_handles
+from downhole_dynamics.diagrams.wireline import build_wireline, load_scenario, run_wireline
 
 
 def _timed(function):
@@ -39,9 +39,9 @@ def run() -> dict:
     out = {"thesis_run": _figures(result, wall, cpu)}
 
     window = load_scenario("thesis_wireline", {"run": {"t_final_s": 3.0, "start_nose_md_ft": 250.0}})
-    ours, ours_wall, ours_cpu = _timed(lambda: simulate_handles(build_wireline(window), progress=False))
-    base, base_wall, base_cpu = _timed(lambda: simulate_handles(build_wireline(window, contact_per_body=True),
-                                                                progress=False))
+    ours, ours_wall, ours_cpu = _timed(lambda: run_wireline(window, built=build_wireline(window), progress=False))
+    base, base_wall, base_cpu = _timed(lambda: run_wireline(window, built=build_wireline(window, contact_per_body=True),
+                                                            progress=False))
     out["per_body_baseline"] = {
         "window_s": 3.0, "contact_systems": len(build_wireline(window, contact_per_body=True).contacts),
         "ours": _figures(ours, ours_wall, ours_cpu), "baseline": _figures(base, base_wall, base_cpu),

@@ -10,9 +10,9 @@
 
 Usage::
 
-    from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
-    scenario = load_scenario(bit="pdc").at(rpm=60, wob=80e3)
-    res = simulate_axial_torsional(scenario, t_final=20.0)
+    from downhole_dynamics.diagrams.axial_torsional import load_scenario, run_axial_torsional
+    scenario = load_scenario(bit="pdc").with_changes(rpm=60, wob=80e3)
+    res = run_axial_torsional(scenario, t_final=20.0)
     res["bit_state.phidot"], res["bit.wob"], res.events
 
 Logged signals (``label.column``): ``table.angle/speed``, ``drive.torque``,
@@ -20,7 +20,7 @@ Logged signals (``label.column``): ``table.angle/speed``, ``drive.torque``,
 bit, the reaction while stuck), ``spin_mode.direction``, ``bit.*`` (the bit's
 ``bit_loads``), ``energy.kinetic/dissipation_rate`` (string),
 ``pipe.spring/table_kinetic/dissipation_rate``, ``motor.torque/power``.
-Modes: ``bit_spin`` (slip_forward / stuck / slip_backward) and ``bit``
+Modes: ``bit_spin`` (sliding_positive / stuck / sliding_negative) and ``bit``
 (on_bottom / off_bottom).
 """
 
@@ -35,19 +35,19 @@ from pydrake.systems.primitives import MatrixGain
 
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
-from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters, StribeckFriction
+from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams, StribeckFriction
 from downhole_dynamics.scenario import Table, read_fields, read_toml
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range
-from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
+from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParams
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.protocols import StateSelection
-from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
-__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
+__all__ = ["AxialTorsionalScenario", "AxialTorsionalDiagram", "load_scenario", "build_axial_torsional",
            "add_axial_torsional", "add_drive_and_bit", "connect_state_output", "read_bit", "read_top_drive",
            "OperatingPoint",
-           "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
+           "run_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
 BITS = ("pdc", "stribeck")
@@ -66,30 +66,28 @@ class OperatingPoint:
     def applied_load(self) -> float:
         return self.top_drive.hook_load
 
-    def at(self, rpm: float | None = None, wob: float | None = None):
-        """The same scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N):
-        the set-point weight on bit W0 (the Stribeck ROP law reads the same W0)."""
-        top, bit = self.top_drive, self.bit
+    def with_changes(self, *, rpm: float | None = None, wob: float | None = None, **changes):
+        """A copy at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N), the set-point
+        weight on bit W0 (the Stribeck ROP law reads the same W0), with any other fields
+        ``changes`` replaced (SI)."""
+        top, bit = changes.pop("top_drive", self.top_drive), changes.pop("bit", self.bit)
         if rpm is not None:
             top = dataclasses.replace(top, speed=units.rpm_to_rad_s(check_positive("rpm", rpm, "rpm")))
         if wob is not None:
             top = dataclasses.replace(top, hook_load=check_positive("wob", wob, "N"))
-            if isinstance(bit, StribeckBitParameters):
+            if isinstance(bit, StribeckBitParams):
                 bit = dataclasses.replace(bit, applied_load=wob)
-        return dataclasses.replace(self, top_drive=top, bit=bit)
-
-    def replace(self, **changes):
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, top_drive=top, bit=bit, **changes)
 
 
 @dataclasses.dataclass(frozen=True)
 class AxialTorsionalScenario(OperatingPoint):
-    """Everything a 2-DOF run needs, in SI. ``at()`` changes the operating point."""
+    """Everything a 2-DOF run needs, in SI. ``with_changes(rpm=, wob=)`` changes the operating point."""
 
     bit_kind: str
-    bit: PdcBitParameters | StribeckBitParameters
-    string: AxialTorsionalStringParameters
-    top_drive: TopDriveParameters
+    bit: PdcBitParams | StribeckBitParams
+    string: AxialTorsionalStringParams
+    top_drive: TopDriveParams
     start: str = "steady"
     speed_ratio: float = 1.0
     max_step: float = 2e-3
@@ -97,7 +95,7 @@ class AxialTorsionalScenario(OperatingPoint):
 
     def __post_init__(self):
         check_choice("bit", self.bit_kind, BITS)
-        expected = PdcBitParameters if self.bit_kind == "pdc" else StribeckBitParameters
+        expected = PdcBitParams if self.bit_kind == "pdc" else StribeckBitParams
         if not isinstance(self.bit, expected):
             raise ParameterError(f"bit parameters {type(self.bit).__name__} do not match bit = {self.bit_kind!r}")
         check_choice("initial.start", self.start, STARTS)
@@ -121,22 +119,22 @@ _TOP_DRIVE_OPTIONAL = {"table_inertia": "moment_of_inertia", "proportional_gain"
                        "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque"}
 
 
-def read_top_drive(table: Table) -> TopDriveParameters:
+def read_top_drive(table: Table) -> TopDriveParams:
     """The ``[top_drive]`` section of a lumped scenario (speed, pipe spring and damper, hook load;
     optionally the controller and its gains)."""
-    return TopDriveParameters(**read_fields(table, _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+    return TopDriveParams(**read_fields(table, _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
                                             plain={"damping_reference": "string", "controller": "string"}))
 
 
-def read_bit(kind: str, table: Table, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
+def read_bit(kind: str, table: Table, applied_load: float) -> PdcBitParams | StribeckBitParams:
     """The ``[bit]`` section of a lumped scenario (and its ``[bit.friction]``) as the parameters of
     bit ``kind`` ("pdc" or "stribeck"); ``applied_load`` (N) is the Stribeck ROP law's W0."""
     friction = StribeckFriction(**read_fields(table.table("friction", {}), _FRICTION, plain={"regularization": "string"}))
     if kind == "pdc":
         values = read_fields(table, _PDC, {"tilt": "angle"}, plain={"blades": "integer", "profile_nodes": "integer"})
-        return PdcBitParameters(friction=friction, **values)
+        return PdcBitParams(friction=friction, **values)
     values = read_fields(table, _STRIBECK, {"tilt": "angle"}, plain={"lobes": "integer"})
-    return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
+    return StribeckBitParams(friction=friction, applied_load=applied_load, **values)
 
 
 def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
@@ -157,7 +155,7 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
         if other != kind and other in data:
             data.table(other)                  # the other bit's tables: checked to be tables, not read
     top_drive = read_top_drive(section.table("top_drive"))
-    string = AxialTorsionalStringParameters(**read_fields(section.table("string"), _STRING))
+    string = AxialTorsionalStringParams(**read_fields(section.table("string"), _STRING))
     params = read_bit(kind, section.table("bit"), top_drive.hook_load)
     section.done()
     study_table = data.table("stick_slip_study", {})
@@ -191,7 +189,7 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
 
 # ---------------------------------------------------------------------------- diagram
 @dataclasses.dataclass
-class AxialTorsionalModel:
+class AxialTorsionalDiagram:
     """The built diagram and handles to its systems."""
 
     scenario: AxialTorsionalScenario
@@ -291,16 +289,16 @@ def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port
     return top, bit
 
 
-def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalDiagram:
     """Add top drive, 2-DOF string and bit to ``builder`` and wire them (``diagram`` is None
     until the caller builds; use this to attach more systems to the same diagram)."""
     string = builder.AddSystem(AxialTorsionalString(scenario.string, label="bit_spin"))
     string.set_name("string")
     top, bit = add_drive_and_bit(builder, scenario, string, "bit_kinematics")
-    return AxialTorsionalModel(scenario, None, top, string, bit)
+    return AxialTorsionalDiagram(scenario, None, top, string, bit)
 
 
-def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalDiagram:
     """Wire top drive, 2-DOF string and bit into a diagram."""
     builder = DiagramBuilder()
     model = add_axial_torsional(builder, scenario)
@@ -317,7 +315,7 @@ def max_step_for(scenario: AxialTorsionalScenario, speed_factor: float = 4.0) ->
     return step
 
 
-def simulate_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
+def run_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
                              log_period: float = 0.0, progress: bool | None = None,
                              **simulate_options) -> SimulationResults:
     """Build and run a 2-DOF scenario; returns :class:`diagrams.simulate.SimulationResults`."""

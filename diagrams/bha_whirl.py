@@ -145,7 +145,7 @@ def build_bha_whirl(scenario: BHAWhirlScenario) -> BHAWhirlDiagram:
     for node in nodes:
         R, clearance = radii[node]
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
-                                       wall_stiffness=bha_desc.borehole.wall_stiffness,
+                                       wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction)
         contact = builder.AddSystem(BoreholeContact(params, name=contact_name(bha_desc, node)))
         connect_node_kinematics(builder, bha, node, contact.GetInputPort("node_kinematics"))

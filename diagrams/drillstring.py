@@ -37,18 +37,18 @@ from downhole_dynamics.diagrams.bha_whirl import contact_name
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bha import BHA, Imbalance, PointMass, load_bha
-from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
+from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import StructuralModel, assemble
 from downhole_dynamics.friction import FrictionLaw
-from downhole_dynamics.scenario import Table, read_fields, read_toml
+from downhole_dynamics.scenario import Table, read_fields, read_toml, rename_deprecated
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_nonnegative,
                                           check_positive)
 from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
+from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParams
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
-from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
 __all__ = ["LumpedDrillstringScenario", "LumpedDrillstringDiagram", "LUMPED_CONTACTS",
            "FemDrillstringScenario", "FemDrillstringDiagram", "fem_contact_name",
@@ -85,9 +85,9 @@ def _toml(path: Path) -> dict:
 class LumpedDrillstringScenario:
     """Everything a lumped 3-mass run needs, in SI (``thesis_table3.toml``)."""
 
-    string: LumpedDrillstringParameters
-    top_drive: TopDriveParameters
-    bit: StribeckBitParameters
+    string: LumpedDrillstringParams
+    top_drive: TopDriveParams
+    bit: StribeckBitParams
     contacts: tuple                  # BoreholeContactParams of (pipe, bha, bit)
     thesis_torque_sign: bool = False
     lateral_offset: float = 1e-5     # m, initial y = z of every lump
@@ -111,7 +111,8 @@ class LumpedDrillstringScenario:
     def speed(self) -> float:
         return self.top_drive.speed
 
-    def replace(self, **changes) -> "LumpedDrillstringScenario":
+    def with_changes(self, **changes) -> "LumpedDrillstringScenario":
+        """A copy with ``changes`` (field = value, SI) replaced and validated again."""
         return dataclasses.replace(self, **changes)
 
 
@@ -130,7 +131,7 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
                                              axial_damping="damping", lateral_damping="damping"))
     bit_lump = read_fields(Table(data.pop("bit_lump"), "bit_lump"), _LUMP_MASS)
     mud = read_fields(Table(data.pop("mud"), "mud"), {"spin_damping": "torsional_damping", "tilt_damping": "torsional_damping"})
-    hole = read_fields(Table(data.pop("borehole"), "borehole"), {"diameter": "length", "wall_stiffness": "stiffness",
+    hole = read_fields(Table(data.pop("wellbore"), "wellbore"), {"diameter": "length", "wall_stiffness": "stiffness",
                                                     "mu": "dimensionless"}, {"contact_damping": "damping"})
     radii = read_fields(Table(data.pop("contacts"), "contacts"), {f"{lump}_radius": "length" for lump in LUMPS})
     quirks = dict(data.pop("quirks", {}))
@@ -140,7 +141,7 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
     Table(quirks, "quirks", consume=True).done()
     # J_e = M_BHA e^2 on the BHA spin (eq. 63)
     eccentric_inertia = bha["mass"] * bha["eccentricity"] ** 2
-    string = LumpedDrillstringParameters(
+    string = LumpedDrillstringParams(
         masses=(pipe["mass"], bha["mass"], bit_lump["mass"]),
         polar_inertias=(pipe["polar_inertia"], bha["polar_inertia"] + eccentric_inertia, bit_lump["polar_inertia"]),
         transverse_inertias=(pipe["transverse_inertia"], bha["transverse_inertia"], bit_lump["transverse_inertia"]),
@@ -281,8 +282,8 @@ class FemDrillstringScenario:
     """
 
     bha: BHA
-    top_drive: TopDriveParameters
-    bit: PdcBitParameters
+    top_drive: TopDriveParams
+    bit: PdcBitParams
     contact_nodes: tuple
     friction: FrictionLaw
     contact_damping: float = 1000.0
@@ -314,7 +315,7 @@ class FemDrillstringScenario:
         if abs(self.top_drive.pipe_stiffness - self.bha.drill_pipe.torsional_stiffness) > 1e-9:
             raise ParameterError("top_drive.pipe_stiffness must equal drill_pipe.torsional_stiffness "
                                  "(the BHA model holds the pipe spring)")
-        check_nonnegative("borehole.contact_damping", self.contact_damping, "N*s/m")
+        check_nonnegative("wellbore.contact_damping", self.contact_damping, "N*s/m")
         check_positive("simulation.t_final", self.t_final, "s")
         check_positive("simulation.max_step", self.max_step, "s")
         check_positive("simulation.accuracy", self.accuracy)
@@ -328,15 +329,16 @@ class FemDrillstringScenario:
     def static_load(self) -> float:
         return self.top_drive.hook_load
 
-    def replace(self, **changes) -> "FemDrillstringScenario":
+    def with_changes(self, **changes) -> "FemDrillstringScenario":
+        """A copy with ``changes`` (field = value, SI) replaced and validated again."""
         return dataclasses.replace(self, **changes)
 
     def with_code_wall_stiffness(self) -> "FemDrillstringScenario":
         """The same scenario with FEM_Drillstring.m's K_f (2e9 N/m instead of the tables' 2e8)."""
         if self.code_wall_stiffness is None:
             raise ParameterError(f"{self.name}: no code_wall_stiffness in this scenario")
-        hole = dataclasses.replace(self.bha.borehole, wall_stiffness=self.code_wall_stiffness)
-        return self.replace(bha=self.bha.replace(borehole=hole))
+        hole = dataclasses.replace(self.bha.wellbore, wall_stiffness=self.code_wall_stiffness)
+        return self.with_changes(bha=self.bha.with_changes(wellbore=hole))
 
 
 def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
@@ -344,7 +346,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     base = load_bha(bha_file)
     operating = read_fields(Table(data.pop("operating"), "operating"), {"speed": "angular_speed", "static_load": "force"})
     collars = read_fields(Table(data.pop("collars", {}), "collars"), {}, {"id": "length"})
-    hole = read_fields(Table(data.pop("borehole"), "borehole"), {"wall_stiffness": "stiffness"},
+    hole = read_fields(Table(data.pop("wellbore"), "wellbore"), {"wall_stiffness": "stiffness"},
                  {"contact_damping": "damping", "code_wall_stiffness": "stiffness"})
     friction = read_fields(Table(data.pop("friction"), "friction"), {"mu0": "dimensionless"},
                      {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
@@ -362,7 +364,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     simulation = dict(data.pop("simulation", {}))
 
     sections = tuple(dataclasses.replace(s, id=collars["id"]) if "id" in collars else s for s in base.sections)
-    bha = base.replace(sections=sections)
+    bha = base.with_changes(sections=sections)
     imbalances = ()
     if imbalance:
         node = check_integer("imbalance.node", imbalance.pop("node"), low=1)
@@ -385,13 +387,13 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
             point_masses += (PointMass(node=check_integer("flywheel.node", fw["node"], low=1), mass=fw["mass"],
                                        polar_inertia=fw["polar_inertia"], name="flywheel"),)
     loads = dataclasses.replace(bha.loads, wob=operating["static_load"])
-    bha = bha.replace(imbalances=imbalances, point_masses=point_masses, loads=loads,
-                      borehole=dataclasses.replace(bha.borehole, wall_stiffness=hole["wall_stiffness"]))
+    bha = bha.with_changes(imbalances=imbalances, point_masses=point_masses, loads=loads,
+                      wellbore=dataclasses.replace(bha.wellbore, wall_stiffness=hole["wall_stiffness"]))
     mu0 = friction["mu0"]
     law = FrictionLaw(mu_static=friction.get("static_to_kinetic", 1.2) * mu0, mu_kinetic=mu0,
                       stribeck_decay=friction.get("stribeck_decay", 1e2))
     dp = bha.drill_pipe
-    top = TopDriveParameters(speed=operating["speed"], pipe_stiffness=dp.torsional_stiffness, pipe_damping=0.0,
+    top = TopDriveParams(speed=operating["speed"], pipe_stiffness=dp.torsional_stiffness, pipe_damping=0.0,
                              hook_load=operating["static_load"], controller="constant_speed")
     bit = read_bit("pdc", Table(data.pop("bit"), "bit"), operating["static_load"])
     bit_on = physics.pop("bit", True)
@@ -570,7 +572,7 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None) -
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
-                                       wall_stiffness=bha_desc.borehole.wall_stiffness,
+                                       wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction)
         contact = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
         builder.Connect(bha.GetOutputPort(f"kinematics_node{node}"), contact.GetInputPort("node_kinematics"))
@@ -599,7 +601,7 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None) -
 def load_drillstring_scenario(name_or_path):
     """Read a drillstring scenario (``thesis_table3``, ``thesis_table5``, ``thesis_table6`` or a path)."""
     path = scenario_path(name_or_path)
-    data = dict(_toml(path))
+    data = rename_deprecated(dict(_toml(path)), "borehole", "wellbore", path.name)
     model = data.pop("model", None)
     try:
         if model == "lumped":

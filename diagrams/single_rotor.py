@@ -13,9 +13,9 @@ rigid rotor with axial, lateral and spin motion.
 
 Usage::
 
-    from downhole_dynamics.diagrams.single_rotor import load_single_rotor, simulate_single_rotor
-    scenario = load_single_rotor(study=True).at(rpm=60, wob=80e3)
-    res = simulate_single_rotor(scenario, t_final=10.0)
+    from downhole_dynamics.diagrams.single_rotor import load_single_rotor, run_single_rotor
+    scenario = load_single_rotor(study=True).with_changes(rpm=60, wob=80e3)
+    res = run_single_rotor(scenario, t_final=10.0)
     res["rotor.y"], res["wall.whirl_speed"], res.events
 
 Logged signals: ``table.*``, ``drive.torque``, ``rotor.<x|y|z|phi|xdot|ydot|zdot|phidot>``,
@@ -35,17 +35,17 @@ from downhole_dynamics.diagrams.axial_torsional import (BITS, OperatingPoint, ad
                                                       read_bit, read_top_drive)
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.scenario import Table, read_fields, read_toml
-from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters
+from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive, check_range
 from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams
-from downhole_dynamics.systems.single_rotor import SingleRotor, SingleRotorParameters
+from downhole_dynamics.systems.single_rotor import SingleRotor, SingleRotorParams
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
-from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
-__all__ = ["SingleRotorScenario", "SingleRotorModel", "load_single_rotor", "build_single_rotor",
-           "simulate_single_rotor", "SINGLE_ROTOR_SCENARIO", "WALL"]
+__all__ = ["SingleRotorScenario", "SingleRotorDiagram", "load_single_rotor", "build_single_rotor",
+           "run_single_rotor", "SINGLE_ROTOR_SCENARIO", "WALL"]
 
 SINGLE_ROTOR_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_single_rotor.toml"
 WALL = "wall"      # the contact's name: its label in results and event logs
@@ -63,10 +63,10 @@ class SingleRotorScenario(OperatingPoint):
     """Everything a 4-DOF run needs, in SI. ``contact = None`` runs without a wall."""
 
     bit_kind: str
-    bit: PdcBitParameters | StribeckBitParameters
-    rotor: SingleRotorParameters
+    bit: PdcBitParams | StribeckBitParams
+    rotor: SingleRotorParams
     contact: BoreholeContactParams | None
-    top_drive: TopDriveParameters
+    top_drive: TopDriveParams
     start: str = "steady"
     speed_ratio: float = 1.0
     lateral_offset: float = 0.0
@@ -113,12 +113,12 @@ def load_single_rotor(path: str | Path | None = None, *, study: bool = False) ->
     simulation = read_fields(Table(data.pop("simulation", {}), "simulation"), {}, {"max_step": "time",
                                                                       "accuracy": "dimensionless"})
     Table(data, str(path), consume=True).done()
-    return SingleRotorScenario(bit_kind=kind, bit=bit, rotor=SingleRotorParameters(**rotor_values),
+    return SingleRotorScenario(bit_kind=kind, bit=bit, rotor=SingleRotorParams(**rotor_values),
                                contact=contact, top_drive=top_drive, **initial, **simulation)
 
 
 @dataclasses.dataclass
-class SingleRotorModel:
+class SingleRotorDiagram:
     scenario: SingleRotorScenario
     diagram: object
     top_drive: TopDrive
@@ -147,15 +147,15 @@ class SingleRotorModel:
         ``lateral_offset`` off centre at rest laterally; or, ``start = "rest"``, the bit
         at rest on bottom."""
         s = self.scenario
-        from downhole_dynamics.diagrams.axial_torsional import AxialTorsionalModel, AxialTorsionalScenario
-        from downhole_dynamics.systems.lumped_string import AxialTorsionalStringParameters
+        from downhole_dynamics.diagrams.axial_torsional import AxialTorsionalDiagram, AxialTorsionalScenario
+        from downhole_dynamics.systems.lumped_string import AxialTorsionalStringParams
         r = s.rotor
         twin = AxialTorsionalScenario(bit_kind=s.bit_kind, bit=s.bit, top_drive=s.top_drive, start=s.start,
                                       speed_ratio=s.speed_ratio,
-                                      string=AxialTorsionalStringParameters(
+                                      string=AxialTorsionalStringParams(
                                           axial_mass=r.axial_mass, spin_inertia=r.polar_inertia,
                                           axial_damping=r.axial_damping, spin_damping=r.spin_damping))
-        steady = AxialTorsionalModel(twin, None, None, None, None).steady_state()
+        steady = AxialTorsionalDiagram(twin, None, None, None, None).steady_state()
 
         def setup(root):
             top = self.top_drive.GetMyContextFromRoot(root)
@@ -178,7 +178,7 @@ class SingleRotorModel:
         return setup
 
 
-def build_single_rotor(scenario: SingleRotorScenario) -> SingleRotorModel:
+def build_single_rotor(scenario: SingleRotorScenario) -> SingleRotorDiagram:
     builder = DiagramBuilder()
     radius = scenario.contact.contact_radius if scenario.contact is not None else None
     rotor = builder.AddSystem(SingleRotor(scenario.rotor, contact_radius=radius, label="bit_spin"))
@@ -191,10 +191,10 @@ def build_single_rotor(scenario: SingleRotorScenario) -> SingleRotorModel:
         builder.Connect(wall.GetOutputPort("contact_wrench"), rotor.GetInputPort("contact_wrench"))
         builder.Connect(wall.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
         builder.Connect(rotor.GetOutputPort("rolling_force"), wall.GetInputPort("rolling_force"))
-    return SingleRotorModel(scenario, builder.Build(), top, rotor, bit, wall)
+    return SingleRotorDiagram(scenario, builder.Build(), top, rotor, bit, wall)
 
 
-def simulate_single_rotor(scenario: SingleRotorScenario, t_final: float, *, log_period: float = 0.0,
+def run_single_rotor(scenario: SingleRotorScenario, t_final: float, *, log_period: float = 0.0,
                           progress: bool | None = None, **simulate_options) -> SimulationResults:
     model = build_single_rotor(scenario)
     step = scenario.max_step

@@ -25,29 +25,32 @@ from __future__ import annotations
 import numpy as np
 
 from downhole_dynamics.diagrams.simulate import simulate
-from downhole_dynamics.diagrams.wireline_builder import WirelineHandles, build_wireline, steady_state
+from downhole_dynamics.validation import ParameterError
+from downhole_dynamics.diagrams.wireline_builder import WirelineDiagram, build_wireline, steady_state
 from downhole_dynamics.diagrams.wireline_results import WirelineResult
 from downhole_dynamics.diagrams.wireline_scenario import (RunSettings, WirelineScenario, load_scenario, merge_overrides,
                                                           parse_scenario, scenario_path)
 from downhole_dynamics.diagrams.wireline_view import animate
 
 __all__ = ["WirelineScenario", "RunSettings", "load_scenario", "parse_scenario", "scenario_path",
-           "build_wireline", "run_wireline", "WirelineResult", "WirelineHandles", "steady_state",
-           "merge_overrides", "simulate_handles", "animate"]
+           "build_wireline", "run_wireline", "WirelineResult", "WirelineDiagram", "steady_state",
+           "merge_overrides", "animate"]
 
 
 def run_wireline(scenario: WirelineScenario, *, t_final: float | None = None, progress: bool | None = None,
-                 raise_on_failure: bool = True) -> WirelineResult:
-    """Simulate ``scenario`` and return its :class:`WirelineResult`."""
+                 raise_on_failure: bool = True, built: WirelineDiagram | None = None,
+                 set_initial_conditions=None) -> WirelineResult:
+    """Build (unless ``built``, a diagram of this very scenario, is given) and simulate
+    ``scenario``; returns its :class:`WirelineResult`. ``set_initial_conditions(root)`` runs
+    after the built initial state is set."""
     if t_final is not None:
-        scenario = scenario.with_run(t_final=t_final)
-    handles = build_wireline(scenario)
-    return simulate_handles(handles, progress=progress, raise_on_failure=raise_on_failure)
-
-
-def simulate_handles(handles: WirelineHandles, *, progress=None, raise_on_failure=True,
-                     set_initial_conditions=None) -> WirelineResult:
-    scenario = handles.scenario
+        scenario = scenario.with_changes(t_final=t_final)
+    if built is None:
+        built = build_wireline(scenario)
+    elif built.scenario is not scenario:
+        raise ParameterError("built: a diagram of another scenario (build it from this one, and change "
+                             "t_final before building: the diagram's hole window depends on it)")
+    handles = built
     run = scenario.run
     tool, contact, cable = handles.tool_string, handles.contact, handles.cable
 

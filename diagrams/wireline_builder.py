@@ -27,14 +27,14 @@ from downhole_dynamics.wellbore import AxisTable, Centreline, Survey, TabulatedH
 from downhole_dynamics.wireline import discretize
 from downhole_dynamics.diagrams.wireline_scenario import WirelineScenario
 from downhole_dynamics.systems.wireline_cable import WirelineCable
-from downhole_dynamics.systems.wireline_tool_string import SLIDING_DOWN, SLIDING_UP, STUCK, WirelineToolString
+from downhole_dynamics.systems.wireline_tool_string import SLIDING_POSITIVE, SLIDING_NEGATIVE, STUCK, WirelineToolString
 from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS, WirelineWallContact
 
-__all__ = ["WirelineHandles", "build_wireline", "steady_state"]
+__all__ = ["WirelineDiagram", "build_wireline", "steady_state"]
 
 
 @dataclasses.dataclass
-class WirelineHandles:
+class WirelineDiagram:
     diagram: object
     tool_string: WirelineToolString
     contact: WirelineWallContact
@@ -74,7 +74,7 @@ def _md_window(scenario: WirelineScenario):
 
 
 def build_wireline(scenario: WirelineScenario, initial_tension: float | None = None,
-                   contact_per_body: bool = False) -> WirelineHandles:
+                   contact_per_body: bool = False) -> WirelineDiagram:
     """The three-system diagram of ``scenario``; the cable's initial tension from :func:`steady_state`.
 
     ``contact_per_body=True`` builds one wall-contact system per contact body
@@ -90,7 +90,7 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
     axis.check_planar()
     contact = WirelineWallContact(wellbore, string, scenario.contact, md_from - units.ft_to_m(1.0),
                                   md_to + string.length, spacing)
-    mode = SLIDING_DOWN if scenario.cable.drive_speed >= 0 else SLIDING_UP
+    mode = SLIDING_POSITIVE if scenario.cable.drive_speed >= 0 else SLIDING_NEGATIVE
     cable_mass = scenario.cable_weight_per_length * (scenario.cable_depth or 0.0) / units.G0
     cable_params = dataclasses.replace(scenario.cable, mass=cable_mass)
     if scenario.cable_damping_ratio is not None:     # c = 2 zeta sqrt(K m) of the cable-string axial mode
@@ -124,7 +124,7 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
     builder.Connect(tool.get_output_port(0), cable.kinematics_port)
     diagram = builder.Build()
     diagram.set_name("wireline")
-    return WirelineHandles(diagram, tool, contacts[0] if not contact_per_body else None, cable, axis, scenario,
+    return WirelineDiagram(diagram, tool, contacts[0] if not contact_per_body else None, cable, axis, scenario,
                            x0, mode0, contacts)
 
 
@@ -174,7 +174,7 @@ def steady_state(tool: WirelineToolString, contact: WirelineWallContact, scenari
     n = string.n_nodes
     head = run.start_nose_md - string.length
     speed = scenario.cable.drive_speed if run.start == "steady" else 0.0
-    mode = (SLIDING_DOWN if speed >= 0 else SLIDING_UP) if run.start == "steady" else STUCK
+    mode = (SLIDING_POSITIVE if speed >= 0 else SLIDING_NEGATIVE) if run.start == "steady" else STUCK
     direction = np.full(tool.n_entries, float(mode or 1))
     # start each node just touching the low wall under the largest body near it
     r_hole = scenario.wellbore.radius(head + string.node_x)

@@ -18,7 +18,7 @@ from downhole_dynamics.validation import check_choice
 from downhole_dynamics.wireline import discretize
 from downhole_dynamics.diagrams.simulate import SimulationResults
 from downhole_dynamics.diagrams.wireline_scenario import WirelineScenario
-from downhole_dynamics.systems.wireline_tool_string import STUCK
+from downhole_dynamics.systems.wireline_tool_string import MODE_LABEL, STUCK
 
 __all__ = ["WirelineResult"]
 
@@ -83,7 +83,7 @@ class WirelineResult:
         """(start, end) times of the stuck mode, from the exact event log."""
         intervals, start = [], None
         for event in self.sim.events:
-            if event.contact != "string":
+            if event.contact != MODE_LABEL:
                 continue
             if event.to_mode == "stuck":
                 start = event.t
@@ -93,7 +93,7 @@ class WirelineResult:
         if start is not None:
             intervals.append((start, float(self.t[-1])))
         if self.mode.size and self.mode[0] == STUCK and (not intervals or intervals[0][0] > self.t[0]):
-            first_release = next((e.t for e in self.sim.events if e.contact == "string"
+            first_release = next((e.t for e in self.sim.events if e.contact == MODE_LABEL
                                   and e.from_mode == "stuck"), float(self.t[-1]))
             intervals.insert(0, (float(self.t[0]), first_release))
         return intervals

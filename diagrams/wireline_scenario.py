@@ -64,8 +64,14 @@ class WirelineScenario:
     cable_depth: float | None = None
     cable_damping_ratio: float | None = None
 
-    def with_run(self, **changes) -> "WirelineScenario":
-        return dataclasses.replace(self, run=dataclasses.replace(self.run, **changes))
+    def with_changes(self, **changes) -> "WirelineScenario":
+        """A copy with fields changed: a scenario field (``cable=...``) or a field of its
+        :class:`RunSettings` (``t_final=20.0``), all in SI."""
+        run_fields = {f.name for f in dataclasses.fields(RunSettings)}
+        run_changes = {k: v for k, v in changes.items() if k in run_fields}
+        scenario_changes = {k: v for k, v in changes.items() if k not in run_fields}
+        run = dataclasses.replace(scenario_changes.pop("run", self.run), **run_changes)
+        return dataclasses.replace(self, run=run, **scenario_changes)
 
 
 def scenario_path(name: str) -> Path:

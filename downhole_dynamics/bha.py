@@ -3,7 +3,7 @@
 A :class:`BHA` is a list of tubular sections from the top (node 1) down to
 the bit, plus what is attached at nodes: point masses and disks, stabilizers,
 springs and dampers to ground (also usable as bearings), an imbalance, the
-drill-pipe lump at the top, the bit, the borehole, mud damping and the static
+drill-pipe lump at the top, the bit, the wellbore, mud damping and the static
 loads that set the axial-force distribution. Everything is SI inside.
 
 Nodes
@@ -32,7 +32,7 @@ TOML format (units in the key suffix or in a string value; see
     [bit]
     od_in = 8.5
     blades = 6
-    [borehole]
+    [wellbore]
     diameter_in = 8.5
 """
 
@@ -48,14 +48,14 @@ import numpy as np
 from downhole_dynamics import units
 from downhole_dynamics.conventions import DOF_NAMES
 from downhole_dynamics.resources import scenario_file
-from downhole_dynamics.scenario import Table, read_toml
+from downhole_dynamics.scenario import Table, read_toml, rename_deprecated
 from downhole_dynamics.fem import Mesh, mesh_bha  # Mesh lives with the FE code; re-exported here
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer, check_less,
                                           check_finite, check_nonnegative, check_positive, check_range, fmt)
 
 __all__ = [
     "Section", "PointMass", "Stabilizer", "GroundSpring", "Bearing", "Imbalance", "DrillPipe", "Bit",
-    "Borehole", "MudDamping", "RayleighDamping", "StaticLoads", "BHA", "Mesh",
+    "GaugeWellbore", "MudDamping", "RayleighDamping", "StaticLoads", "BHA", "Mesh",
     "load_bha", "bha_from_dict", "thesis_bha", "SPRING_DOFS", "THESIS_BHA_FILE",
 ]
 
@@ -269,13 +269,13 @@ class Bit:
 
 
 @dataclass(frozen=True)
-class Borehole:
+class GaugeWellbore:
     diameter: float             # m
     wall_stiffness: float = 2e8  # N/m, radial contact stiffness (Tables 5/6: K_f)
 
     def __post_init__(self):
-        check_positive("borehole.diameter", self.diameter, "m")
-        check_positive("borehole.wall_stiffness", self.wall_stiffness, "N/m")
+        check_positive("wellbore.diameter", self.diameter, "m")
+        check_positive("wellbore.wall_stiffness", self.wall_stiffness, "N/m")
 
 
 @dataclass(frozen=True)
@@ -350,12 +350,12 @@ class StaticLoads:
 
 @dataclass(frozen=True)
 class BHA:
-    """Sections from the top down plus attachments; ``bit`` and ``borehole``
+    """Sections from the top down plus attachments; ``bit`` and ``wellbore``
     may be None for a machine rotor (then carried by ``supports``, bearings)."""
 
     sections: tuple[Section, ...]
     bit: Bit | None = None
-    borehole: Borehole | None = None
+    wellbore: GaugeWellbore | None = None
     stabilizers: tuple[Stabilizer, ...] = ()
     point_masses: tuple[PointMass, ...] = ()
     springs: tuple[GroundSpring, ...] = ()
@@ -381,21 +381,21 @@ class BHA:
                 if not 1 <= item.node <= n:
                     raise ParameterError(f"{kind}[{i}].node = {item.node}: valid range is 1..{n} "
                                          f"(the description mesh has {n} nodes, 1 = top)")
-        if self.borehole is None:
+        if self.wellbore is None:
             if self.stabilizers:
-                raise ParameterError("stabilizers: need a [borehole] (their blades are sized against it)")
+                raise ParameterError("stabilizers: need a [wellbore] (their blades are sized against it)")
             return
-        hole = self.borehole.diameter
+        hole = self.wellbore.diameter
         if self.bit is not None:
-            check_less("bit.od", self.bit.od, hole, "borehole.diameter", "m", strict=False)
+            check_less("bit.od", self.bit.od, hole, "wellbore.diameter", "m", strict=False)
         for i, stab in enumerate(self.stabilizers):
-            check_less(f"stabilizers[{i}].blade_od", stab.blade_od, hole, "borehole.diameter", "m")
+            check_less(f"stabilizers[{i}].blade_od", stab.blade_od, hole, "wellbore.diameter", "m")
             body = self.section_at_node(stab.node).od
             if stab.blade_od < body:
                 raise ParameterError(f"stabilizers[{i}].blade_od = {fmt(stab.blade_od)} m: must be >= the "
                                      f"body OD {fmt(body)} m at node {stab.node}")
         for i, section in enumerate(self.sections):
-            check_less(f"sections[{i}].od", section.od, hole, "borehole.diameter", "m")
+            check_less(f"sections[{i}].od", section.od, hole, "wellbore.diameter", "m")
 
     # --- geometry -------------------------------------------------------
     @property
@@ -438,9 +438,9 @@ class BHA:
 
         A stabilizer's blades, else the bit at the bit node, else the body OD.
         """
-        if self.borehole is None:
-            raise ParameterError("contact_radius: the BHA has no [borehole]")
-        hole_radius = self.borehole.diameter / 2
+        if self.wellbore is None:
+            raise ParameterError("contact_radius: the BHA has no [wellbore]")
+        hole_radius = self.wellbore.diameter / 2
         for stab in self.stabilizers:
             if stab.node == node:
                 return stab.blade_od / 2, hole_radius - stab.blade_od / 2
@@ -457,7 +457,8 @@ class BHA:
         """
         return mesh_bha(self, max_element_length=max_element_length, refine=refine)
 
-    def replace(self, **changes) -> "BHA":
+    def with_changes(self, **changes) -> "BHA":
+        """A copy with ``changes`` (field = value, SI) replaced and validated again."""
         return dataclasses.replace(self, **changes)
 
 
@@ -578,7 +579,7 @@ def _single_table(data: dict, key: str, spec: dict, build, extra=()):
 
 def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
     """Build a :class:`BHA` from a parsed TOML document (units converted to SI)."""
-    data = dict(data)
+    data = rename_deprecated(dict(data), "borehole", "wellbore", source)
     name = str(data.pop("name", source))
     sections = _table_list(data, "sections", _section)
     if not sections:
@@ -589,9 +590,9 @@ def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
     imbalances = _table_list(data, "imbalances", _imbalance)
 
     bearings = _table_list(data, "supports", _bearing)
-    # bit and borehole are optional: a machine rotor is carried by its [[supports]]
+    # bit and wellbore are optional: a machine rotor is carried by its [[supports]]
     bit = _single_table(data, "bit", {"od": "length"}, Bit, extra=(("blades", 1),))
-    borehole = _single_table(data, "borehole", {"diameter": "length", "wall_stiffness": ("stiffness", 2e8)}, Borehole)
+    wellbore = _single_table(data, "wellbore", {"diameter": "length", "wall_stiffness": ("stiffness", 2e8)}, GaugeWellbore)
     drill_pipe = _single_table(data, "drill_pipe", {
         "mass": ("mass", 0.0), "polar_inertia": ("moment_of_inertia", 0.0),
         "torsional_stiffness": ("torsional_stiffness", 0.0), "torsional_damping": ("torsional_damping", 0.0),
@@ -622,8 +623,8 @@ def bha_from_dict(data: dict, source: str = "BHA") -> BHA:
         loads = StaticLoads(gravity=units.G0 if gravity else 0.0, **values)
 
     _refuse_unknown(data, source, "name, sections, stabilizers, point_masses, springs, supports, imbalances, "
-                                  "bit, borehole, drill_pipe, mud_damping, rayleigh, loads")
-    return BHA(sections=tuple(sections), bit=bit, borehole=borehole, stabilizers=tuple(stabilizers),
+                                  "bit, wellbore, drill_pipe, mud_damping, rayleigh, loads")
+    return BHA(sections=tuple(sections), bit=bit, wellbore=wellbore, stabilizers=tuple(stabilizers),
                point_masses=tuple(point_masses), springs=tuple(springs), imbalances=tuple(imbalances),
                drill_pipe=drill_pipe, mud_damping=mud, rayleigh=rayleigh, loads=loads, name=name,
                supports=tuple(bearings))

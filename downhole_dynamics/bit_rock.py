@@ -5,10 +5,10 @@ Three pieces, all plain numpy (no Drake), so the systems, the references in
 
 * :class:`StribeckFriction`: the thesis's bit-rock friction coefficient
   (eq. 53; eq. 98 with alpha = 2, beta = 1, gamma = 1, nu = 0.01).
-* :class:`PdcBitParameters` with the Detournay/Richard cutting and wear-flat
+* :class:`PdcBitParams` with the Detournay/Richard cutting and wear-flat
   laws (eqs. 40-46) and :class:`BottomHoleProfile`, the memory of the rock
   surface over the bit angle that gives the depth of cut (eqs. 37-39).
-* :class:`StribeckBitParameters` with the sinusoidal-formation laws
+* :class:`StribeckBitParams` with the sinusoidal-formation laws
   (eqs. 47-52, 93-100).
 
 Zero and reverse rotation
@@ -44,7 +44,7 @@ import numpy as np
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_integer,
                                           check_nonnegative, check_positive, check_range)
 
-__all__ = ["StribeckFriction", "PdcBitParameters", "StribeckBitParameters", "BottomHoleProfile",
+__all__ = ["StribeckFriction", "PdcBitParams", "StribeckBitParams", "BottomHoleProfile",
            "REGULARIZATIONS"]
 
 REGULARIZATIONS = ("sign", "tanh", "atan")
@@ -97,7 +97,7 @@ class StribeckFriction:
 
 
 @dataclasses.dataclass(frozen=True)
-class PdcBitParameters:
+class PdcBitParams:
     """Detournay/Richard PDC bit (eqs. 37-46; Richard, Germay and Detournay 2007).
 
     Thesis values (FEM_Drillstring.m blocks A and E): n = 8, a = 4.25 in,
@@ -179,7 +179,7 @@ class PdcBitParameters:
 
 
 @dataclasses.dataclass(frozen=True)
-class StribeckBitParameters:
+class StribeckBitParams:
     """Bit on a sinusoidal formation with the Stribeck friction (eqs. 47-53, 93-100).
 
     Thesis values (Lumped_Drillstring.m blocks C, D, J; Table 3): K_c = 6.7e6

@@ -27,6 +27,39 @@ The 8-vector a contact or bit reads from a node, in this order:
 ``(y, z, ydot, zdot, phi, phidot, x, xdot)``. The first six are what a
 lateral contact needs; the last two carry the axial motion for axial friction
 and bit-rock interaction.
+
+Mode names
+----------
+Every hybrid system names its modes (``get_modes(context) -> {label: name}``, the
+event log, CSV columns) from one set, the same words in every subsystem:
+
+* ``sliding_positive`` / ``sliding_negative``: slipping, the sliding velocity along
+  the positive / negative sense of the DOF or contact direction the system
+  documents (torsional stick: spin phidot, positive = forward rotation; wireline
+  tool string: axial, positive = down-hole, i.e. running in; borehole contact:
+  the contact point's slip V_rel);
+* ``stuck``: no relative motion, the static friction holds (bit stuck, string stuck);
+* ``rolling``: contact without slip at a rolling contact (V_rel = 0);
+* ``free``: no contact; ``contact``: in contact through a regularized law;
+* ``on_bottom`` / ``off_bottom``: the bit touching / lifted off the rock.
+
+The integer codes in the abstract state are each system's own; the names are
+what tests, analyses and files compare.
+
+Vocabulary
+----------
+* ``<Model>Params``: the frozen, validated parameter dataclass of a system
+  (``TopDriveParams``, ``PdcBitParams``), never ``*Parameters``.
+* ``<X>Scenario``: everything one run needs (SI); ``scenario.with_changes(...)``
+  returns a changed copy (every scenario and the BHA description).
+* ``build_<x>(scenario) -> <X>Diagram``: the built Drake diagram and handles to its
+  systems; ``run_<x>(scenario, ...) -> results`` builds and simulates.
+* ``Wellbore``: the description of the hole (:mod:`downhole_dynamics.wellbore`:
+  survey + cross-section; :class:`downhole_dynamics.bha.GaugeWellbore`: one diameter
+  and the wall stiffness), ``[wellbore]`` in scenario files. ``BoreholeContact`` is
+  the contact law with its wall.
+* A system's mode label is its name where it owns one mode (``tool_string``), else
+  the contact's name (``bit_spin``, ``bit``, ``stator``, ``stabilizer_node6``).
 """
 
 AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z = range(6)

@@ -662,12 +662,12 @@ def _apply_supports(model: StructuralModel, supports: str) -> StructuralModel:
         return model
     nodes = model.support_nodes()
     if supports == "wall_springs":
-        if model.bha.borehole is None:
-            raise ParameterError("supports = 'wall_springs': the BHA has no [borehole] (wall_stiffness)")
+        if model.bha.wellbore is None:
+            raise ParameterError("supports = 'wall_springs': the BHA has no [wellbore] (wall_stiffness)")
         for node in nodes:
             for k in (LAT_Y, LAT_Z):
                 i = model.phys_dof(node, k)
-                model.K[i, i] += model.bha.borehole.wall_stiffness
+                model.K[i, i] += model.bha.wellbore.wall_stiffness
         model.info["support_nodes"] = nodes
         return model
     pinned = {model.phys_dof(node, k) for node in nodes for k in (LAT_Y, LAT_Z)}

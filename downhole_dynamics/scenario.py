@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any, Iterable
 
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError, fmt
 
-__all__ = ["read_toml", "read_text", "read_fields", "Table", "REQUIRED"]
+__all__ = ["read_toml", "read_text", "read_fields", "rename_deprecated", "Table", "REQUIRED"]
 
 
 class _Required:
@@ -233,3 +234,16 @@ def read_fields(table: Table, required: dict, optional: dict | None = None, plai
             values[name] = table.integer(name) if kind == "integer" else table.string(name)
     table.done()
     return values
+
+
+def rename_deprecated(data: dict, old: str, new: str, where: str = "") -> dict:
+    """Accept a scenario key's old spelling: ``data[old]`` moves to ``data[new]`` with a
+    DeprecationWarning (both given: an error). Returns ``data`` (changed in place)."""
+    if old not in data:
+        return data
+    prefix = f"{where}: " if where else ""
+    if new in data:
+        raise ParameterError(f"{prefix}give [{new}] only ([{old}] is its old name)")
+    warnings.warn(f"{prefix}[{old}] is now called [{new}]; rename it in the file", DeprecationWarning, stacklevel=3)
+    data[new] = data.pop(old)
+    return data

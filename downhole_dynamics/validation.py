@@ -4,7 +4,7 @@ Every parameter dataclass validates itself in ``__post_init__`` with these
 helpers, so bad input is refused before any simulation starts, with a message
 that names the parameter, its value, its unit and the valid range::
 
-    ParameterError: borehole.diameter = 0.2 m: must be > bit OD 0.2159 m
+    ParameterError: wellbore.diameter = 0.2 m: must be > bit OD 0.2159 m
 
 CLIs turn :class:`ParameterError` into one line on stderr and exit code 2
 (see :func:`analysis._cli.run`).

@@ -88,7 +88,7 @@ def simulate_reference(p: dict, t_final: float, x0, rtol=1e-12, atol=1e-14):
             events += [("breaks_forward", forward), ("breaks_backward", backward)]
         return events
 
-    names = {1: "slip_forward", 0: "stuck", -1: "slip_backward"}
+    names = {1: "sliding_positive", 0: "stuck", -1: "sliding_negative"}
     t, y = 0.0, np.array(x0, dtype=float)
     on = y[0] - surface(y[1]) > 0
     s = 1 if y[3] > 0 else -1 if y[3] < 0 else at_rest_mode(t, y, on)

@@ -69,7 +69,7 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
 from downhole_dynamics.systems.torsional_stick import TorsionalStick
 
-__all__ = ["LumpedDrillstring", "LumpedDrillstringParameters", "LUMPS"]
+__all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS"]
 
 LUMPS = ("pipe", "bha", "bit")
 N_LUMPS = 3
@@ -77,7 +77,7 @@ N_DOF = N_LUMPS * DOFS_PER_NODE
 
 
 @dataclasses.dataclass(frozen=True)
-class LumpedDrillstringParameters:
+class LumpedDrillstringParams:
     """Masses, inertias, springs and dampers of the 3-mass model (SI).
 
     Per lump (pipe, bha, bit): ``masses`` (kg), ``polar_inertias`` (kg m^2,
@@ -185,11 +185,11 @@ class LumpedDrillstring(LeafSystem):
 
     BIT_SPIN_INDEX = N_DOF + _index(2, SPIN)   # bit phidot in the continuous state (q, v)
 
-    def __init__(self, params: LumpedDrillstringParameters, *, contact_radii=(None, None, None),
+    def __init__(self, params: LumpedDrillstringParams, *, contact_radii=(None, None, None),
                  rolling_drift_rate: float = 200.0, label: str = "bit_spin"):
         super().__init__()
-        if not isinstance(params, LumpedDrillstringParameters):
-            raise ParameterError("params: expected a LumpedDrillstringParameters")
+        if not isinstance(params, LumpedDrillstringParams):
+            raise ParameterError("params: expected a LumpedDrillstringParams")
         contact_radii = tuple(contact_radii)
         if len(contact_radii) != N_LUMPS:
             raise ParameterError(f"contact_radii: give {N_LUMPS} values (pipe, bha, bit; None: no rolling)")

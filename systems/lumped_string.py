@@ -23,7 +23,7 @@ Detournay 2007 discrete model with the thesis's top boundary)::
                state (x, phi, xdot, phidot)
 
 The stick of the bit is exact: :class:`systems.torsional_stick.TorsionalStick`
-switches ``slip_forward`` / ``stuck`` / ``slip_backward`` with witness
+switches ``sliding_positive`` / ``stuck`` / ``sliding_negative`` with witness
 functions.
 """
 
@@ -41,11 +41,11 @@ from downhole_dynamics.validation import check_nonnegative, check_positive
 from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
 from downhole_dynamics.systems.torsional_stick import StuckBitString, TorsionalStick
 
-__all__ = ["AxialTorsionalString", "AxialTorsionalStringParameters"]
+__all__ = ["AxialTorsionalString", "AxialTorsionalStringParams"]
 
 
 @dataclasses.dataclass(frozen=True)
-class AxialTorsionalStringParameters:
+class AxialTorsionalStringParams:
     """Lumped BHA + drill pipe seen from the bit. Thesis FEM values (Table 4 and
     FEM_Drillstring.m): M = M_BHA + M_dp = 20,137 + 10,877 kg, J = the BHA's polar
     inertia 106.9 kg m^2, c_a = cb_dp = 15e3 N s/m, c_m = 7 nodes x Ctf = 14e3 N m s/rad."""
@@ -73,11 +73,11 @@ class AxialTorsionalString(StuckBitString, LeafSystem):
     }
     SPEED_INDEX = 3     # phidot in the continuous state (x, phi, xdot, phidot)
 
-    def __init__(self, params: AxialTorsionalStringParameters = AxialTorsionalStringParameters(),
+    def __init__(self, params: AxialTorsionalStringParams = AxialTorsionalStringParams(),
                  label: str = "bit_spin"):
         super().__init__()
-        if not isinstance(params, AxialTorsionalStringParameters):
-            raise TypeError("params must be an AxialTorsionalStringParameters")
+        if not isinstance(params, AxialTorsionalStringParams):
+            raise TypeError("params must be an AxialTorsionalStringParams")
         self.params = params
         self.DeclareContinuousState(2, 2, 0)
         self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)

@@ -48,7 +48,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus
 
-from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
+from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParams
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
 from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
 
@@ -65,9 +65,9 @@ class PdcBit(BitSystem):
     LOAD_FIELDS = ("wob", "tob", "wob_cutting", "wob_friction", "tob_cutting", "tob_friction",
                    "depth_of_cut", "rop", "power")
 
-    def __init__(self, params: PdcBitParameters = PdcBitParameters(), label: str = "bit"):
-        if not isinstance(params, PdcBitParameters):
-            raise TypeError("params must be a PdcBitParameters")
+    def __init__(self, params: PdcBitParams = PdcBitParams(), label: str = "bit"):
+        if not isinstance(params, PdcBitParams):
+            raise TypeError("params must be a PdcBitParams")
         super().__init__(label)
         self.params = params
         self.profile = BottomHoleProfile(params.blades, params.profile_nodes)

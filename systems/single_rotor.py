@@ -19,11 +19,11 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import check_nonnegative, check_positive
 from downhole_dynamics.systems.torsional_stick import StuckBitString, TorsionalStick
 
-__all__ = ["SingleRotor", "SingleRotorParameters"]
+__all__ = ["SingleRotor", "SingleRotorParams"]
 
 
 @dataclasses.dataclass(frozen=True)
-class SingleRotorParameters:
+class SingleRotorParams:
     """The BHA as one rigid rotor at the bit node (4 DOF: axial x, lateral y, z, spin phi).
 
     ``lateral_mass`` m moves laterally on a shaft of stiffness K (the BHA's bending
@@ -105,12 +105,12 @@ class SingleRotor(StuckBitString, LeafSystem):
     }
     SPEED_INDEX = 7
 
-    def __init__(self, params: SingleRotorParameters, *, contact_radius: float | None = None,
+    def __init__(self, params: SingleRotorParams, *, contact_radius: float | None = None,
                  constraint_stabilization: float = LUMPED_ROTOR_STABILIZATION,
                  rolling_drift_rate: float | None = None, label: str = "bit_spin"):
         super().__init__()
-        if not isinstance(params, SingleRotorParameters):
-            raise TypeError("params must be a SingleRotorParameters")
+        if not isinstance(params, SingleRotorParams):
+            raise TypeError("params must be a SingleRotorParams")
         self.params = params
         self._radius = None if contact_radius is None else check_positive("contact_radius", contact_radius, "m")
         self._beta = (check_stabilization(rolling_drift_rate, "rolling_drift_rate") if rolling_drift_rate is not None

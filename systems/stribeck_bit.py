@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from downhole_dynamics.bit_rock import StribeckBitParameters
+from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
 
 __all__ = ["StribeckBit"]
@@ -38,9 +38,9 @@ __all__ = ["StribeckBit"]
 class StribeckBit(BitSystem):
     LOAD_FIELDS = ("wob", "tob", "rop", "depth_of_cut", "surface", "power")
 
-    def __init__(self, params: StribeckBitParameters = StribeckBitParameters(), label: str = "bit"):
-        if not isinstance(params, StribeckBitParameters):
-            raise TypeError("params must be a StribeckBitParameters")
+    def __init__(self, params: StribeckBitParams = StribeckBitParams(), label: str = "bit"):
+        if not isinstance(params, StribeckBitParams):
+            raise TypeError("params must be a StribeckBitParams")
         super().__init__(label)
         self.params = params
         self._tan_tilt = math.tan(params.tilt)

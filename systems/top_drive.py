@@ -49,13 +49,13 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_nonnegative,
                                           check_positive)
 
-__all__ = ["TopDrive", "TopDriveParameters", "CONTROLLERS"]
+__all__ = ["TopDrive", "TopDriveParams", "CONTROLLERS"]
 
 CONTROLLERS = ("constant_speed", "pi", "soft_torque")
 
 
 @dataclasses.dataclass(frozen=True)
-class TopDriveParameters:
+class TopDriveParams:
     """Top drive, drill-pipe spring and hook load. Thesis (Table 4, FEM code):
     120 rpm, kT_dp = 600 N m/rad, cT_dp = 500 N m s/rad (to ground), W0 = 50 kN."""
 
@@ -110,10 +110,10 @@ class TopDrive(LeafSystem):
         "energy": ("spring", "table_kinetic", "dissipation_rate"),
     }
 
-    def __init__(self, params: TopDriveParameters = TopDriveParameters()):
+    def __init__(self, params: TopDriveParams = TopDriveParams()):
         super().__init__()
-        if not isinstance(params, TopDriveParameters):
-            raise TypeError("params must be a TopDriveParameters")
+        if not isinstance(params, TopDriveParams):
+            raise TypeError("params must be a TopDriveParams")
         self.params = params
         self._kp, self._ki = params.gains
         self._relative = params.damping_reference == "relative"

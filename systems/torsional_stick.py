@@ -16,10 +16,10 @@ the FE BHA at its bit node, a 1-DOF test oscillator) creates one
 
 Modes (abstract state of the host, the sign lives here, never ``sign(phidot)``)::
 
-    slip_forward (+1) --[SlipStopsGuard: phidot -> 0]--> stuck | slip_backward
-    slip_backward(-1) --[SlipStopsGuard: -phidot -> 0]--> stuck | slip_forward
-    stuck        ( 0) --[BreaksForwardGuard: forward - lambda -> 0]--> slip_forward
-                      --[BreaksBackwardGuard: backward + lambda -> 0]--> slip_backward
+    sliding_positive (+1) --[SlipStopsGuard: phidot -> 0]--> stuck | sliding_negative
+    sliding_negative (-1) --[SlipStopsGuard: -phidot -> 0]--> stuck | sliding_positive
+    stuck            ( 0) --[BreaksForwardGuard: forward - lambda -> 0]--> sliding_positive
+                          --[BreaksBackwardGuard: backward + lambda -> 0]--> sliding_negative
 
 When slip stops, the reset sets ``phidot = 0`` exactly and chooses the next
 mode from ``lambda`` against the capacities: stuck if
@@ -41,10 +41,10 @@ from pydrake.systems.framework import EventStatus, UnrestrictedUpdateEvent, Witn
 
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 
-__all__ = ["TorsionalStick", "StuckBitString", "state_selection_matrix", "SLIP_FORWARD", "STUCK", "SLIP_BACKWARD", "MODE_NAMES"]
+__all__ = ["TorsionalStick", "StuckBitString", "state_selection_matrix", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE", "MODE_NAMES"]
 
-SLIP_BACKWARD, STUCK, SLIP_FORWARD = -1, 0, 1
-MODE_NAMES = {SLIP_FORWARD: "slip_forward", STUCK: "stuck", SLIP_BACKWARD: "slip_backward"}
+SLIDING_NEGATIVE, STUCK, SLIDING_POSITIVE = -1, 0, 1
+MODE_NAMES = {SLIDING_POSITIVE: "sliding_positive", STUCK: "stuck", SLIDING_NEGATIVE: "sliding_negative"}
 _MODE_BY_NAME = {name: mode for mode, name in MODE_NAMES.items()}
 
 
@@ -56,7 +56,7 @@ class TorsionalStick:
     """
 
     def __init__(self, host, label: str, *, speed: Callable, holding_torque: Callable,
-                 capacity: Callable, speed_index: int, initial: str = "slip_forward"):
+                 capacity: Callable, speed_index: int, initial: str = "sliding_positive"):
         if initial not in _MODE_BY_NAME:
             raise ValueError(f"initial mode {initial!r}: must be one of {', '.join(_MODE_BY_NAME)}")
         self.host = host
@@ -103,18 +103,18 @@ class TorsionalStick:
 
     def witnesses(self, context) -> list:
         mode = self.direction(context)
-        if mode == SLIP_FORWARD:
+        if mode == SLIDING_POSITIVE:
             return [self._forward_slip_stops]
-        if mode == SLIP_BACKWARD:
+        if mode == SLIDING_NEGATIVE:
             return [self._backward_slip_stops]
         return [self._breaks_forward, self._breaks_backward]
 
     def guard_values(self, context) -> dict:
         """The active witness functions' values by guard name (for ``analysis.lyapunov``)."""
         mode = self.direction(context)
-        if mode == SLIP_FORWARD:
+        if mode == SLIDING_POSITIVE:
             return {"SlipStopsGuard": self.speed(context)}
-        if mode == SLIP_BACKWARD:
+        if mode == SLIDING_NEGATIVE:
             return {"SlipStopsGuard": -self.speed(context)}
         return {"BreaksForwardGuard": self._forward_margin(context),
                 "BreaksBackwardGuard": self._backward_margin(context)}
@@ -136,9 +136,9 @@ class TorsionalStick:
         torque = self.holding_torque(context)
         forward, backward = self.capacity(context)
         if torque > forward:
-            return SLIP_FORWARD
+            return SLIDING_POSITIVE
         if torque < -backward:
-            return SLIP_BACKWARD
+            return SLIDING_NEGATIVE
         return STUCK
 
     def _set(self, state, mode: int, zero_speed: bool) -> None:
@@ -150,16 +150,16 @@ class TorsionalStick:
         self._set(state, self._next_mode_at_rest(context), zero_speed=True)
 
     def _on_breaks_forward(self, context, event, state):
-        self._set(state, SLIP_FORWARD, zero_speed=False)
+        self._set(state, SLIDING_POSITIVE, zero_speed=False)
 
     def _on_breaks_backward(self, context, event, state):
-        self._set(state, SLIP_BACKWARD, zero_speed=False)
+        self._set(state, SLIDING_NEGATIVE, zero_speed=False)
 
     def _initialize(self, context, state):
         """Start in the mode the initial speed says: slipping its way, or, at rest,
         stuck unless the holding torque already exceeds a capacity."""
         speed = self.speed(context)
-        mode = SLIP_FORWARD if speed > 0 else SLIP_BACKWARD if speed < 0 else self._next_mode_at_rest(context)
+        mode = SLIDING_POSITIVE if speed > 0 else SLIDING_NEGATIVE if speed < 0 else self._next_mode_at_rest(context)
         state.get_mutable_abstract_state(self.mode_index).set_value(mode)
         return EventStatus.Succeeded()
 

@@ -34,7 +34,7 @@ energy outputs close the balance.
 
 Modes (abstract state)
 ----------------------
-String: ``sliding_down`` / ``sliding_up`` / ``stuck``. In ``stuck``,
+String: ``sliding_positive`` / ``sliding_negative`` / ``stuck``. In ``stuck``,
 ``sdot = 0`` exactly and the axial static friction is whatever holds the
 string, up to the capacity ``sum mu_s F_n t_s`` (lateral motion continues,
 without friction). While the string slides, each contact entry either slips
@@ -79,10 +79,11 @@ from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
 from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS
 
-__all__ = ["WirelineToolString", "MODE_NAMES", "SLIDING_DOWN", "STUCK", "SLIDING_UP"]
+__all__ = ["WirelineToolString", "MODE_LABEL", "MODE_NAMES", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE"]
 
-SLIDING_DOWN, STUCK, SLIDING_UP = 1, 0, -1
-MODE_NAMES = {SLIDING_DOWN: "sliding_down", STUCK: "stuck", SLIDING_UP: "sliding_up"}
+SLIDING_POSITIVE, STUCK, SLIDING_NEGATIVE = 1, 0, -1
+MODE_NAMES = {SLIDING_POSITIVE: "sliding_positive", STUCK: "stuck", SLIDING_NEGATIVE: "sliding_negative"}
+MODE_LABEL = "tool_string"           # the system's name and the label of its mode in event logs
 SLIP_TOLERANCE = 1e-6          # m/s: slower entries are decided by the stick test, not by the sign of v_t
 FLAT_WALL = 1e-6               # |t_y| below this: the entry's slip is the string's axial slip
 # 1/s: Baumgarte rate pulling a stuck entry's drift v_t back to 0 (the project's one constraint rate)
@@ -94,9 +95,9 @@ class WirelineToolString(LeafSystem):
     """Rigid-segment tool string with exact stick-slip (see the module docstring)."""
 
     def __init__(self, string: DiscreteString, axis: AxisTable, entry_contact: np.ndarray,
-                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_DOWN, entry_groups=None):
+                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_POSITIVE, entry_groups=None):
         super().__init__()
-        self.set_name("tool_string")
+        self.set_name(MODE_LABEL)
         self.string = string
         self.axis = axis
         n = string.n_nodes
@@ -200,7 +201,7 @@ class WirelineToolString(LeafSystem):
         return context.get_abstract_state(self.entry_state_index).get_value()
 
     def get_modes(self, context):
-        return {"string": MODE_NAMES[self.mode(context)]}
+        return {MODE_LABEL: MODE_NAMES[self.mode(context)]}
 
     # -- forces ---------------------------------------------------------------------------
     def axis_terms(self, s):
@@ -404,10 +405,10 @@ class WirelineToolString(LeafSystem):
         s, y, sdot, ydot = self.split(x)
         new_mode = mode
         if mode != STUCK and mode * sdot <= 0.0:                  # StringStopsGuard
-            new_mode = STUCK if abs(b["free"]) < b["capacity"] else (SLIDING_DOWN if b["free"] > 0 else SLIDING_UP)
+            new_mode = STUCK if abs(b["free"]) < b["capacity"] else (SLIDING_POSITIVE if b["free"] > 0 else SLIDING_NEGATIVE)
             sdot = 0.0
         elif mode == STUCK and abs(b["free"]) >= b["capacity"]:   # BreaksAway guards
-            new_mode = SLIDING_DOWN if b["free"] > 0 else SLIDING_UP
+            new_mode = SLIDING_POSITIVE if b["free"] > 0 else SLIDING_NEGATIVE
         x = self.state_vector(s, y, sdot, ydot)
         _, _, normal, t_s, t_y, _, _ = self.unpack_contact(contact)
         v_t = t_s * sdot + t_y * (self.entry_interp @ ydot)       # with sdot zeroed if the string stopped

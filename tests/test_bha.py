@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from downhole_dynamics import units
-from downhole_dynamics.bha import BHA, Bit, Borehole, Section, Stabilizer, bha_from_dict, load_bha, thesis_bha
+from downhole_dynamics.bha import BHA, Bit, GaugeWellbore, Section, Stabilizer, bha_from_dict, load_bha, thesis_bha
 from downhole_dynamics.validation import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +36,7 @@ MINIMAL = textwrap.dedent("""
     [bit]
     od_in = 8.5
     blades = 6
-    [borehole]
+    [wellbore]
     diameter_in = 8.75
 """)
 
@@ -71,6 +71,17 @@ def test_units_in_keys_and_values_are_equivalent(tmp_path):
     assert b.sections[0].length == pytest.approx(a.sections[0].length, rel=1e-12)
 
 
+def test_old_borehole_section_is_read_with_a_deprecation_warning(tmp_path):
+    # [borehole] was the section's name before the one-vocabulary rename: files keep working
+    new = load_bha(write(tmp_path, MINIMAL))
+    with pytest.warns(DeprecationWarning, match=r"\[borehole\] is now called \[wellbore\]"):
+        old = load_bha(write(tmp_path, MINIMAL.replace("[wellbore]", "[borehole]"), "old.toml"))
+    assert old.wellbore == new.wellbore and old.wellbore.diameter == pytest.approx(units.in_to_m(8.75), rel=1e-12)
+    both = MINIMAL + "[borehole]\ndiameter_in = 8.75\n"
+    with pytest.raises(ParameterError, match=r"give \[wellbore\] only"):
+        load_bha(write(tmp_path, both, "both.toml"))
+
+
 def test_refinement_keeps_description_nodes():
     bha = thesis_bha()
     mesh = bha.mesh(max_element_length=2.0)
@@ -84,7 +95,7 @@ def test_refinement_keeps_description_nodes():
     (("length_m = 30", "length_m = -30"), r"length = -30 m: must be > 0"),
     (("length_m = 30", "length_m = 0"), r"length = 0 m: must be > 0"),
     (("id_in = 2.8125", "id_in = 7.0"), r"id = 0.1778 m: must be < od = 0.17145 m"),
-    (("blade_od_in = 8.25", "blade_od_in = 8.75"), r"blade_od = 0.22225 m: must be < borehole.diameter"),
+    (("blade_od_in = 8.25", "blade_od_in = 8.75"), r"blade_od = 0.22225 m: must be < wellbore.diameter"),
     (("node = 2", "node = 9"), r"stabilizers\[0\].node = 9: valid range is 1..4"),
     (("elements = 3", "elements = 3\ncolor = 'red'"), r"sections\[0\]: unknown key\(s\) color"),
     (("od_in = 6.75", "od = 6.75"), r"sections\[0\].od = 6.75: missing unit"),
@@ -92,7 +103,7 @@ def test_refinement_keeps_description_nodes():
     (("od_in = 6.75", 'od = "6.75 parsec"'), r"unknown unit 'parsec'"),
     (("poisson_ratio = 0.3", "poisson_ratio = 0.7"), r"poisson_ratio = 0.7: valid range is \(-1, 0.5\)"),
     (("blades = 6", "blades = 0"), r"bit.blades = 0: must be >= 1"),
-    (("diameter_in = 8.75", "diameter_in = 8.0"), r"bit.od = 0.2159 m: must be <= borehole.diameter"),
+    (("diameter_in = 8.75", "diameter_in = 8.0"), r"bit.od = 0.2159 m: must be <= wellbore.diameter"),
 ])
 def test_bad_input_is_named(tmp_path, change, pattern):
     text = MINIMAL.replace(*change)
@@ -134,7 +145,7 @@ def test_section_validation_property(length, od, id_):
 @given(blade=st.floats(0.15, 0.3), hole=st.floats(0.2, 0.3))
 def test_stabilizer_must_fit_in_hole(blade, hole):
     section = Section(length=10, od=0.15, id=0.05, youngs_modulus=2e11, density=7850, elements=2, poisson_ratio=0.3)
-    make = lambda: BHA(sections=(section,), bit=Bit(od=min(0.16, hole)), borehole=Borehole(diameter=hole),
+    make = lambda: BHA(sections=(section,), bit=Bit(od=min(0.16, hole)), wellbore=GaugeWellbore(diameter=hole),
                        stabilizers=(Stabilizer(node=2, blade_od=blade),))
     if blade < hole:
         assert make().stabilizers[0].blade_od == blade
@@ -155,13 +166,13 @@ def test_shear_modulus_or_poisson_but_not_both():
 def test_python_api_equals_file():
     data = {"name": "api", "sections": [{"length_m": 30, "od_in": 6.75, "id_in": 2.8125, "youngs_modulus_GPa": 207,
                                          "poisson_ratio": 0.3, "density_kg_m3": 7850, "elements": 3}],
-            "bit": {"od_in": 8.5, "blades": 6}, "borehole": {"diameter_in": 8.75}}
+            "bit": {"od_in": 8.5, "blades": 6}, "wellbore": {"diameter_in": 8.75}}
     from_dict = bha_from_dict(data)
     direct = BHA(sections=(Section(length=30, od=6.75 * 0.0254, id=2.8125 * 0.0254, youngs_modulus=207e9,
                                    density=7850, elements=3, poisson_ratio=0.3),),
-                 bit=Bit(od=8.5 * 0.0254, blades=6), borehole=Borehole(diameter=8.75 * 0.0254), name="api")
+                 bit=Bit(od=8.5 * 0.0254, blades=6), wellbore=GaugeWellbore(diameter=8.75 * 0.0254), name="api")
     assert from_dict.sections == direct.sections and from_dict.bit == direct.bit
-    assert math.isclose(from_dict.borehole.diameter, direct.borehole.diameter)
+    assert math.isclose(from_dict.wellbore.diameter, direct.wellbore.diameter)
 
 
 # --- machine rotors: [[supports]] bearings, [loads] axial_force, no bit/borehole (issue 15) ---
@@ -194,7 +205,7 @@ ROTOR = textwrap.dedent("""
 
 def test_machine_rotor_file_with_bearings_and_axial_force(tmp_path):
     bha = load_bha(write(tmp_path, ROTOR))
-    assert bha.bit is None and bha.borehole is None
+    assert bha.bit is None and bha.wellbore is None
     first, second = bha.supports
     assert (first.node, first.kxx, first.kyy, first.kxy, first.kyx, first.cxx) == (1, 1e7, 2e7, -3e5, 0.0, 500.0)
     assert second.node == 5 and second.cxx == 0.0
@@ -216,5 +227,5 @@ def test_bad_bearing_and_load_input_is_named(tmp_path, change, pattern):
 
 def test_stabilizers_need_a_borehole(tmp_path):
     text = MINIMAL.split("[bit]")[0]
-    with pytest.raises(ParameterError, match=r"stabilizers: need a \[borehole\]"):
+    with pytest.raises(ParameterError, match=r"stabilizers: need a \[wellbore\]"):
         load_bha(write(tmp_path, text))

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from downhole_dynamics.diagrams.axial_torsional import load_scenario
-from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters, StribeckBitParameters, StribeckFriction
+from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParams, StribeckBitParams, StribeckFriction
 from downhole_dynamics.validation import ParameterError
 
 steps = st.lists(st.tuples(st.floats(-0.3, 0.3), st.floats(-2e-3, 2e-3)), min_size=1, max_size=40)
@@ -42,20 +42,20 @@ def test_friction_opposes_slip_and_static_limit_bounds_it_at_rest(mu0, alpha, be
 @settings(max_examples=60, deadline=None)
 @given(st.floats(46e3, 400e3), st.floats(0.5, 40.0), st.floats(0.0, 1e6))
 def test_pdc_steady_state_balances_load(load, speed, axial_damping):
-    state = PdcBitParameters().steady_state(load, speed, axial_damping)
+    state = PdcBitParams().steady_state(load, speed, axial_damping)
     assert state["wob"] == pytest.approx(load - axial_damping * state["rop"], rel=1e-12)
     assert state["rop"] == pytest.approx(state["depth_of_cut"] * speed / (2 * math.pi), rel=1e-12)
 
 
 def test_steady_drilling_needs_load_above_wear_flat_force():
     with pytest.raises(ParameterError, match="must exceed the wear-flat force"):
-        PdcBitParameters().steady_state(40e3, 4 * math.pi)
+        PdcBitParams().steady_state(40e3, 4 * math.pi)
 
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(0.0, 100.0))
 def test_stribeck_depth_of_cut_is_finite_and_vanishes_below_threshold(speed):
-    bit = StribeckBitParameters()
+    bit = StribeckBitParams()
     depth = float(bit.depth_of_cut(speed))
     assert np.isfinite(depth) and depth >= 0
     if speed <= bit.threshold_speed:
@@ -71,7 +71,7 @@ def test_stribeck_depth_of_cut_is_finite_and_vanishes_below_threshold(speed):
 ])
 def test_bad_stribeck_parameters_are_refused(changes, match):
     with pytest.raises(ParameterError, match=match):
-        StribeckBitParameters(**changes)
+        StribeckBitParams(**changes)
 
 
 @pytest.mark.parametrize("changes, match", [
@@ -107,10 +107,10 @@ def test_tilt_gives_lateral_wob_components(kind):
 
     alpha, phi = 0.05, 0.7
     if kind == "stribeck":
-        bit = StribeckBit(StribeckBitParameters(tilt=alpha))
+        bit = StribeckBit(StribeckBitParams(tilt=alpha))
         x = 5e-3 + bit.params.surface(phi)       # pressed 5 mm into the formation
     else:
-        bit = PdcBit(PdcBitParameters(tilt=alpha))
+        bit = PdcBit(PdcBitParams(tilt=alpha))
         x = 0.0
     context = bit.CreateDefaultContext()
     if kind == "pdc":

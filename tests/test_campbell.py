@@ -12,7 +12,7 @@ import pytest
 from downhole_dynamics.analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossingsWarning, campbell, converged_mesh,
                                main)
 from downhole_dynamics.analysis.modal import DampedModeSolver, undamped_frequencies
-from downhole_dynamics.bha import BHA, Bit, Borehole, GroundSpring, PointMass, Section, thesis_bha
+from downhole_dynamics.bha import BHA, Bit, GaugeWellbore, GroundSpring, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient
 from downhole_dynamics.units import RPM
@@ -96,7 +96,7 @@ def overhung_rotor(torsion=False):
     independent of speed) is then crossed by the rising first forward mode."""
     disk = PointMass(node=11, mass=20.0, polar_inertia=0.8, transverse_inertia=0.45)
     section = Section(length=0.6, od=0.03, id=0.0, youngs_modulus=210e9, density=7850, elements=10, poisson_ratio=0.3)
-    bha = BHA(sections=(section,), bit=Bit(od=0.03), borehole=Borehole(diameter=0.3), point_masses=(disk,))
+    bha = BHA(sections=(section,), bit=Bit(od=0.03), wellbore=GaugeWellbore(diameter=0.3), point_masses=(disk,))
     model = assemble(bha, axial_preload=False)
     kinds = (LAT_Y, LAT_Z, TILT_Y, TILT_Z) + ((SPIN,) if torsion else ())
     keep = [i for i in range(model.n_phys) if i // 6 != 0 and i % 6 in kinds]
@@ -180,7 +180,7 @@ def free_free_beam(elements=40):
     """Slender steel tube, no supports, no drill pipe: six rigid-body modes."""
     section = Section(length=10.0, od=0.05, id=0.03, youngs_modulus=210e9, density=7850, elements=elements,
                       poisson_ratio=0.3)
-    return BHA(sections=(section,), bit=Bit(od=0.05), borehole=Borehole(diameter=0.2))
+    return BHA(sections=(section,), bit=Bit(od=0.05), wellbore=GaugeWellbore(diameter=0.2))
 
 
 def test_free_free_beam_has_no_rigid_body_critical_speeds():

@@ -29,9 +29,9 @@ def test_time_mean_and_ssi_of_known_signals():
 
 def test_mode_fraction_uses_exact_event_times():
     t = np.linspace(0.0, 10.0, 11)
-    events = [ModeEvent(2.5, "bit_spin", "slip_forward", "stuck"), ModeEvent(3.25, "bit_spin", "stuck", "slip_forward"),
-              ModeEvent(7.0, "bit_spin", "slip_forward", "stuck")]
-    res = SimulationResults(t=t, signals={}, events=events, stats={}, modes={"bit_spin": ["slip_forward"] * 11})
+    events = [ModeEvent(2.5, "bit_spin", "sliding_positive", "stuck"), ModeEvent(3.25, "bit_spin", "stuck", "sliding_positive"),
+              ModeEvent(7.0, "bit_spin", "sliding_positive", "stuck")]
+    res = SimulationResults(t=t, signals={}, events=events, stats={}, modes={"bit_spin": ["sliding_positive"] * 11})
     # stuck during [2.5, 3.25] and [7, 10]
     assert mode_fraction(res, "bit_spin", "stuck") == pytest.approx((0.75 + 3.0) / 10.0, abs=1e-12)
     assert mode_fraction(res, "bit_spin", "stuck", 3.0, 8.0) == pytest.approx((0.25 + 1.0) / 5.0, abs=1e-12)

@@ -17,15 +17,15 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from downhole_dynamics.diagrams.axial_torsional import (add_axial_torsional, build_axial_torsional, load_scenario,
-                                     simulate_axial_torsional)
+                                     run_axial_torsional)
 from downhole_dynamics.diagrams.simulate import simulate
-from downhole_dynamics.bit_rock import PdcBitParameters
+from downhole_dynamics.bit_rock import PdcBitParams
 
 
 def test_closed_form_reproduces_thesis_initial_penetration():
     # FEM_Drillstring.m: Wf = a l sgma = 45,323 N, v0 = (Wo - Wf) w / (2 pi a eta eps) = 1.0342 mm/s,
     # d0 = 2 pi v0 / w = 0.517 mm at 120 rpm, Wo = 50 kN (digest §3.6.3, no axial damping)
-    state = PdcBitParameters().steady_state(50e3, 4 * math.pi)
+    state = PdcBitParams().steady_state(50e3, 4 * math.pi)
     assert state["wob_friction"] == pytest.approx(45323, rel=1e-4)
     assert state["rop"] == pytest.approx(1.0342e-3, rel=1e-4)
     assert state["depth_of_cut"] == pytest.approx(0.517e-3, rel=1e-3)
@@ -36,8 +36,8 @@ def stable_case():
     """Thesis PDC bit at 120 rpm and 60 kN on a stiffer, less damped pipe, with strong
     axial damping (1e6 N s/m): without it the regenerative axial mode of the delay
     law is unstable and the bit bounces (Richard et al. 2007)."""
-    s = load_scenario(bit="pdc").at(rpm=120, wob=60e3)
-    return s.replace(speed_ratio=0.9, accuracy=1e-8,
+    s = load_scenario(bit="pdc").with_changes(rpm=120, wob=60e3)
+    return s.with_changes(speed_ratio=0.9, accuracy=1e-8,
                      top_drive=dataclasses.replace(s.top_drive, pipe_stiffness=2000.0, pipe_damping=0.0),
                      string=dataclasses.replace(s.string, spin_damping=500.0, axial_damping=1e6))
 
@@ -46,7 +46,7 @@ def test_pdc_settles_at_closed_form_steady_state():
     s = stable_case()
     model = build_axial_torsional(s)
     expected = model.steady_state()
-    res = simulate_axial_torsional(s, 6.0, log_period=1e-2)
+    res = run_axial_torsional(s, 6.0, log_period=1e-2)
     assert res.status == "completed" and not res.events       # no stick, no bounce
     # it starts 10 % slow and must converge; slowest mode e^(-t c_m / 2J) ~ 1e-6 at 6 s
     assert abs(res["bit_state.phidot"][0] / s.speed - 0.9) < 1e-12
@@ -94,7 +94,7 @@ class WorkMeter(LeafSystem):
 def test_energy_balance_closes_through_stick_slip_and_bounce():
     """Work in (motor, hook load) = change of stored energy (bit kinetic + pipe spring; the
     table is kinematic) + damper losses + work on the rock, through sticks and bounces."""
-    s = load_scenario(bit="pdc", study=True).at(rpm=30, wob=120e3)    # first stick at 2.32 s
+    s = load_scenario(bit="pdc", study=True).with_changes(rpm=30, wob=120e3)    # first stick at 2.32 s
     builder = DiagramBuilder()
     model = add_axial_torsional(builder, s)
     meter = builder.AddSystem(WorkMeter(s.applied_load))
@@ -110,7 +110,7 @@ def test_energy_balance_closes_through_stick_slip_and_bounce():
                    max_step_size=2e-3, log={**model.log_ports(), "meter": meter.get_output_port(0)},
                    log_period=1e-3)
     modes = {(e.from_mode, e.to_mode) for e in res.events}
-    assert {("slip_forward", "stuck"), ("stuck", "slip_forward"), ("on_bottom", "off_bottom")} <= modes
+    assert {("sliding_positive", "stuck"), ("stuck", "sliding_positive"), ("on_bottom", "off_bottom")} <= modes
     stored = res["energy.kinetic"] + res["pipe.spring"]
     work = res["meter"][:, 0] / WorkMeter.SCALE
     gross = np.max(np.abs(work)) + np.max(stored)

@@ -26,7 +26,7 @@ def _scenario():
     s = load_drillstring_scenario("thesis_table3")
     contacts = list(s.contacts)
     contacts[2] = dataclasses.replace(contacts[2], clearance=3e-3)
-    return s.replace(contacts=tuple(contacts), bit=dataclasses.replace(s.bit, surface_amplitude=5e-3, lobes=3))
+    return s.with_changes(contacts=tuple(contacts), bit=dataclasses.replace(s.bit, surface_amplitude=5e-3, lobes=3))
 
 
 def _reference_parameters(s) -> dict:

@@ -36,14 +36,14 @@ def test_scenarios_carry_tables_5_and_6(table5, table6):
     assert table5.bha.sections[0].id == pytest.approx(4 * 0.0254)
     assert table6.bha.sections[0].id == pytest.approx(4.5 * 0.0254)
     for s in (table5, table6):
-        assert s.bha.borehole.wall_stiffness == 2e8 and s.code_wall_stiffness == 2e9
+        assert s.bha.wellbore.wall_stiffness == 2e8 and s.code_wall_stiffness == 2e9
         assert s.static_load == 50e3
         # e = 3 mm at node 6 times the whole BHA mass (code): 60.41 kg m with ID 4.5 in
         (imbalance,) = s.bha.imbalances
         assert imbalance.node == 6
         assert imbalance.unbalance == pytest.approx(0.003 * s.bha.mass)
     assert table6.bha.imbalances[0].unbalance == pytest.approx(60.41, rel=1e-3)
-    assert table6.with_code_wall_stiffness().bha.borehole.wall_stiffness == 2e9
+    assert table6.with_code_wall_stiffness().bha.wellbore.wall_stiffness == 2e9
     names = [fem_contact_name(table6.bha, n) for n in table6.contact_nodes]
     assert names == ["top_stabilizer", "collar_node2", "collar_node3", "collar_node4", "collar_node5",
                      "stabilizer_node6", "bit_gauge"]
@@ -64,7 +64,7 @@ def test_spin_up_follows_the_first_order_law(table6):
     twist rate of the torsionally flexible collars (C_total phidot-dot over the element
     stiffness, ~5e-3 omega here), so the law is checked on the damping-weighted mean spin
     (the speed the damping torque sees). Craig-Bampton (nodes 1, 7 + 4 modes) keeps it fast."""
-    scenario = table6.replace(contact_nodes=(), bit_on=False, start="rest", accuracy=1e-5)
+    scenario = table6.with_changes(contact_nodes=(), bit_on=False, start="rest", accuracy=1e-5)
     built = build_fem_drillstring(scenario, reduction=lambda m: craig_bampton(m, [1, 7], 4))
     res = run_drillstring(scenario, t_final=3.0, built=built, progress=False, log_period=0.02,
                           max_step_size=0.02)
@@ -85,8 +85,8 @@ def test_small_lateral_motion_whirls_at_the_modal_frequency(table6):
     small (0.1 mm) initial state along one complex mode of the modal analysis of the same
     model (free lateral supports, as the contacts leave it) oscillates at that mode's damped
     frequency; zero crossings over 3 periods, within 0.5 %."""
-    scenario = table6.replace(contact_nodes=(), bit_on=False, accuracy=1e-8)
-    scenario = scenario.replace(bha=scenario.bha.replace(imbalances=()))
+    scenario = table6.with_changes(contact_nodes=(), bit_on=False, accuracy=1e-8)
+    scenario = scenario.with_changes(bha=scenario.bha.with_changes(imbalances=()))
     built = build_fem_drillstring(scenario)
     modes = damped_modes(built.full_model, scenario.speed, n_modes=26)
     # the highest lateral forward mode below the torsional ones (~2.1 Hz, a few periods in 1.5 s)
@@ -164,11 +164,11 @@ def test_energy_closes_over_a_table5_run(table5):
 
 def test_bad_input_is_refused_before_simulation(table6, tmp_path):
     with pytest.raises(ParameterError, match="valid range is 1..7"):
-        table6.replace(contact_nodes=(1, 9))
+        table6.with_changes(contact_nodes=(1, 9))
     with pytest.raises(ParameterError, match="listed twice"):
-        table6.replace(contact_nodes=(1, 1))
+        table6.with_changes(contact_nodes=(1, 1))
     with pytest.raises(ParameterError, match="stick mode"):
-        table6.replace(start="rest")
+        table6.with_changes(start="rest")
     text = (SCENARIO_DIR / "thesis_table6.toml").read_text()
     (tmp_path / "thesis_bha.toml").write_text((SCENARIO_DIR / "thesis_bha.toml").read_text())
     for old, new, message in (("node = 6                          # Table 6", "node = 12", "imbalance.node = 12"),

@@ -17,7 +17,7 @@ from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, SCENARIO_DI
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, LAT_Z
 from downhole_dynamics.validation import ParameterError
-from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParameters
+from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParams
 
 IN = 0.0254
 
@@ -59,7 +59,7 @@ def test_imbalance_orbit_is_the_frequency_domain_steady_state(table3):
     # no spin damping and no axial spring to ground: nothing loads the spin or lifts the bit
     # (1 mm above the rock) onto the formation
     string = dataclasses.replace(table3.string, spin_damping=0.0, pipe_axial_stiffness=0.0)
-    scenario = table3.replace(contacts=far, string=string,
+    scenario = table3.with_changes(contacts=far, string=string,
                               top_drive=dataclasses.replace(table3.top_drive, hook_load=0.0))
     built = build_lumped_drillstring(scenario)
     M, K, C = string.matrices()
@@ -103,7 +103,7 @@ def test_energy_closes_over_impacts_and_bit_contact(table3):
     reduced to 1 mm so it hits early) impacting and sliding."""
     contacts = list(table3.contacts)
     contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
-    scenario = table3.replace(contacts=tuple(contacts))
+    scenario = table3.with_changes(contacts=tuple(contacts))
     res = run_drillstring(scenario, t_final=0.45, log_period=0.0, progress=False)
     assert any(e.contact == "bit_gauge" and e.from_mode == "free" for e in res.events)
     assert any(e.contact == "bit" and e.to_mode == "on_bottom" for e in res.events)
@@ -139,9 +139,18 @@ def test_bad_input_is_refused_with_the_field_named(table3, tmp_path):
         load_drillstring_scenario("thesis_table99")
 
 
+def test_old_borehole_section_is_read_with_a_deprecation_warning(table3, tmp_path):
+    # the file's [wellbore] was [borehole] before the one-vocabulary rename
+    old = tmp_path / "old.toml"
+    old.write_text((SCENARIO_DIR / "thesis_table3.toml").read_text().replace("[wellbore]", "[borehole]"))
+    with pytest.warns(DeprecationWarning, match=r"\[borehole\] is now called \[wellbore\]"):
+        scenario = load_drillstring_scenario(old)
+    assert scenario.string == table3.string and scenario.contacts == table3.contacts
+
+
 def test_parameters_refuse_a_wrong_lump_count():
     with pytest.raises(ParameterError, match="3 values"):
-        LumpedDrillstringParameters(masses=(1, 1), polar_inertias=(1, 1, 1), transverse_inertias=(1, 1, 1),
+        LumpedDrillstringParams(masses=(1, 1), polar_inertias=(1, 1, 1), transverse_inertias=(1, 1, 1),
                                     pipe_axial_stiffness=1, pipe_lateral_stiffness=1, pipe_tilt_stiffness=1,
                                     pipe_axial_damping=0, pipe_lateral_damping=0, bha_axial_stiffness=1,
                                     bha_lateral_stiffness=1, bha_tilt_stiffness=1, bha_torsional_stiffness=1,
@@ -154,7 +163,7 @@ def test_thesis_torque_sign_flips_the_contact_torque_on_the_spin(table3):
     signs by exactly 2 R F_t / J_bit, and the thesis-sign contacts cannot roll."""
     accelerations, friction = {}, {}
     for thesis in (False, True):
-        scenario = table3.replace(thesis_torque_sign=thesis,
+        scenario = table3.with_changes(thesis_torque_sign=thesis,
                                   string=dataclasses.replace(table3.string,
                                                              contact_torque_sign=-1.0 if thesis else 1.0),
                                   contacts=tuple(dataclasses.replace(c, allow_rolling=not thesis)

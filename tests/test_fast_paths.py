@@ -130,8 +130,8 @@ def test_pdc_step_hint_predicts_the_bit_leaving_the_bottom():
     """From a state where the bit lifts off (axial speed up-hole), the hint is 0.9 of the linear
     time to d = 0; the simulated crossing lies after the hint and, the depth's curvature being
     small over that time, within 25 % of the linear prediction."""
-    from downhole_dynamics.diagrams.axial_torsional import simulate_axial_torsional
-    s = load_scenario(bit="pdc", study=True).at(rpm=40, wob=100e3)
+    from downhole_dynamics.diagrams.axial_torsional import run_axial_torsional
+    s = load_scenario(bit="pdc", study=True).with_changes(rpm=40, wob=100e3)
     model = build_axial_torsional(s)
     root = model.diagram.CreateDefaultContext()
     model.initial_conditions()(root)

@@ -16,7 +16,7 @@ import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from downhole_dynamics.analysis.modal import classify_modes, damped_modes, undamped_frequencies
-from downhole_dynamics.bha import BHA, Bit, Borehole, PointMass, Section, thesis_bha
+from downhole_dynamics.bha import BHA, Bit, GaugeWellbore, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient, element_matrices
 from reference.timoshenko_beam import natural_frequencies
@@ -30,7 +30,7 @@ EB_FREE_FREE = np.array([4.73004074, 7.85320462, 10.99560784, 14.13716549])
 def beam(length, od, id_=0.0, elements=10, point_masses=(), density=RHO):
     return BHA(sections=(Section(length=length, od=od, id=id_, youngs_modulus=E, density=density,
                                  elements=elements, poisson_ratio=NU),),
-               bit=Bit(od=od), borehole=Borehole(diameter=10 * od), point_masses=point_masses)
+               bit=Bit(od=od), wellbore=GaugeWellbore(diameter=10 * od), point_masses=point_masses)
 
 
 def plane_model(model, *, clamp=(), pin=()):
@@ -333,12 +333,12 @@ def test_loads_axial_force_is_a_uniform_tension_added_to_the_distribution():
     from downhole_dynamics.bha import StaticLoads
     P, elements = 5000.0, 20
     direct, L, od = _pinned_pinned_with_force(P, elements)
-    bha = beam(L, od, elements=elements).replace(loads=StaticLoads(axial_force=P))
+    bha = beam(L, od, elements=elements).with_changes(loads=StaticLoads(axial_force=P))
     from_file = plane_model(assemble(bha), pin=[1, elements + 1])
     np.testing.assert_array_equal(from_file.K, direct.K)
     # with the WOB and weight: the uniform part shifts the whole distribution by P
     thesis = thesis_bha()
-    shifted = thesis.replace(loads=StaticLoads(wob=thesis.loads.wob, gravity=thesis.loads.gravity,
+    shifted = thesis.with_changes(loads=StaticLoads(wob=thesis.loads.wob, gravity=thesis.loads.gravity,
                                                mud_density=thesis.loads.mud_density, axial_force=P))
     a, b = assemble(thesis, max_element_length=20.0), assemble(shifted, max_element_length=20.0)
     np.testing.assert_allclose(b.info["axial_force_start"] - a.info["axial_force_start"], P, rtol=1e-12)
@@ -348,7 +348,7 @@ def test_bearing_adds_its_2x2_stiffness_and_damping_on_y_and_z():
     from downhole_dynamics.bha import Bearing
     bearing = Bearing(node=3, kxx=2e7, kyy=1e7, kxy=3e5, kyx=-4e5, cxx=100.0, cyy=200.0, cxy=5.0, cyx=-6.0)
     plain = assemble(beam(1.0, 0.05, elements=4), axial_preload=False)
-    model = assemble(beam(1.0, 0.05, elements=4).replace(supports=(bearing,)), axial_preload=False)
+    model = assemble(beam(1.0, 0.05, elements=4).with_changes(supports=(bearing,)), axial_preload=False)
     y, z = model.phys_dof(3, LAT_Y), model.phys_dof(3, LAT_Z)
     dK, dC = model.K - plain.K, model.C - plain.C
     np.testing.assert_array_equal(dK[np.ix_([y, z], [y, z])], [[2e7, 3e5], [-4e5, 1e7]])

@@ -7,14 +7,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from downhole_dynamics.analysis.modal import damped_modes, modal_truncation, undamped_frequencies
-from downhole_dynamics.bha import BHA, Bit, Borehole, RayleighDamping, Section, thesis_bha
+from downhole_dynamics.bha import BHA, Bit, GaugeWellbore, RayleighDamping, Section, thesis_bha
 from downhole_dynamics.fem import assemble
 
 
 def test_damping_ratio_and_log_dec_match_rayleigh_closed_form():
     # C = a M + b K: every undamped mode keeps its shape and gets zeta = a/(2w) + b w/2
     rayleigh = RayleighDamping.from_damping_ratios(0.02, 0.1, 0.05, 1.0)
-    bha = thesis_bha().replace(rayleigh=rayleigh, mud_damping=type(thesis_bha().mud_damping)(),
+    bha = thesis_bha().with_changes(rayleigh=rayleigh, mud_damping=type(thesis_bha().mud_damping)(),
                                drill_pipe=type(thesis_bha().drill_pipe)())
     model = assemble(bha, refine=4, supports="pinned", gyroscopic=False)
     model.C = rayleigh.mass_coefficient * model.M + rayleigh.stiffness_coefficient * model.K
@@ -30,7 +30,7 @@ def test_damping_ratio_and_log_dec_match_rayleigh_closed_form():
 
 
 def test_modal_truncation_keeps_every_rigid_body_mode():
-    bha = thesis_bha().replace(drill_pipe=type(thesis_bha().drill_pipe)(), springs=())
+    bha = thesis_bha().with_changes(drill_pipe=type(thesis_bha().drill_pipe)(), springs=())
     model = assemble(bha, refine=2, axial_preload=False)     # free-free: 6 rigid-body modes
     reduced = modal_truncation(model, 2)                       # asks for fewer than there are
     assert reduced.info["n_rigid"] == 6 and reduced.n == 6
@@ -52,7 +52,7 @@ def test_assembly_invariants(lengths, ods, walls, elements, mass):
     sections = tuple(Section(length=L, od=od, id=od * w, youngs_modulus=2.1e11, density=7850,
                              elements=elements, poisson_ratio=0.3)
                      for L, od, w in zip(lengths, ods, walls))
-    bha = BHA(sections=sections, bit=Bit(od=max(ods)), borehole=Borehole(diameter=0.5))
+    bha = BHA(sections=sections, bit=Bit(od=max(ods)), wellbore=GaugeWellbore(diameter=0.5))
     model = assemble(bha, axial_preload=False, mass=mass)
     np.testing.assert_allclose(model.M, model.M.T, atol=1e-9 * np.abs(model.M).max())
     np.testing.assert_allclose(model.K, model.K.T, atol=1e-9 * np.abs(model.K).max())

@@ -22,7 +22,7 @@ from pydrake.systems.framework import (DiagramBuilder, LeafSystem, PublishEvent,
 from scipy.optimize import brentq
 
 from downhole_dynamics.diagrams.simulate import simulate
-from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
+from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParams
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.systems.pdc_bit import PdcBit
 
@@ -150,7 +150,7 @@ def stop_velocity(t):
 
 @pytest.mark.parametrize("max_step", [1e-3, 9e-3])
 def test_depth_of_cut_matches_analytic_through_stop_and_restart(max_step):
-    params = PdcBitParameters()
+    params = PdcBitParams()
     res = run_prescribed(params, 0.7, max_step, STOP, stop_position, stop_velocity)
     expected = np.array([params.blades * (stop_position(t) - past_position(STOP.latest_visit(t, params.pitch),
                                                                             stop_position))
@@ -173,7 +173,7 @@ def test_blades_do_not_recut_rock_after_backward_rotation():
     """Forward, reverse, turn back a fraction of a pitch, forward again: a blade turning
     back faces the rock it cut itself, and turning forward again it re-enters that rock
     (the latest pass), never the older pass of the blade in front."""
-    params = PdcBitParameters()
+    params = PdcBitParams()
     ramp = 0.01
     profile = SpeedProfile([0.0, 0.2, 0.2 + ramp, 0.23, 0.23 + ramp, 0.6],
                            [OMEGA, OMEGA, -OMEGA, -OMEGA, OMEGA, OMEGA])
@@ -208,7 +208,7 @@ def test_blades_do_not_recut_rock_after_backward_rotation():
 
 
 def test_step_longer_than_blade_pitch_is_refused():
-    params = PdcBitParameters(blades=8)
+    params = PdcBitParams(blades=8)
     steady = SpeedProfile([0.0, 1.0], [OMEGA, OMEGA])
     with pytest.raises(Exception, match="more than the blade pitch"):
         # 0.1 s at 4 pi rad/s = 1.26 rad > pitch 0.785 rad
@@ -238,4 +238,4 @@ def test_profile_record_keeps_deepest_cut():
 ])
 def test_bad_pdc_parameters_are_refused(field, value, match):
     with pytest.raises(ParameterError, match=match):
-        PdcBitParameters(**{field: value})
+        PdcBitParams(**{field: value})

@@ -17,16 +17,16 @@ import math
 import numpy as np
 import pytest
 
-from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
+from downhole_dynamics.diagrams.axial_torsional import load_scenario, run_axial_torsional
 from downhole_dynamics.diagrams.rotor_stator import load_scenario as load_table2
 from downhole_dynamics.diagrams.rotor_stator import run_rotor_stator
 from downhole_dynamics.diagrams.simulate import simulate
-from downhole_dynamics.diagrams.single_rotor import SingleRotorScenario, build_single_rotor, load_single_rotor, simulate_single_rotor
-from downhole_dynamics.bit_rock import StribeckBitParameters
+from downhole_dynamics.diagrams.single_rotor import SingleRotorScenario, build_single_rotor, load_single_rotor, run_single_rotor
+from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM
-from downhole_dynamics.systems.single_rotor import SingleRotorParameters
-from downhole_dynamics.systems.top_drive import TopDriveParameters
+from downhole_dynamics.systems.single_rotor import SingleRotorParams
+from downhole_dynamics.systems.top_drive import TopDriveParams
 
 
 @pytest.mark.slow
@@ -36,14 +36,14 @@ def test_bit_off_bottom_reproduces_thesis_rotor_stator():
     ref = run_rotor_stator(table2, integrator="runge_kutta3", accuracy=1e-9, max_step_size=1e-3)
     r = table2.rotor
     scenario = SingleRotorScenario(
-        bit_kind="stribeck", bit=StribeckBitParameters(applied_load=0.0),
-        rotor=SingleRotorParameters(lateral_mass=r.mass, axial_mass=1.0,
+        bit_kind="stribeck", bit=StribeckBitParams(applied_load=0.0),
+        rotor=SingleRotorParams(lateral_mass=r.mass, axial_mass=1.0,
                                     polar_inertia=r.polar_inertia - r.mass * r.eccentricity ** 2,
                                     lateral_stiffness=r.lateral_stiffness, lateral_damping=r.lateral_damping,
                                     spin_damping=r.torsional_damping, eccentricity=r.eccentricity,
                                     imbalance_coupling=False),
         contact=table2.contact,
-        top_drive=TopDriveParameters(speed=r.drive_speed, pipe_stiffness=r.torsional_stiffness, pipe_damping=0.0,
+        top_drive=TopDriveParams(speed=r.drive_speed, pipe_stiffness=r.torsional_stiffness, pipe_damping=0.0,
                                      hook_load=0.0))
     model = build_single_rotor(scenario)
     y, z, phi, ydot, zdot, phidot = table2.initial_state
@@ -67,22 +67,22 @@ def test_bit_off_bottom_reproduces_thesis_rotor_stator():
 def test_centred_balanced_rotor_is_the_2dof_model():
     """The simple case of test_stick_bounce_events (breakaway, bounce, landing, forward slip
     stopping into backward slip, stick, breakaway within 2.1 s) on both structures."""
-    two = load_scenario(bit="stribeck").at(rpm=40, wob=2e3)
-    two = two.replace(start="rest", accuracy=1e-9, bit=dataclasses.replace(two.bit, formation_stiffness=1e6),
+    two = load_scenario(bit="stribeck").with_changes(rpm=40, wob=2e3)
+    two = two.with_changes(start="rest", accuracy=1e-9, bit=dataclasses.replace(two.bit, formation_stiffness=1e6),
                       top_drive=dataclasses.replace(two.top_drive, pipe_stiffness=2000.0),
                       string=dataclasses.replace(two.string, spin_damping=5.0))
     st = two.string
     four = SingleRotorScenario(
         bit_kind="stribeck", bit=two.bit, contact=None, top_drive=two.top_drive, start="rest", accuracy=1e-9,
-        rotor=SingleRotorParameters(lateral_mass=1e3, axial_mass=st.axial_mass, polar_inertia=st.spin_inertia,
+        rotor=SingleRotorParams(lateral_mass=1e3, axial_mass=st.axial_mass, polar_inertia=st.spin_inertia,
                                     lateral_stiffness=1e4, axial_damping=st.axial_damping,
                                     spin_damping=st.spin_damping))
     t_final = 2.1
-    a = simulate_axial_torsional(two, t_final, log_period=1e-2, max_step_size=1e-3)
-    b = simulate_single_rotor(four, t_final, log_period=1e-2, max_step_size=1e-3)
+    a = run_axial_torsional(two, t_final, log_period=1e-2, max_step_size=1e-3)
+    b = run_single_rotor(four, t_final, log_period=1e-2, max_step_size=1e-3)
     ev_a = [(e.t, e.contact, e.to_mode) for e in a.events]
     ev_b = [(e.t, e.contact, e.to_mode) for e in b.events]
-    assert {("bit_spin", "stuck"), ("bit_spin", "slip_backward"), ("bit", "off_bottom")} <= {
+    assert {("bit_spin", "stuck"), ("bit_spin", "sliding_negative"), ("bit", "off_bottom")} <= {
         (c, m) for _, c, m in ev_a}
     assert [(c, m) for _, c, m in ev_a] == [(c, m) for _, c, m in ev_b]
     # the same equations integrated twice (the KKT stick row vs the 2-DOF's direct rule)
@@ -93,12 +93,12 @@ def test_centred_balanced_rotor_is_the_2dof_model():
 def test_imbalance_response_is_jeffcott_whirl():
     """Steady drilling (the stable case of test_drilling_steady) with an imbalance and no
     wall: the lateral motion settles on the forced whirl of a damped Jeffcott rotor."""
-    s = load_single_rotor().at(rpm=120, wob=60e3)
+    s = load_single_rotor().with_changes(rpm=120, wob=60e3)
     rotor = dataclasses.replace(s.rotor, lateral_stiffness=2e5, lateral_damping=2e4, axial_damping=1e6,
                                 spin_damping=500.0, eccentricity=3e-3)
-    s = s.replace(rotor=rotor, contact=None, speed_ratio=1.0, lateral_offset=0.0, accuracy=1e-8,
+    s = s.with_changes(rotor=rotor, contact=None, speed_ratio=1.0, lateral_offset=0.0, accuracy=1e-8,
                   top_drive=dataclasses.replace(s.top_drive, pipe_stiffness=2000.0, pipe_damping=0.0))
-    res = simulate_single_rotor(s, 4.0, log_period=1e-3)
+    res = run_single_rotor(s, 4.0, log_period=1e-3)
     assert not res.events
     m, k, c, e, w = rotor.lateral_mass, rotor.lateral_stiffness, rotor.lateral_damping, rotor.eccentricity, s.speed
     expected = m * e * w ** 2 / math.hypot(k - m * w ** 2, c * w)
@@ -114,10 +114,10 @@ def test_imbalance_response_is_jeffcott_whirl():
 
 def test_bad_rotor_input_is_refused():
     with pytest.raises(ParameterError, match=r"rotor.lateral_mass = 0 kg: must be > 0"):
-        SingleRotorParameters(lateral_mass=0.0, axial_mass=1.0, polar_inertia=1.0, lateral_stiffness=1.0)
+        SingleRotorParams(lateral_mass=0.0, axial_mass=1.0, polar_inertia=1.0, lateral_stiffness=1.0)
     s = load_single_rotor()
     with pytest.raises(ParameterError, match="must be < the clearance"):
-        s.replace(lateral_offset=0.02)
+        s.with_changes(lateral_offset=0.02)
 
 
 def test_rolling_force_matches_rotor_stator_kkt():
@@ -129,13 +129,13 @@ def test_rolling_force_matches_rotor_stator_kkt():
     table2 = load_table2()
     r = table2.rotor
     scenario = SingleRotorScenario(
-        bit_kind="stribeck", bit=StribeckBitParameters(applied_load=0.0), contact=table2.contact,
-        rotor=SingleRotorParameters(lateral_mass=r.mass, axial_mass=1.0,
+        bit_kind="stribeck", bit=StribeckBitParams(applied_load=0.0), contact=table2.contact,
+        rotor=SingleRotorParams(lateral_mass=r.mass, axial_mass=1.0,
                                     polar_inertia=r.polar_inertia - r.mass * r.eccentricity ** 2,
                                     lateral_stiffness=r.lateral_stiffness, lateral_damping=r.lateral_damping,
                                     spin_damping=r.torsional_damping, eccentricity=r.eccentricity,
                                     imbalance_coupling=False),
-        top_drive=TopDriveParameters(speed=r.drive_speed, pipe_stiffness=r.torsional_stiffness, pipe_damping=0.0,
+        top_drive=TopDriveParams(speed=r.drive_speed, pipe_stiffness=r.torsional_stiffness, pipe_damping=0.0,
                                      hook_load=0.0))
     ours, theirs = build_single_rotor(scenario), build_rotor_stator(table2)
     ours_root, theirs_root = ours.diagram.CreateDefaultContext(), theirs.diagram.CreateDefaultContext()

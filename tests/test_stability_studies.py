@@ -146,7 +146,7 @@ STRIBECK = load_scenario(bit="stribeck", study=True)
 
 
 def test_linear_drilling_model_matches_the_diagram_jacobian():
-    scenario = STRIBECK.at(rpm=60, wob=80e3)
+    scenario = STRIBECK.with_changes(rpm=60, wob=80e3)
     expected = np.sort_complex(linear_model(scenario).eigenvalues())
     values = np.linalg.eigvals(diagram_jacobian(scenario))
     # the diagram adds three zero eigenvalues: table angle and speed (kinematic table) and the PI integral
@@ -157,16 +157,16 @@ def test_linear_drilling_model_matches_the_diagram_jacobian():
 
 def test_gain_margin_is_one_at_the_critical_wob():
     wob = critical_wob(STRIBECK, 60)
-    model = linear_model(STRIBECK.at(rpm=60, wob=wob))
+    model = linear_model(STRIBECK.with_changes(rpm=60, wob=wob))
     assert abs(model.effective_damping) < 1e-2 * model.damping
     assert model.margins()["gain_margin"] == pytest.approx(1.0, rel=1e-3)
     # gain margin of k_b s / (J s^2 + c s + K) with k_b < 0 is c / |k_b| at the torsional frequency
-    other = linear_model(STRIBECK.at(rpm=60, wob=0.6 * wob))
+    other = linear_model(STRIBECK.with_changes(rpm=60, wob=0.6 * wob))
     margins = other.margins()
     assert margins["gain_margin"] == pytest.approx(other.damping / abs(other.bit_speed_slope), rel=1e-6)
     assert margins["phase_crossover_rad_s"] == pytest.approx(margins["torsional_frequency_rad_s"], rel=1e-6)
-    assert linear_model(STRIBECK.at(rpm=60, wob=0.95 * wob)).growth_rate < 0
-    assert linear_model(STRIBECK.at(rpm=60, wob=1.05 * wob)).growth_rate > 0
+    assert linear_model(STRIBECK.with_changes(rpm=60, wob=0.95 * wob)).growth_rate < 0
+    assert linear_model(STRIBECK.with_changes(rpm=60, wob=1.05 * wob)).growth_rate > 0
 
 
 def test_stability_map_boundary_separates_stable_from_unstable():
@@ -180,8 +180,8 @@ def test_stability_map_boundary_separates_stable_from_unstable():
 
 
 def _speed_envelope_growth(scenario, t_final):
-    from downhole_dynamics.diagrams.axial_torsional import simulate_axial_torsional
-    res = simulate_axial_torsional(scenario, t_final, log_period=1e-3, progress=False)
+    from downhole_dynamics.diagrams.axial_torsional import run_axial_torsional
+    res = run_axial_torsional(scenario, t_final, log_period=1e-3, progress=False)
     deviation = res["bit_state.phidot"] - scenario.speed
     peaks = [i for i in range(1, deviation.size - 1)
              if deviation[i] > deviation[i - 1] and deviation[i] >= deviation[i + 1] and res.t[i] > 0.5]
@@ -194,8 +194,8 @@ def test_simulated_speed_oscillation_grows_at_the_linear_rate(factor):
     """Nonlinear run on a flat formation, started 1 % off the steady speed: the torsional
     envelope grows (above the critical WOB) or decays (below) at the linear model's rate."""
     wob = factor * critical_wob(STRIBECK, 60)
-    scenario = STRIBECK.at(rpm=60, wob=wob)
-    scenario = scenario.replace(bit=dataclasses.replace(scenario.bit, surface_amplitude=0.0), speed_ratio=0.99)
+    scenario = STRIBECK.with_changes(rpm=60, wob=wob)
+    scenario = scenario.with_changes(bit=dataclasses.replace(scenario.bit, surface_amplitude=0.0), speed_ratio=0.99)
     predicted = linear_model(scenario).torsional_growth_rate
     # peaks sampled every 1 ms of a 5.9 Hz oscillation: the fitted rate is good to a few per cent
     assert _speed_envelope_growth(scenario, 3.0) == pytest.approx(predicted, rel=0.1)

@@ -15,14 +15,14 @@ import pytest
 
 from reference.bit_stribeck_2dof import simulate_reference
 
-from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
+from downhole_dynamics.diagrams.axial_torsional import load_scenario, run_axial_torsional
 
 T_FINAL = 2.1
 
 
 def simple_case():
-    s = load_scenario(bit="stribeck").at(rpm=40, wob=2e3)
-    return s.replace(start="rest", accuracy=1e-10,
+    s = load_scenario(bit="stribeck").with_changes(rpm=40, wob=2e3)
+    return s.with_changes(start="rest", accuracy=1e-10,
                      bit=dataclasses.replace(s.bit, formation_stiffness=1e6),
                      top_drive=dataclasses.replace(s.top_drive, pipe_stiffness=2000.0),
                      string=dataclasses.replace(s.string, spin_damping=5.0))
@@ -43,13 +43,13 @@ def reference_events(s):
 def test_first_bounce_and_first_stick_match_reference():
     s = simple_case()
     assert s.string.spin_damping == 5.0 and s.top_drive.damping_reference == "ground"
-    res = simulate_axial_torsional(s, T_FINAL, max_step_size=1e-3, log_period=1e-2)
+    res = run_axial_torsional(s, T_FINAL, max_step_size=1e-3, log_period=1e-2)
     ours = [(e.t, e.contact, e.to_mode) for e in res.events]
     ref = reference_events(s)
     # the case really contains the transitions we claim
     kinds = {(c, m) for _, c, m in ref}
     assert {("bit", "off_bottom"), ("bit", "on_bottom"), ("bit_spin", "stuck"),
-            ("bit_spin", "slip_backward"), ("bit_spin", "slip_forward")} <= kinds
+            ("bit_spin", "sliding_negative"), ("bit_spin", "sliding_positive")} <= kinds
     assert [(c, m) for _, c, m in ours] == [(c, m) for _, c, m in ref]
     first = {}
     for t, contact, mode in ref:

@@ -88,7 +88,7 @@ def test_coulomb_stick_slip_matches_closed_form(kinetic_torque):
     breaks = np.array([e.t for e in events if e.from_mode == "stuck"])
     sticks = np.array([e.t for e in events if e.to_mode == "stuck"])
     assert len(breaks) >= 3 and len(sticks) >= 3
-    assert all(e.to_mode in ("stuck", "slip_forward") for e in events)   # never turns backwards
+    assert all(e.to_mode in ("stuck", "sliding_positive") for e in events)   # never turns backwards
     slips = sticks[:len(breaks)] - breaks[:len(sticks)]
     stuck = breaks[1:len(sticks) + 1] - sticks[:len(breaks) - 1]
     # event isolation is ~1e-12 s at accuracy 1e-10; 1e-4 relative is the bound

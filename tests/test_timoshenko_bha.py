@@ -22,7 +22,7 @@ RPM120 = 120 * np.pi / 30
 def undamped_thesis_bha():
     bha = thesis_bha()
     dp = dataclasses.replace(bha.drill_pipe, torsional_damping=0.0, axial_damping=0.0)
-    return bha.replace(drill_pipe=dp, mud_damping=MudDamping(), springs=())
+    return bha.with_changes(drill_pipe=dp, mud_damping=MudDamping(), springs=())
 
 
 def spinning_with_lateral_kick(bha, model, kicks):
@@ -252,7 +252,7 @@ def test_linearize_works_on_a_diagram_containing_the_bha():
     lam = np.linalg.eigvals(A)
     lam = lam[lam.imag > 1e-7 * np.abs(lam)]
     lam = lam[np.argsort(lam.imag)][:8]
-    sprung = assemble(bha_desc.replace(springs=bha_desc.springs + (GroundSpring(node=4, dof="lateral", stiffness=k),)),
+    sprung = assemble(bha_desc.with_changes(springs=bha_desc.springs + (GroundSpring(node=4, dof="lateral", stiffness=k),)),
                       refine=2, supports="pinned")
     expected = damped_modes(sprung, RPM120, 8, method="dense").eigenvalues
     unsprung = damped_modes(plain, RPM120, 8, method="dense").eigenvalues

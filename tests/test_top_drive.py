@@ -15,11 +15,11 @@ from scipy.linalg import expm
 
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.validation import ParameterError
-from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
+from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParams
 from downhole_dynamics.analysis.soft_torque import soft_torque_tuning, torsional_damping_ratio
-from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
-STRING = AxialTorsionalStringParameters(axial_mass=100.0, spin_inertia=10.0, axial_damping=50.0, spin_damping=5.0)
+STRING = AxialTorsionalStringParams(axial_mass=100.0, spin_inertia=10.0, axial_damping=50.0, spin_damping=5.0)
 
 
 def build(top_params, string_params=STRING):
@@ -48,7 +48,7 @@ def run(top_params, t_final, bit_speed, string_params=STRING, **options):
 
 
 def test_constant_speed_drives_torsional_pendulum_and_hook_load_feeds_axially():
-    p = TopDriveParameters(speed=2.0, pipe_stiffness=500.0, pipe_damping=20.0, hook_load=1e3)
+    p = TopDriveParams(speed=2.0, pipe_stiffness=500.0, pipe_damping=20.0, hook_load=1e3)
     res = run(p, 3.0, bit_speed=1.0, accuracy=1e-9, max_step_size=1e-2, log_period=1e-2)
     # J phi'' = k (omega t - phi) - (c_g + c_m) phi': z = (phi, phi', t, 1)
     J, c, k = STRING.spin_inertia, p.pipe_damping + STRING.spin_damping, p.pipe_stiffness
@@ -79,7 +79,7 @@ def pi_closed_loop(p, J_t):
 
 
 def test_pi_controller_matches_linear_closed_loop():
-    p = TopDriveParameters(speed=2.0, pipe_stiffness=500.0, pipe_damping=20.0, hook_load=0.0, controller="pi",
+    p = TopDriveParams(speed=2.0, pipe_stiffness=500.0, pipe_damping=20.0, hook_load=0.0, controller="pi",
                            table_inertia=50.0, proportional_gain=300.0, integral_gain=200.0)
     res = run(p, 4.0, bit_speed=1.0, accuracy=1e-9, max_step_size=1e-2, log_period=1e-2)
     A = pi_closed_loop(p, p.table_inertia)
@@ -97,12 +97,12 @@ def test_soft_torque_damps_the_torsional_mode():
     kp a matched damping rate) absorbs the string's torsional oscillation that a stiff
     (constant-speed) table reflects: thesis-like string (k = 600 N m/rad, J = 100 kg m^2,
     930 kg m^2 table), light mud damping 5 N m s/rad."""
-    string = AxialTorsionalStringParameters(axial_mass=1e3, spin_inertia=100.0, axial_damping=1e3, spin_damping=5.0)
+    string = AxialTorsionalStringParams(axial_mass=1e3, spin_inertia=100.0, axial_damping=1e3, spin_damping=5.0)
     base = dict(speed=2.0, pipe_stiffness=600.0, pipe_damping=0.0, hook_load=0.0, table_inertia=930.0)
-    stiff = run(TopDriveParameters(**base), 16.0, bit_speed=1.0, string_params=string, accuracy=1e-8,
+    stiff = run(TopDriveParams(**base), 16.0, bit_speed=1.0, string_params=string, accuracy=1e-8,
                 max_step_size=2e-2, log_period=1e-2)
     tuning = soft_torque_tuning(600.0, 100.0, 930.0, string_damping=5.0)
-    soft_params = TopDriveParameters(controller="soft_torque", **base, **tuning)
+    soft_params = TopDriveParams(controller="soft_torque", **base, **tuning)
     soft = run(soft_params, 16.0, bit_speed=1.0, string_params=string, accuracy=1e-8, max_step_size=2e-2,
                log_period=1e-2)
     stiff_amplitude = np.max(np.abs(stiff["bit.phidot"][stiff.t > 12.0] - 2.0))
@@ -129,7 +129,7 @@ def pi_closed_loop_matrix(k, J, J_t, c_m, kp, ki):
 
 
 def test_motor_torque_limit_is_respected():
-    p = TopDriveParameters(speed=2.0, pipe_stiffness=500.0, pipe_damping=20.0, hook_load=0.0, controller="pi",
+    p = TopDriveParams(speed=2.0, pipe_stiffness=500.0, pipe_damping=20.0, hook_load=0.0, controller="pi",
                            table_inertia=50.0, proportional_gain=3000.0, integral_gain=2000.0,
                            motor_torque_limit=80.0)
     res = run(p, 2.0, bit_speed=0.5, accuracy=1e-8, max_step_size=1e-2)
@@ -138,7 +138,7 @@ def test_motor_torque_limit_is_respected():
 
 
 def test_rotary_table_output_has_no_feedthrough():
-    top = TopDrive(TopDriveParameters())
+    top = TopDrive(TopDriveParams())
     top_input = top.GetInputPort("string_top").get_index()
     # the FE BHA reads rotary_table (angle, speed) and applies the spring itself: no loop
     assert not top.HasDirectFeedthrough(top_input, top.GetOutputPort("rotary_table").get_index())
@@ -156,7 +156,7 @@ def test_rotary_table_output_has_no_feedthrough():
 ])
 def test_bad_top_drive_parameters_are_refused(changes, match):
     with pytest.raises(ParameterError, match=match):
-        TopDriveParameters(**changes)
+        TopDriveParams(**changes)
 
 
 def test_rotary_table_drives_the_fe_bha():
@@ -173,7 +173,7 @@ def test_rotary_table_drives_the_fe_bha():
     bha = thesis_bha()
     builder = DiagramBuilder()
     structure = builder.AddSystem(TimoshenkoBHA(fem.assemble(bha)))
-    top = builder.AddSystem(TopDrive(TopDriveParameters(speed=4 * math.pi,
+    top = builder.AddSystem(TopDrive(TopDriveParams(speed=4 * math.pi,
                                                         pipe_stiffness=bha.drill_pipe.torsional_stiffness)))
     select = np.zeros((2, 8))
     select[0, NODE_KINEMATICS_FIELDS.index("phi")] = select[1, NODE_KINEMATICS_FIELDS.index("phidot")] = 1.0

@@ -112,7 +112,7 @@ def test_api684_margin_rules():
 
 def test_direct_solve_equals_undamped_modal_expansion():
     """Without damping or gyroscopics U = sum_r phi_r phi_r^T F / (w_r^2 - W^2) over mass-normalized modes."""
-    bha = thesis_bha().replace(mud_damping=MudDamping(), drill_pipe=type(thesis_bha().drill_pipe)())
+    bha = thesis_bha().with_changes(mud_damping=MudDamping(), drill_pipe=type(thesis_bha().drill_pipe)())
     model = assemble(bha, max_element_length=12.5, supports="pinned", gyroscopic=False)
     w2, phi = np.linalg.eigh(np.linalg.solve(np.linalg.cholesky(model.M), np.eye(model.n)) @ model.K @
                              np.linalg.solve(np.linalg.cholesky(model.M), np.eye(model.n)).T)
@@ -194,7 +194,7 @@ def test_bearing_table_in_a_file_without_bit_or_borehole():
                          {"node": 3, "kxx_N_m": K_BEARING, "kyy_N_m": K_BEARING, "cxx_N_s_m": 0.0}],
             "imbalances": [{"node": 2, "unbalance_kg_m": UNBALANCE, "phase_rad": PHASE}]}
     bha = bha_from_dict(data)
-    assert bha.bit is None and bha.borehole is None and len(bha.supports) == 2
+    assert bha.bit is None and bha.wellbore is None and len(bha.supports) == 2
     model = assemble(bha, axial_preload=False)
     # undamped: resonance of the closed-form stiffness
     w = 0.5 * math.sqrt(jeffcott_stiffness() / DISK)

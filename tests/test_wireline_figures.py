@@ -15,7 +15,7 @@ import pytest
 from downhole_dynamics.diagrams.simulate import ModeEvent
 from downhole_dynamics.diagrams.wireline import WirelineResult
 from downhole_dynamics import units
-from downhole_dynamics.systems.wireline_tool_string import SLIDING_DOWN
+from downhole_dynamics.systems.wireline_tool_string import SLIDING_POSITIVE
 
 DRIVE = units.ft_to_m(8000.0) / 3600.0       # m/s, the thesis's 8,000 ft/h
 
@@ -27,12 +27,12 @@ def _run(stuck_from: float, stuck_to: float) -> WirelineResult:
     speed = np.where(moving, DRIVE, 0.0)
     head = 40.0 + np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
     tension = units.lbf_to_n(np.where(moving, 1000.0, 400.0))
-    events = [] if stuck_to <= stuck_from else [ModeEvent(stuck_from, "string", "sliding", "stuck"),
-                                                ModeEvent(stuck_to, "string", "stuck", "sliding")]
+    events = [] if stuck_to <= stuck_from else [ModeEvent(stuck_from, "tool_string", "sliding_positive", "stuck"),
+                                                ModeEvent(stuck_to, "tool_string", "stuck", "sliding_positive")]
     unused = {f.name: None for f in dataclasses.fields(WirelineResult)}
     scenario = types.SimpleNamespace(name="synthetic", cable=types.SimpleNamespace(drive_speed=DRIVE))
     return WirelineResult(**{**unused, "scenario": scenario, "t": t, "head_md": head, "speed": speed,
-                             "tension": tension, "mode": np.full(t.size, SLIDING_DOWN), "node_x": np.array([0.0, 40.0]),
+                             "tension": tension, "mode": np.full(t.size, SLIDING_POSITIVE), "node_x": np.array([0.0, 40.0]),
                              "sim": types.SimpleNamespace(events=events), "start_nose_md": 80.0})
 
 

@@ -16,8 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from downhole_dynamics.analysis.soft_string import WirelinePlan, tension_profile
-from downhole_dynamics.diagrams.wireline import (build_wireline, load_scenario, parse_scenario, run_wireline, scenario_path,
-                               simulate_handles)
+from downhole_dynamics.diagrams.wireline import build_wireline, load_scenario, parse_scenario, run_wireline, scenario_path
 from downhole_dynamics import units
 from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import Centreline, Survey
@@ -99,8 +98,8 @@ def test_stuck_and_released_events_match_the_closed_form():
     table["centralizer"] = {"count": 0}
     del table["cable"]["damping_ratio"]
     handles = build_wireline(parse_scenario(table))
-    result = simulate_handles(handles, progress=False)
-    events = [(e.t, e.to_mode) for e in result.sim.events if e.contact == "string"]
+    result = run_wireline(handles.scenario, built=handles, progress=False)
+    events = [(e.t, e.to_mode) for e in result.sim.events if e.contact == "tool_string"]
     m, k = handles.tool_string.axial_mass, handles.cable.params.stiffness
     v = handles.cable.params.drive_speed
     capacity = result.sim["motion.static_capacity"][0]
@@ -114,7 +113,7 @@ def test_stuck_and_released_events_match_the_closed_form():
         tau = (2.0 / w) * (math.pi - math.atan(d * w / (k * v)))
         free = capacity - d * (1 - math.cos(w * tau)) + (k * v / w) * math.sin(w * tau)
         assert abs(free) < capacity                                   # it does stick at the stop
-        expected += [(t_break, "sliding_down"), (t_break + tau, "stuck")]
+        expected += [(t_break, "sliding_positive"), (t_break + tau, "stuck")]
         t = t_break + tau
     assert len(events) >= 5
     assert [e[1] for e in events] == [e[1] for e in expected[:len(events)]]
@@ -226,8 +225,8 @@ def test_energy_balance_closes(rugose_energy_run):
     # trapezoid on the integrator's own steps (second order) against the energy flowing through
     assert np.max(np.abs(imbalance)) < 2e-3 * throughput
     # the window has the hybrid events the balance must survive: stops, reversals, a stuck entry
-    modes = {ev.to_mode for ev in r.sim.events if ev.contact == "string"}
-    assert {"stuck", "sliding_up", "sliding_down"} <= modes
+    modes = {ev.to_mode for ev in r.sim.events if ev.contact == "tool_string"}
+    assert {"stuck", "sliding_negative", "sliding_positive"} <= modes
     assert r.sim["motion.slip_reversals"][-1] > 0 and r.sim["motion.stuck_entries"].max() >= 1
 
 
@@ -336,7 +335,7 @@ def test_cable_weight_and_drag_raise_the_surface_tension():
     # a third of the cable's mass moves with the string axially (Rayleigh)
     assert handles.tool_string.axial_mass - handles.tool_string.string.axial_mass == \
         pytest.approx(weight / units.G0 / 3, rel=1e-12)
-    result = simulate_handles(handles, progress=False)
+    result = run_wireline(handles.scenario, built=handles, progress=False)
     np.testing.assert_allclose(result.surface_tension - result.tension, expected, rtol=1e-12)
 
 
