@@ -10,9 +10,9 @@
 
 Usage::
 
-    from downhole_dynamics.diagrams.axial_torsional import load_scenario, simulate_axial_torsional
-    scenario = load_scenario(bit="pdc").at(rpm=60, wob=80e3)
-    res = simulate_axial_torsional(scenario, t_final=20.0)
+    from downhole_dynamics.diagrams.axial_torsional import load_scenario, run_axial_torsional
+    scenario = load_scenario(bit="pdc").with_changes(rpm=60, wob=80e3)
+    res = run_axial_torsional(scenario, t_final=20.0)
     res["bit_state.phidot"], res["bit.wob"], res.events
 
 Logged signals (``label.column``): ``table.angle/speed``, ``drive.torque``,
@@ -20,7 +20,7 @@ Logged signals (``label.column``): ``table.angle/speed``, ``drive.torque``,
 bit, the reaction while stuck), ``spin_mode.direction``, ``bit.*`` (the bit's
 ``bit_loads``), ``energy.kinetic/dissipation_rate`` (string),
 ``pipe.spring/table_kinetic/dissipation_rate``, ``motor.torque/power``.
-Modes: ``bit_spin`` (slip_forward / stuck / slip_backward) and ``bit``
+Modes: ``bit_spin`` (sliding_positive / stuck / sliding_negative) and ``bit``
 (on_bottom / off_bottom).
 """
 
@@ -35,24 +35,26 @@ from pydrake.systems.primitives import MatrixGain
 
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
-from downhole_dynamics.bit_rock import PdcBitParameters, StribeckBitParameters, StribeckFriction
-from downhole_dynamics.scenario import Table, read_toml
+from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams, StribeckFriction
+from downhole_dynamics.scenario import Table, read_fields, read_toml
 from downhole_dynamics.validation import ParameterError, check_choice, check_positive, check_range
-from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParameters
+from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParams
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
-from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
+from downhole_dynamics.systems.protocols import StateSelection
+from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
-__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
-           "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
-           "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
+__all__ = ["AxialTorsionalScenario", "AxialTorsionalDiagram", "load_scenario", "build_axial_torsional",
+           "add_axial_torsional", "add_drive_and_bit", "connect_state_output", "read_bit", "read_top_drive",
+           "OperatingPoint",
+           "run_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
 BITS = ("pdc", "stribeck")
 STARTS = ("steady", "rest")
 
 
-class _OperatingPoint:
+class OperatingPoint:
     """Operating-point views and changes shared by the lumped scenarios (frozen
     dataclasses with ``top_drive`` and ``bit`` fields)."""
 
@@ -64,30 +66,28 @@ class _OperatingPoint:
     def applied_load(self) -> float:
         return self.top_drive.hook_load
 
-    def at(self, rpm: float | None = None, wob: float | None = None):
-        """The same scenario at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N):
-        the set-point weight on bit W0 (the Stribeck ROP law reads the same W0)."""
-        top, bit = self.top_drive, self.bit
+    def with_changes(self, *, rpm: float | None = None, wob: float | None = None, **changes):
+        """A copy at rotary speed ``rpm`` (rev/min) and static load ``wob`` (N), the set-point
+        weight on bit W0 (the Stribeck ROP law reads the same W0), with any other fields
+        ``changes`` replaced (SI)."""
+        top, bit = changes.pop("top_drive", self.top_drive), changes.pop("bit", self.bit)
         if rpm is not None:
             top = dataclasses.replace(top, speed=units.rpm_to_rad_s(check_positive("rpm", rpm, "rpm")))
         if wob is not None:
             top = dataclasses.replace(top, hook_load=check_positive("wob", wob, "N"))
-            if isinstance(bit, StribeckBitParameters):
+            if isinstance(bit, StribeckBitParams):
                 bit = dataclasses.replace(bit, applied_load=wob)
-        return dataclasses.replace(self, top_drive=top, bit=bit)
-
-    def replace(self, **changes):
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, top_drive=top, bit=bit, **changes)
 
 
 @dataclasses.dataclass(frozen=True)
-class AxialTorsionalScenario(_OperatingPoint):
-    """Everything a 2-DOF run needs, in SI. ``at()`` changes the operating point."""
+class AxialTorsionalScenario(OperatingPoint):
+    """Everything a 2-DOF run needs, in SI. ``with_changes(rpm=, wob=)`` changes the operating point."""
 
     bit_kind: str
-    bit: PdcBitParameters | StribeckBitParameters
-    string: AxialTorsionalStringParameters
-    top_drive: TopDriveParameters
+    bit: PdcBitParams | StribeckBitParams
+    string: AxialTorsionalStringParams
+    top_drive: TopDriveParams
     start: str = "steady"
     speed_ratio: float = 1.0
     max_step: float = 2e-3
@@ -95,7 +95,7 @@ class AxialTorsionalScenario(_OperatingPoint):
 
     def __post_init__(self):
         check_choice("bit", self.bit_kind, BITS)
-        expected = PdcBitParameters if self.bit_kind == "pdc" else StribeckBitParameters
+        expected = PdcBitParams if self.bit_kind == "pdc" else StribeckBitParams
         if not isinstance(self.bit, expected):
             raise ParameterError(f"bit parameters {type(self.bit).__name__} do not match bit = {self.bit_kind!r}")
         check_choice("initial.start", self.start, STARTS)
@@ -105,22 +105,6 @@ class AxialTorsionalScenario(_OperatingPoint):
 
 
 # ---------------------------------------------------------------------------- scenario files
-def _read(table: Table, required: dict, optional: dict | None = None, plain: dict | None = None) -> dict:
-    """Quantities of a scenario section in SI: ``required``/``optional`` map field name to
-    dimension (units.DIMENSIONS); ``plain`` fields map to their type ("integer", "string").
-    Unknown keys are an error."""
-    values = {name: table.quantity(name, dimension) for name, dimension in required.items()}
-    for name, dimension in (optional or {}).items():
-        value = table.quantity(name, dimension, default=None)
-        if value is not None:
-            values[name] = value
-    for name, kind in (plain or {}).items():
-        if name in table:
-            values[name] = table.integer(name) if kind == "integer" else table.string(name)
-    table.done()
-    return values
-
-
 _FRICTION = {name: "dimensionless" for name in ("mu0", "alpha", "beta", "gamma", "nu")}
 _PDC = {"radius": "length", "cutting_inclination": "dimensionless", "wear_flat_factor": "dimensionless",
         "intrinsic_specific_energy": "pressure", "contact_stress": "pressure", "wear_flat_length": "length"}
@@ -135,13 +119,22 @@ _TOP_DRIVE_OPTIONAL = {"table_inertia": "moment_of_inertia", "proportional_gain"
                        "soft_torque_frequency": "angular_speed", "motor_torque_limit": "torque"}
 
 
-def _bit(kind: str, table: Table, applied_load: float) -> PdcBitParameters | StribeckBitParameters:
-    friction = StribeckFriction(**_read(table.table("friction", {}), _FRICTION, plain={"regularization": "string"}))
+def read_top_drive(table: Table) -> TopDriveParams:
+    """The ``[top_drive]`` section of a lumped scenario (speed, pipe spring and damper, hook load;
+    optionally the controller and its gains)."""
+    return TopDriveParams(**read_fields(table, _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
+                                            plain={"damping_reference": "string", "controller": "string"}))
+
+
+def read_bit(kind: str, table: Table, applied_load: float) -> PdcBitParams | StribeckBitParams:
+    """The ``[bit]`` section of a lumped scenario (and its ``[bit.friction]``) as the parameters of
+    bit ``kind`` ("pdc" or "stribeck"); ``applied_load`` (N) is the Stribeck ROP law's W0."""
+    friction = StribeckFriction(**read_fields(table.table("friction", {}), _FRICTION, plain={"regularization": "string"}))
     if kind == "pdc":
-        values = _read(table, _PDC, {"tilt": "angle"}, plain={"blades": "integer", "profile_nodes": "integer"})
-        return PdcBitParameters(friction=friction, **values)
-    values = _read(table, _STRIBECK, {"tilt": "angle"}, plain={"lobes": "integer"})
-    return StribeckBitParameters(friction=friction, applied_load=applied_load, **values)
+        values = read_fields(table, _PDC, {"tilt": "angle"}, plain={"blades": "integer", "profile_nodes": "integer"})
+        return PdcBitParams(friction=friction, **values)
+    values = read_fields(table, _STRIBECK, {"tilt": "angle"}, plain={"lobes": "integer"})
+    return StribeckBitParams(friction=friction, applied_load=applied_load, **values)
 
 
 def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
@@ -161,10 +154,9 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
     for other in BITS:
         if other != kind and other in data:
             data.table(other)                  # the other bit's tables: checked to be tables, not read
-    top_drive = TopDriveParameters(**_read(section.table("top_drive"), _TOP_DRIVE, _TOP_DRIVE_OPTIONAL,
-                                           plain={"damping_reference": "string", "controller": "string"}))
-    string = AxialTorsionalStringParameters(**_read(section.table("string"), _STRING))
-    params = _bit(kind, section.table("bit"), top_drive.hook_load)
+    top_drive = read_top_drive(section.table("top_drive"))
+    string = AxialTorsionalStringParams(**read_fields(section.table("string"), _STRING))
+    params = read_bit(kind, section.table("bit"), top_drive.hook_load)
     section.done()
     study_table = data.table("stick_slip_study", {})
     spin = study_table.quantity(f"{kind}_spin_damping", "torsional_damping", default=None)
@@ -197,7 +189,7 @@ def load_scenario(path: str | Path | None = None, bit: str | None = None, *,
 
 # ---------------------------------------------------------------------------- diagram
 @dataclasses.dataclass
-class AxialTorsionalModel:
+class AxialTorsionalDiagram:
     """The built diagram and handles to its systems."""
 
     scenario: AxialTorsionalScenario
@@ -270,7 +262,7 @@ def connect_state_output(builder: DiagramBuilder, string, port_name: str, input_
     """Connect the state-only output ``port_name`` of ``string`` to ``input_port``: through a C++
     MatrixGain on the string's (C++) state port where the string offers ``state_selection`` (the
     same values, one Python callback fewer per derivative evaluation), else directly."""
-    if not hasattr(string, "state_selection"):
+    if not isinstance(string, StateSelection):
         builder.Connect(string.GetOutputPort(port_name), input_port)
         return
     gain = builder.AddSystem(MatrixGain(string.state_selection(port_name)))
@@ -297,16 +289,16 @@ def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port
     return top, bit
 
 
-def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenario) -> AxialTorsionalDiagram:
     """Add top drive, 2-DOF string and bit to ``builder`` and wire them (``diagram`` is None
     until the caller builds; use this to attach more systems to the same diagram)."""
     string = builder.AddSystem(AxialTorsionalString(scenario.string, label="bit_spin"))
     string.set_name("string")
     top, bit = add_drive_and_bit(builder, scenario, string, "bit_kinematics")
-    return AxialTorsionalModel(scenario, None, top, string, bit)
+    return AxialTorsionalDiagram(scenario, None, top, string, bit)
 
 
-def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
+def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalDiagram:
     """Wire top drive, 2-DOF string and bit into a diagram."""
     builder = DiagramBuilder()
     model = add_axial_torsional(builder, scenario)
@@ -323,7 +315,7 @@ def max_step_for(scenario: AxialTorsionalScenario, speed_factor: float = 4.0) ->
     return step
 
 
-def simulate_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
+def run_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
                              log_period: float = 0.0, progress: bool | None = None,
                              **simulate_options) -> SimulationResults:
     """Build and run a 2-DOF scenario; returns :class:`diagrams.simulate.SimulationResults`."""

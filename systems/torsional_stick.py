@@ -16,10 +16,10 @@ the FE BHA at its bit node, a 1-DOF test oscillator) creates one
 
 Modes (abstract state of the host, the sign lives here, never ``sign(phidot)``)::
 
-    slip_forward (+1) --[SlipStopsGuard: phidot -> 0]--> stuck | slip_backward
-    slip_backward(-1) --[SlipStopsGuard: -phidot -> 0]--> stuck | slip_forward
-    stuck        ( 0) --[BreaksForwardGuard: forward - lambda -> 0]--> slip_forward
-                      --[BreaksBackwardGuard: backward + lambda -> 0]--> slip_backward
+    sliding_positive (+1) --[SlipStopsGuard: phidot -> 0]--> stuck | sliding_negative
+    sliding_negative (-1) --[SlipStopsGuard: -phidot -> 0]--> stuck | sliding_positive
+    stuck            ( 0) --[BreaksForwardGuard: forward - lambda -> 0]--> sliding_positive
+                          --[BreaksBackwardGuard: backward + lambda -> 0]--> sliding_negative
 
 When slip stops, the reset sets ``phidot = 0`` exactly and chooses the next
 mode from ``lambda`` against the capacities: stuck if
@@ -35,13 +35,16 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import EventStatus, UnrestrictedUpdateEvent, WitnessFunctionDirection
 
-__all__ = ["TorsionalStick", "SLIP_FORWARD", "STUCK", "SLIP_BACKWARD", "MODE_NAMES"]
+from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 
-SLIP_BACKWARD, STUCK, SLIP_FORWARD = -1, 0, 1
-MODE_NAMES = {SLIP_FORWARD: "slip_forward", STUCK: "stuck", SLIP_BACKWARD: "slip_backward"}
+__all__ = ["TorsionalStick", "StuckBitString", "state_selection_matrix", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE", "MODE_NAMES"]
+
+SLIDING_NEGATIVE, STUCK, SLIDING_POSITIVE = -1, 0, 1
+MODE_NAMES = {SLIDING_POSITIVE: "sliding_positive", STUCK: "stuck", SLIDING_NEGATIVE: "sliding_negative"}
 _MODE_BY_NAME = {name: mode for mode, name in MODE_NAMES.items()}
 
 
@@ -53,7 +56,7 @@ class TorsionalStick:
     """
 
     def __init__(self, host, label: str, *, speed: Callable, holding_torque: Callable,
-                 capacity: Callable, speed_index: int, initial: str = "slip_forward"):
+                 capacity: Callable, speed_index: int, initial: str = "sliding_positive"):
         if initial not in _MODE_BY_NAME:
             raise ValueError(f"initial mode {initial!r}: must be one of {', '.join(_MODE_BY_NAME)}")
         self.host = host
@@ -100,18 +103,18 @@ class TorsionalStick:
 
     def witnesses(self, context) -> list:
         mode = self.direction(context)
-        if mode == SLIP_FORWARD:
+        if mode == SLIDING_POSITIVE:
             return [self._forward_slip_stops]
-        if mode == SLIP_BACKWARD:
+        if mode == SLIDING_NEGATIVE:
             return [self._backward_slip_stops]
         return [self._breaks_forward, self._breaks_backward]
 
     def guard_values(self, context) -> dict:
         """The active witness functions' values by guard name (for ``analysis.lyapunov``)."""
         mode = self.direction(context)
-        if mode == SLIP_FORWARD:
+        if mode == SLIDING_POSITIVE:
             return {"SlipStopsGuard": self.speed(context)}
-        if mode == SLIP_BACKWARD:
+        if mode == SLIDING_NEGATIVE:
             return {"SlipStopsGuard": -self.speed(context)}
         return {"BreaksForwardGuard": self._forward_margin(context),
                 "BreaksBackwardGuard": self._backward_margin(context)}
@@ -133,9 +136,9 @@ class TorsionalStick:
         torque = self.holding_torque(context)
         forward, backward = self.capacity(context)
         if torque > forward:
-            return SLIP_FORWARD
+            return SLIDING_POSITIVE
         if torque < -backward:
-            return SLIP_BACKWARD
+            return SLIDING_NEGATIVE
         return STUCK
 
     def _set(self, state, mode: int, zero_speed: bool) -> None:
@@ -147,16 +150,16 @@ class TorsionalStick:
         self._set(state, self._next_mode_at_rest(context), zero_speed=True)
 
     def _on_breaks_forward(self, context, event, state):
-        self._set(state, SLIP_FORWARD, zero_speed=False)
+        self._set(state, SLIDING_POSITIVE, zero_speed=False)
 
     def _on_breaks_backward(self, context, event, state):
-        self._set(state, SLIP_BACKWARD, zero_speed=False)
+        self._set(state, SLIDING_NEGATIVE, zero_speed=False)
 
     def _initialize(self, context, state):
         """Start in the mode the initial speed says: slipping its way, or, at rest,
         stuck unless the holding torque already exceeds a capacity."""
         speed = self.speed(context)
-        mode = SLIP_FORWARD if speed > 0 else SLIP_BACKWARD if speed < 0 else self._next_mode_at_rest(context)
+        mode = SLIDING_POSITIVE if speed > 0 else SLIDING_NEGATIVE if speed < 0 else self._next_mode_at_rest(context)
         state.get_mutable_abstract_state(self.mode_index).set_value(mode)
         return EventStatus.Succeeded()
 
@@ -166,3 +169,47 @@ class TorsionalStick:
             if mode != STUCK:
                 self._set(state, mode, zero_speed=False)
         return EventStatus.Succeeded()
+
+
+def state_selection_matrix(fields, state_fields) -> np.ndarray:
+    """0/1 matrix picking ``fields`` out of ``state_fields`` (fields not in the state are 0)."""
+    out = np.zeros((len(fields), len(state_fields)))
+    for row, name in enumerate(fields):
+        if name in state_fields:
+            out[row, state_fields.index(name)] = 1.0
+    return out
+
+
+class StuckBitString:
+    """Mixin for a lumped string whose bit sticks torsionally (the 2-DOF
+    :class:`~downhole_dynamics.systems.lumped_string.AxialTorsionalString` and the 4-DOF
+    :class:`~downhole_dynamics.systems.single_rotor.SingleRotor`).
+
+    The host sets ``self.stick`` (a :class:`TorsionalStick`), ``bit_wrench_port``,
+    ``output_fields`` (with a ``state`` entry) and ``holding_torque(context)``; the
+    mixin gives the witnesses, the simulate() protocol methods (``get_modes``,
+    ``guard_values``), ``state_selection`` and the ``bit_torque`` output calculation."""
+
+    def DoGetWitnessFunctions(self, context):
+        return self.stick.witnesses(context)
+
+    def state_selection(self, port_name: str) -> np.ndarray:
+        """Matrix taking the ``state`` output to the state-only output ``port_name`` (the
+        kinematics port or ``string_top``): builders feed those through a C++ ``MatrixGain``
+        on ``state``, which gives the same values without a Python callback per evaluation."""
+        sources = NODE_KINEMATICS_FIELDS if port_name in ("bit_kinematics", "node_kinematics") else ("phi", "phidot")
+        if port_name not in self.output_fields or port_name == "state":
+            raise ValueError(f"port {port_name!r}: not a state-only output of {type(self).__name__}")
+        return state_selection_matrix(sources, self.output_fields["state"])
+
+    def get_modes(self, context) -> dict:
+        return self.stick.get_modes(context)
+
+    def guard_values(self, context) -> dict:
+        return self.stick.guard_values(context)
+
+    def _calc_bit_torque(self, context, output):
+        if self.stick.is_stuck(context):
+            output.SetFromVector([self.holding_torque(context)])
+        else:
+            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
