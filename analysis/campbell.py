@@ -19,7 +19,9 @@ are lateral supports, pinned (default) or springs with the wall stiffness;
 ``"free"`` is FEM_BHA.m's free-free setting. The drill pipe connects the top
 (its torsional spring to the rotary table, axial damping, lumped mass), and
 the static axial load (weight, buoyancy, WOB) enters through K_G. The mesh
-is refined until the requested modes are converged (``converged_mesh``).
+is refined until the requested modes are converged (``converged_mesh``); by
+default every mode an excitation line can cross below the top speed is
+tracked and converged, so every crossing below the top speed is found.
 """
 
 from __future__ import annotations
@@ -58,9 +60,11 @@ CRITICAL_COLUMNS = ("excitation", "mode", "rpm", "frequency_hz", "whirl")
 CROSSING_INTERPOLATION_TOL = 1e-8
 
 
-# The default mode count (every mode that can cross) stops here, with a warning of the crossings
-# left out: the thesis BHA's 8X line at 200 rpm crosses ~130 modes, a sweep of several minutes.
-MAX_AUTO_MODES = 60
+# The default mode count is every mode an excitation line can cross below the top speed (the
+# thesis BHA's 1X and 8X lines to 200 rpm: 105 modes, a few seconds). This is only a safety stop
+# against absurd requests (the largest n_modes accepted); past it a warning gives the crossings
+# left out. The mesh those modes need is bounded separately (MAX_CONVERGENCE_ELEMENTS).
+MAX_AUTO_MODES = 500
 
 # Refinement stops (with a message) past this many elements: the dense eigh of
 # 1,500 elements (9,006 DOFs) takes about a minute and 4 GB; lumped mass, which
@@ -68,12 +72,16 @@ MAX_AUTO_MODES = 60
 MAX_CONVERGENCE_ELEMENTS = 1500
 
 
-def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, below_hz: float | None = None):
+def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, below_hz: float | None = None,
+                         n_rigid: int | None = None, count_hint: int | None = None):
     """Undamped non-spinning elastic frequencies (Hz), rigid-body modes left out: the lowest
-    ``n_modes`` (+ the rigid ones), or all below ``below_hz``."""
-    n_rigid = rigid_body_basis(model.K, model.M).shape[1]
+    ``n_modes`` (+ the rigid ones), or all below ``below_hz`` (``count_hint``: about how many,
+    so the sparse solver starts near the right size). ``n_rigid`` overrides the count of
+    rigid-body modes found in ``model``."""
+    if n_rigid is None:
+        n_rigid = rigid_body_basis(model.K, model.M).shape[1]
     if below_hz is not None:
-        w2 = lowest_eigenpairs(model.K, model.M, below=(2 * np.pi * below_hz) ** 2)
+        w2 = lowest_eigenpairs(model.K, model.M, n_modes=count_hint, below=(2 * np.pi * below_hz) ** 2)
     else:
         w2 = lowest_eigenpairs(model.K, model.M, n_modes=min(n_modes + n_rigid, model.n))
     return np.sqrt(np.clip(w2[n_rigid:], 0, None)) / (2 * np.pi)
@@ -84,28 +92,37 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
                    max_modes: int = 500):
     """(max_element_length, relative_change, model at that length); see :func:`converged_mesh`."""
     h = start_length or min(bha.length / 8.0, min(s.length / s.elements for s in bha.sections))
+    # Rigid-body modes are exact on every mesh, so their count is taken once, on the coarsest:
+    # a very soft restraint (FEM_BHA.m's 1 N/m axial spring) falls under the rigid threshold of a
+    # fine mesh's stiffer K, and a count per mesh would shift the frequency lists by one.
+    rigid = {}
 
     def solve(length):
         model = assemble(bha, max_element_length=length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
         check_stability(model)      # a buckled mesh has no frequencies to converge
+        if "n" not in rigid:
+            rigid["n"] = rigid_body_basis(model.K, model.M).shape[1]
         if below_hz is None:
-            f = _elastic_frequencies(model, n_modes + 4)
-            return model, f[:n_modes + 4]
-        # every mode below the top excitation frequency (and 4 more) must converge
-        f = _elastic_frequencies(model, below_hz=2.0 * below_hz)
-        n = min(int(np.sum(f < below_hz)), max_modes) + 4
-        n = min(n, f.size)
-        return model, f[:max(n, 1)]
+            f = _elastic_frequencies(model, n_modes + 4, n_rigid=rigid["n"])
+            return model, f[:n_modes + 4], min(n_modes + 4, f.size)
+        # what the crossings need: every mode below the top excitation frequency (the modes an
+        # excitation line can cross below the top speed; 1 % above it for a mode about to drop
+        # under it); the lists go to 1.5 times it so a coarse mesh's list is long enough
+        f = _elastic_frequencies(model, below_hz=1.5 * below_hz, n_rigid=rigid["n"],
+                                 count_hint=rigid.get("count"))
+        rigid["count"] = f.size + rigid["n"] + 8
+        n = min(int(np.sum(f < 1.01 * below_hz)), max_modes)
+        return model, f, max(n, 1)
 
     def give_up(elements, change, why):
         hint = "lumped mass converges like h^2: use mass='consistent' (h^4), or " if mass == "lumped" else ""
         raise ParameterError(
             f"mesh refinement stopped at {bha.mesh(max_element_length=h).n_elements} elements: the lowest "
-            f"{coarse.size} frequencies still change by {change:.3g} > tolerance {tolerance:g} per halving and "
+            f"{n_coarse} frequencies still change by {change:.3g} > tolerance {tolerance:g} per halving and "
             f"{why} {elements} elements (limit {max_elements}); {hint}give max_element_length (or fewer modes)")
 
-    _, coarse = solve(h)
+    _, coarse, n_coarse = solve(h)
     change = previous_change = np.inf
     for _ in range(16):
         elements = bha.mesh(max_element_length=h / 2).n_elements
@@ -118,14 +135,15 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
             needed = bha.mesh(max_element_length=h).n_elements * (change / tolerance) ** (1 / order)
             if needed > 2 * max_elements:
                 give_up(int(needed), change, f"converging like h^{order:.2g} they would need about")
-        model, fine = solve(h / 2)
-        k = min(coarse.size, fine.size)
+        model, fine, n_fine = solve(h / 2)
+        # the modes that matter on the finer mesh, against the same modes of the coarser one
+        k = min(n_fine, coarse.size)
         previous_change, change = change, float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
         h /= 2
         if change < tolerance:
             return h, change, model
-        coarse = fine
-    raise ParameterError(f"mesh refinement did not converge the lowest {coarse.size} frequencies to {tolerance:g}; "
+        coarse, n_coarse = fine, n_fine
+    raise ParameterError(f"mesh refinement did not converge the lowest {n_coarse} frequencies to {tolerance:g}; "
                          f"give max_element_length")
 
 
@@ -134,9 +152,10 @@ def converged_mesh(bha: BHA, n_modes: int | None = 10, tolerance: float = 1e-3, 
                    mass: str = "consistent", axial_preload: bool = True, start_length: float | None = None,
                    below_hz: float | None = None, max_elements: int = MAX_CONVERGENCE_ELEMENTS):
     """Largest element length at which the lowest ``n_modes`` + 4 undamped
-    elastic frequencies (or, with ``below_hz``, all below it and 4 more)
-    change by less than ``tolerance`` (relative) when the elements are
-    halved. Returns ``(max_element_length, relative_change)``; the change
+    elastic frequencies (or, with ``below_hz``, every one below 1.01 times
+    it: the modes an excitation line reaching ``below_hz`` can cross, so the
+    crossing speeds, f / k, converge alike) change by less than ``tolerance``
+    (relative) when the elements are halved. Returns ``(max_element_length, relative_change)``; the change
     bounds the error of the returned mesh with a wide margin (frequencies of
     cubic elements converge as h^4, so its own error is about change / 15).
     Refinement past ``max_elements`` stops with a ParameterError that says
@@ -401,10 +420,12 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     blade count. ``n_modes=None`` (default) tracks every mode that can cross
     an excitation line below the top speed (all modes below
     ``max(excitations) * rpm[-1] / 60`` Hz at the first and the last speed,
-    plus a pair), at most ``max_auto_modes``; a ``n_modes`` (or that cap)
-    that misses crossings warns with the count missed
-    (``info["missed_crossings"]``). Rigid-body (zero-frequency) modes are
-    never tracked.
+    plus a pair), on a mesh refined until those modes' frequencies change by
+    less than 1e-3 per halving (``converged_mesh`` with ``below_hz``), so
+    every crossing below the top speed is found; ``max_auto_modes`` is only
+    a safety stop. A ``n_modes`` (or that stop) that misses crossings warns
+    with the count missed (``info["missed_crossings"]``). Rigid-body
+    (zero-frequency) modes are never tracked.
     """
     rpm = np.linspace(0.0, 200.0, 41) if rpm is None else np.asarray(rpm, float)
     if n_modes is not None:
@@ -430,21 +451,20 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     info["support_description"] = describe_supports(model, info["supports"])
     check_stability(model)
 
+    solver = _DampedModeSolver(model, method)
     if f_top > 0:
         # how many modes lie below the top excitation frequency at the first and last speed
-        # (its own solver: the sweep's Ritz basis is then sized for the modes it tracks)
-        counter = _DampedModeSolver(model, method)
         undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
         guess = int(np.sum(undamped < 1.5 * f_top)) + 8
         guess = min(max(guess, (n_modes or 0) + 8), max(max_auto_modes, n_modes or 0) + 8)
-        counter.calibrate(rpm[-1] * RPM, guess)
-        (below_first,), available = _count_below(counter, rpm[0] * RPM, f_top, guess)
-        below_last, _ = _count_below(counter, rpm[-1] * RPM, line_top_hz, guess)
+        solver.calibrate(rpm[-1] * RPM, guess)
+        (below_first,), available = _count_below(solver, rpm[0] * RPM, f_top, guess)
+        below_last, _ = _count_below(solver, rpm[-1] * RPM, line_top_hz, guess)
         if n_modes is None:
             n_modes = max(min(max(below_first, max(below_last)) + 2, available, max_auto_modes), 1)
-    solver = _DampedModeSolver(model, method)
     candidates = n_modes + max(6, n_modes // 2)
-    solver.calibrate(rpm[-1] * RPM, candidates)
+    # the sweep's Ritz basis sized afresh for the modes it tracks (the counting basis is reused)
+    solver.calibrate(rpm[-1] * RPM, candidates, fresh=True)
     weights = np.sqrt(_phys_mass_weights(model))
     shape = (rpm.size, n_modes)
     freq, zeta, logdec = np.zeros(shape), np.zeros(shape), np.zeros(shape)
@@ -484,7 +504,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
                 n_rigid_eigenvalues=n_rigid, missed_crossings=missed, n_modes=n_modes,
                 missed_crossings_estimate=max(missed, estimate) if missed else 0)
     if missed:
-        cap = "the default cap max_auto_modes" if info["auto_modes"] else "n_modes"
+        cap = "the safety stop max_auto_modes" if info["auto_modes"] else "n_modes"
         about = f" (about {estimate} by the non-spinning frequencies)" if estimate > missed else ""
         warnings.warn(f"{cap} = {n_modes} stops short: at least {missed} crossing(s){about} of the excitation lines "
                       f"{', '.join(f'{k}X' for k in excitations)} below {rpm[-1]:g} rpm are missing; "
@@ -537,7 +557,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rpm", default="0:200:41", help="START:STOP:N rotary speeds in rpm (default 0:200:41)")
     parser.add_argument("--modes", type=int, default=None,
                         help="number of modes to track (default: every mode an excitation line can cross "
-                             f"below the top speed, at most {MAX_AUTO_MODES})")
+                             "below the top speed; a smaller N warns with the crossings it misses)")
     parser.add_argument("--excitation", default=None,
                         help="comma-separated excitation orders (default: 1 and the bit's blade count)")
     add_fe_model_arguments(parser, supports_default="pinned",

@@ -283,7 +283,7 @@ class _DampedModeSolver:
             raise ParameterError("method = 'projected' needs a model whose axial, torsional and lateral "
                                  "coordinates decouple (an unreduced straight BHA); use method='dense'")
         self.method = method
-        self.rigid = rigid_body_basis(model.K, model.M)
+        self.rigid = None      # the full model's rigid-body basis, for the dense solver (see _rigid)
         if method == "dense":
             # state matrix (2n)^2 real, eigenvectors and work complex: ~40 bytes per entry
             check_dense_memory(40.0 * (2 * model.n) ** 2, f"the dense eigensolver on {model.n} coordinates",
@@ -317,56 +317,41 @@ class _DampedModeSolver:
         m = self.model
         lateral, axial, torsion = self._groups()
         self.lateral = lateral
-        # speed-independent axial and torsional modes, once
-        fixed_lam, fixed_vec = [], []
+        # speed-independent axial and torsional modes, once (dense: exact; a Ritz basis of
+        # undamped modes converges slowly for the heavily, non-proportionally damped torsion)
+        self.fixed = []
         self.fixed_rigid = 0
         for group in (axial, torsion):
             sub = np.ix_(group, group)
             lam, vec = _first_order_eig(m.M[sub], m.C[sub], m.K[sub])
             lam, vec, n_rigid = _select_oscillatory(lam, vec, rigid_body_basis(m.K[sub], m.M[sub]), m.M[sub])
             self.fixed_rigid += n_rigid
-            full = np.zeros((m.n, lam.size), complex)
-            full[group] = vec
-            fixed_lam.append(lam)
-            fixed_vec.append(full)
-        self.fixed_lam = np.concatenate(fixed_lam)
-        self.fixed_vec = np.concatenate(fixed_vec, axis=1)
+            self.fixed.append((group, lam, vec))
         sub = np.ix_(lateral, lateral)
-        self.M_lat, self.K_lat, self.C_lat, self.G_lat = m.M[sub], m.K[sub], m.C[sub], self.G[sub]
-        self.rigid_lat = rigid_body_basis(self.K_lat, self.M_lat)
-        self._basis = None
-
-    def _lateral_basis(self, size):
-        size = min(size, self.lateral.size)
-        if self._basis is None or self._basis.shape[1] < size:
-            _, vec = lowest_eigenpairs(self.K_lat, self.M_lat, n_modes=size, vectors=True)
-            self._basis = vec
-        return self._basis[:, :size]
+        self.lateral_group = _RitzGroup(m.M[sub], m.K[sub], m.C[sub], self.G[sub])
 
     def _lateral_eigenvalues(self, omega, size):
-        V = self._lateral_basis(size)
-        Dl = self.C_lat + omega * self.G_lat
-        # V is M-orthonormal, so the reduced mass is the identity
-        # V is M-orthonormal: rigid-body content of a Ritz vector is that of V @ vec
-        lam, vec, n_rigid = _select_oscillatory(
-            *_first_order_eig(np.eye(V.shape[1]), V.T @ Dl @ V, V.T @ self.K_lat @ V), V.T @ self.M_lat @ self.rigid_lat,
-            np.eye(V.shape[1]))
-        return lam, V @ vec, n_rigid
+        """Lateral modes at ``omega`` in the Ritz basis of ``size``: (lam, reduced vectors, n_rigid, basis)."""
+        return self.lateral_group.eigen(omega, size)
 
-    def calibrate(self, max_spin_speed: float, n_modes: int) -> float:
+    def calibrate(self, max_spin_speed: float, n_modes: int, fresh: bool = False) -> float:
         """Pick the Ritz basis size: the smallest (doubling from n + 8) whose
         lowest ``n_modes`` eigenvalues at the highest speed differ from those of
         a basis twice as large by less than ``tolerance`` (relative). That
-        difference, the error estimate of the chosen basis, is returned."""
+        difference, the error estimate of the chosen basis, is returned.
+        ``fresh`` starts again from n + 8 (the cached basis vectors are reused)."""
         if self.method != "projected":
             return 0.0
+        if fresh:
+            self.basis_size = None
         omega = max(abs(max_spin_speed), ZERO_SPEED_EPS)
-        size = min(self.basis_size or n_modes + 8, self.lateral.size)
-        lam, _, _ = self._lateral_eigenvalues(omega, size)
+        n_lateral = self.lateral.size
+        size = min(self.basis_size or n_modes + 8, n_lateral)
+        lam, _, _, _ = self._lateral_eigenvalues(omega, size)
         change = 0.0
-        while size < self.lateral.size:
-            bigger = min(2 * size, self.lateral.size)
-            lam2, _, _ = self._lateral_eigenvalues(omega, bigger)
+        while size < n_lateral:
+            bigger = min(2 * size, n_lateral)
+            lam2, _, _, _ = self._lateral_eigenvalues(omega, bigger)
             k = min(n_modes, lam.size, lam2.size)
             change = float(np.max(np.abs(lam2[:k] - lam[:k]) / np.abs(lam2[:k]))) if k else 0.0
             if change < self.tolerance:
@@ -381,26 +366,75 @@ class _DampedModeSolver:
         omega = spin_speed if abs(spin_speed) >= ZERO_SPEED_EPS else ZERO_SPEED_EPS
         if self.method == "dense":
             lam, vec, n_rigid = _select_oscillatory(*_first_order_eig(m.M, m.C + omega * self.G, m.K),
-                                                    self.rigid, m.M)
+                                                    self._rigid(), m.M)
+            lam, vec = lam[:n_modes], vec[:, :n_modes]
             accuracy = 0.0
         else:
             if self.basis_size is None:
                 self.calibrate(spin_speed, n_modes)
-            lam_r, vec_lat, n_rigid = self._lateral_eigenvalues(omega, self.basis_size)
-            n_rigid += self.fixed_rigid
-            lam = np.concatenate([lam_r, self.fixed_lam])
-            vec = np.zeros((m.n, lam.size), complex)
-            vec[self.lateral, :lam_r.size] = vec_lat
-            vec[:, lam_r.size:] = self.fixed_vec
-            order = np.argsort(lam.imag)
-            lam, vec = lam[order], vec[:, order]
+            lam, vec, n_rigid = self._projected_modes(omega, n_modes)
             accuracy = self.basis_change
-        lam, vec = lam[:n_modes], vec[:, :n_modes]
         shapes = m.to_physical(vec.T).T if m.T is not None else vec
         # normalize: unit peak, largest component real
         peak = np.argmax(np.abs(shapes), axis=0)
         shapes = shapes / shapes[peak, np.arange(shapes.shape[1])][None, :]
         return ModeSet(spin_speed, lam, shapes, classify_modes(m, shapes), accuracy, n_rigid)
+
+    def _projected_modes(self, omega, n_modes):
+        """The lowest ``n_modes`` of the lateral (at ``omega``), axial and torsional groups together,
+        as generalized vectors; only the chosen ones are expanded to all coordinates."""
+        lam_lat, red_lat, n_rigid, V_lat = self._lateral_eigenvalues(omega, self.basis_size)
+        parts = [(self.lateral, lam_lat, red_lat, V_lat)] + [(g, lam, vec, None) for g, lam, vec in self.fixed]
+        lam_all = np.concatenate([p[1] for p in parts])
+        owner = np.concatenate([np.full(p[1].size, i) for i, p in enumerate(parts)])
+        local = np.concatenate([np.arange(p[1].size) for p in parts])
+        order = np.argsort(lam_all.imag)[:n_modes]
+        vec = np.zeros((self.model.n, order.size), complex)
+        for i, (group, _, red, V) in enumerate(parts):
+            columns = np.flatnonzero(owner[order] == i)
+            if columns.size:
+                chosen = red[:, local[order[columns]]]
+                vec[np.ix_(group, columns)] = chosen if V is None else V @ chosen
+        return lam_all[order], vec, n_rigid + self.fixed_rigid
+
+    def _rigid(self):
+        if getattr(self, "rigid", None) is None:
+            self.rigid = rigid_body_basis(self.model.K, self.model.M)
+        return self.rigid
+
+
+class _RitzGroup:
+    """Damped modes of one decoupled coordinate group, M q'' + (C + omega G) q' + K q = 0, in the
+    span of its lowest undamped non-spinning modes (M-orthonormal, so the reduced mass is I).
+    The projections of K, C and G on the largest basis asked for so far are kept, and a
+    smaller basis is their leading block (the basis columns are nested)."""
+
+    def __init__(self, M, K, C, G=None):
+        self.M, self.K, self.C, self.G = M, K, C, G
+        self.size_max = M.shape[0]
+        self.rigid = rigid_body_basis(K, M)
+        self._V = None
+        self._projected = None
+
+    def basis(self, size):
+        size = min(size, self.size_max)
+        if self._V is None or self._V.shape[1] < size:
+            _, V = lowest_eigenpairs(self.K, self.M, n_modes=size, vectors=True)
+            self._V = V
+            self._projected = (V.T @ self.K @ V, V.T @ self.C @ V,
+                               None if self.G is None else V.T @ self.G @ V, V.T @ self.M @ self.rigid)
+        return self._V[:, :size]
+
+    def eigen(self, omega, size):
+        """(lam, reduced vectors, n_rigid, basis) of the ``size`` lowest-mode basis at ``omega``."""
+        V = self.basis(size)
+        size = V.shape[1]
+        K_r, C_r, G_r, rigid_r = self._projected
+        D = C_r[:size, :size] + (0.0 if G_r is None else omega * G_r[:size, :size])
+        # rigid-body content of a Ritz vector is that of V @ vec
+        lam, vec, n_rigid = _select_oscillatory(*_first_order_eig(np.eye(size), D, K_r[:size, :size]),
+                                                rigid_r[:size], np.eye(size))
+        return lam, vec, n_rigid, V
 
 
 @with_single_threaded_blas

@@ -577,6 +577,8 @@ class StructuralModel:
         G[ty + 1, ty] -= self.node_polar_inertia
         if self.T is None:
             return G
+        if self.T.ndim == 1:   # a restriction: pick rows and columns (B.T G B with a dense B costs O(n^3))
+            return G[np.ix_(self.T, self.T)]
         B = self.basis()
         return B.T @ G @ B
 
