@@ -142,7 +142,7 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
         previous_change, change = change, float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
         h /= 2
         if change < tolerance:
-            return h, change, model
+            return h, change, model, (fine if below_hz is not None else None)
         coarse, n_coarse = fine, n_fine
     raise ParameterError(f"mesh refinement did not converge the lowest {n_coarse} frequencies to {tolerance:g}; "
                          f"give max_element_length")
@@ -164,8 +164,8 @@ def converged_mesh(bha: BHA, n_modes: int | None = 10, tolerance: float = 1e-3, 
     """
     if n_modes is None and below_hz is None:
         raise ParameterError("converged_mesh: give n_modes or below_hz")
-    h, change, _ = _converge_mesh(bha, n_modes, below_hz, tolerance, supports, mass, axial_preload, start_length,
-                                  max_elements)
+    h, change, _, _ = _converge_mesh(bha, n_modes, below_hz, tolerance, supports, mass, axial_preload, start_length,
+                                     max_elements)
     return h, change
 
 
@@ -334,11 +334,23 @@ class CampbellResults:
         for f_end, modes in groups:
             ax.annotate(_compress(modes), (x_right, f_end), fontsize=6.5, xytext=(3, 0),
                         textcoords="offset points", va="center", annotation_clip=False)
+        crit = self.critical_speeds(excitations) if show_critical else []
+        # critical-speed markers in axes fractions, which the line labels keep clear of
+        span = x_right - self.rpm[0]
+        markers = np.array([[(c["rpm"] - self.rpm[0]) / span, c["frequency_hz"] / f_top] for c in crit]).reshape(-1, 2)
         for k in excitations:
             rpm_end = min(x_right, f_top * 60 / k)
             ax.plot([self.rpm[0], rpm_end], [k * self.rpm[0] / 60, k * rpm_end / 60], "k--", lw=0.9, zorder=3)
-            # label on the line, inside the axes (at 80 % of its visible length), never over the title
+            # label on the line, inside the axes (between 50 and 90 % of its visible length), never
+            # over the title, where its box (below right of the point) is farthest from any marker
             x_label = self.rpm[0] + 0.8 * (rpm_end - self.rpm[0])
+            if markers.size:
+                fractions = np.linspace(0.5, 0.9, 41)
+                x_try = self.rpm[0] + fractions * (rpm_end - self.rpm[0])
+                box = np.column_stack([(x_try - self.rpm[0]) / span + 0.02, k * x_try / 60 / f_top - 0.02])
+                clearance = np.min(np.hypot(box[:, None, 0] - markers[None, :, 0],
+                                            box[:, None, 1] - markers[None, :, 1]), axis=1)
+                x_label = float(x_try[np.argmax(clearance)])
             ax.annotate(f"{k}X", (x_label, k * x_label / 60), fontsize=8, xytext=(5, -2), ha="left", va="top",
                         textcoords="offset points", zorder=5,
                         bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
@@ -346,7 +358,6 @@ class CampbellResults:
                    "mixed") else w) for w in WHIRL_LABELS if np.any(self.whirl == w)]
         handles.append(Line2D([], [], color="k", ls="--", label="excitation kX"))
         if show_critical:
-            crit = self.critical_speeds(excitations)
             forward = [c for c in crit if c["whirl"] != "backward"]
             backward = [c for c in crit if c["whirl"] == "backward"]
             # backward hollow and larger, drawn over the filled forward ones: both members
@@ -391,10 +402,14 @@ def _compress(numbers) -> str:
 def _model_for(bha: BHA, n_modes, below_hz, supports, mass, axial_preload, max_element_length, max_modes=500):
     info = {}
     if max_element_length is None:
-        max_element_length, change, model = _converge_mesh(
+        max_element_length, change, model, undamped = _converge_mesh(
             bha, n_modes, below_hz if n_modes is None else None, 1e-3, supports, mass, axial_preload, None,
             MAX_CONVERGENCE_ELEMENTS, max_modes)
         info["mesh_convergence_change"] = change
+        # the refinement checked this mesh's stability and has its frequencies below 1.5 below_hz
+        info["_checked"] = True
+        if undamped is not None:
+            info["_undamped_hz"] = undamped
     else:
         model = assemble(bha, max_element_length=max_element_length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
@@ -450,12 +465,15 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     else:
         info["supports"] = model.info.get("supports", supports)
     info["support_description"] = describe_supports(model, info["supports"])
-    check_stability(model)
+    if not info.pop("_checked", False):
+        check_stability(model)
+    undamped = info.pop("_undamped_hz", None)
 
     solver = _DampedModeSolver(model, method)
     if f_top > 0:
         # how many modes lie below the top excitation frequency at the first and last speed
-        undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
+        if undamped is None:
+            undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
         guess = int(np.sum(undamped < 1.5 * f_top)) + 8
         guess = min(max(guess, (n_modes or 0) + 8), max(max_auto_modes, n_modes or 0) + 8)
         solver.calibrate(rpm[-1] * RPM, guess)

@@ -347,6 +347,8 @@ class _DampedModeSolver:
         omega = max(abs(max_spin_speed), ZERO_SPEED_EPS)
         n_lateral = self.lateral.size
         size = min(self.basis_size or n_modes + 8, n_lateral)
+        # the doubled basis is needed at once: one sparse eigensolve for both
+        self.lateral_group.basis(min(2 * size, n_lateral))
         lam, _, _, _ = self._lateral_eigenvalues(omega, size)
         change = 0.0
         while size < n_lateral:

@@ -8,10 +8,11 @@ forms the first-order state matrix at each speed and calls scipy.linalg.eig
 the speedup and the largest relative difference of the 10 tracked
 frequencies between the two.
 
-Issue 15 adds: the default mode count (every mode 1X can cross below 200
-rpm) on the thesis BHA, and the unbalance response of the thesis BHA (401
-speeds) against a plain loop of dense complex solves of the full
-6-DOF-per-node system.
+Issue 15 adds: the default Campbell analysis of the thesis BHA (what
+`make demo` runs: every mode the 1X and 8X lines cross below 200 rpm, on
+the mesh those modes converge on; mesh refinement included in the time),
+and the unbalance response of the thesis BHA (401 speeds) against a plain
+loop of dense complex solves of the full 6-DOF-per-node system.
 """
 
 import time
@@ -59,12 +60,14 @@ def case(bha, rpm, max_element_length):
     }
 
 
-def auto_modes_case(bha, rpm):
-    start = time.perf_counter()
-    result = campbell(bha, rpm, None, excitations=(1,))
-    elapsed = time.perf_counter() - start
+def default_case(bha, rpm):
+    start, cpu = time.perf_counter(), time.process_time()
+    result = campbell(bha, rpm, progress=False)
+    crossings = len(result.critical_speeds())
     return {"modes": int(result.n_modes), "elements": int(result.info["n_elements"]),
-            "critical_speeds": len(result.critical_speeds()), "seconds": elapsed}
+            "excitations": list(result.excitations), "critical_speeds": crossings,
+            "missed_crossings": int(result.info["missed_crossings"]),
+            "seconds": time.perf_counter() - start, "cpu_seconds": time.process_time() - cpu}
 
 
 def unbalance_case(bha):
@@ -99,9 +102,9 @@ def run():
     thesis = case(bha, rpm, None)   # default: mesh refined until converged (included in the time)
     hundred = case(bha, rpm, 2.0)   # 200 m / 2 m = 100 elements
     return {"thesis_bha_41_speeds": thesis, "bha_100_elements_41_speeds": hundred,
-            "thesis_bha_every_1x_crossing": auto_modes_case(bha, rpm),
+            "thesis_bha_default_every_crossing": default_case(bha, rpm),
             "thesis_unbalance_response_401_speeds": unbalance_case(bha),
-            "goal": "thesis Campbell < 1 s; 100-element case well under 10 s"}
+            "goal": "thesis Campbell < 1 s; 100-element case well under 10 s; the default (every crossing) < 20 s"}
 
 
 if __name__ == "__main__":

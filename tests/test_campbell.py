@@ -11,7 +11,7 @@ import pytest
 
 from downhole_dynamics.analysis.campbell import (CAMPBELL_COLUMNS, CRITICAL_COLUMNS, MissedCrossingsWarning, campbell, converged_mesh,
                                main)
-from downhole_dynamics.analysis.modal import _DampedModeSolver, undamped_frequencies
+from downhole_dynamics.analysis.modal import _DampedModeSolver, damped_modes, undamped_frequencies
 from downhole_dynamics.bha import BHA, Bit, Borehole, GroundSpring, PointMass, Section, thesis_bha
 from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import assemble, cowper_shear_coefficient
@@ -33,22 +33,48 @@ def read_csv(path):
         return reader.fieldnames, list(reader)
 
 
-def test_cli_defaults_write_the_three_files(tmp_path):
+def independent_crossing_counts(bha, orders, top_rpm):
+    """Crossings each line k must have below ``top_rpm``, counted without the Campbell sweep: a mode
+    whose frequency lies below the line's top, k * top_rpm / 60, starts above the line at 0 rpm and
+    crosses it once. Lateral modes (a forward and a backward one per bending shape, nearly
+    spin-independent here): the undamped non-spinning lateral frequencies. Axial and torsional modes
+    (spin-independent): the damped frequencies of the axial and torsional coordinates, dense solve.
+    On 0.8 m elements (252): those frequencies are within 1e-4 of converged, and the mode nearest a
+    line's top is 0.5 % from it."""
+    model = assemble(bha, max_element_length=0.8, supports="pinned")
+    lateral = model.restrict([i for i in range(model.n) if model.T[i] % 6 not in (AXIAL, SPIN)])
+    axial_torsional = model.restrict([i for i in range(model.n) if model.T[i] % 6 in (AXIAL, SPIN)])
+    f_lateral = undamped_frequencies(lateral, 160)
+    f_axial_torsional = damped_modes(axial_torsional, 0.0, 60, method="dense").frequency_hz
+    assert f_lateral[-1] > max(orders) * top_rpm / 60 and f_axial_torsional[-1] > max(orders) * top_rpm / 60
+    return {k: (int(np.sum(f_lateral < k * top_rpm / 60)), int(np.sum(f_axial_torsional < k * top_rpm / 60)))
+            for k in orders}
+
+
+def test_cli_defaults_write_the_three_files_and_find_every_crossing(tmp_path):
     out = tmp_path / "campbell"
     proc = run_cli("--out", str(out))
     assert proc.returncode == 0, proc.stderr
+    assert "warning" not in proc.stderr          # nothing missed, so no MissedCrossingsWarning
     fields, rows = read_csv(out / "campbell.csv")
     assert tuple(fields) == CAMPBELL_COLUMNS
-    # defaults: 0:200:41 rpm; every mode 1X and 8X can cross, capped at 60 (8X at 200 rpm needs more)
-    assert len(rows) == 41 * 60
-    assert "warning: the default cap max_auto_modes = 60 stops short" in proc.stderr
+    n_modes = max(int(r["mode"]) for r in rows)
+    assert len(rows) == 41 * n_modes             # defaults: 0:200:41 rpm, every mode tracked at each
     assert {r["whirl"] for r in rows} <= {"forward", "backward", "mixed", "axial", "torsional"}
     assert float(rows[-1]["rpm"]) == 200.0
     fields, crit = read_csv(out / "critical_speeds.csv")
     assert tuple(fields) == CRITICAL_COLUMNS
     assert {r["excitation"] for r in crit} == {"1", "8"}   # 1X and the 8-blade bit's blade pass
-    for r in crit:  # each crossing lies on its excitation line
+    for r in crit:  # each crossing lies on its excitation line, below the top speed
         assert float(r["frequency_hz"]) == pytest.approx(int(r["excitation"]) * float(r["rpm"]) / 60, rel=1e-6)
+        assert 0 < float(r["rpm"]) < 200
+    # every crossing below the top speed is there: as many per line as modes lie below its top
+    expected = independent_crossing_counts(thesis_bha(), (1, 8), 200.0)
+    for k, (n_lateral, n_axial_torsional) in expected.items():
+        line = [r for r in crit if r["excitation"] == str(k)]
+        assert sum(r["whirl"] in ("forward", "backward", "mixed") for r in line) == n_lateral
+        assert sum(r["whirl"] in ("axial", "torsional") for r in line) == n_axial_torsional
+    assert expected[8][0] > 60                  # more than the old default cap of 60 modes
     assert (out / "campbell.png").stat().st_size > 10_000
     assert (out / "speed_windows.csv").exists()
 
@@ -87,6 +113,24 @@ def test_projected_solver_equals_dense_on_the_thesis_bha():
         # the projected basis is chosen for 1e-7 relative eigenvalue accuracy
         np.testing.assert_allclose(b.eigenvalues, a.eigenvalues, rtol=1e-6)
         assert list(a.whirl) == list(b.whirl)
+
+
+def test_recalibrated_projected_solver_and_restricted_gyroscopic_matrix():
+    model = assemble(thesis_bha(), max_element_length=12.5, supports="pinned")
+    # a restricted model's G is the physical G's rows and columns it keeps
+    full = assemble(thesis_bha(), max_element_length=12.5, supports="free")
+    G_phys = full.gyroscopic_matrix()          # free supports: no DOF removed, T is None
+    B = model.basis()
+    np.testing.assert_array_equal(model.gyroscopic_matrix(), B.T @ G_phys @ B)
+    # sized for 40 modes, then afresh for 16 on the bases it already has: still the dense answer
+    dense, projected = _DampedModeSolver(model, "dense"), _DampedModeSolver(model, "projected")
+    projected.calibrate(200 * RPM, 40)
+    large = projected.basis_size
+    projected.calibrate(200 * RPM, 16, fresh=True)
+    assert projected.basis_size < large
+    for rpm in (0.0, 200.0):
+        np.testing.assert_allclose(projected.solve(rpm * RPM, 16).eigenvalues, dense.solve(rpm * RPM, 16).eigenvalues,
+                                   rtol=1e-6)
 
 
 def overhung_rotor(torsion=False):
@@ -234,9 +278,23 @@ def test_default_mode_count_finds_every_1x_crossing_and_a_cap_warns():
     lateral = model.restrict([i for i in range(model.n) if model.T[i] % 6 in (LAT_Y, LAT_Z, TILT_Y, TILT_Z)])
     pairs = np.sum(undamped_frequencies(lateral, 80) < 200 / 60) // 2
     assert len(forward) == pairs == 16            # the issue's 16 forward crossings below 200 rpm
-    with pytest.warns(MissedCrossingsWarning, match="crossing"):
+    assert auto.info["missed_crossings"] == 0
+    with pytest.warns(MissedCrossingsWarning) as caught:
         capped = campbell(bha, rpm, n_modes=10, excitations=(1,), max_element_length=auto.info["max_element_length_m"])
-    assert capped.info["missed_crossings"] == len(auto.critical_speeds()) - len(capped.critical_speeds())
+    missed = len(auto.critical_speeds()) - len(capped.critical_speeds())
+    assert capped.info["missed_crossings"] == missed > 0
+    assert f"n_modes = 10 stops short: at least {missed} crossing(s)" in str(caught[0].message)
+
+
+def test_mesh_convergence_on_the_crossings_stops_at_the_first_halving_that_meets_it():
+    """The thesis BHA's 1 N/m axial spring is an elastic mode on 258 elements but under the rigid
+    threshold of the stiffer K of 516: counted per mesh it shifted the frequency lists by one, the
+    spurious 98 % change forced a needless halving to 1,026 elements (returned change 2.6e-5)."""
+    bha = thesis_bha()
+    h, change = converged_mesh(bha, None, below_hz=8 * 200 / 60)
+    # cubic elements: one halving divides the change by at most ~2^4, so a change below
+    # tolerance / 20 would mean the refinement went a halving past the first one meeting it
+    assert 1e-3 / 20 < change < 1e-3
 
 
 def test_lumped_mass_refinement_stops_with_a_message():
