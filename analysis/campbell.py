@@ -121,7 +121,8 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
         raise ParameterError(
             f"mesh refinement stopped at {bha.mesh(max_element_length=h).n_elements} elements: the lowest "
             f"{n_coarse} frequencies still change by {change:.3g} > tolerance {tolerance:g} per halving and "
-            f"{why} {elements} elements (limit {max_elements}); {hint}give max_element_length (or fewer modes)")
+            f"{why} {elements} elements (limit {max_elements}); {hint}give max_element_length (or fewer modes"
+            f"{'' if below_hz is None else f': every mode below {below_hz:.4g} Hz, the top excitation frequency, was asked for; a lower top speed, fewer excitation orders or n_modes'})")
 
     _, coarse, n_coarse = solve(h)
     change = previous_change = np.inf
