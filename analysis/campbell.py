@@ -302,21 +302,27 @@ class CampbellResults:
         speeds (forward filled, backward hollow) and, given ``windows`` (a
         :class:`analysis.speed_windows.SpeedWindows`), the speed ranges to avoid shaded."""
         import matplotlib.pyplot as plt
+        from matplotlib.collections import LineCollection
         from matplotlib.lines import Line2D
         from matplotlib.patches import Patch
         if ax is None:
             _, ax = plt.subplots(figsize=(9, 6))
         excitations = tuple(excitations or self.excitations)
+        # each speed interval of each curve in its whirl's colour, one collection per whirl (a
+        # hundred modes are thousands of segments); backward curves wider and below, so a
+        # forward/backward pair that the (often tiny) gyroscopic split keeps together stays visible
+        segments = {kind: [] for kind in WHIRL_COLORS}
         for j in range(self.n_modes):
             f = self.frequency_hz[:, j]
             for i in range(len(self.rpm) - 1):
-                kind = self.whirl[i, j]
-                # backward curves wider and below, so a forward/backward pair that
-                # the (often tiny) gyroscopic split keeps together stays visible
-                ax.plot(self.rpm[i:i + 2], f[i:i + 2], color=WHIRL_COLORS[kind],
-                        lw=3.2 if kind == "backward" else 1.4, zorder=1 if kind == "backward" else 2)
+                segments[self.whirl[i, j]].append(((self.rpm[i], f[i]), (self.rpm[i + 1], f[i + 1])))
             if len(self.rpm) == 1:
                 ax.plot(self.rpm, f, "o", color=WHIRL_COLORS[self.whirl[0, j]])
+        for kind, lines in segments.items():
+            if lines:
+                ax.add_collection(LineCollection(lines, colors=WHIRL_COLORS[kind],
+                                                 linewidths=3.2 if kind == "backward" else 1.4,
+                                                 zorder=1 if kind == "backward" else 2))
         line_top = max(k * self.rpm[-1] / 60 for k in excitations)
         f_top = 1.08 * (min(np.nanmax(self.frequency_hz), line_top) if line_top > 0 else np.nanmax(self.frequency_hz))
         f_top = f_top or 1.0
