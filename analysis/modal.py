@@ -400,7 +400,7 @@ class _DampedModeSolver:
         return lam_all[order], vec, n_rigid + self.fixed_rigid
 
     def _rigid(self):
-        if getattr(self, "rigid", None) is None:
+        if self.rigid is None:
             self.rigid = rigid_body_basis(self.model.K, self.model.M)
         return self.rigid
 
@@ -411,20 +411,20 @@ class _RitzGroup:
     The projections of K, C and G on the largest basis asked for so far are kept, and a
     smaller basis is their leading block (the basis columns are nested)."""
 
-    def __init__(self, M, K, C, G=None):
+    def __init__(self, M, K, C, G):
         self.M, self.K, self.C, self.G = M, K, C, G
         self.size_max = M.shape[0]
         self.rigid = rigid_body_basis(K, M)
         self._V = None
+        self._asked = 0          # the sparse solver gives at most size_max - 2: not asked again
         self._projected = None
 
     def basis(self, size):
         size = min(size, self.size_max)
-        if self._V is None or self._V.shape[1] < size:
+        if size > self._asked:
             _, V = lowest_eigenpairs(self.K, self.M, n_modes=size, vectors=True)
-            self._V = V
-            self._projected = (V.T @ self.K @ V, V.T @ self.C @ V,
-                               None if self.G is None else V.T @ self.G @ V, V.T @ self.M @ self.rigid)
+            self._V, self._asked = V, size
+            self._projected = (V.T @ self.K @ V, V.T @ self.C @ V, V.T @ self.G @ V, V.T @ self.M @ self.rigid)
         return self._V[:, :size]
 
     def eigen(self, omega, size):
@@ -432,7 +432,7 @@ class _RitzGroup:
         V = self.basis(size)
         size = V.shape[1]
         K_r, C_r, G_r, rigid_r = self._projected
-        D = C_r[:size, :size] + (0.0 if G_r is None else omega * G_r[:size, :size])
+        D = C_r[:size, :size] + omega * G_r[:size, :size]
         # rigid-body content of a Ritz vector is that of V @ vec
         lam, vec, n_rigid = _select_oscillatory(*_first_order_eig(np.eye(size), D, K_r[:size, :size]),
                                                 rigid_r[:size], np.eye(size))
