@@ -284,6 +284,11 @@ def test_default_mode_count_finds_every_1x_crossing_and_a_cap_warns():
     missed = len(auto.critical_speeds()) - len(capped.critical_speeds())
     assert capped.info["missed_crossings"] == missed > 0
     assert f"n_modes = 10 stops short: at least {missed} crossing(s)" in str(caught[0].message)
+    # the default's safety stop (500, the largest n_modes) warns too when it is hit; its count,
+    # from a counting solve it also bounds, is a lower bound ("at least")
+    with pytest.warns(MissedCrossingsWarning, match="safety stop max_auto_modes = 10 stops short: at least"):
+        stopped = campbell(bha, rpm, excitations=(1,), max_auto_modes=10)
+    assert stopped.n_modes == 10 and 0 < stopped.info["missed_crossings"] <= missed
 
 
 def test_mesh_convergence_on_the_crossings_stops_at_the_first_halving_that_meets_it():
