@@ -19,7 +19,9 @@ are lateral supports, pinned (default) or springs with the wall stiffness;
 ``"free"`` is FEM_BHA.m's free-free setting. The drill pipe connects the top
 (its torsional spring to the rotary table, axial damping, lumped mass), and
 the static axial load (weight, buoyancy, WOB) enters through K_G. The mesh
-is refined until the requested modes are converged (``converged_mesh``).
+is refined until the requested modes are converged (``converged_mesh``); by
+default every mode an excitation line can cross below the top speed is
+tracked and converged, so every crossing below the top speed is found.
 """
 
 from __future__ import annotations
@@ -59,9 +61,11 @@ CRITICAL_COLUMNS = ("excitation", "mode", "rpm", "frequency_hz", "whirl")
 CROSSING_INTERPOLATION_TOL = 1e-8
 
 
-# The default mode count (every mode that can cross) stops here, with a warning of the crossings
-# left out: the thesis BHA's 8X line at 200 rpm crosses ~130 modes, a sweep of several minutes.
-MAX_AUTO_MODES = 60
+# The default mode count is every mode an excitation line can cross below the top speed (the
+# thesis BHA's 1X and 8X lines to 200 rpm: 105 modes, a few seconds). This is only a safety stop
+# against absurd requests (the largest n_modes accepted); past it a warning gives the crossings
+# left out. The mesh those modes need is bounded separately (MAX_CONVERGENCE_ELEMENTS).
+MAX_AUTO_MODES = 500
 
 # Refinement stops (with a message) past this many elements: the dense eigh of
 # 1,500 elements (9,006 DOFs) takes about a minute and 4 GB; lumped mass, which
@@ -69,12 +73,16 @@ MAX_AUTO_MODES = 60
 MAX_CONVERGENCE_ELEMENTS = 1500
 
 
-def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, below_hz: float | None = None):
+def _elastic_frequencies(model: StructuralModel, n_modes: int | None = None, below_hz: float | None = None,
+                         n_rigid: int | None = None, count_hint: int | None = None):
     """Undamped non-spinning elastic frequencies (Hz), rigid-body modes left out: the lowest
-    ``n_modes`` (+ the rigid ones), or all below ``below_hz``."""
-    n_rigid = rigid_body_basis(model.K, model.M).shape[1]
+    ``n_modes`` (+ the rigid ones), or all below ``below_hz`` (``count_hint``: about how many,
+    so the sparse solver starts near the right size). ``n_rigid`` overrides the count of
+    rigid-body modes found in ``model``."""
+    if n_rigid is None:
+        n_rigid = rigid_body_basis(model.K, model.M).shape[1]
     if below_hz is not None:
-        w2 = lowest_eigenpairs(model.K, model.M, below=(2 * np.pi * below_hz) ** 2)
+        w2 = lowest_eigenpairs(model.K, model.M, n_modes=count_hint, below=(2 * np.pi * below_hz) ** 2)
     else:
         w2 = lowest_eigenpairs(model.K, model.M, n_modes=min(n_modes + n_rigid, model.n))
     return np.sqrt(np.clip(w2[n_rigid:], 0, None)) / (2 * np.pi)
@@ -85,28 +93,38 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
                    max_modes: int = 500):
     """(max_element_length, relative_change, model at that length); see :func:`converged_mesh`."""
     h = start_length or min(bha.length / 8.0, min(s.length / s.elements for s in bha.sections))
+    # Rigid-body modes are exact on every mesh, so their count is taken once, on the coarsest:
+    # a very soft restraint (FEM_BHA.m's 1 N/m axial spring) falls under the rigid threshold of a
+    # fine mesh's stiffer K, and a count per mesh would shift the frequency lists by one.
+    rigid = {}
 
     def solve(length):
         model = assemble(bha, max_element_length=length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
         check_stability(model)      # a buckled mesh has no frequencies to converge
+        if "n" not in rigid:
+            rigid["n"] = rigid_body_basis(model.K, model.M).shape[1]
         if below_hz is None:
-            f = _elastic_frequencies(model, n_modes + 4)
-            return model, f[:n_modes + 4]
-        # every mode below the top excitation frequency (and 4 more) must converge
-        f = _elastic_frequencies(model, below_hz=2.0 * below_hz)
-        n = min(int(np.sum(f < below_hz)), max_modes) + 4
-        n = min(n, f.size)
-        return model, f[:max(n, 1)]
+            f = _elastic_frequencies(model, n_modes + 4, n_rigid=rigid["n"])
+            return model, f[:n_modes + 4], min(n_modes + 4, f.size)
+        # what the crossings need: every mode below the top excitation frequency (the modes an
+        # excitation line can cross below the top speed; 1 % above it for a mode about to drop
+        # under it); the lists go to 1.5 times it so a coarse mesh's list is long enough
+        f = _elastic_frequencies(model, below_hz=1.5 * below_hz, n_rigid=rigid["n"],
+                                 count_hint=rigid.get("count"))
+        rigid["count"] = f.size + rigid["n"] + 8
+        n = min(int(np.sum(f < 1.01 * below_hz)), max_modes)
+        return model, f, max(n, 1)
 
     def give_up(elements, change, why):
         hint = "lumped mass converges like h^2: use mass='consistent' (h^4), or " if mass == "lumped" else ""
         raise ParameterError(
             f"mesh refinement stopped at {bha.mesh(max_element_length=h).n_elements} elements: the lowest "
-            f"{coarse.size} frequencies still change by {change:.3g} > tolerance {tolerance:g} per halving and "
-            f"{why} {elements} elements (limit {max_elements}); {hint}give max_element_length (or fewer modes)")
+            f"{n_coarse} frequencies still change by {change:.3g} > tolerance {tolerance:g} per halving and "
+            f"{why} {elements} elements (limit {max_elements}); {hint}give max_element_length (or fewer modes"
+            f"{'' if below_hz is None else f': every mode below {below_hz:.4g} Hz, the top excitation frequency, was asked for; a lower top speed, fewer excitation orders or n_modes'})")
 
-    _, coarse = solve(h)
+    _, coarse, n_coarse = solve(h)
     change = previous_change = np.inf
     for _ in range(16):
         elements = bha.mesh(max_element_length=h / 2).n_elements
@@ -119,14 +137,15 @@ def _converge_mesh(bha: BHA, n_modes: int | None, below_hz: float | None, tolera
             needed = bha.mesh(max_element_length=h).n_elements * (change / tolerance) ** (1 / order)
             if needed > 2 * max_elements:
                 give_up(int(needed), change, f"converging like h^{order:.2g} they would need about")
-        model, fine = solve(h / 2)
-        k = min(coarse.size, fine.size)
+        model, fine, n_fine = solve(h / 2)
+        # the modes that matter on the finer mesh, against the same modes of the coarser one
+        k = min(n_fine, coarse.size)
         previous_change, change = change, float(np.max(np.abs(fine[:k] - coarse[:k]) / fine[:k]))
         h /= 2
         if change < tolerance:
-            return h, change, model
-        coarse = fine
-    raise ParameterError(f"mesh refinement did not converge the lowest {coarse.size} frequencies to {tolerance:g}; "
+            return h, change, model, (fine if below_hz is not None else None)
+        coarse, n_coarse = fine, n_fine
+    raise ParameterError(f"mesh refinement did not converge the lowest {n_coarse} frequencies to {tolerance:g}; "
                          f"give max_element_length")
 
 
@@ -135,9 +154,10 @@ def converged_mesh(bha: BHA, n_modes: int | None = 10, tolerance: float = 1e-3, 
                    mass: str = "consistent", axial_preload: bool = True, start_length: float | None = None,
                    below_hz: float | None = None, max_elements: int = MAX_CONVERGENCE_ELEMENTS):
     """Largest element length at which the lowest ``n_modes`` + 4 undamped
-    elastic frequencies (or, with ``below_hz``, all below it and 4 more)
-    change by less than ``tolerance`` (relative) when the elements are
-    halved. Returns ``(max_element_length, relative_change)``; the change
+    elastic frequencies (or, with ``below_hz``, every one below 1.01 times
+    it: the modes an excitation line reaching ``below_hz`` can cross, so the
+    crossing speeds, f / k, converge alike) change by less than ``tolerance``
+    (relative) when the elements are halved. Returns ``(max_element_length, relative_change)``; the change
     bounds the error of the returned mesh with a wide margin (frequencies of
     cubic elements converge as h^4, so its own error is about change / 15).
     Refinement past ``max_elements`` stops with a ParameterError that says
@@ -145,8 +165,8 @@ def converged_mesh(bha: BHA, n_modes: int | None = 10, tolerance: float = 1e-3, 
     """
     if n_modes is None and below_hz is None:
         raise ParameterError("converged_mesh: give n_modes or below_hz")
-    h, change, _ = _converge_mesh(bha, n_modes, below_hz, tolerance, supports, mass, axial_preload, start_length,
-                                  max_elements)
+    h, change, _, _ = _converge_mesh(bha, n_modes, below_hz, tolerance, supports, mass, axial_preload, start_length,
+                                     max_elements)
     return h, change
 
 
@@ -282,21 +302,27 @@ class CampbellResults:
         speeds (forward filled, backward hollow) and, given ``windows`` (a
         :class:`analysis.speed_windows.SpeedWindows`), the speed ranges to avoid shaded."""
         import matplotlib.pyplot as plt
+        from matplotlib.collections import LineCollection
         from matplotlib.lines import Line2D
         from matplotlib.patches import Patch
         if ax is None:
             _, ax = plt.subplots(figsize=(9, 6))
         excitations = tuple(excitations or self.excitations)
+        # each speed interval of each curve in its whirl's colour, one collection per whirl (a
+        # hundred modes are thousands of segments); backward curves wider and below, so a
+        # forward/backward pair that the (often tiny) gyroscopic split keeps together stays visible
+        segments = {kind: [] for kind in WHIRL_COLORS}
         for j in range(self.n_modes):
             f = self.frequency_hz[:, j]
             for i in range(len(self.rpm) - 1):
-                kind = self.whirl[i, j]
-                # backward curves wider and below, so a forward/backward pair that
-                # the (often tiny) gyroscopic split keeps together stays visible
-                ax.plot(self.rpm[i:i + 2], f[i:i + 2], color=WHIRL_COLORS[kind],
-                        lw=3.2 if kind == "backward" else 1.4, zorder=1 if kind == "backward" else 2)
+                segments[self.whirl[i, j]].append(((self.rpm[i], f[i]), (self.rpm[i + 1], f[i + 1])))
             if len(self.rpm) == 1:
                 ax.plot(self.rpm, f, "o", color=WHIRL_COLORS[self.whirl[0, j]])
+        for kind, lines in segments.items():
+            if lines:
+                ax.add_collection(LineCollection(lines, colors=WHIRL_COLORS[kind],
+                                                 linewidths=3.2 if kind == "backward" else 1.4,
+                                                 zorder=1 if kind == "backward" else 2))
         line_top = max(k * self.rpm[-1] / 60 for k in excitations)
         f_top = 1.08 * (min(np.nanmax(self.frequency_hz), line_top) if line_top > 0 else np.nanmax(self.frequency_hz))
         f_top = f_top or 1.0
@@ -315,11 +341,23 @@ class CampbellResults:
         for f_end, modes in groups:
             ax.annotate(_compress(modes), (x_right, f_end), fontsize=6.5, xytext=(3, 0),
                         textcoords="offset points", va="center", annotation_clip=False)
+        crit = self.critical_speeds(excitations) if show_critical else []
+        # critical-speed markers in axes fractions, which the line labels keep clear of
+        span = x_right - self.rpm[0]
+        markers = np.array([[(c["rpm"] - self.rpm[0]) / span, c["frequency_hz"] / f_top] for c in crit]).reshape(-1, 2)
         for k in excitations:
             rpm_end = min(x_right, f_top * 60 / k)
             ax.plot([self.rpm[0], rpm_end], [k * self.rpm[0] / 60, k * rpm_end / 60], "k--", lw=0.9, zorder=3)
-            # label on the line, inside the axes (at 80 % of its visible length), never over the title
+            # label on the line, inside the axes (between 50 and 90 % of its visible length), never
+            # over the title, where its box (below right of the point) is farthest from any marker
             x_label = self.rpm[0] + 0.8 * (rpm_end - self.rpm[0])
+            if markers.size:
+                fractions = np.linspace(0.5, 0.9, 41)
+                x_try = self.rpm[0] + fractions * (rpm_end - self.rpm[0])
+                box = np.column_stack([(x_try - self.rpm[0]) / span + 0.02, k * x_try / 60 / f_top - 0.02])
+                clearance = np.min(np.hypot(box[:, None, 0] - markers[None, :, 0],
+                                            box[:, None, 1] - markers[None, :, 1]), axis=1)
+                x_label = float(x_try[np.argmax(clearance)])
             ax.annotate(f"{k}X", (x_label, k * x_label / 60), fontsize=8, xytext=(5, -2), ha="left", va="top",
                         textcoords="offset points", zorder=5,
                         bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
@@ -327,7 +365,6 @@ class CampbellResults:
                    "mixed") else w) for w in WHIRL_LABELS if np.any(self.whirl == w)]
         handles.append(Line2D([], [], color="k", ls="--", label="excitation kX"))
         if show_critical:
-            crit = self.critical_speeds(excitations)
             forward = [c for c in crit if c["whirl"] != "backward"]
             backward = [c for c in crit if c["whirl"] == "backward"]
             # backward hollow and larger, drawn over the filled forward ones: both members
@@ -372,10 +409,14 @@ def _compress(numbers) -> str:
 def _model_for(bha: BHA, n_modes, below_hz, supports, mass, axial_preload, max_element_length, max_modes=500):
     info = {}
     if max_element_length is None:
-        max_element_length, change, model = _converge_mesh(
+        max_element_length, change, model, undamped = _converge_mesh(
             bha, n_modes, below_hz if n_modes is None else None, 1e-3, supports, mass, axial_preload, None,
             MAX_CONVERGENCE_ELEMENTS, max_modes)
         info["mesh_convergence_change"] = change
+        # the refinement checked this mesh's stability and has its frequencies below 1.5 below_hz
+        info["_checked"] = True
+        if undamped is not None:
+            info["_undamped_hz"] = undamped
     else:
         model = assemble(bha, max_element_length=max_element_length, supports=supports, mass=mass,
                          axial_preload=axial_preload)
@@ -402,10 +443,12 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     blade count. ``n_modes=None`` (default) tracks every mode that can cross
     an excitation line below the top speed (all modes below
     ``max(excitations) * rpm[-1] / 60`` Hz at the first and the last speed,
-    plus a pair), at most ``max_auto_modes``; a ``n_modes`` (or that cap)
-    that misses crossings warns with the count missed
-    (``info["missed_crossings"]``). Rigid-body (zero-frequency) modes are
-    never tracked.
+    plus a pair), on a mesh refined until those modes' frequencies change by
+    less than 1e-3 per halving (``converged_mesh`` with ``below_hz``), so
+    every crossing below the top speed is found; ``max_auto_modes`` is only
+    a safety stop. A ``n_modes`` (or that stop) that misses crossings warns
+    with the count missed (``info["missed_crossings"]``). Rigid-body
+    (zero-frequency) modes are never tracked.
     """
     rpm = np.linspace(0.0, 200.0, 41) if rpm is None else np.asarray(rpm, float)
     if n_modes is not None:
@@ -429,23 +472,25 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
     else:
         info["supports"] = model.info.get("supports", supports)
     info["support_description"] = describe_supports(model, info["supports"])
-    check_stability(model)
+    if not info.pop("_checked", False):
+        check_stability(model)
+    undamped = info.pop("_undamped_hz", None)
 
+    solver = DampedModeSolver(model, method)
     if f_top > 0:
         # how many modes lie below the top excitation frequency at the first and last speed
-        # (its own solver: the sweep's Ritz basis is then sized for the modes it tracks)
-        counter = DampedModeSolver(model, method)
-        undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
+        if undamped is None:
+            undamped = _elastic_frequencies(model, below_hz=1.5 * f_top)
         guess = int(np.sum(undamped < 1.5 * f_top)) + 8
         guess = min(max(guess, (n_modes or 0) + 8), max(max_auto_modes, n_modes or 0) + 8)
-        counter.calibrate(rpm[-1] * RPM, guess)
-        (below_first,), available = _count_below(counter, rpm[0] * RPM, f_top, guess)
-        below_last, _ = _count_below(counter, rpm[-1] * RPM, line_top_hz, guess)
+        solver.calibrate(rpm[-1] * RPM, guess)
+        (below_first,), available = _count_below(solver, rpm[0] * RPM, f_top, guess)
+        below_last, _ = _count_below(solver, rpm[-1] * RPM, line_top_hz, guess)
         if n_modes is None:
             n_modes = max(min(max(below_first, max(below_last)) + 2, available, max_auto_modes), 1)
-    solver = DampedModeSolver(model, method)
     candidates = n_modes + max(6, n_modes // 2)
-    solver.calibrate(rpm[-1] * RPM, candidates)
+    # the sweep's Ritz basis sized afresh for the modes it tracks (the counting basis is reused)
+    solver.calibrate(rpm[-1] * RPM, candidates, fresh=True)
     weights = np.sqrt(physical_mass_weights(model))
     shape = (rpm.size, n_modes)
     freq, zeta, logdec = np.zeros(shape), np.zeros(shape), np.zeros(shape)
@@ -485,7 +530,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
                 n_rigid_eigenvalues=n_rigid, missed_crossings=missed, n_modes=n_modes,
                 missed_crossings_estimate=max(missed, estimate) if missed else 0)
     if missed:
-        cap = "the default cap max_auto_modes" if info["auto_modes"] else "n_modes"
+        cap = "the safety stop max_auto_modes" if info["auto_modes"] else "n_modes"
         about = f" (about {estimate} by the non-spinning frequencies)" if estimate > missed else ""
         warnings.warn(f"{cap} = {n_modes} stops short: at least {missed} crossing(s){about} of the excitation lines "
                       f"{', '.join(f'{k}X' for k in excitations)} below {rpm[-1]:g} rpm are missing; "
@@ -538,7 +583,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rpm", default="0:200:41", help="START:STOP:N rotary speeds in rpm (default 0:200:41)")
     parser.add_argument("--modes", type=int, default=None,
                         help="number of modes to track (default: every mode an excitation line can cross "
-                             f"below the top speed, at most {MAX_AUTO_MODES})")
+                             "below the top speed; a smaller N warns with the crossings it misses)")
     parser.add_argument("--excitation", default=None,
                         help="comma-separated excitation orders (default: 1 and the bit's blade count)")
     add_fe_model_arguments(parser, supports_default="pinned",
