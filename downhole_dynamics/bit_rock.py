@@ -236,6 +236,9 @@ class StribeckBitParameters:
         return np.where(rate > 0.0, 2.0 * math.pi * rate / v, 0.0)
 
 
+_SCALAR_NODES = 8     # BottomHoleProfile.record: fewer nodes per step go through Python floats
+
+
 class BottomHoleProfile:
     """Rock surface under the blades over one blade pitch: the PDC bit's delay memory.
 
@@ -352,7 +355,7 @@ class BottomHoleProfile:
         if that sweeps more than a pitch."""
         n, h = self.nodes, self.spacing
         out = np.array(data, dtype=float, copy=True)
-        angle0, position0, speed0, velocity0, time0 = out[n:n + 5]
+        angle0, position0, speed0, velocity0, time0 = out[n:n + 5].tolist()
         sweep = angle - angle0
         if abs(sweep) > self.pitch:
             raise ValueError(f"the bit turned {sweep:.6g} rad in one integrator step, more than the blade "
@@ -365,15 +368,48 @@ class BottomHoleProfile:
         else:
             first, last, direction = 1, 0, 0.0
         if last >= first:
-            k = np.arange(first, last + 1)
-            x_pass = self._positions_at(k * h, (angle0, position0, speed0, velocity0),
-                                        (angle, position, speed, velocity), time - time0)
             nearest = last if direction > 0 else first       # the node next to the blade now
-            out[n + self._CROSSED:n + self.EXTRA] = (nearest, out[nearest % n], direction)
-            index = k % n
-            out[index] = np.maximum(out[index], x_pass)
+            start, end = (angle0, position0, speed0, velocity0), (angle, position, speed, velocity)
+            if last - first < _SCALAR_NODES:
+                # a step crosses one or two nodes: Python floats cost a tenth of numpy's
+                # per-call overhead here (the same operations, so the same numbers)
+                crossed_old = float(out[nearest % n])
+                for node in range(first, last + 1):
+                    passed = self._position_at(node * h, start, end, time - time0)
+                    if passed > out[node % n]:
+                        out[node % n] = passed
+                out[n + self._CROSSED:n + self.EXTRA] = (nearest, crossed_old, direction)
+            else:
+                k = np.arange(first, last + 1)
+                x_pass = self._positions_at(k * h, start, end, time - time0)
+                out[n + self._CROSSED:n + self.EXTRA] = (nearest, out[nearest % n], direction)
+                index = k % n
+                out[index] = np.maximum(out[index], x_pass)
         out[n:n + 5] = (angle, position, speed, velocity, time)
         return out
+
+    @staticmethod
+    def _position_at(angle, start, end, duration):
+        """:meth:`_positions_at` for one angle, in Python floats (the same operations)."""
+        phi0, x0, w0, v0 = start
+        phi1, x1, w1, v1 = end
+        sweep = phi1 - phi0
+        s = (angle - phi0) / sweep
+        linear = x0 + s * (x1 - x0)
+        if not duration > 0.0:
+            return linear
+        m0, m1 = w0 * duration / sweep, w1 * duration / sweep
+        if m0 < 0.0 or m1 < 0.0 or m0 * m0 + m1 * m1 > 9.0:
+            return linear
+        b1, b2, b3 = m0, 3.0 - 2.0 * m0 - m1, m0 + m1 - 2.0
+        target = s
+        for _ in range(3):
+            value = ((b3 * s + b2) * s + b1) * s - target
+            slope = (3.0 * b3 * s + 2.0 * b2) * s + b1
+            s = min(max(s - value / (slope if slope > 0.0 else 1.0), 0.0), 1.0)
+        dx, g0, g1 = x1 - x0, v0 * duration, v1 * duration
+        c2, c3 = 3.0 * dx - 2.0 * g0 - g1, g0 + g1 - 2.0 * dx
+        return x0 + ((c3 * s + c2) * s + g0) * s
 
     @staticmethod
     def _positions_at(angles, start, end, duration):
