@@ -43,7 +43,7 @@ from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
-__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "load_scenario", "build_axial_torsional",
+__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "FusedAxialTorsionalModel", "load_scenario", "build_axial_torsional",
            "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
            "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
@@ -306,8 +306,69 @@ def add_axial_torsional(builder: DiagramBuilder, scenario: AxialTorsionalScenari
     return AxialTorsionalModel(scenario, None, top, string, bit)
 
 
-def build_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalModel:
-    """Wire top drive, 2-DOF string and bit into a diagram."""
+@dataclasses.dataclass
+class FusedAxialTorsionalModel(AxialTorsionalModel):
+    """The same model as one LeafSystem (:class:`systems.fused_axial_torsional.FusedAxialTorsional`):
+    ``top_drive``, ``string`` and ``bit`` are all that system. Same logged signals and modes."""
+
+    def log_ports(self) -> dict:
+        system = self.string
+        return {label: system.GetOutputPort(port) for port, label in self.LOGGED.items()}
+
+    # the log_ports() labels and the system's ports they read
+    LOGGED = {"rotary_table": "table", "drive_torque": "drive", "pipe_energy": "pipe", "motor": "motor",
+              "state": "bit_state", "bit_torque": "bit_torque", "spin_mode": "spin_mode",
+              "string_energy": "energy", "bit_loads": "bit"}
+
+    def log_all_port(self):
+        """One port with every signal of :meth:`log_ports` (one callback per logged sample);
+        :meth:`split_logged` turns its columns into the same named signals."""
+        return self.string.GetOutputPort("logged")
+
+    def split_logged(self, results: SimulationResults, name: str = "logged") -> SimulationResults:
+        data = results.signals.pop(name)
+        column = 0
+        for port in self.string.logged_ports:
+            label = self.LOGGED[port]
+            fields = self.string.output_fields[port]
+            block = data[:, column:column + len(fields)]
+            results.signals[label] = block
+            for j, field in enumerate(fields):
+                results.signals.pop(f"{name}.{port}.{field}", None)
+                results.signals[f"{label}.{field}"] = block[:, j]
+            column += len(fields)
+        return results
+
+    def initial_conditions(self):
+        """As :meth:`AxialTorsionalModel.initial_conditions`, on the one system."""
+        s, system = self.scenario, self.string
+        steady = self.steady_state()
+
+        def setup(root):
+            context = system.GetMyContextFromRoot(root)
+            if s.start == "steady":
+                windup, speed, rop, depth = steady["windup"], s.speed_ratio * s.speed, steady["rop"], steady["depth_of_cut"]
+            else:   # at rest the wear flats and the cutting face carry W0
+                windup, speed, rop = 0.0, 0.0, 0.0
+                depth = (s.applied_load - s.bit.wear_flat_force) / s.bit.cutting_force_per_depth
+            system.set_table(context, angle=windup)
+            system.set_steady_drilling(context, angle=0.0, position=0.0, depth_of_cut=depth)
+            system.set_string(context, 0.0, 0.0, rop, speed)
+        return setup
+
+
+def build_axial_torsional(scenario: AxialTorsionalScenario, *, fused: bool = False) -> AxialTorsionalModel:
+    """Wire top drive, 2-DOF string and bit into a diagram. ``fused = True`` (PDC bit only)
+    builds the same model as one LeafSystem evaluating everything in one callback
+    (:class:`FusedAxialTorsionalModel`; several times cheaper per step, same events)."""
+    if fused:
+        if scenario.bit_kind != "pdc":
+            raise ParameterError(f"fused = True: only the PDC bit has a fused system (bit = {scenario.bit_kind!r})")
+        from downhole_dynamics.systems.fused_axial_torsional import FusedAxialTorsional
+        builder = DiagramBuilder()
+        system = builder.AddSystem(FusedAxialTorsional(scenario.string, scenario.top_drive, scenario.bit))
+        system.set_name("drilling")
+        return FusedAxialTorsionalModel(scenario, builder.Build(), system, system, system)
     builder = DiagramBuilder()
     model = add_axial_torsional(builder, scenario)
     model.diagram = builder.Build()
@@ -324,11 +385,17 @@ def max_step_for(scenario: AxialTorsionalScenario, speed_factor: float = 4.0) ->
 
 
 def simulate_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
-                             log_period: float = 0.0, progress: bool | None = None,
+                             log_period: float = 0.0, progress: bool | None = None, fused: bool = False,
                              **simulate_options) -> SimulationResults:
-    """Build and run a 2-DOF scenario; returns :class:`diagrams.simulate.SimulationResults`."""
-    model = build_axial_torsional(scenario)
+    """Build and run a 2-DOF scenario; returns :class:`diagrams.simulate.SimulationResults`.
+    ``fused``: see :func:`build_axial_torsional`."""
+    model = build_axial_torsional(scenario, fused=fused)
     options = {"accuracy": scenario.accuracy, "max_step_size": max_step_for(scenario)}
     options.update(simulate_options)
+    if fused:
+        results = simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
+                           log={"logged": model.log_all_port()}, log_period=log_period, progress=progress,
+                           **options)
+        return model.split_logged(results)
     return simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
                     log=model.log_ports(), log_period=log_period, progress=progress, **options)

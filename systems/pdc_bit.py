@@ -52,13 +52,88 @@ from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParameters
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
 from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
 
-__all__ = ["PdcBit", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
+__all__ = ["PdcBit", "PdcLaws", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
 
 _DEPTH = 6 + 6    # index of depth_of_cut in the cached results
 
 
 class ProfileStepError(RuntimeError):
     """An integrator step turned the bit by more than one blade pitch."""
+
+
+class PdcLaws:
+    """The PDC bit-rock laws on plain floats, shared by :class:`PdcBit` and the fused
+    2-DOF system (:mod:`downhole_dynamics.systems.fused_axial_torsional`): one kernel,
+    two ways to wire it. ``data`` is the bottom-hole profile vector, ``direction`` the
+    spin mode (+1 / 0 / -1), ``on_bottom`` the contact mode."""
+
+    def __init__(self, params: PdcBitParameters):
+        self.params = params
+        self.profile = BottomHoleProfile(params.blades, params.profile_nodes)
+        self.cut_force = params.cutting_force_per_depth
+        self.cut_torque = params.cutting_torque_per_depth
+        self.flat_force = params.wear_flat_force
+        self.flat_torque = params.wear_flat_torque_per_mu
+        self.static_friction = params.wear_flat_torque_per_mu * params.friction.static_coefficient
+        self.tan_tilt = math.tan(params.tilt)
+        self.friction = params.friction.coefficient
+
+    def depth(self, data, phi: float, x: float, direction: int) -> float:
+        """Depth of cut d (m, all blades) on the side the bit moves to; < 0 off bottom."""
+        return self.profile.depth_of_cut(data, phi, x, "behind" if direction < 0 else "ahead")
+
+    def wob_tob(self, d: float, direction: int, speed: float) -> tuple:
+        """(wob, tob, w_c, w_f, t_c, t_f) on bottom; the stuck bit applies no kinetic torque."""
+        w_c, t_c, w_f = self.cut_force * d, self.cut_torque * d, self.flat_force
+        if direction == 0:
+            t_c = t_f = 0.0          # stuck: the host applies the reaction torque
+        else:
+            t_c = direction * t_c
+            t_f = direction * self.flat_torque * self.friction(direction * speed)
+        return w_c + w_f, t_c + t_f, w_c, w_f, t_c, t_f
+
+    def results(self, on_bottom: bool, d: float, direction: int, phi: float, speed: float,
+                xdot: float) -> np.ndarray:
+        """``[wrench(6), PdcBit.LOAD_FIELDS...]``."""
+        if not on_bottom:
+            out = np.zeros(6 + len(PdcBit.LOAD_FIELDS))
+            out[_DEPTH] = d
+            return out
+        wob, tob, w_c, w_f, t_c, t_f = self.wob_tob(d, direction, speed)
+        lateral = wob * self.tan_tilt
+        rop = d * speed / (2.0 * math.pi) if direction > 0 else 0.0
+        # one array from one list (wrench_from's layout): cheaper than filling slices of zeros
+        return np.array([-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0,
+                         wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * xdot + tob * speed])
+
+    def capacity(self, on_bottom: bool, data, phi: float, x: float) -> tuple[float, float]:
+        """Static torque the rock holds a stuck bit with: forward T_c(d ahead) + T_f(mu_s),
+        backward T_c(d behind) + T_f(mu_s); zero off bottom."""
+        if not on_bottom:
+            return 0.0, 0.0
+        ahead = self.profile.depth_of_cut(data, phi, x, "ahead")
+        behind = self.profile.depth_of_cut(data, phi, x, "behind")
+        return (self.cut_torque * max(ahead, 0.0) + self.static_friction,
+                self.cut_torque * max(behind, 0.0) + self.static_friction)
+
+    def step_hint(self, on_bottom: bool, data, depth: float, direction: int, phi: float, phidot: float,
+                  xdot: float) -> float | None:
+        """STEP_HINT_FRACTION of the linearly predicted time to the bit leaving or landing on
+        the bottom: ``d / (-d')`` with ``d' = n (xdot - S' phidot)``, S' the slope of the rock
+        surface the blade faces (see :meth:`PdcBit.max_step_hint`)."""
+        side = "behind" if direction < 0 else "ahead"
+        h = self.profile.spacing
+        # the surface is linear inside a grid cell: its slope from the cell's two ends
+        cell = math.floor(phi / h) if side == "ahead" else math.ceil(phi / h) - 1
+        left = self.profile.surface(data, cell * h + 0.25 * h, side)
+        right = self.profile.surface(data, cell * h + 0.75 * h, side)
+        slope = (right - left) / (0.5 * h)
+        rate = self.profile.blades * (xdot - slope * phidot)
+        closing = -rate if on_bottom else rate
+        distance = depth if on_bottom else -depth
+        if closing <= 0.0 or distance <= 0.0:
+            return None
+        return STEP_HINT_FRACTION * distance / closing
 
 
 class PdcBit(BitSystem):
@@ -70,14 +145,8 @@ class PdcBit(BitSystem):
             raise TypeError("params must be a PdcBitParameters")
         super().__init__(label)
         self.params = params
-        self.profile = BottomHoleProfile(params.blades, params.profile_nodes)
-        self._cut_force = params.cutting_force_per_depth
-        self._cut_torque = params.cutting_torque_per_depth
-        self._flat_force = params.wear_flat_force
-        self._flat_torque = params.wear_flat_torque_per_mu
-        self._static_friction = params.wear_flat_torque_per_mu * params.friction.static_coefficient
-        self._tan_tilt = math.tan(params.tilt)
-        self._friction = params.friction.coefficient
+        self.laws = PdcLaws(params)
+        self.profile = self.laws.profile
         self.profile_index = self.DeclareDiscreteState(BasicVector(self.profile.flat(0.0, 0.0)))
         self.DeclarePerStepUnrestrictedUpdateEvent(self._record_step)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._start_record)
@@ -102,36 +171,16 @@ class PdcBit(BitSystem):
 
     def evaluate(self, context) -> np.ndarray:
         kin, direction = self.inputs(context)
-        phi, speed, x = kin[PHI], kin[PHIDOT], kin[X]
-        d = self.profile.depth_of_cut(self.profile_data(context), phi, x, "behind" if direction < 0 else "ahead")
-        if self.contact_mode(context) == OFF_BOTTOM:
-            out = np.zeros(6 + len(self.LOAD_FIELDS))
-            out[_DEPTH] = d
-            return out
-        w_c, t_c, w_f = self._cut_force * d, self._cut_torque * d, self._flat_force
-        if direction == 0:
-            t_c = t_f = 0.0          # stuck: the host applies the reaction torque
-        else:
-            t_c = direction * t_c
-            t_f = direction * self._flat_torque * self._friction(direction * speed)
-        wob, tob = w_c + w_f, t_c + t_f
-        lateral = wob * self._tan_tilt
-        rop = d * speed / (2.0 * math.pi) if direction > 0 else 0.0
-        # one array from one list (wrench_from's layout): cheaper than filling slices of zeros
-        return np.array([-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0,
-                         wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * kin[XDOT] + tob * speed])
+        d = self.laws.depth(self.profile_data(context), kin[PHI], kin[X], direction)
+        return self.laws.results(self.contact_mode(context) == ON_BOTTOM, d, direction, kin[PHI], kin[PHIDOT],
+                                 kin[XDOT])
 
     def capacity(self, context) -> tuple[float, float]:
-        """Static torque the rock holds a stuck bit with: forward T_c(d ahead) + T_f(mu_s),
-        backward T_c(d behind) + T_f(mu_s); zero off bottom."""
+        """Static torque the rock holds a stuck bit with (:meth:`PdcLaws.capacity`)."""
         if self.contact_mode(context) == OFF_BOTTOM:
             return 0.0, 0.0
         kin, _ = self.inputs(context)
-        data = self.profile_data(context)
-        ahead = self.profile.depth_of_cut(data, kin[PHI], kin[X], "ahead")
-        behind = self.profile.depth_of_cut(data, kin[PHI], kin[X], "behind")
-        return (self._cut_torque * max(ahead, 0.0) + self._static_friction,
-                self._cut_torque * max(behind, 0.0) + self._static_friction)
+        return self.laws.capacity(True, self.profile_data(context), kin[PHI], kin[X])
 
     # ------------------------------------------------------------ step hint
     def max_step_hint(self, context) -> float | None:
@@ -140,22 +189,8 @@ class PdcBit(BitSystem):
         the slope of the rock surface the blade faces. Approaching the crossing with shrinking
         steps makes its isolation cheap (see diagrams.simulate)."""
         kin, direction = self.inputs(context)
-        depth = self.penetration(context)
-        data = self.profile_data(context)
-        side = "behind" if direction < 0 else "ahead"
-        h = self.profile.spacing
-        phi = kin[PHI]
-        # the surface is linear inside a grid cell: its slope from the cell's two ends
-        cell = math.floor(phi / h) if side == "ahead" else math.ceil(phi / h) - 1
-        left = self.profile.surface(data, cell * h + 0.25 * h, side)
-        right = self.profile.surface(data, cell * h + 0.75 * h, side)
-        slope = (right - left) / (0.5 * h)
-        rate = self.profile.blades * (kin[XDOT] - slope * kin[PHIDOT])
-        closing = -rate if self.contact_mode(context) == ON_BOTTOM else rate
-        distance = depth if self.contact_mode(context) == ON_BOTTOM else -depth
-        if closing <= 0.0 or distance <= 0.0:
-            return None
-        return STEP_HINT_FRACTION * distance / closing
+        return self.laws.step_hint(self.contact_mode(context) == ON_BOTTOM, self.profile_data(context),
+                                   self.penetration(context), direction, kin[PHI], kin[PHIDOT], kin[XDOT])
 
     # ------------------------------------------------------------ events
     def _start_record(self, context, state):

@@ -48,7 +48,8 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_nonnegative,
                                           check_positive)
 
-__all__ = ["TopDrive", "TopDriveParameters", "soft_torque_tuning", "torsional_damping_ratio", "CONTROLLERS"]
+__all__ = ["TopDrive", "TopDriveParameters", "soft_torque_tuning", "torsional_damping_ratio", "CONTROLLERS",
+           "pipe_torques", "motor_torque", "table_rates"]
 
 CONTROLLERS = ("constant_speed", "pi", "soft_torque")
 
@@ -149,6 +150,44 @@ def soft_torque_tuning(pipe_stiffness: float, string_inertia: float, table_inert
     return {"soft_torque_impedance": 0.5 * (low + high), "soft_torque_frequency": frequency}
 
 
+def pipe_torques(params: TopDriveParameters, angle: float, speed: float, top_angle: float,
+                 top_speed: float) -> tuple[float, float, float]:
+    """(spring windup, torque on the string top, torque on the table) of the drill pipe,
+    the table at (``angle``, ``speed``), the string top at (``top_angle``, ``top_speed``).
+    Shared by :class:`TopDrive` and the fused 2-DOF system."""
+    windup = angle - top_angle
+    spring = params.pipe_stiffness * windup
+    if params.damping_reference == "relative":
+        damper = params.pipe_damping * (speed - top_speed)
+        return windup, spring + damper, spring + damper
+    return windup, spring - params.pipe_damping * top_speed, spring
+
+
+def motor_torque(params: TopDriveParameters, gains: tuple[float, float], speed: float, integral: float,
+                 on_table: float) -> tuple[float, bool]:
+    """Motor torque and whether it is saturated (the kinematic table: whatever the pipe takes)."""
+    if params.controller == "constant_speed":
+        return on_table, False
+    kp, ki = gains
+    command = kp * (params.speed - speed) + ki * integral
+    limit = params.motor_torque_limit
+    if abs(command) > limit:
+        return math.copysign(limit, command), True
+    return command, False
+
+
+def table_rates(params: TopDriveParameters, gains: tuple[float, float], speed: float, integral: float,
+                on_table: float) -> tuple[float, float, float]:
+    """d/dt of (table angle, table speed, speed-error integral)."""
+    if params.controller == "constant_speed":
+        return speed, 0.0, 0.0
+    torque, saturated = motor_torque(params, gains, speed, integral, on_table)
+    error = params.speed - speed
+    # conditional integration: no windup while the motor saturates in the error's direction
+    integrate = 0.0 if saturated and error * torque > 0 else error
+    return speed, (torque - on_table) / params.table_inertia, integrate
+
+
 class TopDrive(LeafSystem):
     output_fields = {
         "rotary_table": ("angle", "speed"),
@@ -187,36 +226,22 @@ class TopDrive(LeafSystem):
         """(spring windup, torque on the string top, torque on the table)."""
         # indexing / GetAtIndex read floats directly (value().tolist() builds a numpy view first)
         state = context.get_continuous_state_vector()
-        angle, speed = state[0], state[1]
         top = self.string_top_port.EvalBasicVector(context)
-        top_angle, top_speed = top.GetAtIndex(0), top.GetAtIndex(1)
-        windup = angle - top_angle
-        spring = self.params.pipe_stiffness * windup
-        if self._relative:
-            damper = self.params.pipe_damping * (speed - top_speed)
-            return windup, spring + damper, spring + damper
-        return windup, spring - self.params.pipe_damping * top_speed, spring
+        return pipe_torques(self.params, state[0], state[1], top.GetAtIndex(0), top.GetAtIndex(1))
 
     def _motor_torque(self, context, on_table: float) -> tuple[float, bool]:
         """Motor torque and whether it is saturated."""
         if not self._controlled:
             return on_table, False       # kinematic table: the motor supplies whatever the pipe takes
         _, speed, integral = context.get_continuous_state_vector().value().tolist()
-        command = self._kp * (self.params.speed - speed) + self._ki * integral
-        limit = self.params.motor_torque_limit
-        if abs(command) > limit:
-            return math.copysign(limit, command), True
-        return command, False
+        return motor_torque(self.params, (self._kp, self._ki), speed, integral, on_table)
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         speed = context.get_continuous_state_vector().GetAtIndex(1)
         if self._controlled:
             _, _, on_table = self._pipe(context)
-            torque, saturated = self._motor_torque(context, on_table)
-            error = self.params.speed - speed
-            # conditional integration: no windup while the motor saturates in the error's direction
-            integrate = 0.0 if saturated and error * torque > 0 else error
-            xdot = np.array([speed, (torque - on_table) / self.params.table_inertia, integrate])
+            integral = context.get_continuous_state_vector().GetAtIndex(2)
+            xdot = np.array(table_rates(self.params, (self._kp, self._ki), speed, integral, on_table))
         else:
             out = derivatives.get_mutable_vector()    # kinematic table: three SetAtIndex, no array
             if not math.isfinite(speed):
