@@ -117,7 +117,6 @@ class FusedAxialTorsional(LeafSystem):
                                          prerequisites_of_calc=needs)
         # every logged port in one vector: one callback per logged sample instead of nine
         self.logged_ports = [name for name in ports if name != "full_state"]
-        self._logged_values = [ports[name][1] for name in self.logged_ports]
         self.output_fields["logged"] = tuple(f"{name}.{field}" for name in self.logged_ports
                                              for field in self.output_fields[name])
         self.DeclareVectorOutputPort("logged", len(self.output_fields["logged"]), self._calc_logged,
@@ -220,7 +219,7 @@ class FusedAxialTorsional(LeafSystem):
         out = (xdot, phidot, xddot, phiddot) + rates
         if not math.isfinite(sum(out)):
             require_finite(self, context, out, names=STATE_FIELDS)
-        derivatives.get_mutable_vector().SetFromVector(out)
+        derivatives.get_mutable_vector().SetFromVector(np.array(out))   # an array converts in a third of a tuple's time
 
     def max_step_hint(self, context) -> float | None:
         """The smaller of the string's slip-stop hint and the bit's lift-off / landing hint
@@ -242,9 +241,24 @@ class FusedAxialTorsional(LeafSystem):
 
     # ---------------------------------------------------------------- outputs
     def _calc_logged(self, context, output):
-        values = []
-        for value in self._logged_values:
-            values.extend(value(context))
+        # the nine ports' values from one state read (the ports' own callbacks, inlined)
+        v = self._state(context)
+        x, phi, xdot, phidot, angle, speed, integral = v
+        top = self.top_params
+        windup, drive, on_table = self._pipe(v)
+        direction = self.stick.direction(context)
+        data = self.profile_data(context)
+        d = self.laws.depth(data, phi, x, direction)
+        bit = self.laws.results(self.contact_mode(context) == ON_BOTTOM, d, direction, phi, phidot, xdot)
+        slip = speed - phidot if top.damping_reference == "relative" else phidot
+        kinetic = 0.5 * top.table_inertia * speed ** 2 if self._controlled else 0.0
+        torque, _ = motor_torque(top, self._gains, speed, integral, on_table)
+        rock = drive - self._cm * phidot if direction == 0 else -bit[3]
+        values = [angle, speed, drive, 0.5 * top.pipe_stiffness * windup ** 2, kinetic,
+                  top.pipe_damping * slip ** 2, torque, torque * speed, x, phi, xdot, phidot, rock, direction,
+                  0.5 * self._M * xdot ** 2 + 0.5 * self._J * phidot ** 2,
+                  self._ca * xdot ** 2 + self._cm * phidot ** 2]
+        values.extend(bit[6:].tolist())
         output.SetFromVector(values)
 
     def _pipe_energy(self, context):
