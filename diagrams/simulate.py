@@ -274,6 +274,13 @@ class _Monitor:
         for system in self.state_systems:
             vector = self.context_of(system, root).get_continuous_state_vector()
             x = vector.value() if isinstance(vector, BasicVector) else vector.CopyToVector()
+            if x.size <= 16:       # a few states: Python floats cost less than numpy's per-call overhead
+                values = x.tolist()
+                if not math.isfinite(sum(values)):
+                    return False
+                if values and max(map(abs, values)) > self.bounds.get(id(system), math.inf):
+                    return False
+                continue
             if not math.isfinite(x.sum()):
                 return False
             if x.size and np.max(np.abs(x)) > self.bounds.get(id(system), math.inf):

@@ -329,12 +329,13 @@ class BottomHoleProfile:
         forward = side == "ahead"
         cell = math.floor(u) if forward else math.ceil(u) - 1
         trailing = cell if forward else cell + 1
-        left, right = data[cell % n], data[(cell + 1) % n]
-        if data[n + self._CROSSED] == trailing and data[n + self._CROSSED_DIRECTION] == (1.0 if forward else -1.0):
+        item = data.item if isinstance(data, np.ndarray) else data.__getitem__   # item(): a Python float
+        left, right = item(cell % n), item((cell + 1) % n)
+        if item(n + self._CROSSED) == trailing and item(n + self._CROSSED_DIRECTION) == (1.0 if forward else -1.0):
             if forward:
-                left = data[n + self._CROSSED_OLD]
+                left = item(n + self._CROSSED_OLD)
             else:
-                right = data[n + self._CROSSED_OLD]
+                right = item(n + self._CROSSED_OLD)
         t = u - cell
         return float(left + t * (right - left))
 
