@@ -48,10 +48,12 @@ _WITNESSES = [
      ("_forward_slip_witness", "_backward_slip_witness", "_forward_margin", "_backward_margin")),
     ("downhole_dynamics.systems.wireline_tool_string", "WirelineToolString",
      ("_stops_value", "_reverses_value", "_slips_value", "_breaks_down_value", "_breaks_up_value")),
+    ("downhole_dynamics.systems.fused_axial_torsional", "FusedAxialTorsional", ("penetration",)),
 ]
 _PER_STEP_UPDATES = [
     ("downhole_dynamics.systems.pdc_bit", "PdcBit", ("_record_step",)),
     ("downhole_dynamics.systems.torsional_stick", "TorsionalStick", ("_check_mode",)),
+    ("downhole_dynamics.systems.fused_axial_torsional", "FusedAxialTorsional", ("_record_step",)),
 ]
 _EVENT_UPDATES = [
     ("downhole_dynamics.systems.borehole_contact", "BoreholeContact",
@@ -143,6 +145,7 @@ def _categorize(stats: pstats.Stats) -> dict:
         if func == "DoCalcTimeDerivatives":
             kind = "derivatives"
         elif "witness" in func or func in ("_forward_margin", "_backward_margin") or (
+                func == "penetration" and "fused_axial_torsional" in filename) or (
                 func.endswith("_value") and "wireline_tool_string" in filename):
             kind = "witnesses"
         elif func.startswith("_on_") or func in ("_record_step", "_check_mode", "_switch_modes"):
@@ -260,6 +263,25 @@ def case_axial_torsional(t_final):
     return run_case, s.accuracy
 
 
+def case_axial_torsional_fused(t_final, accuracy=None):
+    """The same run on the fused system (build_axial_torsional(fused=True)); ``accuracy``
+    overrides the scenario's."""
+    from bench_stick_slip import scenario as stick_slip_scenario
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, max_step_for
+    from downhole_dynamics.diagrams.simulate import simulate
+    s = stick_slip_scenario("tanh")
+    s = s if accuracy is None else s.replace(accuracy=accuracy)
+
+    def run_case(on_built):
+        model = build_axial_torsional(s, fused=True)
+        observer = on_built(model.diagram)
+        res = simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
+                       log={"logged": model.log_all_port()}, log_period=2.5e-3, accuracy=s.accuracy,
+                       max_step_size=max_step_for(s), progress=False, step_observer=observer)
+        return model.split_logged(res)
+    return run_case, s.accuracy
+
+
 def case_single_rotor(t_final):
     from downhole_dynamics.diagrams.single_rotor import build_single_rotor, load_single_rotor
     from downhole_dynamics.diagrams.simulate import simulate
@@ -315,6 +337,8 @@ def case_wireline(t_final):
 CASES = {
     "rotor_stator_mu0.15": (case_rotor_stator, 3.0),
     "axial_torsional_2dof_pdc": (case_axial_torsional, 5.0),
+    "axial_torsional_2dof_pdc_fused": (case_axial_torsional_fused, 5.0),
+    "axial_torsional_2dof_pdc_fused_1e-3": (lambda t: case_axial_torsional_fused(t, 1e-3), 5.0),
     "single_rotor_4dof": (case_single_rotor, 2.0),
     "bha_whirl": (case_bha_whirl, 0.6),
     "wireline": (case_wireline, 10.0),

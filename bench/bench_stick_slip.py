@@ -14,9 +14,22 @@
   with the thesis's midpoint value of x in the bracketing interval and the
   current angle written into the history from inside the RHS; tanh friction,
   forces zero whenever d <= 0. Same string, top drive and bit parameters.
+* ``fused_thesis_friction``: ``ours_thesis_friction`` on the fused system
+  (``build_axial_torsional(fused=True)``: one LeafSystem, one Python callback per
+  evaluation; the same steps and events, so the ratio is the cost per step alone).
+* ``side_by_side``: the port and the fused system at accuracy 1e-4 and 1e-3, run in
+  turn ``BENCH_STICK_SLIP_PAIRS`` times (default 2) in this process, so the machine's
+  load hits all alike; CPU time ratios (port / ours) per round and their minimum and
+  median, and each run's real-time factor (simulated s per wall s).
+* ``accuracy``: against a reference (fused, RK5 at accuracy 1e-10, to 2.3 s): the error of
+  the first lift-off time (the first event; the port's from linear interpolation of d on
+  its 2.5 ms grid) and the largest bit-speed error on [0, 2] s (the smooth approach to it,
+  where only the delay and the integration act), for the port and for ours at each
+  accuracy; and each run's SSI against ``ours_thesis_friction`` (statistics of a
+  chaotic run: tight runs differ by ~0.05 among themselves).
 * ``map_scaling``: wall time of a 4-cell map on 1 and on 2 worker processes.
 
-Run: ``python bench/run.py --only stick_slip``.
+Run: ``python bench/run.py --only stick_slip`` (``BENCH_STICK_SLIP_T`` shortens the run).
 """
 
 from __future__ import annotations
@@ -47,14 +60,24 @@ def scenario(regularization="sign"):
     return s.replace(bit=dataclasses.replace(s.bit, friction=friction))
 
 
-def run_ours(s) -> dict:
-    res = simulate_axial_torsional(s, T_FINAL, progress=False, log_period=2.5e-3)
-    metrics = drilling_metrics(res, s.bit.radius, t_start=T_FINAL / 2)
+REFERENCE_T, SMOOTH_T = 2.3, 2.0      # the reference run's length; the window before the first event
+
+
+def run_ours(s, fused: bool = False, t_final: float | None = None, **options) -> dict:
+    t_final = T_FINAL if t_final is None else t_final
+    cpu = time.process_time()
+    res = simulate_axial_torsional(s, t_final, progress=False, log_period=2.5e-3, fused=fused, **options)
+    cpu = time.process_time() - cpu
+    metrics = drilling_metrics(res, s.bit.radius, t_start=t_final / 2)
     stats = res.stats
-    return {"wall_time_s": stats["wall_time_s"], "derivative_evaluations": stats["derivative_evaluations"],
-            "steps": stats["steps"], "events": stats["events"], "accuracy": s.accuracy,
+    lift_offs = [e.t for e in res.events if (e.contact, e.to_mode) == ("bit", "off_bottom")]
+    return {"wall_time_s": stats["wall_time_s"], "cpu_time_s": cpu, "real_time_factor": t_final / stats["wall_time_s"],
+            "derivative_evaluations": stats["derivative_evaluations"],
+            "steps": stats["steps"], "events": stats["events"], "accuracy": s.accuracy, "fused": fused,
             "ssi": metrics.ssi, "stick_fraction": metrics.stick_fraction,
-            "bounce_fraction": metrics.bounce_fraction, "rop_m_per_h": metrics.rop_m_per_h}
+            "bounce_fraction": metrics.bounce_fraction, "rop_m_per_h": metrics.rop_m_per_h,
+            "first_lift_off_s": lift_offs[0] if lift_offs else math.nan,
+            "_speed": (res.t, res["bit_state.phidot"])}
 
 
 def run_thesis_port(s) -> dict:
@@ -111,9 +134,19 @@ def run_thesis_port(s) -> dict:
         return [xdot, phidot, (W0 - wob - c_a * xdot) / M, (drive - tob - c_m * phidot) / J]
     rhs.last_xtni = 0.0
 
+    def depth_at_grid(i):
+        """d at grid point i + 1 (after the interval), for the lift-off time only: the same
+        search, with the port's state (stale delay, current angle) left as it was."""
+        kept, kept_angle = rhs.last_xtni, phi_hist[i + 1]
+        d = n * (x_hist[i + 1] - delayed_position(phi_hist[i + 1]))
+        rhs.last_xtni, phi_hist[i + 1] = kept, kept_angle
+        return d
+
     y = np.array([0.0, 0.0, v0, s.speed_ratio * omega])
     speeds = np.empty(steps + 1)
     speeds[0] = y[3]
+    lift_off, depth_before = math.nan, None
+    cpu = time.process_time()
     start = time.perf_counter()
     for i in range(steps):
         loc[0] = i
@@ -121,10 +154,57 @@ def run_thesis_port(s) -> dict:
         y = sol.y[:, -1]
         x_hist[i + 1], phi_hist[i + 1] = y[0], y[1]
         speeds[i + 1] = y[3]
+        if math.isnan(lift_off) and t_grid[i + 1] <= REFERENCE_T:
+            depth = depth_at_grid(i)
+            if depth_before is not None and depth_before > 0 >= depth:
+                lift_off = t_grid[i] + dt * depth_before / (depth_before - depth)
+            depth_before = depth
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu
     half = t_grid >= T_FINAL / 2
-    return {"wall_time_s": wall, "derivative_evaluations": calls[0], "intervals": steps,
-            "ssi": stick_slip_severity(t_grid[half], speeds[half])}
+    return {"wall_time_s": wall, "cpu_time_s": cpu, "real_time_factor": T_FINAL / wall,
+            "derivative_evaluations": calls[0], "intervals": steps,
+            "ssi": stick_slip_severity(t_grid[half], speeds[half]), "first_lift_off_s": lift_off,
+            "_speed": (t_grid, speeds)}
+
+
+def reference_run() -> dict:
+    """The accuracy reference: the fused system, RK5 at accuracy 1e-10, to REFERENCE_T."""
+    ref = run_ours(scenario("tanh").replace(accuracy=1e-10), fused=True, t_final=REFERENCE_T,
+                   integrator="runge_kutta5")
+    return ref
+
+
+def accuracy_against(reference: dict, run: dict, statistics: dict) -> dict:
+    """First lift-off time error, largest bit-speed error on [0, SMOOTH_T], SSI difference."""
+    grid = np.linspace(0.0, SMOOTH_T, 801)
+    t_ref, w_ref = reference["_speed"]
+    t_run, w_run = run["_speed"]
+    return {"first_lift_off_error_s": abs(run["first_lift_off_s"] - reference["first_lift_off_s"]),
+            "speed_error_before_first_event_rad_s": float(np.max(np.abs(np.interp(grid, t_run, w_run)
+                                                                        - np.interp(grid, t_ref, w_ref)))),
+            "ssi_difference": abs(run["ssi"] - statistics["ssi"])}
+
+
+def side_by_side(pairs: int) -> dict:
+    """The port and the fused system at accuracy 1e-4 and 1e-3, in turn, ``pairs`` rounds."""
+    rounds = []
+    for _ in range(pairs):
+        port = run_thesis_port(scenario("tanh"))
+        fused_4 = run_ours(scenario("tanh").replace(accuracy=1e-4), fused=True)
+        fused_3 = run_ours(scenario("tanh").replace(accuracy=1e-3), fused=True)
+        rounds.append({"port": port, "fused_1e-4": fused_4, "fused_1e-3": fused_3})
+    out = {"rounds": [{name: _public(r) for name, r in one.items()} for one in rounds]}
+    for name in ("fused_1e-4", "fused_1e-3"):
+        ratios = [one["port"]["cpu_time_s"] / one[name]["cpu_time_s"] for one in rounds]
+        out[f"speedup_{name}_cpu"] = {"per_round": ratios, "min": min(ratios), "median": float(np.median(ratios))}
+        out[f"real_time_factor_{name}"] = min(one[name]["real_time_factor"] for one in rounds)
+    out["_first"] = rounds[0]
+    return out
+
+
+def _public(result: dict) -> dict:
+    return {k: v for k, v in result.items() if not k.startswith("_")}
 
 
 def map_scaling() -> dict:
@@ -143,14 +223,28 @@ def map_scaling() -> dict:
 def run() -> dict:
     ours = run_ours(scenario("sign"))
     ours_tanh = run_ours(scenario("tanh"))
+    fused_tanh = run_ours(scenario("tanh"), fused=True)
     ours_loose = run_ours(scenario("tanh").replace(accuracy=1e-4))
-    baseline = run_thesis_port(scenario("tanh"))
+    pairs = side_by_side(int(os.environ.get("BENCH_STICK_SLIP_PAIRS", 2)))
+    first = pairs.pop("_first")
+    baseline = first["port"]
+    reference = reference_run()
+    runs = {"baseline_scipy": baseline, "ours_thesis_friction": ours_tanh, "fused_thesis_friction": fused_tanh,
+            "ours_thesis_friction_loose": ours_loose, "fused_1e-4": first["fused_1e-4"],
+            "fused_1e-3": first["fused_1e-3"]}
+    accuracy = {name: accuracy_against(reference, run, ours_tanh) for name, run in runs.items()}
+    accuracy["reference"] = {"integrator": "runge_kutta5", "accuracy": 1e-10,
+                             "first_lift_off_s": reference["first_lift_off_s"]}
     return {
         "case": f"2-DOF PDC, {RPM:g} rpm, W0 = {WOB:g} N, stick-slip study damping, {T_FINAL:g} s",
-        "ours": ours, "ours_thesis_friction": ours_tanh, "ours_thesis_friction_loose": ours_loose,
-        "baseline_scipy": baseline,
+        "ours": _public(ours), "ours_thesis_friction": _public(ours_tanh),
+        "fused_thesis_friction": _public(fused_tanh), "ours_thesis_friction_loose": _public(ours_loose),
+        "baseline_scipy": _public(baseline),
         "speedup_vs_baseline": baseline["wall_time_s"] / ours_tanh["wall_time_s"],
         "speedup_vs_baseline_loose": baseline["wall_time_s"] / ours_loose["wall_time_s"],
+        "fused_vs_composed_cpu": ours_tanh["cpu_time_s"] / fused_tanh["cpu_time_s"],
+        "side_by_side": pairs,
+        "accuracy": accuracy,
         "map_scaling": map_scaling(),
     }
 

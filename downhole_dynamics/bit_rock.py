@@ -414,7 +414,8 @@ class BottomHoleProfile:
             for _ in range(3):
                 value = ((b3 * s + b2) * s + b1) * s - target
                 slope = (3.0 * b3 * s + 2.0 * b2) * s + b1
-                s = min(max(s - value / (slope if slope > 0.0 else 1.0), 0.0), 1.0)
+                s = s - value / (slope if slope > 0.0 else 1.0)
+                s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s      # np.clip(s, 0, 1)
             out.append(x0 + ((c3 * s + c2) * s + g0) * s)
         return out
 
