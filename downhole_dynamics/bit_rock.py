@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from downhole_dynamics.profile_kernel import cut_nodes
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_integer,
                                           check_nonnegative, check_positive, check_range)
 
@@ -236,8 +237,8 @@ class StribeckBitParameters:
         return np.where(rate > 0.0, 2.0 * math.pi * rate / v, 0.0)
 
 
-# BottomHoleProfile.record: a step crossing fewer nodes goes through Python floats (about 1.5 us a
-# node against numpy's fixed ~100 us on these few-element arrays)
+# BottomHoleProfile.record: a step crossing fewer nodes goes node by node in Python floats (about
+# 1.5 us a node against numpy's fixed ~100 us on these few-element arrays)
 _SCALAR_NODES = 64
 
 
@@ -374,14 +375,10 @@ class BottomHoleProfile:
             nearest = last if direction > 0 else first       # the node next to the blade now
             start, end = (angle0, position0, speed0, velocity0), (angle, position, speed, velocity)
             if last - first < _SCALAR_NODES:
-                # a step crosses a few nodes: Python floats cost a fraction of numpy's
-                # per-call overhead here (the same operations, so the same numbers)
+                # the nodes one by one in Python floats (a fraction of numpy's per-call overhead
+                # for the few nodes a step crosses): the operations of _positions_at, the same numbers
                 crossed_old = float(out[nearest % n])
-                nodes = range(first, last + 1)
-                for node, passed in zip(nodes, self._positions_scalar([node * h for node in nodes], start, end,
-                                                                      time - time0)):
-                    if passed > out[node % n]:
-                        out[node % n] = passed
+                cut_nodes(out, n, first, last, h, *start, *end, time - time0)
                 out[n + self._CROSSED:n + self.EXTRA] = (nearest, crossed_old, direction)
             else:
                 k = np.arange(first, last + 1)
@@ -390,33 +387,6 @@ class BottomHoleProfile:
                 index = k % n
                 out[index] = np.maximum(out[index], x_pass)
         out[n:n + 5] = (angle, position, speed, velocity, time)
-        return out
-
-    @staticmethod
-    def _positions_scalar(angles, start, end, duration):
-        """:meth:`_positions_at` for a list of angles, in Python floats (the same operations)."""
-        phi0, x0, w0, v0 = start
-        phi1, x1, w1, v1 = end
-        sweep = phi1 - phi0
-        dx = x1 - x0
-        fractions = [(angle - phi0) / sweep for angle in angles]
-        if not duration > 0.0:
-            return [x0 + s * dx for s in fractions]
-        m0, m1 = w0 * duration / sweep, w1 * duration / sweep
-        if m0 < 0.0 or m1 < 0.0 or m0 * m0 + m1 * m1 > 9.0:
-            return [x0 + s * dx for s in fractions]
-        b1, b2, b3 = m0, 3.0 - 2.0 * m0 - m1, m0 + m1 - 2.0
-        g0, g1 = v0 * duration, v1 * duration
-        c2, c3 = 3.0 * dx - 2.0 * g0 - g1, g0 + g1 - 2.0 * dx
-        out = []
-        for target in fractions:
-            s = target
-            for _ in range(3):
-                value = ((b3 * s + b2) * s + b1) * s - target
-                slope = (3.0 * b3 * s + 2.0 * b2) * s + b1
-                s = s - value / (slope if slope > 0.0 else 1.0)
-                s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s      # np.clip(s, 0, 1)
-            out.append(x0 + ((c3 * s + c2) * s + g0) * s)
         return out
 
     @staticmethod

@@ -107,3 +107,29 @@ def test_fused_run_has_the_composed_events_and_trajectory():
 def test_fused_needs_the_pdc_bit():
     with pytest.raises(ParameterError, match="fused = True: only the PDC bit"):
         build_axial_torsional(load_scenario(bit="stribeck"), fused=True)
+
+
+def test_profile_write_node_by_node_equals_the_numpy_path():
+    """BottomHoleProfile.record writes the few nodes a step crosses in Python floats
+    (profile_kernel.cut_nodes) and many through numpy: the same operations in the same
+    order, so the same profile bit for bit, forward and backward, Hermite and linear."""
+    from downhole_dynamics import bit_rock
+    profile = bit_rock.BottomHoleProfile(8, 512)
+    rng = np.random.default_rng(18)
+    threshold = bit_rock._SCALAR_NODES
+    cut = 0
+    try:
+        for _ in range(400):
+            data = profile.steady(rng.uniform(0.0, 3.0), 1e-3 * rng.uniform(), 1e-3)
+            sweep = rng.uniform(-1.0, 1.0) * profile.spacing * rng.integers(1, 60)
+            args = (data, 1e-3 * rng.uniform(0.1, 1.0) * rng.integers(0, 2), data[profile.nodes] + sweep,
+                    data[profile.nodes + 1] + 1e-5 * rng.normal(), 4.0 * rng.normal(), 4e-3 * rng.normal())
+            bit_rock._SCALAR_NODES = 1 << 30
+            by_node = profile.record(*args)
+            bit_rock._SCALAR_NODES = 0
+            by_numpy = profile.record(*args)
+            assert np.array_equal(by_node, by_numpy)
+            cut += not np.array_equal(by_node[:profile.nodes], data[:profile.nodes])
+    finally:
+        bit_rock._SCALAR_NODES = threshold
+    assert cut > 100          # most draws cut rock (the rest sweep no node or pass above it)
