@@ -22,6 +22,11 @@ bit, the reaction while stuck), ``spin_mode.direction``, ``bit.*`` (the bit's
 ``pipe.spring/table_kinetic/dissipation_rate``, ``motor.torque/power``.
 Modes: ``bit_spin`` (slip_forward / stuck / slip_backward) and ``bit``
 (on_bottom / off_bottom).
+
+``fused=True`` (PDC bit) builds the same model as one LeafSystem
+(:mod:`downhole_dynamics.systems.fused_axial_torsional`): the same kernels, the
+same signals, events and trajectory, about twice as fast per step; for long
+runs and maps. The composed diagram stays the way models are built and extended.
 """
 
 from __future__ import annotations
@@ -43,8 +48,8 @@ from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParameters
 
-__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "FusedAxialTorsionalModel", "load_scenario", "build_axial_torsional",
-           "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
+__all__ = ["AxialTorsionalScenario", "AxialTorsionalModel", "FusedAxialTorsionalModel", "load_scenario",
+           "build_axial_torsional", "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
            "simulate_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
@@ -347,7 +352,8 @@ class FusedAxialTorsionalModel(AxialTorsionalModel):
         def setup(root):
             context = system.GetMyContextFromRoot(root)
             if s.start == "steady":
-                windup, speed, rop, depth = steady["windup"], s.speed_ratio * s.speed, steady["rop"], steady["depth_of_cut"]
+                windup, speed, rop = steady["windup"], s.speed_ratio * s.speed, steady["rop"]
+                depth = steady["depth_of_cut"]
             else:   # at rest the wear flats and the cutting face carry W0
                 windup, speed, rop = 0.0, 0.0, 0.0
                 depth = (s.applied_load - s.bit.wear_flat_force) / s.bit.cutting_force_per_depth
