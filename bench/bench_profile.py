@@ -250,7 +250,7 @@ def case_rotor_stator(t_final):
 
 def case_axial_torsional(t_final):
     from bench_stick_slip import scenario as stick_slip_scenario
-    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, max_step_for
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, hint_floor, max_step_for
     from downhole_dynamics.diagrams.simulate import simulate
     s = stick_slip_scenario("tanh")
 
@@ -259,7 +259,8 @@ def case_axial_torsional(t_final):
         observer = on_built(model.diagram)
         return simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
                         log=model.log_ports(), log_period=2.5e-3, accuracy=s.accuracy,
-                        max_step_size=max_step_for(s), progress=False, step_observer=observer)
+                        max_step_size=max_step_for(s), progress=False, step_observer=observer,
+                        min_hinted_step=hint_floor(s.accuracy))
     return run_case, s.accuracy
 
 
@@ -267,7 +268,7 @@ def case_axial_torsional_fused(t_final, accuracy=None):
     """The same run on the fused system (build_axial_torsional(fused=True)); ``accuracy``
     overrides the scenario's."""
     from bench_stick_slip import scenario as stick_slip_scenario
-    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, max_step_for
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, hint_floor, max_step_for
     from downhole_dynamics.diagrams.simulate import simulate
     s = stick_slip_scenario("tanh")
     s = s if accuracy is None else s.replace(accuracy=accuracy)
@@ -277,7 +278,8 @@ def case_axial_torsional_fused(t_final, accuracy=None):
         observer = on_built(model.diagram)
         res = simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
                        log={"logged": model.log_all_port()}, log_period=2.5e-3, accuracy=s.accuracy,
-                       max_step_size=max_step_for(s), progress=False, step_observer=observer)
+                       max_step_size=max_step_for(s), progress=False, step_observer=observer,
+                       min_hinted_step=hint_floor(s.accuracy))
         return model.split_logged(res)
     return run_case, s.accuracy
 

@@ -390,6 +390,17 @@ def max_step_for(scenario: AxialTorsionalScenario, speed_factor: float = 4.0) ->
     return step
 
 
+HINT_FLOOR_WINDOWS = 2.0
+
+
+def hint_floor(event_accuracy: float) -> float:
+    """The step hints' floor for the 2-DOF runs: HINT_FLOOR_WINDOWS of Drake's isolation
+    window (1e-2 x event accuracy, s). Measured on the 40 rpm / 100 kN PDC run against
+    simulate()'s default of 50 windows: 25 % fewer steps at accuracy 1e-3, 21 % at 1e-4,
+    9 % at 1e-6, the same first lift-off time and bit speed to the digits reported."""
+    return HINT_FLOOR_WINDOWS * 1e-2 * event_accuracy
+
+
 def simulate_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
                              log_period: float = 0.0, progress: bool | None = None, fused: bool = False,
                              **simulate_options) -> SimulationResults:
@@ -398,6 +409,8 @@ def simulate_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *
     model = build_axial_torsional(scenario, fused=fused)
     options = {"accuracy": scenario.accuracy, "max_step_size": max_step_for(scenario)}
     options.update(simulate_options)
+    if "min_hinted_step" not in options:
+        options["min_hinted_step"] = hint_floor(options.get("event_accuracy") or options["accuracy"])
     if fused:
         results = simulate(model.diagram, t_final, set_initial_conditions=model.initial_conditions(),
                            log={"logged": model.log_all_port()}, log_period=log_period, progress=progress,

@@ -375,7 +375,7 @@ def simulate(diagram, t_final: float, *, context=None,
              fixed_step: bool = False, max_events_per_second: float | None = 2000.0,
              chatter_window_s: float = 1.0, max_state_abs: float | None = None,
              progress: bool | None = None, raise_on_failure: bool = True,
-             step_observer: Callable | None = None) -> SimulationResults:
+             step_observer: Callable | None = None, min_hinted_step: float | None = None) -> SimulationResults:
     """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
 
     Parameters
@@ -413,6 +413,12 @@ def simulate(diagram, t_final: float, *, context=None,
     step_observer:
         Optional ``f(root_context, integrator)`` called after every accepted step
         (profiling: the bench's step breakdown reads the integrator's error estimate).
+    min_hinted_step:
+        Floor of the maximum step the systems' ``max_step_hint`` may set (s). Default
+        50 isolation windows (0.5 x event_accuracy); a lower floor lets the hints walk
+        the step down to the crossing itself, so Drake's isolation starts from a step of
+        a few windows (the 2-DOF PDC runs use 2 windows: 21-29 % fewer steps at
+        accuracy 1e-4 to 1e-3, the same event times).
 
     Ctrl-C returns the results so far with ``status = "interrupted"``.
     """
@@ -427,6 +433,8 @@ def simulate(diagram, t_final: float, *, context=None,
         check_positive("max_events_per_second", max_events_per_second, "1/s")
     if event_accuracy is not None:       # Drake aborts the process on SetAccuracy(0) or NaN
         check_positive("event_accuracy", event_accuracy)
+    if min_hinted_step is not None:
+        check_positive("min_hinted_step", min_hinted_step, "s")
     if max_state_abs is not None and not max_state_abs > 0:
         raise ParameterError(f"max_state_abs = {max_state_abs!r}: must be > 0 (math.inf: no bound)")
     check_positive("chatter_window_s", chatter_window_s, "s")
@@ -449,7 +457,8 @@ def simulate(diagram, t_final: float, *, context=None,
     # Drake's isolation window is 0.01 * accuracy (s); hinted steps stay above 50 windows.
     monitor = _Monitor(diagram, log, log_period, t_final, max_events_per_second,
                        chatter_window_s, max_state_abs, progress, integrator=integ, max_step=step,
-                       min_hinted_step=0.5 * event_accuracy, step_observer=step_observer)
+                       min_hinted_step=0.5 * event_accuracy if min_hinted_step is None else min_hinted_step,
+                       step_observer=step_observer)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""

@@ -224,20 +224,20 @@ class FusedAxialTorsional(LeafSystem):
     def max_step_hint(self, context) -> float | None:
         """The smaller of the string's slip-stop hint and the bit's lift-off / landing hint
         (the composed diagram's two hints, simulate() protocol)."""
-        v = self._state(context)
+        x, phi, xdot, phidot = self._state(context)[:4]
         direction = self.stick.direction(context)
         data = self.profile_data(context)
         on_bottom = self.contact_mode(context) == ON_BOTTOM
-        depth = self.laws.depth(data, v[PHI], v[X], direction)
-        hints = [self.laws.step_hint(on_bottom, data, depth, direction, v[PHI], v[PHIDOT], v[XDOT])]
-        if direction != 0:
-            tob = self.laws.wob_tob(depth, direction, v[PHIDOT])[1] if on_bottom else 0.0
-            phiddot = (self._pipe(v)[1] - tob - self._cm * v[PHIDOT]) / self._J
+        depth = self.laws.depth(data, phi, x, direction)
+        hint = self.laws.step_hint(on_bottom, data, depth, direction, phi, phidot, xdot)
+        if direction != 0 and direction * phidot > 0.0:
+            tob = self.laws.wob_tob(depth, direction, phidot)[1] if on_bottom else 0.0
+            phiddot = (self._pipe(self._state(context))[1] - tob - self._cm * phidot) / self._J
             closing = -direction * phiddot
-            if closing > 0.0 and direction * v[PHIDOT] > 0.0:
-                hints.append(STEP_HINT_FRACTION * direction * v[PHIDOT] / closing)
-        hints = [h for h in hints if h is not None]
-        return min(hints) if hints else None
+            if closing > 0.0:
+                slip_stop = STEP_HINT_FRACTION * direction * phidot / closing
+                hint = slip_stop if hint is None or slip_stop < hint else hint
+        return hint
 
     # ---------------------------------------------------------------- outputs
     def _calc_logged(self, context, output):
@@ -285,9 +285,10 @@ class FusedAxialTorsional(LeafSystem):
                 self._ca * v[XDOT] ** 2 + self._cm * v[PHIDOT] ** 2]
 
     # ---------------------------------------------------------------- events
-    def consistent_contact(self, context) -> int:
+    def consistent_contact(self, context, depth: float | None = None) -> int:
         """The contact mode the penetration's sign says (for jumps no witness sees)."""
-        mode, depth = self.contact_mode(context), self.penetration(context)
+        mode = self.contact_mode(context)
+        depth = self.penetration(context) if depth is None else depth
         if mode == ON_BOTTOM and depth < 0.0:
             return OFF_BOTTOM
         if mode == OFF_BOTTOM and depth > 0.0:
@@ -311,14 +312,15 @@ class FusedAxialTorsional(LeafSystem):
         return EventStatus.Succeeded()
 
     def _record_step(self, context, state):
-        v = self._state(context)
+        x, phi, xdot, phidot = self._state(context)[:4]
+        before = self.profile_data(context)
         try:
-            data = self.profile.record(self.profile_data(context), context.get_time(), v[PHI], v[X],
-                                       v[PHIDOT], v[XDOT])
+            data = self.profile.record(before, context.get_time(), phi, x, phidot, xdot)
         except ValueError as error:
             raise ProfileStepError(f"{self.get_name()!r} at t = {context.get_time():.9g} s: {error}") from None
         state.get_mutable_discrete_state().get_mutable_vector(self.profile_index).set_value(data)
-        mode = self.consistent_contact(context)
+        # the contact mode from the penetration before this write (as PdcBit's per-step check)
+        mode = self.consistent_contact(context, self.laws.depth(before, phi, x, self.stick.direction(context)))
         if mode != self.contact_mode(context):
             state.get_mutable_abstract_state(self.contact_index).set_value(mode)
         return EventStatus.Succeeded()
