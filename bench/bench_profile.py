@@ -61,6 +61,7 @@ _EVENT_UPDATES = [
     ("downhole_dynamics.systems._bit_base", "BitSystem", ("_on_leaves_bottom", "_on_lands")),
     ("downhole_dynamics.systems.torsional_stick", "TorsionalStick", ("_on_slip_stops", "_on_breaks_forward", "_on_breaks_backward")),
     ("downhole_dynamics.systems.wireline_tool_string", "WirelineToolString", ("_switch_modes",)),
+    ("downhole_dynamics.systems.fused_axial_torsional", "FusedAxialTorsional", ("_on_leaves_bottom", "_on_lands")),
 ]
 
 

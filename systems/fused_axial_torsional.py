@@ -224,7 +224,8 @@ class FusedAxialTorsional(LeafSystem):
     def max_step_hint(self, context) -> float | None:
         """The smaller of the string's slip-stop hint and the bit's lift-off / landing hint
         (the composed diagram's two hints, simulate() protocol)."""
-        x, phi, xdot, phidot = self._state(context)[:4]
+        v = self._state(context)
+        x, phi, xdot, phidot = v[:4]
         direction = self.stick.direction(context)
         data = self.profile_data(context)
         on_bottom = self.contact_mode(context) == ON_BOTTOM
@@ -232,7 +233,7 @@ class FusedAxialTorsional(LeafSystem):
         hint = self.laws.step_hint(on_bottom, data, depth, direction, phi, phidot, xdot)
         if direction != 0 and direction * phidot > 0.0:
             tob = self.laws.wob_tob(depth, direction, phidot)[1] if on_bottom else 0.0
-            phiddot = (self._pipe(self._state(context))[1] - tob - self._cm * phidot) / self._J
+            phiddot = (self._pipe(v)[1] - tob - self._cm * phidot) / self._J
             closing = -direction * phiddot
             if closing > 0.0:
                 slip_stop = STEP_HINT_FRACTION * direction * phidot / closing
