@@ -11,10 +11,10 @@ node. The operations are those of the numpy path
 (:meth:`BottomHoleProfile._positions_at`) in the same order, so both give the
 same numbers (``tests/test_fused_axial_torsional.py`` checks it bit for bit).
 
-numba was measured and not kept: compiled, this loop costs a fraction of a
-microsecond a node (a 13-node step 28 -> 5 us), but importing numba takes
-0.5-0.9 s and loading the cached kernel ~1 s in every process, more than the
-~0.6 s it saves over a 60 s stick-slip run (~31,000 steps).
+numba was measured and not kept: compiled, a one-node record fell from 10.5
+to 4.6 us, but importing numba takes 0.5-0.9 s and loading the cached kernel
+~1 s in every process, more than the estimated 0.2-0.6 s it saves over a 60 s
+stick-slip run (~31,000 steps).
 """
 
 from __future__ import annotations
