@@ -234,7 +234,8 @@ class _Monitor:
         # No progress: a system whose derivatives are NaN (and that does not check them) makes
         # Drake retry the same step forever; thousands of calls at one time are never legitimate.
         # (a "step" of a few ulps is no progress either)
-        stalled = self.last_time is not None and t - self.last_time <= 16 * np.spacing(abs(t))
+        # (math.ulp is np.spacing for t >= 0, without a numpy call per step)
+        stalled = self.last_time is not None and t - self.last_time <= 16 * math.ulp(abs(t))
         self.stalled_calls = self.stalled_calls + 1 if stalled else 0
         if self.stalled_calls >= MAX_STALLED_CALLS:
             self.failure = self._describe_stall(root, t)

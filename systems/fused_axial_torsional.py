@@ -260,7 +260,7 @@ class FusedAxialTorsional(LeafSystem):
                   0.5 * self._M * xdot ** 2 + 0.5 * self._J * phidot ** 2,
                   self._ca * xdot ** 2 + self._cm * phidot ** 2]
         values.extend(bit[6:].tolist())
-        output.SetFromVector(values)
+        output.SetFromVector(np.array(values))     # an array converts in a third of a list's time
 
     def _pipe_energy(self, context):
         v = self._state(context)
