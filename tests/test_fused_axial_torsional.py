@@ -11,6 +11,8 @@
   difference is round-off amplified along the run. The bounds: event times within 1e-7 s
   (ten of Drake's isolation windows, 1e-2 x accuracy = 1e-8 s) and the bit speed within
   1e-6 rad/s (the accuracy asked of the state per step).
+* The bottom-hole profile's node-by-node write (Python floats, the path a step crossing a few
+  nodes takes) gives the numpy path's profile bit for bit.
 """
 
 import dataclasses
