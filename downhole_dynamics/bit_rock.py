@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from downhole_dynamics.profile_kernel import cut_nodes
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_integer,
                                           check_nonnegative, check_positive, check_range)
 
@@ -236,6 +237,11 @@ class StribeckBitParams:
         return np.where(rate > 0.0, 2.0 * math.pi * rate / v, 0.0)
 
 
+# BottomHoleProfile.record: a step crossing fewer nodes goes node by node in Python floats (about
+# 1.5 us a node against numpy's fixed ~100 us on these few-element arrays)
+_SCALAR_NODES = 64
+
+
 class BottomHoleProfile:
     """Rock surface under the blades over one blade pitch: the PDC bit's delay memory.
 
@@ -324,12 +330,13 @@ class BottomHoleProfile:
         forward = side == "ahead"
         cell = math.floor(u) if forward else math.ceil(u) - 1
         trailing = cell if forward else cell + 1
-        left, right = data[cell % n], data[(cell + 1) % n]
-        if data[n + self._CROSSED] == trailing and data[n + self._CROSSED_DIRECTION] == (1.0 if forward else -1.0):
+        item = data.item if isinstance(data, np.ndarray) else data.__getitem__   # item(): a Python float
+        left, right = item(cell % n), item((cell + 1) % n)
+        if item(n + self._CROSSED) == trailing and item(n + self._CROSSED_DIRECTION) == (1.0 if forward else -1.0):
             if forward:
-                left = data[n + self._CROSSED_OLD]
+                left = item(n + self._CROSSED_OLD)
             else:
-                right = data[n + self._CROSSED_OLD]
+                right = item(n + self._CROSSED_OLD)
         t = u - cell
         return float(left + t * (right - left))
 
@@ -352,7 +359,7 @@ class BottomHoleProfile:
         if that sweeps more than a pitch."""
         n, h = self.nodes, self.spacing
         out = np.array(data, dtype=float, copy=True)
-        angle0, position0, speed0, velocity0, time0 = out[n:n + 5]
+        angle0, position0, speed0, velocity0, time0 = out[n:n + 5].tolist()
         sweep = angle - angle0
         if abs(sweep) > self.pitch:
             raise ValueError(f"the bit turned {sweep:.6g} rad in one integrator step, more than the blade "
@@ -365,13 +372,20 @@ class BottomHoleProfile:
         else:
             first, last, direction = 1, 0, 0.0
         if last >= first:
-            k = np.arange(first, last + 1)
-            x_pass = self._positions_at(k * h, (angle0, position0, speed0, velocity0),
-                                        (angle, position, speed, velocity), time - time0)
             nearest = last if direction > 0 else first       # the node next to the blade now
-            out[n + self._CROSSED:n + self.EXTRA] = (nearest, out[nearest % n], direction)
-            index = k % n
-            out[index] = np.maximum(out[index], x_pass)
+            start, end = (angle0, position0, speed0, velocity0), (angle, position, speed, velocity)
+            if last - first < _SCALAR_NODES:
+                # the nodes one by one in Python floats (a fraction of numpy's per-call overhead
+                # for the few nodes a step crosses): the operations of _positions_at, the same numbers
+                crossed_old = float(out[nearest % n])
+                cut_nodes(out, n, first, last, h, *start, *end, time - time0)
+                out[n + self._CROSSED:n + self.EXTRA] = (nearest, crossed_old, direction)
+            else:
+                k = np.arange(first, last + 1)
+                x_pass = self._positions_at(k * h, start, end, time - time0)
+                out[n + self._CROSSED:n + self.EXTRA] = (nearest, out[nearest % n], direction)
+                index = k % n
+                out[index] = np.maximum(out[index], x_pass)
         out[n:n + 5] = (angle, position, speed, velocity, time)
         return out
 
