@@ -23,7 +23,7 @@ from pydrake.systems.analysis import Simulator
 
 from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario, run_axial_torsional
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM, ON_BOTTOM
-from downhole_dynamics.systems.torsional_stick import SLIP_BACKWARD, SLIP_FORWARD, STUCK
+from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK
 from downhole_dynamics.validation import ParameterError
 
 
@@ -61,7 +61,7 @@ STATES = [  # near steady drilling (the profile is the steady helix through x = 
 
 
 @pytest.mark.parametrize("controller", ["constant_speed", "pi"])
-@pytest.mark.parametrize("spin", [SLIP_FORWARD, STUCK, SLIP_BACKWARD])
+@pytest.mark.parametrize("spin", [SLIDING_POSITIVE, STUCK, SLIDING_NEGATIVE])
 @pytest.mark.parametrize("contact", [ON_BOTTOM, OFF_BOTTOM])
 def test_fused_evaluations_equal_the_composed_diagram(controller, spin, contact):
     gains = {"controller": "pi", "proportional_gain": 800.0, "integral_gain": 300.0} if controller == "pi" else {}
