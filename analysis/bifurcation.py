@@ -223,8 +223,8 @@ def rotor_stator_cell(cell: dict) -> dict:
     """Section of r (mm) once per drive revolution and lambda_max of the thesis rotor-stator."""
     from downhole_dynamics.analysis.lyapunov import lyapunov_spectrum
     from downhole_dynamics.analysis.poincare import stroboscopic_section
-    from downhole_dynamics.diagrams.rotor_stator import (DEFAULT_EVENT_ACCURACY, DEFAULT_MAX_STEP, build_rotor_stator,
-                                       load_scenario)
+    from downhole_dynamics.diagrams.rotor_stator import (DEFAULT_EVENT_ACCURACY, DEFAULT_MAX_STEP, load_scenario,
+                                                         shared_rotor_stator)
     known = {"mu", "omega", "eccentricity", "t_final", "transient", "lyapunov", "accuracy"}
     unknown = set(cell) - known
     if unknown:
@@ -235,7 +235,9 @@ def rotor_stator_cell(cell: dict) -> dict:
     period = 2 * math.pi / omega
     t_final, transient = float(cell.get("t_final", 6.0)), float(cell.get("transient", 2.0))
     accuracy = float(cell.get("accuracy", 1e-7))
-    built = build_rotor_stator(scenario)
+    # one diagram per worker and structure: mu and omega are Context parameters, set by
+    # set_initial_conditions in the fresh Context of each run
+    built = shared_rotor_stator(scenario)
     n_periods = max(1, int((t_final - transient) / period))
     section = stroboscopic_section(built.diagram, period, n_periods, transient_periods=int(transient / period),
                                    set_initial_conditions=built.set_initial_conditions, accuracy=accuracy,
@@ -244,7 +246,6 @@ def rotor_stator_cell(cell: dict) -> dict:
     r_mm = 1e3 * np.hypot(section.column("y"), section.column("z"))
     row = {"section_r_mm": encode_samples(r_mm)}
     if cell.get("lyapunov", True):
-        built = build_rotor_stator(scenario)
         c = scenario.contact.clearance
         result = lyapunov_spectrum(built.diagram, t_final - transient, transient=transient, accuracy=accuracy,
                                    event_accuracy=DEFAULT_EVENT_ACCURACY, max_step_size=DEFAULT_MAX_STEP,

@@ -49,7 +49,7 @@ from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_outpu
                            prepare_output_dir, run)
 from downhole_dynamics.analysis.sweep import SweepResults, run_sweep
 from downhole_dynamics.diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
-                                   run_rotor_stator)
+                                                     run_rotor_stator, shared_rotor_stator)
 from downhole_dynamics.validation import check_positive
 
 __all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "sweep_cell", "plot_sweep",
@@ -224,8 +224,9 @@ MAX_ACCURACY = 1e-2          # integrator accuracy (m for positions): looser is 
 def sweep_cell(cell: dict, *, base: RotorStatorScenario, accuracy: float = DEFAULT_ACCURACY) -> dict:
     """One (mu, omega) cell of the regime map: the run's regime over its last 2 s and its statistics."""
     scenario = base.with_changes(mu=cell["mu"], omega=cell["omega_rad_s"])
+    # one diagram per worker: mu and omega are Context parameters, set in a fresh Context per cell
     res = run_rotor_stator(scenario, accuracy=accuracy, log_period=2e-3, progress=False,
-                           raise_on_failure=False, log_energy=False)
+                           raise_on_failure=False, log_energy=False, built=shared_rotor_stator(scenario))
     if res.status == "interrupted":          # Ctrl-C inside the run: not a result
         raise KeyboardInterrupt
     summary = whirl.summarize(res, CONTACT)

@@ -18,6 +18,21 @@ Logged signals: ``rotor.<y|z|phi|ydot|zdot|phidot>``, ``stator.<diagnostic>``
 (see ``systems.borehole_contact.DIAGNOSTIC_FIELDS``), ``energy.energy``
 (rotor) and ``wall_energy.wall_energy``; the stator's mode per sample is
 ``res.mode_of("stator")``.
+
+One diagram for a sweep: the friction coefficients (the contact's) and the
+drive speed (the rotor's) are Context numeric parameters, so scenarios that
+differ only in ``mu``, ``mu_static``, ``omega`` and the initial state run on
+one built diagram, each in a fresh Context::
+
+    built = build_rotor_stator(scenario)
+    for mu in (0.05, 0.1):
+        res = run_rotor_stator(scenario.with_changes(mu=mu), built=built)
+
+``set_initial_conditions`` sets those parameters and the state from the
+diagram's scenario; ``built.for_scenario(other)`` gives the handles for
+another scenario on the same diagram (refused if it needs another structure).
+``shared_rotor_stator(scenario)`` keeps one such diagram per structure in the
+process (the sweeps' workers use it).
 """
 
 from __future__ import annotations
@@ -37,7 +52,7 @@ from downhole_dynamics.systems.rotor_stator import STATE_FIELDS, RotorStator, Ro
 
 __all__ = ["RotorStatorScenario", "RotorStatorDiagram", "load_scenario", "build_rotor_stator",
            "run_rotor_stator", "THESIS_TABLE2", "CONTACT", "DEFAULT_INTEGRATOR", "DEFAULT_ACCURACY",
-           "DEFAULT_EVENT_ACCURACY", "DEFAULT_MAX_STEP"]
+           "DEFAULT_EVENT_ACCURACY", "DEFAULT_MAX_STEP", "shared_rotor_stator", "CONTEXT_PARAMETERS"]
 
 THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.toml"
 CONTACT = "stator"             # the contact's name: its label in results and event logs
@@ -53,6 +68,8 @@ DEFAULT_INTEGRATOR = "runge_kutta5"
 DEFAULT_ACCURACY = 1e-7
 DEFAULT_EVENT_ACCURACY = 1e-6
 DEFAULT_MAX_STEP = 5e-3        # s
+# what a built diagram takes from the Context, not from its construction
+CONTEXT_PARAMETERS = ("mu_kinetic", "mu_static", "omega", "initial_state")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,8 +131,22 @@ class RotorStatorDiagram:
     contact: BoreholeContact
     scenario: RotorStatorScenario
 
+    def set_parameters(self, root_context):
+        """The scenario's friction coefficients and drive speed into ``root_context``."""
+        self.contact.set_friction(self.contact.GetMyContextFromRoot(root_context), self.scenario.contact.friction)
+        self.rotor.set_drive_speed(self.rotor.GetMyContextFromRoot(root_context), self.scenario.rotor.drive_speed)
+
     def set_initial_conditions(self, root_context):
+        """Parameters and initial state of the scenario (simulate() calls it on a fresh context)."""
+        self.set_parameters(root_context)
         self.rotor.GetMyContextFromRoot(root_context).SetContinuousState(list(self.scenario.initial_state))
+
+    def for_scenario(self, scenario: RotorStatorScenario) -> "RotorStatorDiagram":
+        """The handles of this diagram for ``scenario``, which may differ only in CONTEXT_PARAMETERS."""
+        if _structure(scenario) != _structure(self.scenario):
+            raise ParameterError("scenario: differs from the built diagram's in more than "
+                                 f"{', '.join(CONTEXT_PARAMETERS)}; build a diagram for it")
+        return dataclasses.replace(self, scenario=scenario)
 
     def log_ports(self, energy: bool = True) -> dict:
         ports = {"rotor": self.rotor.GetOutputPort("state"), CONTACT: self.contact.GetOutputPort("diagnostics")}
@@ -123,6 +154,34 @@ class RotorStatorDiagram:
             ports["energy"] = self.rotor.GetOutputPort("energy")
             ports["wall_energy"] = self.contact.GetOutputPort("wall_energy")
         return ports
+
+
+def _structure(scenario: RotorStatorScenario) -> RotorStatorScenario:
+    """The scenario with its Context parameters fixed: equal for scenarios one diagram serves."""
+    law = dataclasses.replace(scenario.contact.friction, mu_static=0.0, mu_kinetic=0.0)
+    return dataclasses.replace(scenario, rotor=dataclasses.replace(scenario.rotor, drive_speed=0.0),
+                               contact=dataclasses.replace(scenario.contact, friction=law),
+                               initial_state=(0.0,) * len(STATE_FIELDS), t_final=1.0)
+
+
+_SHARED: dict = {}       # structure -> RotorStatorDiagram, one per process (sweep workers)
+_SHARED_MAX = 4
+
+
+def shared_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
+    """A diagram for ``scenario``, built once per structure in this process and then reused.
+
+    A sweep cell calls this instead of :func:`build_rotor_stator`: a worker
+    builds the diagram for its first cell and runs every later cell of the
+    same structure on it, in a fresh Context with the cell's parameters.
+    """
+    key = _structure(scenario)
+    built = _SHARED.get(key)
+    if built is None:
+        if len(_SHARED) >= _SHARED_MAX:
+            _SHARED.pop(next(iter(_SHARED)))
+        built = _SHARED[key] = build_rotor_stator(scenario)
+    return built.for_scenario(scenario)
 
 
 def _take(table: Table, spec: dict) -> dict:
@@ -208,13 +267,16 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
                      max_step_size: float = DEFAULT_MAX_STEP, log_period: float = 0.0,
                      integrator: str = DEFAULT_INTEGRATOR, progress: bool | None = None,
                      max_events_per_second: float | None = 2000.0, log_energy: bool = True,
-                     **kwargs) -> SimulationResults:
+                     built: RotorStatorDiagram | None = None, **kwargs) -> SimulationResults:
     """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`.
 
-    ``log_energy=False`` leaves out the ``energy`` and ``wall_energy`` signals
-    (two Python port evaluations per sample, ~4 % of a run) when they are not used.
+    ``built``: run on this diagram (a fresh Context with the scenario's
+    parameters) instead of building one; it may differ from ``scenario`` only
+    in CONTEXT_PARAMETERS. ``log_energy=False`` leaves out the ``energy`` and
+    ``wall_energy`` signals (two Python port evaluations per sample, ~4 % of a
+    run) when they are not used.
     """
-    built = build_rotor_stator(scenario)
+    built = build_rotor_stator(scenario) if built is None else built.for_scenario(scenario)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
                     log=built.log_ports(energy=log_energy), log_period=log_period, integrator=integrator,
                     accuracy=accuracy, event_accuracy=event_accuracy, max_step_size=max_step_size,

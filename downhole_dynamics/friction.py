@@ -46,11 +46,33 @@ import numpy as np
 
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range
 
-__all__ = ["FrictionLaw", "THESIS_STEEPNESS", "THESIS_STRIBECK_DECAY", "MU_MAX"]
+__all__ = ["FrictionLaw", "stribeck_coefficient", "regularized_magnitude", "THESIS_STEEPNESS",
+           "THESIS_STRIBECK_DECAY", "MU_MAX"]
 
 THESIS_STEEPNESS = 1e4        # s/m, eps_f of eq. 17 (rotor-stator listing)
 THESIS_STRIBECK_DECAY = 1e3   # s/m, delta_f of eq. 17 (rotor-stator listing)
 MU_MAX = 2.0                  # friction coefficients outside 0..2 are input mistakes
+
+
+def stribeck_coefficient(mu_static, mu_kinetic, stribeck_decay, slip_speed):
+    """The sliding coefficient mu_k + (mu_s - mu_k) / (1 + delta v) at slip speed v >= 0.
+
+    :meth:`FrictionLaw.sliding_coefficient` with the coefficients given: a
+    system that keeps mu_s, mu_k as Context parameters calls this with the
+    values it reads (no law object built per evaluation).
+    """
+    excess = mu_static - mu_kinetic
+    if excess == 0.0:
+        return mu_kinetic + 0.0 * slip_speed
+    return mu_kinetic + excess / (1.0 + stribeck_decay * slip_speed)
+
+
+def regularized_magnitude(mu_static, mu_kinetic, stribeck_decay, regularization_steepness, slip_speed):
+    """|eq. 17| at slip speed >= 0 with the coefficients given (see :func:`stribeck_coefficient`)."""
+    coefficient = stribeck_coefficient(mu_static, mu_kinetic, stribeck_decay, slip_speed)
+    if isinstance(slip_speed, float):
+        return (2.0 / math.pi) * math.atan(regularization_steepness * slip_speed) * coefficient
+    return (2.0 / np.pi) * np.arctan(regularization_steepness * np.asarray(slip_speed, dtype=float)) * coefficient
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,10 +115,7 @@ class FrictionLaw:
 
     def sliding_coefficient(self, slip_speed):
         """Coefficient while sliding at ``slip_speed`` (>= 0, m/s)."""
-        excess = self.mu_static - self.mu_kinetic
-        if excess == 0.0:
-            return self.mu_kinetic + 0.0 * slip_speed
-        return self.mu_kinetic + excess / (1.0 + self.stribeck_decay * slip_speed)
+        return stribeck_coefficient(self.mu_static, self.mu_kinetic, self.stribeck_decay, slip_speed)
 
     def regularized_coefficient(self, v_rel):
         """Eq. 17, signed: ``F_t = regularized_coefficient(v_rel) * F_N``."""
@@ -109,9 +128,7 @@ class FrictionLaw:
 
     def regularized_magnitude(self, slip_speed):
         """|eq. 17| at slip speed >= 0: the 2-D regularized law is this along -slip/|slip|."""
-        if isinstance(slip_speed, float):
-            return ((2.0 / math.pi) * math.atan(self.regularization_steepness * slip_speed)
-                    * self.sliding_coefficient(slip_speed))
-        slip_speed = np.asarray(slip_speed, dtype=float)
-        return ((2.0 / np.pi) * np.arctan(self.regularization_steepness * slip_speed)
-                * self.sliding_coefficient(slip_speed))
+        if not isinstance(slip_speed, float):
+            slip_speed = np.asarray(slip_speed, dtype=float)
+        return regularized_magnitude(self.mu_static, self.mu_kinetic, self.stribeck_decay,
+                                     self.regularization_steepness, slip_speed)

@@ -13,6 +13,8 @@
                                 tangential_force, axial_force, friction_power,
                                 rolling_force, phidot, mode_code)
                wall_energy     (J, strain energy stored in the wall)
+      parameters: friction     (mu_static, mu_kinetic), Context numeric parameter; default
+                               params.friction; ``set_friction(context, law)``
 
 One system per contact location (stabilizer, collar, bit gauge). The node is
 the centre of a circular section of radius ``contact_radius`` R inside a hole
@@ -103,12 +105,12 @@ import math
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent,
+from pydrake.systems.framework import (BasicVector, LeafSystem, NumericParameterIndex, UnrestrictedUpdateEvent,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.contact_geometry import wall_kinematics
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
-from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.friction import FrictionLaw, regularized_magnitude, stribeck_coefficient
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.validation import (ParameterError, check_choice, check_integer,
                                           check_nonnegative, check_positive)
@@ -211,7 +213,7 @@ class BoreholeContact(LeafSystem):
         self.set_name(name)
         p = params
         self._R, self._c, self._k, self._d = p.contact_radius, p.clearance, p.wall_stiffness, p.contact_damping
-        self._law = p.friction
+        self._law = p.friction     # the law's shape (Stribeck decay, steepness); mu_s, mu_k are parameters
         self._damping_time = p.contact_damping / p.wall_stiffness  # d/k (s)
 
         # Abstract state: mode; law in use ("exact"/"regularized"); recent switch
@@ -221,18 +223,24 @@ class BoreholeContact(LeafSystem):
         self._recent_index = self.DeclareAbstractState(Value(()))
         self._notes_index = self.DeclareAbstractState(Value(()))
 
+        # Context parameter (mu_static, mu_kinetic): a sweep over friction reuses one diagram,
+        # each cell setting them in a fresh context (set_friction); the default is params.friction
+        self._friction_index = self.DeclareNumericParameter(
+            BasicVector([p.friction.mu_static, p.friction.mu_kinetic]))
+
         self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
         self._lambda_port = self.DeclareVectorInputPort("rolling_force", 1)
 
         mode_ticket = self.abstract_state_ticket(self._mode_index)
         law_ticket = self.abstract_state_ticket(self._law_index)
         kin_ticket = self._kin_port.ticket()
+        mu_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._friction_index))
         self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench,
-                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket})
+                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket})
         self.DeclareVectorOutputPort("rolling_active", 1, self._calc_rolling_active,
                                      prerequisites_of_calc={mode_ticket})
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
-                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket,
+                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
                                                             self._lambda_port.ticket()})
         self.DeclareVectorOutputPort("wall_energy", 1, self._calc_wall_energy,
                                      prerequisites_of_calc={kin_ticket})
@@ -271,6 +279,22 @@ class BoreholeContact(LeafSystem):
         check_choice("mode", mode_name, MODE_NAMES)
         context.get_mutable_abstract_state(self._mode_index).set_value(MODE_NAMES.index(mode_name))
 
+    def friction_coefficients(self, context) -> tuple[float, float]:
+        """(mu_static, mu_kinetic) of this context (its numeric parameter)."""
+        # GetAtIndex reads Python floats (value() would build a numpy view, ~1 us)
+        mu = context.get_numeric_parameter(self._friction_index)
+        return mu.GetAtIndex(0), mu.GetAtIndex(1)
+
+    def set_friction(self, context, law: FrictionLaw) -> None:
+        """Use ``law``'s mu_static, mu_kinetic in ``context`` (its other constants must be this contact's)."""
+        if not isinstance(law, FrictionLaw):
+            raise ParameterError(f"friction = {law!r}: must be a FrictionLaw")
+        if (law.stribeck_decay, law.regularization_steepness) != (self._law.stribeck_decay,
+                                                                  self._law.regularization_steepness):
+            raise ParameterError(f"friction = {law!r}: only mu_static and mu_kinetic are Context parameters; "
+                                 f"a law with other constants needs a contact built with it")
+        context.get_mutable_numeric_parameter(self._friction_index).SetFromVector([law.mu_static, law.mu_kinetic])
+
     def get_modes(self, context) -> dict[str, str]:
         return {self.get_name(): MODE_NAMES[self.mode(context)]}
 
@@ -307,28 +331,34 @@ class BoreholeContact(LeafSystem):
         if mode == ROLLING:
             return extra
         g = self._kinematics(context)
-        return extra + self._friction(g, mode, self._normal_force(g, mode))[0]
+        return extra + self._friction(context, g, mode, self._normal_force(g, mode))[0]
 
-    def _friction(self, g: _Kinematics, mode: int, normal_force: float) -> tuple[float, float]:
+    def _friction(self, context, g: _Kinematics, mode: int, normal_force: float) -> tuple[float, float]:
         """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda)."""
         if mode == FREE or normal_force <= 0.0:
             return 0.0, 0.0
         xdot = g.xdot
         if mode == ROLLING:
             # tangential force comes from the structure; axial: smoothed kinetic friction
-            return 0.0, -self._law.mu_kinetic * normal_force * xdot / max(abs(xdot), self.params.axial_stick_speed)
+            if xdot == 0.0:       # a lateral-only structure: no parameter read on this hot path
+                return 0.0, 0.0
+            mu_kinetic = context.get_numeric_parameter(self._friction_index).GetAtIndex(1)
+            return 0.0, -mu_kinetic * normal_force * xdot / max(abs(xdot), self.params.axial_stick_speed)
+        mu_static, mu_kinetic = self.friction_coefficients(context)
+        decay = self._law.stribeck_decay
         if mode == REGULARIZED_CONTACT:
             speed = math.hypot(g.v_rel, xdot)
             if speed == 0.0:
                 return 0.0, 0.0
-            magnitude = self._law.regularized_magnitude(speed) * normal_force
+            magnitude = regularized_magnitude(mu_static, mu_kinetic, decay, self._law.regularization_steepness,
+                                              speed) * normal_force
             return -magnitude * g.v_rel / speed, -magnitude * xdot / speed
         sign = SLIDE_SIGN[mode]
         along = max(sign * g.v_rel, 0.0)  # slip along the mode's direction (>= 0 in this mode)
         if xdot == 0.0:  # the 1-D case: direction purely from the mode
-            return -sign * self._law.sliding_coefficient(along) * normal_force, 0.0
+            return -sign * stribeck_coefficient(mu_static, mu_kinetic, decay, along) * normal_force, 0.0
         speed = math.hypot(along, xdot)
-        magnitude = self._law.sliding_coefficient(speed) * normal_force
+        magnitude = stribeck_coefficient(mu_static, mu_kinetic, decay, speed) * normal_force
         return -sign * magnitude * along / speed, -magnitude * xdot / speed
 
     def _write_wrench(self, g: _Kinematics, normal_force: float, tangential: float, axial: float, output):
@@ -354,7 +384,7 @@ class BoreholeContact(LeafSystem):
             return
         g = self._kinematics(context)
         normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(g, mode, normal)
+        tangential, axial = self._friction(context, g, mode, normal)
         self._write_wrench(g, normal, tangential, axial, output)
 
     def _calc_rolling_active(self, context, output):
@@ -368,7 +398,7 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context)
         g = self._kinematics(context)
         normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(g, mode, normal)
+        tangential, axial = self._friction(context, g, mode, normal)
         needed = self._rolling_force(context) if self._lambda_port.HasValue(context) else math.nan
         if mode == ROLLING:
             tangential = needed
@@ -425,7 +455,7 @@ class BoreholeContact(LeafSystem):
     def _rolling_margin_witness(self, context):
         g = self._kinematics(context)
         normal = self._normal_force(g, ROLLING)
-        return self._law.static_limit * normal - abs(self._rolling_force(context))
+        return self.friction_coefficients(context)[0] * normal - abs(self._rolling_force(context))
 
     # ------------------------------------------------------------------ resets
     def _contact_mode(self, context, g: _Kinematics) -> int:
@@ -447,7 +477,7 @@ class BoreholeContact(LeafSystem):
         """
         if self.params.allow_rolling:
             needed = self._rolling_force(context)
-            if abs(needed) <= self._law.static_limit * self._normal_force(g, ROLLING):
+            if abs(needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING):
                 return ROLLING
         if sliding_before is not None:
             return SLIDING_NEGATIVE if sliding_before == SLIDING_POSITIVE else SLIDING_POSITIVE

@@ -10,6 +10,8 @@
                rolling_force    (lambda, N; only with a rolling contact)
                energy           (J) kinetic + shaft strain energy (lateral and torsional)
                state            (y, z, phi, ydot, zdot, phidot)
+      parameters: drive_speed   (omega, rad/s), Context numeric parameter; default
+                                params.drive_speed; ``set_drive_speed(context, omega)``
 
 A rigid disk (mass m, polar inertia J, eccentricity e) on a massless shaft of
 lateral stiffness K and torsional stiffness K_phi whose top end turns at the
@@ -73,7 +75,7 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
+from pydrake.systems.framework import BasicVector, ContinuousStateIndex, LeafSystem, NumericParameterIndex
 
 from downhole_dynamics.contact_geometry import LUMPED_ROTOR_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
@@ -160,17 +162,31 @@ class RotorStator(LeafSystem):
             self._slip_compliance = 1.0 / params.mass + self._R ** 2 / params.polar_inertia
 
         self.DeclareContinuousState(3, 3, 0)
+        # Context parameter: a sweep over the drive speed reuses one diagram (set_drive_speed per cell)
+        self._drive_index = self.DeclareNumericParameter(BasicVector([params.drive_speed]))
+        drive_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._drive_index))
         self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
         xc = {self.xc_ticket()}
         self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics, prerequisites_of_calc=xc)
         self.DeclareStateOutputPort("state", ContinuousStateIndex(0))  # C++ calc: no Python callback
         self.DeclareVectorOutputPort("energy", 1, self._calc_energy,
-                                     prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
+                                     prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket})
         if self._R is not None:
             self._active_port = self.DeclareVectorInputPort("rolling_active", 1)
             self.DeclareVectorOutputPort("rolling_force", 1, self._calc_rolling_force,
-                                         prerequisites_of_calc={self.xc_ticket(), self.time_ticket(),
+                                         prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket,
                                                                 self._wrench_port.ticket()})
+
+    # ------------------------------------------------------------------ parameters
+    def drive_speed(self, context) -> float:
+        """omega (rad/s) of this context (its numeric parameter)."""
+        # a Python float by index, like the state (0.5 us; value() would build a numpy view)
+        return context.get_numeric_parameter(self._drive_index).GetAtIndex(0)
+
+    def set_drive_speed(self, context, omega: float) -> None:
+        """Drive the shaft's top end at ``omega`` (rad/s) in ``context``."""
+        check_finite("drive_speed", omega, "rad/s")
+        context.get_mutable_numeric_parameter(self._drive_index).SetAtIndex(0, float(omega))
 
     # ------------------------------------------------------------------ physics
     def _state(self, context) -> tuple[float, ...]:
@@ -186,7 +202,7 @@ class RotorStator(LeafSystem):
         imbalance = p.mass * p.eccentricity * phidot * phidot
         fy = -p.lateral_stiffness * y - p.lateral_damping * ydot + imbalance * math.cos(phi)
         fz = -p.lateral_stiffness * z - p.lateral_damping * zdot + imbalance * math.sin(phi)
-        mx = (-p.torsional_stiffness * (phi - p.drive_speed * context.get_time())
+        mx = (-p.torsional_stiffness * (phi - self.drive_speed(context) * context.get_time())
               - p.torsional_damping * phidot)
         if self._wrench_port.HasValue(context):
             # GetAtIndex on the BasicVector: value() would build a numpy view (~1 us per call)
@@ -243,7 +259,7 @@ class RotorStator(LeafSystem):
     def _calc_energy(self, context, output):
         p = self.params
         y, z, phi, ydot, zdot, phidot = self._state(context)
-        windup = phi - p.drive_speed * context.get_time()
+        windup = phi - self.drive_speed(context) * context.get_time()
         output.SetAtIndex(0, 0.5 * p.mass * (ydot ** 2 + zdot ** 2) + 0.5 * p.polar_inertia * phidot ** 2
                           + 0.5 * p.lateral_stiffness * (y ** 2 + z ** 2)
                           + 0.5 * p.torsional_stiffness * windup ** 2)

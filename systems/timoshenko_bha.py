@@ -13,6 +13,9 @@
                energy (kinetic, potential, total), J
                drive_torque (torque of the drill-pipe spring on the top node, N m)
                rolling_force (tangential force lambda of each rolling contact, N)
+      parameters: drive_stiffness (kT, N m/rad, of the drill-pipe spring to the rotary table;
+                                   only with a drive), Context numeric parameter; default
+                                   model.drive_stiffness; ``set_drive_stiffness(context, kT)``
 
 Equations: ``M q'' + (C + sum_e Omega_e G_e) q' + K q = T^T (f + f_gravity + f_imbalance) + kT theta_table e_top``
 with q the model's generalized coordinates (physical DOFs for a full model,
@@ -39,14 +42,18 @@ reports its trial force: the lambda it would need to start rolling now (the
 KKT system of the active contacts plus itself), with 0 where r = 0.
 
 Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
-``Linearize`` works on diagrams that contain it.
+``Linearize`` works on diagrams that contain it, and AutoDiff through the
+``drive_stiffness`` parameter gives derivatives with respect to kT. The
+model's K holds the spring at model.drive_stiffness kT0; another kT in the
+Context adds ``(kT - kT0)`` times the spring's row (nothing when kT = kT0, so
+a default Context gives the assembled model's numbers exactly).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import ContinuousStateIndex, LeafSystem_
+from pydrake.systems.framework import BasicVector_, ContinuousStateIndex, LeafSystem_, NumericParameterIndex
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
@@ -198,6 +205,11 @@ def TimoshenkoBHA_(T):
 
             state_only = {self.xc_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
+            self._drive_index = None
+            if pre.drive_row is not None:
+                # Context parameter kT: a sweep over the drill-pipe stiffness reuses the system
+                self._drive_index = self.DeclareNumericParameter(BasicVector_[T]([pre.drive_stiffness]))
+                with_table.add(self.numeric_parameter_ticket(NumericParameterIndex(self._drive_index)))
             self.DeclareStateOutputPort("state", ContinuousStateIndex(0))   # C++: no Python callback
             n_nodes = model.n_nodes
             self.DeclareVectorOutputPort("node_kinematics", 8 * n_nodes, self._calc_node_kinematics,
@@ -226,6 +238,29 @@ def TimoshenkoBHA_(T):
             model, nodes, rolling, gravity, imbalance, beta = other._args
             Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, converter=converter,
                             _shared=other._pre)
+
+        # --- parameters -------------------------------------------------------
+        def drive_stiffness(self, context):
+            """kT (N m/rad) of this context (T: a float or an AutoDiffXd)."""
+            if self._drive_index is None:
+                raise ParameterError("drive_stiffness: this model has no drill-pipe spring to the rotary table")
+            return context.get_numeric_parameter(self._drive_index).GetAtIndex(0)
+
+        def set_drive_stiffness(self, context, stiffness) -> None:
+            """Use kT = ``stiffness`` (N m/rad, > 0; an AutoDiffXd on an AutoDiff system) in ``context``."""
+            self.drive_stiffness(context)          # refuses a model without a drive
+            value = stiffness.value() if isinstance(stiffness, AutoDiffXd) else stiffness
+            check_positive("drive_stiffness", value, "N*m/rad")
+            context.get_mutable_numeric_parameter(self._drive_index).SetAtIndex(0, stiffness)
+
+        def _stiffness_change(self, context):
+            """kT - kT0, or None when kT = kT0 (floats: the assembled K is exact as it is)."""
+            if self._drive_index is None:
+                return None
+            change = self.drive_stiffness(context) - self._pre.drive_stiffness
+            if T == float and change == 0.0:
+                return None
+            return change
 
         # --- helpers ----------------------------------------------------------
         def _q_v(self, context):
@@ -298,8 +333,12 @@ def TimoshenkoBHA_(T):
             if pre.gravity:
                 rhs = pre.f_gravity_gen if rhs is None else rhs + pre.f_gravity_gen
             if pre.drive_row is not None and self.rotary_table_port.HasValue(context):
-                drive = pre.drive_stiffness * self._table(context)[0] * pre.drive_row
+                drive = self.drive_stiffness(context) * self._table(context)[0] * pre.drive_row
                 rhs = drive if rhs is None else rhs + drive
+            change = self._stiffness_change(context)
+            if change is not None:       # K holds kT0 top^2 / 2: the rest of the spring on the top angle
+                extra = -change * (pre.drive_row @ q) * pre.drive_row
+                rhs = extra if rhs is None else rhs + extra
             if rhs is not None:
                 force = force + pre.M_inv @ rhs
             return force, q, v, u, u_dot
@@ -407,8 +446,11 @@ def TimoshenkoBHA_(T):
             if pre.drive_row is not None:
                 table = self._table(context)[0]
                 top = pre.drive_row @ q
-                # K holds 1/2 kT top^2; complete the spring 1/2 kT (top - table)^2
-                potential = potential + pre.drive_stiffness * (0.5 * table * table - table * top)
+                # K holds 1/2 kT0 top^2; complete the spring 1/2 kT (top - table)^2
+                potential = potential + self.drive_stiffness(context) * (0.5 * table * table - table * top)
+                change = self._stiffness_change(context)
+                if change is not None:
+                    potential = potential + 0.5 * change * top * top
             if pre.gravity:
                 potential = potential - pre.f_gravity_gen @ q
             output.SetFromVector([kinetic, potential, kinetic + potential])
@@ -419,7 +461,7 @@ def TimoshenkoBHA_(T):
                 output.SetFromVector(np.zeros(1))
                 return
             q, _ = self._q_v(context)
-            output.SetFromVector([pre.drive_stiffness * (self._table(context)[0] - pre.drive_row @ q)])
+            output.SetFromVector([self.drive_stiffness(context) * (self._table(context)[0] - pre.drive_row @ q)])
 
         def _calc_rolling_force(self, context, output):
             # inactive contacts get their trial force: a contact whose slip stops
