@@ -135,3 +135,24 @@ def test_autodiff_through_the_drive_stiffness_matches_central_differences():
     expected = np.linalg.inv(0.5 * (model.M + model.M.T)) @ top * (table[0] - top @ x[:n])
     np.testing.assert_allclose(gradient[n:], expected, rtol=1e-9, atol=1e-12 * np.max(np.abs(expected)))
     np.testing.assert_array_equal(gradient[:n], 0.0)         # qdot = v does not depend on kT
+
+
+def test_the_regime_sweep_builds_one_diagram_for_all_its_cells(monkeypatch):
+    from downhole_dynamics.analysis import rotor_stator as cli
+    from downhole_dynamics.diagrams import rotor_stator as diagrams
+    builds = []
+    real_build = diagrams.build_rotor_stator
+
+    def counting_build(scenario):
+        builds.append(scenario)
+        return real_build(scenario)
+
+    monkeypatch.setattr(diagrams, "build_rotor_stator", counting_build)
+    # an eccentricity no other test uses: a structure this process has not built yet (0.1 % off Table 2)
+    table2 = load_scenario()
+    base = table2.with_changes(t_final=1.0, eccentricity=1.001 * table2.rotor.eccentricity)   # past the first impact
+    results = cli.sweep(base, [0.05, 0.1], [12.0, 13.0], workers=1, progress=False)
+    assert [r["status"] for r in results.rows] == ["done"] * 4
+    assert len(builds) == 1                               # four cells, one diagram
+    # each cell ran with its own mu and omega: four different impact histories
+    assert len({(r["events"], r["derivative_evaluations"]) for r in results.rows}) == 4
