@@ -26,10 +26,7 @@ the one given. Bad input is one line on stderr and exit code 2.
 
 from __future__ import annotations
 
-import csv
 import sys
-from pathlib import Path
-
 
 import numpy as np
 
@@ -39,7 +36,7 @@ from downhole_dynamics.analysis.drilling_metrics import mechanical_specific_ener
 from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, build_drillstring, load_drillstring_scenario,
                                   run_drillstring)
 from downhole_dynamics.bha import Imbalance
-from downhole_dynamics.results import Results, write_json
+from downhole_dynamics.results import Results
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["main", "DrillstringResults", "simulate_drillstring", "COMPONENT_FIELDS"]
@@ -60,6 +57,8 @@ def simulate_drillstring(scenario, *, t_final=None, reduction=None, progress=Non
 
 class DrillstringResults(Results):
     """A drillstring run with its thesis panels (tables, summary, figures)."""
+
+    csv_digits = 10        # timeseries.csv: every component at every sample; 10 digits keep it compact
 
     def __init__(self, res, scenario, built):
         self.res, self.scenario, self.built = res, scenario, built
@@ -167,35 +166,6 @@ class DrillstringResults(Results):
     def figures(self):
         from downhole_dynamics.analysis import _drillstring_panels as panels
         return panels.figures(self)
-
-    def save(self, folder, *, figures: bool = True):
-        """timeseries.csv, events.csv, summary.json and the panels (see Results.save)."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        written = {}
-        tables = self.tables()
-        written["timeseries.csv"] = _write_csv(folder / "timeseries.csv", tables["timeseries"])
-        written["events.csv"] = _write_csv(folder / "events.csv", tables["events"])
-        written["summary.json"] = write_json(folder / "summary.json", self.summary())
-        if figures:
-            import matplotlib.pyplot as plt
-            for name, fig in self.figures().items():
-                path = folder / f"{name}.png"
-                fig.savefig(path, dpi=110, bbox_inches="tight")
-                plt.close(fig)
-                written[path.name] = path
-        return written
-
-
-def _write_csv(path: Path, columns: dict) -> Path:
-    names = list(columns)
-    arrays = [np.asarray(columns[n]) for n in names]
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(names)
-        for row in zip(*(a.tolist() for a in arrays)):
-            writer.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in row])
-    return path
 
 
 # ---------------------------------------------------------------------------- CLI

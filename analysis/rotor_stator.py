@@ -33,9 +33,7 @@ omega). The cells run in parallel through the sweep runner
 
 from __future__ import annotations
 
-import csv
 import functools
-import json
 import os
 import sys
 import time
@@ -50,10 +48,11 @@ from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_outpu
 from downhole_dynamics.analysis.sweep import SweepResults, run_sweep
 from downhole_dynamics.diagrams.rotor_stator import (CONTACT, DEFAULT_ACCURACY, RotorStatorScenario, load_scenario,
                                                      run_rotor_stator, shared_rotor_stator)
+from downhole_dynamics.results import Results
 from downhole_dynamics.validation import check_positive
 
-__all__ = ["main", "run_case", "write_outputs", "plot_panels", "sweep", "sweep_cell", "plot_sweep",
-           "RotorStatorSweep", "thesis_rolling_force", "TIMESERIES_COLUMNS", "SWEEP_COLUMNS"]
+__all__ = ["main", "run_case", "RotorStatorRun", "write_outputs", "plot_panels", "sweep", "sweep_cell",
+           "plot_sweep", "RotorStatorSweep", "thesis_rolling_force", "TIMESERIES_COLUMNS", "SWEEP_COLUMNS"]
 
 # timeseries.csv: each signal of _timeseries() with its unit in the column name
 SERIES_UNITS = {"t": "s", "x": "m", "y": "m", "r": "m", "phi": "rad", "phi_dot": "rad_s", "whirl_speed": "rad_s",
@@ -69,10 +68,46 @@ REGIME_COLORS = {"no_contact": "#bbbbbb", "synchronous_forward_whirl": "#1f77b4"
 
 
 def run_case(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT_ACCURACY, log_period: float = 5e-4,
-             progress: bool | None = None):
-    """One run with the CLI's logging; returns SimulationResults."""
-    return run_rotor_stator(scenario, accuracy=accuracy, log_period=log_period, progress=progress,
-                            raise_on_failure=False, log_energy=False)
+             progress: bool | None = None) -> "RotorStatorRun":
+    """One run with the CLI's logging: its time series, events, summary and the nine panels."""
+    res = run_rotor_stator(scenario, accuracy=accuracy, log_period=log_period, progress=progress,
+                           raise_on_failure=False, log_energy=False)
+    return RotorStatorRun(res, scenario)
+
+
+class RotorStatorRun(Results):
+    """One rotor-stator run: ``timeseries`` and ``events`` tables, the whirl summary, panels (a)-(i).
+
+    ``save(folder)`` writes ``timeseries.csv``, ``events.csv``, ``summary.json``,
+    ``panel_<a..i>_<name>.png`` and ``panels.png`` (all nine). ``simulation`` is
+    the :class:`~downhole_dynamics.diagrams.simulate.SimulationResults` of the run.
+    """
+
+    def __init__(self, simulation, scenario: RotorStatorScenario):
+        self.simulation = simulation
+        self.scenario = scenario
+        self._summary = None
+
+    @property
+    def status(self) -> str:
+        return self.simulation.status
+
+    def tables(self) -> dict:
+        series = _timeseries(self.simulation)
+        res = self.simulation
+        return {"timeseries": {column: series[name] for name, column in zip(SERIES_UNITS, TIMESERIES_COLUMNS)},
+                "events": {"t_s": [e.t for e in res.events], "contact": [e.contact for e in res.events],
+                           "from_mode": [e.from_mode for e in res.events],
+                           "to_mode": [e.to_mode for e in res.events]}}
+
+    def summary(self) -> dict:
+        if self._summary is None:
+            self._summary = {**whirl.summarize(self.simulation, CONTACT),
+                             "scenario": _scenario_record(self.scenario)}
+        return self._summary
+
+    def figures(self) -> dict:
+        return _panel_figures(self.simulation, self.scenario)
 
 
 def _timeseries(res) -> dict[str, np.ndarray]:
@@ -102,25 +137,9 @@ def thesis_rolling_force(res, scenario: RotorStatorScenario) -> np.ndarray:
 
 def write_outputs(res, scenario: RotorStatorScenario, out: Path, *, plots: bool = True) -> dict:
     """timeseries.csv, events.csv, summary.json and (optionally) the panels; returns the summary."""
-    out.mkdir(parents=True, exist_ok=True)
-    series = _timeseries(res)
-    with open(out / "timeseries.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(TIMESERIES_COLUMNS)
-        columns = [series[name] for name in SERIES_UNITS]
-        for row in zip(*columns):
-            writer.writerow([f"{v:.10g}" if isinstance(v, (float, np.floating)) else v for v in row])
-    with open(out / "events.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(("t_s", "contact", "from_mode", "to_mode"))
-        for event in res.events:
-            writer.writerow((f"{event.t:.12g}", event.contact, event.from_mode, event.to_mode))
-    summary = whirl.summarize(res, CONTACT)
-    summary["scenario"] = _scenario_record(scenario)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    if plots:
-        plot_panels(res, scenario, out)
-    return summary
+    run_results = RotorStatorRun(res, scenario)
+    run_results.save(out, figures=plots)
+    return run_results.summary()
 
 
 def _scenario_record(scenario: RotorStatorScenario) -> dict:
@@ -133,6 +152,18 @@ def _scenario_record(scenario: RotorStatorScenario) -> dict:
 
 def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = "panel") -> list[Path]:
     """The nine panels (a)-(i) of Figs. 39-41: one PNG each and panels.png with all nine."""
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for name, fig in _panel_figures(res, scenario, prefix=prefix).items():
+        paths.append(Path(out) / f"{name}.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
+
+
+def _panel_figures(res, scenario: RotorStatorScenario, *, prefix: str = "panel") -> dict:
+    """``{prefix}_<key>_<name>``: the nine panels one per figure, and ``panels``: all nine."""
     import matplotlib.pyplot as plt
 
     s = _timeseries(res)
@@ -191,24 +222,18 @@ def plot_panels(res, scenario: RotorStatorScenario, out: Path, *, prefix: str = 
                    ylim=(-0.1, 1.1))
         ax.grid(True, lw=0.3)
 
-    paths = []
+    figures = {}
     for key, name in PANELS:
         fig, ax = plt.subplots(figsize=(5, 3.6), constrained_layout=True)
         draw(key, ax)
         fig.suptitle(title, fontsize=8)
-        path = out / f"{prefix}_{key}_{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        figures[f"{prefix}_{key}_{name}"] = fig
     fig, axes = plt.subplots(3, 3, figsize=(14, 11), constrained_layout=True)
     for (key, _), ax in zip(PANELS, axes.ravel()):
         draw(key, ax)
     fig.suptitle(title)
-    path = out / "panels.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    paths.append(path)
-    return paths
+    figures["panels"] = fig
+    return figures
 
 
 SWEEP_COLUMNS = ("mu", "omega_rad_s", "regime", "fraction_no_contact", "fraction_forward_sliding",
@@ -383,8 +408,7 @@ def main(argv=None) -> int:
         results = sweep(base, np.linspace(mu_start, mu_stop, mu_count),
                         np.linspace(omega_start, omega_stop, omega_count), accuracy=args.accuracy,
                         workers=args.workers, out_dir=out, resume=args.resume, scheduler=args.scheduler)
-        if not args.no_plots:
-            plot_sweep(results.rows, out)
+        results.save(out, figures=not args.no_plots)     # the same sweep.csv the runner wrote, and the figures
         for row in results.rows:
             if row["status"] == "failed":
                 print(f"warning: mu = {row['mu']:g}, omega = {row['omega_rad_s']:g} rad/s failed: {row['error']}",
@@ -392,14 +416,15 @@ def main(argv=None) -> int:
         print(f"wrote {out / 'sweep.csv'}: {results.message()}")
         return results.exit_code
     start = time.perf_counter()
-    res = run_case(base, accuracy=args.accuracy, log_period=args.log_period)
-    summary = write_outputs(res, base, out, plots=not args.no_plots)
-    print(f"{res.status}: {summary['regime']} over the last 2 s; {summary['events']} events; "
+    results = run_case(base, accuracy=args.accuracy, log_period=args.log_period)
+    results.save(out, figures=not args.no_plots)
+    summary = results.summary()
+    print(f"{results.status}: {summary['regime']} over the last 2 s; {summary['events']} events; "
           f"{summary['derivative_evaluations']} derivative evaluations; {time.perf_counter() - start:.1f} s -> {out}")
-    if res.status == "stopped":
-        print(f"error: {res.message}", file=sys.stderr)
+    if results.status == "stopped":
+        print(f"error: {results.simulation.message}", file=sys.stderr)
         return 1
-    return 0 if res.status == "completed" else 130
+    return 0 if results.status == "completed" else 130
 
 
 if __name__ == "__main__":

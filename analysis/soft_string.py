@@ -17,21 +17,21 @@ tension in curvature (``downhole_dynamics.soft_string.soft_string_tension``).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import sys
-from pathlib import Path
 
 import numpy as np
 
 
 from downhole_dynamics.analysis._cli import ArgumentParser, CliError, add_output_arguments, prepare_output_dir, run
 from downhole_dynamics import units
+from downhole_dynamics.results import Results
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive, check_range, fmt
 from downhole_dynamics.wellbore import Centreline, Survey, read_survey_csv
 from downhole_dynamics.soft_string import MOTIONS, StringSection, soft_string_tension
 
-__all__ = ["WirelinePlan", "Profile", "tension_profile", "plan", "tension_vs_depth", "lockup_depth", "main"]
+__all__ = ["WirelinePlan", "Profile", "tension_profile", "plan", "tension_vs_depth", "lockup_depth", "planner",
+           "PlannerResults", "main"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,14 +172,76 @@ def _thesis_survey() -> Survey:
     return Survey.from_field([0, 1000, 3000, 10000], [0, 0, 60, 60], [0, 0, 0, 0])
 
 
-def _write_profiles(profiles: dict, path: Path):
-    md = profiles["run_in"].md
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["md_ft", "run_in_lbf", "pull_out_lbf", "static_lbf"])
-        for k in range(md.size):
-            writer.writerow([f"{units.m_to_ft(md[k]):.3f}"] +
-                            [f"{units.n_to_lbf(profiles[m].tension[k]):.3f}" for m in ("run_in", "pull_out", "static")])
+@dataclasses.dataclass
+class PlannerResults(Results):
+    """The planner's answer: profiles at one tool depth, tension against depth, the lockup depth.
+
+    SI inside; ``save`` writes the field-unit tables of the thesis's planner plots:
+    ``profile.csv`` (md_ft, run_in_lbf, pull_out_lbf, static_lbf), ``tension_vs_depth.csv``
+    (depth_ft, run_in_surface_lbf, run_in_head_lbf, pull_out_surface_lbf, pull_out_head_lbf),
+    ``summary.json`` and ``planner.png``.
+    """
+
+    depth: float                        # tool-bottom MD of the profiles (m)
+    profiles: dict                      # motion -> Profile
+    depths: np.ndarray                  # tool-bottom MDs of the depth sweep (m)
+    run_in: dict                        # tension_vs_depth(..., "run_in")
+    pull_out: dict                      # tension_vs_depth(..., "pull_out")
+    lockup: float | None                # m, or None
+
+    def tables(self) -> dict:
+        profiles = self.profiles
+        return {"profile": {"md_ft": units.m_to_ft(profiles["run_in"].md),
+                            **{f"{m}_lbf": units.n_to_lbf(profiles[m].tension) for m in ("run_in", "pull_out", "static")}},
+                "tension_vs_depth": {"depth_ft": units.m_to_ft(self.depths),
+                                     "run_in_surface_lbf": units.n_to_lbf(self.run_in["surface_tension"]),
+                                     "run_in_head_lbf": units.n_to_lbf(self.run_in["head_tension"]),
+                                     "pull_out_surface_lbf": units.n_to_lbf(self.pull_out["surface_tension"]),
+                                     "pull_out_head_lbf": units.n_to_lbf(self.pull_out["head_tension"])}}
+
+    def summary(self) -> dict:
+        return {"tool_depth_ft": units.m_to_ft(self.depth),
+                **{f"surface_tension_{m}_lbf": units.n_to_lbf(self.profiles[m].surface_tension)
+                   for m in ("run_in", "pull_out", "static")},
+                "lockup_depth_ft": None if self.lockup is None else units.m_to_ft(self.lockup)}
+
+    def figures(self) -> dict:
+        import matplotlib.pyplot as plt
+        profiles, depths, run_in, pull_out, lockup = self.profiles, self.depths, self.run_in, self.pull_out, self.lockup
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 5))
+        for motion, style in (("pull_out", "tab:red"), ("static", "gray"), ("run_in", "tab:blue")):
+            p = profiles[motion]
+            ax1.plot(units.n_to_lbf(p.tension), units.m_to_ft(p.md), color=style, label=motion.replace("_", " "))
+        ax1.invert_yaxis()
+        ax1.set_xlabel("tension (lbf)")
+        ax1.set_ylabel("measured depth (ft)")
+        ax1.set_title(f"tension along the string, tool at {units.m_to_ft(self.depth):.0f} ft")
+        ax1.legend()
+        ax1.grid(alpha=0.3)
+        ax2.plot(units.m_to_ft(depths), units.n_to_lbf(pull_out["surface_tension"]), color="tab:red", label="pull out")
+        ax2.plot(units.m_to_ft(depths), units.n_to_lbf(run_in["surface_tension"]), color="tab:blue", label="run in")
+        ax2.plot(units.m_to_ft(depths), units.n_to_lbf(run_in["head_tension"]), color="tab:blue", ls="--",
+                 label="run in, cable head")
+        if lockup is not None:
+            ax2.axvline(units.m_to_ft(lockup), color="black", ls=":", label=f"lockup {units.m_to_ft(lockup):.0f} ft")
+        ax2.set_xlabel("tool-bottom measured depth (ft)")
+        ax2.set_ylabel("surface tension (lbf)")
+        ax2.set_title("surface tension vs depth")
+        ax2.legend()
+        ax2.grid(alpha=0.3)
+        fig.tight_layout()
+        return {"planner": fig}
+
+
+def planner(centreline: Centreline, tool_bottom_md: float, string: WirelinePlan, *, n_depths: int = 60,
+            method: str = "johancsik") -> PlannerResults:
+    """Profiles at ``tool_bottom_md``, tension at ``n_depths`` depths down the survey and the lockup depth."""
+    survey = centreline.survey
+    depths = np.linspace(survey.md_top + string.tool_length, survey.md_bottom, n_depths)
+    return PlannerResults(depth=tool_bottom_md, profiles=plan(centreline, tool_bottom_md, string, method=method),
+                          depths=depths, run_in=tension_vs_depth(centreline, depths, string, "run_in", method=method),
+                          pull_out=tension_vs_depth(centreline, depths, string, "pull_out", method=method),
+                          lockup=lockup_depth(centreline, string, method=method))
 
 
 def main(argv=None) -> int:
@@ -209,48 +271,11 @@ def main(argv=None) -> int:
         raise CliError(f"--depth-ft {units.m_to_ft(depth):g}: must lie between "
                        f"{units.m_to_ft(survey.md_top + string.tool_length):g} and {units.m_to_ft(survey.md_bottom):g} ft")
     out = prepare_output_dir(args.out, overwrite=args.overwrite)
-    profiles = plan(centreline, depth, string, method=args.method)
-    _write_profiles(profiles, out / "profile.csv")
-    depths = np.linspace(survey.md_top + string.tool_length, survey.md_bottom, 60)
-    run_in = tension_vs_depth(centreline, depths, string, "run_in", method=args.method)
-    pull_out = tension_vs_depth(centreline, depths, string, "pull_out", method=args.method)
-    lockup = lockup_depth(centreline, string, method=args.method)
-    with (out / "tension_vs_depth.csv").open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["depth_ft", "run_in_surface_lbf", "run_in_head_lbf", "pull_out_surface_lbf",
-                         "pull_out_head_lbf"])
-        for k in range(depths.size):
-            writer.writerow([f"{units.m_to_ft(depths[k]):.2f}"] + [f"{units.n_to_lbf(v):.2f}" for v in (
-                run_in["surface_tension"][k], run_in["head_tension"][k], pull_out["surface_tension"][k],
-                pull_out["head_tension"][k])])
-
     import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 5))
-    for motion, style in (("pull_out", "tab:red"), ("static", "gray"), ("run_in", "tab:blue")):
-        p = profiles[motion]
-        ax1.plot(units.n_to_lbf(p.tension), units.m_to_ft(p.md), color=style, label=motion.replace("_", " "))
-    ax1.invert_yaxis()
-    ax1.set_xlabel("tension (lbf)")
-    ax1.set_ylabel("measured depth (ft)")
-    ax1.set_title(f"tension along the string, tool at {units.m_to_ft(depth):.0f} ft")
-    ax1.legend()
-    ax1.grid(alpha=0.3)
-    ax2.plot(units.m_to_ft(depths), units.n_to_lbf(pull_out["surface_tension"]), color="tab:red", label="pull out")
-    ax2.plot(units.m_to_ft(depths), units.n_to_lbf(run_in["surface_tension"]), color="tab:blue", label="run in")
-    ax2.plot(units.m_to_ft(depths), units.n_to_lbf(run_in["head_tension"]), color="tab:blue", ls="--",
-             label="run in, cable head")
-    if lockup is not None:
-        ax2.axvline(units.m_to_ft(lockup), color="black", ls=":", label=f"lockup {units.m_to_ft(lockup):.0f} ft")
-    ax2.set_xlabel("tool-bottom measured depth (ft)")
-    ax2.set_ylabel("surface tension (lbf)")
-    ax2.set_title("surface tension vs depth")
-    ax2.legend()
-    ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "planner.png", dpi=110)
-    plt.close(fig)
+    matplotlib.use("Agg")                 # a CLI writes files: no display needed
+    results = planner(centreline, depth, string, method=args.method)
+    results.save(out)
+    profiles, lockup = results.profiles, results.lockup
     p = profiles["run_in"]
     print(f"tool at {units.m_to_ft(depth):.0f} ft: surface tension running in {units.n_to_lbf(p.surface_tension):.0f} lbf, "
           f"pulling out {units.n_to_lbf(profiles['pull_out'].surface_tension):.0f} lbf, "

@@ -250,7 +250,8 @@ def main(argv=None) -> int:
             print(f"warning: cell rpm = {row['rpm']:g}, wob = {row['wob_N']:g} N failed: {row['error']}",
                   file=sys.stderr)
     damping = "thesis mud damping" if args.thesis_damping else "stick-slip study mud damping"
-    plot_map(results.rows, out / "map.png", title=f"{results.title}, {damping}")
+    results.title = f"{results.title}, {damping}"
+    results.save(out)                 # the runner's map.csv and summary.json again, and map.png
     print(f"wrote {out / 'map.csv'} and {out / 'map.png'}: {results.message()}")
     return results.exit_code
 

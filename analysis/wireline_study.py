@@ -153,7 +153,10 @@ def run_cell(base: str, name: str, overrides: dict, out_dir: str | None, t_final
         partial = folder.with_name(folder.name + PARTIAL)
         shutil.rmtree(partial, ignore_errors=True)
         result.write_csv(partial / "tension.csv")
-        result.plot(partial / "tension.png", title=f"{name}: {label}")
+        import matplotlib.pyplot as plt
+        figure = result.tension_figure(title=f"{name}: {label}")
+        figure.savefig(partial / "tension.png", dpi=110)
+        plt.close(figure)
         shutil.rmtree(folder, ignore_errors=True)
         partial.rename(folder)
     summary = {"run": name, **result.summary(), "wall_s": wall, "sim_s": float(result.t[-1]),

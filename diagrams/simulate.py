@@ -40,6 +40,7 @@ from pydrake.systems.framework import BasicVector, Diagram, EventStatus
 
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
+from downhole_dynamics.results import Results
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
 from downhole_dynamics.systems.protocols import FallbackReport, HybridModes, NamedOutputs, StepHints
 
@@ -73,8 +74,16 @@ class ModeEvent:
 
 
 @dataclasses.dataclass
-class SimulationResults:
-    """Time series as named arrays, the event log and integrator statistics."""
+class SimulationResults(Results):
+    """Time series as named arrays, the event log and integrator statistics.
+
+    As every result (:class:`downhole_dynamics.results.Results`): ``save(folder)``
+    writes ``signals.csv`` (``t_s``, every named column ``<label>.<col>`` in SI
+    as logged, an unnamed port as ``<label>[i]``, and ``mode.<contact>``),
+    ``events.csv`` (t_s, contact, from_mode, to_mode), ``summary.json``
+    (status, message, integrator statistics, fallbacks) and ``signals.png``
+    (one panel per logged port against time).
+    """
 
     t: np.ndarray
     signals: dict[str, np.ndarray]
@@ -105,6 +114,56 @@ class SimulationResults:
     def mode_of(self, contact: str) -> np.ndarray:
         """The mode of ``contact`` at every logged sample (array of str)."""
         return np.asarray(self.modes[contact])
+
+    def _ports(self) -> dict[str, list[str]]:
+        """Logged port label -> its column names in ``signals``."""
+        ports: dict[str, list[str]] = {}
+        for name, data in self.signals.items():
+            if np.ndim(data) == 2:
+                named = [k for k in self.signals if k.startswith(name + ".") and np.ndim(self.signals[k]) == 1]
+                ports[name] = named or [f"{name}[{j}]" for j in range(data.shape[1])]
+        return ports
+
+    def _column(self, name: str) -> np.ndarray:
+        if name in self.signals:
+            return self.signals[name]
+        label, index = name[:-1].split("[")
+        return self.signals[label][:, int(index)]
+
+    def tables(self) -> dict:
+        columns = {"t_s": self.t}
+        for names in self._ports().values():
+            for name in names:
+                columns[name] = self._column(name)
+        for contact, modes in self.modes.items():
+            if len(modes) == len(self.t):
+                columns[f"mode.{contact}"] = np.asarray(modes)
+        events = self.events
+        return {"signals": columns,
+                "events": {"t_s": [e.t for e in events], "contact": [e.contact for e in events],
+                           "from_mode": [e.from_mode for e in events], "to_mode": [e.to_mode for e in events]}}
+
+    def summary(self) -> dict:
+        return {"status": self.status, "message": self.message, "events": len(self.events),
+                "fallbacks": list(self.fallbacks), **self.stats}
+
+    def figures(self) -> dict:
+        import matplotlib.pyplot as plt
+
+        ports = self._ports()
+        if not ports or self.t.size == 0:
+            return {}
+        fig, axes = plt.subplots(len(ports), 1, figsize=(8, 2.2 * len(ports)), sharex=True, squeeze=False,
+                                 constrained_layout=True)
+        for ax, (label, names) in zip(axes[:, 0], ports.items()):
+            for name in names[:12]:               # a wide port (a whole mesh) shows its first columns
+                ax.plot(self.t, self._column(name), lw=0.7, label=name[len(label) + 1:] or name)
+            ax.set_ylabel(f"{label} (SI)")
+            if len(names) > 1:
+                ax.legend(fontsize=6, ncol=min(len(names), 6), loc="upper right")
+            ax.grid(True, lw=0.3)
+        axes[-1, 0].set_xlabel("time (s)")
+        return {"signals": fig}
 
 
 def leaf_systems(system) -> list:

@@ -4,7 +4,7 @@
 
     scenario = load_scenario("thesis_wireline.toml", overrides={"centralizer": {"standoff_in": 0.75}})
     result = run_wireline(scenario)            # WirelineResult
-    result.write(out_dir)                      # tension.csv (t_s, depth_ft, tension_lbf, speed_in_s) + PNG
+    result.save(out_dir)                       # tension.csv (t_s, depth_ft, tension_lbf, speed_in_s, SI), summary.json, PNG
     result.depth_reached_ft, result.mean_tension_lbf, result.stuck_seconds
 
 This module is the public entry; the parts live beside it, one job each:

@@ -1,12 +1,18 @@
 """What one wireline run gives: :class:`WirelineResult`, time series in SI with
 field-unit views, the thesis's summary figures, CSV and plots.
 
+A :class:`downhole_dynamics.results.Results`: ``save(folder)`` writes
+``tension.csv`` (the thesis figures' field-unit columns t_s, depth_ft,
+tension_lbf, speed_in_s, then the same in SI: descent_m, tension_N,
+surface_tension_N, speed_m_s, nose_md_m), ``summary.json`` and
+``tension.png``. Statistics are computed in SI; the ``*_lbf`` / ``*_ft``
+views convert at the edge through :mod:`downhole_dynamics.units`.
+
 The public entry is :mod:`downhole_dynamics.diagrams.wireline`.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 from pathlib import Path
@@ -14,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from downhole_dynamics import units
+from downhole_dynamics.results import Results, write_table
 from downhole_dynamics.validation import check_choice
 from downhole_dynamics.wireline import discretize
 from downhole_dynamics.diagrams.simulate import SimulationResults
@@ -23,8 +30,12 @@ from downhole_dynamics.systems.wireline_tool_string import MODE_LABEL, STUCK
 __all__ = ["WirelineResult"]
 
 
+# the thesis's threshold for a tension dip at depth (Fig. 19, digest 1.3)
+LOW_TENSION_LBF = 600.0
+
+
 @dataclasses.dataclass
-class WirelineResult:
+class WirelineResult(Results):
     """Time series of one run in SI, with field-unit views and thesis-style outputs."""
 
     scenario: WirelineScenario
@@ -67,17 +78,27 @@ class WirelineResult:
         return float(np.trapezoid(values, self.t) / (self.t[-1] - self.t[0]))
 
     @property
+    def mean_tension(self) -> float:
+        """Time mean of the cable-head tension (N)."""
+        return self._time_mean(self.tension)
+
+    @property
     def mean_tension_lbf(self) -> float:
-        return self._time_mean(self.tension_lbf)
+        return float(units.n_to_lbf(self.mean_tension))
 
     @property
     def min_tension_lbf(self) -> float:
-        return float(np.min(self.tension_lbf))
+        return float(units.n_to_lbf(np.min(self.tension)))
+
+    @property
+    def depth_reached(self) -> float:
+        """Deepest nose MD reached (m)."""
+        return float(np.max(self.nose_md))
 
     @property
     def depth_reached_ft(self) -> float:
         """Deepest nose MD reached, ft."""
-        return float(units.m_to_ft(np.max(self.nose_md)))
+        return float(units.m_to_ft(self.depth_reached))
 
     def stuck_intervals(self) -> list[tuple[float, float]]:
         """(start, end) times of the stuck mode, from the exact event log."""
@@ -102,34 +123,45 @@ class WirelineResult:
     def stuck_seconds(self) -> float:
         return float(sum(b - a for a, b in self.stuck_intervals()))
 
-    def seconds_below(self, tension_lbf: float) -> float:
-        """Time the cable-head tension spends below ``tension_lbf`` (s; linear between samples)."""
-        below = self.tension_lbf < tension_lbf
+    def seconds_below(self, tension: float) -> float:
+        """Time the cable-head tension spends below ``tension`` (N) (s; linear between samples)."""
+        below = self.tension < tension
         if self.t.size < 2:
             return 0.0
         return float(np.sum(np.diff(self.t) * 0.5 * (below[1:].astype(float) + below[:-1])))
 
     @property
-    def tension_std_lbf(self) -> float:
-        """Time-weighted standard deviation of the tension (lbf): the thesis's "fluctuation" (Figs. 17-19)."""
-        deviation = self.tension_lbf - self.mean_tension_lbf
+    def tension_std(self) -> float:
+        """Time-weighted standard deviation of the tension (N): the thesis's "fluctuation" (Figs. 17-19)."""
+        deviation = self.tension - self.mean_tension
         return math.sqrt(max(self._time_mean(deviation * deviation), 0.0))
 
+    @property
+    def tension_std_lbf(self) -> float:
+        return float(units.n_to_lbf(self.tension_std))
+
     def summary(self) -> dict:
-        # 600 lbf: the thesis's threshold for a tension dip at depth (Fig. 19, digest 1.3)
+        """The thesis's figures of a run, in its field units (the keys say which)."""
         return {"mean_tension_lbf": self.mean_tension_lbf, "min_tension_lbf": self.min_tension_lbf,
                 "stuck_seconds": self.stuck_seconds, "depth_reached_ft": self.depth_reached_ft,
-                "seconds_below_600_lbf": self.seconds_below(600.0), "tension_std_lbf": self.tension_std_lbf}
+                "seconds_below_600_lbf": self.seconds_below(units.lbf_to_n(LOW_TENSION_LBF)),
+                "tension_std_lbf": self.tension_std_lbf}
+
+    def tables(self) -> dict:
+        descent = self.nose_md - self.start_nose_md
+        return {"tension": {"t_s": self.t, "depth_ft": units.m_to_ft(descent), "tension_lbf": self.tension_lbf,
+                            "speed_in_s": self.speed_in_s, "descent_m": descent, "tension_N": self.tension,
+                            "surface_tension_N": self.surface_tension, "speed_m_s": self.speed,
+                            "nose_md_m": self.nose_md}}
+
+    def figures(self) -> dict:
+        return {"tension": self.tension_figure()}
 
     def write_csv(self, path) -> Path:
+        """``tension.csv`` alone (see the module docstring for its columns)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(["t_s", "depth_ft", "tension_lbf", "speed_in_s"])
-            for row in zip(self.t, self.descent_ft, self.tension_lbf, self.speed_in_s):
-                writer.writerow([f"{v:.6g}" for v in row])
-        return path
+        return write_table(path, self.tables()["tension"])
 
     # a run whose string is stuck longer than this fraction of it "hangs up": against depth its tension
     # would be a vertical line, so the plots draw it against time
@@ -141,13 +173,13 @@ class WirelineResult:
         duration = float(self.t[-1] - self.t[0]) if self.t.size > 1 else 0.0
         return duration > 0 and self.stuck_seconds > self.HANG_UP_FRACTION * duration
 
-    def plot(self, path=None, title: str | None = None, against: str = "auto"):
+    def tension_figure(self, title: str | None = None, against: str = "auto"):
         """Cable-head tension (black) with the nose contact force (blue, thesis Fig. 6) and string speed.
 
         ``against="depth"``: vs the nose's descent depth (the thesis's plots); ``"time"``: vs time, with
         the stuck intervals shaded and the descent depth in a third panel; ``"auto"`` (default) takes time
-        when the run hangs up (:attr:`hangs_up`) and depth otherwise. Returns the Figure (closed once
-        written if ``path`` is given).
+        when the run hangs up (:attr:`hangs_up`) and depth otherwise. Returns the Figure
+        (``plot()["tension"]``, ``tension.png`` of ``save``).
         """
         import matplotlib.pyplot as plt
         check_choice("against", against, ("auto", "depth", "time"))
@@ -185,9 +217,6 @@ class WirelineResult:
                       + (f" (stuck {self.stuck_seconds:.1f} of {self.t[-1] - self.t[0]:.1f} s: against time)"
                          if by_time else ""))
         fig.tight_layout()
-        if path is not None:
-            fig.savefig(path, dpi=110)
-            plt.close(fig)
         return fig
 
     def plot_snapshot(self, t: float, path=None, margin_ft: float = 10.0):
@@ -219,14 +248,6 @@ class WirelineResult:
             fig.savefig(path, dpi=100)
             plt.close(fig)
         return fig
-
-    def write(self, folder) -> dict:
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        csv_path = self.write_csv(folder / "tension.csv")
-        png_path = folder / "tension.png"
-        self.plot(png_path)
-        return {"csv": csv_path, "png": png_path}
 
     def positions_3d(self, every: int = 1) -> np.ndarray:
         """(samples, nodes, 3) node positions (north, east, TVD) in m."""

@@ -54,8 +54,9 @@ def write_json(path, data: Mapping) -> Path:
     return path
 
 
-def write_table(path, columns: Mapping[str, Any]) -> Path:
-    """Write equal-length columns as CSV with a header row (floats in repr precision)."""
+def write_table(path, columns: Mapping[str, Any], digits: int | None = None) -> Path:
+    """Write equal-length columns as CSV with a header row (floats in repr precision, or to
+    ``digits`` significant digits)."""
     path = Path(path)
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
@@ -66,12 +67,17 @@ def write_table(path, columns: Mapping[str, Any]) -> Path:
         writer = csv.writer(f)
         writer.writerow(names)
         for row in zip(*(a.tolist() for a in arrays)):
+            if digits is not None:
+                row = [f"{v:.{digits}g}" if isinstance(v, float) else v for v in row]
             writer.writerow(row)
     return path
 
 
 class Results:
     """Base of every analysis result; see the module docstring."""
+
+    # significant digits of the floats save() writes (None: repr, exact); long time series set fewer
+    csv_digits: int | None = None
 
     def tables(self) -> dict[str, Mapping[str, Any]]:
         return {}
@@ -92,7 +98,7 @@ class Results:
         folder.mkdir(parents=True, exist_ok=True)
         written: dict[str, Path] = {}
         for name, columns in self.tables().items():
-            written[f"{name}.csv"] = write_table(folder / f"{name}.csv", columns)
+            written[f"{name}.csv"] = write_table(folder / f"{name}.csv", columns, self.csv_digits)
         summary = self.summary()
         if summary:
             written["summary.json"] = write_json(folder / "summary.json", summary)

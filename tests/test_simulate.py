@@ -113,6 +113,27 @@ def test_named_columns_and_energy_decay_per_bounce():
     assert res.mode_of("ball").size == res.t.size
 
 
+def test_results_save_signals_events_summary_and_a_figure(tmp_path):
+    import csv
+    import json
+    diagram, ball = build()
+    res = simulate(diagram, 1.0, set_initial_conditions=set_height(ball, 1.0), accuracy=1e-10,
+                   max_step_size=0.05, log={"ball": ball.get_output_port(0)}, log_period=0.01)
+    written = res.save(tmp_path)
+    assert set(written) == {"signals.csv", "events.csv", "summary.json", "signals.png"}
+    rows = list(csv.DictReader(open(written["signals.csv"])))
+    assert list(rows[0]) == ["t_s", "ball.height", "ball.velocity", "mode.ball"] and len(rows) == res.t.size
+    # the CSV holds the logged numbers exactly (repr precision) and the mode per sample
+    np.testing.assert_array_equal([float(r["ball.height"]) for r in rows], res["ball.height"])
+    assert [r["mode.ball"] for r in rows] == list(res.mode_of("ball"))
+    events = list(csv.DictReader(open(written["events.csv"])))
+    assert [float(e["t_s"]) for e in events] == [e.t for e in res.events]
+    assert events[0]["to_mode"] == "rising"       # the first impact, at sqrt(2 h / g) = 0.4515 s
+    summary = json.loads(written["summary.json"].read_text())
+    assert summary["status"] == "completed" and summary["events"] == len(res.events)
+    assert summary["derivative_evaluations"] == res.stats["derivative_evaluations"]
+
+
 def test_nan_stops_with_time_and_system():
     diagram, ball = build(gravity=float("nan"))
     with pytest.raises(SimulationError, match=r"'ball': non-finite time derivatives at t = 0 s"):

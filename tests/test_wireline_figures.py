@@ -40,7 +40,7 @@ def test_a_hang_up_is_drawn_against_time_with_the_stuck_interval_shaded():
     import matplotlib.pyplot as plt
     result = _run(3.0, 7.0)                              # stuck 4 of 10 s: a hang-up
     assert result.stuck_seconds == pytest.approx(4.0, abs=1e-12) and result.hangs_up
-    fig = result.plot()
+    fig = result.tension_figure()
     axes = fig.axes
     assert len(axes) == 3 and axes[-1].get_xlabel() == "time (s)"
     tension = axes[0].get_lines()[0]
@@ -56,11 +56,11 @@ def test_a_run_that_keeps_moving_is_drawn_against_depth_as_in_the_thesis():
     import matplotlib.pyplot as plt
     result = _run(3.0, 3.5)                              # a 0.5 s stop (5 %): stick-slip, not a hang-up
     assert not result.hangs_up
-    fig = result.plot()
+    fig = result.tension_figure()
     assert len(fig.axes) == 2 and fig.axes[-1].get_xlabel() == "descent depth of the nose (ft)"
     # 10 s at 8,000 ft/h less the 0.5 s stop: the depth axis spans the distance travelled
     span = np.ptp(fig.axes[0].get_lines()[0].get_xdata())
     assert span == pytest.approx(units.m_to_ft(DRIVE * 9.5), rel=1e-3)
     plt.close(fig)
     with pytest.raises(Exception, match="against"):
-        result.plot(against="md")
+        result.tension_figure(against="md")

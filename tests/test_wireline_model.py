@@ -353,4 +353,4 @@ def test_tension_statistics_of_a_known_signal():
     result = WirelineResult(**{**unused, "t": t, "tension": units.lbf_to_n(1000.0 + 300.0 * np.sin(2 * np.pi * t))})
     assert result.mean_tension_lbf == pytest.approx(1000.0, rel=1e-6)
     assert result.tension_std_lbf == pytest.approx(300.0 / math.sqrt(2.0), rel=1e-5)
-    assert result.seconds_below(850.0) == pytest.approx(10.0 / 3.0, abs=5e-3)
+    assert result.seconds_below(units.lbf_to_n(850.0)) == pytest.approx(10.0 / 3.0, abs=5e-3)

@@ -1,9 +1,11 @@
 """The studies CLI: the thesis orderings on the quick matrix, its files, Table 1 logic, the animation."""
 
 import csv
+import json
 
 import pytest
 
+from downhole_dynamics import units
 from downhole_dynamics.analysis import wireline_study as ws
 from downhole_dynamics.diagrams.wireline import animate, load_scenario, run_wireline
 
@@ -93,11 +95,18 @@ def test_animation_writes_a_standalone_html(tmp_path):
 def test_run_plots(tmp_path):
     result = run_wireline(load_scenario("thesis_wireline", {"run": {"t_final_s": 0.3, "start_nose_md_ft": 250.0}}),
                           progress=False)
-    files = result.write(tmp_path)
+    files = result.save(tmp_path)
     result.plot_snapshot(0.2, tmp_path / "snapshot.png")
-    assert files["png"].stat().st_size > 0 and (tmp_path / "snapshot.png").stat().st_size > 0
-    rows = files["csv"].read_text().splitlines()
-    assert rows[0] == "t_s,depth_ft,tension_lbf,speed_in_s" and len(rows) == result.t.size + 1
+    assert files["tension.png"].stat().st_size > 0 and (tmp_path / "snapshot.png").stat().st_size > 0
+    rows = files["tension.csv"].read_text().splitlines()
+    # the thesis figures' field-unit columns first, then the same quantities in SI
+    assert rows[0] == ("t_s,depth_ft,tension_lbf,speed_in_s,descent_m,tension_N,surface_tension_N,speed_m_s,"
+                       "nose_md_m") and len(rows) == result.t.size + 1
+    first = dict(zip(rows[0].split(","), map(float, rows[1].split(","))))
+    assert first["tension_lbf"] == pytest.approx(units.n_to_lbf(first["tension_N"]), rel=1e-12)
+    assert first["depth_ft"] == pytest.approx(units.m_to_ft(first["descent_m"]), rel=1e-12, abs=1e-12)
+    summary = json.loads(files["summary.json"].read_text())
+    assert summary["depth_reached_ft"] == pytest.approx(result.depth_reached_ft)
 
 
 def test_soft_cable_claim_is_checked_on_all_four_teflon_designs():
