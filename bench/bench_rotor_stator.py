@@ -159,8 +159,10 @@ def run() -> dict:
         (figures, evaluations), wall, cpu, walls = timings[name]
         if name == "baseline_scipy":
             figures = baseline_figures(figures)
+        # evaluations per CPU second: the per-evaluation cost, comparable across changes of the RHS
         out[name] = {"wall_time_s": wall, "cpu_time_s": cpu, "wall_times_s": walls,
-                     "derivative_evaluations": int(evaluations), **figures, **_errors(figures, ref)}
+                     "derivative_evaluations": int(evaluations), "evaluations_per_cpu_s": evaluations / cpu,
+                     **figures, **_errors(figures, ref)}
     base, exact = out["baseline_scipy"], out["exact"]
     out["speedup_exact_vs_baseline_wall"] = base["wall_time_s"] / exact["wall_time_s"]
     out["speedup_exact_vs_baseline_cpu"] = base["cpu_time_s"] / exact["cpu_time_s"]
