@@ -82,6 +82,7 @@ import time as _time
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import EventStatus
 
 from downhole_dynamics.diagrams.simulate import leaf_systems
 from downhole_dynamics.blas import with_single_threaded_blas
@@ -93,7 +94,7 @@ __all__ = ["lyapunov_spectrum", "map_lyapunov_spectrum", "tangent_map", "Lyapuno
            "HybridEventError"]
 
 METHODS = ("tangent", "two_trajectory")
-JACOBIANS = ("auto", "autodiff", "finite_difference")
+JACOBIANS = ("auto", "analytic", "autodiff", "finite_difference")
 
 
 class HybridEventError(RuntimeError):
@@ -163,6 +164,11 @@ class _Accumulator:
 
 def _qr_step(vectors):
     """Orthonormalize the columns; returns (Q, R, log |diag R|) with diag R >= 0."""
+    k = vectors.shape[1]
+    if k <= _GRAM_SCHMIDT_UP_TO:
+        result = _gram_schmidt(vectors)
+        if result is not None:
+            return result
     Q, R = np.linalg.qr(vectors)
     signs = np.where(np.diag(R) < 0, -1.0, 1.0)
     Q, R = Q * signs, R * signs[:, None]
@@ -170,6 +176,33 @@ def _qr_step(vectors):
         growth = np.log(np.diag(R))
     # a vector mapped to zero (a stick reset) has exponent -inf; keep the sums finite
     return Q, R, np.maximum(growth, -745.0)
+
+
+# numpy's Householder QR costs ~100 us whatever the size (LAPACK workspace queries and
+# dispatch); for the few vectors of a spectrum modified Gram-Schmidt, reorthogonalized
+# once ("twice is enough", Giraud et al. 2005), costs a tenth and is as accurate
+_GRAM_SCHMIDT_UP_TO = 6
+
+
+def _gram_schmidt(vectors):
+    """Modified Gram-Schmidt with one reorthogonalization; None if a column vanishes."""
+    Q = np.array(vectors, dtype=float, order="F")
+    k = Q.shape[1]
+    R = np.zeros((k, k))
+    for j in range(k):
+        v = Q[:, j]
+        for _ in range(2):
+            for i in range(j):
+                q = Q[:, i]
+                c = q @ v
+                R[i, j] += c
+                v -= c * q
+        norm = math.sqrt(v @ v)
+        if not norm > 1e-300 or not math.isfinite(norm):
+            return None
+        R[j, j] = norm
+        v /= norm
+    return Q, R, np.log(np.diag(R))
 
 
 @dataclasses.dataclass
@@ -231,8 +264,16 @@ class _VectorField:
         self.n = n
         self.scale = scale
         self.derivatives = diagram.AllocateTimeDerivatives()
+        self.analytic = None
+        self._subcontexts = {}
+        if jacobian in ("auto", "analytic"):
+            self.analytic = _analytic_jacobian_system(diagram, n)
+            if self.analytic is None and jacobian == "analytic":
+                raise ParameterError("jacobian = 'analytic': the diagram's continuous state is not all owned by "
+                                     "one leaf system without inputs that has a jacobian(context) method; use "
+                                     "'autodiff' or 'finite_difference'")
         self.autodiff = None
-        if jacobian in ("auto", "autodiff"):
+        if self.analytic is None and jacobian in ("auto", "autodiff"):
             try:
                 ad_diagram = diagram.ToAutoDiffXd()
             except (RuntimeError, TypeError) as error:
@@ -242,6 +283,14 @@ class _VectorField:
             else:
                 self.autodiff = (ad_diagram, ad_diagram.CreateDefaultContext())
         self.evaluations = 0
+
+    def _subcontext(self, context):
+        """The analytic system's context inside ``context`` (looked up once per root context)."""
+        entry = self._subcontexts.get(id(context))
+        if entry is None or entry[0] is not context:
+            entry = (context, self.analytic.GetMyContextFromRoot(context))
+            self._subcontexts[id(context)] = entry
+        return entry[1]
 
     def f(self, context):
         self.diagram.CalcTimeDerivatives(context, self.derivatives)
@@ -259,6 +308,10 @@ class _VectorField:
         Forward differences with steps sqrt(eps) * max(|x_j|, scale_j): relative
         error ~1e-8, n (+1) evaluations (central differences cost 2n and gain nothing
         the exponents can see)."""
+        if self.analytic is not None:
+            context.SetTime(t)
+            context.SetContinuousState(x)
+            return self.analytic.jacobian(self._subcontext(context))
         if self.autodiff is not None:
             from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
             ad_diagram, ad_context = self.autodiff
@@ -286,6 +339,21 @@ class _VectorField:
             A[:, j] = (self.f(context) - f_x) / h
             context.get_mutable_continuous_state_vector().SetAtIndex(j, value)
         return A
+
+
+def _analytic_jacobian_system(diagram, n):
+    """The leaf system whose ``jacobian(context)`` is the whole diagram's df/dx, or None.
+
+    That holds when one leaf owns every continuous state and has no input ports (its
+    derivatives then depend on its own context only); in a one-system diagram its states
+    are the diagram's in the same order."""
+    stateful = [s for s in leaf_systems(diagram) if s.num_continuous_states()]
+    if len(stateful) != 1:
+        return None
+    system = stateful[0]
+    if not hasattr(system, "jacobian") or system.num_input_ports() or system.num_continuous_states() != n:
+        return None
+    return system
 
 
 def _state_indices(diagram, system) -> np.ndarray:
@@ -401,6 +469,10 @@ class _EventLinearizer:
 class _TangentMonitor:
     QR_EVERY = 8
     TANGENT_STEP = 0.3
+    # up to this many states the RK4 propagators of the steps between two QRs are built as
+    # n x n matrices in one stacked numpy pass (a few numpy calls per QR instead of ~16 per
+    # step); above it (n^3 per step) RK4 is applied to the k tangent vectors step by step
+    BATCH_UP_TO = 12
 
     def __init__(self, diagram, field, linearizer, basis, accumulator, tolerance, min_blocks, bar):
         self.diagram = diagram
@@ -419,6 +491,8 @@ class _TangentMonitor:
         self.events = 0
         self.events_since_qr = False
         self.unnormalized_steps = 0
+        self.pending = []              # (h, A0, A_mid, A1) of the steps not yet applied to Q
+        self.batch = diagram.CreateDefaultContext().num_continuous_states() <= self.BATCH_UP_TO
         self.R_total = None            # product of the R factors, kept by tangent_map()
         self.integrator = self.max_step = self.tangent_limit = None
         self.min_hinted_step = 0.0
@@ -442,6 +516,28 @@ class _TangentMonitor:
                 limit = min(limit, max(hint, self.min_hinted_step))
         self.integrator.set_maximum_step_size(max(limit, self.min_hinted_step))
 
+    def apply_pending(self):
+        """Q <- P_m ... P_1 Q with P_i the RK4 propagator of step i for dPhi/dt = A(t) Phi:
+        k1 = A0 Q, k2 = Am (I + h/2 A0) Q = K2 Q, k3 = Am (I + h/2 K2) Q = K3 Q,
+        k4 = A1 (I + h K3) Q = K4 Q, so P = I + h/6 (A0 + 2 K2 + 2 K3 + K4): the same
+        numbers RK4 on Q gives, up to round-off."""
+        if not self.pending:
+            return
+        h = np.array([step[0] for step in self.pending])[:, None, None]
+        A0 = np.array([step[1] for step in self.pending])
+        A_mid = np.array([step[2] for step in self.pending])
+        A1 = np.array([step[3] for step in self.pending])
+        identity = np.eye(A0.shape[1])
+        K2 = A_mid @ (identity + 0.5 * h * A0)
+        K3 = A_mid @ (identity + 0.5 * h * K2)
+        K4 = A1 @ (identity + h * K3)
+        propagators = identity + (h / 6.0) * (A0 + 2.0 * (K2 + K3) + K4)
+        Q = self.Q
+        for propagator in propagators:
+            Q = propagator @ Q
+        self.Q = Q
+        self.pending.clear()
+
     def start(self, root):
         self.previous.SetTimeStateAndParametersFrom(root)
         self.t = root.get_time()
@@ -451,7 +547,6 @@ class _TangentMonitor:
         self.modes = self.linearizer.modes(root) if self.linearizer.mode_systems else {}
 
     def __call__(self, root):
-        from pydrake.systems.framework import EventStatus
         try:
             return self._step(root, EventStatus)
         except HybridEventError as error:
@@ -471,6 +566,7 @@ class _TangentMonitor:
             switched = self.linearizer.switched_systems(self.modes, modes) if modes != self.modes else []
             self.modes = modes
             if switched:
+                self.apply_pending()
                 S, x0 = self.linearizer.saltation(self.previous, current, t0, x0, switched)
                 self.Q = S @ self.Q
                 self.events += 1
@@ -483,12 +579,15 @@ class _TangentMonitor:
         x_mid = 0.5 * (x0 + x1) + 0.125 * h * (f0 - f1)
         A_mid = self.field.jacobian(current, t0 + 0.5 * h, x_mid)
         A1 = self.field.jacobian(current, t1, x1, f1)
-        Q = self.Q
-        k1 = A0 @ Q
-        k2 = A_mid @ (Q + 0.5 * h * k1)
-        k3 = A_mid @ (Q + 0.5 * h * k2)
-        k4 = A1 @ (Q + h * k3)
-        self.Q = Q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if self.batch:
+            self.pending.append((h, A0, A_mid, A1))
+        else:
+            Q = self.Q
+            k1 = A0 @ Q
+            k2 = A_mid @ (Q + 0.5 * h * k1)
+            k3 = A_mid @ (Q + 0.5 * h * k2)
+            k4 = A1 @ (Q + h * k3)
+            self.Q = Q + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         self.unnormalized_steps += 1
         if self.hint_systems and self.unnormalized_steps < self.QR_EVERY and not self.events_since_qr:
             self._limit_step(root)
@@ -496,6 +595,7 @@ class _TangentMonitor:
         # at most exp(|lambda| h) per step, far from overflow or loss of rank over 8 steps
         if self.unnormalized_steps >= self.QR_EVERY or self.events_since_qr:
             self._limit_step(root, A1)
+            self.apply_pending()
             self.Q, R, growth = _qr_step(self.Q)
             self.acc.add(t1, growth)
             if self.R_total is not None:
@@ -619,6 +719,7 @@ def _run_tangent(diagram, t_final, n_exponents, set_initial_conditions, transien
     if monitor.error is not None:
         raise monitor.error
     if monitor.unnormalized_steps:   # count the growth of the last steps too
+        monitor.apply_pending()
         monitor.Q, R, growth = _qr_step(monitor.Q)
         if keep_map:
             monitor.R_total = R @ monitor.R_total

@@ -18,7 +18,9 @@ Published spectra (Sprott, *Chaos and Time-Series Analysis*, 2003, table A.1,
 and Wolf et al. 1985): Lorenz (10, 28, 8/3) 0.9056, 0, -14.5723; Rossler
 (0.2, 0.2, 5.7) 0.0714, 0, -5.3943; Henon 0.41922, -1.62319 (per iteration).
 
-The two impact systems implement the hybrid protocol ``analysis.lyapunov``
+Each flow also gives ``jacobian(context)`` (df/dx in closed form), which
+``analysis.lyapunov`` uses instead of AutoDiff or finite differences; a test
+checks the two agree. The two impact systems implement the hybrid protocol ``analysis.lyapunov``
 reads: ``guard_values``, ``event_count`` and ``event_reset`` (the reset's
 state and Jacobian at the pre-impact context).
 """
@@ -65,6 +67,13 @@ def Lorenz_(T):
             out.SetAtIndex(1, x * (rho - z) - y)
             out.SetAtIndex(2, x * y - beta * z)
 
+        def jacobian(self, context):
+            """df/dx at the context's state (analysis.lyapunov's analytic path)."""
+            state = context.get_continuous_state_vector()
+            x, y, z = state[0], state[1], state[2]
+            sigma, rho, beta = self.parameters
+            return np.array([[-sigma, sigma, 0.0], [rho - z, -1.0, -x], [y, x, -beta]])
+
     return Impl
 
 
@@ -87,6 +96,13 @@ class Rossler(LeafSystem):
         out.SetAtIndex(0, -y - z)
         out.SetAtIndex(1, x + a * y)
         out.SetAtIndex(2, b + z * (x - c))
+
+    def jacobian(self, context):
+        """df/dx at the context's state (analysis.lyapunov's analytic path)."""
+        state = context.get_continuous_state_vector()
+        x, z = state[0], state[2]
+        a, _, c = self.parameters
+        return np.array([[0.0, -1.0, -1.0], [1.0, a, 0.0], [z, 0.0, x - c]])
 
 
 class _RestitutionImpact:
@@ -163,6 +179,10 @@ class ImpactOscillator(_RestitutionImpact, LeafSystem):
         out.SetAtIndex(0, velocity)
         out.SetAtIndex(1, acceleration)
 
+    def jacobian(self, context):
+        """df/dx (constant between impacts)."""
+        return np.array([[0.0, 1.0], [-1.0, -2.0 * self.zeta]])
+
 
 class BouncingBall(_RestitutionImpact, LeafSystem):
     """A ball (height h, velocity v) under gravity g bouncing on a floor with restitution r."""
@@ -183,6 +203,10 @@ class BouncingBall(_RestitutionImpact, LeafSystem):
         out = derivatives.get_mutable_vector()
         out.SetAtIndex(0, context.get_continuous_state_vector()[1])
         out.SetAtIndex(1, -self.gravity)
+
+    def jacobian(self, context):
+        """df/dx (constant between impacts)."""
+        return np.array([[0.0, 1.0], [0.0, 0.0]])
 
 
 def henon_map(state, a=1.4, b=0.3):

@@ -65,10 +65,60 @@ def test_finite_difference_jacobian_matches_autodiff_and_closed_form():
     context = diagram.CreateDefaultContext()
     x = np.array([3.0, -2.0, 25.0])
     closed_form = np.array([[-10.0, 10.0, 0.0], [28.0 - x[2], -1.0, -x[0]], [x[1], x[0], -8.0 / 3.0]])
-    for jacobian in ("autodiff", "finite_difference"):
+    for jacobian in ("analytic", "autodiff", "finite_difference"):
         field = _VectorField(diagram, 3, jacobian, np.ones(3))
         assert (field.autodiff is not None) == (jacobian == "autodiff")
+        assert (field.analytic is not None) == (jacobian == "analytic")
         np.testing.assert_allclose(field.jacobian(context, 0.0, x), closed_form, atol=1e-6)
+    assert _VectorField(diagram, 3, "auto", np.ones(3)).analytic is not None      # preferred when given
+
+
+@pytest.mark.parametrize("system, state", [(Lorenz(), [-7.0, 4.0, 31.0]), (Rossler(), [2.0, -3.0, 0.7]),
+                                           (ImpactOscillator(zeta=0.07), [-0.3, 1.1]), (BouncingBall(), [0.4, -2.0])])
+def test_analytic_jacobians_of_the_reference_systems_agree_with_differentiation(system, state):
+    """Each reference system's jacobian(context) against AutoDiff (Lorenz) or forward differences
+    (relative error ~1e-8 of the entries): a wrong sign or entry is off by O(1)."""
+    from downhole_dynamics.analysis.lyapunov import _VectorField
+    diagram = diagram_of(system)
+    context = diagram.CreateDefaultContext()
+    x = np.array(state, float)
+    t = 0.37                               # the impact oscillator's forcing depends on time
+    analytic = _VectorField(diagram, x.size, "analytic", np.ones(x.size)).jacobian(context, t, x)
+    reference = "autodiff" if isinstance(system, Lorenz) else "finite_difference"
+    expected = _VectorField(diagram, x.size, reference, np.ones(x.size)).jacobian(context, t, x)
+    np.testing.assert_allclose(analytic, expected, rtol=1e-6, atol=1e-6)
+
+
+def test_analytic_jacobian_is_refused_where_the_diagram_does_not_give_one():
+    with pytest.raises(ParameterError, match="analytic"):
+        lyapunov_spectrum(diagram_of(Oscillator(3.0, 0.05)), 1.0, jacobian="analytic")
+
+
+def test_batched_propagators_and_gram_schmidt_give_the_per_step_rk4_and_householder_numbers():
+    """The fast path (RK4 propagators stacked between QRs, Gram-Schmidt) must give the numbers
+    of RK4 on the vectors step by step and numpy's QR, to round-off: same steps, same sums."""
+    from downhole_dynamics.analysis import lyapunov as module
+    rng = np.random.default_rng(1)
+    vectors = rng.standard_normal((5, 3)) @ np.diag([1e3, 1.0, 1e-4])       # growth ratios of 1e7
+    Q, R, growth = module._gram_schmidt(vectors)
+    Q_ref, R_ref = np.linalg.qr(vectors)
+    signs = np.sign(np.diag(R_ref))
+    np.testing.assert_allclose(Q, Q_ref * signs, atol=1e-10)
+    np.testing.assert_allclose(growth, np.log(np.abs(np.diag(R_ref))), rtol=1e-12)
+    assert np.abs(Q.T @ Q - np.eye(3)).max() < 1e-14
+    assert module._gram_schmidt(np.array([[1.0, 2.0], [0.0, 0.0]])) is None         # a vanished vector
+
+    def run():
+        return lyapunov_spectrum(diagram_of(Lorenz()), 5.0, n_exponents=3, transient=1.0, accuracy=1e-6,
+                                 set_initial_conditions=lorenz_start, progress=False)
+    fast = run()
+    try:
+        module._TangentMonitor.BATCH_UP_TO, module._GRAM_SCHMIDT_UP_TO = 0, 0
+        step_by_step = run()
+    finally:
+        module._TangentMonitor.BATCH_UP_TO, module._GRAM_SCHMIDT_UP_TO = 12, 6
+    assert fast.steps == step_by_step.steps
+    np.testing.assert_allclose(fast.exponents, step_by_step.exponents, rtol=1e-9, atol=1e-11)
 
 
 def test_lorenz_third_exponent_and_trace_sum():
