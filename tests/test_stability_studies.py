@@ -16,7 +16,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from downhole_dynamics.analysis.bifurcation import (bifurcation_diagram, decode_samples, encode_samples, impact_oscillator_cell,
                                   lyapunov_map)
-from downhole_dynamics.analysis.drilling_stability import critical_wob, diagram_jacobian, linear_model, stability_map
+from downhole_dynamics.analysis.drilling_stability import (PdcLinearModel, critical_wob, diagram_jacobian, linear_model,
+                                                          pdc_linear_model, stability_map)
 from downhole_dynamics.analysis.lyapunov import tangent_map
 from downhole_dynamics.analysis.poincare import poincare_section, stroboscopic_section
 from downhole_dynamics.analysis.reference_systems import ImpactOscillator
@@ -175,8 +176,67 @@ def test_stability_map_boundary_separates_stable_from_unstable():
         below = result.wob < boundary
         assert np.all(result.growth_rate[below, j] < 0) and np.all(result.growth_rate[~below, j] > 0)
     assert result.plot()["stability_map"].axes[0].get_ylabel() == "weight on bit W0 (kN)"
-    with pytest.raises(ParameterError, match="Stribeck"):
-        linear_model(load_scenario(bit="pdc"))
+    with pytest.raises(ParameterError, match="PDC"):
+        pdc_linear_model(STRIBECK)
+
+
+PDC = load_scenario(bit="pdc", study=True)
+
+
+@pytest.mark.parametrize("rpm", [40, 100, 160])
+def test_pdc_nyquist_count_agrees_with_the_roots_and_margins_with_python_control(rpm):
+    """Two independent routes to stability of the delay model: the Nyquist count of 1 + L(j w)
+    and the roots of chi(s) (Pade seeds refined by Newton); margins against control.margin."""
+    import control
+    model = linear_model(PDC.at(rpm=rpm, wob=100e3))
+    assert isinstance(model, PdcLinearModel)
+    roots = model.eigenvalues()
+    np.testing.assert_allclose(np.abs(model.characteristic(roots)), 0.0,
+                               atol=1e-8 * np.abs(model._characteristic_derivative(roots)).max())
+    assert model.unstable_root_count() == int(np.sum(roots.real > 0))
+    margins = model.margins()
+    gain_margin, phase_margin, _, _ = control.margin(model.loop())
+    # both interpolate the same grid (0.2 rad of delay phase per point), linearly here, by
+    # python-control's FRD spline there: they differ by 4e-5 at most (40 rpm); a wrong
+    # crossing (another phase crossover) differs by O(1)
+    assert margins["gain_margin"] == pytest.approx(gain_margin, rel=1e-3)
+    assert margins["phase_margin_deg"] == pytest.approx(phase_margin, rel=1e-3)
+    # gain margin below 1 exactly when the closed loop has right-half-plane roots
+    assert (margins["gain_margin"] < 1) == (model.growth_rate > 0)
+
+
+def test_pdc_axial_mode_loses_stability_at_the_closed_form_damping():
+    """Without the torsional coupling (v = 0) chi = T (X + K_w Delta): the axial mode of
+    M s^2 + c_a s + K_w n (1 - e^{-s tau}) crosses the axis at s = j w* when
+    M w*^2 = K_w n (1 - cos w* tau) and c_a = -K_w n sin(w* tau) / w* (tau w* in (pi, 2 pi))."""
+    from scipy.optimize import brentq
+    base = dataclasses.replace(linear_model(PDC.at(rpm=100, wob=100e3)), depth_of_cut=0.0)
+    M, n, Kw, tau = base.axial_mass, base.blades, base.cutting_force_per_depth, base.delay
+    w = brentq(lambda w: M * w * w - Kw * n * (1 - math.cos(w * tau)), math.pi / tau, 2 * math.pi / tau)
+    critical = -Kw * n * math.sin(w * tau) / w
+    on_axis = dataclasses.replace(base, axial_damping=critical)
+    root = on_axis.eigenvalues()[0]
+    assert abs(root.real) < 1e-6 * w and abs(root.imag) == pytest.approx(w, rel=1e-8)
+    assert dataclasses.replace(base, axial_damping=0.9 * critical).growth_rate > 0
+    assert dataclasses.replace(base, axial_damping=1.1 * critical).growth_rate < 0
+
+
+def test_pdc_model_without_cutting_is_the_torsional_string_with_velocity_weakening():
+    model = dataclasses.replace(linear_model(PDC.at(rpm=100, wob=100e3)), cutting_force_per_depth=0.0,
+                                cutting_torque_per_depth=0.0)
+    expected = np.roots([model.spin_inertia, model.effective_damping, model.pipe_stiffness])
+    assert model.growth_rate == pytest.approx(expected.real.max(), rel=1e-8)
+    assert model.friction_speed_slope < 0 and model.delay == pytest.approx(2 * np.pi / (8 * 100 * np.pi / 30))
+
+
+def test_pdc_stability_map_marks_the_cells_with_unstable_roots():
+    result = stability_map([60, 160], [60e3, 200e3], PDC)
+    for i, wob in enumerate(result.wob):
+        for j, rpm in enumerate(result.rpm):
+            count = linear_model(PDC.at(rpm=rpm, wob=wob)).unstable_root_count()
+            assert (result.growth_rate[i, j] > 0) == (count > 0)
+            assert (result.gain_margin[i, j] < 1) == (count > 0)
+    assert "PDC" in result.plot()["stability_map"].axes[0].get_title()
 
 
 def _speed_envelope_growth(scenario, t_final):
