@@ -392,6 +392,8 @@ def critical_wob(scenario, rpm: float, wob_range=(1e3, 1e6)) -> float:
         return -model.growth_rate if isinstance(model, PdcLinearModel) else model.effective_damping
 
     low, high = wob_range
+    if scenario.bit_kind == "pdc":          # below W_f = a l sigma the PDC bit does not cut
+        low = max(low, 1.001 * scenario.bit.wear_flat_force)
     if damping(low) * damping(high) > 0:
         return math.nan
     return float(brentq(damping, low, high, xtol=1.0))
