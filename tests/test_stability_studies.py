@@ -236,6 +236,30 @@ def test_pdc_stability_map_marks_the_cells_with_unstable_roots():
     assert "PDC" in result.plot()["stability_map"].axes[0].get_title()
 
 
+@pytest.mark.parametrize("rpm, wob, t_final", [(100, 100e3, 2.0), (140, 200e3, 3.0)])
+def test_pdc_simulation_grows_at_the_rightmost_root_of_the_delay_model(rpm, wob, t_final):
+    """The nonlinear 2-DOF run with the PdcBit (its exact bottom-hole profile, no linearization),
+    started 0.1 % off steady drilling: the axial speed oscillates at the rightmost root's
+    frequency and grows (100 rpm) or decays (140 rpm) at its real part. Leaving out the delay's
+    dependence on the spin (v = 0) moves the 140 rpm root to -0.50 1/s, a third of the -1.45
+    the run shows (at 100 rpm to 4.69, 5 % off)."""
+    from downhole_dynamics.diagrams.axial_torsional import simulate_axial_torsional
+    scenario = PDC.at(rpm=rpm, wob=wob).replace(speed_ratio=0.999)
+    model = linear_model(scenario)
+    root = model.eigenvalues()[0]
+    res = simulate_axial_torsional(scenario, t_final, log_period=5e-4, progress=False)
+    feed = model.depth_of_cut * model.speed / (2 * np.pi)
+    y = res["bit_state.xdot"] - feed
+    # peaks of the linear phase: past the start's transient, below 2 % of the feed speed
+    peaks = [i for i in range(1, y.size - 1) if y[i] > y[i - 1] and y[i] >= y[i + 1] and res.t[i] > 0.3
+             and abs(y[i]) < 0.02 * feed]
+    assert len(peaks) >= 4
+    times = res.t[peaks]
+    # peaks sampled every 0.5 ms of a 9-10 Hz oscillation: growth to a few per cent, frequency to 0.5 %
+    assert np.polyfit(times, np.log(y[peaks]), 1)[0] == pytest.approx(root.real, rel=0.05)
+    assert 2 * np.pi / np.median(np.diff(times)) == pytest.approx(abs(root.imag), rel=0.01)
+
+
 def _speed_envelope_growth(scenario, t_final):
     from downhole_dynamics.diagrams.axial_torsional import simulate_axial_torsional
     res = simulate_axial_torsional(scenario, t_final, log_period=1e-3, progress=False)
