@@ -436,12 +436,16 @@ class StabilityMapResults(Results):
             ax.plot(self.rpm, self.boundary_wob / 1e3, "k-", lw=2, label="predicted stick-slip boundary (c + k_b = 0)")
         if self.simulated:
             rows = [r for r in self.simulated if np.isfinite(r.get("ssi", np.nan))]
-            sticking = [r for r in rows if r.get("stick_fraction", 0) > 0]
-            smooth = [r for r in rows if r.get("stick_fraction", 0) <= 0]
+            # the PDC bit's instability is the delay-driven axial mode: it shows first as bit bounce
+            def unsteady(r):
+                return r.get("stick_fraction", 0) > 0 or (self.bit == "pdc" and r.get("bounce_fraction", 0) > 0)
+            sticking = [r for r in rows if unsteady(r)]
+            smooth = [r for r in rows if not unsteady(r)]
+            what = "sticks or bounces" if self.bit == "pdc" else "sticks"
             ax.plot([r["rpm"] for r in sticking], [r["wob_N"] / 1e3 for r in sticking], "kx", ms=7,
-                    label="simulated: bit sticks")
+                    label=f"simulated: bit {what}")
             ax.plot([r["rpm"] for r in smooth], [r["wob_N"] / 1e3 for r in smooth], "ko", mfc="none", ms=6,
-                    label="simulated: no sticking")
+                    label=f"simulated: bit never {what.replace('sticks', 'stick').replace('bounces', 'bounce')}")
         ax.set_xlabel("rotary speed (rpm)")
         ax.set_ylabel("weight on bit W0 (kN)")
         ax.set_ylim(self.wob[0] / 1e3, self.wob[-1] / 1e3)
