@@ -15,12 +15,22 @@ the same step by classical RK4 on ``n_exponents`` tangent vectors, with the
 trajectory inside the step given by the cubic Hermite interpolant of the step's
 end states and derivatives (so the tangent error is O(h^4) per unit time,
 far below the finite-time spread at the steps error control takes). ``A`` is
-taken by AutoDiff when the whole diagram converts (``diagram.ToAutoDiffXd()``)
-and by central differences of the diagram's time derivatives otherwise; the
-modes (abstract state) are those of the step. The step is bounded so that
-h |eig A| <= 0.3 (and by the systems' ``max_step_hint``). Every 8 steps and
-after every event the vectors are re-orthonormalized (QR) and ``log R_ii``
-accumulated.
+taken from the system's own ``jacobian(context)`` when one leaf without inputs
+owns every continuous state and gives it (the reference systems do), by AutoDiff
+when the whole diagram converts (``diagram.ToAutoDiffXd()``) and by forward
+differences of the diagram's time derivatives otherwise; the modes (abstract
+state) are those of the step. The step is bounded so that h |eig A| <= 0.3 (and
+by the systems' ``max_step_hint``). Every 8 steps and after every event the
+vectors are re-orthonormalized (QR; Gram-Schmidt for up to 6 vectors) and
+``log R_ii`` accumulated; up to 12 states the RK4 propagators of those steps are
+built in one stacked numpy pass.
+
+Cost (bench/bench_lyapunov.py): per accepted step the monitor costs about as much
+as Drake's own RK5 step; for Lorenz with the analytic Jacobian ~65 us a step
+against ~140 us with AutoDiff and per-step RK4/Householder, the same numbers. The
+step count is set by the integrator's accuracy and the h |eig A| bound: accuracy
+1e-4 is enough for the tangent (the trajectory is only a shadow; the trace sum
+errs by 3e-3 of 13.67).
 
 Hybrid events: saltation matrix
 -------------------------------
