@@ -1,8 +1,10 @@
-"""Linear stability of steady drilling: the 2-DOF axial-torsional string with the Stribeck bit.
+"""Linear stability of steady drilling: the 2-DOF axial-torsional string with the Stribeck or PDC bit.
 
     from downhole_dynamics.analysis.drilling_stability import linear_model, stability_map
     model = linear_model(load_scenario(bit="stribeck", study=True).at(rpm=60, wob=80e3))
     model.eigenvalues(), model.margins()        # growth rate, gain margin of the bit loop
+    pdc = linear_model(load_scenario(bit="pdc", study=True).at(rpm=100, wob=100e3))
+    pdc.eigenvalues(), pdc.unstable_root_count(), pdc.loop()   # delay model; L(jw) as a control FRD
     result = stability_map(rpms, wobs)          # growth rate and gain margin over rpm x WOB
     result.plot()["stability_map"]              # the predicted stick-slip boundary (over a simulated map)
 
