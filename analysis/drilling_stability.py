@@ -454,7 +454,23 @@ class StabilityMapResults(Results):
         ax.set_title("linear stability of steady drilling (PDC bit with its delay)" if self.bit == "pdc"
                      else "linear stability of steady drilling (Stribeck bit, flat formation)")
         ax.legend(fontsize=7, loc="upper right")
-        return {"stability_map": fig}
+        return {"stability_map": fig, "margins": self._margin_figure()}
+
+    def _margin_figure(self):
+        """Gain margin of the bit loop against rpm, one line per WOB (1 = the stability boundary
+        for the Stribeck bit; for the PDC bit the crossing nearest -1 of a loop with several)."""
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 4))
+        rows = np.linspace(0, self.wob.size - 1, min(self.wob.size, 6)).round().astype(int)
+        for i in np.unique(rows):
+            ax.semilogy(self.rpm, self.gain_margin[i], marker=".", label=f"W0 = {self.wob[i] / 1e3:.0f} kN")
+        ax.axhline(1.0, color="k", lw=1)
+        ax.set_xlabel("rotary speed (rpm)")
+        ax.set_ylabel("gain margin of the bit loop (-)")
+        ax.set_title("Nyquist gain margin against rpm and WOB (inf: no phase crossover)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+        return fig
 
 
 def stability_map(rpms, wobs, scenario=None, simulated=None) -> StabilityMapResults:

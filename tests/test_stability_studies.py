@@ -233,7 +233,9 @@ def test_pdc_stability_map_marks_the_cells_with_unstable_roots():
         for j, rpm in enumerate(result.rpm):
             count = linear_model(PDC.at(rpm=rpm, wob=wob)).unstable_root_count()
             assert (result.growth_rate[i, j] > 0) == (count > 0)
-    assert "PDC" in result.plot()["stability_map"].axes[0].get_title()
+    figures = result.plot()
+    assert "PDC" in figures["stability_map"].axes[0].get_title()
+    assert figures["margins"].axes[0].get_ylabel() == "gain margin of the bit loop (-)"
 
 
 @pytest.mark.parametrize("rpm, wob, t_final", [(100, 100e3, 2.0), (140, 200e3, 3.0)])
