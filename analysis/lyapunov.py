@@ -327,7 +327,8 @@ class VectorField:
         if self.autodiff is not None:
             from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
             ad_diagram, ad_context = self.autodiff
-            if context.num_abstract_states():            # the modes of this step
+            # the modes of this step and the Context parameters (a swept friction or stiffness)
+            if context.num_abstract_states() or context.num_numeric_parameter_groups():
                 ad_context.SetTimeStateAndParametersFrom(context)
             ad_context.SetTime(t)
             ad_context.SetContinuousState(InitializeAutoDiff(x).ravel())

@@ -288,3 +288,31 @@ def test_results_table_and_figure_have_units():
     assert ax.get_xlabel() == "time (s)" and "1/s" in ax.get_ylabel()
     with pytest.raises(ParameterError, match="block_time"):
         lyapunov_spectrum(diagram_of(Oscillator(3.0, 0.05)), 5.0, block_time=10.0)
+
+
+def test_autodiff_jacobian_uses_the_contexts_parameters():
+    """A Context parameter set away from its default (here the drill-pipe stiffness kT of the
+    Timoshenko BHA, a diagram without abstract state) must reach the AutoDiff Jacobian: it
+    then equals the finite-difference one at that kT, and differs from the default-kT one
+    by the spring's row (kT enters A only as -kT / J on the top spin DOF)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from downhole_dynamics.analysis.lyapunov import VectorField
+    from downhole_dynamics.bha import thesis_bha
+    from downhole_dynamics.fem import assemble
+    from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+
+    model = assemble(thesis_bha(), refine=1)
+    builder = DiagramBuilder()
+    bha = builder.AddSystem(TimoshenkoBHA(model))
+    diagram = builder.Build()
+    n = diagram.num_continuous_states()
+    context = diagram.CreateDefaultContext()
+    bha.set_drive_stiffness(bha.GetMyMutableContextFromRoot(context), 3.0 * model.drive_stiffness)
+    x = 1e-3 * np.random.default_rng(5).standard_normal(n)
+    ad = VectorField(diagram, n, "autodiff", np.ones(n)).jacobian(context, 0.0, x)
+    fd = VectorField(diagram, n, "finite_difference", np.ones(n)).jacobian(context, 0.0, x)
+    default = VectorField(diagram, n, "autodiff", np.ones(n)).jacobian(diagram.CreateDefaultContext(), 0.0, x)
+    scale = np.abs(ad).max()
+    assert np.abs(ad - fd).max() < 1e-6 * scale          # forward differences: ~1e-8 relative
+    assert np.abs(ad - default).max() > 100 * np.abs(ad - fd).max()     # kT changes A far beyond that
