@@ -26,7 +26,6 @@ tracked and converged, so every crossing below the top speed is found.
 
 from __future__ import annotations
 
-import csv
 import math
 import sys
 import warnings
@@ -45,6 +44,7 @@ from downhole_dynamics.analysis.modal import (WHIRL_LABELS, ModeSet, DampedModeS
 from downhole_dynamics.bha import BHA, load_bha, thesis_bha
 from downhole_dynamics.blas import single_threaded_blas, with_single_threaded_blas
 from downhole_dynamics.fem import SUPPORT_OPTIONS, StructuralModel, assemble
+from downhole_dynamics.results import Results
 from downhole_dynamics.units import RPM
 from downhole_dynamics.validation import (check_speed_grid, ParameterError, check_choice, check_integer,
                                           check_range)
@@ -171,12 +171,18 @@ def converged_mesh(bha: BHA, n_modes: int | None = 10, tolerance: float = 1e-3, 
 
 
 @dataclass
-class CampbellResults:
+class CampbellResults(Results):
     """Tracked modes over a speed sweep.
 
     Arrays are (n_speeds, n_modes); ``mode`` j (1-based) is the j-th lowest
     oscillatory mode at the first speed, followed across speeds.
+    ``save(folder)`` writes ``campbell.csv``, ``critical_speeds.csv``,
+    ``summary.json`` and ``campbell.png``. :meth:`plot` draws the diagram on
+    one Axes and returns it (the options say what to draw); :meth:`figures`
+    is that figure by name.
     """
+
+    csv_digits = 10
 
     rpm: np.ndarray
     frequency_hz: np.ndarray
@@ -279,23 +285,25 @@ class CampbellResults:
         return self._critical_row(k, j, rpm, f, whirl)
 
     # -- output ------------------------------------------------------------------
+    def tables(self) -> dict:
+        rows, critical = list(self.rows()), self.critical_speeds()
+        return {"campbell": {key: [row[key] for row in rows] for key in CAMPBELL_COLUMNS},
+                "critical_speeds": {key: [row[key] for row in critical] for key in CRITICAL_COLUMNS}}
+
+    def summary(self) -> dict:
+        keys = ("supports", "support_description", "n_elements", "n_coordinates", "method", "n_modes",
+                "auto_modes", "top_excitation_hz", "missed_crossings", "n_rigid_eigenvalues")
+        return {"excitations": list(self.excitations), "rpm_range": [float(self.rpm[0]), float(self.rpm[-1])],
+                "n_critical_speeds": len(self.critical_speeds()),
+                **{key: self.info[key] for key in keys if key in self.info}}
+
+    def figures(self) -> dict:
+        return {"campbell": self.plot().figure}
+
     def to_csv(self, out_dir) -> tuple[Path, Path]:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        campbell_path = out_dir / "campbell.csv"
-        with campbell_path.open("w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=CAMPBELL_COLUMNS)
-            writer.writeheader()
-            for row in self.rows():
-                writer.writerow({**row, "frequency_hz": f"{row['frequency_hz']:.10g}",
-                                 "log_dec": f"{row['log_dec']:.8g}", "damping_ratio": f"{row['damping_ratio']:.8g}"})
-        critical_path = out_dir / "critical_speeds.csv"
-        with critical_path.open("w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=CRITICAL_COLUMNS)
-            writer.writeheader()
-            for row in self.critical_speeds():
-                writer.writerow({**row, "rpm": f"{row['rpm']:.8g}", "frequency_hz": f"{row['frequency_hz']:.10g}"})
-        return campbell_path, critical_path
+        """``campbell.csv`` and ``critical_speeds.csv`` (and ``summary.json``), without the figure."""
+        written = self.save(out_dir, figures=False)
+        return written["campbell.csv"], written["critical_speeds.csv"]
 
     def plot(self, ax=None, excitations=None, show_critical: bool = True, windows=None):
         """The Campbell diagram: modes coloured by whirl, excitation lines, critical

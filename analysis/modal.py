@@ -40,6 +40,7 @@ import scipy.linalg as sla
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN, TILT_Y, TILT_Z
 from downhole_dynamics.fem import StructuralModel, check_dense_memory
+from downhole_dynamics.results import Results
 from downhole_dynamics.validation import ParameterError, check_choice, check_integer
 
 __all__ = [
@@ -459,11 +460,23 @@ def undamped_frequencies(model: StructuralModel, n_modes: int) -> np.ndarray:
 
 
 @dataclass
-class ModalResults:
-    """Modes of a BHA at one spin speed, with plots along the string."""
+class ModalResults(Results):
+    """Modes of a BHA at one spin speed, with plots along the string.
+
+    ``save(folder)`` writes ``modes.csv`` (the table), ``summary.json`` and ``mode_shapes.png``."""
 
     model: StructuralModel
     modes: ModeSet
+
+    def tables(self) -> dict:
+        rows = self.table()
+        return {"modes": {key: [row[key] for row in rows] for key in ("mode", "frequency_hz", "damping_ratio", "whirl")}}
+
+    def summary(self) -> dict:
+        return {"spin_speed_rpm": self.modes.spin_speed * 30 / np.pi, "n_modes": len(self.frequency_hz)}
+
+    def figures(self) -> dict:
+        return {"mode_shapes": self.plot_mode_shapes().figure}
 
     @property
     def frequency_hz(self):
