@@ -174,15 +174,28 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
                                    where="initial"),
         axial_offset=units.to_si(initial, "axial_offset", "length", required=False, default=-1e-3,
                                  where="initial"),
-        t_final=units.to_si(simulation, "t_final", "time", required=False, default=20.0, where="simulation"),
-        max_step=units.to_si(simulation, "max_step", "time", required=False, default=1e-3, where="simulation"),
-        accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-6,
-                             where="simulation"),
+        **_read_simulation(simulation, t_final=20.0, max_step=1e-3, accuracy=1e-6),
         name=str(data.pop("name", path.stem)))
+    _no_leftovers(initial, simulation, data, path)
+    return scenario
+
+
+# the [simulation] keys and their kinds of unit
+_SIMULATION_KEYS = {"t_final": "time", "max_step": "time", "accuracy": "dimensionless",
+                    "event_accuracy": "dimensionless"}
+
+
+def _read_simulation(simulation: dict, **defaults) -> dict:
+    """The [simulation] settings a scenario has (the keys of ``defaults``), in SI."""
+    return {key: units.to_si(simulation, key, _SIMULATION_KEYS[key], required=False, default=default,
+                             where="simulation") for key, default in defaults.items()}
+
+
+def _no_leftovers(initial: dict, simulation: dict, data: dict, path: Path) -> None:
+    """Unknown keys left in [initial], [simulation] or the file's top level are errors."""
     Table(initial, "initial", consume=True).done()
     Table(simulation, "simulation", consume=True).done()
     Table(data, str(path.name), consume=True).done()
-    return scenario
 
 
 @dataclasses.dataclass
@@ -408,16 +421,9 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
         contact_damping=hole.get("contact_damping", 1000.0), bit_on=bit_on, gravity=gravity,
         start=initial.pop("start", "steady"), refine=check_integer("physics.refine", refine, low=1, high=50),
         code_wall_stiffness=hole.get("code_wall_stiffness"),
-        t_final=units.to_si(simulation, "t_final", "time", required=False, default=50.0, where="simulation"),
-        max_step=units.to_si(simulation, "max_step", "time", required=False, default=2e-3, where="simulation"),
-        accuracy=units.to_si(simulation, "accuracy", "dimensionless", required=False, default=1e-7,
-                             where="simulation"),
-        event_accuracy=units.to_si(simulation, "event_accuracy", "dimensionless", required=False, default=1e-7,
-                                   where="simulation"),
+        **_read_simulation(simulation, t_final=50.0, max_step=2e-3, accuracy=1e-7, event_accuracy=1e-7),
         name=str(data.pop("name", path.stem)))
-    Table(initial, "initial", consume=True).done()
-    Table(simulation, "simulation", consume=True).done()
-    Table(data, str(path.name), consume=True).done()
+    _no_leftovers(initial, simulation, data, path)
     return scenario
 
 
