@@ -35,7 +35,8 @@ from downhole_dynamics.analysis._cli import (ArgumentParser, CliError, add_outpu
                            prepare_output_dir, run)
 from downhole_dynamics.analysis.drilling_metrics import drilling_metrics
 from downhole_dynamics.analysis.sweep import SweepResults, grid, run_sweep
-from downhole_dynamics.diagrams.axial_torsional import BITS, DEFAULT_SCENARIO, load_scenario, run_axial_torsional
+from downhole_dynamics.diagrams.axial_torsional import (BITS, DEFAULT_SCENARIO, load_scenario, run_axial_torsional,
+                                                         shared_axial_torsional)
 from downhole_dynamics.diagrams.simulate import SimulationError
 
 __all__ = ["map_cell", "stick_slip_map", "plot_map", "StickSlipMap", "COLUMNS", "main"]
@@ -54,7 +55,8 @@ def map_cell(cell: dict, *, bit: str, t_final_s: float, transient: float = 0.5,
     """Run one cell ``{"rpm": ..., "wob_N": ...}``; NaN metrics and a ``message`` if the run stopped."""
     model = load_scenario(scenario, bit=bit, study=study).with_changes(rpm=cell["rpm"], wob=cell["wob_N"])
     try:
-        res = run_axial_torsional(model, t_final_s, progress=False, log_period=1e-3)
+        res = run_axial_torsional(model, t_final_s, progress=False, log_period=1e-3,
+                                  built=shared_axial_torsional(model))
     except SimulationError as error:
         return {**{name: math.nan for name in METRICS}, "message": str(error)}
     if res.status == "interrupted":          # Ctrl-C inside the run: not a result

@@ -50,8 +50,8 @@ from downhole_dynamics.systems.protocols import StateSelection
 from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalDiagram", "FusedAxialTorsionalDiagram", "load_scenario",
-           "build_axial_torsional", "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
-           "run_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
+           "build_axial_torsional", "shared_axial_torsional", "add_axial_torsional", "add_drive_and_bit", "connect_state_output",
+           "read_bit", "read_top_drive", "OperatingPoint", "run_axial_torsional", "DEFAULT_SCENARIO", "BITS"]
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parent / "scenarios" / "thesis_axial_torsional.toml"
 BITS = ("pdc", "stribeck")
@@ -215,6 +215,14 @@ class AxialTorsionalDiagram:
             "bit": self.bit.GetOutputPort("bit_loads"),
         }
 
+    def for_scenario(self, scenario: AxialTorsionalScenario) -> "AxialTorsionalDiagram":
+        """The handles of this diagram for ``scenario``, which may differ from the built one only in
+        the Context parameters (set speed, W0) and the initial conditions."""
+        if _structure(scenario) != _structure(self.scenario):
+            raise ParameterError("scenario: differs from the built diagram's in more than the rotary speed, "
+                                 "the WOB and the initial conditions; build a diagram for it")
+        return dataclasses.replace(self, scenario=scenario)
+
     def steady_state(self) -> dict:
         """Closed-form steady drilling at the scenario's speed and load (no stick-slip):
         depth of cut, ROP, WOB, TOB and the pipe windup that drives it."""
@@ -250,6 +258,10 @@ class AxialTorsionalDiagram:
             else:
                 windup, speed, rop = 0.0, 0.0, 0.0
                 depth = None
+            # the operating point lives in the Context (a reused diagram serves every cell of a map)
+            self.top_drive.set_operating_point(top, s.top_drive.speed, s.top_drive.hook_load)
+            if s.bit_kind == "stribeck":
+                self.bit.set_applied_load(bit, s.bit.applied_load)
             self.top_drive.set_table(top, angle=windup)
             if s.bit_kind == "pdc":
                 if depth is None:   # at rest the wear flats and the cutting face carry W0
@@ -260,6 +272,31 @@ class AxialTorsionalDiagram:
                 x0, xdot0 = s.applied_load / s.bit.formation_stiffness, 0.0
             string.SetContinuousState([x0, 0.0, xdot0, speed])
         return setup
+
+
+def _structure(scenario: AxialTorsionalScenario) -> AxialTorsionalScenario:
+    """The scenario with its Context parameters and initial conditions fixed: equal for the
+    scenarios one built (composed) diagram serves."""
+    top = dataclasses.replace(scenario.top_drive, speed=0.0, hook_load=0.0)
+    bit = dataclasses.replace(scenario.bit, applied_load=0.0) if scenario.bit_kind == "stribeck" else scenario.bit
+    return dataclasses.replace(scenario, top_drive=top, bit=bit, start="steady", speed_ratio=1.0)
+
+
+_SHARED: dict = {}       # structure -> AxialTorsionalDiagram, a few per process (sweep workers)
+_SHARED_MAX = 4
+
+
+def shared_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalDiagram:
+    """A composed diagram for ``scenario``, built once per structure in this process and then
+    reused: a map's worker builds for its first cell and runs every later cell of the same
+    structure on it, in a fresh Context with the cell's speed and WOB."""
+    key = _structure(scenario)
+    built = _SHARED.get(key)
+    if built is None:
+        if len(_SHARED) >= _SHARED_MAX:
+            _SHARED.pop(next(iter(_SHARED)))
+        built = _SHARED[key] = build_axial_torsional(scenario)
+    return built.for_scenario(scenario)
 
 
 def connect_state_output(builder: DiagramBuilder, string, port_name: str, input_port) -> None:
@@ -310,6 +347,14 @@ class FusedAxialTorsionalDiagram(AxialTorsionalDiagram):
     def log_ports(self) -> dict:
         system = self.string
         return {label: system.GetOutputPort(port) for port, label in self.LOGGED.items()}
+
+    def for_scenario(self, scenario: AxialTorsionalScenario) -> "FusedAxialTorsionalDiagram":
+        """The fused system holds its parameters itself: only the initial conditions may differ."""
+        if dataclasses.replace(scenario, start="steady", speed_ratio=1.0) != dataclasses.replace(
+                self.scenario, start="steady", speed_ratio=1.0):
+            raise ParameterError("scenario: a fused diagram serves only its own scenario (other initial "
+                                 "conditions allowed); build one for it")
+        return dataclasses.replace(self, scenario=scenario)
 
     # the log_ports() labels and the system's ports they read
     LOGGED = {"rotary_table": "table", "drive_torque": "drive", "pipe_energy": "pipe", "motor": "motor",
@@ -394,10 +439,14 @@ def hint_floor(event_accuracy: float) -> float:
 
 def run_axial_torsional(scenario: AxialTorsionalScenario, t_final: float, *,
                              log_period: float = 0.0, progress: bool | None = None, fused: bool = False,
+                             built: AxialTorsionalDiagram | None = None,
                              **simulate_options) -> SimulationResults:
     """Build and run a 2-DOF scenario; returns :class:`diagrams.simulate.SimulationResults`.
-    ``fused``: see :func:`build_axial_torsional`."""
-    model = build_axial_torsional(scenario, fused=fused)
+    ``fused``: see :func:`build_axial_torsional`. ``built``: a composed diagram to run on
+    (:func:`shared_axial_torsional`; it serves every scenario of the same structure)."""
+    if built is not None and fused:
+        raise ParameterError("built and fused: a shared diagram is a composed one; give one of them")
+    model = built.for_scenario(scenario) if built is not None else build_axial_torsional(scenario, fused=fused)
     options = {"accuracy": scenario.accuracy, "max_step_size": max_step_for(scenario)}
     options.update(simulate_options)
     if "min_hinted_step" not in options:

@@ -44,7 +44,7 @@ class BitSystem(LeafSystem):
         self.contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
         size = 6 + len(self.LOAD_FIELDS)
         needs = {self.kinematics_port.ticket(), self.spin_mode_port.ticket(),
-                 self.abstract_state_ticket(self.contact_index), self.xd_ticket()}
+                 self.abstract_state_ticket(self.contact_index), self.xd_ticket(), self.all_parameters_ticket()}
         self._results = self.DeclareCacheEntry(
             "bit-rock loads", ValueProducer(allocate=lambda: Value[object](np.zeros(size)),
                                             calc=lambda c, v: v.set_value(self.evaluate(c))),

@@ -25,11 +25,14 @@ Thesis eqs. 47-53 and 93-100 (digest §2.2.2; Lumped_Drillstring_sub.m block E):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
+from pydrake.systems.framework import BasicVector
 
 from downhole_dynamics.bit_rock import StribeckBitParams
+from downhole_dynamics.validation import check_nonnegative
 from downhole_dynamics.systems._bit_base import OFF_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem, wrench_from
 
 __all__ = ["StribeckBit"]
@@ -45,6 +48,22 @@ class StribeckBit(BitSystem):
         self.params = params
         self._tan_tilt = math.tan(params.tilt)
         self._static_mu = params.friction.static_coefficient
+        # W0 of the ROP law, in the Context: a sweep over WOB reuses one diagram
+        self._load_index = self.DeclareNumericParameter(BasicVector([params.applied_load]))
+        self._params_by_load = {params.applied_load: params}
+
+    def set_applied_load(self, context, applied_load: float) -> None:
+        """W0 of the ROP law (N) in this Context (``params.applied_load`` by default)."""
+        check_nonnegative("stribeck.applied_load", applied_load, "N")
+        context.get_mutable_numeric_parameter(self._load_index).SetAtIndex(0, applied_load)
+
+    def _params_in(self, context) -> StribeckBitParams:
+        """The Params with this Context's W0 (one copy per W0, made once)."""
+        load = context.get_numeric_parameter(self._load_index).GetAtIndex(0)
+        params = self._params_by_load.get(load)
+        if params is None:
+            params = self._params_by_load[load] = dataclasses.replace(self.params, applied_load=load)
+        return params
 
     def penetration(self, context) -> float:
         """x - S(phi): how far the bit is pressed into the formation surface (m)."""
@@ -52,7 +71,7 @@ class StribeckBit(BitSystem):
         return kin[X] - self.params.surface(kin[PHI])
 
     def evaluate(self, context) -> np.ndarray:
-        p = self.params
+        p = self._params_in(context)
         kin, direction = self.inputs(context)
         phi, speed = kin[PHI], kin[PHIDOT]
         surface = p.surface(phi)

@@ -43,7 +43,7 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
 
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_nonnegative,
@@ -115,12 +115,13 @@ def pipe_torques(params: TopDriveParams, angle: float, speed: float, top_angle: 
 
 
 def motor_torque(params: TopDriveParams, gains: tuple[float, float], speed: float, integral: float,
-                 on_table: float) -> tuple[float, bool]:
-    """Motor torque and whether it is saturated (the kinematic table: whatever the pipe takes)."""
+                 on_table: float, set_speed: float | None = None) -> tuple[float, bool]:
+    """Motor torque and whether it is saturated (the kinematic table: whatever the pipe takes);
+    ``set_speed`` (rad/s) defaults to ``params.speed``."""
     if params.controller == "constant_speed":
         return on_table, False
     kp, ki = gains
-    command = kp * (params.speed - speed) + ki * integral
+    command = kp * ((params.speed if set_speed is None else set_speed) - speed) + ki * integral
     limit = params.motor_torque_limit
     if abs(command) > limit:
         return math.copysign(limit, command), True
@@ -128,12 +129,12 @@ def motor_torque(params: TopDriveParams, gains: tuple[float, float], speed: floa
 
 
 def table_rates(params: TopDriveParams, gains: tuple[float, float], speed: float, integral: float,
-                on_table: float) -> tuple[float, float, float]:
-    """d/dt of (table angle, table speed, speed-error integral)."""
+                on_table: float, set_speed: float | None = None) -> tuple[float, float, float]:
+    """d/dt of (table angle, table speed, speed-error integral); ``set_speed`` as in motor_torque."""
     if params.controller == "constant_speed":
         return speed, 0.0, 0.0
-    torque, saturated = motor_torque(params, gains, speed, integral, on_table)
-    error = params.speed - speed
+    torque, saturated = motor_torque(params, gains, speed, integral, on_table, set_speed)
+    error = (params.speed if set_speed is None else set_speed) - speed
     # conditional integration: no windup while the motor saturates in the error's direction
     integrate = 0.0 if saturated and error * torque > 0 else error
     return speed, (torque - on_table) / params.table_inertia, integrate
@@ -157,20 +158,34 @@ class TopDrive(LeafSystem):
         self._relative = params.damping_reference == "relative"
         self._controlled = params.controller != "constant_speed"
         self.DeclareContinuousState(BasicVector([0.0, params.speed, 0.0]), 1, 1, 1)
+        # the operating point a sweep varies, in the Context: one diagram serves every cell
+        self._operating_index = self.DeclareNumericParameter(BasicVector([params.speed, params.hook_load]))
+        operating = self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index))
         self.string_top_port = self.DeclareVectorInputPort("string_top", 2)
         state_only = {self.xc_ticket()}
         with_input = {self.xc_ticket(), self.string_top_port.ticket()}
         self.DeclareVectorOutputPort("rotary_table", 2, self._calc_table, prerequisites_of_calc=state_only)
         self.DeclareVectorOutputPort("drive_torque", 1, self._calc_drive_torque, prerequisites_of_calc=with_input)
-        self.DeclareVectorOutputPort("hook_load", 1, lambda c, o: o.SetFromVector([self.params.hook_load]),
-                                     prerequisites_of_calc={self.nothing_ticket()})
-        self.DeclareVectorOutputPort("motor", 2, self._calc_motor, prerequisites_of_calc=with_input)
+        self.DeclareVectorOutputPort(
+            "hook_load", 1, lambda c, o: o.SetAtIndex(0, c.get_numeric_parameter(self._operating_index).GetAtIndex(1)),
+            prerequisites_of_calc={operating})
+        self.DeclareVectorOutputPort("motor", 2, self._calc_motor, prerequisites_of_calc=with_input | {operating})
         self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc=with_input)
 
     def set_table(self, context, angle: float, speed: float | None = None, integral: float = 0.0) -> None:
         """Initial table angle (rad), speed (rad/s, default the set speed) and PI integral."""
-        speed = self.params.speed if speed is None else speed
+        speed = self.set_speed(context) if speed is None else speed
         context.get_mutable_continuous_state_vector().SetFromVector([angle, speed, integral])
+
+    def set_operating_point(self, context, speed: float, hook_load: float) -> None:
+        """The set speed (rad/s) and static load W0 (N) in this Context (Params' values by default)."""
+        check_finite("top_drive.speed", speed, "rad/s")
+        check_nonnegative("top_drive.hook_load", hook_load, "N")
+        context.get_mutable_numeric_parameter(self._operating_index).SetFromVector([speed, hook_load])
+
+    def set_speed(self, context) -> float:
+        """The set speed (rad/s) of this Context."""
+        return context.get_numeric_parameter(self._operating_index).GetAtIndex(0)
 
     # ------------------------------------------------------------------ physics
     def _pipe(self, context):
@@ -185,14 +200,15 @@ class TopDrive(LeafSystem):
         if not self._controlled:
             return on_table, False       # kinematic table: the motor supplies whatever the pipe takes
         _, speed, integral = context.get_continuous_state_vector().value().tolist()
-        return motor_torque(self.params, (self._kp, self._ki), speed, integral, on_table)
+        return motor_torque(self.params, (self._kp, self._ki), speed, integral, on_table, self.set_speed(context))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         speed = context.get_continuous_state_vector().GetAtIndex(1)
         if self._controlled:
             _, _, on_table = self._pipe(context)
             integral = context.get_continuous_state_vector().GetAtIndex(2)
-            xdot = np.array(table_rates(self.params, (self._kp, self._ki), speed, integral, on_table))
+            xdot = np.array(table_rates(self.params, (self._kp, self._ki), speed, integral, on_table,
+                                        self.set_speed(context)))
         else:
             out = derivatives.get_mutable_vector()    # kinematic table: three SetAtIndex, no array
             if not math.isfinite(speed):

@@ -2,6 +2,8 @@
 of a sweep with exactly the results of freshly built ones, and AutoDiff through a parameter
 gives its finite-difference derivative."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient
@@ -156,3 +158,37 @@ def test_the_regime_sweep_builds_one_diagram_for_all_its_cells(monkeypatch):
     assert len(builds) == 1                               # four cells, one diagram
     # each cell ran with its own mu and omega: four different impact histories
     assert len({(r["events"], r["derivative_evaluations"]) for r in results.rows}) == 4
+
+
+@pytest.mark.parametrize("bit", ["pdc", "stribeck"])
+def test_a_reused_axial_torsional_diagram_gives_exactly_the_results_of_fresh_ones(bit):
+    """The stick-slip map's cells (rpm x WOB) on one built 2-DOF diagram: the set speed and W0
+    (and the Stribeck ROP law's W0) are Context parameters, so a diagram built for a third
+    operating point reproduces freshly built runs bit for bit: events, samples, evaluations."""
+    from downhole_dynamics.diagrams.axial_torsional import (build_axial_torsional, load_scenario as load_2dof,
+                                                            run_axial_torsional)
+
+    base = load_2dof(bit=bit, study=True)
+    built = build_axial_torsional(base.with_changes(rpm=150.0, wob=30e3))
+    columns = ("bit_state.phidot", "bit_state.x", "bit.wob", "bit.rop", "motor.torque", "table.speed")
+    events = 0
+    for rpm, wob in ((60.0, 80e3), (40.0, 150e3), (120.0, 50e3), (60.0, 80e3)):
+        cell = base.with_changes(rpm=rpm, wob=wob)
+        fresh = run_axial_torsional(cell, 1.5, progress=False, log_period=5e-3)
+        reused = run_axial_torsional(cell, 1.5, progress=False, log_period=5e-3, built=built)
+        assert [(e.t, e.contact, e.to_mode) for e in reused.events] == [(e.t, e.contact, e.to_mode) for e in fresh.events]
+        for column in columns:
+            np.testing.assert_array_equal(reused[column], fresh[column], err_msg=column)
+        assert reused.stats["derivative_evaluations"] == fresh.stats["derivative_evaluations"]
+        events += len(fresh.events)
+    assert events, "the cells must exercise the events (stick or bounce) for the check to mean something"
+
+
+def test_a_shared_2dof_diagram_refuses_another_structure():
+    from downhole_dynamics.diagrams.axial_torsional import build_axial_torsional, load_scenario as load_2dof
+
+    base = load_2dof(bit="pdc", study=True)
+    built = build_axial_torsional(base)
+    other = base.with_changes(string=dataclasses.replace(base.string, spin_damping=2 * base.string.spin_damping))
+    with pytest.raises(ParameterError, match="build a diagram for it"):
+        built.for_scenario(other)
