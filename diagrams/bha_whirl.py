@@ -132,25 +132,50 @@ def connect_node_kinematics(builder: DiagramBuilder, bha: TimoshenkoBHA, node: i
     return gain
 
 
-def build_bha_whirl(scenario: BHAWhirlScenario) -> BHAWhirlDiagram:
+def build_bha_whirl(scenario: BHAWhirlScenario, *, fused: bool = False) -> BHAWhirlDiagram:
+    """The diagram of the module docstring. ``fused``: the BHA computes the contacts' wrenches
+    inside its own derivatives (TimoshenkoBHA ``fused_contacts``, from each contact's mode and
+    its ``wrench`` function) instead of reading their ``contact_wrench`` ports: the same
+    dynamics (tests/test_bha_whirl.py checks the derivatives equal) in one Python callback
+    per evaluation instead of seven. The contacts keep their modes, witnesses and outputs."""
     bha_desc = scenario.bha
     model = assemble(bha_desc, refine=scenario.refine)
     nodes = tuple(scenario.contact_nodes)
     radii = {node: bha_desc.contact_radius(node) for node in nodes}   # (R, clearance)
     builder = DiagramBuilder()
-    bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=sorted(set(nodes) | {i.node for i in bha_desc.imbalances}),
-                                          rolling_contacts=[(node, radii[node][0]) for node in nodes]))
-    bha.set_name("bha")
     contacts = {}
     for node in nodes:
         R, clearance = radii[node]
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction)
-        contact = builder.AddSystem(BoreholeContact(params, name=contact_name(bha_desc, node)))
-        connect_node_kinematics(builder, bha, node, contact.GetInputPort("node_kinematics"))
-        builder.Connect(contact.GetOutputPort("contact_wrench"), bha.GetInputPort(f"wrench_node{node}"))
-        contacts[node] = contact
+        contacts[node] = builder.AddSystem(BoreholeContact(params, name=contact_name(bha_desc, node)))
+    imbalance_nodes = {i.node for i in bha_desc.imbalances}
+    rolling = [(node, radii[node][0]) for node in nodes]
+    if fused:
+        bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=sorted(imbalance_nodes - set(nodes)),
+                                              rolling_contacts=rolling,
+                                              fused_contacts=[(node, contacts[node]) for node in nodes]))
+    else:
+        bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=sorted(set(nodes) | imbalance_nodes),
+                                              rolling_contacts=rolling))
+    bha.set_name("bha")
+    for node in nodes:
+        contact = contacts[node]
+        if fused:
+            # kinematics for the contact's witnesses and outputs only (read once or twice per step)
+            connect_node_kinematics(builder, bha, node, contact.GetInputPort("node_kinematics"))
+        else:
+            # the BHA's Python port, not the C++ MatrixGain gather: its cache also depends on time,
+            # so it is recomputed in the first stage of a step Drake's RK5 retries after rejecting
+            # one (a state-only cache is not, and the retry then reads the rejected step's last stage)
+            builder.Connect(bha.GetOutputPort(f"kinematics_node{node}"), contact.GetInputPort("node_kinematics"))
+            builder.Connect(contact.GetOutputPort("contact_wrench"), bha.GetInputPort(f"wrench_node{node}"))
+    if fused:
+        modes = builder.AddSystem(Multiplexer([1] * len(nodes)))
+        for k, node in enumerate(nodes):
+            builder.Connect(contacts[node].GetOutputPort("mode_code"), modes.get_input_port(k))
+        builder.Connect(modes.get_output_port(), bha.GetInputPort("contact_modes"))
     active = builder.AddSystem(Multiplexer([1] * len(nodes)))
     forces = builder.AddSystem(Demultiplexer(len(nodes), 1))
     for k, node in enumerate(nodes):
@@ -184,16 +209,21 @@ def _spin_damping_total(model) -> float:
 
 def run_bha_whirl(scenario: BHAWhirlScenario, *, lateral=None, accuracy: float = 1e-7,
                   event_accuracy: float = 1e-7, max_step_size: float = 2e-3, log_period: float = 1e-3,
-                  progress: bool | None = None, **kwargs) -> SimulationResults:
+                  progress: bool | None = None, fused: bool = True, crossing_prediction: bool = True,
+                  **kwargs) -> SimulationResults:
     """Build and run; ``lateral`` = {node: (y, z, ydot, zdot)} initial overrides (m, m/s).
+
+    ``fused`` (build_bha_whirl) and ``crossing_prediction`` (simulate) only change how fast
+    the same model runs; False for both is the plain composed diagram with Drake's own
+    step and isolation choices (bench/bench_bha_whirl.py compares them).
 
     Event isolation to 1e-9 s (event_accuracy 1e-7): the bit gauge's slip
     stops with |dV_rel/dt| up to ~100 m/s^2, so a 1e-8 s window would leave
     ~1e-6 m/s of slip at the switch to rolling (measured 1.2e-6 vs 1.1e-7).
     """
-    built = build_bha_whirl(scenario)
+    built = build_bha_whirl(scenario, fused=fused)
     return simulate(built.diagram, scenario.t_final,
                     set_initial_conditions=lambda root: built.set_spinning(root, lateral=lateral),
                     log=built.log_ports(), integrator="runge_kutta5", accuracy=accuracy,
                     event_accuracy=event_accuracy, max_step_size=max_step_size, log_period=log_period,
-                    progress=progress, **kwargs)
+                    progress=progress, crossing_prediction=crossing_prediction, **kwargs)

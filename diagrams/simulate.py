@@ -41,13 +41,17 @@ from pydrake.systems.framework import BasicVector, Diagram, EventStatus
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
-from downhole_dynamics.systems.protocols import FallbackReport, HybridModes, NamedOutputs, StepHints
+from downhole_dynamics.systems.protocols import FallbackReport, GuardValues, HybridModes, NamedOutputs, StepHints
 
 __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "leaf_systems"]
 
 # Default divergence bound: this many times (1 + max|x0| + t_final max|xdot0|) per leaf system.
 STATE_BOUND_FACTOR = 1e6
-MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing before a run is stopped
+MAX_STALLED_CALLS = 2000
+# crossing prediction (simulate(crossing_prediction=True)): far steps end at this fraction of the
+# secant-predicted time to a guard's zero; the step that crosses spans this many isolation windows
+CROSSING_APPROACH = 0.95
+CROSSING_STEP_WINDOWS = 2.0        # monitor calls without the time advancing before a run is stopped
 
 INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
                "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")
@@ -129,8 +133,14 @@ class _Monitor:
 
     def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
                  chatter_window_s, max_state_abs, progress, integrator=None, max_step=None,
-                 min_hinted_step=None, step_observer=None):
+                 min_hinted_step=None, step_observer=None, crossing_window=None):
         self.diagram = diagram
+        # crossing prediction (see simulate's ``crossing_prediction``): per system, the last
+        # step's (time, modes, guard values)
+        self.crossing_window = crossing_window
+        self.guard_systems = ([s for s in leaf_systems(diagram) if isinstance(s, GuardValues)]
+                              if crossing_window else [])
+        self.last_guards: dict[int, tuple] = {}
         self.step_observer = step_observer
         self.integrator = integrator
         self.max_step = max_step
@@ -247,7 +257,7 @@ class _Monitor:
                 self.mode_samples.setdefault(label, []).append(mode)
         self.last_modes = modes
         self.last_time = t
-        if self.hint_systems and self.integrator is not None:
+        if (self.hint_systems or self.guard_systems) and self.integrator is not None:
             self.apply_step_hints(root)
         if self.step_observer is not None:
             self.step_observer(root, self.integrator)
@@ -293,9 +303,44 @@ class _Monitor:
             if hint is not None and hint < smallest:
                 smallest = hint
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
+        if self.guard_systems:
+            limit = min(limit, self.crossing_step(root))
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
+
+    def crossing_step(self, root) -> float:
+        """The step that lands just short of the nearest predicted guard crossing (s; inf: none).
+
+        The crossing time comes from a secant through each guard's values at the last two
+        step ends (same mode). Far from it the step ends CROSSING_APPROACH of the way there
+        (the secant is then refined on a nearer pair); once the predicted crossing is within
+        half an isolation window, one step of CROSSING_STEP_WINDOWS windows crosses it, so
+        Drake's bisection (which only succeeds when the crossing lies within one window of the
+        step start) isolates it at once instead of restarting step after step.
+        """
+        t = root.get_time()
+        window = self.crossing_window
+        nearest = math.inf
+        for system in self.guard_systems:
+            context = self.context_of(system, root)
+            values = system.guard_values(context)
+            modes = system.get_modes(context) if isinstance(system, HybridModes) else None
+            last = self.last_guards.get(id(system))
+            self.last_guards[id(system)] = (t, modes, values)
+            if last is None or last[1] != modes or not t > last[0]:
+                continue
+            dt = t - last[0]
+            for name, w in values.items():
+                w_prev = last[2].get(name)
+                if w_prev is None or w == 0.0 or (w > 0.0) != (w_prev > 0.0) or abs(w) >= abs(w_prev):
+                    continue            # not approaching zero
+                nearest = min(nearest, w * dt / (w_prev - w))
+        if nearest == math.inf:
+            return math.inf
+        if nearest <= 0.5 * window:
+            return CROSSING_STEP_WINDOWS * window
+        return max(CROSSING_APPROACH * nearest, CROSSING_STEP_WINDOWS * window)
 
     def _check_chatter(self, event: ModeEvent):
         if not self.max_events_per_second:
@@ -357,7 +402,7 @@ def simulate(diagram, t_final: float, *, context=None,
              fixed_step: bool = False, max_events_per_second: float | None = 2000.0,
              chatter_window_s: float = 1.0, max_state_abs: float | None = None,
              progress: bool | None = None, raise_on_failure: bool = True,
-             step_observer: Callable | None = None) -> SimulationResults:
+             step_observer: Callable | None = None, crossing_prediction: bool = False) -> SimulationResults:
     """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
 
     Parameters
@@ -396,6 +441,14 @@ def simulate(diagram, t_final: float, *, context=None,
         Optional ``f(root_context, integrator)`` called after every accepted step
         (profiling: the bench's step breakdown reads the integrator's error estimate).
 
+    crossing_prediction:
+        Steer the steps onto each witness crossing (systems with ``guard_values``): a
+        secant through the guard's values at the last two steps predicts the crossing,
+        the steps land just short of it and one step of two isolation windows crosses
+        it, so Drake's bisection isolates it at once (to the same window) instead of
+        restarting from each bisection point it reaches short of the crossing.
+        Changes only step sizes: every event is still isolated by Drake.
+
     Ctrl-C returns the results so far with ``status = "interrupted"``.
     """
     t_final = check_positive("t_final", t_final, "s")
@@ -431,7 +484,8 @@ def simulate(diagram, t_final: float, *, context=None,
     # Drake's isolation window is 0.01 * accuracy (s); hinted steps stay above 50 windows.
     monitor = _Monitor(diagram, log, log_period, t_final, max_events_per_second,
                        chatter_window_s, max_state_abs, progress, integrator=integ, max_step=step,
-                       min_hinted_step=0.5 * event_accuracy, step_observer=step_observer)
+                       min_hinted_step=0.5 * event_accuracy, step_observer=step_observer,
+                       crossing_window=0.01 * event_accuracy if crossing_prediction else None)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""

@@ -9,6 +9,8 @@
                                 start rolling now; see "Rolling" below)
       outputs: contact_wrench  (Fx, Fy, Fz, Mx, My, Mz) on the node
                rolling_active  (1.0 while rolling, else 0.0; mode only)
+               mode_code       (the mode's index in MODE_NAMES; mode only: a structure
+                                that computes this contact's wrench itself reads it)
                diagnostics     (gap, r, whirl_speed, v_rel, normal_force,
                                 tangential_force, axial_force, friction_power,
                                 rolling_force, phidot, mode_code)
@@ -201,6 +203,7 @@ class BoreholeContact(LeafSystem):
         "diagnostics": DIAGNOSTIC_FIELDS,
         "wall_energy": ("wall_energy",),
         "rolling_active": ("rolling_active",),
+        "mode_code": ("mode_code",),
     }
 
     def __init__(self, params: BoreholeContactParams, name: str = "contact"):
@@ -230,6 +233,8 @@ class BoreholeContact(LeafSystem):
         self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket})
         self.DeclareVectorOutputPort("rolling_active", 1, self._calc_rolling_active,
+                                     prerequisites_of_calc={mode_ticket})
+        self.DeclareVectorOutputPort("mode_code", 1, self._calc_mode_code,
                                      prerequisites_of_calc={mode_ticket})
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket,
@@ -331,31 +336,43 @@ class BoreholeContact(LeafSystem):
         magnitude = self._law.sliding_coefficient(speed) * normal_force
         return -sign * magnitude * along / speed, -magnitude * xdot / speed
 
-    def _write_wrench(self, g: _Kinematics, normal_force: float, tangential: float, axial: float, output):
-        """F = -F_N e_r + F_t e_t, e_t = (-ez, ey); torque R F_t about +x (physical sign)."""
+    def _wrench_values(self, g: _Kinematics, mode: int):
+        """(Fx, Fy, Fz, Mx, My, Mz) on the node in a contact mode, or None where r = 0.
+
+        F = -F_N e_r + F_t e_t, e_t = (-ez, ey); torque R F_t about +x (physical sign).
+        """
         if g.r == 0.0:
-            output.SetFromVector(_NO_WRENCH)
-            return
+            return None
+        normal = self._normal_force(g, mode)
+        tangential, axial = self._friction(g, mode, normal)
         ey, ez = g.y / g.r, g.z / g.r
         R = self._R
-        # six SetAtIndex calls cost less than an array for SetFromVector (0.7 vs 2.5 us; this runs every evaluation)
-        output.SetAtIndex(0, axial)
-        output.SetAtIndex(1, -normal_force * ey - tangential * ez)
-        output.SetAtIndex(2, -normal_force * ez + tangential * ey)
-        output.SetAtIndex(3, R * tangential)
-        output.SetAtIndex(4, R * ez * axial)
-        output.SetAtIndex(5, -R * ey * axial)
+        return (axial, -normal * ey - tangential * ez, -normal * ez + tangential * ey,
+                R * tangential, R * ez * axial, -R * ey * axial)
 
     # ------------------------------------------------------------------ outputs
     def _calc_wrench(self, context, output):
         mode = self.mode(context)
-        if mode == FREE:
+        values = None if mode == FREE else self._wrench_values(self._kinematics(context), mode)
+        if values is None:
             output.SetFromVector(_NO_WRENCH)
             return
-        g = self._kinematics(context)
-        normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(g, mode, normal)
-        self._write_wrench(g, normal, tangential, axial, output)
+        # six SetAtIndex calls cost less than an array for SetFromVector (0.7 vs 2.5 us)
+        for i, value in enumerate(values):
+            output.SetAtIndex(i, value)
+
+    def wrench(self, y, z, ydot, zdot, phidot, xdot, mode: int):
+        """The ``contact_wrench`` (Fx, Fy, Fz, Mx, My, Mz) for these node kinematics in mode
+        ``mode`` (a code, see MODE_NAMES), or None where it is zero: the port's calculation.
+        A structure that evaluates its contacts itself (TimoshenkoBHA's ``fused_contacts``)
+        calls this instead of reading the port: no Python callback per contact and
+        evaluation."""
+        if mode == FREE:
+            return None
+        return self._wrench_values(_Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c), mode)
+
+    def _calc_mode_code(self, context, output):
+        output.SetAtIndex(0, float(self.mode(context)))
 
     def _calc_rolling_active(self, context, output):
         output.SetAtIndex(0, 1.0 if self.mode(context) == ROLLING else 0.0)

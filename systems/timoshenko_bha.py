@@ -7,6 +7,7 @@
                rotary_table (angle rad, speed rad/s; optional, zero when unconnected)
                wrench_node<N> (Fx, Fy, Fz, Mx, My, Mz) at each attachment node N (optional)
                rolling_active (one 0/1 per rolling contact; present if rolling_contacts given)
+               contact_modes (one mode code per fused contact; present if fused_contacts given)
       outputs: state (q, qdot: generalized coordinates and velocities)
                node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
                kinematics_node<N> (the same 8-vector at attachment node N)
@@ -38,8 +39,19 @@ against mu_s F_N to leave rolling. For a contact that is not rolling the port
 reports its trial force: the lambda it would need to start rolling now (the
 KKT system of the active contacts plus itself), with 0 where r = 0.
 
+Fused contacts (``fused_contacts`` = [(node, contact), ...]): the BHA computes
+those contacts' wrenches itself inside its derivatives, from its own state and
+each contact's ``mode_code`` (input ``contact_modes``), calling the contact's
+``wrench`` (the calculation of its ``contact_wrench`` port). Same forces as
+wiring ``contact_wrench`` to ``wrench_node<N>``, without a Python callback per
+contact and evaluation, and without reading the node kinematics through a
+cache: Drake's error-controlled RK5 writes the step-start state back after a
+rejected step without marking state-only caches out of date, so a contact
+reading a state-only port would see the rejected step's last stage in the
+retry's first stage. Fused nodes have no ``wrench_node<N>`` port. Float only.
+
 Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
-``Linearize`` works on diagrams that contain it.
+``Linearize`` works on diagrams that contain it (without fused contacts).
 """
 
 from __future__ import annotations
@@ -71,7 +83,8 @@ def default_attachment_nodes(model: StructuralModel) -> tuple[int, ...]:
 class _Precomputed:
     """Float matrices and index maps shared by all scalar instantiations."""
 
-    def __init__(self, model: StructuralModel, attachment_nodes, rolling_contacts, gravity, include_imbalance):
+    def __init__(self, model: StructuralModel, attachment_nodes, rolling_contacts, gravity, include_imbalance,
+                 fused_contacts=()):
         self.model = model
         n = model.n
         self.n = n
@@ -96,6 +109,8 @@ class _Precomputed:
         both[model.n_phys:, n:] = basis
         self.kinematics_matrix = both[index.reshape(-1)].reshape(n_nodes, len(NODE_KINEMATICS_FIELDS), 2 * n)
         self.attachment_nodes = tuple(attachment_nodes)
+        # fused contacts: (first physical DOF of the node, the contact's wrench function)
+        self.fused = [(DOFS_PER_NODE * (model.node_of(node) - 1), contact.wrench) for node, contact in fused_contacts]
         self.attachment_phys_node = [model.node_of(node) for node in self.attachment_nodes]
         self.gravity = bool(gravity)
         self.f_gravity_gen = model.to_generalized(model.f_gravity) if gravity else np.zeros(n)
@@ -163,9 +178,13 @@ def TimoshenkoBHA_(T):
 
         def _construct(self, model: StructuralModel, attachment_nodes=None, rolling_contacts=(),
                        gravity: bool = False, include_imbalance: bool = True,
-                       constraint_stabilization: float = CONSTRAINT_STABILIZATION, converter=None,
-                       _shared=None):
+                       constraint_stabilization: float = CONSTRAINT_STABILIZATION, fused_contacts=(),
+                       converter=None, _shared=None):
             LeafSystem_[T].__init__(self, converter)
+            fused_contacts = tuple((int(node), contact) for node, contact in fused_contacts)
+            if fused_contacts and T != float:
+                raise ParameterError("fused_contacts: float only (build the BHA with its contacts wired "
+                                     "to wrench_node<N> to linearize or differentiate)")
             if not isinstance(model, StructuralModel):
                 raise ParameterError("model: expected a downhole_dynamics.fem.StructuralModel (use fem.assemble)")
             if attachment_nodes is None:
@@ -178,9 +197,17 @@ def TimoshenkoBHA_(T):
                 check_integer("rolling contact node", node, low=1, high=n_desc)
                 check_positive(f"rolling contact radius at node {node}", radius, "m")
             check_stabilization(constraint_stabilization)
+            for node, contact in fused_contacts:
+                check_integer("fused contact node", node, low=1, high=n_desc)
+                if node in attachment_nodes:
+                    raise ParameterError(f"fused contact node {node}: also in attachment_nodes; its wrench "
+                                         f"would be applied twice")
+                if not callable(getattr(contact, "wrench", None)):
+                    raise ParameterError(f"fused contact at node {node}: {contact!r} has no wrench(...) method")
             self._args = (model, tuple(attachment_nodes), rolling_contacts, gravity, include_imbalance,
-                          constraint_stabilization)
-            pre = _shared or _Precomputed(model, attachment_nodes, rolling_contacts, gravity, include_imbalance)
+                          constraint_stabilization, fused_contacts)
+            pre = _shared or _Precomputed(model, attachment_nodes, rolling_contacts, gravity, include_imbalance,
+                                          fused_contacts)
             self._pre = pre
             self.model = model
             self.beta = float(constraint_stabilization)
@@ -195,8 +222,11 @@ def TimoshenkoBHA_(T):
             self.rolling_active_port = None
             if pre.rolling:
                 self.rolling_active_port = self.DeclareVectorInputPort("rolling_active", len(pre.rolling))
+            self.contact_modes_port = None
+            if pre.fused:
+                self.contact_modes_port = self.DeclareVectorInputPort("contact_modes", len(pre.fused))
 
-            state_only = {self.xc_ticket()}
+            state_only = {self.xc_ticket(), self.time_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
             self.DeclareStateOutputPort("state", ContinuousStateIndex(0))   # C++: no Python callback
             n_nodes = model.n_nodes
@@ -223,8 +253,8 @@ def TimoshenkoBHA_(T):
                 self.output_fields[f"kinematics_node{node}"] = NODE_KINEMATICS_FIELDS
 
         def _construct_copy(self, other, converter=None):
-            model, nodes, rolling, gravity, imbalance, beta = other._args
-            Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, converter=converter,
+            model, nodes, rolling, gravity, imbalance, beta, fused = other._args
+            Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, fused, converter=converter,
                             _shared=other._pre)
 
         # --- helpers ----------------------------------------------------------
@@ -270,6 +300,15 @@ def TimoshenkoBHA_(T):
                         f = np.zeros(model.n_phys, dtype=object if T != float else float)
                     start = DOFS_PER_NODE * (physical - 1)
                     f[start:start + DOFS_PER_NODE] = f[start:start + DOFS_PER_NODE] + port.Eval(context)
+            if pre.fused:
+                modes = self.contact_modes_port.Eval(context)
+                for (base, wrench), mode in zip(pre.fused, modes):
+                    values = wrench(u[base + LAT_Y], u[base + LAT_Z], u_dot[base + LAT_Y], u_dot[base + LAT_Z],
+                                    u_dot[base + SPIN], u_dot[base + AXIAL], int(mode))
+                    if values is not None:
+                        if f is None:
+                            f = np.zeros(model.n_phys)
+                        f[base:base + DOFS_PER_NODE] += values
             if pre.imbalances:
                 if f is None:
                     f = np.zeros(model.n_phys, dtype=u.dtype)

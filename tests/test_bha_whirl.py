@@ -48,3 +48,65 @@ def test_thesis_bha_reaches_rolling_at_the_bit_and_the_node6_stabilizer():
     # the bit's rolling breaks when lambda reaches mu_s F_N (stick-slip): several intervals
     assert sum(1 for i in whirl.intervals(res, "bit_gauge") if i.kind == "rolling") > 5
     assert "rolling" not in set(res.mode_of("top_stabilizer"))
+
+
+def _derivatives_and_rolling_forces(built, lateral, mode_sets):
+    """Time derivatives and the BHA's rolling_force for each set of contact modes at one state."""
+    diagram = built.diagram
+    context = diagram.CreateDefaultContext()
+    built.set_spinning(context, lateral=lateral)
+    out = []
+    for modes in mode_sets:
+        for node, mode in modes.items():
+            contact = built.contacts[node]
+            contact.set_mode(contact.GetMyContextFromRoot(context), mode)
+        out.append((diagram.EvalTimeDerivatives(context).CopyToVector(),
+                    built.bha.GetOutputPort("rolling_force").Eval(built.bha.GetMyContextFromRoot(context))))
+    return out
+
+
+def test_fused_bha_has_the_composed_diagram_dynamics():
+    # the fused BHA calls each contact's wrench() (the contact_wrench port's calculation) inside
+    # its derivatives: the same numbers as the ports, to round-off, in every mode combination
+    scenario = BHAWhirlScenario()
+    # bit and node-6 stabilizer pressed into the wall (clearance 12.7 mm), the top one too, axial slip
+    lateral = {7: (0.0128, 0.0005, 0.0, 0.01), 6: (0.0001, 0.0128, -0.01, 0.0), 1: (0.0, -0.01279, 0.02, 0.0)}
+    mode_sets = [{7: "sliding_negative", 6: "rolling", 1: "sliding_positive"},
+                 {7: "rolling", 6: "rolling", 1: "free"},
+                 {7: "sliding_positive", 6: "sliding_negative", 1: "rolling"},
+                 {7: "free", 6: "free", 1: "free"}]
+    composed = _derivatives_and_rolling_forces(build_bha_whirl(scenario), lateral, mode_sets)
+    fused = _derivatives_and_rolling_forces(build_bha_whirl(scenario, fused=True), lateral, mode_sets)
+    for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
+        np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
+        np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
+    assert np.max(np.abs(composed[0][1])) > 1e3          # the contacts do push: a real comparison
+
+
+def test_fused_bha_refuses_a_node_wired_twice_and_autodiff():
+    from downhole_dynamics.fem import assemble
+    from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+    from downhole_dynamics.validation import ParameterError
+    built = build_bha_whirl(BHAWhirlScenario(), fused=True)
+    with pytest.raises(ParameterError, match="fused contact node 7: also in attachment_nodes"):
+        TimoshenkoBHA(assemble(BHAWhirlScenario().bha), attachment_nodes=[7], fused_contacts=[(7, built.contacts[7])])
+    with pytest.raises(Exception, match="fused_contacts: float only"):
+        built.bha.ToAutoDiffXd()
+
+
+def test_crossing_prediction_keeps_drakes_events_and_cuts_the_isolation_cost():
+    # Until 0.5 s: the node-6 stabilizer's first impacts and the bit gauge's first contacts.
+    # Steering the steps onto each predicted crossing changes only the step sequence; Drake
+    # still isolates every crossing to its window (1e-9 s). The runs differ by integration
+    # error (accuracy 1e-7), which moves later events: Drake against itself with a 5 % smaller
+    # max step moves them by up to 2e-4 s over 1 s (bench/bench_bha_whirl.py).
+    scenario = BHAWhirlScenario(t_final=0.5)
+    plain = run_bha_whirl(scenario, progress=False, fused=False, crossing_prediction=False)
+    steered = run_bha_whirl(scenario, progress=False, fused=True, crossing_prediction=True)
+    assert [(e.contact, e.from_mode, e.to_mode) for e in steered.events] == \
+           [(e.contact, e.from_mode, e.to_mode) for e in plain.events]
+    assert len(plain.events) >= 6
+    assert abs(steered.events[0].t - plain.events[0].t) < 1e-8
+    assert max(abs(a.t - b.t) for a, b in zip(steered.events, plain.events)) < 1e-6
+    # few events before 0.5 s: measured 4,424 against 5,551 evaluations (over 1 s, 35k against 126k)
+    assert steered.stats["derivative_evaluations"] < 0.85 * plain.stats["derivative_evaluations"]

@@ -228,3 +228,19 @@ def test_step_hints_keep_event_times_and_cut_the_isolation_cost(monkeypatch):
     assert abs(hinted.events[0].t - plain.events[0].t) < 1e-7
     assert abs(hinted.events[1].t - plain.events[1].t) < 1e-6
     assert hinted.stats["derivative_evaluations"] < plain.stats["derivative_evaluations"]
+
+
+@pytest.mark.parametrize("mode", ["free", "sliding_positive", "sliding_negative", "rolling", "contact"])
+def test_wrench_function_is_the_contact_wrench_port(mode):
+    # wrench() is what a structure that evaluates its contacts itself (TimoshenkoBHA fused_contacts) calls
+    kin = (0.0026, 0.0004, 0.01, -0.4, 0.0, 12.0, 0.0, 0.003)
+    contact, context = make(mode, kin)
+    port = contact.GetOutputPort("contact_wrench").Eval(context)
+    y, z, ydot, zdot, _, phidot, _, xdot = kin
+    values = contact.wrench(y, z, ydot, zdot, phidot, xdot, contact.mode(context))
+    if mode == "free":
+        assert values is None and not np.any(port)
+    else:
+        np.testing.assert_array_equal(np.array(values), port)
+        assert np.any(port[1:3])
+    assert contact.GetOutputPort("mode_code").Eval(context)[0] == contact.mode(context)

@@ -1,0 +1,97 @@
+"""BHA whirl, thesis BHA, contacts at both stabilizers and the bit gauge, 1 s (issue 18).
+
+Variants of the same model, run interleaved in one process (REPEATS rounds; the
+figures of a variant are its median wall time and its counts, which repeat exactly):
+
+``drake_isolation``  the composed diagram (BHA + three BoreholeContacts wired by ports),
+                     Drake's own steps and witness isolation: the reference event sequence
+``crossing``         the same diagram, simulate(crossing_prediction=True): steps steered onto
+                     each predicted guard crossing so Drake's bisection isolates it at once
+``fused``            build_bha_whirl(fused=True): the BHA computes the contact wrenches in its
+                     own derivatives (one Python callback per evaluation), Drake's isolation
+``fused_crossing``   both: what run_bha_whirl does by default
+
+Per variant: wall time, steps, derivative evaluations, error-control rejections, events,
+the microseconds per evaluation (wall / evaluations), whether its event sequence (contact,
+from-mode, to-mode, in order) equals the reference's, the largest event-time difference
+from it, and the largest |V_rel| while rolling (the no-slip residual, <= 1e-6 m/s).
+
+``baseline_issue`` records the figures the issue and the lead measured before this work
+(commit 8a8e1f6: MatrixGain gathers, Drake isolation): they are not re-measured here.
+
+Run: ``python bench/run.py --only bha_whirl`` (``BENCH_BHA_WHIRL_T`` sets the window,
+``BENCH_BHA_WHIRL_REPEATS`` the rounds).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, run_bha_whirl  # noqa: E402
+
+T_FINAL = float(os.environ.get("BENCH_BHA_WHIRL_T", 1.0))
+REPEATS = int(os.environ.get("BENCH_BHA_WHIRL_REPEATS", 2))
+VARIANTS = {
+    "drake_isolation": dict(fused=False, crossing_prediction=False),
+    "crossing": dict(fused=False, crossing_prediction=True),
+    "fused": dict(fused=True, crossing_prediction=False),
+    "fused_crossing": dict(fused=True, crossing_prediction=True),
+}
+BASELINE_ISSUE = {
+    "note": "before issue 18 (MatrixGain node gathers, Drake isolation); issue text and the lead's run",
+    "wall_s_quiet_machine": 41.9, "derivative_evaluations": 137984, "steps": 17953, "events": 254,
+}
+
+
+def _rolling_slip(res) -> float:
+    worst = 0.0
+    for name in ("bit_gauge", "stabilizer_node6", "top_stabilizer"):
+        rolling = res.mode_of(name) == "rolling"
+        if rolling.any():
+            worst = max(worst, float(np.max(np.abs(res[f"{name}.v_rel"][rolling]))))
+    return worst
+
+
+def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict:
+    names = list(variants or VARIANTS)
+    walls = {name: [] for name in names}
+    last = {}
+    for _ in range(repeats):
+        for name in names:
+            start = time.perf_counter()
+            res = run_bha_whirl(BHAWhirlScenario(t_final=t_final), progress=False, **VARIANTS[name])
+            walls[name].append(time.perf_counter() - start)
+            last[name] = res
+    reference = last[names[0]].events
+    out = {"t_final_s": t_final, "repeats": repeats, "reference": names[0], "baseline_issue": BASELINE_ISSUE}
+    for name in names:
+        res = last[name]
+        wall = statistics.median(walls[name])
+        same = [(a.contact, a.from_mode, a.to_mode) for a in res.events] == \
+               [(b.contact, b.from_mode, b.to_mode) for b in reference]
+        out[name] = {
+            "wall_s": wall, "walls_s": walls[name],
+            "steps": res.stats["steps"], "derivative_evaluations": res.stats["derivative_evaluations"],
+            "rejections_error_control": res.stats["step_shrinkages_error_control"],
+            "events": len(res.events), "us_per_evaluation": 1e6 * wall / res.stats["derivative_evaluations"],
+            "same_event_sequence": same,
+            "max_event_time_difference_s": (max(abs(a.t - b.t) for a, b in zip(res.events, reference))
+                                            if same and reference else None),
+            "max_rolling_slip_m_s": _rolling_slip(res),
+            "speedup_vs_reference": statistics.median(walls[names[0]]) / wall,
+        }
+    return out
+
+
+if __name__ == "__main__":
+    import json
+    print(json.dumps(run(), indent=1, default=float))
