@@ -47,11 +47,13 @@ __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "lea
 
 # Default divergence bound: this many times (1 + max|x0| + t_final max|xdot0|) per leaf system.
 STATE_BOUND_FACTOR = 1e6
-MAX_STALLED_CALLS = 2000
-# crossing prediction (simulate(crossing_prediction=True)): far steps end at this fraction of the
-# secant-predicted time to a guard's zero; the step that crosses spans this many isolation windows
-CROSSING_APPROACH = 0.95
-CROSSING_STEP_WINDOWS = 2.0        # monitor calls without the time advancing before a run is stopped
+MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing before a run is stopped
+# Crossing prediction (simulate(crossing_prediction=True)): far steps end at this fraction of the
+# secant-predicted time to a guard's zero; the step that crosses spans this many isolation windows.
+# Measured on the BHA whirl, 0.7 s: 0.95 -> 16,002 evaluations, 0.98 -> 15,470 (inverse quadratic
+# interpolation through three steps instead of the secant saved 1.5 % more: not kept).
+CROSSING_APPROACH = 0.98
+CROSSING_STEP_WINDOWS = 2.0
 
 INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
                "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")

@@ -56,6 +56,8 @@ Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import ContinuousStateIndex, LeafSystem_
@@ -152,14 +154,19 @@ class _Precomputed:
         if model.n_phys < 300:
             W, S, Om = W.toarray(), S.toarray(), Om.toarray()
         self.gyro_W, self.gyro_S, self.gyro_spin = W, S, Om
+        # float fast path: [W; each element's spin repeated over its 12 rows] in one product
+        self.gyro_stacked = sp.vstack([sp.csr_matrix(W), sp.csr_matrix(Om)[np.repeat(np.arange(n_el), 12)]])
+        if model.n_phys < 300:
+            self.gyro_stacked = self.gyro_stacked.toarray()
+        self.gyro_rows = n_el * 12
         base = np.arange(model.n_nodes) * DOFS_PER_NODE
         self.node_ip = model.node_polar_inertia
         self.node_has_ip = bool(np.any(self.node_ip))
         self.node_base = base
 
     def gyroscopic_forces(self, u_dot: np.ndarray) -> np.ndarray:
-        spin = np.repeat(self.gyro_spin @ u_dot, 12)
-        out = self.gyro_S @ ((self.gyro_W @ u_dot) * spin)
+        both = self.gyro_stacked @ u_dot
+        out = self.gyro_S @ (both[:self.gyro_rows] * both[self.gyro_rows:])
         if self.node_has_ip:
             base = self.node_base
             node_spin = u_dot[base + SPIN]
@@ -302,9 +309,10 @@ def TimoshenkoBHA_(T):
                     f[start:start + DOFS_PER_NODE] = f[start:start + DOFS_PER_NODE] + port.Eval(context)
             if pre.fused:
                 modes = self.contact_modes_port.Eval(context)
-                for (base, wrench), mode in zip(pre.fused, modes):
-                    values = wrench(u[base + LAT_Y], u[base + LAT_Z], u_dot[base + LAT_Y], u_dot[base + LAT_Z],
-                                    u_dot[base + SPIN], u_dot[base + AXIAL], int(mode))
+                for (base, wrench), mode in zip(pre.fused, modes.tolist()):
+                    values = wrench(float(u[base + LAT_Y]), float(u[base + LAT_Z]), float(u_dot[base + LAT_Y]),
+                                    float(u_dot[base + LAT_Z]), float(u_dot[base + SPIN]),
+                                    float(u_dot[base + AXIAL]), int(mode))
                     if values is not None:
                         if f is None:
                             f = np.zeros(model.n_phys)
@@ -315,6 +323,12 @@ def TimoshenkoBHA_(T):
                 for physical, unbalance, phase in pre.imbalances:
                     base = DOFS_PER_NODE * (physical - 1)
                     phi, phidot = u[base + SPIN], u_dot[base + SPIN]
+                    if T == float:      # Python floats: math is several times cheaper than numpy scalars
+                        phi, phidot = float(phi), float(phidot)
+                        force = unbalance * phidot * phidot
+                        f[base + LAT_Y] += force * math.cos(phi + phase)
+                        f[base + LAT_Z] += force * math.sin(phi + phase)
+                        continue
                     force = unbalance * phidot**2
                     f[base + LAT_Y] = f[base + LAT_Y] + force * np.cos(phi + phase)
                     f[base + LAT_Z] = f[base + LAT_Z] + force * np.sin(phi + phase)
@@ -359,9 +373,32 @@ def TimoshenkoBHA_(T):
                     rows.append(None)
                     continue
                 (jy, jz, jphi), rhs, _ = row
+                if pre.T_is_identity and T == float:
+                    # J has three entries (y, z, phi of the node): keep them sparse
+                    dofs = (base + LAT_Y, base + LAT_Z, base + SPIN)
+                    weights = (float(jy), float(jz), float(jphi))
+                    rows.append((dofs, weights, float(rhs) - (weights[0] * a[dofs[0]] + weights[1] * a[dofs[1]]
+                                                              + weights[2] * a[dofs[2]])))
+                    continue
                 J = jy * T_rows[0] + jz * T_rows[1] + jphi * T_rows[2]
                 rows.append((J, rhs - J @ a))
             return rows
+
+        def _kkt_sparse(self, rows, chosen):
+            """_kkt for sparse rows (dofs, weights, rhs): M^-1 J^T from three columns of M^-1."""
+            M_inv = self._pre.M_inv
+            MJ = np.empty((M_inv.shape[0], len(chosen)))
+            for j, k in enumerate(chosen):
+                dofs, w, _ = rows[k]
+                MJ[:, j] = w[0] * M_inv[:, dofs[0]] + w[1] * M_inv[:, dofs[1]] + w[2] * M_inv[:, dofs[2]]
+            S = np.empty((len(chosen), len(chosen)))
+            for i, k in enumerate(chosen):
+                dofs, w, _ = rows[k]
+                S[i] = w[0] * MJ[dofs[0]] + w[1] * MJ[dofs[1]] + w[2] * MJ[dofs[2]]
+            rhs = np.array([rows[k][2] for k in chosen])
+            if len(chosen) == 1:
+                return rhs / S[0, 0], MJ
+            return np.linalg.solve(S, rhs), MJ
 
         def _active(self, context):
             if self.rolling_active_port.HasValue(context):
@@ -370,6 +407,8 @@ def TimoshenkoBHA_(T):
 
         def _kkt(self, rows, chosen):
             """Multipliers of the constraints ``chosen`` and M^-1 J^T."""
+            if len(rows[chosen[0]]) == 3:       # sparse rows (see _rolling_rows)
+                return self._kkt_sparse(rows, chosen)
             J = np.array([rows[k][0] for k in chosen])
             rhs = np.array([rows[k][1] for k in chosen])
             MJ = self._pre.M_inv @ J.T
