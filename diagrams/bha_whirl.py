@@ -3,11 +3,19 @@
 ::
 
     drive (angle, speed) --> bha.rotary_table
-    bha.state --(MatrixGain: the node-N gather, C++)--> contact<N>.node_kinematics
-                (the same values as bha.kinematics_node<N>, without a Python callback)
+    bha.kinematics_node<N> --> contact<N>.node_kinematics
     contact<N>.contact_wrench --> bha.wrench_node<N>
     contact<N>.rolling_active --(mux)--> bha.rolling_active
     bha.rolling_force --(demux)--> contact<N>.rolling_force
+
+``build_bha_whirl(fused=True)`` (what ``run_bha_whirl`` uses): the BHA computes
+the contact wrenches itself from each contact's ``mode_code`` and ``wrench``
+function (TimoshenkoBHA ``fused_contacts``), and the contacts read their node
+kinematics through a C++ MatrixGain on ``bha.state`` for their witnesses and
+outputs only::
+
+    contact<N>.mode_code --(mux)--> bha.contact_modes
+    bha.state --(MatrixGain: the node-N gather, C++)--> contact<N>.node_kinematics
 
 The same contact as the rotor-stator's, on the FE structure: the BHA holds
 each rolling contact's no-slip constraint with its (consistent) mass matrix,

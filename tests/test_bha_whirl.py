@@ -98,8 +98,8 @@ def test_crossing_prediction_keeps_drakes_events_and_cuts_the_isolation_cost():
     # Until 0.5 s: the node-6 stabilizer's first impacts and the bit gauge's first contacts.
     # Steering the steps onto each predicted crossing changes only the step sequence; Drake
     # still isolates every crossing to its window (1e-9 s). The runs differ by integration
-    # error (accuracy 1e-7), which moves later events: Drake against itself with a 5 % smaller
-    # max step moves them by up to 2e-4 s over 1 s (bench/bench_bha_whirl.py).
+    # error (accuracy 1e-7), which moves later events (over 1 s by up to 1.6e-6 s, the same 252
+    # events: bench/bench_bha_whirl.py).
     scenario = BHAWhirlScenario(t_final=0.5)
     plain = run_bha_whirl(scenario, progress=False, fused=False, crossing_prediction=False)
     steered = run_bha_whirl(scenario, progress=False, fused=True, crossing_prediction=True)
