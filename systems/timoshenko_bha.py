@@ -113,6 +113,10 @@ class _Precomputed:
         self.attachment_nodes = tuple(attachment_nodes)
         # fused contacts: (first physical DOF of the node, the contact's wrench function)
         self.fused = [(DOFS_PER_NODE * (model.node_of(node) - 1), contact.wrench) for node, contact in fused_contacts]
+        # their kinematics in one gather each: (y, z) from u, (ydot, zdot, phidot, xdot) from u'
+        self.fused_positions = np.array([[base + LAT_Y, base + LAT_Z] for base, _ in self.fused], dtype=int).reshape(-1)
+        self.fused_velocities = np.array([[base + LAT_Y, base + LAT_Z, base + SPIN, base + AXIAL]
+                                          for base, _ in self.fused], dtype=int).reshape(-1)
         self.attachment_phys_node = [model.node_of(node) for node in self.attachment_nodes]
         self.gravity = bool(gravity)
         self.f_gravity_gen = model.to_generalized(model.f_gravity) if gravity else np.zeros(n)
@@ -308,11 +312,13 @@ def TimoshenkoBHA_(T):
                     start = DOFS_PER_NODE * (physical - 1)
                     f[start:start + DOFS_PER_NODE] = f[start:start + DOFS_PER_NODE] + port.Eval(context)
             if pre.fused:
-                modes = self.contact_modes_port.Eval(context)
-                for (base, wrench), mode in zip(pre.fused, modes.tolist()):
-                    values = wrench(float(u[base + LAT_Y]), float(u[base + LAT_Z]), float(u_dot[base + LAT_Y]),
-                                    float(u_dot[base + LAT_Z]), float(u_dot[base + SPIN]),
-                                    float(u_dot[base + AXIAL]), int(mode))
+                # Python floats in two gathers (a numpy scalar per index costs several times more)
+                modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
+                position = u[pre.fused_positions].tolist()
+                velocity = u_dot[pre.fused_velocities].tolist()
+                for j, ((base, wrench), mode) in enumerate(zip(pre.fused, modes)):
+                    values = wrench(position[2 * j], position[2 * j + 1], velocity[4 * j], velocity[4 * j + 1],
+                                    velocity[4 * j + 2], velocity[4 * j + 3], int(mode))
                     if values is not None:
                         if f is None:
                             f = np.zeros(model.n_phys)
@@ -402,6 +408,8 @@ def TimoshenkoBHA_(T):
 
         def _active(self, context):
             if self.rolling_active_port.HasValue(context):
+                if T == float:      # a view instead of Eval's copy
+                    return self.rolling_active_port.EvalBasicVector(context).value() > 0.5
                 return self.rolling_active_port.Eval(context) > 0.5
             return np.zeros(len(self._pre.rolling), dtype=bool)
 
