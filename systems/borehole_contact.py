@@ -9,6 +9,8 @@
                                 start rolling now; see "Rolling" below)
       outputs: contact_wrench  (Fx, Fy, Fz, Mx, My, Mz) on the node
                rolling_active  (1.0 while rolling, else 0.0; mode only)
+               mode_code       (the mode's index in MODE_NAMES; mode only: a structure
+                                that computes this contact's wrench itself reads it)
                diagnostics     (gap, r, whirl_speed, v_rel, normal_force,
                                 tangential_force, axial_force, friction_power,
                                 rolling_force, phidot, mode_code)
@@ -203,6 +205,7 @@ class BoreholeContact(LeafSystem):
         "diagnostics": DIAGNOSTIC_FIELDS,
         "wall_energy": ("wall_energy",),
         "rolling_active": ("rolling_active",),
+        "mode_code": ("mode_code",),
     }
 
     def __init__(self, params: BoreholeContactParams, name: str = "contact"):
@@ -238,6 +241,8 @@ class BoreholeContact(LeafSystem):
         self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket})
         self.DeclareVectorOutputPort("rolling_active", 1, self._calc_rolling_active,
+                                     prerequisites_of_calc={mode_ticket})
+        self.DeclareVectorOutputPort("mode_code", 1, self._calc_mode_code,
                                      prerequisites_of_calc={mode_ticket})
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
@@ -331,20 +336,19 @@ class BoreholeContact(LeafSystem):
         if mode == ROLLING:
             return extra
         g = self._kinematics(context)
-        return extra + self._friction(context, g, mode, self._normal_force(g, mode))[0]
+        return extra + self._friction(g, mode, self._normal_force(g, mode), *self.friction_coefficients(context))[0]
 
-    def _friction(self, context, g: _Kinematics, mode: int, normal_force: float) -> tuple[float, float]:
+    def _friction(self, g: _Kinematics, mode: int, normal_force: float, mu_static: float,
+                  mu_kinetic: float) -> tuple[float, float]:
         """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda)."""
         if mode == FREE or normal_force <= 0.0:
             return 0.0, 0.0
         xdot = g.xdot
         if mode == ROLLING:
             # tangential force comes from the structure; axial: smoothed kinetic friction
-            if xdot == 0.0:       # a lateral-only structure: no parameter read on this hot path
+            if xdot == 0.0:       # a lateral-only structure
                 return 0.0, 0.0
-            mu_kinetic = context.get_numeric_parameter(self._friction_index).GetAtIndex(1)
             return 0.0, -mu_kinetic * normal_force * xdot / max(abs(xdot), self.params.axial_stick_speed)
-        mu_static, mu_kinetic = self.friction_coefficients(context)
         decay = self._law.stribeck_decay
         if mode == REGULARIZED_CONTACT:
             speed = math.hypot(g.v_rel, xdot)
@@ -361,31 +365,46 @@ class BoreholeContact(LeafSystem):
         magnitude = stribeck_coefficient(mu_static, mu_kinetic, decay, speed) * normal_force
         return -sign * magnitude * along / speed, -magnitude * xdot / speed
 
-    def _write_wrench(self, g: _Kinematics, normal_force: float, tangential: float, axial: float, output):
-        """F = -F_N e_r + F_t e_t, e_t = (-ez, ey); torque R F_t about +x (physical sign)."""
+    def _wrench_values(self, g: _Kinematics, mode: int, mu_static: float, mu_kinetic: float):
+        """(Fx, Fy, Fz, Mx, My, Mz) on the node in a contact mode, or None where r = 0.
+
+        F = -F_N e_r + F_t e_t, e_t = (-ez, ey); torque R F_t about +x (physical sign).
+        """
         if g.r == 0.0:
-            output.SetFromVector(_NO_WRENCH)
-            return
+            return None
+        normal = self._normal_force(g, mode)
+        tangential, axial = self._friction(g, mode, normal, mu_static, mu_kinetic)
         ey, ez = g.y / g.r, g.z / g.r
         R = self._R
-        # six SetAtIndex calls cost less than an array for SetFromVector (0.7 vs 2.5 us; this runs every evaluation)
-        output.SetAtIndex(0, axial)
-        output.SetAtIndex(1, -normal_force * ey - tangential * ez)
-        output.SetAtIndex(2, -normal_force * ez + tangential * ey)
-        output.SetAtIndex(3, R * tangential)
-        output.SetAtIndex(4, R * ez * axial)
-        output.SetAtIndex(5, -R * ey * axial)
+        return (axial, -normal * ey - tangential * ez, -normal * ez + tangential * ey,
+                R * tangential, R * ez * axial, -R * ey * axial)
 
     # ------------------------------------------------------------------ outputs
     def _calc_wrench(self, context, output):
         mode = self.mode(context)
-        if mode == FREE:
+        values = None if mode == FREE else self._wrench_values(self._kinematics(context), mode,
+                                                               *self.friction_coefficients(context))
+        if values is None:
             output.SetFromVector(_NO_WRENCH)
             return
-        g = self._kinematics(context)
-        normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(context, g, mode, normal)
-        self._write_wrench(g, normal, tangential, axial, output)
+        # six SetAtIndex calls cost less than an array for SetFromVector (0.7 vs 2.5 us)
+        for i, value in enumerate(values):
+            output.SetAtIndex(i, value)
+
+    def wrench(self, y, z, ydot, zdot, phidot, xdot, mode: int):
+        """The ``contact_wrench`` (Fx, Fy, Fz, Mx, My, Mz) for these node kinematics in mode
+        ``mode`` (a code, see MODE_NAMES), or None where it is zero: the port's calculation.
+        A structure that evaluates its contacts itself (TimoshenkoBHA's ``fused_contacts``)
+        calls this instead of reading the port: no Python callback per contact and
+        evaluation. It uses the friction the contact was built with (the structure holds no
+        Context of the contact): a sweep over mu builds a fused diagram per value."""
+        if mode == FREE:
+            return None
+        return self._wrench_values(_Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c), mode,
+                                   self._law.mu_static, self._law.mu_kinetic)
+
+    def _calc_mode_code(self, context, output):
+        output.SetAtIndex(0, float(self.mode(context)))
 
     def _calc_rolling_active(self, context, output):
         output.SetAtIndex(0, 1.0 if self.mode(context) == ROLLING else 0.0)
@@ -398,7 +417,7 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context)
         g = self._kinematics(context)
         normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(context, g, mode, normal)
+        tangential, axial = self._friction(g, mode, normal, *self.friction_coefficients(context))
         needed = self._rolling_force(context) if self._lambda_port.HasValue(context) else math.nan
         if mode == ROLLING:
             tangential = needed

@@ -7,6 +7,7 @@
                rotary_table (angle rad, speed rad/s; optional, zero when unconnected)
                wrench_node<N> (Fx, Fy, Fz, Mx, My, Mz) at each attachment node N (optional)
                rolling_active (one 0/1 per rolling contact; present if rolling_contacts given)
+               contact_modes (one mode code per fused contact; present if fused_contacts given)
       outputs: state (q, qdot: generalized coordinates and velocities)
                node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
                kinematics_node<N> (the same 8-vector at attachment node N)
@@ -41,8 +42,19 @@ against mu_s F_N to leave rolling. For a contact that is not rolling the port
 reports its trial force: the lambda it would need to start rolling now (the
 KKT system of the active contacts plus itself), with 0 where r = 0.
 
+Fused contacts (``fused_contacts`` = [(node, contact), ...]): the BHA computes
+those contacts' wrenches itself inside its derivatives, from its own state and
+each contact's ``mode_code`` (input ``contact_modes``), calling the contact's
+``wrench`` (the calculation of its ``contact_wrench`` port). Same forces as
+wiring ``contact_wrench`` to ``wrench_node<N>``, without a Python callback per
+contact and evaluation, and without reading the node kinematics through a
+cache: Drake's error-controlled RK5 writes the step-start state back after a
+rejected step without marking state-only caches out of date, so a contact
+reading a state-only port would see the rejected step's last stage in the
+retry's first stage. Fused nodes have no ``wrench_node<N>`` port. Float only.
+
 Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
-``Linearize`` works on diagrams that contain it, and AutoDiff through the
+``Linearize`` works on diagrams that contain it (without fused contacts), and AutoDiff through the
 ``drive_stiffness`` parameter gives derivatives with respect to kT. The
 model's K holds the spring at model.drive_stiffness kT0; another kT in the
 Context adds ``(kT - kT0)`` times the spring's row (nothing when kT = kT0, so
@@ -50,6 +62,8 @@ a default Context gives the assembled model's numbers exactly).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -78,7 +92,8 @@ def default_attachment_nodes(model: StructuralModel) -> tuple[int, ...]:
 class _Precomputed:
     """Float matrices and index maps shared by all scalar instantiations."""
 
-    def __init__(self, model: StructuralModel, attachment_nodes, rolling_contacts, gravity, include_imbalance):
+    def __init__(self, model: StructuralModel, attachment_nodes, rolling_contacts, gravity, include_imbalance,
+                 fused_contacts=()):
         self.model = model
         n = model.n
         self.n = n
@@ -103,6 +118,12 @@ class _Precomputed:
         both[model.n_phys:, n:] = basis
         self.kinematics_matrix = both[index.reshape(-1)].reshape(n_nodes, len(NODE_KINEMATICS_FIELDS), 2 * n)
         self.attachment_nodes = tuple(attachment_nodes)
+        # fused contacts: (first physical DOF of the node, the contact's wrench function)
+        self.fused = [(DOFS_PER_NODE * (model.node_of(node) - 1), contact.wrench) for node, contact in fused_contacts]
+        # their kinematics in one gather each: (y, z) from u, (ydot, zdot, phidot, xdot) from u'
+        self.fused_positions = np.array([[base + LAT_Y, base + LAT_Z] for base, _ in self.fused], dtype=int).reshape(-1)
+        self.fused_velocities = np.array([[base + LAT_Y, base + LAT_Z, base + SPIN, base + AXIAL]
+                                          for base, _ in self.fused], dtype=int).reshape(-1)
         self.attachment_phys_node = [model.node_of(node) for node in self.attachment_nodes]
         self.gravity = bool(gravity)
         self.f_gravity_gen = model.to_generalized(model.f_gravity) if gravity else np.zeros(n)
@@ -144,14 +165,19 @@ class _Precomputed:
         if model.n_phys < 300:
             W, S, Om = W.toarray(), S.toarray(), Om.toarray()
         self.gyro_W, self.gyro_S, self.gyro_spin = W, S, Om
+        # float fast path: [W; each element's spin repeated over its 12 rows] in one product
+        self.gyro_stacked = sp.vstack([sp.csr_matrix(W), sp.csr_matrix(Om)[np.repeat(np.arange(n_el), 12)]])
+        if model.n_phys < 300:
+            self.gyro_stacked = self.gyro_stacked.toarray()
+        self.gyro_rows = n_el * 12
         base = np.arange(model.n_nodes) * DOFS_PER_NODE
         self.node_ip = model.node_polar_inertia
         self.node_has_ip = bool(np.any(self.node_ip))
         self.node_base = base
 
     def gyroscopic_forces(self, u_dot: np.ndarray) -> np.ndarray:
-        spin = np.repeat(self.gyro_spin @ u_dot, 12)
-        out = self.gyro_S @ ((self.gyro_W @ u_dot) * spin)
+        both = self.gyro_stacked @ u_dot
+        out = self.gyro_S @ (both[:self.gyro_rows] * both[self.gyro_rows:])
         if self.node_has_ip:
             base = self.node_base
             node_spin = u_dot[base + SPIN]
@@ -170,9 +196,13 @@ def TimoshenkoBHA_(T):
 
         def _construct(self, model: StructuralModel, attachment_nodes=None, rolling_contacts=(),
                        gravity: bool = False, include_imbalance: bool = True,
-                       constraint_stabilization: float = CONSTRAINT_STABILIZATION, converter=None,
-                       _shared=None):
+                       constraint_stabilization: float = CONSTRAINT_STABILIZATION, fused_contacts=(),
+                       converter=None, _shared=None):
             LeafSystem_[T].__init__(self, converter)
+            fused_contacts = tuple((int(node), contact) for node, contact in fused_contacts)
+            if fused_contacts and T != float:
+                raise ParameterError("fused_contacts: float only (build the BHA with its contacts wired "
+                                     "to wrench_node<N> to linearize or differentiate)")
             if not isinstance(model, StructuralModel):
                 raise ParameterError("model: expected a downhole_dynamics.fem.StructuralModel (use fem.assemble)")
             if attachment_nodes is None:
@@ -185,9 +215,17 @@ def TimoshenkoBHA_(T):
                 check_integer("rolling contact node", node, low=1, high=n_desc)
                 check_positive(f"rolling contact radius at node {node}", radius, "m")
             check_stabilization(constraint_stabilization)
+            for node, contact in fused_contacts:
+                check_integer("fused contact node", node, low=1, high=n_desc)
+                if node in attachment_nodes:
+                    raise ParameterError(f"fused contact node {node}: also in attachment_nodes; its wrench "
+                                         f"would be applied twice")
+                if not callable(getattr(contact, "wrench", None)):
+                    raise ParameterError(f"fused contact at node {node}: {contact!r} has no wrench(...) method")
             self._args = (model, tuple(attachment_nodes), rolling_contacts, gravity, include_imbalance,
-                          constraint_stabilization)
-            pre = _shared or _Precomputed(model, attachment_nodes, rolling_contacts, gravity, include_imbalance)
+                          constraint_stabilization, fused_contacts)
+            pre = _shared or _Precomputed(model, attachment_nodes, rolling_contacts, gravity, include_imbalance,
+                                          fused_contacts)
             self._pre = pre
             self.model = model
             self.beta = float(constraint_stabilization)
@@ -202,8 +240,11 @@ def TimoshenkoBHA_(T):
             self.rolling_active_port = None
             if pre.rolling:
                 self.rolling_active_port = self.DeclareVectorInputPort("rolling_active", len(pre.rolling))
+            self.contact_modes_port = None
+            if pre.fused:
+                self.contact_modes_port = self.DeclareVectorInputPort("contact_modes", len(pre.fused))
 
-            state_only = {self.xc_ticket()}
+            state_only = {self.xc_ticket(), self.time_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
             self._drive_index = None
             if pre.drive_row is not None:
@@ -235,8 +276,8 @@ def TimoshenkoBHA_(T):
                 self.output_fields[f"kinematics_node{node}"] = NODE_KINEMATICS_FIELDS
 
         def _construct_copy(self, other, converter=None):
-            model, nodes, rolling, gravity, imbalance, beta = other._args
-            Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, converter=converter,
+            model, nodes, rolling, gravity, imbalance, beta, fused = other._args
+            Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, fused, converter=converter,
                             _shared=other._pre)
 
         # --- parameters -------------------------------------------------------
@@ -305,12 +346,30 @@ def TimoshenkoBHA_(T):
                         f = np.zeros(model.n_phys, dtype=object if T != float else float)
                     start = DOFS_PER_NODE * (physical - 1)
                     f[start:start + DOFS_PER_NODE] = f[start:start + DOFS_PER_NODE] + port.Eval(context)
+            if pre.fused:
+                # Python floats in two gathers (a numpy scalar per index costs several times more)
+                modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
+                position = u[pre.fused_positions].tolist()
+                velocity = u_dot[pre.fused_velocities].tolist()
+                for j, ((base, wrench), mode) in enumerate(zip(pre.fused, modes)):
+                    values = wrench(position[2 * j], position[2 * j + 1], velocity[4 * j], velocity[4 * j + 1],
+                                    velocity[4 * j + 2], velocity[4 * j + 3], int(mode))
+                    if values is not None:
+                        if f is None:
+                            f = np.zeros(model.n_phys)
+                        f[base:base + DOFS_PER_NODE] += values
             if pre.imbalances:
                 if f is None:
                     f = np.zeros(model.n_phys, dtype=u.dtype)
                 for physical, unbalance, phase in pre.imbalances:
                     base = DOFS_PER_NODE * (physical - 1)
                     phi, phidot = u[base + SPIN], u_dot[base + SPIN]
+                    if T == float:      # Python floats: math is several times cheaper than numpy scalars
+                        phi, phidot = float(phi), float(phidot)
+                        force = unbalance * phidot * phidot
+                        f[base + LAT_Y] += force * math.cos(phi + phase)
+                        f[base + LAT_Z] += force * math.sin(phi + phase)
+                        continue
                     force = unbalance * phidot**2
                     f[base + LAT_Y] = f[base + LAT_Y] + force * np.cos(phi + phase)
                     f[base + LAT_Z] = f[base + LAT_Z] + force * np.sin(phi + phase)
@@ -359,17 +418,44 @@ def TimoshenkoBHA_(T):
                     rows.append(None)
                     continue
                 (jy, jz, jphi), rhs, _ = row
+                if pre.T_is_identity and T == float:
+                    # J has three entries (y, z, phi of the node): keep them sparse
+                    dofs = (base + LAT_Y, base + LAT_Z, base + SPIN)
+                    weights = (float(jy), float(jz), float(jphi))
+                    rows.append((dofs, weights, float(rhs) - (weights[0] * a[dofs[0]] + weights[1] * a[dofs[1]]
+                                                              + weights[2] * a[dofs[2]])))
+                    continue
                 J = jy * T_rows[0] + jz * T_rows[1] + jphi * T_rows[2]
                 rows.append((J, rhs - J @ a))
             return rows
 
+        def _kkt_sparse(self, rows, chosen):
+            """_kkt for sparse rows (dofs, weights, rhs): M^-1 J^T from three columns of M^-1."""
+            M_inv = self._pre.M_inv
+            MJ = np.empty((M_inv.shape[0], len(chosen)))
+            for j, k in enumerate(chosen):
+                dofs, w, _ = rows[k]
+                MJ[:, j] = w[0] * M_inv[:, dofs[0]] + w[1] * M_inv[:, dofs[1]] + w[2] * M_inv[:, dofs[2]]
+            S = np.empty((len(chosen), len(chosen)))
+            for i, k in enumerate(chosen):
+                dofs, w, _ = rows[k]
+                S[i] = w[0] * MJ[dofs[0]] + w[1] * MJ[dofs[1]] + w[2] * MJ[dofs[2]]
+            rhs = np.array([rows[k][2] for k in chosen])
+            if len(chosen) == 1:
+                return rhs / S[0, 0], MJ
+            return np.linalg.solve(S, rhs), MJ
+
         def _active(self, context):
             if self.rolling_active_port.HasValue(context):
+                if T == float:      # a view instead of Eval's copy
+                    return self.rolling_active_port.EvalBasicVector(context).value() > 0.5
                 return self.rolling_active_port.Eval(context) > 0.5
             return np.zeros(len(self._pre.rolling), dtype=bool)
 
         def _kkt(self, rows, chosen):
             """Multipliers of the constraints ``chosen`` and M^-1 J^T."""
+            if len(rows[chosen[0]]) == 3:       # sparse rows (see _rolling_rows)
+                return self._kkt_sparse(rows, chosen)
             J = np.array([rows[k][0] for k in chosen])
             rhs = np.array([rows[k][1] for k in chosen])
             MJ = self._pre.M_inv @ J.T
