@@ -41,8 +41,14 @@ def test_study_writes_the_files_the_issue_names(quick_study):
                        "seconds_below_600_lbf", "tension_std_lbf"]
     assert {r[0] for r in rows[1:]} == set(ORDERING_RUNS)
     for name in ORDERING_RUNS:
-        header = (out / name / "tension.csv").read_text().splitlines()[0]
-        assert header == "t_s,depth_ft,tension_lbf,speed_in_s"
+        with (out / name / "tension.csv").open() as handle:
+            table = list(csv.DictReader(handle))
+        assert list(table[0]) == ["t_s", "depth_ft", "tension_lbf", "speed_in_s", "descent_m", "tension_N",
+                                  "surface_tension_N", "speed_m_s", "nose_md_m"]
+        # the field-unit columns are the SI ones converted at the edge (to the digits they are written with)
+        for row in table[:: max(1, len(table) // 50)]:
+            assert float(row["tension_lbf"]) == pytest.approx(float(row["tension_N"]) / units.LBF, abs=0.01)
+            assert float(row["depth_ft"]) == pytest.approx(float(row["descent_m"]) / units.FT, abs=0.01)
         assert (out / name / "tension.png").stat().st_size > 0
     for figure in ("fig9.png", "fig17.png", "fig20.png", "fig22.png", "fig27.png"):
         assert (out / figure).stat().st_size > 0
