@@ -26,19 +26,14 @@ import math
 
 import numpy as np
 
-__all__ = ["CONSTRAINT_STABILIZATION", "LUMPED_ROTOR_STABILIZATION", "radial_position", "wall_kinematics", "no_slip_row",
+__all__ = ["CONSTRAINT_STABILIZATION", "radial_position", "wall_kinematics", "no_slip_row",
            "check_stabilization"]
 
-#: Baumgarte rate (1/s) of every exact kinematic constraint in the project (rolling no-slip,
-#: the wireline's stuck entries). 200/s damps drift within ~5 ms, far above the structures'
-#: rates that matter here and well inside explicit stability limits.
-CONSTRAINT_STABILIZATION = 200.0
-
-#: The rigid rotors' (RotorStator, SingleRotor) default, kept at their earlier 100/s: at 200/s the
-#: rotor-stator starting in rolling (Table 2, mu = 0.15) settles 1.7e-4 faster in mean whirl during
-#: the drift correction's first 50 ms (beyond its 1e-3 check against the regularized law) and takes
-#: 8.6 % more evaluations over 10 s. Unifying it with CONSTRAINT_STABILIZATION is left open.
-LUMPED_ROTOR_STABILIZATION = 100.0
+#: Baumgarte rate (1/s) of every exact kinematic constraint in the project (rolling no-slip of
+#: the rigid rotors and the FE BHA, the wireline's stuck entries). 100/s damps drift within
+#: ~10 ms, far above the structures' rates that matter here and well inside explicit stability
+#: limits; the exact solution does not depend on it.
+CONSTRAINT_STABILIZATION = 100.0
 
 
 def radial_position(y, z):

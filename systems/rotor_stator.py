@@ -45,7 +45,7 @@ which is the thesis's eq. (26) with the physical torque sign, plus the terms
 eq. (26) drops (Omega rdot from the changing radius, the imbalance force's
 tangential part F_e,t, and the drift correction). ``beta``
 (``constraint_stabilization``, 1/s, default
-``contact_geometry.LUMPED_ROTOR_STABILIZATION``; ``rolling_drift_rate`` is its earlier name) only pulls round-off drift of V_rel back to
+``contact_geometry.CONSTRAINT_STABILIZATION``; ``rolling_drift_rate`` is its earlier name) only pulls round-off drift of V_rel back to
 zero. ``rolling_force`` is that lambda while rolling and, while not rolling,
 the tangential force that would have to be *added* to the forces now applied
 (the contact's own sliding friction among them) to start rolling now; the
@@ -77,7 +77,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, ContinuousStateIndex, LeafSystem, NumericParameterIndex
 
-from downhole_dynamics.contact_geometry import LUMPED_ROTOR_STABILIZATION, check_stabilization, no_slip_row
+from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
@@ -132,7 +132,7 @@ class RotorStator(LeafSystem):
 
     def __init__(self, params: RotorStatorParams, *, rolling_contacts=(),
                  thesis_torque_sign: bool = False,
-                 constraint_stabilization: float = LUMPED_ROTOR_STABILIZATION,
+                 constraint_stabilization: float = CONSTRAINT_STABILIZATION,
                  rolling_drift_rate: float | None = None, name: str = "rotor"):
         super().__init__()
         if not isinstance(params, RotorStatorParams):

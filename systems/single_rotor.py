@@ -13,7 +13,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import ContinuousStateIndex, LeafSystem
 
-from downhole_dynamics.contact_geometry import LUMPED_ROTOR_STABILIZATION, check_stabilization, no_slip_row
+from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import check_nonnegative, check_positive
@@ -106,7 +106,7 @@ class SingleRotor(StuckBitString, LeafSystem):
     SPEED_INDEX = 7
 
     def __init__(self, params: SingleRotorParams, *, contact_radius: float | None = None,
-                 constraint_stabilization: float = LUMPED_ROTOR_STABILIZATION,
+                 constraint_stabilization: float = CONSTRAINT_STABILIZATION,
                  rolling_drift_rate: float | None = None, label: str = "bit_spin"):
         super().__init__()
         if not isinstance(params, SingleRotorParams):

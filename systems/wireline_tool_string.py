@@ -86,8 +86,6 @@ MODE_NAMES = {SLIDING_POSITIVE: "sliding_positive", STUCK: "stuck", SLIDING_NEGA
 MODE_LABEL = "tool_string"           # the system's name and the label of its mode in event logs
 SLIP_TOLERANCE = 1e-6          # m/s: slower entries are decided by the stick test, not by the sign of v_t
 FLAT_WALL = 1e-6               # |t_y| below this: the entry's slip is the string's axial slip
-# 1/s: Baumgarte rate pulling a stuck entry's drift v_t back to 0 (the project's one constraint rate)
-CONSTRAINT_RATE = CONSTRAINT_STABILIZATION
 MAX_REVERSALS_PER_SECOND = 5000.0
 
 
@@ -262,7 +260,7 @@ class WirelineToolString(LeafSystem):
         minv_jt[0] = jt[0] / self.axial_mass
         minv_jt[1:] = self.lateral_mass_inverse @ jt[1:]
         a = jt.T @ minv_jt
-        rhs = -(jt.T @ a_free) - v_t_bias[rows] - CONSTRAINT_RATE * v_t[rows]
+        rhs = -(jt.T @ a_free) - v_t_bias[rows] - CONSTRAINT_STABILIZATION * v_t[rows]
         try:
             lam = np.linalg.solve(a, rhs)
         except np.linalg.LinAlgError:

@@ -35,7 +35,7 @@ modes, and reads each entry's normal force ``F_n``, unit tangent
 ``v_t_bias``, the part of dv_t/dt that is not from the accelerations
 (``dv_t/dt = t_s sddot + t_y yddot_e + v_t_bias``: the tangent turns as the
 entry moves over a curved wall). A stuck entry's constraint needs it, or its
-slip drifts at ``v_t_bias / CONSTRAINT_RATE`` (a millimetre per second on a
+slip drifts at ``v_t_bias / CONSTRAINT_STABILIZATION`` (a millimetre per second on a
 ledge lip, and friction would do positive work).
 All entries are evaluated together with numpy; the envelopes are C^2
 B-splines so force and normal are continuous.
