@@ -104,7 +104,7 @@ def centralizer_contact_area(centralizer: Centralizer, body_radius: float,
     r_c = body_radius + centralizer.standoff
     spacing = centralizer.length / (samples - 1)
     xi, r = body_profile(centralizer.profile, spacing, body_radius=body_radius, standoff=centralizer.standoff,
-                         length=centralizer.length, lead_angle_deg=centralizer.lead_angle_deg)
+                         length=centralizer.length, lead_angle=centralizer.lead_angle)
     width = embedded_chord(r, r - (r_c - cake_thickness))
     blade_fraction = min(1.0, centralizer.blade_count * centralizer.blade_width / (2 * math.pi * r_c))
     return float(blade_fraction * np.trapezoid(width, xi))
@@ -171,7 +171,7 @@ def main(argv=None) -> int:
     for profile, color in (("fluted", "tab:blue"), ("elliptical", "tab:orange")):
         c = Centralizer(units.in_to_m(0.75), profile=profile)
         xi, r = body_profile(profile, c.length / 400, body_radius=body_radius, standoff=c.standoff,
-                             length=c.length, lead_angle_deg=c.lead_angle_deg)
+                             length=c.length, lead_angle=c.lead_angle)
         ax.plot(units.m_to_in(xi), units.m_to_in(r), color=color, label=f"{profile} 0.75 in stand-off")
         embedded = r > body_radius + c.standoff - cake
         ax.fill_between(units.m_to_in(xi), units.m_to_in(body_radius + c.standoff - cake), units.m_to_in(r),

@@ -216,8 +216,6 @@ def _parse_tool_string(t: Table, c: Table | None, n: Table) -> ToolStringSpec:
                    "material": c.string("material", "teflon")}
             optional = _optional(c, (("length", "length"), ("lead_angle", "angle"), ("mass", "mass"),
                                      ("blade_width", "length")), {})
-            if "lead_angle" in optional:
-                optional["lead_angle_deg"] = math.degrees(optional.pop("lead_angle"))
             ckw.update(optional)
             if "blade_count" in c:
                 ckw["blade_count"] = c.integer("blade_count", low=1)

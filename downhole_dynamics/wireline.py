@@ -74,7 +74,7 @@ class Centralizer:
 
     ``standoff`` lifts the body off the wall (centralizer radius = body radius
     + standoff). ``profile``: ``"fluted"`` (conventional straight blades with
-    ``lead_angle_deg`` tapers at both ends) or ``"elliptical"`` (smooth
+    ``lead_angle`` (rad) tapers at both ends) or ``"elliptical"`` (smooth
     half-ellipse over the length). Blades (``blade_count`` of
     ``blade_width``) matter for the mud-cake contact area (differential
     sticking), not for the wall-contact dynamics here.
@@ -84,7 +84,7 @@ class Centralizer:
     profile: str = "fluted"
     material: str = "teflon"
     length: float = units.in_to_m(12.0)
-    lead_angle_deg: float = 30.0
+    lead_angle: float = math.radians(30.0)   # rad, of the fluted tapers
     mass: float = 0.0
     blade_count: int = 4
     blade_width: float = units.in_to_m(0.75)
@@ -94,14 +94,14 @@ class Centralizer:
         check_choice("centralizer.profile", self.profile, ("fluted", "elliptical"))
         _friction("centralizer.material", self.material)
         check_positive("centralizer.length", self.length, "m")
-        check_range("centralizer.lead_angle_deg", self.lead_angle_deg, 5.0, 89.0, "deg")
+        check_range("centralizer.lead_angle", self.lead_angle, math.radians(5.0), math.radians(89.0), "rad")
         check_nonnegative("centralizer.mass", self.mass, "kg")
         check_integer("centralizer.blade_count", self.blade_count, 1, 24)
         check_positive("centralizer.blade_width", self.blade_width, "m")
-        taper = self.standoff / math.tan(math.radians(self.lead_angle_deg))
+        taper = self.standoff / math.tan(self.lead_angle)
         if self.profile == "fluted" and 2 * taper >= self.length:
             raise ParameterError(f"centralizer.length = {fmt(units.m_to_in(self.length))} in: too short for two "
-                                 f"{fmt(self.lead_angle_deg)} deg tapers of a {fmt(units.m_to_in(self.standoff))} in "
+                                 f"{fmt(math.degrees(self.lead_angle))} deg tapers of a {fmt(units.m_to_in(self.standoff))} in "
                                  f"stand-off (needs > {fmt(units.m_to_in(2 * taper))} in)")
 
     @property
@@ -305,11 +305,11 @@ def joint_stiffness_from_limberness(segment_length: float, weight_per_length: fl
 # --------------------------------------------------------------------------------------
 
 def body_profile(kind: str, spacing: float, *, radius: float = 0.0, body_radius: float = 0.0,
-                 standoff: float = 0.0, length: float = 0.0, lead_angle_deg: float = 30.0):
+                 standoff: float = 0.0, length: float = 0.0, lead_angle: float = math.radians(30.0)):
     """Axial offsets (multiples of ``spacing``) and radii of a body of revolution.
 
     ``sphere`` of ``radius``; ``fluted`` centralizer (flat crest, tapers at
-    ``lead_angle_deg``) and ``elliptical`` centralizer (half-ellipse) of
+    ``lead_angle``, rad) and ``elliptical`` centralizer (half-ellipse) of
     ``length`` rising ``standoff`` above ``body_radius``.
     """
     if kind == "sphere":
@@ -320,7 +320,7 @@ def body_profile(kind: str, spacing: float, *, radius: float = 0.0, body_radius:
     m = int(math.floor(half / spacing))
     xi = np.arange(-m, m + 1) * spacing
     if kind == "fluted":
-        taper = standoff / math.tan(math.radians(lead_angle_deg))
+        taper = standoff / math.tan(lead_angle)
         rise = np.clip((half - np.abs(xi)) / taper, 0.0, 1.0)
         return xi, body_radius + standoff * rise
     if kind == "elliptical":
@@ -464,7 +464,7 @@ def discretize(spec: ToolStringSpec, spacing: float) -> DiscreteString:
     if c is not None and spec.centralizer_offsets:
         bodies.append(ContactBody("centralizer", c.profile, c.friction, r_body + c.standoff, c.length,
                                   {"body_radius": r_body, "standoff": c.standoff, "length": c.length,
-                                   "lead_angle_deg": c.lead_angle_deg}))
+                                   "lead_angle": c.lead_angle}))
         for k, x in enumerate(spec.centralizer_offsets):
             contact_x.append(x)
             contact_body.append(len(bodies) - 1)

@@ -37,7 +37,7 @@ def _monte_carlo_area(c: Centralizer, cake: float, n=400_000, seed=0):
     """Independent estimate: the blades' surface of revolution sampled at random, projected on the wall plane."""
     rng = np.random.default_rng(seed)
     xi_samples, r_samples = body_profile(c.profile, c.length / 2000, body_radius=BODY, standoff=c.standoff,
-                                         length=c.length, lead_angle_deg=c.lead_angle_deg)
+                                         length=c.length, lead_angle=c.lead_angle)
     xi = rng.uniform(-c.length / 2, c.length / 2, n)
     phi = rng.uniform(-math.pi / 2, math.pi / 2, n)          # the half facing the wall
     r = np.interp(xi, xi_samples, r_samples)
