@@ -38,6 +38,7 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
+from downhole_dynamics.diagrams.shared import SharedDiagrams
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams, StribeckFriction
@@ -282,21 +283,15 @@ def _structure(scenario: AxialTorsionalScenario) -> AxialTorsionalScenario:
     return dataclasses.replace(scenario, top_drive=top, bit=bit, start="steady", speed_ratio=1.0)
 
 
-_SHARED: dict = {}       # structure -> AxialTorsionalDiagram, a few per process (sweep workers)
-_SHARED_MAX = 4
+# late-bound: the builder is looked up per build
+_SHARED = SharedDiagrams(lambda scenario: build_axial_torsional(scenario), lambda scenario: _structure(scenario))
 
 
 def shared_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalDiagram:
     """A composed diagram for ``scenario``, built once per structure in this process and then
     reused: a map's worker builds for its first cell and runs every later cell of the same
     structure on it, in a fresh Context with the cell's speed and WOB."""
-    key = _structure(scenario)
-    built = _SHARED.get(key)
-    if built is None:
-        if len(_SHARED) >= _SHARED_MAX:
-            _SHARED.pop(next(iter(_SHARED)))
-        built = _SHARED[key] = build_axial_torsional(scenario)
-    return built.for_scenario(scenario)
+    return _SHARED(scenario)
 
 
 def connect_state_output(builder: DiagramBuilder, string, port_name: str, input_port) -> None:

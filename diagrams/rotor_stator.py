@@ -43,6 +43,7 @@ from pathlib import Path
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
+from downhole_dynamics.diagrams.shared import SharedDiagrams
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.scenario import Table, read_toml
@@ -164,8 +165,8 @@ def _structure(scenario: RotorStatorScenario) -> RotorStatorScenario:
                                initial_state=(0.0,) * len(STATE_FIELDS), t_final=1.0)
 
 
-_SHARED: dict = {}       # structure -> RotorStatorDiagram, one per process (sweep workers)
-_SHARED_MAX = 4
+# late-bound: the builder is looked up per build (a test counts builds by patching it)
+_SHARED = SharedDiagrams(lambda scenario: build_rotor_stator(scenario), lambda scenario: _structure(scenario))
 
 
 def shared_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
@@ -175,13 +176,7 @@ def shared_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
     builds the diagram for its first cell and runs every later cell of the
     same structure on it, in a fresh Context with the cell's parameters.
     """
-    key = _structure(scenario)
-    built = _SHARED.get(key)
-    if built is None:
-        if len(_SHARED) >= _SHARED_MAX:
-            _SHARED.pop(next(iter(_SHARED)))
-        built = _SHARED[key] = build_rotor_stator(scenario)
-    return built.for_scenario(scenario)
+    return _SHARED(scenario)
 
 
 def _take(table: Table, spec: dict) -> dict:
