@@ -636,8 +636,10 @@ def simulation_options(scenario) -> dict:
     # as diagrams.bha_whirl: RK5 verified there against the reference; the PDC bit's rule:
     # no step turns the bit by more than a blade pitch (at 4x the table speed)
     step = min(scenario.max_step, scenario.bit.pitch / (4.0 * scenario.speed)) if scenario.bit_on else scenario.max_step
+    # crossing prediction (simulate): steps steered onto the guards' crossings, as in the BHA whirl;
+    # Table 6, 0.5 s: the same 70 events, 45,451 evaluations instead of 303,415 (16.6 s against 84.4 s)
     return dict(integrator="runge_kutta5", accuracy=scenario.accuracy, event_accuracy=scenario.event_accuracy,
-                max_step_size=step)
+                max_step_size=step, crossing_prediction=True)
 
 
 def run_drillstring(scenario, *, t_final: float | None = None, log_period: float = 1e-3,
