@@ -26,7 +26,18 @@ PHI, PHIDOT, X, XDOT = (NODE_KINEMATICS_FIELDS.index(f) for f in ("phi", "phidot
 WRENCH = slice(0, 6)
 
 
-class BitSystem(LeafSystem):
+class BottomContactEvents:
+    """The bit-rock contact's two resets, for a system holding the contact mode in
+    ``self.contact_index`` (BitSystem, and the fused 2-DOF system that hosts the bit)."""
+
+    def _on_leaves_bottom(self, context, event, state):
+        state.get_mutable_abstract_state(self.contact_index).set_value(OFF_BOTTOM)
+
+    def _on_lands(self, context, event, state):
+        state.get_mutable_abstract_state(self.contact_index).set_value(ON_BOTTOM)
+
+
+class BitSystem(BottomContactEvents, LeafSystem):
     """Base of the bit systems. Subclasses set ``LOAD_FIELDS`` and implement
     :meth:`evaluate` (``[wrench(6), loads...]``), :meth:`capacity` ((forward,
     backward) static torque) and :meth:`penetration` (> 0 on bottom; its zero
@@ -120,12 +131,6 @@ class BitSystem(LeafSystem):
 
     def _lands_witness(self, context) -> float:
         return -self.penetration(context)
-
-    def _on_leaves_bottom(self, context, event, state):
-        state.get_mutable_abstract_state(self.contact_index).set_value(OFF_BOTTOM)
-
-    def _on_lands(self, context, event, state):
-        state.get_mutable_abstract_state(self.contact_index).set_value(ON_BOTTOM)
 
     def _initialize_contact(self, context, state):
         mode = ON_BOTTOM if self.penetration(context) > 0.0 else OFF_BOTTOM

@@ -44,7 +44,7 @@ from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem, Unr
 
 from downhole_dynamics.bit_rock import PdcBitParams
 from downhole_dynamics.guards import require_finite
-from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
+from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM, BottomContactEvents
 from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
 from downhole_dynamics.systems.lumped_string import AxialTorsionalStringParams
 from downhole_dynamics.systems.pdc_bit import PdcBit, PdcLaws, ProfileStepError
@@ -57,7 +57,7 @@ STATE_FIELDS = ("x", "phi", "xdot", "phidot", "table_angle", "table_speed", "spe
 X, PHI, XDOT, PHIDOT, ANGLE, SPEED, INTEGRAL = range(7)
 
 
-class FusedAxialTorsional(LeafSystem):
+class FusedAxialTorsional(BottomContactEvents, LeafSystem):
     output_fields = {      # (copied per instance: "logged" is added in __init__)
         "rotary_table": ("angle", "speed"),
         "drive_torque": ("torque",),
@@ -295,12 +295,6 @@ class FusedAxialTorsional(LeafSystem):
         if mode == OFF_BOTTOM and depth > 0.0:
             return ON_BOTTOM
         return mode
-
-    def _on_leaves_bottom(self, context, event, state):
-        state.get_mutable_abstract_state(self.contact_index).set_value(OFF_BOTTOM)
-
-    def _on_lands(self, context, event, state):
-        state.get_mutable_abstract_state(self.contact_index).set_value(ON_BOTTOM)
 
     def _initialize_bit(self, context, state):
         # contact from the initial penetration, the profile's record at the actual bit state
