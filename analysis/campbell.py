@@ -543,7 +543,7 @@ def campbell(model: StructuralModel | BHA, rpm=None, n_modes: int | None = None,
         warnings.warn(f"{cap} = {n_modes} stops short: at least {missed} crossing(s){about} of the excitation lines "
                       f"{', '.join(f'{k}X' for k in excitations)} below {rpm[-1]:g} rpm are missing; "
                       f"give a larger n_modes (CLI: --modes) to track every mode that crosses",
-                      MissedCrossingsWarning, stacklevel=2)
+                      MissedCrossingsWarning, stacklevel=3)  # 3: past the BLAS decorator, to the caller
     return CampbellResults(rpm=rpm, frequency_hz=freq, damping_ratio=zeta, log_dec=logdec, whirl=whirl,
                            model=model, excitations=excitations, info=info, _solver=solver,
                            _shapes=shapes_per_speed)

@@ -98,7 +98,8 @@ def test_cli_bad_arguments_exit_2_with_one_line(tmp_path, args, message):
 
 
 def test_results_object_and_plot_labels():
-    result = campbell(thesis_bha(), rpm=np.linspace(0, 120, 7), n_modes=4)
+    with pytest.warns(MissedCrossingsWarning):  # the small cap is deliberate (speed); it must say so
+        result = campbell(thesis_bha(), rpm=np.linspace(0, 120, 7), n_modes=4)
     ax = result.plot()
     assert ax.get_xlabel() == "rotary speed (rpm)" and ax.get_ylabel() == "damped natural frequency (Hz)"
     assert result.frequency_hz.shape == (7, 4) and len(list(result.rows())) == 28
@@ -150,7 +151,8 @@ def overhung_rotor(torsion=False):
 def test_tracking_keeps_identity_through_crossings():
     model = overhung_rotor(torsion=True)
     rpm = np.linspace(0, 40000, 81)
-    result = campbell(model, rpm, n_modes=4, excitations=(1,))
+    with pytest.warns(MissedCrossingsWarning):  # the small cap is deliberate (speed); it must say so
+        result = campbell(model, rpm, n_modes=4, excitations=(1,))
     f = result.frequency_hz
     # each tracked curve keeps one label over the whole sweep
     for j in range(4):
@@ -171,7 +173,8 @@ def test_tracking_keeps_identity_through_crossings():
 
 def test_critical_speed_of_overhung_rotor_matches_direct_solve():
     model = overhung_rotor()
-    result = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,))
+    with pytest.warns(MissedCrossingsWarning):  # the small cap is deliberate (speed); it must say so
+        result = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,))
     crit = [c for c in result.critical_speeds() if c["whirl"] == "forward"][0]
     # synchronous forward whirl: the mode frequency at that speed equals the speed itself
     solver = DampedModeSolver(model, "dense")
@@ -181,7 +184,8 @@ def test_critical_speed_of_overhung_rotor_matches_direct_solve():
 
 
 def test_thesis_bha_backward_below_forward_when_spinning():
-    result = campbell(thesis_bha(), rpm=np.array([0.0, 200.0]), n_modes=10)
+    with pytest.warns(MissedCrossingsWarning):  # the small cap is deliberate (speed); it must say so
+        result = campbell(thesis_bha(), rpm=np.array([0.0, 200.0]), n_modes=10)
     assert set(result.whirl[-1]) == {"forward", "backward"}
     f, w = result.frequency_hz[-1], result.whirl[-1]
     for j in range(0, 10, 2):  # pairs of one bending shape

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from downhole_dynamics.analysis.campbell import campbell
+from downhole_dynamics.analysis.campbell import MissedCrossingsWarning, campbell
 from downhole_dynamics.analysis.speed_windows import merge_bands, speed_windows
 from downhole_dynamics.bha import BHA, PointMass, Section
 from downhole_dynamics.conventions import LAT_Y, LAT_Z, TILT_Y, TILT_Z
@@ -23,7 +23,8 @@ def overhung_rotor():
 
 @pytest.fixture(scope="module")
 def rotor_campbell():
-    return campbell(overhung_rotor(), np.linspace(0, 30000, 31), n_modes=2, excitations=(1, 2))
+    with pytest.warns(MissedCrossingsWarning):  # two modes are enough for these windows; it must say so
+        return campbell(overhung_rotor(), np.linspace(0, 30000, 31), n_modes=2, excitations=(1, 2))
 
 
 def test_1x_windows_skip_backward_whirl_and_bands_are_the_margin(rotor_campbell):
@@ -53,7 +54,8 @@ def test_well_damped_modes_need_no_margin():
     model = overhung_rotor()
     disk_y = model.phys_rows([model.phys_dof(11, LAT_Y), model.phys_dof(11, LAT_Z)])
     model.C = model.C + 900.0 * disk_y.T @ disk_y          # a damper at the disk: zeta ~ 0.3 on the first pair
-    result = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,))
+    with pytest.warns(MissedCrossingsWarning):  # the first pair is the one damped; it must say so
+        result = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,))
     crossings = result.critical_speeds()
     zeta = [result.damping_ratio[int(np.argmin(np.abs(result.rpm - c["rpm"]))), c["mode"] - 1] for c in crossings]
     assert max(zeta) > 0.2

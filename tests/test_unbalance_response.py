@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from downhole_dynamics.analysis.campbell import campbell
+from downhole_dynamics.analysis.campbell import MissedCrossingsWarning, campbell
 from downhole_dynamics.analysis.unbalance_response import api684_required_margin, synchronous_response, unbalance_response
 from downhole_dynamics.bha import (BHA, Bearing, GroundSpring, Imbalance, MudDamping, PointMass, Section, bha_from_dict,
                                    thesis_bha)
@@ -141,7 +141,8 @@ def overhung_rotor():
 
 def test_gyroscopic_peak_at_campbell_forward_critical_speed():
     model = overhung_rotor()
-    crit = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,)).critical_speeds()
+    with pytest.warns(MissedCrossingsWarning):  # the first pair is the one compared; it must say so
+        crit = campbell(model, np.linspace(0, 30000, 31), n_modes=2, excitations=(1,)).critical_speeds()
     forward = [c["rpm"] for c in crit if c["whirl"] == "forward"][0]
     result = unbalance_response(model, np.linspace(0.8 * forward, 1.2 * forward, 81), nodes=[11])
     (peak,) = result.peaks()
