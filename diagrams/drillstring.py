@@ -245,21 +245,55 @@ class LumpedDrillstringDiagram:
         return setup
 
 
-def build_lumped_drillstring(scenario: LumpedDrillstringScenario) -> LumpedDrillstringDiagram:
-    """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump."""
+def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = False) -> LumpedDrillstringDiagram:
+    """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump.
+
+    ``fused``: the string computes the contacts' wrenches from their modes (LumpedDrillstring
+    ``fused_contacts``) and hosts the bit (``bit``: the StribeckBit's laws, modes and witnesses
+    inside the string): the same model in one Python derivative callback instead of seven.
+    The contacts keep their modes, witnesses and outputs; they read their kinematics through a
+    C++ MatrixGain on the string's state (for witnesses and logs only). ``bit`` is then the
+    string (ports bit_loads, bit_wrench).
+    """
     builder = DiagramBuilder()
     rolling = not scenario.thesis_torque_sign
     radii = tuple(c.contact_radius if rolling else None for c in scenario.contacts)
-    string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii))
-    string.set_name("string")
-    top, bit = add_drive_and_bit(builder, scenario, string, "kinematics_bit")
+    if not fused:
+        string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii))
+        string.set_name("string")
+        top, bit = add_drive_and_bit(builder, scenario, string, "kinematics_bit")
     contacts = {}
     for lump, name, params in zip(LUMPS, LUMPED_CONTACTS, scenario.contacts):
-        contact = builder.AddSystem(BoreholeContact(params, name=name))
-        builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
-        builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
-        contacts[name] = contact
-    if rolling:
+        contacts[name] = builder.AddSystem(BoreholeContact(params, name=name))
+    if fused:
+        string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii,
+                                                     fused_contacts=list(contacts.values()), bit=scenario.bit))
+        string.set_name("string")
+        bit = string
+        top = builder.AddSystem(TopDrive(scenario.top_drive))
+        top.set_name("top_drive")
+        builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+        builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
+        builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
+        modes = builder.AddSystem(Multiplexer([1] * len(LUMPS)))
+    for k, (lump, contact) in enumerate(zip(LUMPS, contacts.values())):
+        if fused:
+            gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump)))
+            gain.set_name(f"string_kinematics_{lump}")
+            builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
+            builder.Connect(gain.get_output_port(), contact.GetInputPort("node_kinematics"))
+            builder.Connect(contact.GetOutputPort("mode_code"), modes.get_input_port(k))
+        else:
+            builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
+            builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
+    if fused:
+        builder.Connect(modes.get_output_port(), string.GetInputPort("contact_modes"))
+        if rolling:     # the string knows who rolls from the modes; the contacts read lambda
+            forces = builder.AddSystem(Demultiplexer(len(LUMPS), 1))
+            for k, contact in enumerate(contacts.values()):
+                builder.Connect(forces.get_output_port(k), contact.GetInputPort("rolling_force"))
+            builder.Connect(string.GetOutputPort("rolling_force"), forces.get_input_port())
+    elif rolling:
         _wire_rolling(builder, list(contacts.values()), string)
     diagram = builder.Build()
     diagram.set_name("lumped_drillstring")

@@ -62,12 +62,19 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import Value
+from pydrake.systems.framework import (ContinuousStateIndex, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
+                                       WitnessFunctionDirection)
 
-from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, SPIN, TILT_Y, TILT_Z
+from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS,
+                                           SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
-from downhole_dynamics.systems.torsional_stick import TorsionalStick
+from downhole_dynamics.bit_rock import StribeckBitParams
+from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
+from downhole_dynamics.systems.borehole_contact import FREE, ROLLING
+from downhole_dynamics.systems.stribeck_bit import StribeckBit
+from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, TorsionalStick
 
 __all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS"]
 
@@ -186,13 +193,22 @@ class LumpedDrillstring(LeafSystem):
     BIT_SPIN_INDEX = N_DOF + _index(2, SPIN)   # bit phidot in the continuous state (q, v)
 
     def __init__(self, params: LumpedDrillstringParams, *, contact_radii=(None, None, None),
-                 rolling_drift_rate: float = 200.0, label: str = "bit_spin"):
+                 rolling_drift_rate: float = 200.0, label: str = "bit_spin", fused_contacts=(),
+                 bit: StribeckBitParams | None = None, bit_label: str = "bit"):
         super().__init__()
         if not isinstance(params, LumpedDrillstringParams):
             raise ParameterError("params: expected a LumpedDrillstringParams")
         contact_radii = tuple(contact_radii)
         if len(contact_radii) != N_LUMPS:
             raise ParameterError(f"contact_radii: give {N_LUMPS} values (pipe, bha, bit; None: no rolling)")
+        fused_contacts = tuple(fused_contacts)
+        if fused_contacts and len(fused_contacts) != N_LUMPS:
+            raise ParameterError(f"fused_contacts: give {N_LUMPS} contacts (pipe, bha, bit) or none")
+        for contact in fused_contacts:
+            if not callable(getattr(contact, "wrench", None)):
+                raise ParameterError(f"fused contact {contact!r} has no wrench(...) method")
+        if bit is not None and not isinstance(bit, StribeckBitParams):
+            raise ParameterError("bit: expected a StribeckBitParams (or None: the bit is its own system)")
         self.params = params
         self._radii = [None if r is None else check_positive(f"contact radius of the {lump}", r, "m")
                        for lump, r in zip(LUMPS, contact_radii)]
@@ -201,21 +217,41 @@ class LumpedDrillstring(LeafSystem):
         M, K, C = params.matrices()
         self._M, self._K, self._C = M, K, C
         self._M_inv = 1.0 / M
+        self._minus_KC = -np.hstack([K, C])      # f = -(K q + C v) in one product on the state
         self._sign = float(params.contact_torque_sign)
+        self._unbalance = params.unbalance
         self.DeclareContinuousState(N_DOF, N_DOF, 0)
 
         self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
         self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
-        self.bit_wrench_port = self.DeclareVectorInputPort("bit_wrench", 6)
-        self.capacity_port = self.DeclareVectorInputPort("torque_capacity", 2)
-        self.wrench_ports = [self.DeclareVectorInputPort(f"wrench_{lump}", 6) for lump in LUMPS]
+        # fused contacts: the string computes their wrenches from their modes (contact_modes)
+        self._fused = [contact.wrench for contact in fused_contacts]
+        self.contact_modes_port = (self.DeclareVectorInputPort("contact_modes", N_LUMPS) if self._fused else None)
+        self.wrench_ports = ([] if self._fused else
+                             [self.DeclareVectorInputPort(f"wrench_{lump}", 6) for lump in LUMPS])
         self.rolling_active_port = (self.DeclareVectorInputPort("rolling_active", len(self._rolling_lumps))
-                                    if self._rolling_lumps else None)
+                                    if self._rolling_lumps and not self._fused else None)
+        # the bit: its own system (ports), or hosted here (bit = its params)
+        self.bit_params = bit
+        self.bit_label = bit_label
+        if bit is None:
+            self.bit_wrench_port = self.DeclareVectorInputPort("bit_wrench", 6)
+            self.capacity_port = self.DeclareVectorInputPort("torque_capacity", 2)
+            capacity = lambda c: self.capacity_port.Eval(c)      # noqa: E731
+        else:
+            self.bit_wrench_port = self.capacity_port = None
+            self._tan_tilt = math.tan(bit.tilt)
+            self._static_mu = bit.friction.static_coefficient
+            threshold = bit.threshold_speed
+            self._cut_floor = threshold if math.isfinite(threshold) else 1.0   # as StribeckBitParams.depth_of_cut
+            self.bit_contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
+            capacity = self._bit_capacity
         self.stick = TorsionalStick(self, label, speed=lambda c: c.get_continuous_state_vector()[self.BIT_SPIN_INDEX],
-                                    holding_torque=self.holding_torque,
-                                    capacity=lambda c: self.capacity_port.Eval(c),
+                                    holding_torque=self.holding_torque, capacity=capacity,
                                     speed_index=self.BIT_SPIN_INDEX)
-        state_only = {self.xc_ticket()}
+        # time as well as state: after a step Drake's RK5 rejects, the retry's first stage must not
+        # read the rejected step's last stage from a state-only cache (see TimoshenkoBHA)
+        state_only = {self.xc_ticket(), self.time_ticket()}
         for k, lump in enumerate(LUMPS):
             self.DeclareVectorOutputPort(f"kinematics_{lump}", 8, self._make_kinematics(k),
                                          prerequisites_of_calc=state_only)
@@ -228,8 +264,7 @@ class LumpedDrillstring(LeafSystem):
             self.DeclareVectorOutputPort("rolling_force", len(self._rolling_lumps), self._calc_rolling_force,
                                          prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("energy", 4, self._calc_energy, prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("state", 2 * N_DOF, lambda c, o: o.SetFromVector(
-            c.get_continuous_state_vector().CopyToVector()), prerequisites_of_calc=state_only)
+        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))      # C++: no Python callback
         self.output_fields = {f"kinematics_{lump}": NODE_KINEMATICS_FIELDS for lump in LUMPS}
         self.output_fields.update({
             "string_top": ("angle", "speed"), "spin_mode": ("direction",), "bit_torque": ("torque",),
@@ -237,6 +272,23 @@ class LumpedDrillstring(LeafSystem):
             "energy": ("kinetic", "potential", "dissipation_rate", "imbalance_power"),
             "state": tuple(f"q{i}" for i in range(N_DOF)) + tuple(f"v{i}" for i in range(N_DOF)),
         })
+        if bit is not None:
+            everything = {self.all_sources_ticket()}
+            self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self._bit_results(c)[:6]),
+                                         prerequisites_of_calc=everything)
+            self.DeclareVectorOutputPort("bit_loads", len(StribeckBit.LOAD_FIELDS),
+                                         lambda c, o: o.SetFromVector(self._bit_results(c)[6:]),
+                                         prerequisites_of_calc=everything)
+            self.output_fields["bit_wrench"] = NODE_WRENCH_FIELDS
+            self.output_fields["bit_loads"] = StribeckBit.LOAD_FIELDS
+            falls = WitnessFunctionDirection.kPositiveThenNonPositive
+            self._leaves_bottom = self.MakeWitnessFunction(
+                f"{bit_label}: leaves the bottom (LeavesBottomGuard)", falls, self.bit_penetration,
+                UnrestrictedUpdateEvent(lambda c, e, s: self._set_bit_contact(s, OFF_BOTTOM)))
+            self._lands = self.MakeWitnessFunction(
+                f"{bit_label}: lands on the bottom (LandsGuard)", falls, lambda c: -self.bit_penetration(c),
+                UnrestrictedUpdateEvent(lambda c, e, s: self._set_bit_contact(s, ON_BOTTOM)))
+            self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_bit)
 
     # ------------------------------------------------------------------ mechanics
     def _qv(self, context):
@@ -245,47 +297,72 @@ class LumpedDrillstring(LeafSystem):
 
     def _imbalance(self, q, v):
         """(Fy, Fz) of the eccentricity on the bha lump (eqs. 84-86)."""
-        unbalance = self.params.unbalance
+        unbalance = self._unbalance
         if unbalance == 0.0:
             return 0.0, 0.0
-        phi, phidot = q[_index(1, SPIN)], v[_index(1, SPIN)]
+        phi, phidot = float(q[_index(1, SPIN)]), float(v[_index(1, SPIN)])
         force = unbalance * phidot * phidot
         return force * math.cos(phi), force * math.sin(phi)
 
-    def _forces(self, context, q, v, held: bool):
-        """Generalized forces (18,). ``held``: the bit's kinetic torque is replaced by the stick row."""
-        f = -(self._K @ q) - (self._C @ v)
-        f[_index(0, AXIAL)] += self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
-        f[_index(0, SPIN)] += self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
-        bit = np.array(self.bit_wrench_port.Eval(context))
-        if held:
-            bit[3] = 0.0
-        f[_index(2, 0):_index(2, 0) + 6] += bit
-        for k, port in enumerate(self.wrench_ports):
-            if port.HasValue(context):
-                wrench = np.array(port.Eval(context))
-                wrench[3] *= self._sign
-                f[_index(k, 0):_index(k, 0) + 6] += wrench
-        fy, fz = self._imbalance(q, v)
-        f[_index(1, LAT_Y)] += fy
-        f[_index(1, LAT_Z)] += fz
-        return f
+    def _forces(self, context, x, held: bool):
+        """(generalized forces (18,), the state as Python floats) at state ``x`` (36,).
+        ``held``: the bit's kinetic torque is replaced by the stick row."""
+        values = x.tolist()            # Python floats: scalar math on them is several times cheaper
+        g = [0.0] * N_DOF              # the loads, summed as floats (a numpy scalar += costs ~10x more)
+        g[_index(0, AXIAL)] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+        g[_index(0, SPIN)] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        bit = (self.bit_wrench_port.EvalBasicVector(context).value().tolist() if self.bit_params is None
+               else self._bit_wrench(context, values))
+        if bit is not None:
+            base = _index(2, 0)
+            for i in range(6):
+                if i != SPIN or not held:
+                    g[base + i] += bit[i]
+        if self._fused:
+            modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
+            for k, (wrench, mode) in enumerate(zip(self._fused, modes)):
+                mode = int(mode)
+                if mode == FREE:
+                    continue
+                base = DOFS_PER_NODE * k
+                w = wrench(values[base + LAT_Y], values[base + LAT_Z], values[N_DOF + base + LAT_Y],
+                           values[N_DOF + base + LAT_Z], values[N_DOF + base + SPIN], values[N_DOF + base + AXIAL],
+                           mode)
+                if w is not None:
+                    for i in range(6):
+                        g[base + i] += self._sign * w[i] if i == SPIN else w[i]
+        else:
+            for k, port in enumerate(self.wrench_ports):
+                if port.HasValue(context):
+                    w = port.EvalBasicVector(context).value().tolist()
+                    base = DOFS_PER_NODE * k
+                    for i in range(6):
+                        g[base + i] += self._sign * w[i] if i == SPIN else w[i]
+        if self._unbalance != 0.0:
+            phi, phidot = values[_index(1, SPIN)], values[N_DOF + _index(1, SPIN)]
+            force = self._unbalance * phidot * phidot
+            g[_index(1, LAT_Y)] += force * math.cos(phi)
+            g[_index(1, LAT_Z)] += force * math.sin(phi)
+        return self._minus_KC @ x + np.array(g), values
 
-    def _rolling_row(self, k, q, v):
-        """(row (18,), right-hand side) of lump k's no-slip constraint, None where r = 0."""
-        y, z = q[_index(k, LAT_Y)], q[_index(k, LAT_Z)]
-        yd, zd, phid = v[_index(k, LAT_Y)], v[_index(k, LAT_Z)], v[_index(k, SPIN)]
+    def _rolling_entry(self, k, values):
+        """(y, z and spin indices' coefficients (-z/r, y/r, R), right-hand side) of lump k's
+        no-slip constraint, None where r = 0."""
+        base = DOFS_PER_NODE * k
+        y, z = values[base + LAT_Y], values[base + LAT_Z]
+        yd, zd, phid = values[N_DOF + base + LAT_Y], values[N_DOF + base + LAT_Z], values[N_DOF + base + SPIN]
         r = math.hypot(y, z)
         if r == 0.0:
             return None
-        row = np.zeros(N_DOF)
-        row[_index(k, LAT_Y)], row[_index(k, LAT_Z)], row[_index(k, SPIN)] = -z / r, y / r, self._radii[k]
         whirl = (y * zd - z * yd) / (r * r)
         rdot = (y * yd + z * zd) / r
         v_rel = self._radii[k] * phid + whirl * r
-        return row, whirl * rdot - self._beta * v_rel
+        return (-z / r, y / r, self._radii[k]), whirl * rdot - self._beta * v_rel
 
     def _active(self, context):
+        if self._fused:
+            modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
+            return [int(modes[k]) == ROLLING for k in self._rolling_lumps]
         if self.rolling_active_port is None or not self.rolling_active_port.HasValue(context):
             return [False] * len(self._rolling_lumps)
         return [value > 0.5 for value in self.rolling_active_port.Eval(context)]
@@ -297,8 +374,11 @@ class LumpedDrillstring(LeafSystem):
         ``trial``: index of one more rolling contact to hold (its trial force).
         Multipliers: ``("rolling", j)`` for contact j, ``"stick"`` for the bit.
         """
-        q, v = self._qv(context)
-        f = self._forces(context, q, v, held=stuck)
+        x = context.get_continuous_state_vector().CopyToVector()
+        return self._solve(context, x, stuck, rolling, trial)[:2]
+
+    def _solve(self, context, x, stuck, rolling=None, trial=None):
+        f, values = self._forces(context, x, held=stuck)
         free = self._M_inv * f
         active = self._active(context) if rolling is None else list(rolling)
         if trial is not None:
@@ -306,23 +386,31 @@ class LumpedDrillstring(LeafSystem):
         rows, rhs, kinds = [], [], []
         for j, k in enumerate(self._rolling_lumps):
             if active[j]:
-                entry = self._rolling_row(k, q, v)
+                entry = self._rolling_entry(k, values)
                 if entry is not None:
-                    rows.append(entry[0])
+                    row = np.zeros(N_DOF)
+                    row[[_index(k, LAT_Y), _index(k, LAT_Z), _index(k, SPIN)]] = entry[0]
+                    rows.append(row)
                     rhs.append(entry[1])
                     kinds.append(("rolling", j))
         if stuck:
+            if not rows:          # the stick alone: one row on the bit's spin, lambda in closed form
+                i = _index(2, SPIN)
+                lam = -free[i] * self._M[i]
+                accel = free.copy()
+                accel[i] = 0.0
+                return accel, {"stick": lam}, values
             row = np.zeros(N_DOF)
             row[_index(2, SPIN)] = 1.0
             rows.append(row)
             rhs.append(0.0)
             kinds.append("stick")
         if not rows:
-            return free, {}
+            return free, {}, values
         G = np.array(rows)
         Minv_Gt = self._M_inv[:, None] * G.T
         lam = np.linalg.solve(G @ Minv_Gt, np.array(rhs) - G @ free)
-        return free + Minv_Gt @ lam, dict(zip(kinds, lam))
+        return free + Minv_Gt @ lam, dict(zip(kinds, lam)), values
 
     def holding_torque(self, context) -> float:
         """Torque the rock must resist to keep the bit at rest (the stick multiplier, negated)."""
@@ -330,19 +418,101 @@ class LumpedDrillstring(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         stuck = self.stick.is_stuck(context)
-        accel, _ = self.solve(context, stuck=stuck)
-        _, v = self._qv(context)
-        xdot = np.concatenate([v, accel])
+        x = context.get_continuous_state_vector().CopyToVector()
+        accel, _, _ = self._solve(context, x, stuck)
+        xdot = np.concatenate([x[N_DOF:], accel])
         if stuck:
             xdot[_index(2, SPIN)] = xdot[self.BIT_SPIN_INDEX] = 0.0
-        require_finite(self, context, xdot)
+        if not math.isfinite(xdot.sum()):
+            require_finite(self, context, xdot)
         derivatives.get_mutable_vector().SetFromVector(xdot)
 
     def DoGetWitnessFunctions(self, context):
-        return self.stick.witnesses(context)
+        witnesses = self.stick.witnesses(context)
+        if self.bit_params is not None:
+            witnesses = witnesses + [self._leaves_bottom if self.bit_contact(context) == ON_BOTTOM else self._lands]
+        return witnesses
 
     def get_modes(self, context) -> dict:
-        return self.stick.get_modes(context)
+        modes = self.stick.get_modes(context)
+        if self.bit_params is not None:
+            modes[self.bit_label] = CONTACT_NAMES[self.bit_contact(context)]
+        return modes
+
+    def guard_values(self, context) -> dict:
+        """The active witness functions' values by guard name (crossing prediction, saltation)."""
+        values = self.stick.guard_values(context)
+        if self.bit_params is not None:
+            depth = self.bit_penetration(context)
+            values.update({"LeavesBottomGuard": depth} if self.bit_contact(context) == ON_BOTTOM
+                          else {"LandsGuard": -depth})
+        return values
+
+    # ------------------------------------------------------------------ hosted bit
+    # The StribeckBit's laws (systems/stribeck_bit.py) on Python floats, for bit = params.
+    def bit_contact(self, context) -> int:
+        return context.get_abstract_state(self.bit_contact_index).get_value()
+
+    def set_bit_contact(self, context, name: str) -> None:
+        context.get_mutable_abstract_state(self.bit_contact_index).set_value(
+            {v: k for k, v in CONTACT_NAMES.items()}[name])
+
+    def _set_bit_contact(self, state, mode):
+        state.get_mutable_abstract_state(self.bit_contact_index).set_value(mode)
+
+    def bit_penetration(self, context) -> float:
+        """x - S(phi) of the bit lump (m): > 0 on bottom."""
+        x = context.get_continuous_state_vector()
+        p = self.bit_params
+        return x[_index(2, AXIAL)] - p.surface_amplitude * math.sin(p.lobes * x[_index(2, SPIN)])
+
+    def _initialize_bit(self, context, state):
+        self._set_bit_contact(state, ON_BOTTOM if self.bit_penetration(context) > 0.0 else OFF_BOTTOM)
+        return EventStatus.Succeeded()
+
+    def _bit_wob_tob(self, context, values):
+        """(wob, tob, rop, depth of cut, surface) of the hosted bit (StribeckBit.evaluate)."""
+        p = self.bit_params
+        phi, speed = values[_index(2, SPIN)], values[N_DOF + _index(2, SPIN)]
+        surface = p.surface_amplitude * math.sin(p.lobes * phi)
+        if self.bit_contact(context) == OFF_BOTTOM:
+            return 0.0, 0.0, 0.0, 0.0, surface
+        wob = p.formation_stiffness * (values[_index(2, AXIAL)] - surface)
+        direction = self.stick.direction(context)
+        rop = depth = 0.0
+        if direction == SLIDING_POSITIVE:
+            rop = max(p.rop_gain * p.applied_load * math.sqrt(max(speed, 0.0)) + p.rop_offset, 0.0)
+            depth = 2.0 * math.pi * rop / max(speed, self._cut_floor) if rop > 0.0 else 0.0
+            tob = wob * p.radius * (p.friction.coefficient(speed) + math.sqrt(depth / p.radius))
+        elif direction == SLIDING_NEGATIVE:
+            tob = -wob * p.radius * p.friction.coefficient(-speed)
+        else:
+            tob = 0.0                  # stuck: the stick row holds the spin
+        return wob, tob, rop, depth, surface
+
+    def _bit_wrench(self, context, values):
+        wob, tob = self._bit_wob_tob(context, values)[:2]
+        if wob == 0.0 and tob == 0.0:
+            return None
+        lateral = wob * self._tan_tilt
+        phi = values[_index(2, SPIN)]
+        return (-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0)
+
+    def _bit_results(self, context):
+        """[wrench (6), wob, tob, rop, depth_of_cut, surface, power]: StribeckBit's two ports."""
+        values = context.get_continuous_state_vector().CopyToVector().tolist()
+        wob, tob, rop, depth, surface = self._bit_wob_tob(context, values)
+        wrench = self._bit_wrench(context, values) or (0.0,) * 6
+        power = wob * values[N_DOF + _index(2, AXIAL)] + tob * values[N_DOF + _index(2, SPIN)]
+        return np.array(list(wrench) + [wob, tob, rop, depth, surface, power])
+
+    def _bit_capacity(self, context):
+        """WOB a mu_static both ways (StribeckBit.capacity); zero off bottom."""
+        if self.bit_contact(context) == OFF_BOTTOM:
+            return 0.0, 0.0
+        values = context.get_continuous_state_vector().CopyToVector().tolist()
+        hold = max(self._bit_wob_tob(context, values)[0], 0.0) * self.bit_params.radius * self._static_mu
+        return hold, hold
 
     # ------------------------------------------------------------------ outputs
     def _make_kinematics(self, k):
@@ -353,15 +523,36 @@ class LumpedDrillstring(LeafSystem):
             output.SetFromVector(x[index])
         return calc
 
+    @staticmethod
+    def kinematics_matrix(lump: str) -> np.ndarray:
+        """(8, 36) selection: ``kinematics_<lump>`` = this @ state (for a C++ MatrixGain)."""
+        check_choice("lump", lump, LUMPS)
+        k = LUMPS.index(lump)
+        matrix = np.zeros((8, 2 * N_DOF))
+        for row, (dof, order) in enumerate(_KINEMATICS):
+            matrix[row, _index(k, dof) + order * N_DOF] = 1.0
+        return matrix
+
+    @staticmethod
+    def top_matrix() -> np.ndarray:
+        """(2, 36) selection: ``string_top`` (pipe spin angle, speed) = this @ state."""
+        matrix = np.zeros((2, 2 * N_DOF))
+        matrix[0, _index(0, SPIN)] = matrix[1, N_DOF + _index(0, SPIN)] = 1.0
+        return matrix
+
     def _calc_top(self, context, output):
+        # two SetAtIndex of GetAtIndex floats: SetFromVector of a list costs ~30 us here (measured)
         x = context.get_continuous_state_vector()
-        output.SetFromVector([x[_index(0, SPIN)], x[N_DOF + _index(0, SPIN)]])
+        output.SetAtIndex(0, x.GetAtIndex(_index(0, SPIN)))
+        output.SetAtIndex(1, x.GetAtIndex(N_DOF + _index(0, SPIN)))
 
     def _calc_bit_torque(self, context, output):
         if self.stick.is_stuck(context):
             output.SetFromVector([self.holding_torque(context)])
-        else:
+        elif self.bit_params is None:
             output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
+        else:
+            output.SetFromVector([-self._bit_results(context)[3]])
 
     def _calc_rolling_force(self, context, output):
         stuck = self.stick.is_stuck(context)
