@@ -245,7 +245,7 @@ class LumpedDrillstringDiagram:
         return setup
 
 
-def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = False) -> LumpedDrillstringDiagram:
+def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = True) -> LumpedDrillstringDiagram:
     """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump.
 
     ``fused``: the string computes the contacts' wrenches from their modes (LumpedDrillstring

@@ -184,3 +184,78 @@ def test_thesis_torque_sign_flips_the_contact_torque_on_the_spin(table3):
     assert friction[False] == pytest.approx(friction[True]) and friction[False] < 0
     R, J = table3.contacts[2].contact_radius, table3.string.polar_inertias[2]
     assert accelerations[False] - accelerations[True] == pytest.approx(2 * R * friction[False] / J, rel=1e-9)
+
+
+def _pressed_into_the_wall(scenario, seed):
+    """q, v with every lump 1 mm into its wall (at a random angle), the bit 1 mm into the rock,
+    random lateral and spin speeds."""
+    rng = np.random.default_rng(seed)
+    q, v = np.zeros(18), np.zeros(18)
+    for k, lump in enumerate(LUMPS):
+        angle = rng.uniform(0, 2 * math.pi)
+        r = scenario.contacts[k].clearance + 1e-3
+        q[LumpedDrillstring.dof(lump, LAT_Y)], q[LumpedDrillstring.dof(lump, LAT_Z)] = r * math.cos(angle), r * math.sin(angle)
+        q[LumpedDrillstring.dof(lump, 3)] = rng.uniform(0, 6)
+        v[LumpedDrillstring.dof(lump, LAT_Y)], v[LumpedDrillstring.dof(lump, LAT_Z)] = rng.normal(0, 0.1, 2)
+        v[LumpedDrillstring.dof(lump, 3)] = rng.uniform(5, 20)
+        v[LumpedDrillstring.dof(lump, 0)] = rng.normal(0, 1e-3)
+    q[LumpedDrillstring.dof("bit", 0)] = 2e-3
+    return q, v
+
+
+@pytest.mark.parametrize("seed, contact_modes, spin, bottom", [
+    (0, ("free", "free", "free"), "sliding_positive", "on_bottom"),
+    (1, ("sliding_positive", "sliding_negative", "sliding_positive"), "sliding_positive", "on_bottom"),
+    (2, ("sliding_positive", "free", "sliding_negative"), "stuck", "on_bottom"),      # the stick row alone
+    (3, ("rolling", "sliding_positive", "rolling"), "stuck", "on_bottom"),            # stick + two rolling rows
+    (4, ("sliding_negative", "rolling", "free"), "sliding_negative", "off_bottom"),
+])
+def test_fused_string_equals_the_composed_diagram(table3, seed, contact_modes, spin, bottom):
+    """build_lumped_drillstring(fused=True) computes the contact wrenches and the Stribeck bit
+    inside the string: in every mode combination its derivatives, rolling forces (trial forces
+    when not rolling), bit wrench and rock torque are the composed diagram's (same laws on the
+    same floats: equal to rounding)."""
+    from downhole_dynamics.systems._bit_base import CONTACT_NAMES
+    q, v = _pressed_into_the_wall(table3, seed)
+    out = {}
+    for fused in (False, True):
+        built = build_lumped_drillstring(table3, fused=fused)
+        root = built.diagram.CreateDefaultContext()
+        built.initial_conditions()(root)
+        context = built.string.GetMyContextFromRoot(root)
+        built.string.set_state(context, q, v)
+        for name, mode in zip(LUMPED_CONTACTS, contact_modes):
+            built.contacts[name].set_mode(built.contacts[name].GetMyContextFromRoot(root), mode)
+        built.string.stick.set_mode(context, spin)
+        if fused:
+            built.string.set_bit_contact(context, bottom)
+        else:
+            code = {name: c for c, name in CONTACT_NAMES.items()}[bottom]
+            built.bit.GetMyContextFromRoot(root).get_mutable_abstract_state(built.bit.contact_index).set_value(code)
+        bit_context = built.bit.GetMyContextFromRoot(root)
+        out[fused] = np.concatenate([
+            built.string.EvalTimeDerivatives(context).CopyToVector(),
+            built.string.GetOutputPort("rolling_force").Eval(context),
+            built.string.GetOutputPort("bit_torque").Eval(context),
+            built.bit.GetOutputPort("bit_wrench").Eval(bit_context),
+            built.bit.GetOutputPort("bit_loads").Eval(bit_context)])
+    assert np.any(out[False][18:36] != 0.0)
+    np.testing.assert_allclose(out[True], out[False], rtol=1e-12, atol=1e-12 * np.max(np.abs(out[False])))
+
+
+def test_fused_run_is_the_composed_run(table3):
+    """0.3 s with the bit landing and the bit gauge (clearance 1 mm) impacting and sliding: the
+    fused diagram takes the same steps and meets the same events at the same times as the
+    composed one (same model, same floats)."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.with_changes(contacts=tuple(contacts))
+    runs = {fused: run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False,
+                                   built=build_lumped_drillstring(scenario, fused=fused))
+            for fused in (False, True)}
+    composed, fused = runs[False], runs[True]
+    assert any(e.contact == "bit_gauge" for e in composed.events)
+    assert [(e.contact, e.from_mode, e.to_mode) for e in fused.events] == \
+        [(e.contact, e.from_mode, e.to_mode) for e in composed.events]
+    np.testing.assert_allclose([e.t for e in fused.events], [e.t for e in composed.events], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fused["state"][-1], composed["state"][-1], rtol=1e-9, atol=1e-12)
