@@ -665,8 +665,10 @@ def build_drillstring(scenario, **kwargs):
 def simulation_options(scenario) -> dict:
     """Integrator settings of a scenario (see run_drillstring)."""
     if scenario.model == "lumped":
+        # crossing prediction (simulate), as for the FEM model: Table 3, 2 s: the same 23 events
+        # in the same order (times within 2e-6 s), 22,274 evaluations instead of 26,992
         return dict(integrator="runge_kutta5", accuracy=scenario.accuracy, event_accuracy=1e-7,
-                    max_step_size=scenario.max_step)
+                    max_step_size=scenario.max_step, crossing_prediction=True)
     # as diagrams.bha_whirl: RK5 verified there against the reference; the PDC bit's rule:
     # no step turns the bit by more than a blade pitch (at 4x the table speed)
     step = min(scenario.max_step, scenario.bit.pitch / (4.0 * scenario.speed)) if scenario.bit_on else scenario.max_step

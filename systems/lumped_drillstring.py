@@ -183,6 +183,11 @@ def _index(lump: int, dof: int) -> int:
     return DOFS_PER_NODE * lump + dof
 
 
+# indices in q used on every evaluation (module constants: no call per use)
+_PIPE_AXIAL, _PIPE_SPIN = _index(0, AXIAL), _index(0, SPIN)
+_BHA_Y, _BHA_Z, _BHA_SPIN = _index(1, LAT_Y), _index(1, LAT_Z), _index(1, SPIN)
+_BIT_BASE, _BIT_AXIAL, _BIT_SPIN = _index(2, 0), _index(2, AXIAL), _index(2, SPIN)
+
 # (dof, derivative order) of each node-kinematics field
 _KINEMATICS = ((LAT_Y, 0), (LAT_Z, 0), (LAT_Y, 1), (LAT_Z, 1), (SPIN, 0), (SPIN, 1), (AXIAL, 0), (AXIAL, 1))
 
@@ -304,24 +309,29 @@ class LumpedDrillstring(LeafSystem):
         force = unbalance * phidot * phidot
         return force * math.cos(phi), force * math.sin(phi)
 
-    def _forces(self, context, x, held: bool):
+    def _contact_modes(self, context):
+        """The fused contacts' mode codes as ints (None without fused contacts)."""
+        if not self._fused:
+            return None
+        return [int(m) for m in self.contact_modes_port.EvalBasicVector(context).value().tolist()]
+
+    def _forces(self, context, x, held: bool, modes=None):
         """(generalized forces (18,), the state as Python floats) at state ``x`` (36,).
-        ``held``: the bit's kinetic torque is replaced by the stick row."""
+        ``held``: the bit's kinetic torque is replaced by the stick row; ``modes``: the fused
+        contacts' mode codes."""
         values = x.tolist()            # Python floats: scalar math on them is several times cheaper
         g = [0.0] * N_DOF              # the loads, summed as floats (a numpy scalar += costs ~10x more)
-        g[_index(0, AXIAL)] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
-        g[_index(0, SPIN)] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+        g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
         bit = (self.bit_wrench_port.EvalBasicVector(context).value().tolist() if self.bit_params is None
                else self._bit_wrench(context, values))
         if bit is not None:
-            base = _index(2, 0)
             for i in range(6):
                 if i != SPIN or not held:
-                    g[base + i] += bit[i]
+                    g[_BIT_BASE + i] += bit[i]
+        sign = self._sign
         if self._fused:
-            modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
             for k, (wrench, mode) in enumerate(zip(self._fused, modes)):
-                mode = int(mode)
                 if mode == FREE:
                     continue
                 base = DOFS_PER_NODE * k
@@ -329,20 +339,24 @@ class LumpedDrillstring(LeafSystem):
                            values[N_DOF + base + LAT_Z], values[N_DOF + base + SPIN], values[N_DOF + base + AXIAL],
                            mode)
                 if w is not None:
-                    for i in range(6):
-                        g[base + i] += self._sign * w[i] if i == SPIN else w[i]
+                    g[base] += w[0]
+                    g[base + 1] += w[1]
+                    g[base + 2] += w[2]
+                    g[base + 3] += sign * w[3]
+                    g[base + 4] += w[4]
+                    g[base + 5] += w[5]
         else:
             for k, port in enumerate(self.wrench_ports):
                 if port.HasValue(context):
                     w = port.EvalBasicVector(context).value().tolist()
                     base = DOFS_PER_NODE * k
                     for i in range(6):
-                        g[base + i] += self._sign * w[i] if i == SPIN else w[i]
+                        g[base + i] += sign * w[i] if i == SPIN else w[i]
         if self._unbalance != 0.0:
-            phi, phidot = values[_index(1, SPIN)], values[N_DOF + _index(1, SPIN)]
+            phi, phidot = values[_BHA_SPIN], values[N_DOF + _BHA_SPIN]
             force = self._unbalance * phidot * phidot
-            g[_index(1, LAT_Y)] += force * math.cos(phi)
-            g[_index(1, LAT_Z)] += force * math.sin(phi)
+            g[_BHA_Y] += force * math.cos(phi)
+            g[_BHA_Z] += force * math.sin(phi)
         return self._minus_KC @ x + np.array(g), values
 
     def _rolling_entry(self, k, values):
@@ -359,10 +373,10 @@ class LumpedDrillstring(LeafSystem):
         v_rel = self._radii[k] * phid + whirl * r
         return (-z / r, y / r, self._radii[k]), whirl * rdot - self._beta * v_rel
 
-    def _active(self, context):
+    def _active(self, context, modes=None):
         if self._fused:
-            modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
-            return [int(modes[k]) == ROLLING for k in self._rolling_lumps]
+            modes = self._contact_modes(context) if modes is None else modes
+            return [modes[k] == ROLLING for k in self._rolling_lumps]
         if self.rolling_active_port is None or not self.rolling_active_port.HasValue(context):
             return [False] * len(self._rolling_lumps)
         return [value > 0.5 for value in self.rolling_active_port.Eval(context)]
@@ -378,9 +392,15 @@ class LumpedDrillstring(LeafSystem):
         return self._solve(context, x, stuck, rolling, trial)[:2]
 
     def _solve(self, context, x, stuck, rolling=None, trial=None):
-        f, values = self._forces(context, x, held=stuck)
+        modes = self._contact_modes(context)
+        f, values = self._forces(context, x, stuck, modes)
         free = self._M_inv * f
-        active = self._active(context) if rolling is None else list(rolling)
+        if rolling is not None:
+            active = list(rolling)
+        elif self._rolling_lumps:
+            active = self._active(context, modes)
+        else:
+            active = []
         if trial is not None:
             active[trial] = True
         rows, rhs, kinds = [], [], []
@@ -395,7 +415,7 @@ class LumpedDrillstring(LeafSystem):
                     kinds.append(("rolling", j))
         if stuck:
             if not rows:          # the stick alone: one row on the bit's spin, lambda in closed form
-                i = _index(2, SPIN)
+                i = _BIT_SPIN
                 lam = -free[i] * self._M[i]
                 accel = free.copy()
                 accel[i] = 0.0
@@ -473,11 +493,11 @@ class LumpedDrillstring(LeafSystem):
     def _bit_wob_tob(self, context, values):
         """(wob, tob, rop, depth of cut, surface) of the hosted bit (StribeckBit.evaluate)."""
         p = self.bit_params
-        phi, speed = values[_index(2, SPIN)], values[N_DOF + _index(2, SPIN)]
+        phi, speed = values[_BIT_SPIN], values[N_DOF + _BIT_SPIN]
         surface = p.surface_amplitude * math.sin(p.lobes * phi)
         if self.bit_contact(context) == OFF_BOTTOM:
             return 0.0, 0.0, 0.0, 0.0, surface
-        wob = p.formation_stiffness * (values[_index(2, AXIAL)] - surface)
+        wob = p.formation_stiffness * (values[_BIT_AXIAL] - surface)
         direction = self.stick.direction(context)
         rop = depth = 0.0
         if direction == SLIDING_POSITIVE:
@@ -495,7 +515,7 @@ class LumpedDrillstring(LeafSystem):
         if wob == 0.0 and tob == 0.0:
             return None
         lateral = wob * self._tan_tilt
-        phi = values[_index(2, SPIN)]
+        phi = values[_BIT_SPIN]
         return (-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0)
 
     def _bit_results(self, context):
