@@ -11,6 +11,9 @@ Contenders, in one run, interleaved (this shared machine's speed drifts):
                     numpy RHS zdot = A0 z + B0 F, the code's atan Stribeck and tanh bit laws, ode45
                     = RK45 (rtol 1e-3, atol 1e-4) restarted every 0.0025 s as the code does
 ``lumped``          ours: Table 3, the lumped 3-mass model with exact contacts and bit stick
+                    (``run_lumped``: the fused diagram over the whole window, and over a short
+                    window, interleaved, the fused against the composed diagram and the composed
+                    one with the options it had before crossing prediction and the 0.8 ms cap)
 
 Figures: wall time, simulated time, wall / simulated, derivative evaluations, steps, events.
 The issue's targets: FEM 50 s simulated faster than real time and >= 10x the port; lumped
@@ -26,7 +29,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring  # noqa: E402
+from downhole_dynamics.diagrams.drillstring import (build_lumped_drillstring, load_drillstring_scenario,  # noqa: E402
+                                                    run_drillstring)
 from reference.fem_drillstring_port import FemDrillstringPort, thesis_parameters  # noqa: E402
 
 
@@ -48,25 +52,71 @@ def _port(t_final):
 
 def run(t_fem: float = 50.0, t_lumped: float = 50.0, repeats: int = 2) -> dict:
     table6 = load_drillstring_scenario("thesis_table6").with_changes(start="thesis")
-    table3 = load_drillstring_scenario("thesis_table3")
     fem, port = [], []
     for _ in range(repeats):
         fem.append(_ours(table6, t_fem))
         port.append(_port(t_fem))
     best = min(fem, key=lambda r: r["wall_time_s"])
     base = min(port, key=lambda r: r["wall_time_s"])
-    lumped = _ours(table3, t_lumped)
+    lumped = run_lumped(t_lumped)
     return {
         "fem_exact": best, "fem_exact_runs": fem,
         "baseline_scipy": base, "baseline_scipy_runs": port,
         "speedup_vs_port": base["wall_time_s"] / best["wall_time_s"],
         "fem_faster_than_real_time": best["wall_time_s"] < t_fem,
-        "lumped": lumped, "lumped_under_10s_per_50s": lumped["wall_time_s"] * (50.0 / t_lumped) < 10.0,
+        "lumped": lumped, "lumped_under_10s_per_50s": lumped["under_10s_wall_per_50s"],
+    }
+
+
+def _lumped(scenario, t_final, *, fused=True, **options):
+    built = build_lumped_drillstring(scenario, fused=fused)
+    cpu, start = time.process_time(), time.perf_counter()
+    res = run_drillstring(scenario, t_final=t_final, built=built, progress=False, log_period=0.01,
+                          raise_on_failure=False, **options)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return {"wall_time_s": wall, "cpu_time_s": cpu, "simulated_s": float(res.stats["t_end"]),
+            "wall_per_simulated": wall / t_final, "cpu_per_simulated": cpu / t_final,
+            "derivative_evaluations": int(res.stats["derivative_evaluations"]), "steps": int(res.stats["steps"]),
+            "rejected_steps": int(res.stats["step_shrinkages_error_control"]), "events": len(res.events),
+            "event_counts": _event_counts(res.events), "status": res.status, "message": res.message}
+
+
+def _event_counts(events) -> dict:
+    counts = {}
+    for e in events:
+        key = f"{e.contact}: {e.from_mode} -> {e.to_mode}"
+        counts[key] = counts.get(key, 0) + 1
+    return counts
+
+
+def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -> dict:
+    """Table 3 (thesis Fig. 46) on the lumped model: the fused diagram (the default build) over
+    ``t_final``, and over ``t_compare`` in ``rounds`` interleaved rounds (CPU seconds side by
+    side: this machine is shared) the fused diagram, the composed one, and the composed one with
+    the previous options (no crossing prediction, 1 ms step cap)."""
+    table3 = load_drillstring_scenario("thesis_table3")
+    full = _lumped(table3, t_final)
+    contenders = {"fused": dict(fused=True), "composed": dict(fused=False),
+                  "composed_previous_options": dict(fused=False, crossing_prediction=False, max_step_size=1e-3)}
+    compare = {name: [] for name in contenders}
+    for _ in range(rounds):
+        for name, options in contenders.items():
+            compare[name].append(_lumped(table3, t_compare, **options))
+    best = {name: min(runs, key=lambda r: r["cpu_time_s"]) for name, runs in compare.items()}
+    return {
+        "scenario": "thesis_table3", "accuracy": table3.accuracy, "max_step_s": table3.max_step,
+        "fused": full, "under_10s_wall_per_50s": full["wall_time_s"] * (50.0 / t_final) < 10.0,
+        "window_s": t_compare, "window": best,
+        "cpu_ratio_composed_to_fused": best["composed"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
+        "cpu_ratio_previous_to_fused": best["composed_previous_options"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
     }
 
 
 if __name__ == "__main__":
     import json
+    if sys.argv[1:2] == ["lumped"]:        # the lumped part alone: bench_drillstring.py lumped [T]
+        print(json.dumps(run_lumped(float(sys.argv[2]) if len(sys.argv) > 2 else 50.0), indent=2, default=str))
+        sys.exit(0)
     t_fem = float(sys.argv[1]) if len(sys.argv) > 1 else 50.0
     t_lumped = float(sys.argv[2]) if len(sys.argv) > 2 else 50.0
     print(json.dumps(run(t_fem, t_lumped, repeats=1), indent=2, default=str))

@@ -9,6 +9,10 @@ Lumped 3-mass model (thesis 6.2, Table 3, Fig. 46; ``build_lumped_drillstring``)
         kinematics_<lump> --> BoreholeContact (upper_stabilizer, bha_collar, bit_gauge) --> wrench_<lump>
         rolling_active / rolling_force between each contact and the string (exact rolling)
 
+    (``fused=True``, the default: the string computes the contact wrenches from the contacts'
+    mode codes and hosts the Stribeck bit; the contacts read their kinematics through a C++
+    MatrixGain on the string's state, for their witnesses and logs)
+
 FEM drillstring (thesis 6.3, Tables 4-6, Figs. 50-51; ``build_fem_drillstring``)::
 
     TopDrive --rotary_table--> TimoshenkoBHA (drill-pipe lump, spring k_T to the table, gravity,
@@ -57,6 +61,7 @@ __all__ = ["LumpedDrillstringScenario", "LumpedDrillstringDiagram", "LUMPED_CONT
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 LUMPED_CONTACTS = ("upper_stabilizer", "bha_collar", "bit_gauge")   # one per lump: pipe, bha, bit
+LUMPED_START_OPTIONS = ("code", "orbit")
 
 
 def scenario_path(name_or_path) -> Path:
@@ -90,8 +95,9 @@ class LumpedDrillstringScenario:
     bit: StribeckBitParams
     contacts: tuple                  # BoreholeContactParams of (pipe, bha, bit)
     thesis_torque_sign: bool = False
-    lateral_offset: float = 1e-5     # m, initial y = z of every lump
+    lateral_offset: float = 1e-5     # m, initial y = z of every lump (start "code")
     axial_offset: float = -1e-3      # m, initial x of every lump (< 0: bit above the rock)
+    start: str = "code"              # "code": lumps at rest laterally; "orbit": on the imbalance orbit
     t_final: float = 20.0
     max_step: float = 1e-3
     accuracy: float = 1e-6
@@ -106,6 +112,7 @@ class LumpedDrillstringScenario:
         check_positive("simulation.t_final", self.t_final, "s")
         check_positive("simulation.max_step", self.max_step, "s")
         check_positive("simulation.accuracy", self.accuracy)
+        check_choice("initial.start", self.start, LUMPED_START_OPTIONS)
 
     @property
     def speed(self) -> float:
@@ -174,6 +181,7 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
                                    where="initial"),
         axial_offset=units.to_si(initial, "axial_offset", "length", required=False, default=-1e-3,
                                  where="initial"),
+        start=initial.pop("start", "code"),
         **_read_simulation(simulation, t_final=20.0, max_step=1e-3, accuracy=1e-6),
         name=str(data.pop("name", path.stem)))
     _no_leftovers(initial, simulation, data, path)
@@ -230,14 +238,24 @@ class LumpedDrillstringDiagram:
         return ports
 
     def initial_conditions(self):
-        """``set_initial_conditions``: the code's start (digest 3.3): every lump at y = z =
-        ``lateral_offset``, x = ``axial_offset``, spinning at omega; springs relaxed."""
+        """``set_initial_conditions``: the code's start (digest 3.3; ``start = "code"``): every
+        lump at y = z = ``lateral_offset``, x = ``axial_offset``, spinning at omega; springs
+        relaxed. ``start = "orbit"``: the same, but every lump laterally on the steady orbit the
+        imbalance drives at omega (LumpedDrillstringParams.imbalance_orbit): the code's start
+        switches the 307 kN imbalance force on along y with the lumps at rest, which sets the
+        84 Hz BHA-bit lateral mode (damping ratio ~5e-5) ringing for the whole run."""
         s = self.scenario
+        orbit = s.string.imbalance_orbit(s.speed) if s.start == "orbit" else None
 
         def setup(root):
             q, v = np.zeros(18), np.zeros(18)
-            for lump in LUMPS:
-                q[LumpedDrillstring.dof(lump, 1)] = q[LumpedDrillstring.dof(lump, 2)] = s.lateral_offset
+            for k, lump in enumerate(LUMPS):
+                y, z = LumpedDrillstring.dof(lump, 1), LumpedDrillstring.dof(lump, 2)
+                if orbit is None:
+                    q[y] = q[z] = s.lateral_offset
+                else:
+                    velocity = 1j * s.speed * orbit[k]
+                    q[y], q[z], v[y], v[z] = orbit[k].real, orbit[k].imag, velocity.real, velocity.imag
                 q[LumpedDrillstring.dof(lump, 0)] = s.axial_offset
                 v[LumpedDrillstring.dof(lump, 3)] = s.speed
             self.string.set_state(self.string.GetMyContextFromRoot(root), q, v)

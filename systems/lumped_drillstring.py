@@ -38,6 +38,16 @@ damping"). Each lump has a borehole contact of its own radius and clearance
                energy (kinetic, potential, dissipation_rate, imbalance_power)
                state (q: 18, v: 18), lump-major, conventions DOF order
 
+Fused build (``fused_contacts`` = the three BoreholeContacts, ``bit`` = StribeckBitParams;
+what ``build_lumped_drillstring`` builds by default): the string computes the contacts'
+wrenches itself from their mode codes (input ``contact_modes``, which also says who rolls:
+no ``wrench_<lump>`` or ``rolling_active`` inputs) by calling each contact's ``wrench``, and
+hosts the Stribeck bit: its on_bottom / off_bottom mode (witnesses ``LeavesBottomGuard``,
+``LandsGuard``) and its laws on Python floats (no ``bit_wrench`` / ``torque_capacity`` inputs;
+outputs ``bit_wrench`` and ``bit_loads`` as StribeckBit's). One Python derivative callback per
+evaluation instead of seven, the same numbers (tests/test_drillstring_lumped.py). Modes:
+``bit_spin`` and ``bit``.
+
 Exact constraints, solved together in one small KKT system
 (``M a = f + G^T lambda``, ``G a = b``, M diagonal):
 
@@ -136,6 +146,17 @@ class LumpedDrillstringParams:
     def unbalance(self) -> float:
         """e m_BHA (kg m), eq. 86."""
         return self.eccentricity * self.masses[1]
+
+    def imbalance_orbit(self, omega: float) -> np.ndarray:
+        """Complex amplitudes (3,) of y + i z of the three lumps (pipe, bha, bit) on the steady
+        orbit the imbalance drives at spin speed ``omega`` with nothing touching:
+        (K - omega^2 M + i omega C)^-1 of the lateral chain applied to e m_BHA omega^2 on the
+        bha lump, phase 0 when the BHA's spin angle is 0 (eqs. 84-86)."""
+        M, K, C = self.matrices()
+        y = [_index(k, LAT_Y) for k in range(N_LUMPS)]
+        force = np.zeros(N_LUMPS, dtype=complex)
+        force[1] = self.unbalance * omega ** 2
+        return np.linalg.solve(K[np.ix_(y, y)] - omega ** 2 * np.diag(M[y]) + 1j * omega * C[np.ix_(y, y)], force)
 
     def matrices(self):
         """(M diagonal (18,), K (18, 18), C (18, 18)) in lump-major conventions order."""

@@ -53,13 +53,13 @@ def test_imbalance_orbit_is_the_frequency_domain_steady_state(table3):
     """Contacts out of reach, no load and no spin damping: the string spins at omega exactly,
     the imbalance is the force u omega^2 (cos omega t, sin omega t) on the BHA lump, and the
     lateral chain (springs, dampers, diagonal masses) answers with the steady orbit
-    Re[(K - omega^2 M + i omega C)^-1 F e^{i omega t}]. Started on that orbit, the time-domain
-    model must stay on it (to the integrator's accuracy)."""
+    Re[(K - omega^2 M + i omega C)^-1 F e^{i omega t}]. Started on that orbit (the scenario's
+    start = "orbit"), the time-domain model must stay on it (to the integrator's accuracy)."""
     far = tuple(dataclasses.replace(c, clearance=1.0) for c in table3.contacts)
     # no spin damping and no axial spring to ground: nothing loads the spin or lifts the bit
     # (1 mm above the rock) onto the formation
     string = dataclasses.replace(table3.string, spin_damping=0.0, pipe_axial_stiffness=0.0)
-    scenario = table3.with_changes(contacts=far, string=string,
+    scenario = table3.with_changes(contacts=far, string=string, start="orbit",
                               top_drive=dataclasses.replace(table3.top_drive, hook_load=0.0))
     built = build_lumped_drillstring(scenario)
     M, K, C = string.matrices()
@@ -69,17 +69,9 @@ def test_imbalance_orbit_is_the_frequency_domain_steady_state(table3):
     Ky, Cy, My = K[np.ix_(y, y)], C[np.ix_(y, y)], np.diag(M[y])
     force = np.array([0.0, string.unbalance * omega**2, 0.0])
     amplitude = np.linalg.solve(Ky - omega**2 * My + 1j * omega * Cy, force)
-    setup = built.initial_conditions()
-
-    def start_on_orbit(root):
-        setup(root)
-        context = built.string.GetMyContextFromRoot(root)
-        x = context.get_continuous_state_vector().CopyToVector()
-        for k, lump in enumerate(LUMPS):
-            iy, iz = LumpedDrillstring.dof(lump, LAT_Y), LumpedDrillstring.dof(lump, LAT_Z)
-            x[iy], x[iz] = amplitude[k].real, amplitude[k].imag
-            x[18 + iy], x[18 + iz] = (1j * omega * amplitude[k]).real, (1j * omega * amplitude[k]).imag
-        context.SetContinuousState(x)
+    # the scenario's start = "orbit" puts every lump on this orbit
+    np.testing.assert_allclose(string.imbalance_orbit(omega), amplitude, rtol=1e-12)
+    start_on_orbit = built.initial_conditions()
 
     res = simulate(built.diagram, 0.25, set_initial_conditions=start_on_orbit, log=built.log_ports(),
                    log_period=5e-3, progress=False, **simulation_options(scenario))
@@ -137,6 +129,9 @@ def test_bad_input_is_refused_with_the_field_named(table3, tmp_path):
         load_drillstring_scenario(bad)
     with pytest.raises(ParameterError, match="unknown"):
         load_drillstring_scenario("thesis_table99")
+    bad.write_text(text.replace('start = "code"', 'start = "sideways"'))
+    with pytest.raises(ParameterError, match="initial.start"):
+        load_drillstring_scenario(bad)
 
 
 def test_old_borehole_section_is_read_with_a_deprecation_warning(table3, tmp_path):
