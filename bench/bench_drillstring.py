@@ -91,11 +91,15 @@ def _event_counts(events) -> dict:
 
 def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -> dict:
     """Table 3 (thesis Fig. 46) on the lumped model: the fused diagram (the default build) over
-    ``t_final``, and over ``t_compare`` in ``rounds`` interleaved rounds (CPU seconds side by
+    ``t_final`` from the code's start and from the imbalance orbit (``start = "orbit"``), and over ``t_compare`` in ``rounds`` interleaved rounds (CPU seconds side by
     side: this machine is shared) the fused diagram, the composed one, and the composed one with
     the previous options (no crossing prediction, 1 ms step cap)."""
     table3 = load_drillstring_scenario("thesis_table3")
     full = _lumped(table3, t_final)
+    # the same window from the imbalance's steady orbit: no ringing start transient, so error
+    # control takes ~2 ms steps where the code's start needs 0.8 ms (the scenario's cap, set for
+    # that ringing, lifted to 5 ms here)
+    orbit = _lumped(table3.with_changes(start="orbit", max_step=5e-3), t_final)
     contenders = {"fused": dict(fused=True), "composed": dict(fused=False),
                   "composed_previous_options": dict(fused=False, crossing_prediction=False, max_step_size=1e-3)}
     compare = {name: [] for name in contenders}
@@ -106,6 +110,7 @@ def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -
     return {
         "scenario": "thesis_table3", "accuracy": table3.accuracy, "max_step_s": table3.max_step,
         "fused": full, "under_10s_wall_per_50s": full["wall_time_s"] * (50.0 / t_final) < 10.0,
+        "fused_orbit_start": orbit,
         "window_s": t_compare, "window": best,
         "cpu_ratio_composed_to_fused": best["composed"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
         "cpu_ratio_previous_to_fused": best["composed_previous_options"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
