@@ -46,7 +46,9 @@ hosts the Stribeck bit: its on_bottom / off_bottom mode (witnesses ``LeavesBotto
 ``LandsGuard``) and its laws on Python floats (no ``bit_wrench`` / ``torque_capacity`` inputs;
 outputs ``bit_wrench`` and ``bit_loads`` as StribeckBit's). One Python derivative callback per
 evaluation instead of seven, the same numbers (tests/test_drillstring_lumped.py). Modes:
-``bit_spin`` and ``bit``.
+``bit_spin`` and ``bit``. The fused path uses the friction each contact was built with and the
+bit's ``applied_load`` from its params (neither is a Context parameter there: a sweep over mu
+or W0 builds a diagram per value).
 
 Exact constraints, solved together in one small KKT system
 (``M a = f + G^T lambda``, ``G a = b``, M diagonal):

@@ -208,8 +208,8 @@ def _pressed_into_the_wall(scenario, seed):
 def test_fused_string_equals_the_composed_diagram(table3, seed, contact_modes, spin, bottom):
     """build_lumped_drillstring(fused=True) computes the contact wrenches and the Stribeck bit
     inside the string: in every mode combination its derivatives, rolling forces (trial forces
-    when not rolling), bit wrench and rock torque are the composed diagram's (same laws on the
-    same floats: equal to rounding)."""
+    when not rolling), bit wrench, bit loads, rock torque and stick guards (with the bit's torque
+    capacity) are the composed diagram's (same laws on the same floats: equal to rounding)."""
     from downhole_dynamics.systems._bit_base import CONTACT_NAMES
     q, v = _pressed_into_the_wall(table3, seed)
     out = {}
@@ -233,7 +233,8 @@ def test_fused_string_equals_the_composed_diagram(table3, seed, contact_modes, s
             built.string.GetOutputPort("rolling_force").Eval(context),
             built.string.GetOutputPort("bit_torque").Eval(context),
             built.bit.GetOutputPort("bit_wrench").Eval(bit_context),
-            built.bit.GetOutputPort("bit_loads").Eval(bit_context)])
+            built.bit.GetOutputPort("bit_loads").Eval(bit_context),
+            list(built.string.stick.guard_values(context).values())])     # stuck: the capacity margins
     assert np.any(out[False][18:36] != 0.0)
     np.testing.assert_allclose(out[True], out[False], rtol=1e-12, atol=1e-12 * np.max(np.abs(out[False])))
 
