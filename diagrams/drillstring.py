@@ -243,7 +243,7 @@ class LumpedDrillstringDiagram:
         relaxed. ``start = "orbit"``: the same, but every lump laterally on the steady orbit the
         imbalance drives at omega (LumpedDrillstringParams.imbalance_orbit): the code's start
         switches the 307 kN imbalance force on along y with the lumps at rest, which sets the
-        96 Hz BHA-bit lateral mode (damping ratio 4e-5) ringing for the whole run."""
+        lateral modes (3.3, 37, 96 Hz; damping ratios 4e-6 to 4e-5) ringing for the whole run."""
         s = self.scenario
         orbit = s.string.imbalance_orbit(s.speed) if s.start == "orbit" else None
 
