@@ -9,6 +9,10 @@ Lumped 3-mass model (thesis 6.2, Table 3, Fig. 46; ``build_lumped_drillstring``)
         kinematics_<lump> --> BoreholeContact (upper_stabilizer, bha_collar, bit_gauge) --> wrench_<lump>
         rolling_active / rolling_force between each contact and the string (exact rolling)
 
+    (``fused=True``, the default: the string computes the contact wrenches from the contacts'
+    mode codes and hosts the Stribeck bit; the contacts read their kinematics through a C++
+    MatrixGain on the string's state, for their witnesses and logs)
+
 FEM drillstring (thesis 6.3, Tables 4-6, Figs. 50-51; ``build_fem_drillstring``)::
 
     TopDrive --rotary_table--> TimoshenkoBHA (drill-pipe lump, spring k_T to the table, gravity,
@@ -57,6 +61,7 @@ __all__ = ["LumpedDrillstringScenario", "LumpedDrillstringDiagram", "LUMPED_CONT
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 LUMPED_CONTACTS = ("upper_stabilizer", "bha_collar", "bit_gauge")   # one per lump: pipe, bha, bit
+LUMPED_START_OPTIONS = ("code", "orbit")
 
 
 def scenario_path(name_or_path) -> Path:
@@ -90,8 +95,9 @@ class LumpedDrillstringScenario:
     bit: StribeckBitParams
     contacts: tuple                  # BoreholeContactParams of (pipe, bha, bit)
     thesis_torque_sign: bool = False
-    lateral_offset: float = 1e-5     # m, initial y = z of every lump
+    lateral_offset: float = 1e-5     # m, initial y = z of every lump (start "code")
     axial_offset: float = -1e-3      # m, initial x of every lump (< 0: bit above the rock)
+    start: str = "code"              # "code": lumps at rest laterally; "orbit": on the imbalance orbit
     t_final: float = 20.0
     max_step: float = 1e-3
     accuracy: float = 1e-6
@@ -106,6 +112,7 @@ class LumpedDrillstringScenario:
         check_positive("simulation.t_final", self.t_final, "s")
         check_positive("simulation.max_step", self.max_step, "s")
         check_positive("simulation.accuracy", self.accuracy)
+        check_choice("initial.start", self.start, LUMPED_START_OPTIONS)
 
     @property
     def speed(self) -> float:
@@ -174,6 +181,7 @@ def _load_lumped(data: dict, path: Path) -> LumpedDrillstringScenario:
                                    where="initial"),
         axial_offset=units.to_si(initial, "axial_offset", "length", required=False, default=-1e-3,
                                  where="initial"),
+        start=initial.pop("start", "code"),
         **_read_simulation(simulation, t_final=20.0, max_step=1e-3, accuracy=1e-6),
         name=str(data.pop("name", path.stem)))
     _no_leftovers(initial, simulation, data, path)
@@ -230,14 +238,24 @@ class LumpedDrillstringDiagram:
         return ports
 
     def initial_conditions(self):
-        """``set_initial_conditions``: the code's start (digest 3.3): every lump at y = z =
-        ``lateral_offset``, x = ``axial_offset``, spinning at omega; springs relaxed."""
+        """``set_initial_conditions``: the code's start (digest 3.3; ``start = "code"``): every
+        lump at y = z = ``lateral_offset``, x = ``axial_offset``, spinning at omega; springs
+        relaxed. ``start = "orbit"``: the same, but every lump laterally on the steady orbit the
+        imbalance drives at omega (LumpedDrillstringParams.imbalance_orbit): the code's start
+        switches the 307 kN imbalance force on along y with the lumps at rest, which sets the
+        lateral modes (3.3, 37, 96 Hz; damping ratios 4e-6 to 4e-5) ringing for the whole run."""
         s = self.scenario
+        orbit = s.string.imbalance_orbit(s.speed) if s.start == "orbit" else None
 
         def setup(root):
             q, v = np.zeros(18), np.zeros(18)
-            for lump in LUMPS:
-                q[LumpedDrillstring.dof(lump, 1)] = q[LumpedDrillstring.dof(lump, 2)] = s.lateral_offset
+            for k, lump in enumerate(LUMPS):
+                y, z = LumpedDrillstring.dof(lump, 1), LumpedDrillstring.dof(lump, 2)
+                if orbit is None:
+                    q[y] = q[z] = s.lateral_offset
+                else:
+                    velocity = 1j * s.speed * orbit[k]
+                    q[y], q[z], v[y], v[z] = orbit[k].real, orbit[k].imag, velocity.real, velocity.imag
                 q[LumpedDrillstring.dof(lump, 0)] = s.axial_offset
                 v[LumpedDrillstring.dof(lump, 3)] = s.speed
             self.string.set_state(self.string.GetMyContextFromRoot(root), q, v)
@@ -245,21 +263,55 @@ class LumpedDrillstringDiagram:
         return setup
 
 
-def build_lumped_drillstring(scenario: LumpedDrillstringScenario) -> LumpedDrillstringDiagram:
-    """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump."""
+def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = True) -> LumpedDrillstringDiagram:
+    """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump.
+
+    ``fused``: the string computes the contacts' wrenches from their modes (LumpedDrillstring
+    ``fused_contacts``) and hosts the bit (``bit``: the StribeckBit's laws, modes and witnesses
+    inside the string): the same model in one Python derivative callback instead of seven.
+    The contacts keep their modes, witnesses and outputs; they read their kinematics through a
+    C++ MatrixGain on the string's state (for witnesses and logs only). ``bit`` is then the
+    string (ports bit_loads, bit_wrench).
+    """
     builder = DiagramBuilder()
     rolling = not scenario.thesis_torque_sign
     radii = tuple(c.contact_radius if rolling else None for c in scenario.contacts)
-    string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii))
-    string.set_name("string")
-    top, bit = add_drive_and_bit(builder, scenario, string, "kinematics_bit")
+    if not fused:
+        string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii))
+        string.set_name("string")
+        top, bit = add_drive_and_bit(builder, scenario, string, "kinematics_bit")
     contacts = {}
     for lump, name, params in zip(LUMPS, LUMPED_CONTACTS, scenario.contacts):
-        contact = builder.AddSystem(BoreholeContact(params, name=name))
-        builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
-        builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
-        contacts[name] = contact
-    if rolling:
+        contacts[name] = builder.AddSystem(BoreholeContact(params, name=name))
+    if fused:
+        string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii,
+                                                     fused_contacts=list(contacts.values()), bit=scenario.bit))
+        string.set_name("string")
+        bit = string
+        top = builder.AddSystem(TopDrive(scenario.top_drive))
+        top.set_name("top_drive")
+        builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+        builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
+        builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
+        modes = builder.AddSystem(Multiplexer([1] * len(LUMPS)))
+    for k, (lump, contact) in enumerate(zip(LUMPS, contacts.values())):
+        if fused:
+            gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump)))
+            gain.set_name(f"string_kinematics_{lump}")
+            builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
+            builder.Connect(gain.get_output_port(), contact.GetInputPort("node_kinematics"))
+            builder.Connect(contact.GetOutputPort("mode_code"), modes.get_input_port(k))
+        else:
+            builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
+            builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
+    if fused:
+        builder.Connect(modes.get_output_port(), string.GetInputPort("contact_modes"))
+        if rolling:     # the string knows who rolls from the modes; the contacts read lambda
+            forces = builder.AddSystem(Demultiplexer(len(LUMPS), 1))
+            for k, contact in enumerate(contacts.values()):
+                builder.Connect(forces.get_output_port(k), contact.GetInputPort("rolling_force"))
+            builder.Connect(string.GetOutputPort("rolling_force"), forces.get_input_port())
+    elif rolling:
         _wire_rolling(builder, list(contacts.values()), string)
     diagram = builder.Build()
     diagram.set_name("lumped_drillstring")
@@ -631,8 +683,10 @@ def build_drillstring(scenario, **kwargs):
 def simulation_options(scenario) -> dict:
     """Integrator settings of a scenario (see run_drillstring)."""
     if scenario.model == "lumped":
+        # crossing prediction (simulate), as for the FEM model: Table 3, 2 s: the same 23 events
+        # in the same order (times within 2e-6 s), 22,274 evaluations instead of 26,992
         return dict(integrator="runge_kutta5", accuracy=scenario.accuracy, event_accuracy=1e-7,
-                    max_step_size=scenario.max_step)
+                    max_step_size=scenario.max_step, crossing_prediction=True)
     # as diagrams.bha_whirl: RK5 verified there against the reference; the PDC bit's rule:
     # no step turns the bit by more than a blade pitch (at 4x the table speed)
     step = min(scenario.max_step, scenario.bit.pitch / (4.0 * scenario.speed)) if scenario.bit_on else scenario.max_step
