@@ -246,6 +246,10 @@ class LumpedDrillstring(LeafSystem):
         self._M, self._K, self._C = M, K, C
         self._M_inv = 1.0 / M
         self._minus_KC = -np.hstack([K, C])      # f = -(K q + C v) in one product on the state
+        # xdot = A x + (0, M^-1 g) with no constraint held: the 36-state linear part in one product
+        self._ones = np.ones(2 * N_DOF)
+        self._A = np.vstack([np.hstack([np.zeros((N_DOF, N_DOF)), np.eye(N_DOF)]),
+                             self._M_inv[:, None] * self._minus_KC])
         self._sign = float(params.contact_torque_sign)
         self._unbalance = params.unbalance
         self.DeclareContinuousState(N_DOF, N_DOF, 0)
@@ -343,6 +347,11 @@ class LumpedDrillstring(LeafSystem):
         ``held``: the bit's kinetic torque is replaced by the stick row; ``modes``: the fused
         contacts' mode codes."""
         values = x.tolist()            # Python floats: scalar math on them is several times cheaper
+        return self._minus_KC @ x + np.array(self._loads(context, values, held, modes)), values
+
+    def _loads(self, context, values, held: bool, modes=None):
+        """The external loads g (list of 18 floats: drive, hook load, bit, contacts, imbalance)
+        at the state ``values`` (36 Python floats); f = g - (K q + C v)."""
         g = [0.0] * N_DOF              # the loads, summed as floats (a numpy scalar += costs ~10x more)
         g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
         g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
@@ -380,7 +389,7 @@ class LumpedDrillstring(LeafSystem):
             force = self._unbalance * phidot * phidot
             g[_BHA_Y] += force * math.cos(phi)
             g[_BHA_Z] += force * math.sin(phi)
-        return self._minus_KC @ x + np.array(g), values
+        return g
 
     def _rolling_entry(self, k, values):
         """(y, z and spin indices' coefficients (-z/r, y/r, R), right-hand side) of lump k's
@@ -462,11 +471,20 @@ class LumpedDrillstring(LeafSystem):
     def DoCalcTimeDerivatives(self, context, derivatives):
         stuck = self.stick.is_stuck(context)
         x = context.get_continuous_state_vector().CopyToVector()
-        accel, _, _ = self._solve(context, x, stuck)
-        xdot = np.concatenate([x[N_DOF:], accel])
+        modes = self._contact_modes(context)
+        if not stuck and (modes is None or ROLLING not in modes) and not (
+                self._rolling_lumps and not self._fused and any(self._active(context))):
+            # nothing held (the common case): one product for the linear part, the loads added
+            # (the same sums as _solve's, in one numpy call each)
+            g = self._loads(context, x.tolist(), False, modes)
+            xdot = self._A @ x
+            xdot[N_DOF:] += self._M_inv * np.array(g)
+        else:
+            accel, _, _ = self._solve(context, x, stuck)
+            xdot = np.concatenate([x[N_DOF:], accel])
         if stuck:
             xdot[_index(2, SPIN)] = xdot[self.BIT_SPIN_INDEX] = 0.0
-        if not math.isfinite(xdot.sum()):
+        if not math.isfinite(self._ones @ xdot):     # the sum: NaN/inf if any entry is (one BLAS call)
             require_finite(self, context, xdot)
         derivatives.get_mutable_vector().SetFromVector(xdot)
 
