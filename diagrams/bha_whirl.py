@@ -218,7 +218,7 @@ def _spin_damping_total(model) -> float:
 def run_bha_whirl(scenario: BHAWhirlScenario, *, lateral=None, accuracy: float = 1e-7,
                   event_accuracy: float = 1e-7, max_step_size: float = 2e-3, log_period: float = 1e-3,
                   progress: bool | None = None, fused: bool = True, crossing_prediction: bool = True,
-                  **kwargs) -> SimulationResults:
+                  integrator: str = "runge_kutta5", **kwargs) -> SimulationResults:
     """Build and run; ``lateral`` = {node: (y, z, ydot, zdot)} initial overrides (m, m/s).
 
     ``fused`` (build_bha_whirl) and ``crossing_prediction`` (simulate) only change how fast
@@ -232,6 +232,6 @@ def run_bha_whirl(scenario: BHAWhirlScenario, *, lateral=None, accuracy: float =
     built = build_bha_whirl(scenario, fused=fused)
     return simulate(built.diagram, scenario.t_final,
                     set_initial_conditions=lambda root: built.set_spinning(root, lateral=lateral),
-                    log=built.log_ports(), integrator="runge_kutta5", accuracy=accuracy,
+                    log=built.log_ports(), integrator=integrator, accuracy=accuracy,
                     event_accuracy=event_accuracy, max_step_size=max_step_size, log_period=log_period,
                     progress=progress, crossing_prediction=crossing_prediction, **kwargs)

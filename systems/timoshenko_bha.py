@@ -72,7 +72,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
-                                           NODE_KINEMATICS_SOURCE, SPIN)
+                                           NODE_KINEMATICS_SOURCE, SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.fem import StructuralModel
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
@@ -186,6 +186,247 @@ class _Precomputed:
         return out
 
 
+# Dense gyroscopic operator (n_spin * n x n entries) up to this size; a larger model keeps the
+# sparse element product (the FE drillstring: hundreds of DOFs).
+_DENSE_GYRO_MAX_ENTRIES = 400_000
+# Derivative results kept for reuse (TimoshenkoBHA._memo_derivatives): one RK5 step's seven stages
+# and its start, so a step restarted from its start (rejected, or in witness isolation) finds it.
+_MEMO_SIZE = 8
+
+
+class _FloatKernel:
+    """The float derivative path in as few numpy calls as possible (issue 18).
+
+    One matrix-vector product ``big = L @ [x; f; tau; 1]`` gives the linear part
+    ``A_x x``, the point forces ``f`` (fused contact wrenches, imbalance) through
+    the columns of ``G = M^-1 B^T`` at their DOFs, the drive torque ``tau`` (kT theta,
+    less the spring change) through ``M^-1 e_top``, gravity (the constant column),
+    the node spins and the gyroscopic operator's columns ``Y[s] v`` with
+    ``Y[s] = -M^-1 B^T Gs B`` (Gs: the gyroscopic matrix per unit spin of node s,
+    half of each element it belongs to, its lumped Ip). Then
+    ``a = big[:n] + sum_s spin_s Y[s] v`` is exact (Omega_e is the mean of its
+    nodes' spins). A model too large for the dense Y (the FE drillstring) keeps
+    the sparse element product. The no-slip rows act through ``H = B M^-1 B^T``
+    at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
+    (W: each contact's three weights), solved in Python floats (a few contacts).
+    The generic path (``_constrained``) stays the reference; tests check them equal.
+    """
+
+    def __init__(self, pre: "_Precomputed", beta: float, rolling_nodes):
+        model = pre.model
+        self.pre = pre
+        self.rolling_nodes = tuple(rolling_nodes)
+        n = pre.n
+        self.n = n
+        self.beta = beta
+        B = model.basis()
+        self.identity = model.T is None
+        G = pre.M_inv @ B.T                         # generalized acceleration per unit physical force
+        self.G = G
+        n_phys = model.n_phys
+        spin_dofs = np.arange(model.n_nodes) * DOFS_PER_NODE + SPIN
+        self.n_spin = spin_dofs.size
+        self.dense_gyro = pre.has_gyro and self.n_spin * n * n <= _DENSE_GYRO_MAX_ENTRIES
+        # point forces: six wrench entries per fused contact, (Fy, Fz) per imbalance
+        force_dofs = [base + i for base, _ in pre.fused for i in range(DOFS_PER_NODE)]
+        force_dofs += [DOFS_PER_NODE * (physical - 1) + dof for physical, _, _ in pre.imbalances
+                       for dof in (LAT_Y, LAT_Z)]
+        n_forces = len(force_dofs)
+        self.fused = [wrench for _, wrench in pre.fused]
+        self.imbalances = [(unbalance, phase) for _, unbalance, phase in pre.imbalances]
+        self.n_fused_forces = DOFS_PER_NODE * len(pre.fused)
+        # the input vector [x; f; tau; 1], rewritten in place each evaluation
+        self.forces_at = 2 * n
+        self.torque_at = 2 * n + n_forces
+        self.inputs = np.zeros(2 * n + n_forces + 2)
+        self.inputs[-1] = 1.0
+        rows = np.zeros((n, self.inputs.size))
+        rows[:, :2 * n] = pre.A_x
+        rows[:, self.forces_at:self.torque_at] = G[:, force_dofs]
+        self.drive_row = pre.drive_row
+        if pre.drive_row is not None:
+            rows[:, self.torque_at] = pre.M_inv @ pre.drive_row
+        if pre.gravity:
+            rows[:, -1] = G @ model.f_gravity
+        blocks = [rows]
+        if self.dense_gyro:
+            spins = np.zeros((self.n_spin, self.inputs.size))
+            spins[:, n:2 * n] = B[spin_dofs]
+            Y = np.zeros((self.n_spin, n, self.inputs.size))
+            for s in range(self.n_spin):
+                Gs = np.zeros((n_phys, n_phys))
+                for e, dofs in enumerate(model.element_dofs):
+                    if spin_dofs[s] in (dofs[SPIN], dofs[6 + SPIN]):
+                        Gs[np.ix_(dofs, dofs)] += 0.5 * model.element_gyroscopic[e]
+                base = s * DOFS_PER_NODE
+                Gs[base + TILT_Y, base + TILT_Z] += model.node_polar_inertia[s]
+                Gs[base + TILT_Z, base + TILT_Y] -= model.node_polar_inertia[s]
+                Y[s, :, n:2 * n] = -(G @ Gs @ B)
+            blocks += [spins, Y.reshape(self.n_spin * n, self.inputs.size)]
+        self.L = np.vstack(blocks)
+        # the physical values each evaluation needs, one gather: fused (y, z, ydot, zdot, phidot, xdot),
+        # rolling (y, z, ydot, zdot, phidot), imbalance (phi, phidot); indices into [u; u_dot]
+        gather = []
+        for base, _ in pre.fused:
+            gather += [base + LAT_Y, base + LAT_Z, n_phys + base + LAT_Y, n_phys + base + LAT_Z,
+                       n_phys + base + SPIN, n_phys + base + AXIAL]
+        self.rolling_offset = len(gather)
+        for physical, _, _ in pre.rolling:
+            base = DOFS_PER_NODE * (physical - 1)
+            gather += [base + LAT_Y, base + LAT_Z, n_phys + base + LAT_Y, n_phys + base + LAT_Z,
+                       n_phys + base + SPIN]
+        self.imbalance_offset = len(gather)
+        for physical, _, _ in pre.imbalances:
+            base = DOFS_PER_NODE * (physical - 1)
+            gather += [base + SPIN, n_phys + base + SPIN]
+        gather = np.array(gather, dtype=int)
+        if self.identity:
+            self.gather_index = gather                  # [u; u_dot] is the state itself
+            self.gather_matrix = None
+        else:
+            both = np.zeros((2 * n_phys, 2 * n))
+            both[:n_phys, :n] = B
+            both[n_phys:, n:] = B
+            self.gather_matrix = both[gather]
+        # rolling contacts: (y, z, phi) DOFs of each, their G columns and compliance block
+        dofs = []
+        for physical, _, _ in pre.rolling:
+            base = DOFS_PER_NODE * (physical - 1)
+            dofs += [base + LAT_Y, base + LAT_Z, base + SPIN]
+        self.radii = [radius for _, radius, _ in pre.rolling]
+        self.n_rolling = len(pre.rolling)
+        if dofs:
+            self.G_rolling = G[:, dofs]                           # (n, 3K)
+            self.H_rolling = (B[dofs] @ G[:, dofs]).tolist()      # (3K, 3K) Python floats
+            self.B_rolling = None if self.identity else B[dofs]
+            self.rolling_dofs = np.array(dofs, dtype=int)
+
+    def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra):
+        """Acceleration without rolling constraints and the gathered physical values.
+
+        ``modes``: fused contacts' mode codes; ``table_angle * drive_gain``: the drive
+        torque's rotary-table part (kT theta); ``change``: kT - kT0 or None; ``extra``:
+        generalized accelerations from the ports (or None)."""
+        n = self.n
+        inputs = self.inputs
+        inputs[:2 * n] = x
+        values = (x[self.gather_index] if self.identity else self.gather_matrix @ x).tolist()
+        at = self.forces_at
+        for j, wrench in enumerate(self.fused):
+            k = 6 * j
+            w = wrench(values[k], values[k + 1], values[k + 2], values[k + 3], values[k + 4],
+                       values[k + 5], int(modes[j]))
+            inputs[at + k:at + k + 6] = 0.0 if w is None else w
+        if self.imbalances:
+            k = self.imbalance_offset
+            f = at + self.n_fused_forces
+            for j, (unbalance, phase) in enumerate(self.imbalances):
+                phi, phidot = values[k + 2 * j], values[k + 2 * j + 1]
+                force = unbalance * phidot * phidot
+                inputs[f + 2 * j] = force * math.cos(phi + phase)
+                inputs[f + 2 * j + 1] = force * math.sin(phi + phase)
+        if self.drive_row is not None:
+            torque = table_angle * drive_gain
+            if change is not None:
+                torque -= change * float(self.drive_row @ x[:n])
+            inputs[self.torque_at] = torque
+        big = self.L @ inputs
+        if self.dense_gyro:
+            a = big[:n] + big[n:n + self.n_spin] @ big[n + self.n_spin:].reshape(self.n_spin, n)
+        else:
+            a = big[:n]
+            if self.pre.has_gyro:
+                u_dot = x[n:] if self.identity else self.pre.T_dense @ x[n:]
+                a = a - self.G @ self.pre.gyroscopic_forces(u_dot)
+        if extra is not None:
+            a = a + extra
+        return a, values
+
+    def constrained(self, a, values, active, trial=False):
+        """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""
+        K = self.n_rolling
+        lam = [0.0] * K
+        if not K or not (trial or any(active)):
+            return a, lam
+        on = [k for k in range(K) if active[k]]
+        want = range(K) if trial else on
+        a_c = (a[self.rolling_dofs] if self.identity else self.B_rolling @ a).tolist()
+        weights, rhs = {}, {}
+        off = self.rolling_offset
+        beta = self.beta
+        for k in want:
+            y, z, ydot, zdot, phidot = values[off + 5 * k:off + 5 * k + 5]
+            r = math.sqrt(y * y + z * z)
+            if not r > 0:
+                continue
+            R = self.radii[k]
+            rdot = (y * ydot + z * zdot) / r
+            tangential = (y * zdot - z * ydot) / r
+            wy, wz = -z / r, y / r
+            weights[k] = (wy, wz, R)
+            rhs[k] = ((tangential / r) * rdot - beta * (R * phidot + tangential)
+                      - (wy * a_c[3 * k] + wz * a_c[3 * k + 1] + R * a_c[3 * k + 2]))
+        for k in on:
+            if k not in weights:
+                raise ParameterError(f"rolling contact at node {self.rolling_nodes[k]}: r = 0, "
+                                     f"the node is not against the wall")
+        H = self.H_rolling
+
+        def coupling(i, j):
+            wi, wj = weights[i], weights[j]
+            total = 0.0
+            for p in range(3):
+                row = H[3 * i + p]
+                total += wi[p] * (row[3 * j] * wj[0] + row[3 * j + 1] * wj[1] + row[3 * j + 2] * wj[2])
+            return total
+
+        S = {(i, j): coupling(i, j) for i in weights for j in weights if j >= i}
+
+        def solve(chosen):
+            matrix = [[S[(min(i, j), max(i, j))] for j in chosen] for i in chosen]
+            return _solve_floats(matrix, [rhs[i] for i in chosen])
+
+        if on:
+            solution = solve(on)
+            combination = [0.0] * (3 * K)
+            for k, value in zip(on, solution):
+                lam[k] = value
+                wy, wz, R = weights[k]
+                combination[3 * k:3 * k + 3] = value * wy, value * wz, value * R
+            a = a + self.G_rolling @ np.array(combination)
+        if trial:
+            for k in weights:
+                if not active[k]:
+                    lam[k] = solve(on + [k])[-1]
+        return a, lam
+
+
+def _solve_floats(A, b):
+    """Gaussian elimination with partial pivoting on a few Python floats (no numpy call)."""
+    n = len(b)
+    if n == 1:
+        return [b[0] / A[0][0]]
+    A = [row[:] for row in A]
+    b = list(b)
+    for i in range(n):
+        p = max(range(i, n), key=lambda r: abs(A[r][i]))
+        if p != i:
+            A[i], A[p] = A[p], A[i]
+            b[i], b[p] = b[p], b[i]
+        pivot = A[i][i]
+        for r in range(i + 1, n):
+            factor = A[r][i] / pivot
+            if factor:
+                row_i, row_r = A[i], A[r]
+                for c in range(i, n):
+                    row_r[c] -= factor * row_i[c]
+                b[r] -= factor * b[i]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = (b[i] - sum(A[i][c] * x[c] for c in range(i + 1, n))) / A[i][i]
+    return x
+
+
 # float and AutoDiffXd only: a symbolic instantiation would make Drake probe the
 # derivatives with Expressions (branches on r > 0 cannot be symbolic).
 @TemplateSystem.define("TimoshenkoBHA_", T_list=[float, AutoDiffXd])
@@ -229,6 +470,12 @@ def TimoshenkoBHA_(T):
             self._pre = pre
             self.model = model
             self.beta = float(constraint_stabilization)
+            # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
+            self._kernel = (_FloatKernel(pre, self.beta, [node for node, _ in rolling_contacts])
+                            if T == float else None)
+            self._memo = {}             # (x bytes, inputs) -> xdot: the last _MEMO_SIZE results
+            self._memo_ok = True
+            self.memo_hits = 0
             n = model.n
             self.DeclareContinuousState(n, n, 0)
 
@@ -498,7 +745,80 @@ def TimoshenkoBHA_(T):
             return constrained, lam
 
         # --- dynamics -----------------------------------------------------------
+        def _kernel_inputs(self, context):
+            """What the float kernel reads besides x: (modes, rolling set, table angle, kT,
+            port forces or None)."""
+            modes = (self.contact_modes_port.EvalBasicVector(context).value().tolist()
+                     if self.contact_modes_port is not None else [])
+            active = (self.rolling_active_port.EvalBasicVector(context).value().tolist()
+                      if self.rolling_active_port is not None and self.rolling_active_port.HasValue(context)
+                      else [0.0] * len(self._pre.rolling))
+            angle = gain = 0.0
+            if self._drive_index is not None:
+                gain = context.get_numeric_parameter(self._drive_index).GetAtIndex(0)
+                if self.rotary_table_port.HasValue(context):
+                    angle = self.rotary_table_port.EvalBasicVector(context).GetAtIndex(0)
+            return modes, active, angle, gain, self._port_forces(context)
+
+        def _fast_constrained(self, context, x, trial: bool = False, inputs=None):
+            """_constrained through the float kernel: (acceleration, list of lambda)."""
+            pre = self._pre
+            kernel = self._kernel
+            modes, active, angle, gain, extra = inputs or self._kernel_inputs(context)
+            change = gain - pre.drive_stiffness if self._drive_index is not None and gain != pre.drive_stiffness \
+                else None
+            a, values = kernel.free_acceleration(x, modes, angle, gain, change,
+                                                 None if extra is None else kernel.G @ extra)
+            if not pre.rolling:
+                return a, []
+            return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
+
+        def _memo_derivatives(self, context, x):
+            """Time derivatives from the float kernel, reusing one of the last few results for
+            the same state and inputs: Drake's RK5 evaluates each step's start where the previous
+            step's last stage was (its first-same-as-last stage, recomputed because the Simulator
+            marks the state changed between steps), and restarts its stages from the step start
+            after a rejected step or in witness isolation. The derivatives are a function of x,
+            the modes, the rolling set, the table angle and kT only (port forces: no reuse)."""
+            inputs = self._kernel_inputs(context)
+            key = None
+            if self._memo_ok and inputs[4] is None:
+                key = (x.tobytes(), tuple(inputs[0]), tuple(inputs[1]), inputs[2], inputs[3])
+                hit = self._memo.get(key)
+                if hit is not None:
+                    self.memo_hits += 1
+                    return hit
+            a, _ = self._fast_constrained(context, x, inputs=inputs)
+            xdot = np.concatenate([x[self._pre.n:], a])
+            if not math.isfinite(xdot.sum()):
+                require_finite(self, context, xdot)
+            if key is not None:
+                memo = self._memo
+                if len(memo) >= _MEMO_SIZE:
+                    del memo[next(iter(memo))]
+                memo[key] = xdot
+            return xdot
+
+        def _port_forces(self, context):
+            """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
+            f = None
+            if self.nodal_forces_port.HasValue(context):
+                f = np.array(self.nodal_forces_port.Eval(context))
+            for node, physical in zip(self._pre.attachment_nodes, self._pre.attachment_phys_node):
+                port = self.wrench_ports[node]
+                if port.HasValue(context):
+                    if f is None:
+                        f = np.zeros(self.model.n_phys)
+                    start = DOFS_PER_NODE * (physical - 1)
+                    f[start:start + DOFS_PER_NODE] += port.Eval(context)
+            return f
+
         def DoCalcTimeDerivatives(self, context, derivatives):
+            if self._kernel is not None:
+                x = context.get_continuous_state_vector().CopyToVector()
+                xdot = self._memo_derivatives(context, x)
+                derivatives.get_mutable_vector().SetFromVector(xdot)
+                return
             a, _ = self._constrained(context)
             _, v = self._q_v(context)
             xdot = np.concatenate([v, a])
@@ -552,6 +872,11 @@ def TimoshenkoBHA_(T):
         def _calc_rolling_force(self, context, output):
             # inactive contacts get their trial force: a contact whose slip stops
             # compares it with mu_s F_N to decide whether it rolls
+            if self._kernel is not None:
+                lam = self._fast_constrained(context, context.get_continuous_state_vector().CopyToVector(),
+                                             trial=True)[1]
+                output.SetFromVector(lam)
+                return
             output.SetFromVector(self._constrained(context, trial=True)[1])
 
         # --- conveniences -----------------------------------------------------------
