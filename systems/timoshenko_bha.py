@@ -186,8 +186,8 @@ class _Precomputed:
         return out
 
 
-# Dense gyroscopic operator (n_spin * n x n entries) up to this size; a larger model keeps the
-# sparse element product (the FE drillstring: hundreds of DOFs).
+# The gyroscopic term as dense factors (3 x rows x n entries, rows = 8 per element) up to this
+# size; a larger model keeps the sparse element product (the FE drillstring: hundreds of DOFs).
 _DENSE_GYRO_MAX_ENTRIES = 400_000
 # Derivative results kept for reuse (TimoshenkoBHA._memo_derivatives): one RK5 step's seven stages
 # and its start, so a step restarted from its start (rejected, or in witness isolation) finds it.
@@ -195,18 +195,19 @@ _MEMO_SIZE = 8
 
 
 class _FloatKernel:
-    """The float derivative path in as few numpy calls as possible (issue 18).
+    """The float derivative path in few numpy calls on small matrices (issue 18).
 
-    One matrix-vector product ``big = L @ [x; f; tau; 1]`` gives the linear part
+    One matrix-vector product ``L @ [x; f; tau; 1]`` gives the linear part
     ``A_x x``, the point forces ``f`` (fused contact wrenches, imbalance) through
     the columns of ``G = M^-1 B^T`` at their DOFs, the drive torque ``tau`` (kT theta,
-    less the spring change) through ``M^-1 e_top``, gravity (the constant column),
-    the node spins and the gyroscopic operator's columns ``Y[s] v`` with
-    ``Y[s] = -M^-1 B^T Gs B`` (Gs: the gyroscopic matrix per unit spin of node s,
-    half of each element it belongs to, its lumped Ip). Then
-    ``a = big[:n] + sum_s spin_s Y[s] v`` is exact (Omega_e is the mean of its
-    nodes' spins). A model too large for the dense Y (the FE drillstring) keeps
-    the sparse element product. The no-slip rows act through ``H = B M^-1 B^T``
+    less the spring change) through ``M^-1 e_top`` and gravity (the constant column).
+    The gyroscopic term is exact and bilinear: one row per element and nonzero
+    local row r of G_e (8 of 12: lateral and tilt DOFs), ``g_r = (G_e[r] u'_e) Omega_e``
+    with Omega_e the mean of the element's nodal spins (and one per lumped Ip), so
+    ``a_gyro = -G[:, dofs_r] ((P1 v) * (Om v))``: two small products (a dense
+    operator per node spin, 7 x 42 x 84, measured three times slower in a run: it
+    does not stay in cache). A model too large for these factors (the FE drillstring)
+    keeps the sparse element product. The no-slip rows act through ``H = B M^-1 B^T``
     at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
     (W: each contact's three weights), solved in Python floats (a few contacts).
     The generic path (``_constrained``) stays the reference; tests check them equal.
@@ -224,9 +225,8 @@ class _FloatKernel:
         G = pre.M_inv @ B.T                         # generalized acceleration per unit physical force
         self.G = G
         n_phys = model.n_phys
-        spin_dofs = np.arange(model.n_nodes) * DOFS_PER_NODE + SPIN
-        self.n_spin = spin_dofs.size
-        self.dense_gyro = pre.has_gyro and self.n_spin * n * n <= _DENSE_GYRO_MAX_ENTRIES
+        n_rows = model.element_dofs.shape[0] * 12 + 2 * model.n_nodes      # at most
+        self.dense_gyro = pre.has_gyro and 3 * n_rows * n <= _DENSE_GYRO_MAX_ENTRIES
         # point forces: six wrench entries per fused contact, (Fy, Fz) per imbalance
         force_dofs = [base + i for base, _ in pre.fused for i in range(DOFS_PER_NODE)]
         force_dofs += [DOFS_PER_NODE * (physical - 1) + dof for physical, _, _ in pre.imbalances
@@ -248,22 +248,35 @@ class _FloatKernel:
             rows[:, self.torque_at] = pre.M_inv @ pre.drive_row
         if pre.gravity:
             rows[:, -1] = G @ model.f_gravity
-        blocks = [rows]
+        self.L = rows
         if self.dense_gyro:
-            spins = np.zeros((self.n_spin, self.inputs.size))
-            spins[:, n:2 * n] = B[spin_dofs]
-            Y = np.zeros((self.n_spin, n, self.inputs.size))
-            for s in range(self.n_spin):
-                Gs = np.zeros((n_phys, n_phys))
-                for e, dofs in enumerate(model.element_dofs):
-                    if spin_dofs[s] in (dofs[SPIN], dofs[6 + SPIN]):
-                        Gs[np.ix_(dofs, dofs)] += 0.5 * model.element_gyroscopic[e]
-                base = s * DOFS_PER_NODE
-                Gs[base + TILT_Y, base + TILT_Z] += model.node_polar_inertia[s]
-                Gs[base + TILT_Z, base + TILT_Y] -= model.node_polar_inertia[s]
-                Y[s, :, n:2 * n] = -(G @ Gs @ B)
-            blocks += [spins, Y.reshape(self.n_spin * n, self.inputs.size)]
-        self.L = np.vstack(blocks)
+            # one row per (element, local row of G_e that is not zero) and per node with Ip:
+            # g_phys = sum_rows (P1 u') * (Om u') scattered to the row's DOF; a_gyro = -G g_phys
+            local = np.flatnonzero(np.abs(model.element_gyroscopic).max(axis=(0, 2)) > 0)
+            P1, Om, out_dofs = [], [], []
+            for e, dofs in enumerate(model.element_dofs):
+                spin_pair = np.zeros(n_phys)
+                spin_pair[[dofs[SPIN], dofs[6 + SPIN]]] = 0.5
+                for r in local:
+                    row = np.zeros(n_phys)
+                    row[dofs] = model.element_gyroscopic[e][r]
+                    P1.append(row)
+                    Om.append(spin_pair)
+                    out_dofs.append(dofs[r])
+            for node, ip in enumerate(model.node_polar_inertia):
+                if ip:
+                    base = node * DOFS_PER_NODE
+                    for r, c, sign in ((TILT_Y, TILT_Z, 1.0), (TILT_Z, TILT_Y, -1.0)):
+                        row = np.zeros(n_phys)
+                        row[base + c] = sign * ip
+                        spin = np.zeros(n_phys)
+                        spin[base + SPIN] = 1.0
+                        P1.append(row)
+                        Om.append(spin)
+                        out_dofs.append(base + r)
+            self.n_gyro = len(out_dofs)
+            self.gyro_factors = np.vstack([np.array(P1) @ B, np.array(Om) @ B])   # on v
+            self.gyro_out = -G[:, out_dofs]
         # the physical values each evaluation needs, one gather: fused (y, z, ydot, zdot, phidot, xdot),
         # rolling (y, z, ydot, zdot, phidot), imbalance (phi, phidot); indices into [u; u_dot]
         gather = []
@@ -297,7 +310,10 @@ class _FloatKernel:
         self.n_rolling = len(pre.rolling)
         if dofs:
             self.G_rolling = G[:, dofs]                           # (n, 3K)
-            self.H_rolling = (B[dofs] @ G[:, dofs]).tolist()      # (3K, 3K) Python floats
+            H = B[dofs] @ G[:, dofs]                              # (3K, 3K)
+            # its 3 x 3 blocks by contact pair, flattened Python floats
+            self.H_blocks = [[H[3 * i:3 * i + 3, 3 * j:3 * j + 3].reshape(-1).tolist()
+                              for j in range(len(pre.rolling))] for i in range(len(pre.rolling))]
             self.B_rolling = None if self.identity else B[dofs]
             self.rolling_dofs = np.array(dofs, dtype=int)
 
@@ -330,14 +346,13 @@ class _FloatKernel:
             if change is not None:
                 torque -= change * float(self.drive_row @ x[:n])
             inputs[self.torque_at] = torque
-        big = self.L @ inputs
+        a = self.L @ inputs
         if self.dense_gyro:
-            a = big[:n] + big[n:n + self.n_spin] @ big[n + self.n_spin:].reshape(self.n_spin, n)
-        else:
-            a = big[:n]
-            if self.pre.has_gyro:
-                u_dot = x[n:] if self.identity else self.pre.T_dense @ x[n:]
-                a = a - self.G @ self.pre.gyroscopic_forces(u_dot)
+            factors = self.gyro_factors @ x[n:]
+            a += self.gyro_out @ (factors[:self.n_gyro] * factors[self.n_gyro:])
+        elif self.pre.has_gyro:
+            u_dot = x[n:] if self.identity else self.pre.T_dense @ x[n:]
+            a -= self.G @ self.pre.gyroscopic_forces(u_dot)
         if extra is not None:
             a = a + extra
         return a, values
@@ -346,15 +361,14 @@ class _FloatKernel:
         """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""
         K = self.n_rolling
         lam = [0.0] * K
-        if not K or not (trial or any(active)):
+        if not K or not (trial or True in active):
             return a, lam
         on = [k for k in range(K) if active[k]]
-        want = range(K) if trial else on
         a_c = (a[self.rolling_dofs] if self.identity else self.B_rolling @ a).tolist()
         weights, rhs = {}, {}
         off = self.rolling_offset
         beta = self.beta
-        for k in want:
+        for k in (range(K) if trial else on):
             y, z, ydot, zdot, phidot = values[off + 5 * k:off + 5 * k + 5]
             r = math.sqrt(y * y + z * z)
             if not r > 0:
@@ -370,24 +384,21 @@ class _FloatKernel:
             if k not in weights:
                 raise ParameterError(f"rolling contact at node {self.rolling_nodes[k]}: r = 0, "
                                      f"the node is not against the wall")
-        H = self.H_rolling
-
-        def coupling(i, j):
-            wi, wj = weights[i], weights[j]
-            total = 0.0
-            for p in range(3):
-                row = H[3 * i + p]
-                total += wi[p] * (row[3 * j] * wj[0] + row[3 * j + 1] * wj[1] + row[3 * j + 2] * wj[2])
-            return total
-
-        S = {(i, j): coupling(i, j) for i in weights for j in weights if j >= i}
-
-        def solve(chosen):
-            matrix = [[S[(min(i, j), max(i, j))] for j in chosen] for i in chosen]
-            return _solve_floats(matrix, [rhs[i] for i in chosen])
-
+        # KKT matrix entries S_ij = w_i . H_ij w_j (symmetric, positive definite)
+        blocks = self.H_blocks
+        S = {}
+        for i in weights:
+            wi0, wi1, wi2 = weights[i]
+            for j in weights:
+                if j < i:
+                    continue
+                wj0, wj1, wj2 = weights[j]
+                h = blocks[i][j]
+                S[i, j] = S[j, i] = (wi0 * (h[0] * wj0 + h[1] * wj1 + h[2] * wj2)
+                                     + wi1 * (h[3] * wj0 + h[4] * wj1 + h[5] * wj2)
+                                     + wi2 * (h[6] * wj0 + h[7] * wj1 + h[8] * wj2))
         if on:
-            solution = solve(on)
+            solution = _solve_symmetric(S, rhs, on)
             combination = [0.0] * (3 * K)
             for k, value in zip(on, solution):
                 lam[k] = value
@@ -397,8 +408,35 @@ class _FloatKernel:
         if trial:
             for k in weights:
                 if not active[k]:
-                    lam[k] = solve(on + [k])[-1]
+                    lam[k] = _solve_symmetric(S, rhs, on + [k])[-1]
         return a, lam
+
+
+def _solve_symmetric(S, b, chosen):
+    """Solve the symmetric system S[chosen, chosen] x = b[chosen] (S, b: dicts by contact) in
+    Python floats: closed forms up to three unknowns (S is positive definite: the compliance
+    of the structure seen through the no-slip rows), elimination beyond."""
+    n = len(chosen)
+    if n == 1:
+        i, = chosen
+        return [b[i] / S[i, i]]
+    if n == 2:
+        i, j = chosen
+        a, c, d = S[i, i], S[i, j], S[j, j]
+        det = a * d - c * c
+        return [(d * b[i] - c * b[j]) / det, (a * b[j] - c * b[i]) / det]
+    if n == 3:
+        i, j, k = chosen
+        a, d, e = S[i, i], S[i, j], S[i, k]
+        f, g, h = S[j, j], S[j, k], S[k, k]
+        # cofactors of the symmetric [[a, d, e], [d, f, g], [e, g, h]]
+        A, B, C = f * h - g * g, e * g - d * h, d * g - e * f
+        D, E, F = a * h - e * e, d * e - a * g, a * f - d * d
+        det = a * A + d * B + e * C
+        bi, bj, bk = b[i], b[j], b[k]
+        return [(A * bi + B * bj + C * bk) / det, (B * bi + D * bj + E * bk) / det,
+                (C * bi + E * bj + F * bk) / det]
+    return _solve_floats([[S[p, q] for q in chosen] for p in chosen], [b[p] for p in chosen])
 
 
 def _solve_floats(A, b):
@@ -773,31 +811,46 @@ def TimoshenkoBHA_(T):
                 return a, []
             return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
 
-        def _memo_derivatives(self, context, x):
-            """Time derivatives from the float kernel, reusing one of the last few results for
-            the same state and inputs: Drake's RK5 evaluates each step's start where the previous
-            step's last stage was (its first-same-as-last stage, recomputed because the Simulator
-            marks the state changed between steps), and restarts its stages from the step start
-            after a rejected step or in witness isolation. The derivatives are a function of x,
+        def _memo_derivatives(self, context, x, trial: bool = False):
+            """(time derivatives, lambda per rolling contact; with ``trial`` the trial force of
+            each contact that is not rolling) from the float kernel, reusing one of the last
+            few results for the same state and inputs. Drake's RK5 evaluates each step's start
+            where the previous step's last stage was (its first-same-as-last stage, recomputed
+            because the Simulator marks the state changed between steps) and restarts its stages
+            from the step start after a rejected step or in witness isolation; the contacts'
+            witnesses read ``rolling_force`` at the step ends. The results are a function of x,
             the modes, the rolling set, the table angle and kT only (port forces: no reuse)."""
             inputs = self._kernel_inputs(context)
-            key = None
+            key = entry = None
             if self._memo_ok and inputs[4] is None:
                 key = (x.tobytes(), tuple(inputs[0]), tuple(inputs[1]), inputs[2], inputs[3])
-                hit = self._memo.get(key)
-                if hit is not None:
-                    self.memo_hits += 1
-                    return hit
-            a, _ = self._fast_constrained(context, x, inputs=inputs)
-            xdot = np.concatenate([x[self._pre.n:], a])
-            if not math.isfinite(xdot.sum()):
-                require_finite(self, context, xdot)
-            if key is not None:
-                memo = self._memo
-                if len(memo) >= _MEMO_SIZE:
-                    del memo[next(iter(memo))]
-                memo[key] = xdot
-            return xdot
+                entry = self._memo.get(key)
+            if entry is None:
+                pre = self._pre
+                kernel = self._kernel
+                modes, active, angle, gain, extra = inputs
+                change = (gain - pre.drive_stiffness
+                          if self._drive_index is not None and gain != pre.drive_stiffness else None)
+                a_free, values = kernel.free_acceleration(x, modes, angle, gain, change,
+                                                          None if extra is None else kernel.G @ extra)
+                entry = [None, a_free, values, [value > 0.5 for value in active], None]
+                if key is not None:
+                    memo = self._memo
+                    if len(memo) >= _MEMO_SIZE:
+                        del memo[next(iter(memo))]
+                    memo[key] = entry
+            else:
+                self.memo_hits += 1
+            if entry[0] is None or (trial and entry[4] is None):
+                a, lam = self._kernel.constrained(entry[1], entry[2], entry[3], trial)
+                if entry[0] is None:
+                    xdot = np.concatenate([x[self._pre.n:], a])
+                    if not math.isfinite(xdot.sum()):
+                        require_finite(self, context, xdot)
+                    entry[0] = xdot
+                if trial:
+                    entry[4] = lam
+            return entry[0], entry[4] if trial else None
 
         def _port_forces(self, context):
             """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
@@ -816,7 +869,7 @@ def TimoshenkoBHA_(T):
         def DoCalcTimeDerivatives(self, context, derivatives):
             if self._kernel is not None:
                 x = context.get_continuous_state_vector().CopyToVector()
-                xdot = self._memo_derivatives(context, x)
+                xdot = self._memo_derivatives(context, x)[0]
                 derivatives.get_mutable_vector().SetFromVector(xdot)
                 return
             a, _ = self._constrained(context)
@@ -873,7 +926,7 @@ def TimoshenkoBHA_(T):
             # inactive contacts get their trial force: a contact whose slip stops
             # compares it with mu_s F_N to decide whether it rolls
             if self._kernel is not None:
-                lam = self._fast_constrained(context, context.get_continuous_state_vector().CopyToVector(),
+                lam = self._memo_derivatives(context, context.get_continuous_state_vector().CopyToVector(),
                                              trial=True)[1]
                 output.SetFromVector(lam)
                 return
