@@ -258,3 +258,63 @@ def test_linearize_works_on_a_diagram_containing_the_bha():
     unsprung = damped_modes(plain, RPM120, 8, method="dense").eigenvalues
     assert np.max(np.abs(expected - unsprung) / np.abs(unsprung)) > 0.05   # the spring matters
     np.testing.assert_allclose(lam, expected, rtol=1e-9)
+
+
+@pytest.mark.parametrize("variant", ["full", "craig_bampton", "sparse_gyroscopic"])
+def test_float_kernel_equals_the_generic_path(variant, monkeypatch):
+    """The float fast path (_FloatKernel: fused matrix products, closed-form KKT solves, a memo of
+    recent results) gives the generic path's derivatives and rolling forces to round-off, with
+    every force source on: gravity, imbalance, a drive at another kT, nodal forces, wrench
+    ports, rolling contacts in every active set (trial forces included)."""
+    from downhole_dynamics.systems import timoshenko_bha as module
+    bha_desc = thesis_bha()
+    model = assemble(bha_desc)
+    if variant == "craig_bampton":
+        model = craig_bampton(model, boundary_nodes=[1, 6, 7], n_modes=12)
+    if variant == "sparse_gyroscopic":
+        monkeypatch.setattr(module, "_DENSE_GYRO_MAX_ENTRIES", 0)
+    nodes = (6, bha_desc.bit_node)
+    contacts = [(n, bha_desc.contact_radius(n)[0]) for n in nodes]
+    bha = TimoshenkoBHA(model, attachment_nodes=[1, 6], rolling_contacts=contacts, gravity=True)
+    assert bha._kernel.dense_gyro == (variant != "sparse_gyroscopic")
+    context = bha.CreateDefaultContext()
+    rng = np.random.default_rng(5)
+    u = 1e-3 * rng.standard_normal(model.n_phys)
+    u_dot = 1e-2 * rng.standard_normal(model.n_phys)
+    u_dot[np.arange(model.n_nodes) * DOFS_PER_NODE + SPIN] += RPM120
+    for n in nodes:
+        u[model.phys_dof(model.node_of(n), LAT_Y)] = 0.0128
+        u[model.phys_dof(model.node_of(n), LAT_Z)] = -0.002
+    context.SetContinuousState(np.concatenate([bha.generalized_from_physical(u),
+                                               bha.generalized_from_physical(u_dot)]))
+    bha.GetInputPort("rotary_table").FixValue(context, [0.7, RPM120])
+    bha.set_drive_stiffness(context, 1.3 * model.drive_stiffness)
+    bha.GetInputPort("nodal_forces").FixValue(context, 50.0 * rng.standard_normal(model.n_phys))
+    bha.GetInputPort("wrench_node1").FixValue(context, [10.0, -2e3, 1e3, 40.0, 5.0, -5.0])
+    bha.GetInputPort("wrench_node6").FixValue(context, [0, 3e3, -800.0, 50.0, 0, 0])
+    for active in ([0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]):
+        bha.GetInputPort("rolling_active").FixValue(context, active)
+        a_generic, lam_generic = bha._constrained(context, trial=True)
+        xdot = bha.EvalTimeDerivatives(context).CopyToVector()
+        scale = np.max(np.abs(a_generic))
+        np.testing.assert_allclose(xdot[model.n:], a_generic, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(bha.GetOutputPort("rolling_force").Eval(context), lam_generic,
+                                   rtol=1e-10, atol=1e-12 * np.max(np.abs(lam_generic)))
+        assert np.all(np.abs(lam_generic) > 1.0)              # the contacts carry force
+    # the memo keys on the inputs too: other modes, other kT, other table angle give new results
+    before = bha.EvalTimeDerivatives(context).CopyToVector()
+    bha.GetInputPort("rolling_active").FixValue(context, [0.0, 1.0])
+    assert not np.allclose(bha.EvalTimeDerivatives(context).CopyToVector(), before)
+    bha.GetInputPort("rolling_active").FixValue(context, [1.0, 1.0])
+    np.testing.assert_array_equal(bha.EvalTimeDerivatives(context).CopyToVector(), before)
+    bha.GetInputPort("nodal_forces").FixValue(context, np.zeros(model.n_phys))   # memo applies now
+    bha.GetInputPort("wrench_node1").FixValue(context, np.zeros(6))
+    bha.GetInputPort("wrench_node6").FixValue(context, np.zeros(6))
+    for change in (lambda: bha.set_drive_stiffness(context, model.drive_stiffness),
+                   lambda: bha.GetInputPort("rotary_table").FixValue(context, [0.2, RPM120])):
+        first = bha.EvalTimeDerivatives(context).CopyToVector()
+        change()
+        second = bha.EvalTimeDerivatives(context).CopyToVector()
+        assert not np.array_equal(first, second)
+        np.testing.assert_allclose(second[model.n:], bha._constrained(context)[0], rtol=0,
+                                   atol=1e-12 * np.max(np.abs(second)))
