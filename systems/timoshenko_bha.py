@@ -189,9 +189,6 @@ class _Precomputed:
 # The gyroscopic term as dense factors (3 x rows x n entries, rows = 8 per element) up to this
 # size; a larger model keeps the sparse element product (the FE drillstring: hundreds of DOFs).
 _DENSE_GYRO_MAX_ENTRIES = 400_000
-# Derivative results kept for reuse (TimoshenkoBHA._memo_derivatives): one RK5 step's seven stages
-# and its start, so a step restarted from its start (rejected, or in witness isolation) finds it.
-_MEMO_SIZE = 8
 
 
 class _FloatKernel:
@@ -511,9 +508,6 @@ def TimoshenkoBHA_(T):
             # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
             self._kernel = (_FloatKernel(pre, self.beta, [node for node, _ in rolling_contacts])
                             if T == float else None)
-            self._memo = {}             # (x bytes, inputs) -> xdot: the last _MEMO_SIZE results
-            self._memo_ok = True
-            self.memo_hits = 0
             n = model.n
             self.DeclareContinuousState(n, n, 0)
 
@@ -811,47 +805,6 @@ def TimoshenkoBHA_(T):
                 return a, []
             return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
 
-        def _memo_derivatives(self, context, x, trial: bool = False):
-            """(time derivatives, lambda per rolling contact; with ``trial`` the trial force of
-            each contact that is not rolling) from the float kernel, reusing one of the last
-            few results for the same state and inputs. Drake's RK5 evaluates each step's start
-            where the previous step's last stage was (its first-same-as-last stage, recomputed
-            because the Simulator marks the state changed between steps) and restarts its stages
-            from the step start after a rejected step or in witness isolation; the contacts'
-            witnesses read ``rolling_force`` at the step ends. The results are a function of x,
-            the modes, the rolling set, the table angle and kT only (port forces: no reuse)."""
-            inputs = self._kernel_inputs(context)
-            key = entry = None
-            if self._memo_ok and inputs[4] is None:
-                key = (x.tobytes(), tuple(inputs[0]), tuple(inputs[1]), inputs[2], inputs[3])
-                entry = self._memo.get(key)
-            if entry is None:
-                pre = self._pre
-                kernel = self._kernel
-                modes, active, angle, gain, extra = inputs
-                change = (gain - pre.drive_stiffness
-                          if self._drive_index is not None and gain != pre.drive_stiffness else None)
-                a_free, values = kernel.free_acceleration(x, modes, angle, gain, change,
-                                                          None if extra is None else kernel.G @ extra)
-                entry = [None, a_free, values, [value > 0.5 for value in active], None]
-                if key is not None:
-                    memo = self._memo
-                    if len(memo) >= _MEMO_SIZE:
-                        del memo[next(iter(memo))]
-                    memo[key] = entry
-            else:
-                self.memo_hits += 1
-            if entry[0] is None or (trial and entry[4] is None):
-                a, lam = self._kernel.constrained(entry[1], entry[2], entry[3], trial)
-                if entry[0] is None:
-                    xdot = np.concatenate([x[self._pre.n:], a])
-                    if not math.isfinite(xdot.sum()):
-                        require_finite(self, context, xdot)
-                    entry[0] = xdot
-                if trial:
-                    entry[4] = lam
-            return entry[0], entry[4] if trial else None
-
         def _port_forces(self, context):
             """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
             f = None
@@ -869,7 +822,10 @@ def TimoshenkoBHA_(T):
         def DoCalcTimeDerivatives(self, context, derivatives):
             if self._kernel is not None:
                 x = context.get_continuous_state_vector().CopyToVector()
-                xdot = self._memo_derivatives(context, x)[0]
+                a, _ = self._fast_constrained(context, x)
+                xdot = np.concatenate([x[self._pre.n:], a])
+                if not math.isfinite(xdot.sum()):       # one reduction; the guard names the entries
+                    require_finite(self, context, xdot)
                 derivatives.get_mutable_vector().SetFromVector(xdot)
                 return
             a, _ = self._constrained(context)
@@ -926,7 +882,7 @@ def TimoshenkoBHA_(T):
             # inactive contacts get their trial force: a contact whose slip stops
             # compares it with mu_s F_N to decide whether it rolls
             if self._kernel is not None:
-                lam = self._memo_derivatives(context, context.get_continuous_state_vector().CopyToVector(),
+                lam = self._fast_constrained(context, context.get_continuous_state_vector().CopyToVector(),
                                              trial=True)[1]
                 output.SetFromVector(lam)
                 return

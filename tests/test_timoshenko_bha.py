@@ -262,8 +262,8 @@ def test_linearize_works_on_a_diagram_containing_the_bha():
 
 @pytest.mark.parametrize("variant", ["full", "craig_bampton", "sparse_gyroscopic"])
 def test_float_kernel_equals_the_generic_path(variant, monkeypatch):
-    """The float fast path (_FloatKernel: fused matrix products, closed-form KKT solves, a memo of
-    recent results) gives the generic path's derivatives and rolling forces to round-off, with
+    """The float fast path (_FloatKernel: fused matrix products, closed-form KKT solves) gives
+    the generic path's derivatives and rolling forces to round-off, with
     every force source on: gravity, imbalance, a drive at another kT, nodal forces, wrench
     ports, rolling contacts in every active set (trial forces included)."""
     from downhole_dynamics.systems import timoshenko_bha as module
@@ -301,16 +301,12 @@ def test_float_kernel_equals_the_generic_path(variant, monkeypatch):
         np.testing.assert_allclose(bha.GetOutputPort("rolling_force").Eval(context), lam_generic,
                                    rtol=1e-10, atol=1e-12 * np.max(np.abs(lam_generic)))
         assert np.all(np.abs(lam_generic) > 1.0)              # the contacts carry force
-    # the memo keys on the inputs too: other modes, other kT, other table angle give new results
-    before = bha.EvalTimeDerivatives(context).CopyToVector()
-    bha.GetInputPort("rolling_active").FixValue(context, [0.0, 1.0])
-    assert not np.allclose(bha.EvalTimeDerivatives(context).CopyToVector(), before)
-    bha.GetInputPort("rolling_active").FixValue(context, [1.0, 1.0])
-    np.testing.assert_array_equal(bha.EvalTimeDerivatives(context).CopyToVector(), before)
-    bha.GetInputPort("nodal_forces").FixValue(context, np.zeros(model.n_phys))   # memo applies now
+    # the kernel reads every input: other modes, other kT, other table angle give new results
+    bha.GetInputPort("nodal_forces").FixValue(context, np.zeros(model.n_phys))
     bha.GetInputPort("wrench_node1").FixValue(context, np.zeros(6))
     bha.GetInputPort("wrench_node6").FixValue(context, np.zeros(6))
-    for change in (lambda: bha.set_drive_stiffness(context, model.drive_stiffness),
+    for change in (lambda: bha.GetInputPort("rolling_active").FixValue(context, [0.0, 1.0]),
+                   lambda: bha.set_drive_stiffness(context, model.drive_stiffness),
                    lambda: bha.GetInputPort("rotary_table").FixValue(context, [0.2, RPM120])):
         first = bha.EvalTimeDerivatives(context).CopyToVector()
         change()
