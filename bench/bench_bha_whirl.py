@@ -17,7 +17,12 @@ from-mode, to-mode, in order) equals the reference's, the largest event-time dif
 from it, and the largest |V_rel| while rolling (the no-slip residual, <= 1e-6 m/s).
 
 ``baseline_issue`` records the figures the issue and the lead measured before this work
-(commit 8a8e1f6: MatrixGain gathers, Drake isolation): they are not re-measured here.
+(commit 8a8e1f6: MatrixGain gathers, Drake isolation): they are not re-measured here;
+``baseline_float_kernel`` the side-by-side runs before and after TimoshenkoBHA's float kernel.
+
+``profile`` (one more ``fused_crossing`` run, not timed with the others): CPU seconds by
+callback (the BHA's derivatives, its rolling_force output, the contacts' witness functions, the
+simulate() monitor; the rest is Drake's C++ and the logging it calls), evaluations per step.
 
 Run: ``python bench/run.py --only bha_whirl`` (``BENCH_BHA_WHIRL_T`` sets the window,
 ``BENCH_BHA_WHIRL_REPEATS`` the rounds).
@@ -61,6 +66,57 @@ def _rolling_slip(res) -> float:
     return worst
 
 
+BASELINE_FLOAT_KERNEL = {
+    "note": "fused_crossing, 1 s, fresh processes alternating, CPU s (load 6-8 on 2 cores): commit bf3c782 "
+            "(before) against issue-18-bha (TimoshenkoBHA float kernel, BoreholeContact no-op derivatives)",
+    "before_cpu_s": [4.94, 4.99], "after_cpu_s": None,
+}
+
+
+def profile(t_final: float = T_FINAL) -> dict:
+    """CPU seconds by callback in one fused_crossing run (wrapped methods; ~1 us per call added)."""
+    import importlib
+    from downhole_dynamics.systems import borehole_contact, timoshenko_bha
+    simulate_module = importlib.import_module("downhole_dynamics.diagrams.simulate")
+    targets = {
+        "bha_derivatives": (timoshenko_bha.TimoshenkoBHA, "DoCalcTimeDerivatives"),
+        "bha_rolling_force_output": (timoshenko_bha.TimoshenkoBHA, "_calc_rolling_force"),
+        "monitor": (simulate_module._Monitor, "__call__"),
+    }
+    for name in ("_impact_witness", "_separation_witness", "_slip_witness", "_rolling_margin_witness"):
+        targets["witness" + name[:-len("_witness")]] = (borehole_contact.BoreholeContact, name)
+    totals = {name: [0, 0.0] for name in targets}
+    originals = {}
+
+    def wrapped(name, function):
+        def call(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                totals[name][0] += 1
+                totals[name][1] += time.process_time() - start
+        return call
+
+    for name, (cls, attribute) in targets.items():
+        originals[name] = getattr(cls, attribute)
+        setattr(cls, attribute, wrapped(name, originals[name]))
+    try:
+        start = time.process_time()
+        res = run_bha_whirl(BHAWhirlScenario(t_final=t_final), progress=False, **VARIANTS["fused_crossing"])
+        total = time.process_time() - start
+    finally:
+        for name, (cls, attribute) in targets.items():
+            setattr(cls, attribute, originals[name])
+    out = {"cpu_s": total, "steps": res.stats["steps"],
+           "evaluations_per_step": res.stats["derivative_evaluations"] / res.stats["steps"]}
+    for name, (calls, seconds) in totals.items():
+        out[name] = {"calls": calls, "cpu_s": seconds, "us_per_call": 1e6 * seconds / max(calls, 1),
+                     "share": seconds / total}
+    # the witness calls include the rolling_force output they read (RollingBreaksGuard)
+    return out
+
+
 def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict:
     names = list(variants or VARIANTS)
     walls = {name: [] for name in names}
@@ -72,7 +128,8 @@ def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict
             walls[name].append(time.perf_counter() - start)
             last[name] = res
     reference = last[names[0]].events
-    out = {"t_final_s": t_final, "repeats": repeats, "reference": names[0], "baseline_issue": BASELINE_ISSUE}
+    out = {"t_final_s": t_final, "repeats": repeats, "reference": names[0], "baseline_issue": BASELINE_ISSUE,
+           "baseline_float_kernel": BASELINE_FLOAT_KERNEL}
     for name in names:
         res = last[name]
         wall = statistics.median(walls[name])
@@ -89,6 +146,8 @@ def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict
             "max_rolling_slip_m_s": _rolling_slip(res),
             "speedup_vs_reference": statistics.median(walls[names[0]]) / wall,
         }
+    if "fused_crossing" in names:
+        out["profile"] = profile(t_final)
     return out
 
 
