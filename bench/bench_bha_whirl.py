@@ -11,7 +11,7 @@ figures of a variant are its median wall time and its counts, which repeat exact
                      own derivatives (one Python callback per evaluation), Drake's isolation
 ``fused_crossing``   both: what run_bha_whirl does by default
 
-Per variant: wall time, steps, derivative evaluations, error-control rejections, events,
+Per variant: wall time and CPU time, steps, derivative evaluations, error-control rejections, events,
 the microseconds per evaluation (wall / evaluations), whether its event sequence (contact,
 from-mode, to-mode, in order) equals the reference's, the largest event-time difference
 from it, and the largest |V_rel| while rolling (the no-slip residual, <= 1e-6 m/s).
@@ -69,7 +69,9 @@ def _rolling_slip(res) -> float:
 BASELINE_FLOAT_KERNEL = {
     "note": "fused_crossing, 1 s, fresh processes alternating, CPU s (load 6-8 on 2 cores): commit bf3c782 "
             "(before) against issue-18-bha (TimoshenkoBHA float kernel, BoreholeContact no-op derivatives)",
-    "before_cpu_s": [4.94, 4.99], "after_cpu_s": None,
+    "before_cpu_s": [6.65, 7.30, 5.29], "after_cpu_s": [3.45, 3.67, 4.23],
+    "before_wall_s": [13.02, 12.46, 10.54], "after_wall_s": [7.73, 6.09, 9.11],
+    "evaluations_before_after": [34006, 33747], "steps_before_after": [4495, 4458],
 }
 
 
@@ -120,12 +122,14 @@ def profile(t_final: float = T_FINAL) -> dict:
 def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict:
     names = list(variants or VARIANTS)
     walls = {name: [] for name in names}
+    cpus = {name: [] for name in names}
     last = {}
     for _ in range(repeats):
         for name in names:
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             res = run_bha_whirl(BHAWhirlScenario(t_final=t_final), progress=False, **VARIANTS[name])
             walls[name].append(time.perf_counter() - start)
+            cpus[name].append(time.process_time() - cpu_start)
             last[name] = res
     reference = last[names[0]].events
     out = {"t_final_s": t_final, "repeats": repeats, "reference": names[0], "baseline_issue": BASELINE_ISSUE,
@@ -137,6 +141,9 @@ def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict
                [(b.contact, b.from_mode, b.to_mode) for b in reference]
         out[name] = {
             "wall_s": wall, "walls_s": walls[name],
+            # CPU seconds of this process: under load (other jobs on the 2 cores) the wall time
+            # stretches, the CPU time much less
+            "cpu_s": statistics.median(cpus[name]), "cpus_s": cpus[name],
             "steps": res.stats["steps"], "derivative_evaluations": res.stats["derivative_evaluations"],
             "rejections_error_control": res.stats["step_shrinkages_error_control"],
             "events": len(res.events), "us_per_evaluation": 1e6 * wall / res.stats["derivative_evaluations"],
