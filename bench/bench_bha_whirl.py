@@ -67,10 +67,10 @@ def _rolling_slip(res) -> float:
 
 
 BASELINE_FLOAT_KERNEL = {
-    "note": "fused_crossing, 1 s, fresh processes alternating, CPU s (load 6-8 on 2 cores): commit bf3c782 "
+    "note": "fused_crossing, 1 s, fresh processes alternating (3 pairs), load 5-7 on the 2 cores: commit bf3c782 "
             "(before) against issue-18-bha (TimoshenkoBHA float kernel, BoreholeContact no-op derivatives)",
-    "before_cpu_s": [6.65, 7.30, 5.29], "after_cpu_s": [3.45, 3.67, 4.23],
-    "before_wall_s": [13.02, 12.46, 10.54], "after_wall_s": [7.73, 6.09, 9.11],
+    "before_cpu_s": [4.35, 4.32, 4.28], "after_cpu_s": [2.50, 2.45, 2.49],
+    "before_wall_s": [9.36, 9.20, 9.10], "after_wall_s": [5.55, 5.43, 5.51],
     "evaluations_before_after": [34006, 33747], "steps_before_after": [4495, 4458],
 }
 
