@@ -222,7 +222,8 @@ def run_bha_whirl(scenario: BHAWhirlScenario, *, lateral=None, accuracy: float =
     """Build and run; ``lateral`` = {node: (y, z, ydot, zdot)} initial overrides (m, m/s).
 
     ``fused`` (build_bha_whirl) and ``crossing_prediction`` (simulate) only change how fast
-    the same model runs; False for both is the plain composed diagram with Drake's own
+    the same model runs (``integrator``: runge_kutta5 takes 34k evaluations for 1 s,
+    bogacki_shampine3 77k, runge_kutta3 111k, measured); False for both is the plain composed diagram with Drake's own
     step and isolation choices (bench/bench_bha_whirl.py compares them).
 
     Event isolation to 1e-9 s (event_accuracy 1e-7): the bit gauge's slip

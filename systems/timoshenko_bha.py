@@ -53,6 +53,10 @@ rejected step without marking state-only caches out of date, so a contact
 reading a state-only port would see the rejected step's last stage in the
 retry's first stage. Fused nodes have no ``wrench_node<N>`` port. Float only.
 
+Float derivatives and rolling forces run through ``_FloatKernel`` (precomputed products with
+M^-1, closed-form KKT solves; the same numbers as the generic path, which AutoDiff uses and the
+tests compare against).
+
 Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
 ``Linearize`` works on diagrams that contain it (without fused contacts), and AutoDiff through the
 ``drive_stiffness`` parameter gives derivatives with respect to kT. The
@@ -792,13 +796,14 @@ def TimoshenkoBHA_(T):
                     angle = self.rotary_table_port.EvalBasicVector(context).GetAtIndex(0)
             return modes, active, angle, gain, self._port_forces(context)
 
-        def _fast_constrained(self, context, x, trial: bool = False, inputs=None):
+        def _fast_constrained(self, context, x, trial: bool = False):
             """_constrained through the float kernel: (acceleration, list of lambda)."""
             pre = self._pre
             kernel = self._kernel
-            modes, active, angle, gain, extra = inputs or self._kernel_inputs(context)
-            change = gain - pre.drive_stiffness if self._drive_index is not None and gain != pre.drive_stiffness \
-                else None
+            modes, active, angle, gain, extra = self._kernel_inputs(context)
+            change = None               # kT - kT0: K holds kT0
+            if self._drive_index is not None and gain != pre.drive_stiffness:
+                change = gain - pre.drive_stiffness
             a, values = kernel.free_acceleration(x, modes, angle, gain, change,
                                                  None if extra is None else kernel.G @ extra)
             if not pre.rolling:
