@@ -53,6 +53,10 @@ rejected step without marking state-only caches out of date, so a contact
 reading a state-only port would see the rejected step's last stage in the
 retry's first stage. Fused nodes have no ``wrench_node<N>`` port. Float only.
 
+Float derivatives and rolling forces run through ``_FloatKernel`` (precomputed products with
+M^-1, closed-form KKT solves; the same numbers as the generic path, which AutoDiff uses and the
+tests compare against).
+
 Scalar types: float and AutoDiffXd (TemplateSystem), so Drake's
 ``Linearize`` works on diagrams that contain it (without fused contacts), and AutoDiff through the
 ``drive_stiffness`` parameter gives derivatives with respect to kT. The
@@ -72,7 +76,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
-                                           NODE_KINEMATICS_SOURCE, SPIN)
+                                           NODE_KINEMATICS_SOURCE, SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.fem import StructuralModel
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
@@ -186,6 +190,282 @@ class _Precomputed:
         return out
 
 
+# The gyroscopic term as dense factors (3 x rows x n entries, rows = 8 per element) up to this
+# size; a larger model keeps the sparse element product (the FE drillstring: hundreds of DOFs).
+_DENSE_GYRO_MAX_ENTRIES = 400_000
+
+
+class _FloatKernel:
+    """The float derivative path in few numpy calls on small matrices (issue 18).
+
+    One matrix-vector product ``L @ [x; f; tau; 1]`` gives the linear part
+    ``A_x x``, the point forces ``f`` (fused contact wrenches, imbalance) through
+    the columns of ``G = M^-1 B^T`` at their DOFs, the drive torque ``tau`` (kT theta,
+    less the spring change) through ``M^-1 e_top`` and gravity (the constant column).
+    The gyroscopic term is exact and bilinear: one row per element and nonzero
+    local row r of G_e (8 of 12: lateral and tilt DOFs), ``g_r = (G_e[r] u'_e) Omega_e``
+    with Omega_e the mean of the element's nodal spins (and one per lumped Ip), so
+    ``a_gyro = -G[:, dofs_r] ((P1 v) * (Om v))``: two small products (a dense
+    operator per node spin, 7 x 42 x 84, measured three times slower in a run: it
+    does not stay in cache). A model too large for these factors (the FE drillstring)
+    keeps the sparse element product. The no-slip rows act through ``H = B M^-1 B^T``
+    at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
+    (W: each contact's three weights), solved in Python floats (a few contacts).
+    The generic path (``_constrained``) stays the reference; tests check them equal.
+    """
+
+    def __init__(self, pre: "_Precomputed", beta: float, rolling_nodes):
+        model = pre.model
+        self.pre = pre
+        self.rolling_nodes = tuple(rolling_nodes)
+        n = pre.n
+        self.n = n
+        self.beta = beta
+        B = model.basis()
+        self.identity = model.T is None
+        G = pre.M_inv @ B.T                         # generalized acceleration per unit physical force
+        self.G = G
+        n_phys = model.n_phys
+        n_rows = model.element_dofs.shape[0] * 12 + 2 * model.n_nodes      # at most
+        self.dense_gyro = pre.has_gyro and 3 * n_rows * n <= _DENSE_GYRO_MAX_ENTRIES
+        # point forces: six wrench entries per fused contact, (Fy, Fz) per imbalance
+        force_dofs = [base + i for base, _ in pre.fused for i in range(DOFS_PER_NODE)]
+        force_dofs += [DOFS_PER_NODE * (physical - 1) + dof for physical, _, _ in pre.imbalances
+                       for dof in (LAT_Y, LAT_Z)]
+        n_forces = len(force_dofs)
+        self.fused = [wrench for _, wrench in pre.fused]
+        self.imbalances = [(unbalance, phase) for _, unbalance, phase in pre.imbalances]
+        self.n_fused_forces = DOFS_PER_NODE * len(pre.fused)
+        # the input vector [x; f; tau; 1], rewritten in place each evaluation
+        self.forces_at = 2 * n
+        self.torque_at = 2 * n + n_forces
+        self.inputs = np.zeros(2 * n + n_forces + 2)
+        self.inputs[-1] = 1.0
+        rows = np.zeros((n, self.inputs.size))
+        rows[:, :2 * n] = pre.A_x
+        rows[:, self.forces_at:self.torque_at] = G[:, force_dofs]
+        self.drive_row = pre.drive_row
+        if pre.drive_row is not None:
+            rows[:, self.torque_at] = pre.M_inv @ pre.drive_row
+        if pre.gravity:
+            rows[:, -1] = G @ model.f_gravity
+        self.L = rows
+        if self.dense_gyro:
+            # one row per (element, local row of G_e that is not zero) and per node with Ip:
+            # g_phys = sum_rows (P1 u') * (Om u') scattered to the row's DOF; a_gyro = -G g_phys
+            local = np.flatnonzero(np.abs(model.element_gyroscopic).max(axis=(0, 2)) > 0)
+            P1, Om, out_dofs = [], [], []
+            for e, dofs in enumerate(model.element_dofs):
+                spin_pair = np.zeros(n_phys)
+                spin_pair[[dofs[SPIN], dofs[6 + SPIN]]] = 0.5
+                for r in local:
+                    row = np.zeros(n_phys)
+                    row[dofs] = model.element_gyroscopic[e][r]
+                    P1.append(row)
+                    Om.append(spin_pair)
+                    out_dofs.append(dofs[r])
+            for node, ip in enumerate(model.node_polar_inertia):
+                if ip:
+                    base = node * DOFS_PER_NODE
+                    for r, c, sign in ((TILT_Y, TILT_Z, 1.0), (TILT_Z, TILT_Y, -1.0)):
+                        row = np.zeros(n_phys)
+                        row[base + c] = sign * ip
+                        spin = np.zeros(n_phys)
+                        spin[base + SPIN] = 1.0
+                        P1.append(row)
+                        Om.append(spin)
+                        out_dofs.append(base + r)
+            self.n_gyro = len(out_dofs)
+            self.gyro_factors = np.vstack([np.array(P1) @ B, np.array(Om) @ B])   # on v
+            self.gyro_out = -G[:, out_dofs]
+        # the physical values each evaluation needs, one gather: fused (y, z, ydot, zdot, phidot, xdot),
+        # rolling (y, z, ydot, zdot, phidot), imbalance (phi, phidot); indices into [u; u_dot]
+        gather = []
+        for base, _ in pre.fused:
+            gather += [base + LAT_Y, base + LAT_Z, n_phys + base + LAT_Y, n_phys + base + LAT_Z,
+                       n_phys + base + SPIN, n_phys + base + AXIAL]
+        self.rolling_offset = len(gather)
+        for physical, _, _ in pre.rolling:
+            base = DOFS_PER_NODE * (physical - 1)
+            gather += [base + LAT_Y, base + LAT_Z, n_phys + base + LAT_Y, n_phys + base + LAT_Z,
+                       n_phys + base + SPIN]
+        self.imbalance_offset = len(gather)
+        for physical, _, _ in pre.imbalances:
+            base = DOFS_PER_NODE * (physical - 1)
+            gather += [base + SPIN, n_phys + base + SPIN]
+        gather = np.array(gather, dtype=int)
+        if self.identity:
+            self.gather_index = gather                  # [u; u_dot] is the state itself
+            self.gather_matrix = None
+        else:
+            both = np.zeros((2 * n_phys, 2 * n))
+            both[:n_phys, :n] = B
+            both[n_phys:, n:] = B
+            self.gather_matrix = both[gather]
+        # rolling contacts: (y, z, phi) DOFs of each, their G columns and compliance block
+        dofs = []
+        for physical, _, _ in pre.rolling:
+            base = DOFS_PER_NODE * (physical - 1)
+            dofs += [base + LAT_Y, base + LAT_Z, base + SPIN]
+        self.radii = [radius for _, radius, _ in pre.rolling]
+        self.n_rolling = len(pre.rolling)
+        if dofs:
+            self.G_rolling = G[:, dofs]                           # (n, 3K)
+            H = B[dofs] @ G[:, dofs]                              # (3K, 3K)
+            # its 3 x 3 blocks by contact pair, flattened Python floats
+            self.H_blocks = [[H[3 * i:3 * i + 3, 3 * j:3 * j + 3].reshape(-1).tolist()
+                              for j in range(len(pre.rolling))] for i in range(len(pre.rolling))]
+            self.B_rolling = None if self.identity else B[dofs]
+            self.rolling_dofs = np.array(dofs, dtype=int)
+
+    def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra):
+        """Acceleration without rolling constraints and the gathered physical values.
+
+        ``modes``: fused contacts' mode codes; ``table_angle * drive_gain``: the drive
+        torque's rotary-table part (kT theta); ``change``: kT - kT0 or None; ``extra``:
+        generalized accelerations from the ports (or None)."""
+        n = self.n
+        inputs = self.inputs
+        inputs[:2 * n] = x
+        values = (x[self.gather_index] if self.identity else self.gather_matrix @ x).tolist()
+        at = self.forces_at
+        for j, wrench in enumerate(self.fused):
+            k = 6 * j
+            w = wrench(values[k], values[k + 1], values[k + 2], values[k + 3], values[k + 4],
+                       values[k + 5], int(modes[j]))
+            inputs[at + k:at + k + 6] = 0.0 if w is None else w
+        if self.imbalances:
+            k = self.imbalance_offset
+            f = at + self.n_fused_forces
+            for j, (unbalance, phase) in enumerate(self.imbalances):
+                phi, phidot = values[k + 2 * j], values[k + 2 * j + 1]
+                force = unbalance * phidot * phidot
+                inputs[f + 2 * j] = force * math.cos(phi + phase)
+                inputs[f + 2 * j + 1] = force * math.sin(phi + phase)
+        if self.drive_row is not None:
+            torque = table_angle * drive_gain
+            if change is not None:
+                torque -= change * float(self.drive_row @ x[:n])
+            inputs[self.torque_at] = torque
+        a = self.L @ inputs
+        if self.dense_gyro:
+            factors = self.gyro_factors @ x[n:]
+            a += self.gyro_out @ (factors[:self.n_gyro] * factors[self.n_gyro:])
+        elif self.pre.has_gyro:
+            u_dot = x[n:] if self.identity else self.pre.T_dense @ x[n:]
+            a -= self.G @ self.pre.gyroscopic_forces(u_dot)
+        if extra is not None:
+            a = a + extra
+        return a, values
+
+    def constrained(self, a, values, active, trial=False):
+        """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""
+        K = self.n_rolling
+        lam = [0.0] * K
+        if not K or not (trial or True in active):
+            return a, lam
+        on = [k for k in range(K) if active[k]]
+        a_c = (a[self.rolling_dofs] if self.identity else self.B_rolling @ a).tolist()
+        weights, rhs = {}, {}
+        off = self.rolling_offset
+        beta = self.beta
+        for k in (range(K) if trial else on):
+            y, z, ydot, zdot, phidot = values[off + 5 * k:off + 5 * k + 5]
+            r = math.sqrt(y * y + z * z)
+            if not r > 0:
+                continue
+            R = self.radii[k]
+            rdot = (y * ydot + z * zdot) / r
+            tangential = (y * zdot - z * ydot) / r
+            wy, wz = -z / r, y / r
+            weights[k] = (wy, wz, R)
+            rhs[k] = ((tangential / r) * rdot - beta * (R * phidot + tangential)
+                      - (wy * a_c[3 * k] + wz * a_c[3 * k + 1] + R * a_c[3 * k + 2]))
+        for k in on:
+            if k not in weights:
+                raise ParameterError(f"rolling contact at node {self.rolling_nodes[k]}: r = 0, "
+                                     f"the node is not against the wall")
+        # KKT matrix entries S_ij = w_i . H_ij w_j (symmetric, positive definite)
+        blocks = self.H_blocks
+        S = {}
+        for i in weights:
+            wi0, wi1, wi2 = weights[i]
+            for j in weights:
+                if j < i:
+                    continue
+                wj0, wj1, wj2 = weights[j]
+                h = blocks[i][j]
+                S[i, j] = S[j, i] = (wi0 * (h[0] * wj0 + h[1] * wj1 + h[2] * wj2)
+                                     + wi1 * (h[3] * wj0 + h[4] * wj1 + h[5] * wj2)
+                                     + wi2 * (h[6] * wj0 + h[7] * wj1 + h[8] * wj2))
+        if on:
+            solution = _solve_symmetric(S, rhs, on)
+            combination = [0.0] * (3 * K)
+            for k, value in zip(on, solution):
+                lam[k] = value
+                wy, wz, R = weights[k]
+                combination[3 * k:3 * k + 3] = value * wy, value * wz, value * R
+            a = a + self.G_rolling @ np.array(combination)
+        if trial:
+            for k in weights:
+                if not active[k]:
+                    lam[k] = _solve_symmetric(S, rhs, on + [k])[-1]
+        return a, lam
+
+
+def _solve_symmetric(S, b, chosen):
+    """Solve the symmetric system S[chosen, chosen] x = b[chosen] (S, b: dicts by contact) in
+    Python floats: closed forms up to three unknowns (S is positive definite: the compliance
+    of the structure seen through the no-slip rows), elimination beyond."""
+    n = len(chosen)
+    if n == 1:
+        i, = chosen
+        return [b[i] / S[i, i]]
+    if n == 2:
+        i, j = chosen
+        a, c, d = S[i, i], S[i, j], S[j, j]
+        det = a * d - c * c
+        return [(d * b[i] - c * b[j]) / det, (a * b[j] - c * b[i]) / det]
+    if n == 3:
+        i, j, k = chosen
+        a, d, e = S[i, i], S[i, j], S[i, k]
+        f, g, h = S[j, j], S[j, k], S[k, k]
+        # cofactors of the symmetric [[a, d, e], [d, f, g], [e, g, h]]
+        A, B, C = f * h - g * g, e * g - d * h, d * g - e * f
+        D, E, F = a * h - e * e, d * e - a * g, a * f - d * d
+        det = a * A + d * B + e * C
+        bi, bj, bk = b[i], b[j], b[k]
+        return [(A * bi + B * bj + C * bk) / det, (B * bi + D * bj + E * bk) / det,
+                (C * bi + E * bj + F * bk) / det]
+    return _solve_floats([[S[p, q] for q in chosen] for p in chosen], [b[p] for p in chosen])
+
+
+def _solve_floats(A, b):
+    """Gaussian elimination with partial pivoting on a few Python floats (no numpy call)."""
+    n = len(b)
+    if n == 1:
+        return [b[0] / A[0][0]]
+    A = [row[:] for row in A]
+    b = list(b)
+    for i in range(n):
+        p = max(range(i, n), key=lambda r: abs(A[r][i]))
+        if p != i:
+            A[i], A[p] = A[p], A[i]
+            b[i], b[p] = b[p], b[i]
+        pivot = A[i][i]
+        for r in range(i + 1, n):
+            factor = A[r][i] / pivot
+            if factor:
+                row_i, row_r = A[i], A[r]
+                for c in range(i, n):
+                    row_r[c] -= factor * row_i[c]
+                b[r] -= factor * b[i]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = (b[i] - sum(A[i][c] * x[c] for c in range(i + 1, n))) / A[i][i]
+    return x
+
+
 # float and AutoDiffXd only: a symbolic instantiation would make Drake probe the
 # derivatives with Expressions (branches on r > 0 cannot be symbolic).
 @TemplateSystem.define("TimoshenkoBHA_", T_list=[float, AutoDiffXd])
@@ -229,6 +509,9 @@ def TimoshenkoBHA_(T):
             self._pre = pre
             self.model = model
             self.beta = float(constraint_stabilization)
+            # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
+            self._kernel = (_FloatKernel(pre, self.beta, [node for node, _ in rolling_contacts])
+                            if T == float else None)
             n = model.n
             self.DeclareContinuousState(n, n, 0)
 
@@ -498,7 +781,58 @@ def TimoshenkoBHA_(T):
             return constrained, lam
 
         # --- dynamics -----------------------------------------------------------
+        def _kernel_inputs(self, context):
+            """What the float kernel reads besides x: (modes, rolling set, table angle, kT,
+            port forces or None)."""
+            modes = (self.contact_modes_port.EvalBasicVector(context).value().tolist()
+                     if self.contact_modes_port is not None else [])
+            active = (self.rolling_active_port.EvalBasicVector(context).value().tolist()
+                      if self.rolling_active_port is not None and self.rolling_active_port.HasValue(context)
+                      else [0.0] * len(self._pre.rolling))
+            angle = gain = 0.0
+            if self._drive_index is not None:
+                gain = context.get_numeric_parameter(self._drive_index).GetAtIndex(0)
+                if self.rotary_table_port.HasValue(context):
+                    angle = self.rotary_table_port.EvalBasicVector(context).GetAtIndex(0)
+            return modes, active, angle, gain, self._port_forces(context)
+
+        def _fast_constrained(self, context, x, trial: bool = False):
+            """_constrained through the float kernel: (acceleration, list of lambda)."""
+            pre = self._pre
+            kernel = self._kernel
+            modes, active, angle, gain, extra = self._kernel_inputs(context)
+            change = None               # kT - kT0: K holds kT0
+            if self._drive_index is not None and gain != pre.drive_stiffness:
+                change = gain - pre.drive_stiffness
+            a, values = kernel.free_acceleration(x, modes, angle, gain, change,
+                                                 None if extra is None else kernel.G @ extra)
+            if not pre.rolling:
+                return a, []
+            return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
+
+        def _port_forces(self, context):
+            """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
+            f = None
+            if self.nodal_forces_port.HasValue(context):
+                f = np.array(self.nodal_forces_port.Eval(context))
+            for node, physical in zip(self._pre.attachment_nodes, self._pre.attachment_phys_node):
+                port = self.wrench_ports[node]
+                if port.HasValue(context):
+                    if f is None:
+                        f = np.zeros(self.model.n_phys)
+                    start = DOFS_PER_NODE * (physical - 1)
+                    f[start:start + DOFS_PER_NODE] += port.Eval(context)
+            return f
+
         def DoCalcTimeDerivatives(self, context, derivatives):
+            if self._kernel is not None:
+                x = context.get_continuous_state_vector().CopyToVector()
+                a, _ = self._fast_constrained(context, x)
+                xdot = np.concatenate([x[self._pre.n:], a])
+                if not math.isfinite(xdot.sum()):       # one reduction; the guard names the entries
+                    require_finite(self, context, xdot)
+                derivatives.get_mutable_vector().SetFromVector(xdot)
+                return
             a, _ = self._constrained(context)
             _, v = self._q_v(context)
             xdot = np.concatenate([v, a])
@@ -552,6 +886,11 @@ def TimoshenkoBHA_(T):
         def _calc_rolling_force(self, context, output):
             # inactive contacts get their trial force: a contact whose slip stops
             # compares it with mu_s F_N to decide whether it rolls
+            if self._kernel is not None:
+                lam = self._fast_constrained(context, context.get_continuous_state_vector().CopyToVector(),
+                                             trial=True)[1]
+                output.SetFromVector(lam)
+                return
             output.SetFromVector(self._constrained(context, trial=True)[1])
 
         # --- conveniences -----------------------------------------------------------
