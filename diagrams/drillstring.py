@@ -290,11 +290,7 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
         bit = string
         top = builder.AddSystem(TopDrive(scenario.top_drive))
         top.set_name("top_drive")
-        # the pipe's spin angle and speed through a C++ gain on the state: no Python callback
-        top_gain = builder.AddSystem(MatrixGain(LumpedDrillstring.top_matrix()))
-        top_gain.set_name("string_top")
-        builder.Connect(string.GetOutputPort("state"), top_gain.get_input_port())
-        builder.Connect(top_gain.get_output_port(), top.GetInputPort("string_top"))
+        builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
         builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
         builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
         modes = builder.AddSystem(Multiplexer([1] * len(LUMPS)))

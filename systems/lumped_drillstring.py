@@ -246,10 +246,7 @@ class LumpedDrillstring(LeafSystem):
         self._M, self._K, self._C = M, K, C
         self._M_inv = 1.0 / M
         self._minus_KC = -np.hstack([K, C])      # f = -(K q + C v) in one product on the state
-        # xdot = A x + (0, M^-1 g) with no constraint held: the 36-state linear part in one product
-        self._ones = np.ones(2 * N_DOF)
-        self._A = np.vstack([np.hstack([np.zeros((N_DOF, N_DOF)), np.eye(N_DOF)]),
-                             self._M_inv[:, None] * self._minus_KC])
+        self._ones = np.ones(2 * N_DOF)           # the sum of xdot as one product (finiteness check)
         self._sign = float(params.contact_torque_sign)
         self._unbalance = params.unbalance
         self.DeclareContinuousState(N_DOF, N_DOF, 0)
@@ -423,9 +420,13 @@ class LumpedDrillstring(LeafSystem):
         x = context.get_continuous_state_vector().CopyToVector()
         return self._solve(context, x, stuck, rolling, trial)[:2]
 
-    def _solve(self, context, x, stuck, rolling=None, trial=None):
-        modes = self._contact_modes(context)
-        f, values = self._forces(context, x, stuck, modes)
+    def _solve(self, context, x, stuck, rolling=None, trial=None, forces=None):
+        """``forces``: (modes, f, values) of this context when already computed (trial solves)."""
+        if forces is None:
+            modes = self._contact_modes(context)
+            f, values = self._forces(context, x, stuck, modes)
+        else:
+            modes, f, values = forces
         free = self._M_inv * f
         if rolling is not None:
             active = list(rolling)
@@ -474,11 +475,10 @@ class LumpedDrillstring(LeafSystem):
         modes = self._contact_modes(context)
         if not stuck and (modes is None or ROLLING not in modes) and not (
                 self._rolling_lumps and not self._fused and any(self._active(context))):
-            # nothing held (the common case): one product for the linear part, the loads added
-            # (the same sums as _solve's, in one numpy call each)
-            g = self._loads(context, x.tolist(), False, modes)
-            xdot = self._A @ x
-            xdot[N_DOF:] += self._M_inv * np.array(g)
+            # nothing held (the common case): _solve's sums without its constraint bookkeeping
+            # (the same floats: (M^-1 K) x in one product rounds differently and moves event times)
+            f = self._minus_KC @ x + np.array(self._loads(context, x.tolist(), False, modes))
+            xdot = np.concatenate([x[N_DOF:], self._M_inv * f])
         else:
             accel, _, _ = self._solve(context, x, stuck)
             xdot = np.concatenate([x[N_DOF:], accel])
@@ -617,14 +617,18 @@ class LumpedDrillstring(LeafSystem):
 
     def _calc_rolling_force(self, context, output):
         stuck = self.stick.is_stuck(context)
-        active = self._active(context)
-        _, held = self.solve(context, stuck=stuck)
+        modes = self._contact_modes(context)
+        active = self._active(context, modes)
+        x = context.get_continuous_state_vector().CopyToVector()
+        f, values = self._forces(context, x, stuck, modes)     # once: the trials share the loads
+        forces = (modes, f, values)
+        held = self._solve(context, x, stuck, forces=forces)[1]
         out = np.zeros(len(self._rolling_lumps))
         for j in range(len(self._rolling_lumps)):
             if active[j]:
                 out[j] = held.get(("rolling", j), 0.0)
             else:
-                out[j] = self.solve(context, stuck=stuck, trial=j)[1].get(("rolling", j), 0.0)
+                out[j] = self._solve(context, x, stuck, trial=j, forces=forces)[1].get(("rolling", j), 0.0)
         output.SetFromVector(out)
 
     def _calc_energy(self, context, output):

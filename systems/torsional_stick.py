@@ -168,7 +168,10 @@ class TorsionalStick:
             mode = self._next_mode_at_rest(context)
             if mode != STUCK:
                 self._set(state, mode, zero_speed=False)
-        return EventStatus.Succeeded()
+                return EventStatus.Succeeded()
+        # nothing changed: Drake then leaves the context as it is (no state write-back, no
+        # cache invalidation; Table 3, 2 s: ~4 % less CPU, the same steps and events)
+        return EventStatus.DidNothing()
 
 
 def state_selection_matrix(fields, state_fields) -> np.ndarray:
