@@ -202,6 +202,10 @@ class _Monitor:
         self.guard_systems = ([s for s in leaf_systems(diagram) if isinstance(s, GuardValues)]
                               if crossing_window else [])
         self.last_guards: dict[int, tuple] = {}
+        # per system: its get_modes() of this monitor call (modes_now), reused by crossing_step
+        self.system_modes: dict[int, dict] = {}
+        # (a runtime-checkable protocol's isinstance costs microseconds: once here, not per step)
+        self.guard_mode_ids = {id(s) for s in self.guard_systems if isinstance(s, HybridModes)}
         self.step_observer = step_observer
         self.integrator = integrator
         self.max_step = max_step
@@ -247,7 +251,9 @@ class _Monitor:
         modes = {}
         for system in self.mode_systems:
             context = self.context_of(system, root)
-            for label, mode in system.get_modes(context).items():
+            system_modes = system.get_modes(context)
+            self.system_modes[id(system)] = system_modes
+            for label, mode in system_modes.items():
                 modes[label] = mode
         return modes
 
@@ -374,6 +380,7 @@ class _Monitor:
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
             limit = min(limit, self.crossing_step(root))
+            self.system_modes.clear()
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
@@ -394,7 +401,11 @@ class _Monitor:
         for system in self.guard_systems:
             context = self.context_of(system, root)
             values = system.guard_values(context)
-            modes = system.get_modes(context) if isinstance(system, HybridModes) else None
+            modes = None
+            if id(system) in self.guard_mode_ids:
+                modes = self.system_modes.get(id(system))
+                if modes is None:
+                    modes = system.get_modes(context)
             last = self.last_guards.get(id(system))
             self.last_guards[id(system)] = (t, modes, values)
             if last is None or last[1] != modes or not t > last[0]:

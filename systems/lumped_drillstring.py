@@ -86,7 +86,7 @@ from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
 from downhole_dynamics.systems.borehole_contact import FREE, ROLLING
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
-from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, TorsionalStick
+from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
 __all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS"]
 
@@ -346,14 +346,15 @@ class LumpedDrillstring(LeafSystem):
         values = x.tolist()            # Python floats: scalar math on them is several times cheaper
         return self._minus_KC @ x + np.array(self._loads(context, values, held, modes)), values
 
-    def _loads(self, context, values, held: bool, modes=None):
+    def _loads(self, context, values, held: bool, modes=None, direction=None):
         """The external loads g (list of 18 floats: drive, hook load, bit, contacts, imbalance)
-        at the state ``values`` (36 Python floats); f = g - (K q + C v)."""
+        at the state ``values`` (36 Python floats); f = g - (K q + C v). ``direction``: the
+        stick's mode when the caller has read it."""
         g = [0.0] * N_DOF              # the loads, summed as floats (a numpy scalar += costs ~10x more)
         g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
         g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
         bit = (self.bit_wrench_port.EvalBasicVector(context).value().tolist() if self.bit_params is None
-               else self._bit_wrench(context, values))
+               else self._bit_wrench(context, values, direction))
         if bit is not None:
             for i in range(6):
                 if i != SPIN or not held:
@@ -470,14 +471,15 @@ class LumpedDrillstring(LeafSystem):
         return -float(self.solve(context, stuck=True)[1]["stick"])
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        stuck = self.stick.is_stuck(context)
+        direction = self.stick.direction(context)
+        stuck = direction == STUCK
         x = context.get_continuous_state_vector().CopyToVector()
         modes = self._contact_modes(context)
         if not stuck and (modes is None or ROLLING not in modes) and not (
                 self._rolling_lumps and not self._fused and any(self._active(context))):
             # nothing held (the common case): _solve's sums without its constraint bookkeeping
             # (the same floats: (M^-1 K) x in one product rounds differently and moves event times)
-            f = self._minus_KC @ x + np.array(self._loads(context, x.tolist(), False, modes))
+            f = self._minus_KC @ x + np.array(self._loads(context, x.tolist(), False, modes, direction))
             xdot = np.concatenate([x[N_DOF:], self._M_inv * f])
         else:
             accel, _, _ = self._solve(context, x, stuck)
@@ -486,7 +488,7 @@ class LumpedDrillstring(LeafSystem):
             xdot[_index(2, SPIN)] = xdot[self.BIT_SPIN_INDEX] = 0.0
         if not math.isfinite(self._ones @ xdot):     # the sum: NaN/inf if any entry is (one BLAS call)
             require_finite(self, context, xdot)
-        derivatives.get_mutable_vector().SetFromVector(xdot)
+        derivatives.SetFromVector(xdot)
 
     def DoGetWitnessFunctions(self, context):
         witnesses = self.stick.witnesses(context)
@@ -531,7 +533,7 @@ class LumpedDrillstring(LeafSystem):
         self._set_bit_contact(state, ON_BOTTOM if self.bit_penetration(context) > 0.0 else OFF_BOTTOM)
         return EventStatus.Succeeded()
 
-    def _bit_wob_tob(self, context, values):
+    def _bit_wob_tob(self, context, values, direction=None):
         """(wob, tob, rop, depth of cut, surface) of the hosted bit (StribeckBit.evaluate)."""
         p = self.bit_params
         phi, speed = values[_BIT_SPIN], values[N_DOF + _BIT_SPIN]
@@ -539,7 +541,8 @@ class LumpedDrillstring(LeafSystem):
         if self.bit_contact(context) == OFF_BOTTOM:
             return 0.0, 0.0, 0.0, 0.0, surface
         wob = p.formation_stiffness * (values[_BIT_AXIAL] - surface)
-        direction = self.stick.direction(context)
+        if direction is None:
+            direction = self.stick.direction(context)
         rop = depth = 0.0
         if direction == SLIDING_POSITIVE:
             rop = max(p.rop_gain * p.applied_load * math.sqrt(max(speed, 0.0)) + p.rop_offset, 0.0)
@@ -551,8 +554,8 @@ class LumpedDrillstring(LeafSystem):
             tob = 0.0                  # stuck: the stick row holds the spin
         return wob, tob, rop, depth, surface
 
-    def _bit_wrench(self, context, values):
-        wob, tob = self._bit_wob_tob(context, values)[:2]
+    def _bit_wrench(self, context, values, direction=None):
+        wob, tob = self._bit_wob_tob(context, values, direction)[:2]
         if wob == 0.0 and tob == 0.0:
             return None
         lateral = wob * self._tan_tilt
