@@ -461,6 +461,11 @@ class LumpedDrillstring(LeafSystem):
             kinds.append("stick")
         if not rows:
             return free, {}, values
+        if len(rows) == 1:        # one row (a trial, or one contact rolling): lambda in closed form
+            row = rows[0]
+            Minv_row = self._M_inv * row
+            lam = (rhs[0] - row @ free) / (row @ Minv_row)
+            return free + Minv_row * lam, {kinds[0]: lam}, values
         G = np.array(rows)
         Minv_Gt = self._M_inv[:, None] * G.T
         lam = np.linalg.solve(G @ Minv_Gt, np.array(rhs) - G @ free)
