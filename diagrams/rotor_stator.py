@@ -231,26 +231,39 @@ def load_scenario(path: str | Path | None = None) -> RotorStatorScenario:
         t_final=run["t_final"], thesis_torque_sign=thesis_torque_sign)
 
 
-def build_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
-    """Wire the rotor and its stator contact; returns the diagram and both systems."""
+def build_rotor_stator(scenario: RotorStatorScenario, *, fused: bool = False) -> RotorStatorDiagram:
+    """Wire the rotor and its stator contact; returns the diagram and both systems.
+
+    ``fused``: the rotor computes the contact's wrench inside its own derivatives
+    (RotorStator ``fused_contact``, from the contact's mode and friction and its
+    ``wrench`` function) instead of reading its ``contact_wrench`` port: the same dynamics
+    (tests/test_rotor_stator_events.py checks derivatives and events equal) in one Python
+    callback per evaluation instead of two. The contact keeps its modes, witnesses and outputs.
+    """
     builder = DiagramBuilder()
     contact_params = scenario.contact
     if scenario.thesis_torque_sign:  # no exact rolling with the thesis sign (see RotorStator)
         contact_params = dataclasses.replace(contact_params, allow_rolling=False)
     rolling = contact_params.friction_model == "exact" and contact_params.allow_rolling
+    contact = BoreholeContact(contact_params, name=CONTACT)
     rotor = builder.AddSystem(RotorStator(
         scenario.rotor, rolling_contacts=[(1, contact_params.contact_radius)] if rolling else [],
-        thesis_torque_sign=scenario.thesis_torque_sign))
-    contact = builder.AddSystem(BoreholeContact(contact_params, name=CONTACT))
+        thesis_torque_sign=scenario.thesis_torque_sign, fused_contact=contact if fused else None))
+    builder.AddSystem(contact)
     # the node kinematics are a selection of the state: a C++ MatrixGain on the state port
-    # gives them without a Python callback (about 10 % of a derivative evaluation)
+    # gives them without a Python callback (about 10 % of a derivative evaluation); fused,
+    # only the contact's witnesses, step hints and outputs read them
     kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
     kinematics.set_name("rotor_kinematics")
     builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
     builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
-    builder.Connect(contact.GetOutputPort("contact_wrench"), rotor.GetInputPort("wrench_node1"))
+    if fused:
+        builder.Connect(contact.GetOutputPort("mode_and_friction"), rotor.GetInputPort("contact_mode_and_friction"))
+    else:
+        builder.Connect(contact.GetOutputPort("contact_wrench"), rotor.GetInputPort("wrench_node1"))
+        if rolling:
+            builder.Connect(contact.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
     if rolling:
-        builder.Connect(contact.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
         builder.Connect(rotor.GetOutputPort("rolling_force"), contact.GetInputPort("rolling_force"))
     diagram = builder.Build()
     diagram.set_name("rotor_stator")
@@ -262,7 +275,8 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
                      max_step_size: float = DEFAULT_MAX_STEP, log_period: float = 0.0,
                      integrator: str = DEFAULT_INTEGRATOR, progress: bool | None = None,
                      max_events_per_second: float | None = 2000.0, log_energy: bool = True,
-                     built: RotorStatorDiagram | None = None, **kwargs) -> SimulationResults:
+                     built: RotorStatorDiagram | None = None, fused: bool = False,
+                     **kwargs) -> SimulationResults:
     """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`.
 
     ``built``: run on this diagram (a fresh Context with the scenario's
@@ -271,7 +285,7 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
     ``wall_energy`` signals (two Python port evaluations per sample, ~4 % of a
     run) when they are not used.
     """
-    built = build_rotor_stator(scenario) if built is None else built.for_scenario(scenario)
+    built = build_rotor_stator(scenario, fused=fused) if built is None else built.for_scenario(scenario)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
                     log=built.log_ports(energy=log_energy), log_period=log_period, integrator=integrator,
                     accuracy=accuracy, event_accuracy=event_accuracy, max_step_size=max_step_size,

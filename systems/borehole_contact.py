@@ -11,6 +11,8 @@
                rolling_active  (1.0 while rolling, else 0.0; mode only)
                mode_code       (the mode's index in MODE_NAMES; mode only: a structure
                                 that computes this contact's wrench itself reads it)
+               mode_and_friction (mode_code, mu_static, mu_kinetic): the same for a structure
+                                that also takes the Context's friction (fused RotorStator)
                diagnostics     (gap, r, whirl_speed, v_rel, normal_force,
                                 tangential_force, axial_force, friction_power,
                                 rolling_force, phidot, mode_code)
@@ -206,6 +208,7 @@ class BoreholeContact(LeafSystem):
         "wall_energy": ("wall_energy",),
         "rolling_active": ("rolling_active",),
         "mode_code": ("mode_code",),
+        "mode_and_friction": ("mode_code", "mu_static", "mu_kinetic"),
     }
 
     def __init__(self, params: BoreholeContactParams, name: str = "contact"):
@@ -244,6 +247,9 @@ class BoreholeContact(LeafSystem):
                                      prerequisites_of_calc={mode_ticket})
         self.DeclareVectorOutputPort("mode_code", 1, self._calc_mode_code,
                                      prerequisites_of_calc={mode_ticket})
+        # cached: recomputed only when the mode or the friction parameter changes
+        self.DeclareVectorOutputPort("mode_and_friction", 3, self._calc_mode_and_friction,
+                                     prerequisites_of_calc={mode_ticket, mu_ticket})
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
                                                             self._lambda_port.ticket()})
@@ -391,20 +397,30 @@ class BoreholeContact(LeafSystem):
         for i, value in enumerate(values):
             output.SetAtIndex(i, value)
 
-    def wrench(self, y, z, ydot, zdot, phidot, xdot, mode: int):
+    def wrench(self, y, z, ydot, zdot, phidot, xdot, mode: int, mu_static: float | None = None,
+               mu_kinetic: float | None = None):
         """The ``contact_wrench`` (Fx, Fy, Fz, Mx, My, Mz) for these node kinematics in mode
         ``mode`` (a code, see MODE_NAMES), or None where it is zero: the port's calculation.
         A structure that evaluates its contacts itself (TimoshenkoBHA's ``fused_contacts``)
         calls this instead of reading the port: no Python callback per contact and
-        evaluation. It uses the friction the contact was built with (the structure holds no
-        Context of the contact): a sweep over mu builds a fused diagram per value."""
+        evaluation. Without ``mu_static``, ``mu_kinetic`` it uses the friction the contact was
+        built with (the structure holds no Context of the contact): a sweep over mu then builds a
+        fused diagram per value; a structure that reads ``mode_and_friction`` passes the Context's."""
         if mode == FREE:
             return None
+        if mu_static is None:
+            mu_static, mu_kinetic = self._law.mu_static, self._law.mu_kinetic
         return self._wrench_values(_Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c), mode,
-                                   self._law.mu_static, self._law.mu_kinetic)
+                                   mu_static, mu_kinetic)
 
     def _calc_mode_code(self, context, output):
         output.SetAtIndex(0, float(self.mode(context)))
+
+    def _calc_mode_and_friction(self, context, output):
+        mu_static, mu_kinetic = self.friction_coefficients(context)
+        output.SetAtIndex(0, float(self.mode(context)))
+        output.SetAtIndex(1, mu_static)
+        output.SetAtIndex(2, mu_kinetic)
 
     def _calc_rolling_active(self, context, output):
         output.SetAtIndex(0, 1.0 if self.mode(context) == ROLLING else 0.0)

@@ -6,6 +6,8 @@
       inputs:  wrench_node1     (Fx, Fy, Fz, Mx, My, Mz) applied at the disk (contacts);
                                 Fx, My, Mz have no DOF here and are ignored
                rolling_active   (1.0 while the rolling contact rolls; only with a rolling contact)
+               contact_mode_and_friction  (mode code, mu_static, mu_kinetic; only with
+                                ``fused_contact``, which replaces the two inputs above)
       outputs: kinematics_node1 (y, z, ydot, zdot, phi, phidot, x, xdot), x = xdot = 0
                rolling_force    (lambda, N; only with a rolling contact)
                energy           (J) kinetic + shaft strain energy (lateral and torsional)
@@ -51,6 +53,18 @@ the tangential force that would have to be *added* to the forces now applied
 (the contact's own sliding friction among them) to start rolling now; the
 contact adds its friction back and decides, when slip stops, whether it rolls.
 
+Fused contact
+-------------
+With ``fused_contact=contact`` (a BoreholeContact at the disk) the rotor
+computes that contact's wrench inside its own derivatives, calling the
+contact's ``wrench`` (the calculation of its ``contact_wrench`` port) with the
+contact's mode and Context friction read from ``mode_and_friction``: the same
+forces as wiring ``contact_wrench`` to ``wrench_node1`` and ``rolling_active``,
+in one Python callback per evaluation instead of two, and without reading the
+disk's kinematics through a state-only cache (which Drake's RK5 leaves stale
+in the first stage of a step it retries after a rejection). The contact keeps
+its modes, witnesses, resets and outputs.
+
 Thesis torque sign
 ------------------
 ``thesis_torque_sign=True`` makes every applied torque about the axis (the
@@ -80,6 +94,7 @@ from pydrake.systems.framework import BasicVector, ContinuousStateIndex, LeafSys
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
+from downhole_dynamics.systems.borehole_contact import FREE, ROLLING
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
 
 __all__ = ["RotorStator", "RotorStatorParams", "STATE_FIELDS", "kinematics_from_state"]
@@ -133,7 +148,7 @@ class RotorStator(LeafSystem):
     def __init__(self, params: RotorStatorParams, *, rolling_contacts=(),
                  thesis_torque_sign: bool = False,
                  constraint_stabilization: float = CONSTRAINT_STABILIZATION,
-                 rolling_drift_rate: float | None = None, name: str = "rotor"):
+                 rolling_drift_rate: float | None = None, fused_contact=None, name: str = "rotor"):
         super().__init__()
         if not isinstance(params, RotorStatorParams):
             raise ParameterError(f"params = {params!r}: must be a RotorStatorParams")
@@ -161,21 +176,37 @@ class RotorStator(LeafSystem):
             # effective inverse mass of the slip speed under a tangential force (> 0)
             self._slip_compliance = 1.0 / params.mass + self._R ** 2 / params.polar_inertia
 
+        # fused contact: its wrench computed here from its mode (see the module docstring)
+        self._fused_wrench = None
+        if fused_contact is not None:
+            if not callable(getattr(fused_contact, "wrench", None)):
+                raise ParameterError(f"fused_contact = {fused_contact!r}: has no wrench(...) method")
+            if self._R is not None and fused_contact.params.contact_radius != self._R:
+                raise ParameterError(f"fused_contact: its contact_radius {fused_contact.params.contact_radius!r} m "
+                                     f"is not the rolling contact's {self._R!r} m")
+            self._fused_wrench = fused_contact.wrench
+
         self.DeclareContinuousState(3, 3, 0)
         # Context parameter: a sweep over the drive speed reuses one diagram (set_drive_speed per cell)
         self._drive_index = self.DeclareNumericParameter(BasicVector([params.drive_speed]))
         drive_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._drive_index))
-        self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
+        if self._fused_wrench is None:
+            self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
+            forces_ticket = self._wrench_port.ticket()
+        else:
+            self._contact_port = self.DeclareVectorInputPort("contact_mode_and_friction", 3)
+            forces_ticket = self._contact_port.ticket()
         xc = {self.xc_ticket()}
         self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics, prerequisites_of_calc=xc)
         self.DeclareStateOutputPort("state", ContinuousStateIndex(0))  # C++ calc: no Python callback
         self.DeclareVectorOutputPort("energy", 1, self._calc_energy,
                                      prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket})
         if self._R is not None:
-            self._active_port = self.DeclareVectorInputPort("rolling_active", 1)
+            if self._fused_wrench is None:       # fused: rolling is the contact's mode
+                self._active_port = self.DeclareVectorInputPort("rolling_active", 1)
             self.DeclareVectorOutputPort("rolling_force", 1, self._calc_rolling_force,
                                          prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket,
-                                                                self._wrench_port.ticket()})
+                                                                forces_ticket})
 
     # ------------------------------------------------------------------ parameters
     def drive_speed(self, context) -> float:
@@ -197,6 +228,8 @@ class RotorStator(LeafSystem):
 
     def _applied_forces(self, context, x):
         """Generalized force f on (y, z, phi) without the rolling constraint force."""
+        if self._fused_wrench is not None:
+            return self._fused_forces(context, x)[:3]
         p = self.params
         y, z, phi, ydot, zdot, phidot = x
         imbalance = p.mass * p.eccentricity * phidot * phidot
@@ -211,6 +244,27 @@ class RotorStator(LeafSystem):
             fz += wrench.GetAtIndex(2)
             mx += self._torque_sign * wrench.GetAtIndex(3)
         return fy, fz, mx
+
+    def _fused_forces(self, context, x):
+        """(f_y, f_z, m_x, rolling): the applied forces with the fused contact's wrench, and
+        whether that contact rolls (its mode is ROLLING)."""
+        p = self.params
+        y, z, phi, ydot, zdot, phidot = x
+        imbalance = p.mass * p.eccentricity * phidot * phidot
+        fy = -p.lateral_stiffness * y - p.lateral_damping * ydot + imbalance * math.cos(phi)
+        fz = -p.lateral_stiffness * z - p.lateral_damping * zdot + imbalance * math.sin(phi)
+        mx = (-p.torsional_stiffness * (phi - self.drive_speed(context) * context.get_time())
+              - p.torsional_damping * phidot)
+        contact = self._contact_port.EvalBasicVector(context)
+        mode = int(contact.GetAtIndex(0))
+        if mode != FREE:
+            wrench = self._fused_wrench(y, z, ydot, zdot, phidot, 0.0, mode, contact.GetAtIndex(1),
+                                        contact.GetAtIndex(2))
+            if wrench is not None:
+                fy += wrench[1]
+                fz += wrench[2]
+                mx += self._torque_sign * wrench[3]
+        return fy, fz, mx, mode == ROLLING
 
     def _lambda(self, x, f) -> float:
         """Force along e_t that makes dV_rel/dt = -beta V_rel (1x1 KKT solve)."""
@@ -228,8 +282,13 @@ class RotorStator(LeafSystem):
     def DoCalcTimeDerivatives(self, context, derivatives):
         p = self.params
         x = self._state(context)
-        fy, fz, mx = f = self._applied_forces(context, x)
-        if self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5:
+        if self._fused_wrench is not None:
+            fy, fz, mx, rolling = self._fused_forces(context, x)
+            f = fy, fz, mx
+        else:
+            fy, fz, mx = f = self._applied_forces(context, x)
+            rolling = self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5
+        if rolling:
             lam = self._lambda(x, f)
             r = math.hypot(x[0], x[1])
             fy += -x[1] / r * lam
