@@ -2,8 +2,11 @@
 
 Contenders, all in one run:
 
-``exact``             ours: BoreholeContact with exact modes on RotorStator (Drake, default settings,
-                      accuracy 1e-7); ``exact_tight``: the same at accuracy 1e-8
+``exact``             ours: BoreholeContact with exact modes on RotorStator, run_rotor_stator's defaults
+                      (fused diagram, crossing prediction, RK5 at accuracy 6e-8, events to 1e-9 s),
+                      logging the rotor's state (as the port's timed run keeps only its solution);
+                      ``exact_tight``: the same at accuracy 1e-8; ``exact_composed``: the composed
+                      diagram (contact wrench through its port) at the same settings
 ``regularized``       ours: the same diagram with friction_model="regularized" (eq. 17)
 ``baseline_scipy``    the thesis code ported to scipy as is, with the regularized law (eq. 17,
                       eps 1e4 s/m, delta 1e3 s/m), RK45 at the thesis tolerances (rtol 1e-5,
@@ -61,8 +64,8 @@ def _timed_interleaved(functions: dict, repeats: int) -> dict:
             outs[name], wall, cpu = _timed(function)
             walls[name].append(wall)
             cpus[name].append(cpu)
-    return {name: (outs[name], float(np.median(walls[name])), float(np.median(cpus[name])), walls[name])
-            for name in functions}
+    return {name: (outs[name], float(np.median(walls[name])), float(np.median(cpus[name])), walls[name],
+                   cpus[name]) for name in functions}
 
 
 def _onset(t, v_rel):
@@ -102,7 +105,7 @@ def run_reference():
     y, z, _, ydot, zdot, phidot = samples["state"]
     r = np.hypot(y, z)
     whirl_speed = (y * zdot - z * ydot) / r**2
-    return _figures(samples["t"], r, whirl_speed, R * phidot + whirl_speed * r, events[0][0]), None
+    return _figures(samples["t"], r, whirl_speed, R * phidot + whirl_speed * r, events[0][0]), len(events)
 
 
 X0_OURS = (X0[0], X0[2], X0[4], X0[1], X0[3], X0[5])   # listing (X, X', Y, Y', phi, phi') -> ours
@@ -110,16 +113,21 @@ X0_OURS = (X0[0], X0[2], X0[4], X0[1], X0[3], X0[5])   # listing (X, X', Y, Y', 
 
 def run_ours(friction_model, **settings):
     scenario = load_scenario().with_changes(mu=MU, friction_model=friction_model, t_final=T_FINAL)
-    # the CLI's sampling (5e-4 s) and signals; onset and slip figures are read from these samples
-    res = run_rotor_stator(scenario, log_period=5e-4, progress=False, log_energy=False, **settings)
+    # the CLI's sampling (5e-4 s); onset and slip figures are read from these samples of the
+    # rotor's state (the contact's r, whirl speed and V_rel are these functions of it)
+    res = run_rotor_stator(scenario, log_period=5e-4, progress=False, log_energy=False, log_contact=False,
+                           **settings)
     first = next(e.t for e in res.events if e.from_mode == "free")
-    return (_figures(res.t, res[f"{CONTACT}.r"], res[f"{CONTACT}.whirl_speed"], res[f"{CONTACT}.v_rel"], first),
-            res.stats["derivative_evaluations"])
+    y, z, ydot, zdot, phidot = (res[f"rotor.{name}"] for name in ("y", "z", "ydot", "zdot", "phidot"))
+    r = np.hypot(y, z)
+    whirl_speed = (y * zdot - z * ydot) / r**2
+    return (_figures(res.t, r, whirl_speed, R * phidot + whirl_speed * r, first),
+            res.stats["derivative_evaluations"], len(res.events))
 
 
 def run_baseline():
     out = run_port(MU, friction="regularized", torque_sign=+1, t_final=T_FINAL)
-    return out, out["derivative_evaluations"]
+    return out, out["derivative_evaluations"], None
 
 
 def baseline_figures(out):
@@ -144,30 +152,34 @@ def _errors(figures, ref):
 
 def run() -> dict:
     out = {"case": f"Table 2, mu = {MU}, physical torque sign, x0 of the listing, {T_FINAL:g} s"}
-    (ref, _), ref_wall, ref_cpu = _timed(run_reference)
-    out["reference"] = {**ref, "wall_time_s": ref_wall, "cpu_time_s": ref_cpu,
+    (ref, ref_events), ref_wall, ref_cpu = _timed(run_reference)
+    out["reference"] = {**ref, "wall_time_s": ref_wall, "cpu_time_s": ref_cpu, "events": ref_events,
                         "method": "scipy DOP853 rtol 1e-10, event functions, restart per mode"}
     contenders = {"exact": lambda: run_ours("exact"),
                   "exact_tight": lambda: run_ours("exact", accuracy=1e-8),
+                  "exact_composed": lambda: run_ours("exact", fused=False),
                   "regularized": lambda: run_ours("regularized"),
                   "baseline_scipy": run_baseline}
     timings = _timed_interleaved({k: contenders[k] for k in ("exact", "baseline_scipy")}, REPEATS)
-    for name in ("exact_tight", "regularized"):
+    for name in ("exact_tight", "exact_composed", "regularized"):
         out_, wall, cpu = _timed(contenders[name])
-        timings[name] = (out_, wall, cpu, [wall])
+        timings[name] = (out_, wall, cpu, [wall], [cpu])
     for name in contenders:
-        (figures, evaluations), wall, cpu, walls = timings[name]
+        (figures, evaluations, events), wall, cpu, walls, _ = timings[name]
         if name == "baseline_scipy":
             figures = baseline_figures(figures)
         # evaluations per CPU second: the per-evaluation cost, comparable across changes of the RHS
         out[name] = {"wall_time_s": wall, "cpu_time_s": cpu, "wall_times_s": walls,
                      "derivative_evaluations": int(evaluations), "evaluations_per_cpu_s": evaluations / cpu,
+                     **({"events": events} if events is not None else {}),
                      **figures, **_errors(figures, ref)}
     base, exact = out["baseline_scipy"], out["exact"]
     out["speedup_exact_vs_baseline_wall"] = base["wall_time_s"] / exact["wall_time_s"]
     out["speedup_exact_vs_baseline_cpu"] = base["cpu_time_s"] / exact["cpu_time_s"]
     out["evaluations_ratio_baseline_vs_exact"] = base["derivative_evaluations"] / exact["derivative_evaluations"]
     out["speedup_exact_vs_regularized_cpu"] = out["regularized"]["cpu_time_s"] / exact["cpu_time_s"]
+    out["speedup_exact_vs_baseline_cpu_per_round"] = [
+        b / e for b, e in zip(timings["baseline_scipy"][4], timings["exact"][4])]
     return out
 
 

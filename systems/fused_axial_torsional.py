@@ -97,7 +97,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
         self.contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
         self.stick = TorsionalStick(self, spin_label, speed=lambda c: c.get_continuous_state_vector()[PHIDOT],
                                     holding_torque=self.holding_torque, capacity=self.capacity,
-                                    speed_index=PHIDOT)
+                                    speed_index=PHIDOT, per_step_check=False)   # checked in _record_step
         everything = {self.all_state_ticket()}
         state_only = {self.xc_ticket()}
         ports = {
@@ -160,6 +160,12 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
     def profile_data(self, context) -> np.ndarray:
         return context.get_discrete_state(self.profile_index).value()
 
+    def _profile(self, context):
+        """The profile for reading a few entries: the BasicVector itself, indexed entry by entry
+        (the kernels take any indexable). value() builds a numpy view first (~3 us, several
+        times the five entries a depth reads)."""
+        return context.get_discrete_state(self.profile_index)
+
     def contact_mode(self, context) -> int:
         return context.get_abstract_state(self.contact_index).get_value()
 
@@ -169,13 +175,13 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
     def penetration(self, context) -> float:
         """Depth of cut d (m, all blades) on the side the bit moves to; < 0 off bottom."""
         v = context.get_continuous_state_vector()
-        return self.laws.depth(self.profile_data(context), v[PHI], v[X], self.stick.direction(context))
+        return self.laws.depth(self._profile(context), v[PHI], v[X], self.stick.direction(context))
 
     def results(self, context) -> np.ndarray:
         """The bit's ``[wrench(6), loads...]`` (as PdcBit's cache)."""
         v = self._state(context)
         direction = self.stick.direction(context)
-        d = self.laws.depth(self.profile_data(context), v[PHI], v[X], direction)
+        d = self.laws.depth(self._profile(context), v[PHI], v[X], direction)
         return self.laws.results(self.contact_mode(context) == ON_BOTTOM, d, direction, v[PHI], v[PHIDOT], v[XDOT])
 
     def holding_torque(self, context) -> float:
@@ -187,7 +193,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
         if self.contact_mode(context) == OFF_BOTTOM:
             return 0.0, 0.0
         v = context.get_continuous_state_vector()
-        return self.laws.capacity(True, self.profile_data(context), v[PHI], v[X])
+        return self.laws.capacity(True, self._profile(context), v[PHI], v[X])
 
     def get_modes(self, context) -> dict:
         return {**self.stick.get_modes(context), self.bit_label: CONTACT_NAMES[self.contact_mode(context)]}
@@ -209,7 +215,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
         direction = context.get_abstract_state(self.stick.mode_index).get_value()
         _, drive, on_table = pipe_torques(self.top_params, angle, speed, phi, phidot)
         if context.get_abstract_state(self.contact_index).get_value() == ON_BOTTOM:
-            d = self.laws.depth(context.get_discrete_state(self.profile_index).value(), phi, x, direction)
+            d = self.laws.depth(context.get_discrete_state(self.profile_index), phi, x, direction)
             wob, tob = self.laws.wob_tob(d, direction, phidot)[:2]
         else:
             wob = tob = 0.0
@@ -227,7 +233,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
         v = self._state(context)
         x, phi, xdot, phidot = v[:4]
         direction = self.stick.direction(context)
-        data = self.profile_data(context)
+        data = self._profile(context)
         on_bottom = self.contact_mode(context) == ON_BOTTOM
         depth = self.laws.depth(data, phi, x, direction)
         hint = self.laws.step_hint(on_bottom, data, depth, direction, phi, phidot, xdot)
@@ -248,8 +254,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
         top = self.top_params
         windup, drive, on_table = self._pipe(v)
         direction = self.stick.direction(context)
-        data = self.profile_data(context)
-        d = self.laws.depth(data, phi, x, direction)
+        d = self.laws.depth(self._profile(context), phi, x, direction)
         bit = self.laws.results(self.contact_mode(context) == ON_BOTTOM, d, direction, phi, phidot, xdot)
         slip = speed - phidot if top.damping_reference == "relative" else phidot
         kinetic = 0.5 * top.table_inertia * speed ** 2 if self._controlled else 0.0
@@ -307,6 +312,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
         return EventStatus.Succeeded()
 
     def _record_step(self, context, state):
+        self.stick.check_mode(context, state)      # the stick's per-step check (it reads the context only)
         x, phi, xdot, phidot = self._state(context)[:4]
         before = self.profile_data(context)
         try:

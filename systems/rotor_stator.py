@@ -94,7 +94,8 @@ from pydrake.systems.framework import BasicVector, ContinuousStateIndex, LeafSys
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
-from downhole_dynamics.systems.borehole_contact import FREE, ROLLING
+from downhole_dynamics.friction import stribeck_coefficient
+from downhole_dynamics.systems.borehole_contact import FREE, REGULARIZED_CONTACT, ROLLING, SLIDING_POSITIVE
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
 
 __all__ = ["RotorStator", "RotorStatorParams", "STATE_FIELDS", "kinematics_from_state"]
@@ -185,6 +186,9 @@ class RotorStator(LeafSystem):
                 raise ParameterError(f"fused_contact: its contact_radius {fused_contact.params.contact_radius!r} m "
                                      f"is not the rolling contact's {self._R!r} m")
             self._fused_wrench = fused_contact.wrench
+            q = fused_contact.params
+            self._fused_constants = (q.contact_radius, q.clearance, q.wall_stiffness, q.contact_damping,
+                                     q.friction.stribeck_decay)
 
         self.DeclareContinuousState(3, 3, 0)
         # Context parameter: a sweep over the drive speed reuses one diagram (set_drive_speed per cell)
@@ -246,8 +250,15 @@ class RotorStator(LeafSystem):
         return fy, fz, mx
 
     def _fused_forces(self, context, x):
-        """(f_y, f_z, m_x, rolling): the applied forces with the fused contact's wrench, and
-        whether that contact rolls (its mode is ROLLING)."""
+        """(f_y, f_z, m_x, lambda): the applied forces with the fused contact's wrench, and the
+        rolling force (``rolling_force``: lambda while the contact rolls, else the force to add
+        to start rolling; None without a rolling contact or at r = 0).
+
+        The contact's ``wrench`` for a lateral-only node (xdot = 0), written out on floats in one
+        function: the same normal force, Stribeck friction along the mode's sign and torque
+        R F_t (tests/test_rotor_stator_events.py checks it equal to ``BoreholeContact.wrench``);
+        the regularized law calls ``wrench`` itself.
+        """
         p = self.params
         y, z, phi, ydot, zdot, phidot = x
         imbalance = p.mass * p.eccentricity * phidot * phidot
@@ -257,14 +268,38 @@ class RotorStator(LeafSystem):
               - p.torsional_damping * phidot)
         contact = self._contact_port.EvalBasicVector(context)
         mode = int(contact.GetAtIndex(0))
+        R = self._R
+        if mode == FREE and R is None:
+            return fy, fz, mx, None
+        r = math.sqrt(y * y + z * z)
+        if not r > 0.0:                            # centred: no wall force, no no-slip row
+            return fy, fz, mx, None
+        ey, ez = y / r, z / r
+        rdot = ey * ydot + ez * zdot
+        tangential_speed = ey * zdot - ez * ydot   # Omega r
         if mode != FREE:
-            wrench = self._fused_wrench(y, z, ydot, zdot, phidot, 0.0, mode, contact.GetAtIndex(1),
-                                        contact.GetAtIndex(2))
-            if wrench is not None:
-                fy += wrench[1]
-                fz += wrench[2]
-                mx += self._torque_sign * wrench[3]
-        return fy, fz, mx, mode == ROLLING
+            if mode == REGULARIZED_CONTACT:
+                wrench = self._fused_wrench(y, z, ydot, zdot, phidot, 0.0, mode, contact.GetAtIndex(1),
+                                            contact.GetAtIndex(2))
+                fy, fz, mx = fy + wrench[1], fz + wrench[2], mx + self._torque_sign * wrench[3]
+            else:
+                c = self._fused_constants
+                normal = c[2] * (r - c[1]) + c[3] * rdot
+                friction = 0.0
+                if mode != ROLLING and normal > 0.0:
+                    sign = 1.0 if mode == SLIDING_POSITIVE else -1.0
+                    along = sign * (c[0] * phidot + tangential_speed)
+                    friction = -sign * stribeck_coefficient(contact.GetAtIndex(1), contact.GetAtIndex(2), c[4],
+                                                            along if along > 0.0 else 0.0) * normal
+                fy += -normal * ey - friction * ez
+                fz += -normal * ez + friction * ey
+                mx += self._torque_sign * c[0] * friction
+        if R is None:
+            return fy, fz, mx, None
+        # the no-slip row J = (-ez, ey, R), J a = Omega rdot - beta V_rel (contact_geometry.no_slip_row)
+        rhs = tangential_speed / r * rdot - self._beta * (R * phidot + tangential_speed)
+        free_slip_acceleration = (-ez * fy + ey * fz) / p.mass + R * mx / p.polar_inertia
+        return fy, fz, mx, (rhs - free_slip_acceleration) / self._slip_compliance
 
     def _lambda(self, x, f) -> float:
         """Force along e_t that makes dV_rel/dt = -beta V_rel (1x1 KKT solve)."""
@@ -283,17 +318,21 @@ class RotorStator(LeafSystem):
         p = self.params
         x = self._state(context)
         if self._fused_wrench is not None:
-            fy, fz, mx, rolling = self._fused_forces(context, x)
-            f = fy, fz, mx
-        else:
+            fy, fz, mx, lam = self._fused_forces(context, x)
+            if lam is not None and self._contact_port.EvalBasicVector(context).GetAtIndex(0) == ROLLING:
+                r = math.sqrt(x[0] * x[0] + x[1] * x[1])
+                fy += -x[1] / r * lam
+                fz += x[0] / r * lam
+                mx += self._R * lam
+        elif self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5:
             fy, fz, mx = f = self._applied_forces(context, x)
-            rolling = self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5
-        if rolling:
             lam = self._lambda(x, f)
             r = math.hypot(x[0], x[1])
             fy += -x[1] / r * lam
             fz += x[0] / r * lam
             mx += self._R * lam
+        else:
+            fy, fz, mx = self._applied_forces(context, x)
         yddot, zddot, phiddot = fy / p.mass, fz / p.mass, mx / p.polar_inertia
         if not math.isfinite(yddot + zddot + phiddot + x[3] + x[4] + x[5]):  # cheap test; require_finite names them
             require_finite(self, context, (x[3], x[4], x[5], yddot, zddot, phiddot),
@@ -325,4 +364,8 @@ class RotorStator(LeafSystem):
 
     def _calc_rolling_force(self, context, output):
         x = self._state(context)
+        if self._fused_wrench is not None:
+            lam = self._fused_forces(context, x)[3]
+            output.SetAtIndex(0, 0.0 if lam is None else lam)
+            return
         output.SetAtIndex(0, self._lambda(x, self._applied_forces(context, x)))

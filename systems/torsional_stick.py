@@ -56,7 +56,8 @@ class TorsionalStick:
     """
 
     def __init__(self, host, label: str, *, speed: Callable, holding_torque: Callable,
-                 capacity: Callable, speed_index: int, initial: str = "sliding_positive"):
+                 capacity: Callable, speed_index: int, initial: str = "sliding_positive",
+                 per_step_check: bool = True):
         if initial not in _MODE_BY_NAME:
             raise ValueError(f"initial mode {initial!r}: must be one of {', '.join(_MODE_BY_NAME)}")
         self.host = host
@@ -76,7 +77,10 @@ class TorsionalStick:
                                     self._forward_margin, UnrestrictedUpdateEvent(self._on_breaks_forward))
         self._breaks_backward = make(f"{label}: stick breaks backward (BreaksBackwardGuard)", falls,
                                      self._backward_margin, UnrestrictedUpdateEvent(self._on_breaks_backward))
-        host.DeclarePerStepUnrestrictedUpdateEvent(self._check_mode)
+        # per_step_check=False: a host with a per-step update of its own calls check_mode from it
+        # (one Python callback per step instead of two; both read the context, write the state)
+        if per_step_check:
+            host.DeclarePerStepUnrestrictedUpdateEvent(self._check_mode)
         host.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
 
     # ----------------------------------------------------------------- queries
@@ -162,6 +166,11 @@ class TorsionalStick:
         mode = SLIDING_POSITIVE if speed > 0 else SLIDING_NEGATIVE if speed < 0 else self._next_mode_at_rest(context)
         state.get_mutable_abstract_state(self.mode_index).set_value(mode)
         return EventStatus.Succeeded()
+
+    def check_mode(self, context, state) -> None:
+        """The per-step re-validation of a stick (see the module docstring), for a host that
+        built this stick with ``per_step_check=False``."""
+        self._check_mode(context, state)
 
     def _check_mode(self, context, state):
         if self.direction(context) == STUCK:

@@ -28,7 +28,7 @@ def test_a_reused_rotor_stator_diagram_gives_exactly_the_results_of_fresh_ones()
     # built for a third scenario and serves both, each in a fresh Context with its parameters
     base = load_scenario().with_changes(t_final=1.0)
     cells = [base.with_changes(mu=0.15), base.with_changes(mu=0.07, omega=13.0)]
-    built = build_rotor_stator(base.with_changes(mu=0.3, omega=15.0))
+    built = build_rotor_stator(base.with_changes(mu=0.3, omega=15.0), fused=True)   # as run_rotor_stator builds
     for scenario in cells + cells[::-1]:               # order does not matter: nothing leaks between runs
         fresh, reused = _run(scenario), _run(scenario, built=built)
         assert fresh.status == reused.status == "completed"
@@ -145,9 +145,9 @@ def test_the_regime_sweep_builds_one_diagram_for_all_its_cells(monkeypatch):
     builds = []
     real_build = diagrams.build_rotor_stator
 
-    def counting_build(scenario):
+    def counting_build(scenario, **kwargs):
         builds.append(scenario)
-        return real_build(scenario)
+        return real_build(scenario, **kwargs)
 
     monkeypatch.setattr(diagrams, "build_rotor_stator", counting_build)
     # an eccentricity no other test uses: a structure this process has not built yet (0.1 % off Table 2)
@@ -157,7 +157,8 @@ def test_the_regime_sweep_builds_one_diagram_for_all_its_cells(monkeypatch):
     assert [r["status"] for r in results.rows] == ["done"] * 4
     assert len(builds) == 1                               # four cells, one diagram
     # each cell ran with its own mu and omega: four different impact histories
-    assert len({(r["events"], r["derivative_evaluations"]) for r in results.rows}) == 4
+    # (the evaluation count alone may coincide: two cells here take 2940 each)
+    assert len({(r["events"], r["mean_whirl_last2_rad_s"]) for r in results.rows}) == 4
 
 
 @pytest.mark.parametrize("bit", ["pdc", "stribeck"])

@@ -87,3 +87,53 @@ def test_chaotic_impacts_agree_in_statistics_not_pointwise():
     assert rate == pytest.approx(rate_ref, rel=0.05)
     assert duration == pytest.approx(duration_ref, rel=0.01)   # ~5 ms = pi sqrt(m / k_b)
     assert fraction == pytest.approx(fraction_ref, rel=0.05)
+
+
+# ---------------------------------------------------------------- the fused diagram
+@pytest.mark.parametrize("friction_model, thesis_sign", [("exact", False), ("regularized", False),
+                                                         ("exact", True)])
+def test_fused_rotor_gives_the_composed_diagrams_derivatives_and_rolling_force(friction_model, thesis_sign):
+    """build_rotor_stator(fused=True): the rotor computes the contact's wrench itself (its
+    lateral-only kernel, written out); the derivatives and the rolling force must be those of
+    the composed diagram in every mode, to round-off."""
+    from downhole_dynamics.diagrams.rotor_stator import build_rotor_stator
+    from downhole_dynamics.systems.borehole_contact import MODE_NAMES
+    scenario = load_scenario().with_changes(mu=0.15, mu_static=0.2, friction_model=friction_model,
+                                            thesis_torque_sign=thesis_sign)
+    scenario = dataclasses.replace(scenario, contact=dataclasses.replace(scenario.contact, contact_damping=3.0))
+    composed, fused = build_rotor_stator(scenario), build_rotor_stator(scenario, fused=True)
+    modes = ["contact", "free"] if friction_model == "regularized" else [
+        m for m in MODE_NAMES if m != "contact" and not (thesis_sign and m == "rolling")]
+    rng = np.random.default_rng(3)
+    for mode in modes:
+        for _ in range(4):
+            # inside and outside the wall, slipping both ways and (almost) rolling
+            state = [2.6e-3 * rng.uniform(-1, 1), 2.6e-3 * rng.uniform(-1, 1), rng.uniform(0, 50),
+                     rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-20, 20)]
+            values = []
+            for built in (composed, fused):
+                context = built.diagram.CreateDefaultContext()
+                built.set_parameters(context)
+                context.SetTime(1.3)
+                rotor_context = built.rotor.GetMyContextFromRoot(context)
+                rotor_context.SetContinuousState(state)
+                built.contact.set_mode(built.contact.GetMyContextFromRoot(context), mode)
+                values.append(built.diagram.EvalTimeDerivatives(context).CopyToVector())
+                if built.rotor.HasOutputPort("rolling_force"):
+                    values.append(built.rotor.GetOutputPort("rolling_force").Eval(rotor_context))
+            half = len(values) // 2
+            for a, b in zip(values[:half], values[half:]):
+                np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
+
+
+def test_fused_and_composed_diagrams_switch_at_the_same_times():
+    # runge_kutta3: the composed diagram reads the disk's kinematics through a state-only cache that
+    # RK5 leaves stale after a rejected step (see run_rotor_stator); with RK3 both must agree to the
+    # isolation window through the first impacts, slides and separations
+    scenario = load_scenario().with_changes(mu=0.15, t_final=1.5)
+    runs = [run_rotor_stator(scenario, fused=fused, integrator="runge_kutta3", crossing_prediction=False,
+                             accuracy=1e-7, progress=False, log_energy=False) for fused in (False, True)]
+    composed, fused = (pairs(r) for r in runs)
+    assert len(composed) >= 8
+    assert [e[1:] for e in fused] == [e[1:] for e in composed]
+    assert max(abs(a[0] - b[0]) for a, b in zip(fused, composed)) < 1e-8
