@@ -3,7 +3,7 @@
 Contenders, all in one run:
 
 ``exact``             ours: BoreholeContact with exact modes on RotorStator, run_rotor_stator's defaults
-                      (fused diagram, crossing prediction, RK5 at accuracy 6e-8, events to 1e-9 s),
+                      (fused diagram, RK5 at accuracy 6e-8, events to 1e-9 s),
                       logging the rotor's state (as the port's timed run keeps only its solution);
                       ``exact_tight``: the same at accuracy 1e-8; ``exact_composed``: the composed
                       diagram (contact wrench through its port) at the same settings

@@ -17,10 +17,14 @@
 * ``fused_thesis_friction``: ``ours_thesis_friction`` on the fused system
   (``build_axial_torsional(fused=True)``: one LeafSystem, one Python callback per
   evaluation; the same steps and events, so the ratio is the cost per step alone).
-* ``side_by_side``: the port and the fused system at accuracy 1e-4 and 1e-3, run in
-  turn ``BENCH_STICK_SLIP_PAIRS`` times (default 2) in this process, so the machine's
+* ``side_by_side``: the port and the fused system at accuracy 1e-4, 1e-3 and 1e-2, run in
+  turn ``BENCH_STICK_SLIP_PAIRS`` times (default 3) in this process, so the machine's
   load hits all alike; CPU time ratios (port / ours) per round and their minimum and
-  median, and each run's real-time factor (simulated s per wall s).
+  median, and each run's real-time factor (simulated s per wall s, and per CPU s: on this
+  shared 2-core machine a run's wall time is up to twice its CPU time). At 1e-2 the steps are
+  bounded by the scenario's 5 ms max step and the event hints more than by error control, and
+  events are isolated to 1e-4 s; its accuracy figures (``accuracy``) stay better than the
+  port's on every count.
 * ``accuracy``: against a reference (fused, RK5 at accuracy 1e-10, to 2.3 s): the error of
   the first lift-off time (the first event; the port's from linear interpolation of d on
   its 2.5 ms grid) and the largest bit-speed error on [0, 2] s (the smooth approach to it,
@@ -60,6 +64,7 @@ def scenario(regularization="sign"):
     return s.with_changes(bit=dataclasses.replace(s.bit, friction=friction))
 
 
+FUSED_ACCURACIES = {"fused_1e-4": 1e-4, "fused_1e-3": 1e-3, "fused_1e-2": 1e-2}   # the side-by-side settings
 REFERENCE_T, SMOOTH_T = 2.3, 2.0      # the reference run's length; the window before the first event
 
 
@@ -72,6 +77,7 @@ def run_ours(s, fused: bool = False, t_final: float | None = None, **options) ->
     stats = res.stats
     lift_offs = [e.t for e in res.events if (e.contact, e.to_mode) == ("bit", "off_bottom")]
     return {"wall_time_s": stats["wall_time_s"], "cpu_time_s": cpu, "real_time_factor": t_final / stats["wall_time_s"],
+            "real_time_factor_cpu": t_final / cpu,
             "derivative_evaluations": stats["derivative_evaluations"],
             "steps": stats["steps"], "events": stats["events"], "accuracy": s.accuracy, "fused": fused,
             "ssi": metrics.ssi, "stick_fraction": metrics.stick_fraction,
@@ -163,6 +169,7 @@ def run_thesis_port(s) -> dict:
     cpu = time.process_time() - cpu
     half = t_grid >= T_FINAL / 2
     return {"wall_time_s": wall, "cpu_time_s": cpu, "real_time_factor": T_FINAL / wall,
+            "real_time_factor_cpu": T_FINAL / cpu,
             "derivative_evaluations": calls[0], "intervals": steps,
             "ssi": stick_slip_severity(t_grid[half], speeds[half]), "first_lift_off_s": lift_off,
             "_speed": (t_grid, speeds)}
@@ -187,18 +194,19 @@ def accuracy_against(reference: dict, run: dict, statistics: dict) -> dict:
 
 
 def side_by_side(pairs: int) -> dict:
-    """The port and the fused system at accuracy 1e-4 and 1e-3, in turn, ``pairs`` rounds."""
+    """The port and the fused system at accuracy 1e-4, 1e-3 and 1e-2, in turn, ``pairs`` rounds."""
     rounds = []
     for _ in range(pairs):
-        port = run_thesis_port(scenario("tanh"))
-        fused_4 = run_ours(scenario("tanh").with_changes(accuracy=1e-4), fused=True)
-        fused_3 = run_ours(scenario("tanh").with_changes(accuracy=1e-3), fused=True)
-        rounds.append({"port": port, "fused_1e-4": fused_4, "fused_1e-3": fused_3})
+        one = {"port": run_thesis_port(scenario("tanh"))}
+        for name, accuracy in FUSED_ACCURACIES.items():
+            one[name] = run_ours(scenario("tanh").with_changes(accuracy=accuracy), fused=True)
+        rounds.append(one)
     out = {"rounds": [{name: _public(r) for name, r in one.items()} for one in rounds]}
-    for name in ("fused_1e-4", "fused_1e-3"):
+    for name in FUSED_ACCURACIES:
         ratios = [one["port"]["cpu_time_s"] / one[name]["cpu_time_s"] for one in rounds]
         out[f"speedup_{name}_cpu"] = {"per_round": ratios, "min": min(ratios), "median": float(np.median(ratios))}
         out[f"real_time_factor_{name}"] = min(one[name]["real_time_factor"] for one in rounds)
+        out[f"real_time_factor_cpu_{name}"] = min(one[name]["real_time_factor_cpu"] for one in rounds)
     out["_first"] = rounds[0]
     return out
 
@@ -225,13 +233,12 @@ def run() -> dict:
     ours_tanh = run_ours(scenario("tanh"))
     fused_tanh = run_ours(scenario("tanh"), fused=True)
     ours_loose = run_ours(scenario("tanh").with_changes(accuracy=1e-4))
-    pairs = side_by_side(int(os.environ.get("BENCH_STICK_SLIP_PAIRS", 2)))
+    pairs = side_by_side(int(os.environ.get("BENCH_STICK_SLIP_PAIRS", 3)))
     first = pairs.pop("_first")
     baseline = first["port"]
     reference = reference_run()
     runs = {"baseline_scipy": baseline, "ours_thesis_friction": ours_tanh, "fused_thesis_friction": fused_tanh,
-            "ours_thesis_friction_loose": ours_loose, "fused_1e-4": first["fused_1e-4"],
-            "fused_1e-3": first["fused_1e-3"]}
+            "ours_thesis_friction_loose": ours_loose, **{name: first[name] for name in FUSED_ACCURACIES}}
     accuracy = {name: accuracy_against(reference, run, ours_tanh) for name, run in runs.items()}
     accuracy["reference"] = {"integrator": "runge_kutta5", "accuracy": 1e-10,
                              "first_lift_off_s": reference["first_lift_off_s"]}

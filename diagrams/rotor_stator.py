@@ -59,14 +59,14 @@ THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.t
 CONTACT = "stator"             # the contact's name: its label in results and event logs
 # Integration defaults, measured against the scipy reference (reference/rotor_stator_hybrid.py,
 # bench/bench_rotor_stator.py): runge_kutta5 keeps its per-step error at the requested accuracy
-# (absolute for positions in m and for speeds below 1, relative above). On the fused diagram with
-# crossing prediction (run_rotor_stator's defaults), Table 2, mu = 0.15: 6e-8 gives the reference's
-# 132 events (every one within 2e-4 s), the rolling onset within 3.1e-4 s of its 7.3254 s after 130
-# chaotic impacts, the steady whirl within 3e-7 and a slip while rolling of 2.6e-9 m/s (the RK5
-# error's floor against the constraint stabilization: 5.2e-9 at 1e-7, 1.9e-9 at 5e-8); 1e-7 costs
-# 9 % fewer evaluations. Events are isolated to 0.01 * event accuracy = 1e-9 s: first impact within
-# 4e-10 s (3e-9 s at a 1e-8 s window), 1 % more evaluations; the slip left at a slip-to-roll switch
-# stays far below 1e-6 m/s.
+# (absolute for positions in m and for speeds below 1, relative above). On the fused diagram
+# (run_rotor_stator's default), Table 2, mu = 0.15: 6e-8 gives the reference's 132 events, the
+# rolling onset within 1e-5 s of its 7.3254 s after 130 chaotic impacts, the steady whirl within
+# 2e-7 and a slip while rolling of 2.6e-9 m/s (the RK5 error's floor against the constraint
+# stabilization: 5.2e-9 at 1e-7, 1.9e-9 at 5e-8); 1e-7 costs 9 % fewer evaluations. Events are
+# isolated to 0.01 * event accuracy = 1e-9 s: first impact within 2e-10 s (up to 3e-9 s at a
+# 1e-8 s window), 1 % more evaluations; the slip left at a slip-to-roll switch stays far below
+# 1e-6 m/s.
 DEFAULT_INTEGRATOR = "runge_kutta5"
 DEFAULT_ACCURACY = 6e-8
 DEFAULT_EVENT_ACCURACY = 1e-7
@@ -280,7 +280,7 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
                      integrator: str = DEFAULT_INTEGRATOR, progress: bool | None = None,
                      max_events_per_second: float | None = 2000.0, log_energy: bool = True,
                      log_contact: bool = True, built: RotorStatorDiagram | None = None, fused: bool = True,
-                     crossing_prediction: bool = True, **kwargs) -> SimulationResults:
+                     **kwargs) -> SimulationResults:
     """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`.
 
     ``built``: run on this diagram (a fresh Context with the scenario's
@@ -290,17 +290,18 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
     run) when they are not used; ``log_contact=False`` the contact's ``diagnostics`` too
     (the rotor's state alone, ~8 % less).
 
-    ``fused`` (build_rotor_stator) and ``crossing_prediction`` (simulate) only change how
-    fast the same dynamics run (measured, Table 2, mu = 0.15, 10 s: the composed diagram at
-    accuracy 1e-7 took 116,102 evaluations and 3.1 s CPU; fused, 104,090 and 2.2 s; with
-    crossing prediction 88,487 and 2.1 s). Fused is also the exact one with RK5: the composed
-    diagram's contact reads the disk's kinematics through a state-only cache that Drake's RK5
-    leaves stale in the first stage after a rejected step (its events drift from the second impact
-    on: 140 instead of the reference's 132). ``built`` keeps the structure it was built with.
+    ``fused`` (build_rotor_stator) only changes how fast the same dynamics run (measured,
+    Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 118,706 evaluations and
+    3.3-3.6 s CPU, fused 114,401 and 1.9-2.1 s). Fused is also the exact one with RK5: the
+    composed diagram's contact reads the disk's kinematics through a state-only cache that
+    Drake's RK5 leaves stale in the first stage after a rejected step (its events drift from the
+    second impact on: 136-140 instead of the reference's 132). ``built`` keeps the structure it
+    was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
+    instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """
     built = build_rotor_stator(scenario, fused=fused) if built is None else built.for_scenario(scenario)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
                     log=built.log_ports(energy=log_energy, contact=log_contact), log_period=log_period,
-                    integrator=integrator, crossing_prediction=crossing_prediction,
+                    integrator=integrator,
                     accuracy=accuracy, event_accuracy=event_accuracy, max_step_size=max_step_size,
                     progress=progress, max_events_per_second=max_events_per_second, **kwargs)

@@ -249,10 +249,10 @@ class RotorStator(LeafSystem):
             mx += self._torque_sign * wrench.GetAtIndex(3)
         return fy, fz, mx
 
-    def _fused_forces(self, context, x):
-        """(f_y, f_z, m_x, lambda): the applied forces with the fused contact's wrench, and the
+    def _fused_forces(self, context, x, rolling_force: bool = True):
+        """(f_y, f_z, m_x, lambda, mode): the applied forces with the fused contact's wrench, the
         rolling force (``rolling_force``: lambda while the contact rolls, else the force to add
-        to start rolling; None without a rolling contact or at r = 0).
+        to start rolling; None without a rolling contact or at r = 0) and the contact's mode.
 
         The contact's ``wrench`` for a lateral-only node (xdot = 0), written out on floats in one
         function: the same normal force, Stribeck friction along the mode's sign and torque
@@ -269,11 +269,11 @@ class RotorStator(LeafSystem):
         contact = self._contact_port.EvalBasicVector(context)
         mode = int(contact.GetAtIndex(0))
         R = self._R
-        if mode == FREE and R is None:
-            return fy, fz, mx, None
+        if mode == FREE and (R is None or not rolling_force):
+            return fy, fz, mx, None, mode
         r = math.sqrt(y * y + z * z)
         if not r > 0.0:                            # centred: no wall force, no no-slip row
-            return fy, fz, mx, None
+            return fy, fz, mx, None, mode
         ey, ez = y / r, z / r
         rdot = ey * ydot + ez * zdot
         tangential_speed = ey * zdot - ez * ydot   # Omega r
@@ -294,12 +294,12 @@ class RotorStator(LeafSystem):
                 fy += -normal * ey - friction * ez
                 fz += -normal * ez + friction * ey
                 mx += self._torque_sign * c[0] * friction
-        if R is None:
-            return fy, fz, mx, None
+        if R is None or not (rolling_force or mode == ROLLING):   # derivatives need lambda only when rolling
+            return fy, fz, mx, None, mode
         # the no-slip row J = (-ez, ey, R), J a = Omega rdot - beta V_rel (contact_geometry.no_slip_row)
         rhs = tangential_speed / r * rdot - self._beta * (R * phidot + tangential_speed)
         free_slip_acceleration = (-ez * fy + ey * fz) / p.mass + R * mx / p.polar_inertia
-        return fy, fz, mx, (rhs - free_slip_acceleration) / self._slip_compliance
+        return fy, fz, mx, (rhs - free_slip_acceleration) / self._slip_compliance, mode
 
     def _lambda(self, x, f) -> float:
         """Force along e_t that makes dV_rel/dt = -beta V_rel (1x1 KKT solve)."""
@@ -318,8 +318,8 @@ class RotorStator(LeafSystem):
         p = self.params
         x = self._state(context)
         if self._fused_wrench is not None:
-            fy, fz, mx, lam = self._fused_forces(context, x)
-            if lam is not None and self._contact_port.EvalBasicVector(context).GetAtIndex(0) == ROLLING:
+            fy, fz, mx, lam, mode = self._fused_forces(context, x, rolling_force=False)
+            if lam is not None and mode == ROLLING:
                 r = math.sqrt(x[0] * x[0] + x[1] * x[1])
                 fy += -x[1] / r * lam
                 fz += x[0] / r * lam

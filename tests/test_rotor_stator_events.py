@@ -131,7 +131,7 @@ def test_fused_and_composed_diagrams_switch_at_the_same_times():
     # RK5 leaves stale after a rejected step (see run_rotor_stator); with RK3 both must agree to the
     # isolation window through the first impacts, slides and separations
     scenario = load_scenario().with_changes(mu=0.15, t_final=1.5)
-    runs = [run_rotor_stator(scenario, fused=fused, integrator="runge_kutta3", crossing_prediction=False,
+    runs = [run_rotor_stator(scenario, fused=fused, integrator="runge_kutta3",
                              accuracy=1e-7, progress=False, log_energy=False) for fused in (False, True)]
     composed, fused = (pairs(r) for r in runs)
     assert len(composed) >= 8
