@@ -462,6 +462,13 @@ class BoreholeContact(LeafSystem):
             return None
         return STEP_HINT_FRACTION * distance / closing
 
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        # No continuous state: nothing to compute. Defined only because pydrake looks for a
+        # Python override of this method on every derivative evaluation of the diagram, and a
+        # lookup that finds none costs ~4 us per contact and evaluation (one that finds this
+        # one ~0.3 us; measured on the BHA whirl diagram, issue 18).
+        pass
+
     # ------------------------------------------------------------------ witnesses
     def DoGetWitnessFunctions(self, context):
         return self._witnesses_by_mode[self.mode(context)]
