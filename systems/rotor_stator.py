@@ -186,6 +186,9 @@ class RotorStator(LeafSystem):
                 raise ParameterError(f"fused_contact: its contact_radius {fused_contact.params.contact_radius!r} m "
                                      f"is not the rolling contact's {self._R!r} m")
             self._fused_wrench = fused_contact.wrench
+            self._rotor_constants = (params.mass, params.polar_inertia, params.lateral_stiffness,
+                                     params.lateral_damping, params.torsional_stiffness, params.torsional_damping,
+                                     params.mass * params.eccentricity)
             q = fused_contact.params
             self._fused_constants = (q.contact_radius, q.clearance, q.wall_stiffness, q.contact_damping,
                                      q.friction.stribeck_decay)
@@ -259,13 +262,14 @@ class RotorStator(LeafSystem):
         R F_t (tests/test_rotor_stator_events.py checks it equal to ``BoreholeContact.wrench``);
         the regularized law calls ``wrench`` itself.
         """
-        p = self.params
+        # the rotor's constants as locals (attribute reads add up at ~1e5 evaluations)
+        m, J, K, C, K_phi, C_phi, unbalance = self._rotor_constants
         y, z, phi, ydot, zdot, phidot = x
-        imbalance = p.mass * p.eccentricity * phidot * phidot
-        fy = -p.lateral_stiffness * y - p.lateral_damping * ydot + imbalance * math.cos(phi)
-        fz = -p.lateral_stiffness * z - p.lateral_damping * zdot + imbalance * math.sin(phi)
-        mx = (-p.torsional_stiffness * (phi - self.drive_speed(context) * context.get_time())
-              - p.torsional_damping * phidot)
+        imbalance = unbalance * phidot * phidot
+        fy = -K * y - C * ydot + imbalance * math.cos(phi)
+        fz = -K * z - C * zdot + imbalance * math.sin(phi)
+        omega = context.get_numeric_parameter(self._drive_index).GetAtIndex(0)   # drive_speed(context)
+        mx = -K_phi * (phi - omega * context.get_time()) - C_phi * phidot
         contact = self._contact_port.EvalBasicVector(context)
         mode = int(contact.GetAtIndex(0))
         R = self._R
@@ -298,7 +302,7 @@ class RotorStator(LeafSystem):
             return fy, fz, mx, None, mode
         # the no-slip row J = (-ez, ey, R), J a = Omega rdot - beta V_rel (contact_geometry.no_slip_row)
         rhs = tangential_speed / r * rdot - self._beta * (R * phidot + tangential_speed)
-        free_slip_acceleration = (-ez * fy + ey * fz) / p.mass + R * mx / p.polar_inertia
+        free_slip_acceleration = (-ez * fy + ey * fz) / m + R * mx / J
         return fy, fz, mx, (rhs - free_slip_acceleration) / self._slip_compliance, mode
 
     def _lambda(self, x, f) -> float:
