@@ -71,6 +71,11 @@ DEFAULT_INTEGRATOR = "runge_kutta5"
 DEFAULT_ACCURACY = 6e-8
 DEFAULT_EVENT_ACCURACY = 1e-7
 DEFAULT_MAX_STEP = 5e-3        # s
+# Floor of the contact's step hints: 2 isolation windows (0.01 * event accuracy each; simulate's own
+# default is 50), so the hints walk the step down to the crossing and Drake's bisection starts
+# from a few windows. Measured, Table 2, mu = 0.15, 10 s: 100,898 evaluations instead of 114,401,
+# 5-10 % less CPU, the same 132 events and accuracy figures (first impact within 2e-10 s).
+HINT_FLOOR_WINDOWS = 2.0
 # what a built diagram takes from the Context, not from its construction
 CONTEXT_PARAMETERS = ("mu_kinetic", "mu_static", "omega", "initial_state")
 
@@ -300,6 +305,7 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
     instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """
     built = build_rotor_stator(scenario, fused=fused) if built is None else built.for_scenario(scenario)
+    kwargs.setdefault("min_hinted_step", HINT_FLOOR_WINDOWS * 1e-2 * event_accuracy)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
                     log=built.log_ports(energy=log_energy, contact=log_contact), log_period=log_period,
                     integrator=integrator,
