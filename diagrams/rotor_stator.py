@@ -7,6 +7,11 @@
     stator.rolling_active   --> rotor.rolling_active
     rotor.rolling_force     --> stator.rolling_force
 
+Fused (``build_rotor_stator(fused=True)``, what ``run_rotor_stator`` builds): the rotor computes
+the contact's wrench itself, ``stator.mode_and_friction --> rotor.contact_mode_and_friction``
+replaces the wrench and rolling_active wires; the kinematics gather then feeds only the contact's
+witnesses, step hints and outputs.
+
 Typical use::
 
     from downhole_dynamics.diagrams.rotor_stator import load_scenario, run_rotor_stator
@@ -24,7 +29,7 @@ drive speed (the rotor's) are Context numeric parameters, so scenarios that
 differ only in ``mu``, ``mu_static``, ``omega`` and the initial state run on
 one built diagram, each in a fresh Context::
 
-    built = build_rotor_stator(scenario)
+    built = build_rotor_stator(scenario, fused=True)     # what run_rotor_stator builds
     for mu in (0.05, 0.1):
         res = run_rotor_stator(scenario.with_changes(mu=mu), built=built)
 
@@ -175,11 +180,12 @@ def _structure(scenario: RotorStatorScenario) -> RotorStatorScenario:
 
 
 # late-bound: the builder is looked up per build (a test counts builds by patching it)
-_SHARED = SharedDiagrams(lambda scenario: build_rotor_stator(scenario, fused=True), lambda scenario: _structure(scenario))
+_SHARED = SharedDiagrams(lambda scenario: build_rotor_stator(scenario, fused=True),
+                         lambda scenario: _structure(scenario))
 
 
 def shared_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
-    """A diagram for ``scenario``, built once per structure in this process and then reused.
+    """A (fused) diagram for ``scenario``, built once per structure in this process and then reused.
 
     A sweep cell calls this instead of :func:`build_rotor_stator`: a worker
     builds the diagram for its first cell and runs every later cell of the
