@@ -7,6 +7,11 @@
     stator.rolling_active   --> rotor.rolling_active
     rotor.rolling_force     --> stator.rolling_force
 
+Fused (``build_rotor_stator(fused=True)``, what ``run_rotor_stator`` builds): the rotor computes
+the contact's wrench itself, ``stator.mode_and_friction --> rotor.contact_mode_and_friction``
+replaces the wrench and rolling_active wires; the kinematics gather then feeds only the contact's
+witnesses, step hints and outputs.
+
 Typical use::
 
     from downhole_dynamics.diagrams.rotor_stator import load_scenario, run_rotor_stator
@@ -24,7 +29,7 @@ drive speed (the rotor's) are Context numeric parameters, so scenarios that
 differ only in ``mu``, ``mu_static``, ``omega`` and the initial state run on
 one built diagram, each in a fresh Context::
 
-    built = build_rotor_stator(scenario)
+    built = build_rotor_stator(scenario, fused=True)     # what run_rotor_stator builds
     for mu in (0.05, 0.1):
         res = run_rotor_stator(scenario.with_changes(mu=mu), built=built)
 
@@ -59,16 +64,23 @@ THESIS_TABLE2 = Path(__file__).resolve().parent / "scenarios" / "thesis_table2.t
 CONTACT = "stator"             # the contact's name: its label in results and event logs
 # Integration defaults, measured against the scipy reference (reference/rotor_stator_hybrid.py,
 # bench/bench_rotor_stator.py): runge_kutta5 keeps its per-step error at the requested accuracy
-# (absolute for positions in m and for speeds below 1, relative above). With 1e-7 the Table 2,
-# mu = 0.15 run: first impact within 1e-8 s, rolling onset within 0.05 s of the reference's 7.3254 s
-# after 130 chaotic impacts, steady whirl within 1e-4, slip while rolling < 1e-8 m/s; mu = 0.07
-# impact rate within 2 %. 1e-8 costs 1.4x more and brings the onset within 2 ms.
-# Events are isolated to 0.01 * event accuracy = 1e-8 s, which keeps the slip left at a slip-to-roll
-# switch below 1e-6 m/s.
+# (absolute for positions in m and for speeds below 1, relative above). On the fused diagram
+# (run_rotor_stator's default), Table 2, mu = 0.15: 6e-8 gives the reference's 132 events, the
+# rolling onset within 1e-5 s of its 7.3254 s after 130 chaotic impacts, the steady whirl within
+# 2e-7 and a slip while rolling of 2.6e-9 m/s (the RK5 error's floor against the constraint
+# stabilization: 5.2e-9 at 1e-7, 1.9e-9 at 5e-8); 1e-7 costs 9 % fewer evaluations. Events are
+# isolated to 0.01 * event accuracy = 1e-9 s: first impact within 2e-10 s (up to 3e-9 s at a
+# 1e-8 s window), 1 % more evaluations; the slip left at a slip-to-roll switch stays far below
+# 1e-6 m/s.
 DEFAULT_INTEGRATOR = "runge_kutta5"
-DEFAULT_ACCURACY = 1e-7
-DEFAULT_EVENT_ACCURACY = 1e-6
+DEFAULT_ACCURACY = 6e-8
+DEFAULT_EVENT_ACCURACY = 1e-7
 DEFAULT_MAX_STEP = 5e-3        # s
+# Floor of the contact's step hints: 2 isolation windows (0.01 * event accuracy each; simulate's own
+# default is 50), so the hints walk the step down to the crossing and Drake's bisection starts
+# from a few windows. Measured, Table 2, mu = 0.15, 10 s: 100,898 evaluations instead of 114,401,
+# 5-10 % less CPU, the same 132 events and accuracy figures (first impact within 2e-10 s).
+HINT_FLOOR_WINDOWS = 2.0
 # what a built diagram takes from the Context, not from its construction
 CONTEXT_PARAMETERS = ("mu_kinetic", "mu_static", "omega", "initial_state")
 
@@ -149,8 +161,10 @@ class RotorStatorDiagram:
                                  f"{', '.join(CONTEXT_PARAMETERS)}; build a diagram for it")
         return dataclasses.replace(self, scenario=scenario)
 
-    def log_ports(self, energy: bool = True) -> dict:
-        ports = {"rotor": self.rotor.GetOutputPort("state"), CONTACT: self.contact.GetOutputPort("diagnostics")}
+    def log_ports(self, energy: bool = True, contact: bool = True) -> dict:
+        ports = {"rotor": self.rotor.GetOutputPort("state")}
+        if contact:
+            ports[CONTACT] = self.contact.GetOutputPort("diagnostics")
         if energy:
             ports["energy"] = self.rotor.GetOutputPort("energy")
             ports["wall_energy"] = self.contact.GetOutputPort("wall_energy")
@@ -166,11 +180,12 @@ def _structure(scenario: RotorStatorScenario) -> RotorStatorScenario:
 
 
 # late-bound: the builder is looked up per build (a test counts builds by patching it)
-_SHARED = SharedDiagrams(lambda scenario: build_rotor_stator(scenario), lambda scenario: _structure(scenario))
+_SHARED = SharedDiagrams(lambda scenario: build_rotor_stator(scenario, fused=True),
+                         lambda scenario: _structure(scenario))
 
 
 def shared_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
-    """A diagram for ``scenario``, built once per structure in this process and then reused.
+    """A (fused) diagram for ``scenario``, built once per structure in this process and then reused.
 
     A sweep cell calls this instead of :func:`build_rotor_stator`: a worker
     builds the diagram for its first cell and runs every later cell of the
@@ -231,26 +246,39 @@ def load_scenario(path: str | Path | None = None) -> RotorStatorScenario:
         t_final=run["t_final"], thesis_torque_sign=thesis_torque_sign)
 
 
-def build_rotor_stator(scenario: RotorStatorScenario) -> RotorStatorDiagram:
-    """Wire the rotor and its stator contact; returns the diagram and both systems."""
+def build_rotor_stator(scenario: RotorStatorScenario, *, fused: bool = False) -> RotorStatorDiagram:
+    """Wire the rotor and its stator contact; returns the diagram and both systems.
+
+    ``fused``: the rotor computes the contact's wrench inside its own derivatives
+    (RotorStator ``fused_contact``, from the contact's mode and friction and its
+    ``wrench`` function) instead of reading its ``contact_wrench`` port: the same dynamics
+    (tests/test_rotor_stator_events.py checks derivatives and events equal) in one Python
+    callback per evaluation instead of two. The contact keeps its modes, witnesses and outputs.
+    """
     builder = DiagramBuilder()
     contact_params = scenario.contact
     if scenario.thesis_torque_sign:  # no exact rolling with the thesis sign (see RotorStator)
         contact_params = dataclasses.replace(contact_params, allow_rolling=False)
     rolling = contact_params.friction_model == "exact" and contact_params.allow_rolling
+    contact = BoreholeContact(contact_params, name=CONTACT)
     rotor = builder.AddSystem(RotorStator(
         scenario.rotor, rolling_contacts=[(1, contact_params.contact_radius)] if rolling else [],
-        thesis_torque_sign=scenario.thesis_torque_sign))
-    contact = builder.AddSystem(BoreholeContact(contact_params, name=CONTACT))
+        thesis_torque_sign=scenario.thesis_torque_sign, fused_contact=contact if fused else None))
+    builder.AddSystem(contact)
     # the node kinematics are a selection of the state: a C++ MatrixGain on the state port
-    # gives them without a Python callback (about 10 % of a derivative evaluation)
+    # gives them without a Python callback (about 10 % of a derivative evaluation); fused,
+    # only the contact's witnesses, step hints and outputs read them
     kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
     kinematics.set_name("rotor_kinematics")
     builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
     builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
-    builder.Connect(contact.GetOutputPort("contact_wrench"), rotor.GetInputPort("wrench_node1"))
+    if fused:
+        builder.Connect(contact.GetOutputPort("mode_and_friction"), rotor.GetInputPort("contact_mode_and_friction"))
+    else:
+        builder.Connect(contact.GetOutputPort("contact_wrench"), rotor.GetInputPort("wrench_node1"))
+        if rolling:
+            builder.Connect(contact.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
     if rolling:
-        builder.Connect(contact.GetOutputPort("rolling_active"), rotor.GetInputPort("rolling_active"))
         builder.Connect(rotor.GetOutputPort("rolling_force"), contact.GetInputPort("rolling_force"))
     diagram = builder.Build()
     diagram.set_name("rotor_stator")
@@ -262,17 +290,30 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
                      max_step_size: float = DEFAULT_MAX_STEP, log_period: float = 0.0,
                      integrator: str = DEFAULT_INTEGRATOR, progress: bool | None = None,
                      max_events_per_second: float | None = 2000.0, log_energy: bool = True,
-                     built: RotorStatorDiagram | None = None, **kwargs) -> SimulationResults:
+                     log_contact: bool = True, built: RotorStatorDiagram | None = None, fused: bool = True,
+                     **kwargs) -> SimulationResults:
     """Build and run one scenario; ``kwargs`` go to :func:`diagrams.simulate.simulate`.
 
     ``built``: run on this diagram (a fresh Context with the scenario's
     parameters) instead of building one; it may differ from ``scenario`` only
     in CONTEXT_PARAMETERS. ``log_energy=False`` leaves out the ``energy`` and
     ``wall_energy`` signals (two Python port evaluations per sample, ~4 % of a
-    run) when they are not used.
+    run) when they are not used; ``log_contact=False`` the contact's ``diagnostics`` too
+    (the rotor's state alone, ~8 % less).
+
+    ``fused`` (build_rotor_stator) only changes how fast the same dynamics run (measured,
+    Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 118,706 evaluations and
+    3.3-3.6 s CPU, fused 114,401 and 1.9-2.1 s). Fused is also the exact one with RK5: the
+    composed diagram's contact reads the disk's kinematics through a state-only cache that
+    Drake's RK5 leaves stale in the first stage after a rejected step (its events drift from the
+    second impact on: 136-140 instead of the reference's 132). ``built`` keeps the structure it
+    was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
+    instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """
-    built = build_rotor_stator(scenario) if built is None else built.for_scenario(scenario)
+    built = build_rotor_stator(scenario, fused=fused) if built is None else built.for_scenario(scenario)
+    kwargs.setdefault("min_hinted_step", HINT_FLOOR_WINDOWS * 1e-2 * event_accuracy)
     return simulate(built.diagram, scenario.t_final, set_initial_conditions=built.set_initial_conditions,
-                    log=built.log_ports(energy=log_energy), log_period=log_period, integrator=integrator,
+                    log=built.log_ports(energy=log_energy, contact=log_contact), log_period=log_period,
+                    integrator=integrator,
                     accuracy=accuracy, event_accuracy=event_accuracy, max_step_size=max_step_size,
                     progress=progress, max_events_per_second=max_events_per_second, **kwargs)

@@ -6,6 +6,8 @@
       inputs:  wrench_node1     (Fx, Fy, Fz, Mx, My, Mz) applied at the disk (contacts);
                                 Fx, My, Mz have no DOF here and are ignored
                rolling_active   (1.0 while the rolling contact rolls; only with a rolling contact)
+               contact_mode_and_friction  (mode code, mu_static, mu_kinetic; only with
+                                ``fused_contact``, which replaces the two inputs above)
       outputs: kinematics_node1 (y, z, ydot, zdot, phi, phidot, x, xdot), x = xdot = 0
                rolling_force    (lambda, N; only with a rolling contact)
                energy           (J) kinetic + shaft strain energy (lateral and torsional)
@@ -51,6 +53,18 @@ the tangential force that would have to be *added* to the forces now applied
 (the contact's own sliding friction among them) to start rolling now; the
 contact adds its friction back and decides, when slip stops, whether it rolls.
 
+Fused contact
+-------------
+With ``fused_contact=contact`` (a BoreholeContact at the disk) the rotor
+computes that contact's wrench inside its own derivatives, calling the
+contact's ``wrench`` (the calculation of its ``contact_wrench`` port) with the
+contact's mode and Context friction read from ``mode_and_friction``: the same
+forces as wiring ``contact_wrench`` to ``wrench_node1`` and ``rolling_active``,
+in one Python callback per evaluation instead of two, and without reading the
+disk's kinematics through a state-only cache (which Drake's RK5 leaves stale
+in the first stage of a step it retries after a rejection). The contact keeps
+its modes, witnesses, resets and outputs.
+
 Thesis torque sign
 ------------------
 ``thesis_torque_sign=True`` makes every applied torque about the axis (the
@@ -80,6 +94,8 @@ from pydrake.systems.framework import BasicVector, ContinuousStateIndex, LeafSys
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 from downhole_dynamics.guards import require_finite
+from downhole_dynamics.friction import stribeck_coefficient
+from downhole_dynamics.systems.borehole_contact import FREE, REGULARIZED_CONTACT, ROLLING, SLIDING_POSITIVE
 from downhole_dynamics.validation import ParameterError, check_finite, check_nonnegative, check_positive
 
 __all__ = ["RotorStator", "RotorStatorParams", "STATE_FIELDS", "kinematics_from_state"]
@@ -133,7 +149,7 @@ class RotorStator(LeafSystem):
     def __init__(self, params: RotorStatorParams, *, rolling_contacts=(),
                  thesis_torque_sign: bool = False,
                  constraint_stabilization: float = CONSTRAINT_STABILIZATION,
-                 rolling_drift_rate: float | None = None, name: str = "rotor"):
+                 rolling_drift_rate: float | None = None, fused_contact=None, name: str = "rotor"):
         super().__init__()
         if not isinstance(params, RotorStatorParams):
             raise ParameterError(f"params = {params!r}: must be a RotorStatorParams")
@@ -161,21 +177,43 @@ class RotorStator(LeafSystem):
             # effective inverse mass of the slip speed under a tangential force (> 0)
             self._slip_compliance = 1.0 / params.mass + self._R ** 2 / params.polar_inertia
 
+        # fused contact: its wrench computed here from its mode (see the module docstring)
+        self._fused_wrench = None
+        if fused_contact is not None:
+            if not callable(getattr(fused_contact, "wrench", None)):
+                raise ParameterError(f"fused_contact = {fused_contact!r}: has no wrench(...) method")
+            if self._R is not None and fused_contact.params.contact_radius != self._R:
+                raise ParameterError(f"fused_contact: its contact_radius {fused_contact.params.contact_radius!r} m "
+                                     f"is not the rolling contact's {self._R!r} m")
+            self._fused_wrench = fused_contact.wrench
+            self._rotor_constants = (params.mass, params.polar_inertia, params.lateral_stiffness,
+                                     params.lateral_damping, params.torsional_stiffness, params.torsional_damping,
+                                     params.mass * params.eccentricity)
+            q = fused_contact.params
+            self._fused_constants = (q.contact_radius, q.clearance, q.wall_stiffness, q.contact_damping,
+                                     q.friction.stribeck_decay)
+
         self.DeclareContinuousState(3, 3, 0)
         # Context parameter: a sweep over the drive speed reuses one diagram (set_drive_speed per cell)
         self._drive_index = self.DeclareNumericParameter(BasicVector([params.drive_speed]))
         drive_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._drive_index))
-        self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
+        if self._fused_wrench is None:
+            self._wrench_port = self.DeclareVectorInputPort("wrench_node1", 6)
+            forces_ticket = self._wrench_port.ticket()
+        else:
+            self._contact_port = self.DeclareVectorInputPort("contact_mode_and_friction", 3)
+            forces_ticket = self._contact_port.ticket()
         xc = {self.xc_ticket()}
         self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics, prerequisites_of_calc=xc)
         self.DeclareStateOutputPort("state", ContinuousStateIndex(0))  # C++ calc: no Python callback
         self.DeclareVectorOutputPort("energy", 1, self._calc_energy,
                                      prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket})
         if self._R is not None:
-            self._active_port = self.DeclareVectorInputPort("rolling_active", 1)
+            if self._fused_wrench is None:       # fused: rolling is the contact's mode
+                self._active_port = self.DeclareVectorInputPort("rolling_active", 1)
             self.DeclareVectorOutputPort("rolling_force", 1, self._calc_rolling_force,
                                          prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket,
-                                                                self._wrench_port.ticket()})
+                                                                forces_ticket})
 
     # ------------------------------------------------------------------ parameters
     def drive_speed(self, context) -> float:
@@ -197,6 +235,8 @@ class RotorStator(LeafSystem):
 
     def _applied_forces(self, context, x):
         """Generalized force f on (y, z, phi) without the rolling constraint force."""
+        if self._fused_wrench is not None:
+            return self._fused_forces(context, x)[:3]
         p = self.params
         y, z, phi, ydot, zdot, phidot = x
         imbalance = p.mass * p.eccentricity * phidot * phidot
@@ -211,6 +251,59 @@ class RotorStator(LeafSystem):
             fz += wrench.GetAtIndex(2)
             mx += self._torque_sign * wrench.GetAtIndex(3)
         return fy, fz, mx
+
+    def _fused_forces(self, context, x, rolling_force: bool = True):
+        """(f_y, f_z, m_x, lambda, mode): the applied forces with the fused contact's wrench, the
+        rolling force (``rolling_force``: lambda while the contact rolls, else the force to add
+        to start rolling; None without a rolling contact or at r = 0) and the contact's mode.
+
+        The contact's ``wrench`` for a lateral-only node (xdot = 0), written out on floats in one
+        function: the same normal force, Stribeck friction along the mode's sign and torque
+        R F_t (tests/test_rotor_stator_events.py checks it equal to ``BoreholeContact.wrench``);
+        the regularized law calls ``wrench`` itself.
+        """
+        # the rotor's constants as locals (attribute reads add up at ~1e5 evaluations)
+        m, J, K, C, K_phi, C_phi, unbalance = self._rotor_constants
+        y, z, phi, ydot, zdot, phidot = x
+        imbalance = unbalance * phidot * phidot
+        fy = -K * y - C * ydot + imbalance * math.cos(phi)
+        fz = -K * z - C * zdot + imbalance * math.sin(phi)
+        omega = context.get_numeric_parameter(self._drive_index).GetAtIndex(0)   # drive_speed(context)
+        mx = -K_phi * (phi - omega * context.get_time()) - C_phi * phidot
+        contact = self._contact_port.EvalBasicVector(context)
+        mode = int(contact.GetAtIndex(0))
+        R = self._R
+        if mode == FREE and (R is None or not rolling_force):
+            return fy, fz, mx, None, mode
+        r = math.sqrt(y * y + z * z)
+        if not r > 0.0:                            # centred: no wall force, no no-slip row
+            return fy, fz, mx, None, mode
+        ey, ez = y / r, z / r
+        rdot = ey * ydot + ez * zdot
+        tangential_speed = ey * zdot - ez * ydot   # Omega r
+        if mode != FREE:
+            if mode == REGULARIZED_CONTACT:
+                wrench = self._fused_wrench(y, z, ydot, zdot, phidot, 0.0, mode, contact.GetAtIndex(1),
+                                            contact.GetAtIndex(2))
+                fy, fz, mx = fy + wrench[1], fz + wrench[2], mx + self._torque_sign * wrench[3]
+            else:
+                c = self._fused_constants
+                normal = c[2] * (r - c[1]) + c[3] * rdot
+                friction = 0.0
+                if mode != ROLLING and normal > 0.0:
+                    sign = 1.0 if mode == SLIDING_POSITIVE else -1.0
+                    along = sign * (c[0] * phidot + tangential_speed)
+                    friction = -sign * stribeck_coefficient(contact.GetAtIndex(1), contact.GetAtIndex(2), c[4],
+                                                            along if along > 0.0 else 0.0) * normal
+                fy += -normal * ey - friction * ez
+                fz += -normal * ez + friction * ey
+                mx += self._torque_sign * c[0] * friction
+        if R is None or not (rolling_force or mode == ROLLING):   # derivatives need lambda only when rolling
+            return fy, fz, mx, None, mode
+        # the no-slip row J = (-ez, ey, R), J a = Omega rdot - beta V_rel (contact_geometry.no_slip_row)
+        rhs = tangential_speed / r * rdot - self._beta * (R * phidot + tangential_speed)
+        free_slip_acceleration = (-ez * fy + ey * fz) / m + R * mx / J
+        return fy, fz, mx, (rhs - free_slip_acceleration) / self._slip_compliance, mode
 
     def _lambda(self, x, f) -> float:
         """Force along e_t that makes dV_rel/dt = -beta V_rel (1x1 KKT solve)."""
@@ -228,13 +321,22 @@ class RotorStator(LeafSystem):
     def DoCalcTimeDerivatives(self, context, derivatives):
         p = self.params
         x = self._state(context)
-        fy, fz, mx = f = self._applied_forces(context, x)
-        if self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5:
+        if self._fused_wrench is not None:
+            fy, fz, mx, lam, mode = self._fused_forces(context, x, rolling_force=False)
+            if lam is not None and mode == ROLLING:
+                r = math.sqrt(x[0] * x[0] + x[1] * x[1])
+                fy += -x[1] / r * lam
+                fz += x[0] / r * lam
+                mx += self._R * lam
+        elif self._R is not None and self._active_port.EvalBasicVector(context).GetAtIndex(0) > 0.5:
+            fy, fz, mx = f = self._applied_forces(context, x)
             lam = self._lambda(x, f)
             r = math.hypot(x[0], x[1])
             fy += -x[1] / r * lam
             fz += x[0] / r * lam
             mx += self._R * lam
+        else:
+            fy, fz, mx = self._applied_forces(context, x)
         yddot, zddot, phiddot = fy / p.mass, fz / p.mass, mx / p.polar_inertia
         if not math.isfinite(yddot + zddot + phiddot + x[3] + x[4] + x[5]):  # cheap test; require_finite names them
             require_finite(self, context, (x[3], x[4], x[5], yddot, zddot, phiddot),
@@ -266,4 +368,8 @@ class RotorStator(LeafSystem):
 
     def _calc_rolling_force(self, context, output):
         x = self._state(context)
+        if self._fused_wrench is not None:
+            lam = self._fused_forces(context, x)[3]
+            output.SetAtIndex(0, 0.0 if lam is None else lam)
+            return
         output.SetAtIndex(0, self._lambda(x, self._applied_forces(context, x)))
