@@ -118,8 +118,9 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
     for system in [tool, cable] + contacts:
         builder.AddSystem(system)
     builder.Connect(cable.get_output_port(0), tool.tension_port)
-    for c, port in zip(contacts, tool.contact_ports):
+    for c, port, tangent in zip(contacts, tool.contact_ports, tool.tangent_ports):
         builder.Connect(c.get_output_port(0), port)
+        builder.Connect(c.GetOutputPort("tangent"), tangent)
         builder.Connect(tool.get_output_port(0), c.kinematics_port)
     builder.Connect(tool.get_output_port(0), cable.kinematics_port)
     diagram = builder.Build()

@@ -4,7 +4,8 @@
 
     WirelineToolString
       inputs:  cable_tension (T, N), contact (from WirelineWallContact: f_s, f_y, F_n, t_s, t_y, v_t,
-                                              v_t_bias per entry)
+                                              v_t_bias per entry; the last four at touching entries),
+               tangent (t_s, t_y of every entry, from WirelineWallContact; read at mode switches)
       outputs: kinematics (s, y_0..y_N, sdot, ydot_0..ydot_N): the state [state only]
                motion (head_md, nose_md, speed, mode, tension, gravity_axial, normal_axial,
                        friction_axial, static_capacity, free_force, slip_reversals, stuck_entries)
@@ -69,7 +70,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue, Value
-from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
+from pydrake.systems.framework import (ContinuousStateIndex, LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics import units
@@ -142,13 +143,17 @@ class WirelineToolString(LeafSystem):
                                                           len(CONTACT_BLOCKS) * g)
                               for k, g in enumerate(groups)]
         self.contact_port = self.contact_ports[0]
+        # the wall tangent (t_s, t_y) of every entry, read by the mode switches only (the contact port has it
+        # at touching entries, the slip directions are set for every entry)
+        self.tangent_ports = [self.DeclareVectorInputPort("tangent" if len(groups) == 1 else f"tangent{k}", 2 * g)
+                              for k, g in enumerate(groups)]
         with_inputs = {self.all_state_ticket(), self.tension_port.ticket()} | {p.ticket() for p in self.contact_ports}
         self._dynamics = self.DeclareCacheEntry(
             "dynamics", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_dynamics),
             with_inputs)
         cached = {self._dynamics.ticket()}
-        self.DeclareVectorOutputPort("kinematics", 2 + 2 * n, self._calc_kinematics,
-                                     prerequisites_of_calc={self.xc_ticket()})
+        # the state itself, copied in C++ (no Python callback per evaluation)
+        self.DeclareStateOutputPort("kinematics", ContinuousStateIndex(0))
         self.DeclareVectorOutputPort("motion", 12, self._calc_motion, prerequisites_of_calc=cached)
         self.DeclareVectorOutputPort("friction_force", string.n_contacts, self._calc_friction,
                                      prerequisites_of_calc=cached)
@@ -191,6 +196,14 @@ class WirelineToolString(LeafSystem):
         if len(self.contact_ports) == 1:
             return self.contact_port.Eval(context)
         return np.hstack([p.Eval(context).reshape(len(CONTACT_BLOCKS), -1) for p in self.contact_ports]).ravel()
+
+    def _tangents(self, context):
+        """t_s and t_y of every entry, gathered over the tangent ports."""
+        if len(self.tangent_ports) == 1:
+            tangent = self.tangent_ports[0].Eval(context)
+        else:
+            tangent = np.hstack([p.Eval(context).reshape(2, -1) for p in self.tangent_ports]).ravel()
+        return tangent[:self.n_entries], tangent[self.n_entries:]
 
     def mode(self, context) -> int:
         return context.get_abstract_state(self.mode_index).get_value()
@@ -408,7 +421,8 @@ class WirelineToolString(LeafSystem):
         elif mode == STUCK and abs(b["free"]) >= b["capacity"]:   # BreaksAway guards
             new_mode = SLIDING_POSITIVE if b["free"] > 0 else SLIDING_NEGATIVE
         x = self.state_vector(s, y, sdot, ydot)
-        _, _, normal, t_s, t_y, _, _ = self.unpack_contact(contact)
+        normal = self.unpack_contact(contact)[2]
+        t_s, t_y = self._tangents(context)
         v_t = t_s * sdot + t_y * (self.entry_interp @ ydot)       # with sdot zeroed if the string stopped
         new = old.copy()
         if new_mode != STUCK:
@@ -452,9 +466,6 @@ class WirelineToolString(LeafSystem):
         state.get_mutable_abstract_state(self.reversal_index).set_value([count + reversals, recent])
 
     # -- outputs ----------------------------------------------------------------------------
-    def _calc_kinematics(self, context, output):
-        output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
-
     def _calc_motion(self, context, output):
         b = self._dynamics.Eval(context)
         x = context.get_continuous_state_vector()

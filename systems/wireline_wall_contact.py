@@ -4,7 +4,9 @@
 
     WirelineWallContact
       inputs:  kinematics (s, y_0..y_N, sdot, ydot_0..ydot_N): the tool-string state
-      outputs: contact (per entry: f_s, f_y, F_n, t_s, t_y, v_t, v_t_bias; 7 blocks of n_entries),
+      outputs: contact (per entry: f_s, f_y, F_n, t_s, t_y, v_t, v_t_bias; 7 blocks of n_entries;
+                        the tangent blocks at touching entries only, 0 elsewhere),
+               tangent (t_s, t_y of every entry; read at mode switches),
                normal_force (one column per contact body: F_n summed over both walls, N),
                energy (elastic_energy J, damping_power W)
 
@@ -38,7 +40,11 @@ entry moves over a curved wall). A stuck entry's constraint needs it, or its
 slip drifts at ``v_t_bias / CONSTRAINT_STABILIZATION`` (a millimetre per second on a
 ledge lip, and friction would do positive work).
 All entries are evaluated together with numpy; the envelopes are C^2
-B-splines so force and normal are continuous.
+B-splines so force and normal are continuous. The derivatives' ``contact``
+port computes every entry's gap but the rest only where it is negative (a few
+of the hundreds of entries touch at a time); the ``tangent`` port gives the
+wall tangent of every entry to the mode switches, which set the slip direction
+of the entries not touching as well.
 """
 
 from __future__ import annotations
@@ -59,6 +65,8 @@ __all__ = ["ContactLaw", "WallTables", "WirelineWallContact", "CONTACT_BLOCKS"]
 
 # the blocks of the contact port, each n_entries long
 CONTACT_BLOCKS = ("f_s", "f_y", "normal", "t_s", "t_y", "v_t", "v_t_bias")
+# per entry, besides the blocks: what the energy outputs use
+ENERGY_TERMS = ("delta", "pen", "elastic", "magnitude", "delta_dot")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,6 +159,8 @@ class WirelineWallContact(LeafSystem):
         inv_h = 1.0 / spline.h
         self.table = np.column_stack([poly, poly[:, 1] * inv_h, 2 * poly[:, 2] * inv_h, 3 * poly[:, 3] * inv_h,
                                       2 * poly[:, 2] * inv_h ** 2, 6 * poly[:, 3] * inv_h ** 2])
+        self.value_table = np.ascontiguousarray(self.table[:, :4])       # gap: a0..a3
+        self.slope_table = np.ascontiguousarray(self.table[:, 4:])       # slope and curvature: b1 b2 b3 c0 c1
         self.inv_h = inv_h
         self.u_offset = (self.entry_offset - spline.x0) * inv_h
         self.row_base = self.entry_row * spline.intervals
@@ -163,9 +173,7 @@ class WirelineWallContact(LeafSystem):
         n = self.n_nodes
         n_kin = 2 + 2 * n
         self.sdot_index = 1 + n
-        self.lateral_map = np.zeros((2 * self.n_entries, n_kin))
-        self.lateral_map[:self.n_entries, 1:1 + n] = self.entry_interp
-        self.lateral_map[self.n_entries:, 2 + n:] = self.entry_interp
+        self.side_interp = self.entry_side[:, None] * self.entry_interp     # side * y at every entry
         self.inv_ramp = 1.0 / law.damping_ramp
         self.kinematics_port = self.DeclareVectorInputPort("kinematics", n_kin)
         # The contact port (read at every derivative evaluation) is computed directly: one Python callback
@@ -176,6 +184,9 @@ class WirelineWallContact(LeafSystem):
         deps = {self.kinematics_port.ticket()}
         self.DeclareVectorOutputPort("contact", len(CONTACT_BLOCKS) * self.n_entries, self._calc_contact,
                                      prerequisites_of_calc=deps)
+        # t_s, t_y of every entry (the contact port has them at touching entries only): read at mode
+        # switches, which set the slip direction of entries not touching too
+        self.DeclareVectorOutputPort("tangent", 2 * self.n_entries, self._calc_tangent, prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("normal_force", n_c, self._calc_normal, prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("energy", 2, self._calc_energy, prerequisites_of_calc=deps)
         self.output_fields = {"normal_force": tuple(string.contact_label[k] for k in contacts),
@@ -191,57 +202,95 @@ class WirelineWallContact(LeafSystem):
                                      f"{fmt(md_from / 0.3048)}..{fmt(md_to / 0.3048)} ft")
 
     # -- evaluation -----------------------------------------------------------------------
-    def evaluate(self, kinematics: np.ndarray) -> dict:
-        """All entry quantities for a kinematics vector (pure numpy; also used for equilibria).
-
-        Written for few numpy calls (each costs a microsecond or more whatever
-        its size): one matrix maps the state to every entry's lateral offset
-        and speed, the B-spline's Horner coefficients and their derivative
-        versions are gathered in one step, and the tangent orientation is
-        known per wall side. Returns ``packed`` (the ``contact`` port vector)
-        and the intermediate arrays the energy outputs use.
-        """
-        s, sdot = kinematics[0], kinematics[self.sdot_index]
+    def _gaps(self, kinematics):
+        """Radial gap (> 0: clear) of every entry, with the B-spline rows and local coordinates it used."""
+        s = kinematics[0]
         if not self.s_min <= s <= self.s_max:
             raise RuntimeError(f"wall_contact: the cable head is at MD {s / 0.3048:.2f} ft, outside the tabulated "
                                f"hole window [{self.s_min / 0.3048:.2f}, {self.s_max / 0.3048:.2f}] ft")
-        m = self.n_entries
-        lateral = self.lateral_map @ kinematics                  # (2 n_e,): y at every entry, then ydot
         u = self.u_offset + s * self.inv_h
         i = u.astype(np.intp)
         t = u - i
-        a0, a1, a2, a3, b1, b2, b3, c0, c1 = self.table.take(self.row_base + i, axis=0).T
+        rows = self.row_base + i
+        a0, a1, a2, a3 = self.value_table.take(rows, axis=0).T
+        gap = a0 + t * (a1 + t * (a2 + t * a3)) + self.side_interp @ kinematics[1:1 + self.n_nodes]
+        return gap, rows, t
+
+    def _wall_terms(self, gap, t, b1, b2, b3, c0, c1, side, sdot, ydot_e, maximum, minimum):
+        """The CONTACT_BLOCKS and the energy terms of entries from their gap and B-spline coordinates.
+
+        One formula for both paths: numpy arrays (every entry, ``maximum = np.maximum``) or Python
+        floats (one touching entry, ``maximum = max``: a few entries touch at a time, and for a
+        handful floats cost less than numpy's per-call overhead).
+        """
         g1 = b1 + t * (b2 + t * b3)
         g2 = c0 + t * c1
         cc = 1.0 + g1 * g1
         gamma = cc ** -0.5
-        gap = a0 + t * (a1 + t * (a2 + t * a3)) + self.entry_side * lateral[:m]      # radial gap (> 0: clear)
         delta = -gap * gamma                                # penetration along the normal
         # d delta / d md, with gamma' = -g1 g2 gamma / cc; d delta / d y = -side * gamma
         slope = g1 * (gap * g2 / cc - 1.0)                  # q = grad_s / gamma
         grad_s = gamma * slope
-        grad_y = self.neg_side * gamma
-        ydot_e = lateral[m:]
+        grad_y = -side * gamma
         delta_dot = grad_s * sdot + grad_y * ydot_e
         law = self.law
-        pen = np.maximum(delta, 0.0)
+        pen = maximum(delta, 0.0)
         elastic = law.stiffness * pen ** law.exponent
         # damping ramped in linearly with penetration: continuous force from first touch
-        magnitude = np.maximum(elastic + (law.max_damping * np.minimum(pen * self.inv_ramp, 1.0)) * delta_dot, 0.0)
+        magnitude = maximum(elastic + (law.max_damping * minimum(pen * self.inv_ramp, 1.0)) * delta_dot, 0.0)
         inv_norm = (grad_s * grad_s + gamma * gamma) ** -0.5
         t_s = gamma * inv_norm                              # unit tangent, axial component >= 0
-        t_y = self.entry_side * grad_s * inv_norm
+        t_y = side * grad_s * inv_norm
         # t = (1, side q) / sqrt(1 + q^2) turns at dq/dt = dq/dmd|gap sdot + dq/dgap (g1 sdot + side ydot_e),
         # so dv_t/dt at fixed velocities is dq/dt (side ydot_e - q sdot) / (1 + q^2)^1.5
         g3 = c1 * self.inv_h
         dq_dmd = g2 * (gap * g2 / cc - 1.0) + g1 * gap * (g3 - 2.0 * g1 * g2 * g2 / cc) / cc
-        dq_dt = dq_dmd * sdot + (g1 * g2 / cc) * (g1 * sdot + self.entry_side * ydot_e)
-        v_t_bias = dq_dt * (self.entry_side * ydot_e - slope * sdot) * (1.0 + slope * slope) ** -1.5
+        dq_dt = dq_dmd * sdot + (g1 * g2 / cc) * (g1 * sdot + side * ydot_e)
+        v_t_bias = dq_dt * (side * ydot_e - slope * sdot) * (1.0 + slope * slope) ** -1.5
         pull = -magnitude
-        packed = np.concatenate((pull * grad_s, pull * grad_y, magnitude / inv_norm, t_s, t_y,
-                                 t_s * sdot + t_y * ydot_e, v_t_bias))
-        return {"packed": packed, "delta": delta, "pen": pen, "elastic": elastic, "magnitude": magnitude,
-                "delta_dot": delta_dot}
+        blocks = (pull * grad_s, pull * grad_y, magnitude / inv_norm, t_s, t_y, t_s * sdot + t_y * ydot_e, v_t_bias)
+        return blocks, (delta, pen, elastic, magnitude, delta_dot)
+
+    def evaluate(self, kinematics: np.ndarray) -> dict:
+        """All entry quantities for a kinematics vector (pure numpy; also used for equilibria).
+
+        Returns ``packed`` (the ``contact`` port vector, every block at every
+        entry) and the intermediate arrays the energy outputs use.
+        """
+        gap, rows, t = self._gaps(kinematics)
+        ydot_e = self.entry_interp @ kinematics[self.sdot_index + 1:]
+        blocks, terms = self._wall_terms(gap, t, *self.slope_table.take(rows, axis=0).T, self.entry_side,
+                                         kinematics[self.sdot_index], ydot_e, np.maximum, np.minimum)
+        return {"packed": np.concatenate(blocks), **dict(zip(ENERGY_TERMS, terms))}
+
+    def evaluate_touching(self, kinematics: np.ndarray) -> dict:
+        """:meth:`evaluate` for the touching entries only (the derivatives' hot path).
+
+        An entry touches when its gap is negative (``delta > 0``); the others
+        carry no force, so only their gap is computed, and the touching ones
+        (a few of the hundreds at a time) are evaluated one by one as Python
+        floats. ``packed`` is the ``contact`` port vector: every force exact,
+        the tangent blocks (t_s, t_y, v_t, v_t_bias) zero at entries that do
+        not touch. The energy terms are those of the touching entries (the
+        energy sums are unchanged: the others add zero).
+        """
+        gap, rows, t = self._gaps(kinematics)
+        touching = np.flatnonzero(gap < 0.0)
+        m = self.n_entries
+        packed = np.zeros(len(CONTACT_BLOCKS) * m)
+        terms = np.zeros((len(ENERGY_TERMS), touching.size))
+        if touching.size:
+            sdot = float(kinematics[self.sdot_index])
+            ydot_e = (self.entry_interp[touching] @ kinematics[self.sdot_index + 1:]).tolist()
+            coefficients = self.slope_table[rows[touching]].tolist()
+            side = self.entry_side[touching].tolist()
+            gaps, ts = gap[touching].tolist(), t[touching].tolist()
+            for j, e in enumerate(touching.tolist()):
+                blocks, entry_terms = self._wall_terms(gaps[j], ts[j], *coefficients[j], side[j], sdot, ydot_e[j],
+                                                       max, min)
+                packed[e::m] = blocks
+                terms[:, j] = entry_terms
+        return {"packed": packed, **dict(zip(ENERGY_TERMS, terms))}
 
     def contact_energy(self, c: dict) -> tuple[float, float]:
         """Elastic energy K delta^(n+1)/(n+1) (J) and damping power (W, <= 0) of an :meth:`evaluate` result."""
@@ -258,10 +307,14 @@ class WirelineWallContact(LeafSystem):
         return c
 
     def _calc_cache(self, context, value):
-        value.set_value(self.evaluate(self.kinematics_port.Eval(context)))
+        value.set_value(self.evaluate_touching(self.kinematics_port.Eval(context)))
 
     def _calc_contact(self, context, output):
-        output.SetFromVector(self.evaluate(self.kinematics_port.Eval(context))["packed"])
+        output.SetFromVector(self.evaluate_touching(self.kinematics_port.Eval(context))["packed"])
+
+    def _calc_tangent(self, context, output):
+        m = self.n_entries
+        output.SetFromVector(self.evaluate(self.kinematics_port.Eval(context))["packed"][3 * m:5 * m])
 
     def _calc_normal(self, context, output):
         m, n_c = self.n_entries, self.contacts.size
