@@ -275,21 +275,20 @@ class WirelineWallContact(LeafSystem):
         energy sums are unchanged: the others add zero).
         """
         gap, rows, t = self._gaps(kinematics)
-        touching = np.flatnonzero(gap < 0.0)
-        m = self.n_entries
-        packed = np.zeros(len(CONTACT_BLOCKS) * m)
-        terms = np.zeros((len(ENERGY_TERMS), touching.size))
-        if touching.size:
-            sdot = float(kinematics[self.sdot_index])
-            ydot_e = (self.entry_interp[touching] @ kinematics[self.sdot_index + 1:]).tolist()
-            coefficients = self.slope_table[rows[touching]].tolist()
-            side = self.entry_side[touching].tolist()
-            gaps, ts = gap[touching].tolist(), t[touching].tolist()
-            for j, e in enumerate(touching.tolist()):
-                blocks, entry_terms = self._wall_terms(gaps[j], ts[j], *coefficients[j], side[j], sdot, ydot_e[j],
-                                                       max, min)
-                packed[e::m] = blocks
-                terms[:, j] = entry_terms
+        touching = (gap < 0.0).nonzero()[0]
+        packed = np.zeros(len(CONTACT_BLOCKS) * self.n_entries)
+        if not touching.size:
+            none = np.zeros(0)
+            return {"packed": packed, **{name: none for name in ENERGY_TERMS}}
+        sdot = float(kinematics[self.sdot_index])
+        ydot_e = (self.entry_interp[touching] @ kinematics[self.sdot_index + 1:]).tolist()
+        coefficients = self.slope_table[rows[touching]].tolist()
+        side = self.entry_side[touching].tolist()
+        entries = [self._wall_terms(g, u, *coefficient, sd, sdot, yd, max, min)
+                   for g, u, coefficient, sd, yd in zip(gap[touching].tolist(), t[touching].tolist(), coefficients,
+                                                         side, ydot_e)]
+        packed.reshape(len(CONTACT_BLOCKS), self.n_entries)[:, touching] = np.array([e[0] for e in entries]).T
+        terms = np.array([e[1] for e in entries]).T
         return {"packed": packed, **dict(zip(ENERGY_TERMS, terms))}
 
     def contact_energy(self, c: dict) -> tuple[float, float]:

@@ -270,6 +270,26 @@ def test_slip_speed_bias_is_its_rate_at_fixed_velocities(y_shift, tilt, md_shift
     np.testing.assert_allclose(bias[away], rate[away], rtol=1e-4, atol=1e-6 * (1.0 + np.max(np.abs(rate))))
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
+       st.floats(-0.3, 0.3))
+def test_touching_entries_path_equals_the_all_entries_evaluation(y_shift, tilt, md_shift, sdot, ydot):
+    """The derivatives' contact port (touching entries only, as floats) = the numpy evaluation of every entry:
+    the forces at every entry, the tangent blocks at touching ones, and the energy sums."""
+    contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
+    m = contact.n_entries
+    every = contact.evaluate(x)
+    touching = contact.evaluate_touching(x)
+    full, fast = every["packed"].reshape(-1, m), touching["packed"].reshape(-1, m)
+    touches = every["delta"] > 0.0
+    assert touches.any() and not touches.all()
+    scale = 1.0 + np.abs(full).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(fast[:3], full[:3], rtol=0, atol=1e-13 * scale[:3].max())
+    np.testing.assert_allclose(fast[3:, touches], full[3:, touches], rtol=1e-12, atol=1e-15)
+    assert not fast[3:, ~touches].any()
+    np.testing.assert_allclose(contact.contact_energy(touching), contact.contact_energy(every), rtol=1e-12, atol=1e-12)
+
+
 _HANDLES = {}
 
 
