@@ -60,6 +60,7 @@ from downhole_dynamics.validation import ParameterError, check_positive, check_r
 from downhole_dynamics.wellbore import (HIGH_SIDE, LOW_SIDE, UniformCubicBSpline, Wellbore,
                                         clearance_envelope)
 from downhole_dynamics.wireline import DiscreteString, body_profile
+from downhole_dynamics.systems import wireline_contact_kernel
 
 __all__ = ["ContactLaw", "WallTables", "WirelineWallContact", "CONTACT_BLOCKS"]
 
@@ -132,9 +133,11 @@ class WirelineWallContact(LeafSystem):
 
     def __init__(self, wellbore: Wellbore, string: DiscreteString, law: ContactLaw, md_from: float,
                  md_to: float, spacing: float | None = None, contacts=None, tables: WallTables | None = None,
-                 name: str = "wall_contact"):
+                 name: str = "wall_contact", compiled: bool | None = None):
         """``contacts`` (indices into the string's contact bodies; default all) lets several systems share
-        the work, e.g. one per contact body (the benchmark's baseline); ``tables`` shares their envelopes."""
+        the work, e.g. one per contact body (the benchmark's baseline); ``tables`` shares their envelopes.
+        ``compiled``: the derivatives' contact port from the numba loop
+        (:mod:`~downhole_dynamics.systems.wireline_contact_kernel`); default: when numba is installed."""
         super().__init__()
         self.set_name(name)
         self.string = string
@@ -175,6 +178,13 @@ class WirelineWallContact(LeafSystem):
         self.sdot_index = 1 + n
         self.side_interp = self.entry_side[:, None] * self.entry_interp     # side * y at every entry
         self.inv_ramp = 1.0 / law.damping_ramp
+        if compiled and not wireline_contact_kernel.AVAILABLE:
+            raise ParameterError("wall_contact: compiled=True needs numba (pip install numba)")
+        self.compiled = wireline_contact_kernel.AVAILABLE if compiled is None else bool(compiled)
+        self._kernel_args = (self.u_offset, self.inv_h, self.row_base, self.value_table, self.slope_table,
+                             self.entry_side, np.ascontiguousarray(self.side_interp),
+                             np.ascontiguousarray(self.entry_interp), float(law.stiffness), float(law.exponent),
+                             float(law.max_damping), float(self.inv_ramp))
         self.kinematics_port = self.DeclareVectorInputPort("kinematics", n_kin)
         # The contact port (read at every derivative evaluation) is computed directly: one Python callback
         # instead of two. The logged outputs share a cache entry; they are read once per logged sample.
@@ -274,6 +284,8 @@ class WirelineWallContact(LeafSystem):
         not touch. The energy terms are those of the touching entries (the
         energy sums are unchanged: the others add zero).
         """
+        if self.compiled:
+            return self._evaluate_touching_compiled(kinematics)
         gap, rows, t = self._gaps(kinematics)
         touching = (gap < 0.0).nonzero()[0]
         packed = np.zeros(len(CONTACT_BLOCKS) * self.n_entries)
@@ -290,6 +302,20 @@ class WirelineWallContact(LeafSystem):
         packed.reshape(len(CONTACT_BLOCKS), self.n_entries)[:, touching] = np.array([e[0] for e in entries]).T
         terms = np.array([e[1] for e in entries]).T
         return {"packed": packed, **dict(zip(ENERGY_TERMS, terms))}
+
+    def _evaluate_touching_compiled(self, kinematics):
+        s = float(kinematics[0])
+        if not self.s_min <= s <= self.s_max:
+            self._gaps(kinematics)                 # raises the out-of-window error
+        m, n = self.n_entries, self.n_nodes
+        packed = np.empty(len(CONTACT_BLOCKS) * m)
+        terms = np.empty((len(ENERGY_TERMS), m))
+        touching = np.empty(m, dtype=np.intp)
+        x = np.ascontiguousarray(kinematics, dtype=float)
+        count = wireline_contact_kernel.touching_kernel(s, float(x[self.sdot_index]), x[1:1 + n],
+                                                        x[self.sdot_index + 1:], *self._kernel_args, packed,
+                                                        terms, touching)
+        return {"packed": packed, **dict(zip(ENERGY_TERMS, terms[:, :count]))}
 
     def contact_energy(self, c: dict) -> tuple[float, float]:
         """Elastic energy K delta^(n+1)/(n+1) (J) and damping power (W, <= 0) of an :meth:`evaluate` result."""

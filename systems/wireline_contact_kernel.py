@@ -1,0 +1,93 @@
+"""The wall contact of every wireline entry in one compiled loop (numba; issue 18).
+
+:meth:`WirelineWallContact.evaluate_touching` runs at every derivative
+evaluation: each of the ~540 entries' gap, and the contact law of the few
+that touch. In numpy that is ~15 array calls over all entries plus ~5 us of
+Python floats per touching entry (~50 us an evaluation); this loop does the
+same in ~2 us. The formulas are those of
+:meth:`WirelineWallContact._wall_terms` in the same order
+(``tests/test_wireline_model.py`` checks the two paths equal); the pure
+numpy path stays the reference and the fallback without numba.
+
+Measured on the 15 s ledge window of the thesis run (same process, CPU s):
+see ``bench/results.json`` ``wireline.levers``. Importing numba costs ~0.4 s
+CPU and loading the cached kernel ~0.1 s per process; the first run after a
+change compiles it (~2 s, then cached in ``__pycache__``).
+"""
+
+from __future__ import annotations
+
+
+try:
+    import numba
+except ImportError:           # the numpy path serves
+    numba = None
+
+__all__ = ["touching_kernel", "AVAILABLE"]
+
+AVAILABLE = numba is not None
+
+
+def _touching_kernel(s, sdot, y, ydot, u_offset, inv_h, row_base, value_table, slope_table, side, side_interp,
+                     interp, stiffness, exponent, max_damping, inv_ramp, packed, terms, touching):
+    """Fill ``packed`` (7 blocks of m, zero where not touching) and, per touching entry j (in entry order),
+    ``terms[:, j]`` (delta, pen, elastic, magnitude, delta_dot) and ``touching[j]``; returns their count."""
+    m = u_offset.size
+    n = y.size
+    packed[:] = 0.0
+    count = 0
+    for e in range(m):
+        u = u_offset[e] + s * inv_h
+        i = int(u)
+        t = u - i
+        r = row_base[e] + i
+        side_y = 0.0
+        for k in range(n):
+            side_y += side_interp[e, k] * y[k]
+        gap = value_table[r, 0] + t * (value_table[r, 1] + t * (value_table[r, 2] + t * value_table[r, 3])) + side_y
+        if not gap < 0.0:
+            continue
+        ydot_e = 0.0
+        for k in range(n):
+            ydot_e += interp[e, k] * ydot[k]
+        sd = side[e]
+        b1, b2, b3, c0, c1 = slope_table[r, 0], slope_table[r, 1], slope_table[r, 2], slope_table[r, 3], slope_table[r, 4]
+        # WirelineWallContact._wall_terms, in floats
+        g1 = b1 + t * (b2 + t * b3)
+        g2 = c0 + t * c1
+        cc = 1.0 + g1 * g1
+        gamma = cc ** -0.5
+        delta = -gap * gamma
+        slope = g1 * (gap * g2 / cc - 1.0)
+        grad_s = gamma * slope
+        grad_y = -sd * gamma
+        delta_dot = grad_s * sdot + grad_y * ydot_e
+        pen = max(delta, 0.0)
+        elastic = stiffness * pen ** exponent
+        magnitude = max(elastic + (max_damping * min(pen * inv_ramp, 1.0)) * delta_dot, 0.0)
+        inv_norm = (grad_s * grad_s + gamma * gamma) ** -0.5
+        t_s = gamma * inv_norm
+        t_y = sd * grad_s * inv_norm
+        g3 = c1 * inv_h
+        dq_dmd = g2 * (gap * g2 / cc - 1.0) + g1 * gap * (g3 - 2.0 * g1 * g2 * g2 / cc) / cc
+        dq_dt = dq_dmd * sdot + (g1 * g2 / cc) * (g1 * sdot + sd * ydot_e)
+        v_t_bias = dq_dt * (sd * ydot_e - slope * sdot) * (1.0 + slope * slope) ** -1.5
+        pull = -magnitude
+        packed[e] = pull * grad_s
+        packed[m + e] = pull * grad_y
+        packed[2 * m + e] = magnitude / inv_norm
+        packed[3 * m + e] = t_s
+        packed[4 * m + e] = t_y
+        packed[5 * m + e] = t_s * sdot + t_y * ydot_e
+        packed[6 * m + e] = v_t_bias
+        terms[0, count] = delta
+        terms[1, count] = pen
+        terms[2, count] = elastic
+        terms[3, count] = magnitude
+        terms[4, count] = delta_dot
+        touching[count] = e
+        count += 1
+    return count
+
+
+touching_kernel = numba.njit(cache=True, nogil=True)(_touching_kernel) if AVAILABLE else None
