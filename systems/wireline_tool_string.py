@@ -78,6 +78,7 @@ from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
+from downhole_dynamics.systems import wireline_kernels
 from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS
 
 __all__ = ["WirelineToolString", "MODE_LABEL", "MODE_NAMES", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE"]
@@ -94,7 +95,10 @@ class WirelineToolString(LeafSystem):
     """Rigid-segment tool string with exact stick-slip (see the module docstring)."""
 
     def __init__(self, string: DiscreteString, axis: AxisTable, entry_contact: np.ndarray,
-                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_POSITIVE, entry_groups=None):
+                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_POSITIVE, entry_groups=None,
+                 compiled: bool | None = None):
+        """``compiled``: the time derivatives from the numba loop in a straight hole
+        (:mod:`~downhole_dynamics.systems.wireline_kernels`); default: when numba is installed."""
         super().__init__()
         self.set_name(MODE_LABEL)
         self.string = string
@@ -127,6 +131,14 @@ class WirelineToolString(LeafSystem):
             zeros = np.zeros(string.joint_nodes.size)
             self._straight = (mass_g * math.cos(inc), np.zeros(n), -mass_g * math.sin(inc), zeros, zeros)
             self._gravity_axial = float(np.sum(mass_g) * math.cos(inc))
+        if compiled and not (wireline_kernels.AVAILABLE and axis.straight):
+            raise ValueError("tool_string: compiled=True needs numba and a straight hole axis")
+        self.compiled = (wireline_kernels.AVAILABLE and axis.straight) if compiled is None else bool(compiled)
+        if self.compiled:
+            self._kernel_args = (self.mu_kinetic, np.ascontiguousarray(self.entry_interp), self.lateral_mass_inverse,
+                                 np.ascontiguousarray(self.joint_matrix), self.k_joint, self.c_joint,
+                                 -1 if self.knuckle is None else int(self.knuckle), float(self.free_angle or 0.0),
+                                 float(self.axial_mass), self._gravity_axial, np.ascontiguousarray(self._straight[2]))
 
         self.DeclareContinuousState(1 + n, 1 + n, 0)
         self.mode_index = self.DeclareAbstractState(Value(int(initial_mode)))
@@ -328,6 +340,16 @@ class WirelineToolString(LeafSystem):
 
     def derivatives(self, x, tension, contact, mode, entry_state) -> np.ndarray:
         n = self.n_nodes
+        if self.compiled:
+            xdot = np.empty(2 + 2 * n)
+            x = np.ascontiguousarray(x, dtype=float)
+            if wireline_kernels.tool_string_kernel(x, float(tension), np.ascontiguousarray(contact, dtype=float),
+                                                   int(mode), entry_state, *self._kernel_args, xdot):
+                _, _, normal, t_s, t_y, v_t, v_t_bias = self.unpack_contact(contact)
+                stuck = (entry_state == 0.0) & (normal > 0.0)
+                accel = xdot[1 + n:]
+                accel += self.constraint_forces(stuck, t_s, t_y, accel, v_t, v_t_bias)[2]
+            return xdot
         b = self.dynamics(x, tension, contact, mode, entry_state, full=False)
         return np.concatenate([x[1 + n:], b["accel"]])
 

@@ -60,7 +60,7 @@ from downhole_dynamics.validation import ParameterError, check_positive, check_r
 from downhole_dynamics.wellbore import (HIGH_SIDE, LOW_SIDE, UniformCubicBSpline, Wellbore,
                                         clearance_envelope)
 from downhole_dynamics.wireline import DiscreteString, body_profile
-from downhole_dynamics.systems import wireline_contact_kernel
+from downhole_dynamics.systems import wireline_kernels
 
 __all__ = ["ContactLaw", "WallTables", "WirelineWallContact", "CONTACT_BLOCKS"]
 
@@ -137,7 +137,7 @@ class WirelineWallContact(LeafSystem):
         """``contacts`` (indices into the string's contact bodies; default all) lets several systems share
         the work, e.g. one per contact body (the benchmark's baseline); ``tables`` shares their envelopes.
         ``compiled``: the derivatives' contact port from the numba loop
-        (:mod:`~downhole_dynamics.systems.wireline_contact_kernel`); default: when numba is installed."""
+        (:mod:`~downhole_dynamics.systems.wireline_kernels`); default: when numba is installed."""
         super().__init__()
         self.set_name(name)
         self.string = string
@@ -178,9 +178,9 @@ class WirelineWallContact(LeafSystem):
         self.sdot_index = 1 + n
         self.side_interp = self.entry_side[:, None] * self.entry_interp     # side * y at every entry
         self.inv_ramp = 1.0 / law.damping_ramp
-        if compiled and not wireline_contact_kernel.AVAILABLE:
+        if compiled and not wireline_kernels.AVAILABLE:
             raise ParameterError("wall_contact: compiled=True needs numba (pip install numba)")
-        self.compiled = wireline_contact_kernel.AVAILABLE if compiled is None else bool(compiled)
+        self.compiled = wireline_kernels.AVAILABLE if compiled is None else bool(compiled)
         self._kernel_args = (self.u_offset, self.inv_h, self.row_base, self.value_table, self.slope_table,
                              self.entry_side, np.ascontiguousarray(self.side_interp),
                              np.ascontiguousarray(self.entry_interp), float(law.stiffness), float(law.exponent),
@@ -312,7 +312,7 @@ class WirelineWallContact(LeafSystem):
         terms = np.empty((len(ENERGY_TERMS), m))
         touching = np.empty(m, dtype=np.intp)
         x = np.ascontiguousarray(kinematics, dtype=float)
-        count = wireline_contact_kernel.touching_kernel(s, float(x[self.sdot_index]), x[1:1 + n],
+        count = wireline_kernels.touching_kernel(s, float(x[self.sdot_index]), x[1:1 + n],
                                                         x[self.sdot_index + 1:], *self._kernel_args, packed,
                                                         terms, touching)
         return {"packed": packed, **dict(zip(ENERGY_TERMS, terms[:, :count]))}

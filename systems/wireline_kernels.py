@@ -1,4 +1,10 @@
-"""The wall contact of every wireline entry in one compiled loop (numba; issue 18).
+"""The wireline diagram's two derivative kernels as compiled loops (numba; issue 18).
+
+* :func:`touching_kernel`: the wall contact of every entry
+  (:meth:`WirelineWallContact.evaluate_touching`);
+* :func:`tool_string_kernel`: the tool string's time derivatives in a
+  straight hole (:meth:`WirelineToolString.derivatives`), but for the stuck
+  entries' constraint forces, which stay in numpy.
 
 :meth:`WirelineWallContact.evaluate_touching` runs at every derivative
 evaluation: each of the ~540 entries' gap, and the contact law of the few
@@ -23,7 +29,7 @@ try:
 except ImportError:           # the numpy path serves
     numba = None
 
-__all__ = ["touching_kernel", "AVAILABLE"]
+__all__ = ["touching_kernel", "tool_string_kernel", "AVAILABLE"]
 
 AVAILABLE = numba is not None
 
@@ -90,4 +96,58 @@ def _touching_kernel(s, sdot, y, ydot, u_offset, inv_h, row_base, value_table, s
     return count
 
 
+def _tool_string_kernel(x, tension, contact, mode, entry_state, mu_kinetic, interp, lateral_mass_inverse,
+                        joint_matrix, k_joint, c_joint, knuckle, free_angle, axial_mass, gravity_axial, gravity_y,
+                        xdot):
+    """``xdot`` of the tool string in a straight hole (WirelineToolString.dynamics with ``full=False``,
+    in loops) without the stuck entries' constraint forces; returns whether a touching entry is stuck
+    (then the caller adds them)."""
+    n = gravity_y.size
+    m = entry_state.size
+    n_joints = k_joint.size
+    for k in range(n + 1):
+        xdot[k] = x[n + 1 + k]
+    lateral = gravity_y.copy()
+    # joints: moment = k phi (the knuckle free within +-free_angle) + c phidot; node forces -J^T moment
+    for j in range(n_joints):
+        phi = 0.0
+        phidot = 0.0
+        for k in range(n):
+            phi += joint_matrix[j, k] * x[1 + k]
+            phidot += joint_matrix[j, k] * x[n + 2 + k]
+        if j == knuckle:
+            elastic = k_joint[j] * (phi - min(max(phi, -free_angle), free_angle))
+        else:
+            elastic = k_joint[j] * phi
+        moment = elastic + c_joint[j] * phidot
+        for k in range(n):
+            lateral[k] -= joint_matrix[j, k] * moment
+    normal_s = 0.0
+    friction_s = 0.0
+    stuck = False
+    for e in range(m):
+        normal = contact[2 * m + e]
+        f_s = contact[e]
+        f_y = contact[m + e]
+        normal_s += f_s
+        if mode != 0:
+            friction = (-mu_kinetic[e] * entry_state[e]) * normal
+            friction_s += friction * contact[3 * m + e]
+            f_y += friction * contact[4 * m + e]
+            if entry_state[e] == 0.0 and normal > 0.0:
+                stuck = True
+        if f_y != 0.0:
+            for k in range(n):
+                lateral[k] += interp[e, k] * f_y
+    free = gravity_axial + normal_s - tension
+    xdot[n + 1] = 0.0 if mode == 0 else (free + friction_s) / axial_mass
+    for k in range(n):
+        a = 0.0
+        for i in range(n):
+            a += lateral_mass_inverse[k, i] * lateral[i]
+        xdot[n + 2 + k] = a
+    return stuck
+
+
 touching_kernel = numba.njit(cache=True, nogil=True)(_touching_kernel) if AVAILABLE else None
+tool_string_kernel = numba.njit(cache=True, nogil=True)(_tool_string_kernel) if AVAILABLE else None
