@@ -345,13 +345,17 @@ class WirelineToolString(LeafSystem):
             x = np.ascontiguousarray(x, dtype=float)
             if wireline_kernels.tool_string_kernel(x, float(tension), np.ascontiguousarray(contact, dtype=float),
                                                    int(mode), entry_state, *self._kernel_args, xdot):
-                _, _, normal, t_s, t_y, v_t, v_t_bias = self.unpack_contact(contact)
-                stuck = (entry_state == 0.0) & (normal > 0.0)
-                accel = xdot[1 + n:]
-                accel += self.constraint_forces(stuck, t_s, t_y, accel, v_t, v_t_bias)[2]
+                self._add_constraint_accelerations(contact, entry_state, xdot)
             return xdot
         b = self.dynamics(x, tension, contact, mode, entry_state, full=False)
         return np.concatenate([x[1 + n:], b["accel"]])
+
+    def _add_constraint_accelerations(self, contact, entry_state, xdot):
+        """The stuck entries' constraint forces added to the kernel's ``xdot`` (as in :meth:`dynamics`)."""
+        _, _, normal, t_s, t_y, v_t, v_t_bias = self.unpack_contact(contact)
+        stuck = (entry_state == 0.0) & (normal > 0.0)
+        accel = xdot[1 + self.n_nodes:]
+        accel += self.constraint_forces(stuck, t_s, t_y, accel, v_t, v_t_bias)[2]
 
     def _calc_dynamics(self, context, value):
         x = context.get_continuous_state_vector().CopyToVector()
@@ -360,6 +364,17 @@ class WirelineToolString(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         # computed here rather than through the cache entry: one Python callback less per evaluation
+        if self.compiled:            # the kernel reads the state and contact in place and writes xdot in place
+            xdot = derivatives.get_mutable_vector().get_mutable_value()
+            entry_state = self.entry_state(context)
+            contact = self.contact_port.EvalBasicVector(context).value() if len(self.contact_ports) == 1 \
+                else self._contact(context)
+            if wireline_kernels.tool_string_kernel(context.get_continuous_state_vector().value(),
+                                                   self.tension_port.Eval(context)[0], contact, self.mode(context),
+                                                   entry_state, *self._kernel_args, xdot):
+                self._add_constraint_accelerations(contact, entry_state, xdot)
+            require_finite(self, context, xdot)
+            return
         x = context.get_continuous_state_vector().CopyToVector()
         xdot = self.derivatives(x, self.tension_port.Eval(context)[0], self._contact(context),
                                 self.mode(context), self.entry_state(context))

@@ -185,6 +185,8 @@ class WirelineWallContact(LeafSystem):
                              self.entry_side, np.ascontiguousarray(self.side_interp),
                              np.ascontiguousarray(self.entry_interp), float(law.stiffness), float(law.exponent),
                              float(law.max_damping), float(self.inv_ramp))
+        self._scratch_terms = np.empty((len(ENERGY_TERMS), self.n_entries))      # the contact port's kernel
+        self._scratch_touching = np.empty(self.n_entries, dtype=np.intp)
         self.kinematics_port = self.DeclareVectorInputPort("kinematics", n_kin)
         # The contact port (read at every derivative evaluation) is computed directly: one Python callback
         # instead of two. The logged outputs share a cache entry; they are read once per logged sample.
@@ -335,7 +337,18 @@ class WirelineWallContact(LeafSystem):
         value.set_value(self.evaluate_touching(self.kinematics_port.Eval(context)))
 
     def _calc_contact(self, context, output):
-        output.SetFromVector(self.evaluate_touching(self.kinematics_port.Eval(context))["packed"])
+        if not self.compiled:
+            output.SetFromVector(self.evaluate_touching(self.kinematics_port.Eval(context))["packed"])
+            return
+        # the kernel writes the port's own storage (no temporaries: read at every evaluation)
+        x = self.kinematics_port.EvalBasicVector(context).value()
+        s = float(x[0])
+        if not self.s_min <= s <= self.s_max:
+            self._gaps(x)                          # raises the out-of-window error
+        n = self.n_nodes
+        wireline_kernels.touching_kernel(s, float(x[self.sdot_index]), x[1:1 + n], x[self.sdot_index + 1:],
+                                         *self._kernel_args, output.get_mutable_value(), self._scratch_terms,
+                                         self._scratch_touching)
 
     def _calc_tangent(self, context, output):
         m = self.n_entries
