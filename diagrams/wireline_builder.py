@@ -74,11 +74,14 @@ def _md_window(scenario: WirelineScenario):
 
 
 def build_wireline(scenario: WirelineScenario, initial_tension: float | None = None,
-                   contact_per_body: bool = False) -> WirelineDiagram:
+                   contact_per_body: bool = False, compiled: bool | None = None) -> WirelineDiagram:
     """The three-system diagram of ``scenario``; the cable's initial tension from :func:`steady_state`.
 
     ``contact_per_body=True`` builds one wall-contact system per contact body
     instead of one for all (same physics; the benchmark's baseline).
+    ``compiled``: the wall contact's and the tool string's derivative kernels
+    from numba (:mod:`~downhole_dynamics.systems.wireline_kernels`); default
+    (None): when numba is installed; False: the numpy path.
     """
     wellbore = scenario.wellbore
     md_from, md_to = _md_window(scenario)
@@ -89,7 +92,7 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
     axis = AxisTable(wellbore, md_from - string.length, md_to + string.length)
     axis.check_planar()
     contact = WirelineWallContact(wellbore, string, scenario.contact, md_from - units.ft_to_m(1.0),
-                                  md_to + string.length, spacing)
+                                  md_to + string.length, spacing, compiled=compiled)
     mode = SLIDING_POSITIVE if scenario.cable.drive_speed >= 0 else SLIDING_NEGATIVE
     cable_mass = scenario.cable_weight_per_length * (scenario.cable_depth or 0.0) / units.G0
     cable_params = dataclasses.replace(scenario.cable, mass=cable_mass)
@@ -101,11 +104,12 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
     if contact_per_body:
         contacts = [WirelineWallContact(wellbore, string, scenario.contact, md_from - units.ft_to_m(1.0),
                                         md_to + string.length, spacing, contacts=[k], tables=contact.tables,
-                                        name=f"wall_contact_{k}") for k in range(string.n_contacts)]
+                                        name=f"wall_contact_{k}", compiled=compiled) for k in range(string.n_contacts)]
     entries = np.concatenate([c.entry_contact for c in contacts])
     tool = WirelineToolString(string, axis, entries, extra_axial_mass=cable_params.rayleigh_mass,
                               initial_mode=mode if scenario.run.start == "steady" else STUCK,
-                              entry_groups=[c.n_entries for c in contacts])
+                              entry_groups=[c.n_entries for c in contacts],
+                              compiled=None if compiled is None else (compiled and axis.straight))
     # the initial state uses an all-bodies evaluator in the tool's entry order
     evaluator = contact if not contact_per_body else _EntryOrder(contacts)
     x0, tension0, mode0 = steady_state(tool, evaluator, scenario)

@@ -76,6 +76,7 @@ from pydrake.systems.framework import (ContinuousStateIndex, LeafSystem, Unrestr
 from downhole_dynamics import units
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION
 from downhole_dynamics.guards import require_finite
+from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
 from downhole_dynamics.systems import wireline_kernels
@@ -132,7 +133,7 @@ class WirelineToolString(LeafSystem):
             self._straight = (mass_g * math.cos(inc), np.zeros(n), -mass_g * math.sin(inc), zeros, zeros)
             self._gravity_axial = float(np.sum(mass_g) * math.cos(inc))
         if compiled and not (wireline_kernels.AVAILABLE and axis.straight):
-            raise ValueError("tool_string: compiled=True needs numba and a straight hole axis")
+            raise ParameterError("tool_string: compiled=True needs numba and a straight hole axis")
         self.compiled = (wireline_kernels.AVAILABLE and axis.straight) if compiled is None else bool(compiled)
         if self.compiled:
             self._kernel_args = (self.mu_kinetic, np.ascontiguousarray(self.entry_interp), self.lateral_mass_inverse,
@@ -162,6 +163,11 @@ class WirelineToolString(LeafSystem):
         with_inputs = {self.all_state_ticket(), self.tension_port.ticket()} | {p.ticket() for p in self.contact_ports}
         self._dynamics = self.DeclareCacheEntry(
             "dynamics", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_dynamics),
+            with_inputs)
+        # what the witnesses read (the stuck mode's capacity and free force, the stuck entries' multipliers):
+        # dynamics without the outputs' extras, a third of its cost
+        self._guards = self.DeclareCacheEntry(
+            "guards", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_guards),
             with_inputs)
         cached = {self._dynamics.ticket()}
         # the state itself, copied in C++ (no Python callback per evaluation)
@@ -350,6 +356,21 @@ class WirelineToolString(LeafSystem):
         b = self.dynamics(x, tension, contact, mode, entry_state, full=False)
         return np.concatenate([x[1 + n:], b["accel"]])
 
+    def _calc_guards(self, context, value):
+        mode = self.mode(context)
+        if mode == STUCK and self._straight is not None:
+            # the break-away guards' two numbers, as dynamics computes them (straight hole: no joint axial term)
+            contact = self._contact(context)
+            m = self.n_entries
+            normal_s = float(contact[:m].sum())
+            free = self._gravity_axial + 0.0 + normal_s - self.tension_port.Eval(context)[0]
+            capacity = float((self.mu_static * contact[2 * m:3 * m] * contact[3 * m:4 * m]).sum())
+            value.set_value({"free": free, "capacity": capacity})
+            return
+        x = context.get_continuous_state_vector().CopyToVector()
+        value.set_value(self.dynamics(x, self.tension_port.Eval(context)[0], self._contact(context),
+                                      self.mode(context), self.entry_state(context), full=False))
+
     def _add_constraint_accelerations(self, contact, entry_state, xdot):
         """The stuck entries' constraint forces added to the kernel's ``xdot`` (as in :meth:`dynamics`)."""
         _, _, normal, t_s, t_y, v_t, v_t_bias = self.unpack_contact(contact)
@@ -412,7 +433,7 @@ class WirelineToolString(LeafSystem):
         return float(np.min(state[counted] * v_t[counted]))
 
     def _slips_value(self, context):
-        b = self._dynamics.Eval(context)
+        b = self._guards.Eval(context)
         if b["lam"] is None:
             return 1.0
         stuck = self.entry_state(context) == 0.0
@@ -420,11 +441,11 @@ class WirelineToolString(LeafSystem):
         return float(np.min(margin[stuck]))
 
     def _breaks_down_value(self, context):
-        b = self._dynamics.Eval(context)
+        b = self._guards.Eval(context)
         return b["capacity"] - b["free"]
 
     def _breaks_up_value(self, context):
-        b = self._dynamics.Eval(context)
+        b = self._guards.Eval(context)
         return b["capacity"] + b["free"]
 
     def _stick_test(self, x, tension, contact, mode, state, candidates):

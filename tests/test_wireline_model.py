@@ -22,7 +22,9 @@ from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import Centreline, Survey
 from downhole_dynamics.wireline import (Centralizer, cantilever_sag, discretize, joint_stiffness_from_limberness,
                                         thesis_tool_string)
-from downhole_dynamics.systems.wireline_tool_string import WirelineToolString
+from downhole_dynamics.systems import wireline_kernels
+from downhole_dynamics.systems.wireline_tool_string import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, WirelineToolString
+from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS, ENERGY_TERMS
 
 
 def base_table():
@@ -288,6 +290,34 @@ def test_touching_entries_path_equals_the_all_entries_evaluation(y_shift, tilt, 
     np.testing.assert_allclose(fast[3:, touches], full[3:, touches], rtol=1e-12, atol=1e-15)
     assert not fast[3:, ~touches].any()
     np.testing.assert_allclose(contact.contact_energy(touching), contact.contact_energy(every), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
+       st.floats(-0.3, 0.3), st.sampled_from([SLIDING_POSITIVE, STUCK, SLIDING_NEGATIVE]), st.integers(0, 2 ** 31))
+def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, ydot, mode, seed):
+    """The numba contact port and tool-string derivatives = the numpy path (some entries stuck)."""
+    contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
+    tool = _thesis_handles().tool_string
+    assert contact.compiled and tool.compiled
+    m = contact.n_entries
+    packed = np.empty(len(CONTACT_BLOCKS) * m)
+    terms, touching = np.empty((5, m)), np.empty(m, dtype=np.intp)
+    count = wireline_kernels.touching_kernel(x[0], x[1 + n], x[1:1 + n], x[2 + n:], *contact._kernel_args, packed,
+                                             terms, touching)
+    contact.compiled = False                 # the numpy path of the same system
+    try:
+        reference = contact.evaluate_touching(x)
+    finally:
+        contact.compiled = True
+    assert count == reference["pen"].size > 0
+    np.testing.assert_allclose(packed, reference["packed"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(terms[:, :count], np.array([reference[k] for k in ENERGY_TERMS]), rtol=1e-12, atol=1e-15)
+    entry_state = np.random.default_rng(seed).choice([-1.0, 0.0, 1.0], size=m)
+    compiled = tool.derivatives(x, 1500.0, packed, mode, entry_state)
+    numpy_path = np.concatenate([x[1 + n:], tool.dynamics(x, 1500.0, packed, mode, entry_state, full=False)["accel"]])
+    np.testing.assert_allclose(compiled, numpy_path, rtol=1e-10, atol=1e-10 * (1.0 + np.abs(numpy_path).max()))
 
 
 _HANDLES = {}
