@@ -6,6 +6,10 @@
 * ``per_body_baseline``: the same physics with one wall-contact system per
   contact body (62 systems) instead of one numpy system for all, on a 3 s
   window in the rugose section, and ours on the same window: the speedup.
+* ``kernels``: the derivative kernels compiled (numba, the default when
+  installed) against the numpy path (``build_wireline(compiled=False)``) on a
+  15 s window that meets the ledge and hangs up (rugose, nose from 250 ft), in
+  this process: the same steps, evaluations and events, the CPU ratio.
 * ``accuracy``: the default integrator accuracy 1e-4 against 1e-3 and 3e-6
   on a 20 s rugose window that meets a marginal ledge: 1e-4 agrees with 3e-6
   (the string hangs up), 1e-3 lets it pass.
@@ -48,6 +52,16 @@ def run() -> dict:
         "speedup_cpu": base_cpu / ours_cpu,
         "same_tension_lbf": abs(ours.mean_tension_lbf - base.mean_tension_lbf),
     }
+
+    ledge = load_scenario("thesis_wireline", {"run": {"t_final_s": 15.0, "start_nose_md_ft": 250.0}})
+    kernels = {}
+    for name, compiled in (("numpy", False), ("compiled", True), ("numpy_again", False), ("compiled_again", True)):
+        built = build_wireline(ledge, compiled=compiled)
+        r, w, c = _timed(lambda: run_wireline(ledge, built=built, progress=False))
+        kernels[name] = {**_figures(r, w, c), "events": len(r.sim.events)}
+    kernels["speedup_cpu"] = ((kernels["numpy"]["cpu_s"] + kernels["numpy_again"]["cpu_s"])
+                              / (kernels["compiled"]["cpu_s"] + kernels["compiled_again"]["cpu_s"]))
+    out["kernels"] = kernels
 
     accuracy = {}
     for value in (1e-3, 1e-4, 3e-6):

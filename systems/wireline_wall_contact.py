@@ -155,7 +155,6 @@ class WirelineWallContact(LeafSystem):
         self.entry_interp = string.interpolation[self.entry_contact]           # (n_e, n_nodes)
         self.n_entries = self.entry_contact.size
         self.n_nodes = string.n_nodes
-        self.neg_side = -self.entry_side
         # Horner coefficients of value, first and second derivative per (row, interval)
         spline = self.tables.spline
         poly = spline.poly
