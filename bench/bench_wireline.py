@@ -9,7 +9,8 @@
 * ``kernels``: the derivative kernels compiled (numba, the default when
   installed) against the numpy path (``build_wireline(compiled=False)``) on a
   15 s window that meets the ledge and hangs up (rugose, nose from 250 ft), in
-  this process: the same steps, evaluations and events, the CPU ratio.
+  this process: steps, evaluations and events of both (the same events; the steps differ a little,
+  summation order), the CPU ratio.
 * ``accuracy``: the default integrator accuracy 1e-4 against 1e-3 and 3e-6
   on a 20 s rugose window that meets a marginal ledge: 1e-4 agrees with 3e-6
   (the string hangs up), 1e-3 lets it pass.

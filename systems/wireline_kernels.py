@@ -10,19 +10,19 @@
 evaluation: each of the ~540 entries' gap, and the contact law of the few
 that touch. In numpy that is ~15 array calls over all entries plus ~5 us of
 Python floats per touching entry (~50 us an evaluation); this loop does the
-same in ~2 us. The formulas are those of
+same in ~10 us, the call included. The formulas are those of
 :meth:`WirelineWallContact._wall_terms` in the same order
 (``tests/test_wireline_model.py`` checks the two paths equal); the pure
 numpy path stays the reference and the fallback without numba.
 
-Measured on the 15 s ledge window of the thesis run (same process, CPU s):
-see ``bench/results.json`` ``wireline.levers``. Importing numba costs ~0.4 s
-CPU and loading the cached kernel ~0.1 s per process; the first run after a
-change compiles it (~2 s, then cached in ``__pycache__``).
+Measured: the contact port 125 -> 12 us, the tool-string derivatives 31 -> 5 us; the 145 s
+thesis run 38-58 s -> 20-22 s CPU (``bench/results.json`` ``wireline.kernels``: 2.4x on the 15 s
+ledge window, the same 16 events). Importing numba costs ~0.3 s CPU and loading the two
+cached kernels ~0.2 s per process; the first run after a change compiles them (then cached in
+``__pycache__``).
 """
 
 from __future__ import annotations
-
 
 try:
     import numba
