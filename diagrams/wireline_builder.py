@@ -74,14 +74,18 @@ def _md_window(scenario: WirelineScenario):
 
 
 def build_wireline(scenario: WirelineScenario, initial_tension: float | None = None,
-                   contact_per_body: bool = False, compiled: bool | None = None) -> WirelineDiagram:
+                   contact_per_body: bool = False, compiled: bool | None = None,
+                   fused: bool | None = None) -> WirelineDiagram:
     """The three-system diagram of ``scenario``; the cable's initial tension from :func:`steady_state`.
 
     ``contact_per_body=True`` builds one wall-contact system per contact body
     instead of one for all (same physics; the benchmark's baseline).
     ``compiled``: the wall contact's and the tool string's derivative kernels
     from numba (:mod:`~downhole_dynamics.systems.wireline_kernels`); default
-    (None): when numba is installed; False: the numpy path.
+    (None): when numba is installed; False: the numpy path. ``fused``: the tool
+    string computes the contact and the cable tension in its own derivatives
+    (:meth:`WirelineToolString.fuse`; the same numbers, one callback per
+    evaluation instead of three); default: whenever the kernels are compiled.
     """
     wellbore = scenario.wellbore
     md_from, md_to = _md_window(scenario)
@@ -129,6 +133,10 @@ def build_wireline(scenario: WirelineScenario, initial_tension: float | None = N
     builder.Connect(tool.get_output_port(0), cable.kinematics_port)
     diagram = builder.Build()
     diagram.set_name("wireline")
+    if fused is None:
+        fused = tool.compiled and contact.compiled and not contact_per_body
+    if fused:
+        tool.fuse(contact, cable)
     return WirelineDiagram(diagram, tool, contacts[0] if not contact_per_body else None, cable, axis, scenario,
                            x0, mode0, contacts)
 

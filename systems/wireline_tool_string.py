@@ -135,6 +135,7 @@ class WirelineToolString(LeafSystem):
         if compiled and not (wireline_kernels.AVAILABLE and axis.straight):
             raise ParameterError("tool_string: compiled=True needs numba and a straight hole axis")
         self.compiled = (wireline_kernels.AVAILABLE and axis.straight) if compiled is None else bool(compiled)
+        self._fused = None                 # (wall contact, cable) computed inside the derivatives: see fuse()
         if self.compiled:
             self._kernel_args = (self.mu_kinetic, np.ascontiguousarray(self.entry_interp), self.lateral_mass_inverse,
                                  np.ascontiguousarray(self.joint_matrix), self.k_joint, self.c_joint,
@@ -356,6 +357,16 @@ class WirelineToolString(LeafSystem):
         b = self.dynamics(x, tension, contact, mode, entry_state, full=False)
         return np.concatenate([x[1 + n:], b["accel"]])
 
+    def fuse(self, wall_contact, cable):
+        """Compute the derivatives' contact and cable tension inside them (one Python callback per
+        evaluation instead of three), from the very calculations of ``wall_contact``'s contact port and
+        ``cable``'s tension port, which stay connected and serve the witnesses, resets and outputs.
+        Needs the compiled path and one wall-contact system; the results equal the composed diagram's."""
+        if not (self.compiled and getattr(wall_contact, "compiled", False)) or len(self.contact_ports) != 1:
+            raise ParameterError("tool_string.fuse: needs the compiled kernels and one wall-contact system")
+        self._fused = (wall_contact, cable)
+        self._fused_contact = np.empty(len(CONTACT_BLOCKS) * self.n_entries)
+
     def _calc_guards(self, context, value):
         mode = self.mode(context)
         if mode == STUCK and self._straight is not None:
@@ -388,11 +399,19 @@ class WirelineToolString(LeafSystem):
         if self.compiled:            # the kernel reads the state and contact in place and writes xdot in place
             xdot = derivatives.get_mutable_vector().get_mutable_value()
             entry_state = self.entry_state(context)
-            contact = self.contact_port.EvalBasicVector(context).value() if len(self.contact_ports) == 1 \
-                else self._contact(context)
-            if wireline_kernels.tool_string_kernel(context.get_continuous_state_vector().value(),
-                                                   self.tension_port.Eval(context)[0], contact, self.mode(context),
-                                                   entry_state, *self._kernel_args, xdot):
+            x = context.get_continuous_state_vector().value()
+            if self._fused is not None:
+                # the wall contact's and the cable's own calculations, called here: one callback, not three
+                wall, cable = self._fused
+                contact = self._fused_contact
+                wall.write_contact(x, contact)
+                tension = cable.tension(context.get_time(), x[0], x[1 + self.n_nodes])
+            else:
+                contact = self.contact_port.EvalBasicVector(context).value() if len(self.contact_ports) == 1 \
+                    else self._contact(context)
+                tension = self.tension_port.Eval(context)[0]
+            if wireline_kernels.tool_string_kernel(x, tension, contact, self.mode(context), entry_state,
+                                                   *self._kernel_args, xdot):
                 self._add_constraint_accelerations(contact, entry_state, xdot)
             require_finite(self, context, xdot)
             return

@@ -340,14 +340,18 @@ class WirelineWallContact(LeafSystem):
             output.SetFromVector(self.evaluate_touching(self.kinematics_port.Eval(context))["packed"])
             return
         # the kernel writes the port's own storage (no temporaries: read at every evaluation)
-        x = self.kinematics_port.EvalBasicVector(context).value()
-        s = float(x[0])
+        self.write_contact(self.kinematics_port.EvalBasicVector(context).value(), output.get_mutable_value())
+
+    def write_contact(self, kinematics, out):
+        """The ``contact`` port vector of ``kinematics`` written into ``out`` by the compiled kernel
+        (the port's calculation; the fused tool string calls it in its own derivatives)."""
+        s = float(kinematics[0])
         if not self.s_min <= s <= self.s_max:
-            self._gaps(x)                          # raises the out-of-window error
+            self._gaps(kinematics)                 # raises the out-of-window error
         n = self.n_nodes
-        wireline_kernels.touching_kernel(s, float(x[self.sdot_index]), x[1:1 + n], x[self.sdot_index + 1:],
-                                         *self._kernel_args, output.get_mutable_value(), self._scratch_terms,
-                                         self._scratch_touching)
+        wireline_kernels.touching_kernel(s, float(kinematics[self.sdot_index]), kinematics[1:1 + n],
+                                         kinematics[self.sdot_index + 1:], *self._kernel_args, out,
+                                         self._scratch_terms, self._scratch_touching)
 
     def _calc_tangent(self, context, output):
         m = self.n_entries

@@ -320,6 +320,31 @@ def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, yd
     np.testing.assert_allclose(compiled, numpy_path, rtol=1e-10, atol=1e-10 * (1.0 + np.abs(numpy_path).max()))
 
 
+@pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
+@pytest.mark.parametrize("mode", [SLIDING_POSITIVE, STUCK])
+def test_fused_derivatives_equal_the_composed_diagram(mode):
+    """The tool string computing contact and cable tension in its own derivatives (fuse) gives the composed
+    diagram's time derivatives bit for bit, some entries stuck, at a moving, tilted state."""
+    scenario = load_scenario("thesis_wireline", {"run": {"t_final_s": 10.0, "start_nose_md_ft": 200.0}})
+    composed, fused = build_wireline(scenario, fused=False), build_wireline(scenario, fused=True)
+    assert composed.tool_string._fused is None and fused.tool_string._fused is not None
+    _, x, n = _moved_thesis_state(-0.004, 5e-4, 3.0, 0.4, 0.1)
+    rates = []
+    for built in (composed, fused):
+        root = built.diagram.CreateDefaultContext()
+        root.SetTime(2.5)
+        tool = built.tool_string
+        context = tool.GetMyMutableContextFromRoot(root)
+        context.SetContinuousState(x)
+        context.get_mutable_abstract_state(tool.mode_index).set_value(int(mode))
+        state = np.ones(tool.n_entries)
+        state[::3] = 0.0
+        context.get_mutable_abstract_state(tool.entry_state_index).set_value(state)
+        rates.append(tool.EvalTimeDerivatives(context).CopyToVector())
+    assert np.any(rates[0][1 + n:] != 0.0)
+    np.testing.assert_array_equal(rates[1], rates[0])
+
+
 _HANDLES = {}
 
 
