@@ -4,7 +4,8 @@
 
     WirelineToolString
       inputs:  cable_tension (T, N), contact (from WirelineWallContact: f_s, f_y, F_n, t_s, t_y, v_t,
-                                              v_t_bias per entry)
+                                              v_t_bias per entry; the last four at touching entries),
+               tangent (t_s, t_y of every entry, from WirelineWallContact; read at mode switches)
       outputs: kinematics (s, y_0..y_N, sdot, ydot_0..ydot_N): the state [state only]
                motion (head_md, nose_md, speed, mode, tension, gravity_axial, normal_axial,
                        friction_axial, static_capacity, free_force, slip_reversals, stuck_entries)
@@ -69,14 +70,16 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue, Value
-from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
+from pydrake.systems.framework import (ContinuousStateIndex, LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics import units
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION
 from downhole_dynamics.guards import require_finite
+from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import AxisTable
 from downhole_dynamics.wireline import DiscreteString
+from downhole_dynamics.systems import wireline_kernels
 from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS
 
 __all__ = ["WirelineToolString", "MODE_LABEL", "MODE_NAMES", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE"]
@@ -93,7 +96,10 @@ class WirelineToolString(LeafSystem):
     """Rigid-segment tool string with exact stick-slip (see the module docstring)."""
 
     def __init__(self, string: DiscreteString, axis: AxisTable, entry_contact: np.ndarray,
-                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_POSITIVE, entry_groups=None):
+                 extra_axial_mass: float = 0.0, initial_mode: int = SLIDING_POSITIVE, entry_groups=None,
+                 compiled: bool | None = None):
+        """``compiled``: the time derivatives from the numba loop in a straight hole
+        (:mod:`~downhole_dynamics.systems.wireline_kernels`); default: when numba is installed."""
         super().__init__()
         self.set_name(MODE_LABEL)
         self.string = string
@@ -126,6 +132,15 @@ class WirelineToolString(LeafSystem):
             zeros = np.zeros(string.joint_nodes.size)
             self._straight = (mass_g * math.cos(inc), np.zeros(n), -mass_g * math.sin(inc), zeros, zeros)
             self._gravity_axial = float(np.sum(mass_g) * math.cos(inc))
+        if compiled and not (wireline_kernels.AVAILABLE and axis.straight):
+            raise ParameterError("tool_string: compiled=True needs numba and a straight hole axis")
+        self.compiled = (wireline_kernels.AVAILABLE and axis.straight) if compiled is None else bool(compiled)
+        self._fused = None                 # (wall contact, cable) computed inside the derivatives: see fuse()
+        if self.compiled:
+            self._kernel_args = (self.mu_kinetic, np.ascontiguousarray(self.entry_interp), self.lateral_mass_inverse,
+                                 np.ascontiguousarray(self.joint_matrix), self.k_joint, self.c_joint,
+                                 -1 if self.knuckle is None else int(self.knuckle), float(self.free_angle or 0.0),
+                                 float(self.axial_mass), self._gravity_axial, np.ascontiguousarray(self._straight[2]))
 
         self.DeclareContinuousState(1 + n, 1 + n, 0)
         self.mode_index = self.DeclareAbstractState(Value(int(initial_mode)))
@@ -142,13 +157,22 @@ class WirelineToolString(LeafSystem):
                                                           len(CONTACT_BLOCKS) * g)
                               for k, g in enumerate(groups)]
         self.contact_port = self.contact_ports[0]
+        # the wall tangent (t_s, t_y) of every entry, read by the mode switches only (the contact port has it
+        # at touching entries, the slip directions are set for every entry)
+        self.tangent_ports = [self.DeclareVectorInputPort("tangent" if len(groups) == 1 else f"tangent{k}", 2 * g)
+                              for k, g in enumerate(groups)]
         with_inputs = {self.all_state_ticket(), self.tension_port.ticket()} | {p.ticket() for p in self.contact_ports}
         self._dynamics = self.DeclareCacheEntry(
             "dynamics", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_dynamics),
             with_inputs)
+        # what the witnesses read (the stuck mode's capacity and free force, the stuck entries' multipliers):
+        # dynamics without the outputs' extras, a third of its cost
+        self._guards = self.DeclareCacheEntry(
+            "guards", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_guards),
+            with_inputs)
         cached = {self._dynamics.ticket()}
-        self.DeclareVectorOutputPort("kinematics", 2 + 2 * n, self._calc_kinematics,
-                                     prerequisites_of_calc={self.xc_ticket()})
+        # the state itself, copied in C++ (no Python callback per evaluation)
+        self.DeclareStateOutputPort("kinematics", ContinuousStateIndex(0))
         self.DeclareVectorOutputPort("motion", 12, self._calc_motion, prerequisites_of_calc=cached)
         self.DeclareVectorOutputPort("friction_force", string.n_contacts, self._calc_friction,
                                      prerequisites_of_calc=cached)
@@ -191,6 +215,14 @@ class WirelineToolString(LeafSystem):
         if len(self.contact_ports) == 1:
             return self.contact_port.Eval(context)
         return np.hstack([p.Eval(context).reshape(len(CONTACT_BLOCKS), -1) for p in self.contact_ports]).ravel()
+
+    def _tangents(self, context):
+        """t_s and t_y of every entry, gathered over the tangent ports."""
+        if len(self.tangent_ports) == 1:
+            tangent = self.tangent_ports[0].Eval(context)
+        else:
+            tangent = np.hstack([p.Eval(context).reshape(2, -1) for p in self.tangent_ports]).ravel()
+        return tangent[:self.n_entries], tangent[self.n_entries:]
 
     def mode(self, context) -> int:
         return context.get_abstract_state(self.mode_index).get_value()
@@ -315,8 +347,47 @@ class WirelineToolString(LeafSystem):
 
     def derivatives(self, x, tension, contact, mode, entry_state) -> np.ndarray:
         n = self.n_nodes
+        if self.compiled:
+            xdot = np.empty(2 + 2 * n)
+            x = np.ascontiguousarray(x, dtype=float)
+            if wireline_kernels.tool_string_kernel(x, float(tension), np.ascontiguousarray(contact, dtype=float),
+                                                   int(mode), entry_state, *self._kernel_args, xdot):
+                self._add_constraint_accelerations(contact, entry_state, xdot)
+            return xdot
         b = self.dynamics(x, tension, contact, mode, entry_state, full=False)
         return np.concatenate([x[1 + n:], b["accel"]])
+
+    def fuse(self, wall_contact, cable):
+        """Compute the derivatives' contact and cable tension inside them (one Python callback per
+        evaluation instead of three), from the very calculations of ``wall_contact``'s contact port and
+        ``cable``'s tension port, which stay connected and serve the witnesses, resets and outputs.
+        Needs the compiled path and one wall-contact system; the results equal the composed diagram's."""
+        if not (self.compiled and getattr(wall_contact, "compiled", False)) or len(self.contact_ports) != 1:
+            raise ParameterError("tool_string.fuse: needs the compiled kernels and one wall-contact system")
+        self._fused = (wall_contact, cable)
+        self._fused_contact = np.empty(len(CONTACT_BLOCKS) * self.n_entries)
+
+    def _calc_guards(self, context, value):
+        mode = self.mode(context)
+        if mode == STUCK and self._straight is not None:
+            # the break-away guards' two numbers, as dynamics computes them (straight hole: no joint axial term)
+            contact = self._contact(context)
+            m = self.n_entries
+            normal_s = float(contact[:m].sum())
+            free = self._gravity_axial + 0.0 + normal_s - self.tension_port.Eval(context)[0]
+            capacity = float((self.mu_static * contact[2 * m:3 * m] * contact[3 * m:4 * m]).sum())
+            value.set_value({"free": free, "capacity": capacity})
+            return
+        x = context.get_continuous_state_vector().CopyToVector()
+        value.set_value(self.dynamics(x, self.tension_port.Eval(context)[0], self._contact(context),
+                                      self.mode(context), self.entry_state(context), full=False))
+
+    def _add_constraint_accelerations(self, contact, entry_state, xdot):
+        """The stuck entries' constraint forces added to the kernel's ``xdot`` (as in :meth:`dynamics`)."""
+        _, _, normal, t_s, t_y, v_t, v_t_bias = self.unpack_contact(contact)
+        stuck = (entry_state == 0.0) & (normal > 0.0)
+        accel = xdot[1 + self.n_nodes:]
+        accel += self.constraint_forces(stuck, t_s, t_y, accel, v_t, v_t_bias)[2]
 
     def _calc_dynamics(self, context, value):
         x = context.get_continuous_state_vector().CopyToVector()
@@ -325,6 +396,25 @@ class WirelineToolString(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         # computed here rather than through the cache entry: one Python callback less per evaluation
+        if self.compiled:            # the kernel reads the state and contact in place and writes xdot in place
+            xdot = derivatives.get_mutable_vector().get_mutable_value()
+            entry_state = self.entry_state(context)
+            x = context.get_continuous_state_vector().value()
+            if self._fused is not None:
+                # the wall contact's and the cable's own calculations, called here: one callback, not three
+                wall, cable = self._fused
+                contact = self._fused_contact
+                wall.write_contact(x, contact)
+                tension = cable.tension(context.get_time(), x[0], x[1 + self.n_nodes])
+            else:
+                contact = self.contact_port.EvalBasicVector(context).value() if len(self.contact_ports) == 1 \
+                    else self._contact(context)
+                tension = self.tension_port.Eval(context)[0]
+            if wireline_kernels.tool_string_kernel(x, tension, contact, self.mode(context), entry_state,
+                                                   *self._kernel_args, xdot):
+                self._add_constraint_accelerations(contact, entry_state, xdot)
+            require_finite(self, context, xdot)
+            return
         x = context.get_continuous_state_vector().CopyToVector()
         xdot = self.derivatives(x, self.tension_port.Eval(context)[0], self._contact(context),
                                 self.mode(context), self.entry_state(context))
@@ -362,7 +452,7 @@ class WirelineToolString(LeafSystem):
         return float(np.min(state[counted] * v_t[counted]))
 
     def _slips_value(self, context):
-        b = self._dynamics.Eval(context)
+        b = self._guards.Eval(context)
         if b["lam"] is None:
             return 1.0
         stuck = self.entry_state(context) == 0.0
@@ -370,11 +460,11 @@ class WirelineToolString(LeafSystem):
         return float(np.min(margin[stuck]))
 
     def _breaks_down_value(self, context):
-        b = self._dynamics.Eval(context)
+        b = self._guards.Eval(context)
         return b["capacity"] - b["free"]
 
     def _breaks_up_value(self, context):
-        b = self._dynamics.Eval(context)
+        b = self._guards.Eval(context)
         return b["capacity"] + b["free"]
 
     def _stick_test(self, x, tension, contact, mode, state, candidates):
@@ -408,7 +498,8 @@ class WirelineToolString(LeafSystem):
         elif mode == STUCK and abs(b["free"]) >= b["capacity"]:   # BreaksAway guards
             new_mode = SLIDING_POSITIVE if b["free"] > 0 else SLIDING_NEGATIVE
         x = self.state_vector(s, y, sdot, ydot)
-        _, _, normal, t_s, t_y, _, _ = self.unpack_contact(contact)
+        normal = self.unpack_contact(contact)[2]
+        t_s, t_y = self._tangents(context)
         v_t = t_s * sdot + t_y * (self.entry_interp @ ydot)       # with sdot zeroed if the string stopped
         new = old.copy()
         if new_mode != STUCK:
@@ -452,9 +543,6 @@ class WirelineToolString(LeafSystem):
         state.get_mutable_abstract_state(self.reversal_index).set_value([count + reversals, recent])
 
     # -- outputs ----------------------------------------------------------------------------
-    def _calc_kinematics(self, context, output):
-        output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
-
     def _calc_motion(self, context, output):
         b = self._dynamics.Eval(context)
         x = context.get_continuous_state_vector()
