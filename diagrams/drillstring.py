@@ -30,15 +30,16 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer
+from pydrake.systems.primitives import (Adder, AffineSystem, ConstantVectorSource, Demultiplexer, MatrixGain,
+                                         Multiplexer)
 
 from downhole_dynamics.diagrams.axial_torsional import add_drive_and_bit, read_bit, read_top_drive
-from downhole_dynamics.diagrams.bha_whirl import contact_name
+from downhole_dynamics.diagrams.bha_whirl import connect_node_kinematics, contact_name
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bha import BHA, Imbalance, PointMass, load_bha
 from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams
-from downhole_dynamics.conventions import AXIAL, LAT_Y, LAT_Z, SPIN
+from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
 from downhole_dynamics.fem import StructuralModel, assemble
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.scenario import Table, read_fields, read_toml, rename_deprecated
@@ -533,74 +534,129 @@ class FemDrillstringDiagram:
         return setup
 
 
-def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None) -> FemDrillstringDiagram:
+def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, fused: bool = True) -> FemDrillstringDiagram:
     """Wire the FEM drillstring. ``reduction``: optional callable full model -> reduced model with
     the same physical boundary DOFs at the contact, imbalance and bit nodes (e.g.
-    ``lambda m: analysis.modal.craig_bampton(m, nodes, 20)``)."""
+    ``lambda m: analysis.modal.craig_bampton(m, nodes, 20)``).
+
+    ``fused`` (default): the BHA computes its contacts' wrenches inside its own derivatives
+    (TimoshenkoBHA ``fused_contacts``, as diagrams.bha_whirl), the contacts read their node
+    kinematics through C++ MatrixGains on ``bha.state`` for their witnesses and outputs only,
+    and the bit's wrench enters through ``nodal_forces`` (a C++ AffineSystem adds it to the hook
+    force): the same dynamics (tests/test_drillstring_fem.py checks the derivatives equal) in
+    one Python callback per evaluation for the structure and its contacts instead of fifteen.
+    ``fused=False``: every contact and the bit wired to ``wrench_node<N>`` (linearizable)."""
     bha_desc = scenario.bha
     full = assemble(bha_desc, refine=scenario.refine)
     model = full if reduction is None else reduction(full)
     nodes = tuple(scenario.contact_nodes)
     bit_node = bha_desc.bit_node
-    attachments = sorted(set(nodes) | {i.node for i in bha_desc.imbalances} | {1, bit_node})
     builder = DiagramBuilder()
-    bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments,
-                                          rolling_contacts=[(node, bha_desc.contact_radius(node)[0]) for node in nodes],
-                                          gravity=scenario.gravity))
-    bha.set_name("bha")
-    # the hook carries the buoyed weight less W0, so the bit carries W0; without the bit it carries it all
-    weight = float(np.sum(full.f_gravity[AXIAL::6])) if scenario.gravity else 0.0
-    hook_force = (scenario.static_load if scenario.bit_on else 0.0) - weight
-    top_force = np.zeros(model.n_phys)
-    top_force[AXIAL] = hook_force
-    builder.Connect(builder.AddSystem(ConstantVectorSource(top_force)).get_output_port(),
-                    bha.GetInputPort("nodal_forces"))
-    top = builder.AddSystem(TopDrive(scenario.top_drive))
-    top.set_name("top_drive")
-    builder.Connect(top.GetOutputPort("rotary_table"), bha.GetInputPort("rotary_table"))
-    select = np.zeros((2, 8))
-    select[0, 4] = select[1, 5] = 1.0        # (phi, phidot) of the top node's kinematics
-    string_top = builder.AddSystem(MatrixGain(select))
-    builder.Connect(bha.GetOutputPort("kinematics_node1"), string_top.get_input_port())
-    builder.Connect(string_top.get_output_port(), top.GetInputPort("string_top"))
-    bit = None
-    steady = {}
-    if scenario.bit_on:
-        bit = builder.AddSystem(PdcBit(scenario.bit))
-        bit.set_name("bit")
-        builder.Connect(bha.GetOutputPort(f"kinematics_node{bit_node}"), bit.GetInputPort("node_kinematics"))
-        # no stick mode at the FE bit: the slip direction is forward; the thesis's tanh law is odd in speed
-        builder.Connect(builder.AddSystem(ConstantVectorSource([1.0])).get_output_port(),
-                        bit.GetInputPort("spin_mode"))
-        axial_damping = bha_desc.drill_pipe.axial_damping + bha_desc.mud_damping.axial * bha_desc.length
-        steady = scenario.bit.steady_state(scenario.static_load, scenario.speed, axial_damping)
     contacts = {}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction)
-        contact = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
-        builder.Connect(bha.GetOutputPort(f"kinematics_node{node}"), contact.GetInputPort("node_kinematics"))
-        contacts[node] = contact
-    for node in attachments:
-        sources = []
-        if node in contacts:
-            sources.append(contacts[node].GetOutputPort("contact_wrench"))
-        if bit is not None and node == bit_node:
-            sources.append(bit.GetOutputPort("bit_wrench"))
-        if len(sources) == 1:
-            builder.Connect(sources[0], bha.GetInputPort(f"wrench_node{node}"))
-        elif sources:
-            total = builder.AddSystem(Adder(len(sources), 6))
-            for k, port in enumerate(sources):
-                builder.Connect(port, total.get_input_port(k))
-            builder.Connect(total.get_output_port(), bha.GetInputPort(f"wrench_node{node}"))
+        contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
+    rolling = [(node, bha_desc.contact_radius(node)[0]) for node in nodes]
+    if fused:
+        attachments = []
+        bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
+                                              gravity=scenario.gravity,
+                                              fused_contacts=[(node, contacts[node]) for node in nodes]))
+    else:
+        attachments = sorted(set(nodes) | {i.node for i in bha_desc.imbalances} | {1, bit_node})
+        bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
+                                              gravity=scenario.gravity))
+    bha.set_name("bha")
+    # the hook carries the buoyed weight less W0, so the bit carries W0; without the bit it carries it all
+    weight = float(np.sum(full.f_gravity[AXIAL::6])) if scenario.gravity else 0.0
+    hook_force = (scenario.static_load if scenario.bit_on else 0.0) - weight
+    top_force = np.zeros(model.n_phys)
+    top_force[AXIAL] = hook_force
+    top = builder.AddSystem(TopDrive(scenario.top_drive))
+    top.set_name("top_drive")
+    builder.Connect(top.GetOutputPort("rotary_table"), bha.GetInputPort("rotary_table"))
+    # (phi, phidot) of the top node; the bit's 8 kinematics: rows of the BHA's node_kinematics
+    # (a Python port whose cache also depends on time, so the first stage of a step Drake's RK5
+    # retries after rejecting one reads the step-start state: see TimoshenkoBHA, fused contacts)
+    kinematics = bha.GetOutputPort("node_kinematics")
+    string_top = builder.AddSystem(MatrixGain(_rows_of(kinematics.size(), [8 * (model.node_of(1) - 1) + 4,
+                                                                           8 * (model.node_of(1) - 1) + 5])))
+    string_top.set_name("string_top")
+    builder.Connect(kinematics, string_top.get_input_port())
+    builder.Connect(string_top.get_output_port(), top.GetInputPort("string_top"))
+    bit = None
+    steady = {}
+    if scenario.bit_on:
+        bit = builder.AddSystem(PdcBit(scenario.bit))
+        bit.set_name("bit")
+        if fused:
+            base = 8 * (model.node_of(bit_node) - 1)
+            gather = builder.AddSystem(MatrixGain(_rows_of(kinematics.size(), range(base, base + 8))))
+            gather.set_name(f"bit_kinematics_node{bit_node}")
+            builder.Connect(kinematics, gather.get_input_port())
+            builder.Connect(gather.get_output_port(), bit.GetInputPort("node_kinematics"))
+        else:
+            builder.Connect(bha.GetOutputPort(f"kinematics_node{bit_node}"), bit.GetInputPort("node_kinematics"))
+        # no stick mode at the FE bit: the slip direction is forward; the thesis's tanh law is odd in speed
+        builder.Connect(builder.AddSystem(ConstantVectorSource([1.0])).get_output_port(),
+                        bit.GetInputPort("spin_mode"))
+        axial_damping = bha_desc.drill_pipe.axial_damping + bha_desc.mud_damping.axial * bha_desc.length
+        steady = scenario.bit.steady_state(scenario.static_load, scenario.speed, axial_damping)
+    if fused:
+        if bit is not None:
+            # nodal_forces = hook force + the bit's wrench scattered onto the bit node (C++, no state)
+            scatter = np.zeros((model.n_phys, 6))
+            first = DOFS_PER_NODE * (model.node_of(bit_node) - 1)
+            scatter[first:first + 6, :] = np.eye(6)
+            loads = builder.AddSystem(AffineSystem(D=scatter, y0=top_force))
+            loads.set_name("hook_and_bit_forces")
+            builder.Connect(bit.GetOutputPort("bit_wrench"), loads.get_input_port())
+            builder.Connect(loads.get_output_port(), bha.GetInputPort("nodal_forces"))
+        else:
+            builder.Connect(builder.AddSystem(ConstantVectorSource(top_force)).get_output_port(),
+                            bha.GetInputPort("nodal_forces"))
+        for node in nodes:
+            # kinematics for the contact's witnesses and outputs only (read once or twice per step)
+            connect_node_kinematics(builder, bha, node, contacts[node].GetInputPort("node_kinematics"))
+        if nodes:
+            modes = builder.AddSystem(Multiplexer([1] * len(nodes)))
+            for k, node in enumerate(nodes):
+                builder.Connect(contacts[node].GetOutputPort("mode_code"), modes.get_input_port(k))
+            builder.Connect(modes.get_output_port(), bha.GetInputPort("contact_modes"))
+    else:
+        builder.Connect(builder.AddSystem(ConstantVectorSource(top_force)).get_output_port(),
+                        bha.GetInputPort("nodal_forces"))
+        for node in nodes:
+            builder.Connect(bha.GetOutputPort(f"kinematics_node{node}"), contacts[node].GetInputPort("node_kinematics"))
+        for node in attachments:
+            sources = []
+            if node in contacts:
+                sources.append(contacts[node].GetOutputPort("contact_wrench"))
+            if bit is not None and node == bit_node:
+                sources.append(bit.GetOutputPort("bit_wrench"))
+            if len(sources) == 1:
+                builder.Connect(sources[0], bha.GetInputPort(f"wrench_node{node}"))
+            elif sources:
+                total = builder.AddSystem(Adder(len(sources), 6))
+                for k, port in enumerate(sources):
+                    builder.Connect(port, total.get_input_port(k))
+                builder.Connect(total.get_output_port(), bha.GetInputPort(f"wrench_node{node}"))
     if nodes:
         _wire_rolling(builder, [contacts[node] for node in nodes], bha)
     diagram = builder.Build()
     diagram.set_name("fem_drillstring")
     return FemDrillstringDiagram(scenario, diagram, bha, model, full, contacts, top, bit, hook_force, steady)
+
+
+def _rows_of(size: int, rows) -> np.ndarray:
+    """The (len(rows), size) matrix that picks ``rows`` of a vector of ``size``."""
+    rows = list(rows)
+    select = np.zeros((len(rows), size))
+    select[np.arange(len(rows)), rows] = 1.0
+    return select
 
 
 # ============================================================================ loading / running
