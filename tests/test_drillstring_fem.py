@@ -217,3 +217,41 @@ def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
     theory = -(R / res[f"{name}.r"]) * res[f"{name}.phidot"]
     np.testing.assert_allclose(res[f"{name}.whirl_speed"][rolling], theory[rolling], rtol=5e-3)
     assert np.all(res[f"{name}.whirl_speed"][rolling] < 0)             # backward whirl
+
+
+def _derivatives_and_rolling_forces(built, lateral, mode_sets):
+    """Diagram time derivatives and the BHA's rolling_force for each set of contact modes at one state."""
+    diagram = built.diagram
+    context = diagram.CreateDefaultContext()
+    built.initial_conditions(lateral)(context)
+    out = []
+    for modes in mode_sets:
+        for node, mode in modes.items():
+            contact = built.contacts[node]
+            contact.set_mode(contact.GetMyContextFromRoot(context), mode)
+        out.append((diagram.EvalTimeDerivatives(context).CopyToVector(),
+                    built.bha.GetOutputPort("rolling_force").Eval(built.bha.GetMyContextFromRoot(context))))
+    return out
+
+
+def test_fused_drillstring_has_the_composed_diagram_dynamics(table6):
+    """build_fem_drillstring(fused=True) (the BHA evaluates its seven contacts' wrenches, the bit's
+    wrench enters through nodal_forces) against the composed diagram (every contact and the bit
+    wired to wrench_node<N>): the same derivatives to round-off, with the bit on bottom and the
+    bit gauge, node-6 stabilizer, a collar node and the top stabilizer in every contact mode."""
+    R6, c6 = table6.bha.contact_radius(6)
+    R4, c4 = table6.bha.contact_radius(4)
+    lateral = {7: (c6 + 1e-4, 5e-4, 0.0, 0.01), 6: (1e-4, c6 + 1e-4, -0.01, 0.0),
+               4: (-(c4 + 2e-4), 0.0, 0.0, 0.03), 1: (0.0, -(c6 + 1e-5), 0.02, 0.0)}
+    mode_sets = [{7: "sliding_negative", 6: "rolling", 4: "sliding_positive", 1: "sliding_positive"},
+                 {7: "rolling", 6: "rolling", 4: "free", 1: "free"},
+                 {7: "sliding_positive", 6: "sliding_negative", 4: "rolling", 1: "rolling"},
+                 {7: "free", 6: "free", 4: "free", 1: "free"}]
+    composed = _derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=False), lateral, mode_sets)
+    fused = _derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=True), lateral, mode_sets)
+    for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
+        np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
+        np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
+    assert np.max(np.abs(composed[0][1])) > 1e3          # the contacts do push: a real comparison
+    # and the pushing changes the derivatives (the free set differs from the contact sets)
+    assert np.max(np.abs(composed[0][0] - composed[3][0])) > 1e-3 * np.max(np.abs(composed[3][0]))
