@@ -14,9 +14,13 @@ FEM drillstring (thesis 6.3, Tables 4-6, Figs. 50-51; ``build_fem_drillstring``)
     TopDrive --rotary_table--> TimoshenkoBHA (drill-pipe lump, spring k_T to the table, gravity,
                                K_G of the WOB distribution, gyroscopics at the actual spin,
                                imbalance at a node, optional flywheel)
-        kinematics_node<N> --> BoreholeContact at every node (stabilizers, collar, bit gauge)
-        kinematics_node<bit> --> PdcBit (state-dependent delay); bit + gauge wrenches summed
-        constant hook force W0 - (buoyed weight) on the top node: the bit carries W0
+        BoreholeContact at every node (stabilizers, collar, bit gauge): the BHA evaluates their
+            wrenches inside its derivatives (fused_contacts, from each contact's mode_code);
+            bha.state --(MatrixGain, C++)--> contact.node_kinematics for witnesses and outputs
+        node_kinematics --(rows of the bit node)--> PdcBit (state-dependent delay)
+        PdcBit.bit_wrench --(AffineSystem: + hook force W0 - buoyed weight on the top node)-->
+            bha.nodal_forces: the bit carries W0
+    (``fused=False``: each contact and the bit wired to ``wrench_node<N>`` instead)
 
 ``run_drillstring(scenario)`` runs either and returns
 :class:`diagrams.simulate.SimulationResults`; ``load_drillstring_scenario(name_or_path)``
