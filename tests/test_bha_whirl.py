@@ -12,6 +12,7 @@ import pytest
 
 from downhole_dynamics.analysis import whirl
 from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl, run_bha_whirl
+from tests.fused_checks import derivatives_and_rolling_forces
 
 
 def test_diagram_wires_three_contacts_to_the_bha():
@@ -50,20 +51,6 @@ def test_thesis_bha_reaches_rolling_at_the_bit_and_the_node6_stabilizer():
     assert "rolling" not in set(res.mode_of("top_stabilizer"))
 
 
-def _derivatives_and_rolling_forces(built, lateral, mode_sets):
-    """Time derivatives and the BHA's rolling_force for each set of contact modes at one state."""
-    diagram = built.diagram
-    context = diagram.CreateDefaultContext()
-    built.set_spinning(context, lateral=lateral)
-    out = []
-    for modes in mode_sets:
-        for node, mode in modes.items():
-            contact = built.contacts[node]
-            contact.set_mode(contact.GetMyContextFromRoot(context), mode)
-        out.append((diagram.EvalTimeDerivatives(context).CopyToVector(),
-                    built.bha.GetOutputPort("rolling_force").Eval(built.bha.GetMyContextFromRoot(context))))
-    return out
-
 
 def test_fused_bha_has_the_composed_diagram_dynamics():
     # the fused BHA calls each contact's wrench() (the contact_wrench port's calculation) inside
@@ -75,8 +62,11 @@ def test_fused_bha_has_the_composed_diagram_dynamics():
                  {7: "rolling", 6: "rolling", 1: "free"},
                  {7: "sliding_positive", 6: "sliding_negative", 1: "rolling"},
                  {7: "free", 6: "free", 1: "free"}]
-    composed = _derivatives_and_rolling_forces(build_bha_whirl(scenario), lateral, mode_sets)
-    fused = _derivatives_and_rolling_forces(build_bha_whirl(scenario, fused=True), lateral, mode_sets)
+    def _set_state(built, context):
+        built.set_spinning(context, lateral=lateral)
+
+    composed = derivatives_and_rolling_forces(build_bha_whirl(scenario), _set_state, mode_sets)
+    fused = derivatives_and_rolling_forces(build_bha_whirl(scenario, fused=True), _set_state, mode_sets)
     for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
         np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
         np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)

@@ -16,6 +16,7 @@ from downhole_dynamics.diagrams.drillstring import (SCENARIO_DIR, build_fem_dril
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, SPIN
 from downhole_dynamics.validation import ParameterError
+from tests.fused_checks import derivatives_and_rolling_forces
 
 
 @pytest.fixture(scope="module")
@@ -219,20 +220,6 @@ def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
     assert np.all(res[f"{name}.whirl_speed"][rolling] < 0)             # backward whirl
 
 
-def _derivatives_and_rolling_forces(built, lateral, mode_sets):
-    """Diagram time derivatives and the BHA's rolling_force for each set of contact modes at one state."""
-    diagram = built.diagram
-    context = diagram.CreateDefaultContext()
-    built.initial_conditions(lateral)(context)
-    out = []
-    for modes in mode_sets:
-        for node, mode in modes.items():
-            contact = built.contacts[node]
-            contact.set_mode(contact.GetMyContextFromRoot(context), mode)
-        out.append((diagram.EvalTimeDerivatives(context).CopyToVector(),
-                    built.bha.GetOutputPort("rolling_force").Eval(built.bha.GetMyContextFromRoot(context))))
-    return out
-
 
 def test_fused_drillstring_has_the_composed_diagram_dynamics(table6):
     """build_fem_drillstring(fused=True) (the BHA evaluates its seven contacts' wrenches, the bit's
@@ -247,8 +234,11 @@ def test_fused_drillstring_has_the_composed_diagram_dynamics(table6):
                  {7: "rolling", 6: "rolling", 4: "free", 1: "free"},
                  {7: "sliding_positive", 6: "sliding_negative", 4: "rolling", 1: "rolling"},
                  {7: "free", 6: "free", 4: "free", 1: "free"}]
-    composed = _derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=False), lateral, mode_sets)
-    fused = _derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=True), lateral, mode_sets)
+    def _set_state(built, context):
+        built.initial_conditions(lateral)(context)
+
+    composed = derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=False), _set_state, mode_sets)
+    fused = derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=True), _set_state, mode_sets)
     for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
         np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
         np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
