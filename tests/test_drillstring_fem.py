@@ -16,6 +16,7 @@ from downhole_dynamics.diagrams.drillstring import (SCENARIO_DIR, build_fem_dril
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, SPIN
 from downhole_dynamics.validation import ParameterError
+from tests.fused_checks import derivatives_and_rolling_forces
 
 
 @pytest.fixture(scope="module")
@@ -217,3 +218,30 @@ def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
     theory = -(R / res[f"{name}.r"]) * res[f"{name}.phidot"]
     np.testing.assert_allclose(res[f"{name}.whirl_speed"][rolling], theory[rolling], rtol=5e-3)
     assert np.all(res[f"{name}.whirl_speed"][rolling] < 0)             # backward whirl
+
+
+
+def test_fused_drillstring_has_the_composed_diagram_dynamics(table6):
+    """build_fem_drillstring(fused=True) (the BHA evaluates its seven contacts' wrenches, the bit's
+    wrench enters through nodal_forces) against the composed diagram (every contact and the bit
+    wired to wrench_node<N>): the same derivatives to round-off, with the bit on bottom and the
+    bit gauge, node-6 stabilizer, a collar node and the top stabilizer in every contact mode."""
+    R6, c6 = table6.bha.contact_radius(6)
+    R4, c4 = table6.bha.contact_radius(4)
+    lateral = {7: (c6 + 1e-4, 5e-4, 0.0, 0.01), 6: (1e-4, c6 + 1e-4, -0.01, 0.0),
+               4: (-(c4 + 2e-4), 0.0, 0.0, 0.03), 1: (0.0, -(c6 + 1e-5), 0.02, 0.0)}
+    mode_sets = [{7: "sliding_negative", 6: "rolling", 4: "sliding_positive", 1: "sliding_positive"},
+                 {7: "rolling", 6: "rolling", 4: "free", 1: "free"},
+                 {7: "sliding_positive", 6: "sliding_negative", 4: "rolling", 1: "rolling"},
+                 {7: "free", 6: "free", 4: "free", 1: "free"}]
+    def _set_state(built, context):
+        built.initial_conditions(lateral)(context)
+
+    composed = derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=False), _set_state, mode_sets)
+    fused = derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=True), _set_state, mode_sets)
+    for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
+        np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
+        np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
+    assert np.max(np.abs(composed[0][1])) > 1e3          # the contacts do push: a real comparison
+    # and the pushing changes the derivatives (the free set differs from the contact sets)
+    assert np.max(np.abs(composed[0][0] - composed[3][0])) > 1e-3 * np.max(np.abs(composed[3][0]))

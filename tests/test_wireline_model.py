@@ -22,7 +22,9 @@ from downhole_dynamics.validation import ParameterError
 from downhole_dynamics.wellbore import Centreline, Survey
 from downhole_dynamics.wireline import (Centralizer, cantilever_sag, discretize, joint_stiffness_from_limberness,
                                         thesis_tool_string)
-from downhole_dynamics.systems.wireline_tool_string import WirelineToolString
+from downhole_dynamics.systems import wireline_kernels
+from downhole_dynamics.systems.wireline_tool_string import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, WirelineToolString
+from downhole_dynamics.systems.wireline_wall_contact import CONTACT_BLOCKS, ENERGY_TERMS
 
 
 def base_table():
@@ -268,6 +270,79 @@ def test_slip_speed_bias_is_its_rate_at_fixed_velocities(y_shift, tilt, md_shift
     away = np.abs(u - np.round(u)) > 1e-3
     assert away.sum() > 0.5 * away.size
     np.testing.assert_allclose(bias[away], rate[away], rtol=1e-4, atol=1e-6 * (1.0 + np.max(np.abs(rate))))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
+       st.floats(-0.3, 0.3))
+def test_touching_entries_path_equals_the_all_entries_evaluation(y_shift, tilt, md_shift, sdot, ydot):
+    """The derivatives' contact port (touching entries only, as floats) = the numpy evaluation of every entry:
+    the forces at every entry, the tangent blocks at touching ones, and the energy sums."""
+    contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
+    m = contact.n_entries
+    every = contact.evaluate(x)
+    touching = contact.evaluate_touching(x)
+    full, fast = every["packed"].reshape(-1, m), touching["packed"].reshape(-1, m)
+    touches = every["delta"] > 0.0
+    assert touches.any() and not touches.all()
+    scale = 1.0 + np.abs(full).max(axis=1, keepdims=True)
+    np.testing.assert_allclose(fast[:3], full[:3], rtol=0, atol=1e-13 * scale[:3].max())
+    np.testing.assert_allclose(fast[3:, touches], full[3:, touches], rtol=1e-12, atol=1e-15)
+    assert not fast[3:, ~touches].any()
+    np.testing.assert_allclose(contact.contact_energy(touching), contact.contact_energy(every), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
+       st.floats(-0.3, 0.3), st.sampled_from([SLIDING_POSITIVE, STUCK, SLIDING_NEGATIVE]), st.integers(0, 2 ** 31))
+def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, ydot, mode, seed):
+    """The numba contact port and tool-string derivatives = the numpy path (some entries stuck)."""
+    contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
+    tool = _thesis_handles().tool_string
+    assert contact.compiled and tool.compiled
+    m = contact.n_entries
+    packed = np.empty(len(CONTACT_BLOCKS) * m)
+    terms, touching = np.empty((5, m)), np.empty(m, dtype=np.intp)
+    count = wireline_kernels.touching_kernel(x[0], x[1 + n], x[1:1 + n], x[2 + n:], *contact._kernel_args, packed,
+                                             terms, touching)
+    contact.compiled = False                 # the numpy path of the same system
+    try:
+        reference = contact.evaluate_touching(x)
+    finally:
+        contact.compiled = True
+    assert count == reference["pen"].size > 0
+    np.testing.assert_allclose(packed, reference["packed"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(terms[:, :count], np.array([reference[k] for k in ENERGY_TERMS]), rtol=1e-12, atol=1e-15)
+    entry_state = np.random.default_rng(seed).choice([-1.0, 0.0, 1.0], size=m)
+    compiled = tool.derivatives(x, 1500.0, packed, mode, entry_state)
+    numpy_path = np.concatenate([x[1 + n:], tool.dynamics(x, 1500.0, packed, mode, entry_state, full=False)["accel"]])
+    np.testing.assert_allclose(compiled, numpy_path, rtol=1e-10, atol=1e-10 * (1.0 + np.abs(numpy_path).max()))
+
+
+@pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
+@pytest.mark.parametrize("mode", [SLIDING_POSITIVE, STUCK])
+def test_fused_derivatives_equal_the_composed_diagram(mode):
+    """The tool string computing contact and cable tension in its own derivatives (fuse) gives the composed
+    diagram's time derivatives bit for bit, some entries stuck, at a moving, tilted state."""
+    scenario = load_scenario("thesis_wireline", {"run": {"t_final_s": 10.0, "start_nose_md_ft": 200.0}})
+    composed, fused = build_wireline(scenario, fused=False), build_wireline(scenario, fused=True)
+    assert composed.tool_string._fused is None and fused.tool_string._fused is not None
+    _, x, n = _moved_thesis_state(-0.004, 5e-4, 3.0, 0.4, 0.1)
+    rates = []
+    for built in (composed, fused):
+        root = built.diagram.CreateDefaultContext()
+        root.SetTime(2.5)
+        tool = built.tool_string
+        context = tool.GetMyMutableContextFromRoot(root)
+        context.SetContinuousState(x)
+        context.get_mutable_abstract_state(tool.mode_index).set_value(int(mode))
+        state = np.ones(tool.n_entries)
+        state[::3] = 0.0
+        context.get_mutable_abstract_state(tool.entry_state_index).set_value(state)
+        rates.append(tool.EvalTimeDerivatives(context).CopyToVector())
+    assert np.any(rates[0][1 + n:] != 0.0)
+    np.testing.assert_array_equal(rates[1], rates[0])
 
 
 _HANDLES = {}
