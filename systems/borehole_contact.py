@@ -91,6 +91,14 @@ tangentially; axial slip is opposed by kinetic friction smoothed below
 acts at the contact point R e_r, so it also gives the bending moments
 My = R e_z F_x, Mz = -R e_y F_x.
 
+The 2-D slip s = (V_rel, xdot) stops when both components reach zero together; there
+-mu F_N s/|s| is a damper mu F_N/|s| that explicit RK5 cannot follow below its velocity
+accuracy, and V_rel can hover above zero for thousands of nanosecond steps (README, Table 6).
+With ``slip_stop_speed`` v_s > 0 the SlipStopsGuard is ``min(sign V_rel, |s| - v_s)`` while
+xdot != 0: the slip also stops when |s| falls to v_s (a stop tolerance like the event isolation
+window, not a change of the friction law); then the contact rolls if mu_s F_N holds it, else it
+slides on against lambda. With xdot = 0 (a lateral-only structure) the guard is sign V_rel.
+
 Chatter
 -------
 ``diagrams.simulate`` stops a run whose contact switches modes faster than
@@ -154,6 +162,8 @@ class BoreholeContactParams:
                        input needed). For structures whose no-slip constraint is not physical, such as
                        the thesis-torque-sign rotor (see RotorStator)
     axial_stick_speed  (m/s) > 0, smoothing of axial friction while rolling only
+    slip_stop_speed    (m/s) >= 0, the 2-D slip stop's tolerance (see "Axial friction"); 0: the
+                       slip stops only when V_rel crosses zero
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -167,6 +177,7 @@ class BoreholeContactParams:
     friction_model: str = "exact"
     allow_rolling: bool = True
     axial_stick_speed: float = 1e-4
+    slip_stop_speed: float = 0.0
     chatter_fallback: str = "stop"
     chatter_max_events: int = 50
     chatter_window: float = 0.1
@@ -181,6 +192,7 @@ class BoreholeContactParams:
         check_choice("friction_model", self.friction_model, ("exact", "regularized"))
         check_choice("allow_rolling", self.allow_rolling, (True, False))
         check_positive("axial_stick_speed", self.axial_stick_speed, "m/s")
+        check_nonnegative("slip_stop_speed", self.slip_stop_speed, "m/s")
         check_choice("chatter_fallback", self.chatter_fallback, ("stop", "regularized"))
         check_integer("chatter_max_events", self.chatter_max_events, low=2)
         check_positive("chatter_window", self.chatter_window, "s")
@@ -492,7 +504,12 @@ class BoreholeContact(LeafSystem):
         return g.penetration + self._damping_time * g.rdot  # F_N / k (m)
 
     def _slip_witness(self, context):
-        return SLIDE_SIGN[self.mode(context)] * self._kinematics(context).v_rel
+        g = self._kinematics(context)
+        along = SLIDE_SIGN[self.mode(context)] * g.v_rel
+        stop = self.params.slip_stop_speed
+        if stop == 0.0 or g.xdot == 0.0:
+            return along
+        return min(along, math.hypot(g.v_rel, g.xdot) - stop)
 
     def _rolling_margin_witness(self, context):
         g = self._kinematics(context)
@@ -576,8 +593,19 @@ class BoreholeContact(LeafSystem):
         self._switch(context, state, FREE)
 
     def _on_slip_stops(self, context, event, state):
-        self._switch(context, state, self._roll_or_slide(context, self._kinematics(context),
-                                                         sliding_before=self.mode(context)))
+        g = self._kinematics(context)
+        mode = self.mode(context)
+        if self.params.slip_stop_speed > 0.0 and SLIDE_SIGN[mode] * g.v_rel > 0.0:
+            # the 2-D slip fell to slip_stop_speed before V_rel crossed zero: roll if the
+            # friction can hold it, else slide against lambda (the slip goes against the force)
+            needed = self._rolling_force(context)
+            if self.params.allow_rolling and abs(needed) <= self.friction_coefficients(context)[0] * \
+                    self._normal_force(g, ROLLING):
+                self._switch(context, state, ROLLING)
+            else:
+                self._switch(context, state, self._slide_along(needed))
+            return
+        self._switch(context, state, self._roll_or_slide(context, g, sliding_before=mode))
 
     def _on_rolling_breaks(self, context, event, state):
         self._switch(context, state, self._slide_along(self._rolling_force(context)))

@@ -244,3 +244,34 @@ def test_wrench_function_is_the_contact_wrench_port(mode):
         np.testing.assert_array_equal(np.array(values), port)
         assert np.any(port[1:3])
     assert contact.GetOutputPort("mode_code").Eval(context)[0] == contact.mode(context)
+
+
+def test_slip_stop_speed_stops_the_2d_slip_and_leaves_the_1d_guard_alone():
+    # node at (0, 0.0026); V_rel = phidot R + whirl r; a slip of (3e-7, 4e-7) m/s, |s| = 5e-7
+    v_s = 1e-6
+    kin = (0.0, 0.0026, 0.0, 0.0, 0.0, 3e-7 / R, 0.0, 4e-7)
+    contact, context = make("sliding_positive", kin, slip_stop_speed=v_s)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(5e-7 - v_s, rel=1e-9)
+    # sliding axially (xdot >> v_s) the guard is V_rel: the tangential slip reverses as today
+    kin_axial = (0.0, 0.0026, 0.0, 0.0, 0.0, 3e-7 / R, 0.0, 1e-3)
+    contact, context = make("sliding_positive", kin_axial, slip_stop_speed=v_s)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(3e-7, rel=1e-9)
+    # a lateral-only structure (xdot = 0) and the default keep the 1-D guard sign V_rel
+    kin_1d = (0.0, 0.0026, 0.0, 0.0, 0.0, 3e-7 / R, 0.0, 0.0)
+    contact, context = make("sliding_positive", kin_1d, slip_stop_speed=v_s)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(3e-7, rel=1e-9)
+    contact, context = make("sliding_positive", kin)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(3e-7, rel=1e-9)
+
+
+@pytest.mark.parametrize("rolling_force, expected", [(10.0, "rolling"), (30.0, "sliding_negative"),
+                                                     (-30.0, "sliding_positive")])
+def test_slip_stop_speed_rolls_if_static_friction_holds_else_slides_against_lambda(rolling_force, expected):
+    # F_N = K (r - C) = 40 N, mu_s F_N = 8 N; lambda is the structure's force on top of the
+    # contact's own friction, so the total to roll is lambda + F_t (F_t ~ -mu F_N 3/5 here)
+    kin = (0.0, 0.0026, 0.0, 0.0, 0.0, 3e-7 / R, 0.0, 4e-7)
+    contact, context = make("sliding_positive", kin, rolling_force=rolling_force, slip_stop_speed=1e-6)
+    total = contact._rolling_force(context)
+    assert (abs(total) <= 0.2 * 40.0) == (expected == "rolling")
+    contact._on_slip_stops(context, None, context.get_mutable_state())
+    assert contact.get_modes(context)["pad"] == expected
