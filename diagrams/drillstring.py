@@ -611,13 +611,13 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     contacts = {}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
-        # the 2-D slip (V_rel, xdot) stops at 10x the integrator's velocity accuracy: below it RK5
+        # the 2-D slip (V_rel, xdot) stops at 3x the integrator's velocity accuracy: below it RK5
         # cannot follow the damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of
-        # ~5 ns at node 6); clean stops come 3e-8 s earlier than at V_rel = 0 (README, Table 6)
+        # ~5 ns at node 6); clean stops come within 4.4e-8 s of V_rel = 0 (README, Table 6)
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
-                                       slip_stop_speed=10.0 * scenario.accuracy)
+                                       slip_stop_speed=3.0 * scenario.accuracy)
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
     rolling = [(node, bha_desc.contact_radius(node)[0]) for node in nodes]
     if fused:
