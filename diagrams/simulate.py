@@ -201,11 +201,8 @@ class _Monitor:
         self.crossing_window = crossing_window
         self.guard_systems = ([s for s in leaf_systems(diagram) if isinstance(s, GuardValues)]
                               if crossing_window else [])
-        self.last_guards: dict[int, tuple] = {}
-        # per system: its get_modes() of this monitor call (modes_now), reused by crossing_step
-        self.system_modes: dict[int, dict] = {}
-        # (a runtime-checkable protocol's isinstance costs microseconds: once here, not per step)
-        self.guard_mode_ids = {id(s) for s in self.guard_systems if isinstance(s, HybridModes)}
+        # per guard system (by its index in guard_systems): the last step's (time, modes, values)
+        self.last_guards: list[tuple | None] = [None] * len(self.guard_systems)
         self.step_observer = step_observer
         self.integrator = integrator
         self.max_step = max_step
@@ -224,6 +221,13 @@ class _Monitor:
         self.times: list[float] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
         self.mode_systems = [s for s in leaf_systems(diagram) if isinstance(s, HybridModes)]
+        # per mode system (by index): its get_modes() of this monitor call (modes_now), reused by
+        # crossing_step; per guard system: the index of its mode system, or None (no modes).
+        # (lists by index, not dicts by id: the monitor runs every step; and a runtime-checkable
+        # protocol's isinstance costs microseconds: once here, not per step)
+        self.system_modes: list[dict | None] = [None] * len(self.mode_systems)
+        self.guard_mode_index = [next((i for i, m in enumerate(self.mode_systems) if m is s), None)
+                                 for s in self.guard_systems]
         self.state_systems = [s for s in leaf_systems(diagram) if s.num_continuous_states() > 0]
         self.mode_samples: dict[str, list[str]] = {}
         self.last_modes: dict[str, str] | None = None
@@ -239,6 +243,13 @@ class _Monitor:
             self.bar = tqdm(total=float(t_final), unit="s sim", disable=None if progress is None else False,
                             bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}]")
         self.bar_shown = 0.0
+        # per-step work tables, built at the first call that needs them (the subsystem contexts
+        # exist once the root does): systems with their contexts, logged ports with their lists
+        self._mode_table = None
+        self._hint_table = None
+        self._guard_table = None
+        self._log_table = None
+        self._state_table = None        # rebuilt by set_bounds (it holds the bounds)
 
     def context_of(self, system, root):
         # subsystem contexts live as long as the root context; look them up once
@@ -248,13 +259,13 @@ class _Monitor:
         return self.contexts[key]
 
     def modes_now(self, root) -> dict[str, str]:
+        if self._mode_table is None:
+            self._mode_table = [(i, s.get_modes, self.context_of(s, root)) for i, s in enumerate(self.mode_systems)]
         modes = {}
-        for system in self.mode_systems:
-            context = self.context_of(system, root)
-            system_modes = system.get_modes(context)
-            self.system_modes[id(system)] = system_modes
-            for label, mode in system_modes.items():
-                modes[label] = mode
+        system_modes = self.system_modes
+        for i, get_modes, context in self._mode_table:
+            system_modes[i] = these = get_modes(context)
+            modes.update(these)
         return modes
 
     def record(self, root, force: bool = False):
@@ -263,9 +274,11 @@ class _Monitor:
             return False            # steps that do not advance (a stall) add no samples
         if force or self.log_period <= 0 or t >= self.next_log_time - 1e-12:
             self.times.append(t)
-            for name, port in self.log.items():
-                # Eval returns a fresh array (a copy of the port's value)
-                self.samples[name].append(port.Eval(self.context_of(port.get_system(), root)))
+            if self._log_table is None:
+                self._log_table = [(self.samples[name].append, port.Eval, self.context_of(port.get_system(), root))
+                                   for name, port in self.log.items()]
+            for append, evaluate, context in self._log_table:
+                append(evaluate(context))       # Eval returns a fresh array (a copy of the port's value)
             if self.log_period > 0:
                 self.next_log_time = t + self.log_period
             return True
@@ -275,6 +288,7 @@ class _Monitor:
         """The divergence bound of every leaf's state. Given: ``max_state_abs`` for all. Derived:
         ``STATE_BOUND_FACTOR * (1 + max|x0| + t_final max|xdot0|)`` from the initial state and its rate, so
         an angle that grows with the drive speed stays inside and a run that blows up stops."""
+        self._state_table = None
         if not self.state_systems:
             return
         for system in self.state_systems:     # the derivatives at the start: NaN there stops here too
@@ -335,22 +349,27 @@ class _Monitor:
         return EventStatus.Succeeded()
 
     def _state_is_sound(self, root) -> bool:
-        """Every continuous state finite (and within max_state_abs). Runs every step, so: a sum is NaN or
-        inf whenever an entry is (one reduction instead of a mask), read as each leaf's numpy view
-        (half the cost of copying the diagram's whole state out)."""
-        for system in self.state_systems:
-            vector = self.context_of(system, root).get_continuous_state_vector()
-            x = vector.value() if isinstance(vector, BasicVector) else vector.CopyToVector()
-            if x.size <= 16:       # a few states: Python floats cost less than numpy's per-call overhead
+        """Every continuous state finite (and within max_state_abs). Runs every step, so: each leaf's
+        state is read as its numpy view (half the cost of copying the diagram's whole state out) and
+        checked by one reduction, max|x|, which is NaN when an entry is (numpy's max propagates it)."""
+        if self._state_table is None:
+            self._state_table = []
+            for system in self.state_systems:
+                vector = self.context_of(system, root).get_continuous_state_vector()
+                self._state_table.append((vector, isinstance(vector, BasicVector), vector.size(),
+                                          self.bounds.get(id(system), math.inf)))
+        for vector, basic, size, bound in self._state_table:
+            if not size:
+                continue
+            x = vector.value() if basic else vector.CopyToVector()
+            if size <= 16:       # a few states: Python floats cost less than numpy's per-call overhead
                 values = x.tolist()
-                if not math.isfinite(sum(values)):
-                    return False
-                if values and max(map(abs, values)) > self.bounds.get(id(system), math.inf):
+                # (the sum: Python's max skips a NaN that is not first)
+                if not math.isfinite(sum(values)) or max(map(abs, values)) > bound:
                     return False
                 continue
-            if not math.isfinite(x.sum()):
-                return False
-            if x.size and np.max(np.abs(x)) > self.bounds.get(id(system), math.inf):
+            largest = float(np.abs(x).max())
+            if not (largest <= bound and largest != math.inf):    # NaN fails the first, inf the second
                 return False
         return True
 
@@ -372,15 +391,17 @@ class _Monitor:
         return f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}"
 
     def apply_step_hints(self, root):
+        if self._hint_table is None:
+            self._hint_table = [(s.max_step_hint, self.context_of(s, root)) for s in self.hint_systems]
         smallest = math.inf
-        for system in self.hint_systems:
-            hint = system.max_step_hint(self.context_of(system, root))
+        for max_step_hint, context in self._hint_table:
+            hint = max_step_hint(context)
             if hint is not None and hint < smallest:
                 smallest = hint
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
             limit = min(limit, self.crossing_step(root))
-            self.system_modes.clear()
+            self.system_modes[:] = [None] * len(self.system_modes)
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
@@ -398,16 +419,19 @@ class _Monitor:
         t = root.get_time()
         window = self.crossing_window
         nearest = math.inf
-        for system in self.guard_systems:
-            context = self.context_of(system, root)
+        if self._guard_table is None:
+            self._guard_table = [(i, s, self.context_of(s, root), self.guard_mode_index[i])
+                                 for i, s in enumerate(self.guard_systems)]
+        last_guards = self.last_guards
+        for i, system, context, mode_index in self._guard_table:
             values = system.guard_values(context)
             modes = None
-            if id(system) in self.guard_mode_ids:
-                modes = self.system_modes.get(id(system))
+            if mode_index is not None:
+                modes = self.system_modes[mode_index]
                 if modes is None:
                     modes = system.get_modes(context)
-            last = self.last_guards.get(id(system))
-            self.last_guards[id(system)] = (t, modes, values)
+            last = last_guards[i]
+            last_guards[i] = (t, modes, values)
             if last is None or last[1] != modes or not t > last[0]:
                 continue
             dt = t - last[0]

@@ -487,34 +487,41 @@ class BoreholeContact(LeafSystem):
 
     def guard_values(self, context) -> dict:
         """The active witness functions' values by guard name (``analysis.lyapunov``
-        differentiates them to build saltation matrices at mode switches)."""
-        calcs = {"ImpactGuard": self._impact_witness, "SeparationGuard": self._separation_witness,
-                 "SlipStopsGuard": self._slip_witness, "RollingBreaksGuard": self._rolling_margin_witness}
-        active = {FREE: ("ImpactGuard",), SLIDING_POSITIVE: ("SeparationGuard", "SlipStopsGuard"),
-                  SLIDING_NEGATIVE: ("SeparationGuard", "SlipStopsGuard"),
-                  ROLLING: ("SeparationGuard", "RollingBreaksGuard"), REGULARIZED_CONTACT: ("SeparationGuard",)}
-        return {name: calcs[name](context) for name in active[self.mode(context)]}
+        differentiates them to build saltation matrices at mode switches; ``simulate``'s
+        crossing prediction reads them after every step)."""
+        mode = self.mode(context)
+        g = self._kinematics(context)     # read once for all the mode's guards
+        return {name: value(self, context, g, mode) for name, value in _GUARDS_BY_MODE[mode]}
 
-    def _impact_witness(self, context):
-        g = self._kinematics(context)
+    # Each witness value from kinematics read once (guard_values shares them between guards).
+    def _impact_value(self, context, g: _Kinematics, mode: int) -> float:
         return min(g.penetration, g.penetration + self._damping_time * g.rdot)
 
-    def _separation_witness(self, context):
-        g = self._kinematics(context)
+    def _separation_value(self, context, g: _Kinematics, mode: int) -> float:
         return g.penetration + self._damping_time * g.rdot  # F_N / k (m)
 
-    def _slip_witness(self, context):
-        g = self._kinematics(context)
-        along = SLIDE_SIGN[self.mode(context)] * g.v_rel
+    def _slip_value(self, context, g: _Kinematics, mode: int) -> float:
+        along = SLIDE_SIGN[mode] * g.v_rel
         stop = self.params.slip_stop_speed
         if stop == 0.0 or g.xdot == 0.0:
             return along
         return min(along, math.hypot(g.v_rel, g.xdot) - stop)
 
-    def _rolling_margin_witness(self, context):
-        g = self._kinematics(context)
+    def _rolling_margin_value(self, context, g: _Kinematics, mode: int) -> float:
         normal = self._normal_force(g, ROLLING)
         return self.friction_coefficients(context)[0] * normal - abs(self._rolling_force(context))
+
+    def _impact_witness(self, context):
+        return self._impact_value(context, self._kinematics(context), FREE)
+
+    def _separation_witness(self, context):
+        return self._separation_value(context, self._kinematics(context), FREE)
+
+    def _slip_witness(self, context):
+        return self._slip_value(context, self._kinematics(context), self.mode(context))
+
+    def _rolling_margin_witness(self, context):
+        return self._rolling_margin_value(context, self._kinematics(context), ROLLING)
 
     # ------------------------------------------------------------------ resets
     def _contact_mode(self, context, g: _Kinematics) -> int:
@@ -609,3 +616,16 @@ class BoreholeContact(LeafSystem):
 
     def _on_rolling_breaks(self, context, event, state):
         self._switch(context, state, self._slide_along(self._rolling_force(context)))
+
+
+# guard_values: per mode, the active guards' (name, value function), built once (not per call)
+_GUARDS_BY_MODE = {
+    FREE: (("ImpactGuard", BoreholeContact._impact_value),),
+    SLIDING_POSITIVE: (("SeparationGuard", BoreholeContact._separation_value),
+                       ("SlipStopsGuard", BoreholeContact._slip_value)),
+    SLIDING_NEGATIVE: (("SeparationGuard", BoreholeContact._separation_value),
+                       ("SlipStopsGuard", BoreholeContact._slip_value)),
+    ROLLING: (("SeparationGuard", BoreholeContact._separation_value),
+              ("RollingBreaksGuard", BoreholeContact._rolling_margin_value)),
+    REGULARIZED_CONTACT: (("SeparationGuard", BoreholeContact._separation_value),),
+}
