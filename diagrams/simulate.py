@@ -36,7 +36,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import BasicVector, Diagram, EventStatus
+from pydrake.systems.framework import BasicVector, Diagram, EventStatus, PortDataType
 
 from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
@@ -189,6 +189,16 @@ def _port_columns(port) -> list[str] | None:
     return list(names) if names is not None else None
 
 
+def _port_sampler(port) -> Callable:
+    """``context -> a copy of the port's value``: for a vector port its BasicVector's numpy view
+    copied (a fifth less than ``port.Eval``, which builds the same array; measured on the lumped
+    drillstring's 19 logged ports)."""
+    if port.get_data_type() != PortDataType.kVectorValued:
+        return port.Eval
+    evaluate = port.EvalBasicVector
+    return lambda context: evaluate(context).value().copy()
+
+
 class _Monitor:
     """Called by the simulator after every step: logging, events, guards, progress."""
 
@@ -275,10 +285,10 @@ class _Monitor:
         if force or self.log_period <= 0 or t >= self.next_log_time - 1e-12:
             self.times.append(t)
             if self._log_table is None:
-                self._log_table = [(self.samples[name].append, port.Eval, self.context_of(port.get_system(), root))
-                                   for name, port in self.log.items()]
-            for append, evaluate, context in self._log_table:
-                append(evaluate(context))       # Eval returns a fresh array (a copy of the port's value)
+                self._log_table = [(self.samples[name].append, _port_sampler(port),
+                                    self.context_of(port.get_system(), root)) for name, port in self.log.items()]
+            for append, sample, context in self._log_table:
+                append(sample(context))         # a fresh array (a copy of the port's value)
             if self.log_period > 0:
                 self.next_log_time = t + self.log_period
             return True
@@ -322,7 +332,8 @@ class _Monitor:
             return EventStatus.Failed(self.diagram, self.failure)
 
         modes = self.modes_now(root) if self.mode_systems else {}
-        if self.last_modes is not None:
+        changed = self.last_modes is not None and modes != self.last_modes
+        if changed:                 # (one dict comparison per step; the labels only on a change)
             for label, mode in modes.items():
                 before = self.last_modes.get(label)
                 if before is not None and before != mode:
@@ -332,7 +343,6 @@ class _Monitor:
                     self._check_chatter(event)
                     if self.failure:
                         return EventStatus.Failed(self.diagram, self.failure)
-        changed = self.last_modes is not None and modes != self.last_modes
         logged = self.record(root, force=changed)
         if logged:
             for label, mode in modes.items():
