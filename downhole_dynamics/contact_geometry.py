@@ -45,8 +45,10 @@ def radial_position(y, z):
 def wall_kinematics(y, z, ydot, zdot, phidot, radius):
     """(r, rdot, whirl, v_rel) of a section of radius ``radius``; rdot = whirl = 0 at r = 0
     (centred: any direction; the slip speed is then R phidot)."""
-    square = y * y + z * z
-    r = math.sqrt(square) if isinstance(square, float) else np.sqrt(square)
+    # hypot, not sqrt(y^2 + z^2): the squares underflow below ~1e-154 m and lose r's digits there
+    # (fuzz seed 2598072043: z = 4e-162 gave r 8 % off)
+    # (AutoDiff scalars and arrays keep the square root, which they define)
+    r = math.hypot(y, z) if isinstance(y, float) and isinstance(z, float) else np.sqrt(y * y + z * z)
     if not r > 0:
         return r, 0.0 * r, 0.0 * r, radius * phidot
     rdot = (y * ydot + z * zdot) / r

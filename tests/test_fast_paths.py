@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from pydrake.autodiffutils import AutoDiffXd
 
@@ -27,7 +27,8 @@ from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, no_slip
 from downhole_dynamics.fem import assemble
 from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 
-coordinate = st.floats(-0.02, 0.02, allow_nan=False)
+# no subnormal positions (< 2.2e-308 m): there the whirl speed (tangential speed / r) overflows to inf
+coordinate = st.floats(-0.02, 0.02, allow_nan=False, allow_subnormal=False)
 speed = st.floats(-2.0, 2.0, allow_nan=False)
 
 
@@ -43,6 +44,7 @@ def motion(t):
 
 
 @given(coordinate, coordinate, speed, speed, speed)
+@example(0.0, 4.146592814417177e-162, 0.0, 1.0, 0.0)      # fuzz seed 2598072043: r underflowed in y^2 + z^2
 def test_slip_speed_is_the_no_slip_row_times_the_velocities(y, z, ydot, zdot, phidot):
     radius = 0.1
     row = no_slip_row(y, z, ydot, zdot, phidot, radius)

@@ -3,7 +3,7 @@ keeps rigid-body modes, and assembly invariants (hypothesis)."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from downhole_dynamics.analysis.modal import damped_modes, modal_truncation, undamped_frequencies
@@ -46,6 +46,8 @@ def test_modal_truncation_keeps_every_rigid_body_mode():
        ods=st.lists(st.floats(0.08, 0.25), min_size=3, max_size=3),
        walls=st.lists(st.floats(0.1, 0.9), min_size=3, max_size=3),
        elements=st.integers(1, 5), mass=st.sampled_from(["consistent", "lumped"]))
+@example(lengths=[1.0, 34.0, 13.0], ods=[0.25, 0.08203125, 0.25], walls=[0.5, 0.875, 0.5], elements=3,
+         mass="consistent")                                   # fuzz seed 3234762330
 def test_assembly_invariants(lengths, ods, walls, elements, mass):
     """Any free BHA: M symmetric positive definite, K symmetric positive semidefinite
     with exactly the six rigid-body modes, G skew."""
@@ -58,6 +60,10 @@ def test_assembly_invariants(lengths, ods, walls, elements, mass):
     np.testing.assert_allclose(model.K, model.K.T, atol=1e-9 * np.abs(model.K).max())
     assert np.linalg.eigvalsh(model.M).min() > 0
     w = np.linalg.eigvalsh(model.K)
-    assert np.sum(np.abs(w) < 1e-9 * w.max()) == 6 and w.min() > -1e-9 * w.max()
+    # rigid-body eigenvalues are zero up to eigvalsh's round-off, ~n eps max|K| (measured <= 1.3e-16
+    # max); the softest elastic one in this domain is >= 5.5e-11 max (a 40 m thin section beside a
+    # short thick one). A fixed 1e-9 max counted such elastic modes as rigid (fuzz seed 3234762330).
+    zero = 100.0 * w.size * np.finfo(float).eps * w.max()
+    assert np.sum(np.abs(w) < zero) == 6 and w.min() > -zero
     G = model.gyroscopic_matrix()
     np.testing.assert_allclose(G, -G.T, atol=1e-12 * max(np.abs(G).max(), 1.0))

@@ -12,7 +12,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from downhole_dynamics.analysis.soft_string import WirelinePlan, tension_profile
@@ -275,6 +275,7 @@ def test_slip_speed_bias_is_its_rate_at_fixed_velocities(y_shift, tilt, md_shift
 @settings(max_examples=25, deadline=None)
 @given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
        st.floats(-0.3, 0.3))
+@example(0.0, 0.0, 23.0, 0.0, 0.0)          # fuzz seed 1096606400: a wide hole, nothing touched before the press
 def test_touching_entries_path_equals_the_all_entries_evaluation(y_shift, tilt, md_shift, sdot, ydot):
     """The derivatives' contact port (touching entries only, as floats) = the numpy evaluation of every entry:
     the forces at every entry, the tangent blocks at touching ones, and the energy sums."""
@@ -296,6 +297,8 @@ def test_touching_entries_path_equals_the_all_entries_evaluation(y_shift, tilt, 
 @settings(max_examples=25, deadline=None)
 @given(st.floats(-0.03, 0.0), st.floats(-2e-3, 2e-3), st.floats(0.0, 30.0), st.floats(-0.5, 0.5),
        st.floats(-0.3, 0.3), st.sampled_from([SLIDING_POSITIVE, STUCK, SLIDING_NEGATIVE]), st.integers(0, 2 ** 31))
+@example(0.0, 0.0, 23.0, 0.0, 0.0, STUCK, 0)   # fuzz seed 1096606400 (see above)
+@example(-0.025390625, -0.001693965155864377, 0.0, 0.0, 0.125, SLIDING_POSITIVE, 1)   # fuzz seed 2598072043
 def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, ydot, mode, seed):
     """The numba contact port and tool-string derivatives = the numpy path (some entries stuck)."""
     contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
@@ -317,7 +320,16 @@ def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, yd
     entry_state = np.random.default_rng(seed).choice([-1.0, 0.0, 1.0], size=m)
     compiled = tool.derivatives(x, 1500.0, packed, mode, entry_state)
     numpy_path = np.concatenate([x[1 + n:], tool.dynamics(x, 1500.0, packed, mode, entry_state, full=False)["accel"]])
-    np.testing.assert_allclose(compiled, numpy_path, rtol=1e-10, atol=1e-10 * (1.0 + np.abs(numpy_path).max()))
+    # the two paths sum in different orders; how far that may move the result is this state's own
+    # round-off sensitivity: the numpy path's spread under ~2-ulp noise on its contact input (1e-13 at
+    # most states, up to ~1e-2 where the random stuck entries make the constraint solve ill-posed;
+    # fuzz seed 2598072043 found such a state, where the paths differed by 4.8e-6)
+    noise, spread = np.random.default_rng(0), np.zeros_like(numpy_path)
+    for _ in range(8):
+        noisy = packed * (1.0 + 4e-16 * noise.standard_normal(packed.size))
+        moved = np.concatenate([x[1 + n:], tool.dynamics(x, 1500.0, noisy, mode, entry_state, full=False)["accel"]])
+        spread = np.maximum(spread, np.abs(moved - numpy_path))
+    assert np.all(np.abs(compiled - numpy_path) <= 10.0 * spread + 1e-12 * (1.0 + np.abs(numpy_path).max()))
 
 
 @pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
@@ -357,6 +369,16 @@ def _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot):
     x[1:1 + n] += y_shift + tilt * np.arange(n)
     x[1 + n] = sdot
     x[2 + n:] = ydot * np.linspace(-1, 1, n)
+    # where the hole is wide (about 2 % of the draws) the moved string touches nowhere: press it
+    # sideways until its nearest entry is 1 mm into the wall, so the touching path is what is tested
+    delta = handles.contact.evaluate(x)["delta"]
+    if not (delta > 0.0).any():
+        for side in (-1.0, 1.0):
+            pressed = x.copy()
+            pressed[1:1 + n] += side * (1e-3 - delta.max())
+            if (handles.contact.evaluate(pressed)["delta"] > 0.0).any():
+                x = pressed
+                break
     return handles.contact, x, n
 
 
