@@ -541,15 +541,24 @@ class BoreholeContact(LeafSystem):
         reversal is the other sliding mode. Only without one (contact made
         at exactly V_rel = 0) is the direction taken from lambda.
         """
-        if self.params.allow_rolling:
-            needed = self._rolling_force(context)
-            if abs(needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING):
-                return ROLLING
+        if not self.params.allow_rolling:
+            if sliding_before is not None:
+                return SLIDING_NEGATIVE if sliding_before == SLIDING_POSITIVE else SLIDING_POSITIVE
+            return SLIDING_POSITIVE  # contact made at exactly V_rel = 0: either direction is consistent
+        holds, needed = self._friction_holds_rolling(context, g)
+        if holds:
+            return ROLLING
         if sliding_before is not None:
             return SLIDING_NEGATIVE if sliding_before == SLIDING_POSITIVE else SLIDING_POSITIVE
-        if not self.params.allow_rolling:
-            return SLIDING_POSITIVE  # contact made at exactly V_rel = 0: either direction is consistent
         return self._slide_along(needed)
+
+    def _friction_holds_rolling(self, context, g: _Kinematics) -> tuple[bool, float]:
+        """(rolling allowed and |lambda| <= mu_s F_N, lambda): can static friction hold this contact
+        rolling, and the tangential force that needs."""
+        needed = self._rolling_force(context)
+        holds = self.params.allow_rolling and \
+            abs(needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING)
+        return holds, needed
 
     @staticmethod
     def _slide_along(needed: float) -> int:
@@ -605,12 +614,8 @@ class BoreholeContact(LeafSystem):
         if self.params.slip_stop_speed > 0.0 and SLIDE_SIGN[mode] * g.v_rel > 0.0:
             # the 2-D slip fell to slip_stop_speed before V_rel crossed zero: roll if the
             # friction can hold it, else slide against lambda (the slip goes against the force)
-            needed = self._rolling_force(context)
-            if self.params.allow_rolling and abs(needed) <= self.friction_coefficients(context)[0] * \
-                    self._normal_force(g, ROLLING):
-                self._switch(context, state, ROLLING)
-            else:
-                self._switch(context, state, self._slide_along(needed))
+            holds, needed = self._friction_holds_rolling(context, g)
+            self._switch(context, state, ROLLING if holds else self._slide_along(needed))
             return
         self._switch(context, state, self._roll_or_slide(context, g, sliding_before=mode))
 
