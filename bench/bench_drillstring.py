@@ -24,7 +24,7 @@ run's CPU seconds, ``time.process_time``, are the figure to compare, wall times 
 Figures per run: CPU and wall seconds, simulated time, derivative evaluations, steps, events.
 The issue's targets are for 50 s of Table 6 (faster than real time, >= 10x the port) and 50 s
 of the lumped model in under 10 s; this bench measures the windows it is given (default 0.5 s
-FEM, 2 s lumped) and extrapolates nothing.
+FEM, 50 s lumped, and 2 s lumped side by side) and extrapolates nothing.
 """
 
 from __future__ import annotations
@@ -76,8 +76,9 @@ def run(t_fem: float = 0.5, t_lumped: float = 50.0, repeats: int = 2) -> dict:
         port.append(_port(t_fem))
     best, plain, base = _best(fused), _best(composed), _best(port)
     same = all(r["event_sequence"] == fused[0]["event_sequence"] for r in fused + composed)
+    # (only meaningful when the sequences agree: zip would pair unrelated events otherwise)
     shift = max((abs(a - b) for r in composed for a, b in zip(r["event_times"], fused[0]["event_times"])),
-                default=0.0)
+                default=0.0) if same else None
     for r in fused + composed:
         del r["event_sequence"], r["event_times"]
     lumped = run_lumped(t_lumped)

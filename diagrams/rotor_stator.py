@@ -304,9 +304,9 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
     ``fused`` (build_rotor_stator) only changes how fast the same dynamics run (measured,
     Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 118,706 evaluations and
     3.3-3.6 s CPU, fused 114,401 and 1.9-2.1 s). Fused is also the exact one with RK5: the
-    composed diagram's contact reads the disk's kinematics through a state-only cache that
-    Drake's RK5 leaves stale in the first stage after a rejected step (its events drift from the
-    second impact on: 136-140 instead of the reference's 132). ``built`` keeps the structure it
+    composed diagram's events drift from the first separation on (136-140 instead of the
+    reference's 132; with RK3 both agree event for event). The cause is not found: a stale
+    state-only cache was suspected, but a time-aware kinematics port did not change it. ``built`` keeps the structure it
     was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
     instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """

@@ -361,7 +361,8 @@ class _Monitor:
     def _state_is_sound(self, root) -> bool:
         """Every continuous state finite (and within max_state_abs). Runs every step, so: each leaf's
         state is read as its numpy view (half the cost of copying the diagram's whole state out) and
-        checked by one reduction, max|x|, which is NaN when an entry is (numpy's max propagates it)."""
+        checked by one reduction, max|x|, which is NaN when an entry is (numpy's max propagates it);
+        up to 16 states in Python floats instead (sum for NaN/inf, max for the bound)."""
         if self._state_table is None:
             self._state_table = []
             for system in self.state_systems:
@@ -411,7 +412,7 @@ class _Monitor:
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
             limit = min(limit, self.crossing_step(root))
-            self.system_modes[:] = [None] * len(self.system_modes)
+            self.system_modes[:] = [None] * len(self.system_modes)   # this step's modes are used up
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit

@@ -163,7 +163,8 @@ class BoreholeContactParams:
                        the thesis-torque-sign rotor (see RotorStator)
     axial_stick_speed  (m/s) > 0, smoothing of axial friction while rolling only
     slip_stop_speed    (m/s) >= 0, the 2-D slip stop's tolerance (see "Axial friction"); 0: the
-                       slip stops only when V_rel crosses zero
+                       slip stops only when V_rel crosses zero (also the behaviour without rolling:
+                       the tolerance stop decides by lambda, which only a rolling contact reads)
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -503,7 +504,7 @@ class BoreholeContact(LeafSystem):
     def _slip_value(self, context, g: _Kinematics, mode: int) -> float:
         along = SLIDE_SIGN[mode] * g.v_rel
         stop = self.params.slip_stop_speed
-        if stop == 0.0 or g.xdot == 0.0:
+        if stop == 0.0 or g.xdot == 0.0 or not self.params.allow_rolling:
             return along
         return min(along, math.hypot(g.v_rel, g.xdot) - stop)
 
@@ -553,12 +554,10 @@ class BoreholeContact(LeafSystem):
         return self._slide_along(needed)
 
     def _friction_holds_rolling(self, context, g: _Kinematics) -> tuple[bool, float]:
-        """(rolling allowed and |lambda| <= mu_s F_N, lambda): can static friction hold this contact
-        rolling, and the tangential force that needs."""
+        """(|lambda| <= mu_s F_N, lambda): can static friction hold this contact rolling, and the
+        tangential force that needs (only for a contact that may roll: lambda is its input)."""
         needed = self._rolling_force(context)
-        holds = self.params.allow_rolling and \
-            abs(needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING)
-        return holds, needed
+        return abs(needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING), needed
 
     @staticmethod
     def _slide_along(needed: float) -> int:
@@ -611,7 +610,7 @@ class BoreholeContact(LeafSystem):
     def _on_slip_stops(self, context, event, state):
         g = self._kinematics(context)
         mode = self.mode(context)
-        if self.params.slip_stop_speed > 0.0 and SLIDE_SIGN[mode] * g.v_rel > 0.0:
+        if self.params.slip_stop_speed > 0.0 and self.params.allow_rolling and SLIDE_SIGN[mode] * g.v_rel > 0.0:
             # the 2-D slip fell to slip_stop_speed before V_rel crossed zero: roll if the
             # friction can hold it, else slide against lambda (the slip goes against the force)
             holds, needed = self._friction_holds_rolling(context, g)

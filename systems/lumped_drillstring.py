@@ -602,13 +602,6 @@ class LumpedDrillstring(LeafSystem):
             matrix[row, _index(k, dof) + order * N_DOF] = 1.0
         return matrix
 
-    @staticmethod
-    def top_matrix() -> np.ndarray:
-        """(2, 36) selection: ``string_top`` (pipe spin angle, speed) = this @ state."""
-        matrix = np.zeros((2, 2 * N_DOF))
-        matrix[0, _index(0, SPIN)] = matrix[1, N_DOF + _index(0, SPIN)] = 1.0
-        return matrix
-
     def _calc_top(self, context, output):
         # two SetAtIndex of GetAtIndex floats: SetFromVector of a list costs ~30 us here (measured)
         x = context.get_continuous_state_vector()

@@ -60,9 +60,9 @@ computes that contact's wrench inside its own derivatives, calling the
 contact's ``wrench`` (the calculation of its ``contact_wrench`` port) with the
 contact's mode and Context friction read from ``mode_and_friction``: the same
 forces as wiring ``contact_wrench`` to ``wrench_node1`` and ``rolling_active``,
-in one Python callback per evaluation instead of two, and without reading the
-disk's kinematics through a state-only cache (which Drake's RK5 leaves stale
-in the first stage of a step it retries after a rejection). The contact keeps
+in one Python callback per evaluation instead of two; with RK5 it also keeps the
+reference's events where the composed diagram drifts (see run_rotor_stator; cause
+not found). The contact keeps
 its modes, witnesses, resets and outputs.
 
 Thesis torque sign
@@ -234,9 +234,8 @@ class RotorStator(LeafSystem):
         return x[0], x[1], x[2], x[3], x[4], x[5]
 
     def _applied_forces(self, context, x):
-        """Generalized force f on (y, z, phi) without the rolling constraint force."""
-        if self._fused_wrench is not None:
-            return self._fused_forces(context, x)[:3]
+        """Generalized force f on (y, z, phi) without the rolling constraint force (composed
+        diagram: the contact's wrench from its port; the fused path has _fused_forces)."""
         p = self.params
         y, z, phi, ydot, zdot, phidot = x
         imbalance = p.mass * p.eccentricity * phidot * phidot

@@ -39,7 +39,7 @@ modes, and reads each entry's normal force ``F_n``, unit tangent
 entry moves over a curved wall). A stuck entry's constraint needs it, or its
 slip drifts at ``v_t_bias / CONSTRAINT_STABILIZATION`` (a millimetre per second on a
 ledge lip, and friction would do positive work).
-All entries are evaluated together with numpy; the envelopes are C^2
+``evaluate`` takes all entries together with numpy (the reference path); the envelopes are C^2
 B-splines so force and normal are continuous. The derivatives' ``contact``
 port computes every entry's gap but the rest only where it is negative (a few
 of the hundreds of entries touch at a time); the ``tangent`` port gives the

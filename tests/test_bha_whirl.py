@@ -12,7 +12,7 @@ import pytest
 
 from downhole_dynamics.analysis import whirl
 from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl, run_bha_whirl
-from tests.fused_checks import derivatives_and_rolling_forces
+from tests.fused_checks import assert_fused_matches_composed
 
 
 def test_diagram_wires_three_contacts_to_the_bha():
@@ -65,12 +65,8 @@ def test_fused_bha_has_the_composed_diagram_dynamics():
     def _set_state(built, context):
         built.set_spinning(context, lateral=lateral)
 
-    composed = derivatives_and_rolling_forces(build_bha_whirl(scenario), _set_state, mode_sets)
-    fused = derivatives_and_rolling_forces(build_bha_whirl(scenario, fused=True), _set_state, mode_sets)
-    for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
-        np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
-        np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
-    assert np.max(np.abs(composed[0][1])) > 1e3          # the contacts do push: a real comparison
+    assert_fused_matches_composed(build_bha_whirl(scenario), build_bha_whirl(scenario, fused=True), _set_state,
+                                  mode_sets)
 
 
 def test_fused_bha_refuses_a_node_wired_twice_and_autodiff():

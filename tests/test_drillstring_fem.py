@@ -16,7 +16,7 @@ from downhole_dynamics.diagrams.drillstring import (SCENARIO_DIR, build_fem_dril
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, SPIN
 from downhole_dynamics.validation import ParameterError
-from tests.fused_checks import derivatives_and_rolling_forces
+from tests.fused_checks import assert_fused_matches_composed
 
 
 @pytest.fixture(scope="module")
@@ -237,11 +237,7 @@ def test_fused_drillstring_has_the_composed_diagram_dynamics(table6):
     def _set_state(built, context):
         built.initial_conditions(lateral)(context)
 
-    composed = derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=False), _set_state, mode_sets)
-    fused = derivatives_and_rolling_forces(build_fem_drillstring(table6, fused=True), _set_state, mode_sets)
-    for (xdot_c, lam_c), (xdot_f, lam_f) in zip(composed, fused):
-        np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
-        np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
-    assert np.max(np.abs(composed[0][1])) > 1e3          # the contacts do push: a real comparison
+    composed = assert_fused_matches_composed(build_fem_drillstring(table6, fused=False),
+                                             build_fem_drillstring(table6, fused=True), _set_state, mode_sets)
     # and the pushing changes the derivatives (the free set differs from the contact sets)
     assert np.max(np.abs(composed[0][0] - composed[3][0])) > 1e-3 * np.max(np.abs(composed[3][0]))

@@ -118,17 +118,18 @@ def test_fused_rotor_gives_the_composed_diagrams_derivatives_and_rolling_force(f
                 rotor_context = built.rotor.GetMyContextFromRoot(context)
                 rotor_context.SetContinuousState(state)
                 built.contact.set_mode(built.contact.GetMyContextFromRoot(context), mode)
-                values.append(built.diagram.EvalTimeDerivatives(context).CopyToVector())
+                these = [built.diagram.EvalTimeDerivatives(context).CopyToVector()]
                 if built.rotor.HasOutputPort("rolling_force"):
-                    values.append(built.rotor.GetOutputPort("rolling_force").Eval(rotor_context))
-            half = len(values) // 2
-            for a, b in zip(values[:half], values[half:]):
+                    these.append(built.rotor.GetOutputPort("rolling_force").Eval(rotor_context))
+                values.append(these)
+            assert len(values[0]) == len(values[1])      # both have the rolling force, or neither
+            for a, b in zip(*values):
                 np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
 
 
 def test_fused_and_composed_diagrams_switch_at_the_same_times():
-    # runge_kutta3: the composed diagram reads the disk's kinematics through a state-only cache that
-    # RK5 leaves stale after a rejected step (see run_rotor_stator); with RK3 both must agree to the
+    # runge_kutta3: under RK5 the composed diagram drifts from the reference (see run_rotor_stator;
+    # cause not found); with RK3 both must agree to the
     # isolation window through the first impacts, slides and separations
     scenario = load_scenario().with_changes(mu=0.15, t_final=1.5)
     runs = [run_rotor_stator(scenario, fused=fused, integrator="runge_kutta3",

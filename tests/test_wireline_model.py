@@ -329,7 +329,9 @@ def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, yd
         noisy = packed * (1.0 + 4e-16 * noise.standard_normal(packed.size))
         moved = np.concatenate([x[1 + n:], tool.dynamics(x, 1500.0, noisy, mode, entry_state, full=False)["accel"]])
         spread = np.maximum(spread, np.abs(moved - numpy_path))
-    assert np.all(np.abs(compiled - numpy_path) <= 10.0 * spread + 1e-12 * (1.0 + np.abs(numpy_path).max()))
+    # capped at 1e-8 of the scale, so an ill-posed state cannot excuse a wrong kernel (which is off by O(1))
+    scale = 1.0 + np.abs(numpy_path).max()
+    assert np.all(np.abs(compiled - numpy_path) <= np.minimum(10.0 * spread, 1e-8 * scale) + 1e-12 * scale)
 
 
 @pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
