@@ -2,7 +2,7 @@
 
 ::
 
-    rotor.state --(MatrixGain)--> stator.node_kinematics   (= rotor.kinematics_node1)
+    rotor.kinematics_node1  --> stator.node_kinematics
     stator.contact_wrench   --> rotor.wrench_node1
     stator.rolling_active   --> rotor.rolling_active
     rotor.rolling_force     --> stator.rolling_force
@@ -265,13 +265,20 @@ def build_rotor_stator(scenario: RotorStatorScenario, *, fused: bool = False) ->
         scenario.rotor, rolling_contacts=[(1, contact_params.contact_radius)] if rolling else [],
         thesis_torque_sign=scenario.thesis_torque_sign, fused_contact=contact if fused else None))
     builder.AddSystem(contact)
-    # the node kinematics are a selection of the state: a C++ MatrixGain on the state port
-    # gives them without a Python callback (about 10 % of a derivative evaluation); fused,
-    # only the contact's witnesses, step hints and outputs read them
-    kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
-    kinematics.set_name("rotor_kinematics")
-    builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
-    builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
+    if fused:
+        # only the contact's witnesses, step hints and outputs read the kinematics (per step,
+        # never inside a derivative): a C++ MatrixGain on the state port gives them without a
+        # Python callback
+        kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
+        kinematics.set_name("rotor_kinematics")
+        builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
+        builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
+    else:
+        # the derivatives read the contact's wrench, computed from these kinematics: they come
+        # from the rotor's time-aware kinematics_node1, not a MatrixGain on the xc-only state
+        # port, which still holds the rejected step's last stage when Drake retries a step
+        # (RotorStator.__init__; the drift of issue 18: 136 events instead of 132)
+        builder.Connect(rotor.GetOutputPort("kinematics_node1"), contact.GetInputPort("node_kinematics"))
     if fused:
         builder.Connect(contact.GetOutputPort("mode_and_friction"), rotor.GetInputPort("contact_mode_and_friction"))
     else:

@@ -203,9 +203,19 @@ class RotorStator(LeafSystem):
         else:
             self._contact_port = self.DeclareVectorInputPort("contact_mode_and_friction", 3)
             forces_ticket = self._contact_port.ticket()
-        xc = {self.xc_ticket()}
-        self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics, prerequisites_of_calc=xc)
-        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))  # C++ calc: no Python callback
+        # kinematics_node1 feeds the composed diagram's contact, whose wrench the derivatives read: it
+        # must depend on time as well as on xc. After a rejected error-controlled step Drake restores
+        # the step-start state through a live reference (IntegratorBase::StepOnceErrorControlledAtMost:
+        # SetTime, then xc.SetFromVector) without noting a state change, so a cache that depends on xc
+        # alone (the C++ ``state`` port, a MatrixGain on it) still holds the rejected step's last RK5
+        # stage, and the retry's first stage read that stage's wrench (measured: up to 1.2 N at the
+        # first impact, from the 6th event on 1e-5 s and more off the reference). The time ticket makes
+        # the SetTime invalidate this port and everything downstream of it.
+        self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics,
+                                     prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
+        # C++ calc, no Python callback; xc-only (stale after a rejected step, see above): logging
+        # and per-step readers (the fused diagram's witnesses) only, never the derivatives' inputs
+        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))
         self.DeclareVectorOutputPort("energy", 1, self._calc_energy,
                                      prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket})
         if self._R is not None:
