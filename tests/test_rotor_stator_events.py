@@ -127,14 +127,48 @@ def test_fused_rotor_gives_the_composed_diagrams_derivatives_and_rolling_force(f
                 np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
 
 
-def test_fused_and_composed_diagrams_switch_at_the_same_times():
-    # runge_kutta3: under RK5 the composed diagram drifts from the reference (see run_rotor_stator;
-    # cause not found); with RK3 both must agree to the
-    # isolation window through the first impacts, slides and separations
+@pytest.mark.parametrize("integrator, accuracy", [("runge_kutta3", 1e-7), ("runge_kutta5", 6e-8)])
+def test_fused_and_composed_diagrams_switch_at_the_same_times(integrator, accuracy):
+    # The same dynamics: through the first impacts, slides and separations both must switch
+    # at the same times to the isolation window (1e-9 s; measured 5e-10 s over Table 2's
+    # 132 events with RK5). RK5 retries rejected steps from a restored state that Drake does not
+    # note as changed; a composed contact reading xc-only caches drifted from the 2nd event on
+    # (1.4e-7 s, then 8e-6 s at the 3rd: issue 18).
     scenario = load_scenario().with_changes(mu=0.15, t_final=1.5)
-    runs = [run_rotor_stator(scenario, fused=fused, integrator="runge_kutta3",
-                             accuracy=1e-7, progress=False, log_energy=False) for fused in (False, True)]
+    runs = [run_rotor_stator(scenario, fused=fused, integrator=integrator,
+                             accuracy=accuracy, progress=False, log_energy=False) for fused in (False, True)]
     composed, fused = (pairs(r) for r in runs)
     assert len(composed) >= 8
     assert [e[1:] for e in fused] == [e[1:] for e in composed]
     assert max(abs(a[0] - b[0]) for a, b in zip(fused, composed)) < 1e-8
+
+
+@pytest.mark.parametrize("fused", [False, True])
+def test_derivatives_after_a_state_restored_as_a_rejected_step_restores_it(fused):
+    """The derivatives at a Context are those of its time and state, also after the state was
+    written back the way Drake's error control restores it after a rejected step
+    (IntegratorBase::StepOnceErrorControlledAtMost: SetTime(t0), then the step-start state through
+    the live reference taken before the step, with no state-change notice). RK5's last stage
+    leaves every cache computed at the rejected step's end; a wrench cached on xc alone then
+    reached the retry's first stage (issue 18: the composed diagram's 136 events)."""
+    from downhole_dynamics.diagrams.rotor_stator import build_rotor_stator
+    from downhole_dynamics.systems.borehole_contact import MODE_NAMES
+    scenario = load_scenario().with_changes(mu=0.15, mu_static=0.2)
+    built = build_rotor_stator(scenario, fused=fused)
+    start = [2.55e-3, 3e-4, 0.4, 0.05, 0.3, 12.0]       # 6e-5 m into the wall: ~25 N normal force
+    stage = [2.60e-3, 2e-4, 0.5, -0.1, 0.4, 11.0]       # the rejected step's last stage
+    for mode in (m for m in MODE_NAMES if m != "contact"):
+        context = built.diagram.CreateDefaultContext()
+        built.set_parameters(context)
+        built.contact.set_mode(built.contact.GetMyContextFromRoot(context), mode)
+        context.SetTime(1.3)
+        xc = context.get_mutable_continuous_state_vector()     # the integrator's live reference
+        xc.SetFromVector(start)
+        expected = built.diagram.EvalTimeDerivatives(context).CopyToVector()
+        context.SetTimeAndContinuousState(1.3 + 1e-4, stage)   # the step's stages, the last one
+        at_stage = built.diagram.EvalTimeDerivatives(context).CopyToVector()
+        context.SetTime(1.3)                                   # rejected: restore as Drake does
+        xc.SetFromVector(start)
+        restored = built.diagram.EvalTimeDerivatives(context).CopyToVector()
+        assert np.max(np.abs(at_stage - expected)[3:]) > 1.0, mode   # the stage's forces differ: a real test
+        np.testing.assert_array_equal(restored, expected, err_msg=mode)
