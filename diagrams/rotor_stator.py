@@ -9,8 +9,8 @@
 
 Fused (``build_rotor_stator(fused=True)``, what ``run_rotor_stator`` builds): the rotor computes
 the contact's wrench itself, ``stator.mode_and_friction --> rotor.contact_mode_and_friction``
-replaces the wrench and rolling_active wires; the kinematics gather then feeds only the contact's
-witnesses, step hints and outputs.
+replaces the wrench and rolling_active wires, and a C++ MatrixGain on ``rotor.state`` feeds the
+contact's kinematics (only its witnesses, step hints and outputs read them, once or twice per step).
 
 Typical use::
 
@@ -309,12 +309,9 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
     (the rotor's state alone, ~8 % less).
 
     ``fused`` (build_rotor_stator) only changes how fast the same dynamics run (measured,
-    Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 118,706 evaluations and
-    3.3-3.6 s CPU, fused 114,401 and 1.9-2.1 s). Fused is also the exact one with RK5: the
-    composed diagram's events drift from the first separation on (136-140 instead of the
-    reference's 132; with RK3 both agree event for event). The cause is not found: a stale
-    state-only cache was suspected, but a time-aware kinematics port did not change it. ``built`` keeps the structure it
-    was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
+    Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 100,968 evaluations and
+    2.3-2.4 s CPU, fused 100,807 and 1.2-1.4 s; both the reference's 132 events, within 5e-10 s
+    of each other). ``built`` keeps the structure it was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
     instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """
     built = build_rotor_stator(scenario, fused=fused) if built is None else built.for_scenario(scenario)

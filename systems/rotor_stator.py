@@ -60,10 +60,11 @@ computes that contact's wrench inside its own derivatives, calling the
 contact's ``wrench`` (the calculation of its ``contact_wrench`` port) with the
 contact's mode and Context friction read from ``mode_and_friction``: the same
 forces as wiring ``contact_wrench`` to ``wrench_node1`` and ``rolling_active``,
-in one Python callback per evaluation instead of two; with RK5 it also keeps the
-reference's events where the composed diagram drifts (see run_rotor_stator; cause
-not found). The contact keeps
-its modes, witnesses, resets and outputs.
+in one Python callback per evaluation instead of two. The contact keeps
+its modes, witnesses, resets and outputs (fed from a MatrixGain on the ``state``
+port: per step only). The composed diagram feeds the contact from
+``kinematics_node1``, whose cache depends on time too: a contact wrench cached on
+xc alone is stale in the first stage of a step Drake's RK5 retries (see ``__init__``).
 
 Thesis torque sign
 ------------------

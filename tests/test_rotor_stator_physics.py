@@ -266,7 +266,7 @@ def test_mu_007_keeps_impacting_with_forward_whirl():
 
 
 def test_kinematics_selection_matches_the_rotor_kinematics_port():
-    # the diagram feeds the contact through a MatrixGain on the state; it must equal kinematics_node1
+    # the fused diagram feeds the contact through a MatrixGain on the state; it must equal kinematics_node1
     from downhole_dynamics.systems.rotor_stator import kinematics_from_state
     rotor = RotorStator(TABLE2.rotor)
     context = rotor.CreateDefaultContext()
