@@ -310,7 +310,7 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
 
     ``fused`` (build_rotor_stator) only changes how fast the same dynamics run (measured,
     Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 100,968 evaluations and
-    2.3-2.4 s CPU, fused 100,807 and 1.2-1.4 s; both the reference's 132 events, within 5e-10 s
+    2.2-2.3 s CPU, fused 100,807 and 1.2-1.4 s (three interleaved rounds); both the reference's 132 events, within 5e-10 s
     of each other). ``built`` keeps the structure it was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
     instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """
