@@ -209,9 +209,10 @@ class RotorStator(LeafSystem):
         # the step-start state through a live reference (IntegratorBase::StepOnceErrorControlledAtMost:
         # SetTime, then xc.SetFromVector) without noting a state change, so a cache that depends on xc
         # alone (the C++ ``state`` port, a MatrixGain on it) still holds the rejected step's last RK5
-        # stage, and the retry's first stage read that stage's wrench (measured: up to 1.2 N at the
-        # first impact, from the 6th event on 1e-5 s and more off the reference). The time ticket makes
-        # the SetTime invalidate this port and everything downstream of it.
+        # stage, and the retry's first stage read that stage's wrench (measured, Table 2, mu = 0.15:
+        # 1.2 N off at the first impact, the first separation 1.4e-7 s late, the 6th event 2.2e-5 s,
+        # 136 events instead of the reference's 132). The time ticket makes the SetTime invalidate
+        # this port and everything downstream of it.
         self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics,
                                      prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
         # C++ calc, no Python callback; xc-only (stale after a rejected step, see above): logging
