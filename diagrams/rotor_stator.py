@@ -2,15 +2,15 @@
 
 ::
 
-    rotor.state --(MatrixGain)--> stator.node_kinematics   (= rotor.kinematics_node1)
+    rotor.kinematics_node1  --> stator.node_kinematics
     stator.contact_wrench   --> rotor.wrench_node1
     stator.rolling_active   --> rotor.rolling_active
     rotor.rolling_force     --> stator.rolling_force
 
 Fused (``build_rotor_stator(fused=True)``, what ``run_rotor_stator`` builds): the rotor computes
 the contact's wrench itself, ``stator.mode_and_friction --> rotor.contact_mode_and_friction``
-replaces the wrench and rolling_active wires; the kinematics gather then feeds only the contact's
-witnesses, step hints and outputs.
+replaces the wrench and rolling_active wires, and a C++ MatrixGain on ``rotor.state`` feeds the
+contact's kinematics (only its witnesses, step hints and outputs read them, once or twice per step).
 
 Typical use::
 
@@ -265,13 +265,20 @@ def build_rotor_stator(scenario: RotorStatorScenario, *, fused: bool = False) ->
         scenario.rotor, rolling_contacts=[(1, contact_params.contact_radius)] if rolling else [],
         thesis_torque_sign=scenario.thesis_torque_sign, fused_contact=contact if fused else None))
     builder.AddSystem(contact)
-    # the node kinematics are a selection of the state: a C++ MatrixGain on the state port
-    # gives them without a Python callback (about 10 % of a derivative evaluation); fused,
-    # only the contact's witnesses, step hints and outputs read them
-    kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
-    kinematics.set_name("rotor_kinematics")
-    builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
-    builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
+    if fused:
+        # only the contact's witnesses, step hints and outputs read the kinematics (per step,
+        # never inside a derivative): a C++ MatrixGain on the state port gives them without a
+        # Python callback
+        kinematics = builder.AddSystem(MatrixGain(kinematics_from_state()))
+        kinematics.set_name("rotor_kinematics")
+        builder.Connect(rotor.GetOutputPort("state"), kinematics.get_input_port())
+        builder.Connect(kinematics.get_output_port(), contact.GetInputPort("node_kinematics"))
+    else:
+        # the derivatives read the contact's wrench, computed from these kinematics: they come
+        # from the rotor's time-aware kinematics_node1, not a MatrixGain on the xc-only state
+        # port, which still holds the rejected step's last stage when Drake retries a step
+        # (RotorStator.__init__; the drift of issue 18: 136 events instead of 132)
+        builder.Connect(rotor.GetOutputPort("kinematics_node1"), contact.GetInputPort("node_kinematics"))
     if fused:
         builder.Connect(contact.GetOutputPort("mode_and_friction"), rotor.GetInputPort("contact_mode_and_friction"))
     else:
@@ -302,12 +309,9 @@ def run_rotor_stator(scenario: RotorStatorScenario, *, accuracy: float = DEFAULT
     (the rotor's state alone, ~8 % less).
 
     ``fused`` (build_rotor_stator) only changes how fast the same dynamics run (measured,
-    Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 118,706 evaluations and
-    3.3-3.6 s CPU, fused 114,401 and 1.9-2.1 s). Fused is also the exact one with RK5: the
-    composed diagram's events drift from the first separation on (136-140 instead of the
-    reference's 132; with RK3 both agree event for event). The cause is not found: a stale
-    state-only cache was suspected, but a time-aware kinematics port did not change it. ``built`` keeps the structure it
-    was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
+    Table 2, mu = 0.15, 10 s, side by side at these defaults: composed 100,968 evaluations and
+    2.2-2.3 s CPU, fused 100,807 and 1.2-1.4 s (three interleaved rounds); both the reference's 132 events, within 5e-10 s
+    of each other). ``built`` keeps the structure it was built with. ``crossing_prediction=True`` (simulate) does not pay here: 99,302 evaluations
     instead of 114,401, but its per-step guard evaluations cost as much (2.1-2.2 s CPU).
     """
     built = build_rotor_stator(scenario, fused=fused) if built is None else built.for_scenario(scenario)

@@ -60,10 +60,11 @@ computes that contact's wrench inside its own derivatives, calling the
 contact's ``wrench`` (the calculation of its ``contact_wrench`` port) with the
 contact's mode and Context friction read from ``mode_and_friction``: the same
 forces as wiring ``contact_wrench`` to ``wrench_node1`` and ``rolling_active``,
-in one Python callback per evaluation instead of two; with RK5 it also keeps the
-reference's events where the composed diagram drifts (see run_rotor_stator; cause
-not found). The contact keeps
-its modes, witnesses, resets and outputs.
+in one Python callback per evaluation instead of two. The contact keeps
+its modes, witnesses, resets and outputs (fed from a MatrixGain on the ``state``
+port: per step only). The composed diagram feeds the contact from
+``kinematics_node1``, whose cache depends on time too: a contact wrench cached on
+xc alone is stale in the first stage of a step Drake's RK5 retries (see ``__init__``).
 
 Thesis torque sign
 ------------------
@@ -203,9 +204,20 @@ class RotorStator(LeafSystem):
         else:
             self._contact_port = self.DeclareVectorInputPort("contact_mode_and_friction", 3)
             forces_ticket = self._contact_port.ticket()
-        xc = {self.xc_ticket()}
-        self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics, prerequisites_of_calc=xc)
-        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))  # C++ calc: no Python callback
+        # kinematics_node1 feeds the composed diagram's contact, whose wrench the derivatives read: it
+        # must depend on time as well as on xc. After a rejected error-controlled step Drake restores
+        # the step-start state through a live reference (IntegratorBase::StepOnceErrorControlledAtMost:
+        # SetTime, then xc.SetFromVector) without noting a state change, so a cache that depends on xc
+        # alone (the C++ ``state`` port, a MatrixGain on it) still holds the rejected step's last RK5
+        # stage, and the retry's first stage read that stage's wrench (measured, Table 2, mu = 0.15:
+        # 1.2 N off at the first impact, the first separation 1.4e-7 s late, the 6th event 2.2e-5 s,
+        # 136 events instead of the reference's 132). The time ticket makes the SetTime invalidate
+        # this port and everything downstream of it.
+        self.DeclareVectorOutputPort("kinematics_node1", 8, self._calc_kinematics,
+                                     prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
+        # C++ calc, no Python callback; xc-only (stale after a rejected step, see above): logging
+        # and per-step readers (the fused diagram's witnesses) only, never the derivatives' inputs
+        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))
         self.DeclareVectorOutputPort("energy", 1, self._calc_energy,
                                      prerequisites_of_calc={self.xc_ticket(), self.time_ticket(), drive_ticket})
         if self._R is not None:
@@ -351,8 +363,17 @@ class RotorStator(LeafSystem):
 
     # ------------------------------------------------------------------ outputs
     def _calc_kinematics(self, context, output):
-        y, z, phi, ydot, zdot, phidot = self._state(context)
-        output.SetFromVector(np.array([y, z, ydot, zdot, phi, phidot, 0.0, 0.0]))
+        # in every derivative of the composed diagram: eight SetAtIndex (2.7 us) cost less than
+        # an array for SetFromVector (4.6 us)
+        x = context.get_continuous_state_vector()
+        output.SetAtIndex(0, x[0])      # y
+        output.SetAtIndex(1, x[1])      # z
+        output.SetAtIndex(2, x[3])      # ydot
+        output.SetAtIndex(3, x[4])      # zdot
+        output.SetAtIndex(4, x[2])      # phi
+        output.SetAtIndex(5, x[5])      # phidot
+        output.SetAtIndex(6, 0.0)       # x: no axial DOF
+        output.SetAtIndex(7, 0.0)       # xdot
 
     def _calc_state(self, context, output):
         output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
