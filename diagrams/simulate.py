@@ -55,6 +55,16 @@ MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing befor
 # interpolation through three steps instead of the secant saved 1.5 % more: not kept).
 CROSSING_APPROACH = 0.98
 CROSSING_STEP_WINDOWS = 2.0
+# A guard whose secant prediction has settled (the last step's prediction of the same crossing
+# differs from this one by e, so this one's error is taken as e times the ratio of the time left
+# now to then) is approached closer than CROSSING_APPROACH: the step ends CROSSING_MARGIN such
+# errors short of it (at least a quarter window), and the systems' step hints (the contacts'
+# 0.9 of a linear prediction of the same impact or separation) no longer cap it. Measured on the
+# BHA whirl, 1 s: see README, performance.
+CROSSING_SETTLED = True
+CROSSING_MARGIN = 2.0
+# a hint at least this fraction of the settled crossing's time left refers to that crossing
+CROSSING_HINT_SAME = 0.8
 
 INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
                "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")
@@ -379,6 +389,11 @@ class _Monitor:
                 if not math.isfinite(sum(values)) or max(map(abs, values)) > bound:
                     return False
                 continue
+            # |x|_2 >= max|x|: one dot product settles the usual case (finite, well inside the
+            # bound; NaN and inf fail it); only a state near the bound is checked entry by entry
+            norm = math.sqrt(x @ x)
+            if norm <= bound:
+                continue
             largest = float(np.abs(x).max())
             if not (largest <= bound and largest != math.inf):    # NaN fails the first, inf the second
                 return False
@@ -411,25 +426,32 @@ class _Monitor:
                 smallest = hint
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
-            limit = min(limit, self.crossing_step(root))
+            step, left, settled = self.crossing_step(root)
+            if settled and smallest >= CROSSING_HINT_SAME * left:
+                limit = min(self.max_step, step)     # the hints see the same crossing, less precisely
+            else:
+                limit = min(limit, step)
             self.system_modes[:] = [None] * len(self.system_modes)   # this step's modes are used up
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
 
-    def crossing_step(self, root) -> float:
-        """The step that lands just short of the nearest predicted guard crossing (s; inf: none).
+    def crossing_step(self, root) -> tuple[float, float, bool]:
+        """(step, time left, settled) for the nearest predicted guard crossing (inf, inf, False: none).
 
         The crossing time comes from a secant through each guard's values at the last two
         step ends (same mode). Far from it the step ends CROSSING_APPROACH of the way there
         (the secant is then refined on a nearer pair); once the predicted crossing is within
         half an isolation window, one step of CROSSING_STEP_WINDOWS windows crosses it, so
         Drake's bisection (which only succeeds when the crossing lies within one window of the
-        step start) isolates it at once instead of restarting step after step.
+        step start) isolates it at once instead of restarting step after step. A settled
+        prediction (CROSSING_SETTLED) ends the step CROSSING_MARGIN estimated errors short of
+        the crossing instead, when that is nearer to it.
         """
         t = root.get_time()
         window = self.crossing_window
-        nearest = math.inf
+        nearest = nearest_step = math.inf      # the time left to the crossing that sets the step
+        nearest_settled = False
         if self._guard_table is None:
             self._guard_table = [(i, s, self.context_of(s, root), self.guard_mode_index[i])
                                  for i, s in enumerate(self.guard_systems)]
@@ -442,7 +464,8 @@ class _Monitor:
                 if modes is None:
                     modes = system.get_modes(context)
             last = last_guards[i]
-            last_guards[i] = (t, modes, values)
+            predicted = {}
+            last_guards[i] = (t, modes, values, predicted)
             if last is None or last[1] != modes or not t > last[0]:
                 continue
             dt = t - last[0]
@@ -450,12 +473,23 @@ class _Monitor:
                 w_prev = last[2].get(name)
                 if w_prev is None or w == 0.0 or (w > 0.0) != (w_prev > 0.0) or abs(w) >= abs(w_prev):
                     continue            # not approaching zero
-                nearest = min(nearest, w * dt / (w_prev - w))
-        if nearest == math.inf:
-            return math.inf
-        if nearest <= 0.5 * window:
-            return CROSSING_STEP_WINDOWS * window
-        return max(CROSSING_APPROACH * nearest, CROSSING_STEP_WINDOWS * window)
+                left = w * dt / (w_prev - w)
+                predicted[name] = t + left
+                if left <= 0.5 * window:
+                    step, settled = CROSSING_STEP_WINDOWS * window, False
+                else:
+                    step, settled = max(CROSSING_APPROACH * left, CROSSING_STEP_WINDOWS * window), False
+                    before = last[3].get(name)
+                    if CROSSING_SETTLED and before is not None and before > last[0]:
+                        # the last prediction's error, scaled to the time left now
+                        error = abs(t + left - before) * min(left / (before - last[0]), 1.0)
+                        margin = max(CROSSING_MARGIN * error, 0.25 * window)
+                        if margin < (1.0 - CROSSING_APPROACH) * left:
+                            settled = True
+                            step = left - margin
+                if step < nearest_step:
+                    nearest, nearest_step, nearest_settled = left, step, settled
+        return nearest_step, nearest, nearest_settled
 
     def _check_chatter(self, event: ModeEvent):
         if not self.max_events_per_second:
