@@ -193,9 +193,6 @@ class _Precomputed:
 # The gyroscopic term as dense factors (3 x rows x n entries, rows = 8 per element) up to this
 # size; a larger model keeps the sparse element product (the FE drillstring: hundreds of DOFs).
 _DENSE_GYRO_MAX_ENTRIES = 400_000
-# Float-kernel results kept for reuse (TimoshenkoBHA._fast_constrained): one RK5 step's seven
-# stages and its start.
-_MEMO_SIZE = 8
 
 
 class _FloatKernel:
@@ -515,9 +512,6 @@ def TimoshenkoBHA_(T):
             # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
             self._kernel = (_FloatKernel(pre, self.beta, [node for node, _ in rolling_contacts])
                             if T == float else None)
-            # (state bytes, inputs) -> the float kernel's results there (see _fast_constrained)
-            self._memo = {} if T == float else None
-            self.memo_hits = 0
             n = model.n
             self.DeclareContinuousState(n, n, 0)
 
@@ -803,44 +797,18 @@ def TimoshenkoBHA_(T):
             return modes, active, angle, gain, self._port_forces(context)
 
         def _fast_constrained(self, context, x, trial: bool = False):
-            """_constrained through the float kernel: (acceleration, list of lambda).
-
-            The free acceleration of the last few (state, inputs) is kept (``_memo``): the
-            ``rolling_force`` output, which the rolling-margin witness, the crossing prediction
-            and the logged diagnostics read at the step ends, is asked where Drake's RK5 has
-            just evaluated its last stage (the same state, bit for bit), and RK5 evaluates that
-            point again as the next step's first stage (the Simulator marks the state changed
-            between steps) and restarts its stages from the step start after a rejection or in
-            witness isolation. The key is everything the result depends on; with port forces
-            (``nodal_forces``, ``wrench_node<N>``) nothing is kept."""
+            """_constrained through the float kernel: (acceleration, list of lambda)."""
             pre = self._pre
             kernel = self._kernel
             modes, active, angle, gain, extra = self._kernel_inputs(context)
-            rolling = [value > 0.5 for value in active]
-            entry = key = None
-            if extra is None and self._memo is not None:
-                key = (x.tobytes(), tuple(modes), tuple(rolling), angle, gain)
-                entry = self._memo.get(key)
-            if entry is None:
-                change = None               # kT - kT0: K holds kT0
-                if self._drive_index is not None and gain != pre.drive_stiffness:
-                    change = gain - pre.drive_stiffness
-                a, values = kernel.free_acceleration(x, modes, angle, gain, change,
-                                                     None if extra is None else kernel.G @ extra)
-                entry = [a, values, None, None]     # free a, values, (a, lam), (a, trial lam)
-                if key is not None:
-                    memo = self._memo
-                    if len(memo) >= _MEMO_SIZE:
-                        del memo[next(iter(memo))]
-                    memo[key] = entry
-            else:
-                self.memo_hits += 1
+            change = None               # kT - kT0: K holds kT0
+            if self._drive_index is not None and gain != pre.drive_stiffness:
+                change = gain - pre.drive_stiffness
+            a, values = kernel.free_acceleration(x, modes, angle, gain, change,
+                                                 None if extra is None else kernel.G @ extra)
             if not pre.rolling:
-                return entry[0], []
-            slot = 3 if trial else 2
-            if entry[slot] is None:
-                entry[slot] = kernel.constrained(entry[0], entry[1], rolling, trial)
-            return entry[slot]
+                return a, []
+            return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
 
         def _port_forces(self, context):
             """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
