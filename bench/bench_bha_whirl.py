@@ -18,7 +18,8 @@ from it, and the largest |V_rel| while rolling (the no-slip residual, <= 1e-6 m/
 
 ``baseline_issue`` records the figures the issue and the lead measured before this work
 (commit 8a8e1f6: MatrixGain gathers, Drake isolation): they are not re-measured here;
-``baseline_float_kernel`` the side-by-side runs before and after TimoshenkoBHA's float kernel.
+``baseline_float_kernel`` the side-by-side runs before and after TimoshenkoBHA's float kernel;
+``baseline_settled_approach`` those before and after the settled crossing approach (simulate).
 
 ``profile`` (one more ``fused_crossing`` run, not timed with the others): CPU seconds by
 callback (the BHA's derivatives, its rolling_force output, the contacts' witness functions, the
@@ -72,6 +73,16 @@ BASELINE_FLOAT_KERNEL = {
     "before_cpu_s": [4.35, 4.32, 4.28], "after_cpu_s": [2.50, 2.45, 2.49],
     "before_wall_s": [9.36, 9.20, 9.10], "after_wall_s": [5.55, 5.43, 5.51],
     "evaluations_before_after": [34006, 33747], "steps_before_after": [4495, 4458],
+}
+
+BASELINE_SETTLED_APPROACH = {
+    "note": "fused_crossing, 1 s, fresh processes alternating (4 pairs), load 3-5 on the 2 cores: main 1f1c492 "
+            "(before) against issue-18-bha2 (settled secant approach, dot-product state check); CPU noisy under load, "
+            "the counts repeat exactly; event sequence equal, times within 2.5e-8 s",
+    "before_cpu_s": [2.60, 3.11, 4.09, 2.77], "after_cpu_s": [2.55, 2.96, 2.54, 2.63],
+    "evaluations_before_after": [33740, 32746], "steps_before_after": [4457, 4314],
+    "not_kept": "memo of the float kernel's free acceleration by (state, inputs): 4,893 of 33,740 derivative and "
+                "2,447 of 2,533 rolling_force calls hit, CPU 2.45 s with it and 2.44 s without (3 interleaved rounds)",
 }
 
 
@@ -133,7 +144,7 @@ def run(t_final: float = T_FINAL, repeats: int = REPEATS, variants=None) -> dict
             last[name] = res
     reference = last[names[0]].events
     out = {"t_final_s": t_final, "repeats": repeats, "reference": names[0], "baseline_issue": BASELINE_ISSUE,
-           "baseline_float_kernel": BASELINE_FLOAT_KERNEL}
+           "baseline_float_kernel": BASELINE_FLOAT_KERNEL, "baseline_settled_approach": BASELINE_SETTLED_APPROACH}
     for name in names:
         res = last[name]
         wall = statistics.median(walls[name])

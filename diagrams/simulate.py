@@ -55,14 +55,23 @@ MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing befor
 # interpolation through three steps instead of the secant saved 1.5 % more: not kept).
 CROSSING_APPROACH = 0.98
 CROSSING_STEP_WINDOWS = 2.0
-# A guard whose secant prediction has settled (the last step's prediction of the same crossing
-# differs from this one by e, so this one's error is taken as e times the ratio of the time left
-# now to then) is approached closer than CROSSING_APPROACH: the step ends CROSSING_MARGIN such
-# errors short of it (at least a quarter window), and the systems' step hints (the contacts'
-# 0.9 of a linear prediction of the same impact or separation) no longer cap it. Measured on the
-# BHA whirl, 1 s: see README, performance.
+# A settled secant prediction (CROSSING_SETTLED): its error, estimated as its distance from
+# inverse quadratic interpolation through the last three step ends, times CROSSING_MARGIN is
+# below CROSSING_SETTLED_MARGIN of the time left. The step then ends that margin short of the
+# crossing, but at least CROSSING_LAND windows (so the crossing step that follows has it 0.45
+# windows in: Drake takes the switch at the end of the window that holds the crossing, and the
+# slip left at a slip stop is |dV_rel/dt| times that overshoot), closer than CROSSING_APPROACH,
+# and the systems' step hints (the contacts' 0.9 of a linear prediction of the same impact or
+# separation) no longer cap it. Measured on the BHA whirl, 1 s: 33,740 -> 32,676 evaluations,
+# 4,457 -> 4,304 steps, the same 252 events within 6.0e-8 s, slip while rolling 8.2e-8 m/s
+# (8.5e-8 before); landing 0.25 / 0.1 windows short: 32,319 / 32,396 evaluations but slip
+# 1.5e-7 / 1.2e-7 m/s; margins 1 / 1.5 / 4 errors: within 3 % of 2; settled below 10 % of the
+# time left: 31,871, events 6.8e-7 s off; the previous prediction's change as the error
+# estimate: 32,746.
 CROSSING_SETTLED = True
 CROSSING_MARGIN = 2.0
+CROSSING_SETTLED_MARGIN = 1.0 - CROSSING_APPROACH
+CROSSING_LAND = 0.45        # the least margin (isolation windows); the crossing step needs < 0.5
 # a hint at least this fraction of the settled crossing's time left refers to that crossing
 CROSSING_HINT_SAME = 0.8
 
@@ -464,27 +473,35 @@ class _Monitor:
                 if modes is None:
                     modes = system.get_modes(context)
             last = last_guards[i]
-            predicted = {}
-            last_guards[i] = (t, modes, values, predicted)
-            if last is None or last[1] != modes or not t > last[0]:
+            same_mode = last is not None and last[1] == modes and t > last[0]
+            # (time, modes, values, the step end before in the same mode: (time, values) or None)
+            last_guards[i] = (t, modes, values, (last[0], last[2]) if same_mode else None)
+            if not same_mode:
                 continue
             dt = t - last[0]
+            older = last[3]
             for name, w in values.items():
                 w_prev = last[2].get(name)
                 if w_prev is None or w == 0.0 or (w > 0.0) != (w_prev > 0.0) or abs(w) >= abs(w_prev):
                     continue            # not approaching zero
                 left = w * dt / (w_prev - w)
-                predicted[name] = t + left
                 if left <= 0.5 * window:
                     step, settled = CROSSING_STEP_WINDOWS * window, False
                 else:
                     step, settled = max(CROSSING_APPROACH * left, CROSSING_STEP_WINDOWS * window), False
-                    before = last[3].get(name)
-                    if CROSSING_SETTLED and before is not None and before > last[0]:
-                        # the last prediction's error, scaled to the time left now
-                        error = abs(t + left - before) * min(left / (before - last[0]), 1.0)
-                        margin = max(CROSSING_MARGIN * error, 0.25 * window)
-                        if margin < (1.0 - CROSSING_APPROACH) * left:
+                    error = None
+                    w_old = older[1].get(name) if CROSSING_SETTLED and older is not None else None
+                    if w_old is not None and (w_old > 0.0) == (w > 0.0) and abs(w_old) > abs(w_prev):
+                        # the secant's error: its distance from inverse quadratic interpolation
+                        # through the last three step ends (t as a quadratic in the guard value)
+                        t_old, t_prev = older[0], last[0]
+                        quadratic = (t_old * w_prev * w / ((w_old - w_prev) * (w_old - w))
+                                     + t_prev * w_old * w / ((w_prev - w_old) * (w_prev - w))
+                                     + t * w_old * w_prev / ((w - w_old) * (w - w_prev)))
+                        error = abs(quadratic - (t + left))
+                    if error is not None:
+                        margin = max(CROSSING_MARGIN * error, CROSSING_LAND * window)
+                        if margin < CROSSING_SETTLED_MARGIN * left:
                             settled = True
                             step = left - margin
                 if step < nearest_step:
