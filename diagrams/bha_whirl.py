@@ -218,10 +218,11 @@ def _spin_damping_total(model) -> float:
 def run_bha_whirl(scenario: BHAWhirlScenario, *, lateral=None, accuracy: float = 1e-7,
                   event_accuracy: float = 1e-7, max_step_size: float = 2e-3, log_period: float = 1e-3,
                   progress: bool | None = None, fused: bool = True, crossing_prediction: bool = True,
-                  integrator: str = "runge_kutta5", **kwargs) -> SimulationResults:
+                  integrator: str = "runge_kutta5", settled_crossings: bool = True,
+                  **kwargs) -> SimulationResults:
     """Build and run; ``lateral`` = {node: (y, z, ydot, zdot)} initial overrides (m, m/s).
 
-    ``fused`` (build_bha_whirl) and ``crossing_prediction`` (simulate) only change how fast
+    ``fused`` (build_bha_whirl), ``crossing_prediction`` and ``settled_crossings`` (simulate) only change how fast
     the same model runs (``integrator``: runge_kutta5 takes 34k evaluations for 1 s,
     bogacki_shampine3 77k, runge_kutta3 111k, measured); False for both is the plain composed diagram with Drake's own
     step and isolation choices (bench/bench_bha_whirl.py compares them).
@@ -235,4 +236,5 @@ def run_bha_whirl(scenario: BHAWhirlScenario, *, lateral=None, accuracy: float =
                     set_initial_conditions=lambda root: built.set_spinning(root, lateral=lateral),
                     log=built.log_ports(), integrator=integrator, accuracy=accuracy,
                     event_accuracy=event_accuracy, max_step_size=max_step_size, log_period=log_period,
-                    progress=progress, crossing_prediction=crossing_prediction, **kwargs)
+                    progress=progress, crossing_prediction=crossing_prediction,
+                    settled_crossings=settled_crossings and crossing_prediction, **kwargs)

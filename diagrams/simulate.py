@@ -55,9 +55,9 @@ MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing befor
 # interpolation through three steps instead of the secant saved 1.5 % more: not kept).
 CROSSING_APPROACH = 0.98
 CROSSING_STEP_WINDOWS = 2.0
-# A settled secant prediction (CROSSING_SETTLED): its error, estimated as its distance from
-# inverse quadratic interpolation through the last three step ends, times CROSSING_MARGIN is
-# below CROSSING_SETTLED_MARGIN of the time left. The step then ends that margin short of the
+# A settled secant prediction (simulate(settled_crossings=True)): its error, estimated as its
+# distance from inverse quadratic interpolation through the last three step ends, times
+# CROSSING_MARGIN is below CROSSING_SETTLED_MARGIN of the time left. The step then ends that margin short of the
 # crossing, but at least CROSSING_LAND windows (so the crossing step that follows has it 0.45
 # windows in: Drake takes the switch at the end of the window that holds the crossing, and the
 # slip left at a slip stop is |dV_rel/dt| times that overshoot), closer than CROSSING_APPROACH,
@@ -68,7 +68,6 @@ CROSSING_STEP_WINDOWS = 2.0
 # 1.5e-7 / 1.2e-7 m/s; margins 1 / 1.5 / 4 errors: within 3 % of 2; settled below 10 % of the
 # time left: 31,871, events 6.8e-7 s off; the previous prediction's change as the error
 # estimate: 32,746.
-CROSSING_SETTLED = True
 CROSSING_MARGIN = 2.0
 CROSSING_SETTLED_MARGIN = 1.0 - CROSSING_APPROACH
 CROSSING_LAND = 0.45        # the least margin (isolation windows); the crossing step needs < 0.5
@@ -223,8 +222,9 @@ class _Monitor:
 
     def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
                  chatter_window_s, max_state_abs, progress, integrator=None, max_step=None,
-                 min_hinted_step=None, step_observer=None, crossing_window=None):
+                 min_hinted_step=None, step_observer=None, crossing_window=None, settled_crossings=False):
         self.diagram = diagram
+        self.settled_crossings = settled_crossings
         # crossing prediction (see simulate's ``crossing_prediction``): per system, the last
         # step's (time, modes, guard values)
         self.crossing_window = crossing_window
@@ -454,8 +454,8 @@ class _Monitor:
         half an isolation window, one step of CROSSING_STEP_WINDOWS windows crosses it, so
         Drake's bisection (which only succeeds when the crossing lies within one window of the
         step start) isolates it at once instead of restarting step after step. A settled
-        prediction (CROSSING_SETTLED) ends the step CROSSING_MARGIN estimated errors short of
-        the crossing instead, when that is nearer to it.
+        prediction (``settled_crossings``) ends the step CROSSING_MARGIN estimated errors short
+        of the crossing instead, when that is nearer to it.
         """
         t = root.get_time()
         window = self.crossing_window
@@ -490,7 +490,7 @@ class _Monitor:
                 else:
                     step, settled = max(CROSSING_APPROACH * left, CROSSING_STEP_WINDOWS * window), False
                     error = None
-                    w_old = older[1].get(name) if CROSSING_SETTLED and older is not None else None
+                    w_old = older[1].get(name) if self.settled_crossings and older is not None else None
                     if w_old is not None and (w_old > 0.0) == (w > 0.0) and abs(w_old) > abs(w_prev):
                         # the secant's error: its distance from inverse quadratic interpolation
                         # through the last three step ends (t as a quadratic in the guard value)
@@ -569,7 +569,7 @@ def simulate(diagram, t_final: float, *, context=None,
              chatter_window_s: float = 1.0, max_state_abs: float | None = None,
              progress: bool | None = None, raise_on_failure: bool = True,
              step_observer: Callable | None = None, min_hinted_step: float | None = None,
-             crossing_prediction: bool = False) -> SimulationResults:
+             crossing_prediction: bool = False, settled_crossings: bool = False) -> SimulationResults:
     """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
 
     Parameters
@@ -621,6 +621,12 @@ def simulate(diagram, t_final: float, *, context=None,
         it, so Drake's bisection isolates it at once (to the same window) instead of
         restarting from each bisection point it reaches short of the crossing.
         Changes only step sizes: every event is still isolated by Drake.
+    settled_crossings:
+        With ``crossing_prediction``: once a guard's secant prediction has settled (its error,
+        estimated from inverse quadratic interpolation through the last three steps, is small),
+        end the step a margin short of the crossing instead of CROSSING_APPROACH of the way,
+        ignoring the systems' step hints for that crossing (BHA whirl, 1 s: 3 % fewer
+        evaluations, the same events within 6e-8 s). Only step sizes change.
 
     Ctrl-C returns the results so far with ``status = "interrupted"``.
     """
@@ -661,7 +667,8 @@ def simulate(diagram, t_final: float, *, context=None,
                        chatter_window_s, max_state_abs, progress, integrator=integ, max_step=step,
                        min_hinted_step=0.5 * event_accuracy if min_hinted_step is None else min_hinted_step,
                        step_observer=step_observer,
-                       crossing_window=0.01 * event_accuracy if crossing_prediction else None)
+                       crossing_window=0.01 * event_accuracy if crossing_prediction else None,
+                       settled_crossings=settled_crossings)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""
