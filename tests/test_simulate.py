@@ -209,3 +209,33 @@ def test_a_system_returning_nan_stops_instead_of_hanging(t_nan, message):
     assert re.search(message, res.message), res.message
     assert res.stats["t_end"] == pytest.approx(t_nan, abs=1e-9)
     assert res.t.size < 1000                    # the 2000 stalled steps added no samples
+
+
+class GuardedBall(Ball):
+    """The ball with its witness values offered to simulate()'s crossing prediction."""
+
+    def guard_values(self, context):
+        height, velocity = context.get_continuous_state_vector().CopyToVector()
+        return {"impact": height, "apex": velocity}
+
+
+@pytest.mark.parametrize("settled", [False, True])
+def test_crossing_prediction_keeps_the_closed_form_impact_times(settled):
+    # Steering the steps onto the predicted crossings (and, settled, ending them a margin short of
+    # a crossing whose secant prediction agrees with inverse quadratic interpolation) changes the
+    # step sizes only: Drake still isolates each impact, so the closed-form times hold to the
+    # same 1e-8 s as with Drake's own steps (test_impact_times_match_closed_form).
+    builder = DiagramBuilder()
+    ball = builder.AddSystem(GuardedBall())
+    ball.set_name("ball")
+    diagram = builder.Build()
+    options = dict(set_initial_conditions=set_height(ball, 1.0), accuracy=1e-10, max_step_size=0.05,
+                   crossing_prediction=True)
+    res = simulate(diagram, 2.5, settled_crossings=settled, **options)
+    impacts = [e.t for e in res.events if e.to_mode == "rising"]
+    assert len(impacts) >= 4
+    np.testing.assert_allclose(impacts, impact_times(1.0, 0.8, len(impacts)), atol=1e-8, rtol=0)
+    if settled:
+        # the parabola's secant settles as the impact nears: the approach takes no more steps
+        plain = simulate(diagram, 2.5, settled_crossings=False, **options)
+        assert res.stats["steps"] <= plain.stats["steps"]
