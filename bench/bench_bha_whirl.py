@@ -76,10 +76,11 @@ BASELINE_FLOAT_KERNEL = {
 }
 
 BASELINE_SETTLED_APPROACH = {
-    "note": "fused_crossing, 1 s, fresh processes alternating (4 pairs), load 3-5 on the 2 cores: main 1f1c492 "
+    "note": "fused_crossing, 1 s, fresh processes alternating (7 pairs), load 3-5 on the 2 cores: main 1f1c492 "
             "(before) against issue-18-bha2 (settled secant approach, dot-product state check); CPU noisy under load, "
             "the counts repeat exactly; event sequence equal, times within 2.5e-8 s",
-    "before_cpu_s": [2.60, 3.11, 4.09, 2.77], "after_cpu_s": [2.55, 2.96, 2.54, 2.63],
+    "before_cpu_s": [2.60, 3.11, 4.09, 2.77, 2.75, 3.41, 2.93],
+    "after_cpu_s": [2.55, 2.96, 2.54, 2.63, 2.68, 3.10, 2.76],
     "evaluations_before_after": [33740, 32746], "steps_before_after": [4457, 4314],
     "not_kept": "memo of the float kernel's free acceleration by (state, inputs): 4,893 of 33,740 derivative and "
                 "2,447 of 2,533 rolling_force calls hit, CPU 2.45 s with it and 2.44 s without (3 interleaved rounds)",
