@@ -55,6 +55,24 @@ MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing befor
 # interpolation through three steps instead of the secant saved 1.5 % more: not kept).
 CROSSING_APPROACH = 0.98
 CROSSING_STEP_WINDOWS = 2.0
+# A settled secant prediction (simulate(settled_crossings=True)): its error, estimated as its
+# distance from inverse quadratic interpolation through the last three step ends, times
+# CROSSING_MARGIN is below CROSSING_SETTLED_MARGIN of the time left. The step then ends that margin short of the
+# crossing, but at least CROSSING_LAND windows (so the crossing step that follows has it 0.45
+# windows in: Drake takes the switch at the end of the window that holds the crossing, and the
+# slip left at a slip stop is |dV_rel/dt| times that overshoot), closer than CROSSING_APPROACH,
+# and the systems' step hints (the contacts' 0.9 of a linear prediction of the same impact or
+# separation) no longer cap it. Measured on the BHA whirl, 1 s: 33,740 -> 32,676 evaluations,
+# 4,457 -> 4,304 steps, the same 252 events within 6.0e-8 s, slip while rolling 8.2e-8 m/s
+# (8.5e-8 before); landing 0.25 / 0.1 windows short: 32,319 / 32,396 evaluations but slip
+# 1.5e-7 / 1.2e-7 m/s; margins 1 / 1.5 / 4 errors: within 3 % of 2; settled below 10 % of the
+# time left: 31,871, events 6.8e-7 s off; the previous prediction's change as the error
+# estimate: 32,746.
+CROSSING_MARGIN = 2.0
+CROSSING_SETTLED_MARGIN = 1.0 - CROSSING_APPROACH
+CROSSING_LAND = 0.45        # the least margin (isolation windows); the crossing step needs < 0.5
+# a hint at least this fraction of the settled crossing's time left refers to that crossing
+CROSSING_HINT_SAME = 0.8
 
 INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
                "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")
@@ -204,8 +222,9 @@ class _Monitor:
 
     def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
                  chatter_window_s, max_state_abs, progress, integrator=None, max_step=None,
-                 min_hinted_step=None, step_observer=None, crossing_window=None):
+                 min_hinted_step=None, step_observer=None, crossing_window=None, settled_crossings=False):
         self.diagram = diagram
+        self.settled_crossings = settled_crossings
         # crossing prediction (see simulate's ``crossing_prediction``): per system, the last
         # step's (time, modes, guard values)
         self.crossing_window = crossing_window
@@ -379,6 +398,11 @@ class _Monitor:
                 if not math.isfinite(sum(values)) or max(map(abs, values)) > bound:
                     return False
                 continue
+            # |x|_2 >= max|x|: one dot product settles the usual case (finite, well inside the
+            # bound; NaN and inf fail it); only a state near the bound is checked entry by entry
+            norm = math.sqrt(x @ x)
+            if norm <= bound:
+                continue
             largest = float(np.abs(x).max())
             if not (largest <= bound and largest != math.inf):    # NaN fails the first, inf the second
                 return False
@@ -411,25 +435,32 @@ class _Monitor:
                 smallest = hint
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
-            limit = min(limit, self.crossing_step(root))
+            step, left, settled = self.crossing_step(root)
+            if settled and smallest >= CROSSING_HINT_SAME * left:
+                limit = min(self.max_step, step)     # the hints see the same crossing, less precisely
+            else:
+                limit = min(limit, step)
             self.system_modes[:] = [None] * len(self.system_modes)   # this step's modes are used up
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
 
-    def crossing_step(self, root) -> float:
-        """The step that lands just short of the nearest predicted guard crossing (s; inf: none).
+    def crossing_step(self, root) -> tuple[float, float, bool]:
+        """(step, time left, settled) for the nearest predicted guard crossing (inf, inf, False: none).
 
         The crossing time comes from a secant through each guard's values at the last two
         step ends (same mode). Far from it the step ends CROSSING_APPROACH of the way there
         (the secant is then refined on a nearer pair); once the predicted crossing is within
         half an isolation window, one step of CROSSING_STEP_WINDOWS windows crosses it, so
         Drake's bisection (which only succeeds when the crossing lies within one window of the
-        step start) isolates it at once instead of restarting step after step.
+        step start) isolates it at once instead of restarting step after step. A settled
+        prediction (``settled_crossings``) ends the step CROSSING_MARGIN estimated errors short
+        of the crossing instead, when that is nearer to it.
         """
         t = root.get_time()
         window = self.crossing_window
-        nearest = math.inf
+        nearest = nearest_step = math.inf      # the time left to the crossing that sets the step
+        nearest_settled = False
         if self._guard_table is None:
             self._guard_table = [(i, s, self.context_of(s, root), self.guard_mode_index[i])
                                  for i, s in enumerate(self.guard_systems)]
@@ -442,20 +473,40 @@ class _Monitor:
                 if modes is None:
                     modes = system.get_modes(context)
             last = last_guards[i]
-            last_guards[i] = (t, modes, values)
-            if last is None or last[1] != modes or not t > last[0]:
+            same_mode = last is not None and last[1] == modes and t > last[0]
+            # (time, modes, values, the step end before in the same mode: (time, values) or None)
+            last_guards[i] = (t, modes, values, (last[0], last[2]) if same_mode else None)
+            if not same_mode:
                 continue
             dt = t - last[0]
+            older = last[3]
             for name, w in values.items():
                 w_prev = last[2].get(name)
                 if w_prev is None or w == 0.0 or (w > 0.0) != (w_prev > 0.0) or abs(w) >= abs(w_prev):
                     continue            # not approaching zero
-                nearest = min(nearest, w * dt / (w_prev - w))
-        if nearest == math.inf:
-            return math.inf
-        if nearest <= 0.5 * window:
-            return CROSSING_STEP_WINDOWS * window
-        return max(CROSSING_APPROACH * nearest, CROSSING_STEP_WINDOWS * window)
+                left = w * dt / (w_prev - w)
+                if left <= 0.5 * window:
+                    step, settled = CROSSING_STEP_WINDOWS * window, False
+                else:
+                    step, settled = max(CROSSING_APPROACH * left, CROSSING_STEP_WINDOWS * window), False
+                    error = None
+                    w_old = older[1].get(name) if self.settled_crossings and older is not None else None
+                    if w_old is not None and (w_old > 0.0) == (w > 0.0) and abs(w_old) > abs(w_prev):
+                        # the secant's error: its distance from inverse quadratic interpolation
+                        # through the last three step ends (t as a quadratic in the guard value)
+                        t_old, t_prev = older[0], last[0]
+                        quadratic = (t_old * w_prev * w / ((w_old - w_prev) * (w_old - w))
+                                     + t_prev * w_old * w / ((w_prev - w_old) * (w_prev - w))
+                                     + t * w_old * w_prev / ((w - w_old) * (w - w_prev)))
+                        error = abs(quadratic - (t + left))
+                    if error is not None:
+                        margin = max(CROSSING_MARGIN * error, CROSSING_LAND * window)
+                        if margin < CROSSING_SETTLED_MARGIN * left:
+                            settled = True
+                            step = left - margin
+                if step < nearest_step:
+                    nearest, nearest_step, nearest_settled = left, step, settled
+        return nearest_step, nearest, nearest_settled
 
     def _check_chatter(self, event: ModeEvent):
         if not self.max_events_per_second:
@@ -518,7 +569,7 @@ def simulate(diagram, t_final: float, *, context=None,
              chatter_window_s: float = 1.0, max_state_abs: float | None = None,
              progress: bool | None = None, raise_on_failure: bool = True,
              step_observer: Callable | None = None, min_hinted_step: float | None = None,
-             crossing_prediction: bool = False) -> SimulationResults:
+             crossing_prediction: bool = False, settled_crossings: bool = False) -> SimulationResults:
     """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
 
     Parameters
@@ -570,6 +621,12 @@ def simulate(diagram, t_final: float, *, context=None,
         it, so Drake's bisection isolates it at once (to the same window) instead of
         restarting from each bisection point it reaches short of the crossing.
         Changes only step sizes: every event is still isolated by Drake.
+    settled_crossings:
+        With ``crossing_prediction``: once a guard's secant prediction has settled (its error,
+        estimated from inverse quadratic interpolation through the last three steps, is small),
+        end the step a margin short of the crossing instead of CROSSING_APPROACH of the way,
+        ignoring the systems' step hints for that crossing (BHA whirl, 1 s: 3 % fewer
+        evaluations, the same events within 6e-8 s). Only step sizes change.
 
     Ctrl-C returns the results so far with ``status = "interrupted"``.
     """
@@ -610,7 +667,8 @@ def simulate(diagram, t_final: float, *, context=None,
                        chatter_window_s, max_state_abs, progress, integrator=integ, max_step=step,
                        min_hinted_step=0.5 * event_accuracy if min_hinted_step is None else min_hinted_step,
                        step_observer=step_observer,
-                       crossing_window=0.01 * event_accuracy if crossing_prediction else None)
+                       crossing_window=0.01 * event_accuracy if crossing_prediction else None,
+                       settled_crossings=settled_crossings)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""
