@@ -36,7 +36,6 @@ import math
 from pathlib import Path
 
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import MatrixGain
 
 from downhole_dynamics.diagrams.shared import SharedDiagrams
 from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
@@ -47,7 +46,6 @@ from downhole_dynamics.validation import ParameterError, check_choice, check_pos
 from downhole_dynamics.systems.lumped_string import AxialTorsionalString, AxialTorsionalStringParams
 from downhole_dynamics.systems.pdc_bit import PdcBit
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
-from downhole_dynamics.systems.protocols import StateSelection
 from downhole_dynamics.systems.top_drive import TopDrive, TopDriveParams
 
 __all__ = ["AxialTorsionalScenario", "AxialTorsionalDiagram", "FusedAxialTorsionalDiagram", "load_scenario",
@@ -295,16 +293,12 @@ def shared_axial_torsional(scenario: AxialTorsionalScenario) -> AxialTorsionalDi
 
 
 def connect_state_output(builder: DiagramBuilder, string, port_name: str, input_port) -> None:
-    """Connect the state-only output ``port_name`` of ``string`` to ``input_port``: through a C++
-    MatrixGain on the string's (C++) state port where the string offers ``state_selection`` (the
-    same values, one Python callback fewer per derivative evaluation), else directly."""
-    if not isinstance(string, StateSelection):
-        builder.Connect(string.GetOutputPort(port_name), input_port)
-        return
-    gain = builder.AddSystem(MatrixGain(string.state_selection(port_name)))
-    gain.set_name(f"{string.get_name()}_{port_name}_to_{input_port.get_system().get_name()}")
-    builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
-    builder.Connect(gain.get_output_port(), input_port)
+    """Connect the state output ``port_name`` of ``string`` to ``input_port``. Directly, not
+    through a C++ MatrixGain on the string's ``state`` port (one Python callback fewer per
+    evaluation, as this did before): these kinematics become the bit's and the wall's forces,
+    and an xc-only cache hands RK5's rejected last stage to the retry (CONTRIBUTING; the
+    string's ports depend on time as well)."""
+    builder.Connect(string.GetOutputPort(port_name), input_port)
 
 
 def add_drive_and_bit(builder: DiagramBuilder, scenario, string, kinematics_port: str):

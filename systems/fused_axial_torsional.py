@@ -99,7 +99,7 @@ class FusedAxialTorsional(BottomContactEvents, LeafSystem):
                                     holding_torque=self.holding_torque, capacity=self.capacity,
                                     speed_index=PHIDOT, per_step_check=False)   # checked in _record_step
         everything = {self.all_state_ticket()}
-        state_only = {self.xc_ticket()}
+        state_only = {self.xc_ticket(), self.time_ticket()}  # and time: see CONTRIBUTING (a rejected RK5 step restores xc unnoticed)
         ports = {
             "rotary_table": (2, lambda c: self._state(c)[ANGLE:SPEED + 1], state_only),
             "drive_torque": (1, lambda c: [self._pipe(self._state(c))[1]], state_only),

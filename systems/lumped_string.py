@@ -88,7 +88,7 @@ class AxialTorsionalString(StuckBitString, LeafSystem):
                                     holding_torque=self.holding_torque,
                                     capacity=lambda c: self.capacity_port.Eval(c),
                                     speed_index=self.SPEED_INDEX)
-        state_only = {self.xc_ticket()}
+        state_only = {self.xc_ticket(), self.time_ticket()}  # and time: see CONTRIBUTING (a rejected RK5 step restores xc unnoticed)
         mode_only = {self.abstract_state_ticket(self.stick.mode_index)}
         torque_needs = {self.xc_ticket(), self.abstract_state_ticket(self.stick.mode_index),
                         self.drive_torque_port.ticket(), self.bit_wrench_port.ticket()}

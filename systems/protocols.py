@@ -32,9 +32,6 @@ an event log, step hints or named columns by defining the members below.
 ``EventReset``         ``event_reset(context) -> (x_plus, jacobian)``
                        its own continuous state after the reset and the reset's
                        Jacobian; without it the reset is the identity.
-``StateSelection``     ``state_selection(port_name) -> matrix``
-                       the matrix taking the ``state`` output to a state-only
-                       output, so builders wire it through a C++ MatrixGain.
 """
 
 from __future__ import annotations
@@ -44,7 +41,7 @@ from typing import Mapping, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 __all__ = ["NamedOutputs", "HybridModes", "StepHints", "FallbackReport", "GuardValues", "EventCount",
-           "EventReset", "StateSelection"]
+           "EventReset"]
 
 
 @runtime_checkable
@@ -89,8 +86,3 @@ class EventReset(Protocol):
     def event_reset(self, context) -> tuple[np.ndarray, np.ndarray]:
         """(own continuous state after the reset, the reset's Jacobian) at the pre-event context."""
 
-
-@runtime_checkable
-class StateSelection(Protocol):
-    def state_selection(self, port_name: str) -> np.ndarray:
-        """Matrix taking the ``state`` output to the state-only output ``port_name``."""

@@ -127,7 +127,7 @@ class SingleRotor(StuckBitString, LeafSystem):
                                     holding_torque=self.holding_torque,
                                     capacity=lambda c: self.capacity_port.Eval(c),
                                     speed_index=self.SPEED_INDEX)
-        state_only = {self.xc_ticket()}
+        state_only = {self.xc_ticket(), self.time_ticket()}  # and time: see CONTRIBUTING (a rejected RK5 step restores xc unnoticed)
         self.DeclareVectorOutputPort("node_kinematics", 8, self._calc_kinematics, prerequisites_of_calc=state_only)
         self.DeclareVectorOutputPort("string_top", 2, self._calc_top, prerequisites_of_calc=state_only)
         self.DeclareVectorOutputPort("spin_mode", 1, lambda c, o: o.SetFromVector([self.stick.direction(c)]),

@@ -162,7 +162,7 @@ class TopDrive(LeafSystem):
         self._operating_index = self.DeclareNumericParameter(BasicVector([params.speed, params.hook_load]))
         operating = self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index))
         self.string_top_port = self.DeclareVectorInputPort("string_top", 2)
-        state_only = {self.xc_ticket()}
+        state_only = {self.xc_ticket(), self.time_ticket()}  # and time: see CONTRIBUTING (a rejected RK5 step restores xc unnoticed)
         with_input = {self.xc_ticket(), self.string_top_port.ticket()}
         self.DeclareVectorOutputPort("rotary_table", 2, self._calc_table, prerequisites_of_calc=state_only)
         self.DeclareVectorOutputPort("drive_torque", 1, self._calc_drive_torque, prerequisites_of_calc=with_input)

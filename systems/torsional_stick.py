@@ -35,13 +35,11 @@ from __future__ import annotations
 
 from typing import Callable
 
-import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import EventStatus, UnrestrictedUpdateEvent, WitnessFunctionDirection
 
-from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS
 
-__all__ = ["TorsionalStick", "StuckBitString", "state_selection_matrix", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE", "MODE_NAMES"]
+__all__ = ["TorsionalStick", "StuckBitString", "SLIDING_POSITIVE", "STUCK", "SLIDING_NEGATIVE", "MODE_NAMES"]
 
 SLIDING_NEGATIVE, STUCK, SLIDING_POSITIVE = -1, 0, 1
 MODE_NAMES = {SLIDING_POSITIVE: "sliding_positive", STUCK: "stuck", SLIDING_NEGATIVE: "sliding_negative"}
@@ -183,15 +181,6 @@ class TorsionalStick:
         return EventStatus.DidNothing()
 
 
-def state_selection_matrix(fields, state_fields) -> np.ndarray:
-    """0/1 matrix picking ``fields`` out of ``state_fields`` (fields not in the state are 0)."""
-    out = np.zeros((len(fields), len(state_fields)))
-    for row, name in enumerate(fields):
-        if name in state_fields:
-            out[row, state_fields.index(name)] = 1.0
-    return out
-
-
 class StuckBitString:
     """Mixin for a lumped string whose bit sticks torsionally (the 2-DOF
     :class:`~downhole_dynamics.systems.lumped_string.AxialTorsionalString` and the 4-DOF
@@ -200,19 +189,10 @@ class StuckBitString:
     The host sets ``self.stick`` (a :class:`TorsionalStick`), ``bit_wrench_port``,
     ``output_fields`` (with a ``state`` entry) and ``holding_torque(context)``; the
     mixin gives the witnesses, the simulate() protocol methods (``get_modes``,
-    ``guard_values``), ``state_selection`` and the ``bit_torque`` output calculation."""
+    ``guard_values``) and the ``bit_torque`` output calculation."""
 
     def DoGetWitnessFunctions(self, context):
         return self.stick.witnesses(context)
-
-    def state_selection(self, port_name: str) -> np.ndarray:
-        """Matrix taking the ``state`` output to the state-only output ``port_name`` (the
-        kinematics port or ``string_top``): builders feed those through a C++ ``MatrixGain``
-        on ``state``, which gives the same values without a Python callback per evaluation."""
-        sources = NODE_KINEMATICS_FIELDS if port_name in ("bit_kinematics", "node_kinematics") else ("phi", "phidot")
-        if port_name not in self.output_fields or port_name == "state":
-            raise ValueError(f"port {port_name!r}: not a state-only output of {type(self).__name__}")
-        return state_selection_matrix(sources, self.output_fields["state"])
 
     def get_modes(self, context) -> dict:
         return self.stick.get_modes(context)

@@ -70,7 +70,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue, Value
-from pydrake.systems.framework import (ContinuousStateIndex, LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
+from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics import units
@@ -171,12 +171,16 @@ class WirelineToolString(LeafSystem):
             "guards", ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=self._calc_guards),
             with_inputs)
         cached = {self._dynamics.ticket()}
-        # the state itself, copied in C++ (no Python callback per evaluation)
-        self.DeclareStateOutputPort("kinematics", ContinuousStateIndex(0))
+        # the state itself; on time as well, not a C++ state port: the wall contact turns it into the
+        # forces these derivatives read, and after a rejected RK5/BS3 step Drake restores xc unnoticed
+        # (CONTRIBUTING; tests/test_stale_caches.py). The fused default does not read it per evaluation.
+        self.DeclareVectorOutputPort(
+            "kinematics", 2 + 2 * n, lambda context, output: output.SetFromVector(context.get_continuous_state_vector().CopyToVector()),
+            prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
         self.DeclareVectorOutputPort("motion", 12, self._calc_motion, prerequisites_of_calc=cached)
         self.DeclareVectorOutputPort("friction_force", string.n_contacts, self._calc_friction,
                                      prerequisites_of_calc=cached)
-        self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc={self.xc_ticket()})
+        self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc={self.xc_ticket(), self.time_ticket()})
         self.DeclareVectorOutputPort("power", 3, self._calc_power, prerequisites_of_calc=cached)
         self.output_fields = {
             "motion": ("head_md", "nose_md", "speed", "mode", "tension", "gravity_axial", "normal_axial",
