@@ -84,7 +84,9 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
 from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
-from downhole_dynamics.systems.borehole_contact import FREE, ROLLING
+from downhole_dynamics.systems import lumped_kernels
+from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, SLIDING_NEGATIVE as CONTACT_SLIDING_NEGATIVE
+from downhole_dynamics.systems.borehole_contact import BoreholeContact
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
@@ -222,7 +224,7 @@ class LumpedDrillstring(LeafSystem):
 
     def __init__(self, params: LumpedDrillstringParams, *, contact_radii=(None, None, None),
                  rolling_drift_rate: float = 200.0, label: str = "bit_spin", fused_contacts=(),
-                 bit: StribeckBitParams | None = None, bit_label: str = "bit"):
+                 bit: StribeckBitParams | None = None, bit_label: str = "bit", compiled: bool | None = None):
         super().__init__()
         if not isinstance(params, LumpedDrillstringParams):
             raise ParameterError("params: expected a LumpedDrillstringParams")
@@ -318,6 +320,24 @@ class LumpedDrillstring(LeafSystem):
                 f"{bit_label}: lands on the bottom (LandsGuard)", falls, lambda c: -self.bit_penetration(c),
                 UnrestrictedUpdateEvent(lambda c, e, s: self._set_bit_contact(s, ON_BOTTOM)))
             self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_bit)
+        # the compiled derivative (systems/lumped_kernels.py): the fused build with the hosted bit and
+        # BoreholeContacts, when numba is installed; ``compiled=False`` keeps the Python path
+        kernel_fits = bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
+                                                                     for c in fused_contacts)
+        if compiled and not (kernel_fits and lumped_kernels.AVAILABLE):
+            raise ParameterError("compiled = True needs numba and the fused build (BoreholeContacts, bit = its params)")
+        self.compiled = (kernel_fits and lumped_kernels.AVAILABLE) if compiled is None else bool(compiled)
+        if self.compiled:
+            self._kernel_args = (
+                np.array([[c.params.contact_radius, c.params.clearance, c.params.wall_stiffness,
+                           c.params.contact_damping, c.params.friction.mu_static, c.params.friction.mu_kinetic,
+                           c.params.friction.stribeck_decay] for c in fused_contacts]),
+                np.array([bit.formation_stiffness, bit.surface_amplitude, float(bit.lobes), bit.radius, bit.rop_gain,
+                          bit.applied_load, bit.rop_offset, self._cut_floor, self._tan_tilt, bit.friction.mu0,
+                          bit.friction.alpha, bit.friction.beta, bit.friction.gamma, bit.friction.nu,
+                          float(("sign", "tanh", "atan").index(bit.friction.regularization))]),
+                self._minus_KC, self._M_inv, self._unbalance, self._sign)
+            self._xdot = np.empty(2 * N_DOF)
 
     # ------------------------------------------------------------------ mechanics
     def _qv(self, context):
@@ -477,6 +497,19 @@ class LumpedDrillstring(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         direction = self.stick.direction(context)
+        if self.compiled:
+            # free or sliding contacts and the bit slipping: the compiled loop (the same floats);
+            # anything else (or a non-finite result) takes the Python path below. The state and the
+            # modes are read as views (no copy): the loop only reads them.
+            xdot = self._xdot
+            total = lumped_kernels.fused_derivatives_kernel(
+                context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
+                self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
+                self.hook_load_port.EvalBasicVector(context).GetAtIndex(0), direction,
+                self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
+            if math.isfinite(total):
+                derivatives.SetFromVector(xdot)
+                return
         stuck = direction == STUCK
         x = context.get_continuous_state_vector().CopyToVector()
         modes = self._contact_modes(context)

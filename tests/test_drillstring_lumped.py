@@ -17,6 +17,7 @@ from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, SCENARIO_DI
 from downhole_dynamics.diagrams.simulate import simulate
 from downhole_dynamics.conventions import LAT_Y, LAT_Z
 from downhole_dynamics.validation import ParameterError
+from downhole_dynamics.systems import lumped_kernels
 from downhole_dynamics.systems.lumped_drillstring import LUMPS, LumpedDrillstring, LumpedDrillstringParams
 
 IN = 0.0254
@@ -255,3 +256,77 @@ def test_fused_run_is_the_composed_run(table3):
         [(e.contact, e.from_mode, e.to_mode) for e in composed.events]
     np.testing.assert_allclose([e.t for e in fused.events], [e.t for e in composed.events], rtol=0, atol=1e-9)
     np.testing.assert_allclose(fused["state"][-1], composed["state"][-1], rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------ compiled derivative (numba)
+compiled_only = pytest.mark.skipif(not lumped_kernels.AVAILABLE, reason="numba not installed")
+
+
+@compiled_only
+@pytest.mark.parametrize("seed, contact_modes, spin, bottom", [
+    (0, ("free", "free", "free"), "sliding_positive", "on_bottom"),
+    (1, ("sliding_positive", "sliding_negative", "sliding_positive"), "sliding_positive", "on_bottom"),
+    (5, ("sliding_negative", "free", "sliding_positive"), "sliding_negative", "on_bottom"),
+    (6, ("free", "sliding_positive", "free"), "sliding_positive", "off_bottom"),
+    (2, ("sliding_positive", "free", "sliding_negative"), "stuck", "on_bottom"),      # falls back
+    (3, ("rolling", "sliding_positive", "rolling"), "sliding_positive", "on_bottom"),  # falls back
+])
+def test_compiled_derivatives_are_the_python_paths_bit_for_bit(table3, seed, contact_modes, spin, bottom):
+    """The fused string's compiled derivative (systems/lumped_kernels.py) repeats the Python
+    path's floats operation for operation: equal to the last bit in every mode combination it
+    covers (and it hands the others, stuck and rolling, to the Python path), so a run's event
+    times do not move with it (a different rounding moves the late, chaotic ones)."""
+    built = build_lumped_drillstring(table3)
+    string = built.string
+    assert string.compiled
+    root = built.diagram.CreateDefaultContext()
+    built.initial_conditions()(root)
+    context = string.GetMyContextFromRoot(root)
+    for name, mode in zip(LUMPED_CONTACTS, contact_modes):
+        built.contacts[name].set_mode(built.contacts[name].GetMyContextFromRoot(root), mode)
+    string.stick.set_mode(context, spin)
+    string.set_bit_contact(context, bottom)
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        q, v = _pressed_into_the_wall(table3, int(rng.integers(1 << 30)))
+        q[LumpedDrillstring.dof("bit", 0)] = rng.uniform(-2e-3, 2e-3)      # on and off the rock surface
+        out = {}
+        for compiled in (True, False):
+            string.compiled = compiled
+            string.set_state(context, q, v)              # a fresh evaluation, not the cached one
+            out[compiled] = string.EvalTimeDerivatives(context).CopyToVector()
+        assert np.any(out[False][18:] != 0.0)
+        np.testing.assert_array_equal(out[True], out[False])
+
+
+@compiled_only
+def test_compiled_hypot_is_pythons():
+    """The kernel's r = hypot(y, z) is CPython's math.hypot to the last bit (the C library's
+    differs in the last bit for ~0.2 % of arguments), subnormals, zeros, inf and NaN included."""
+    rng = np.random.default_rng(7)
+    pairs = [(a * 10.0 ** e, b * 10.0 ** f) for a, b, e, f in zip(rng.normal(size=20000), rng.normal(size=20000),
+                                                                 rng.uniform(-9, 2, 20000), rng.uniform(-9, 2, 20000))]
+    pairs += [(0.0, 0.0), (-0.0, 0.0), (0.0, 1e-320), (5e-324, 5e-324), (1e-310, -3e-310), (1e308, 1e308),
+              (1e-200, 1e-170), (3.0, 4.0), (math.inf, math.nan), (math.nan, 1.0)]
+    for a, b in pairs:
+        ours, python = lumped_kernels.python_hypot(a, b), math.hypot(a, b)
+        assert ours == python or (math.isnan(ours) and math.isnan(python)), (a, b, ours, python)
+
+
+@compiled_only
+def test_compiled_run_is_the_python_run(table3):
+    """0.3 s with the bit gauge (clearance 1 mm) impacting and sliding and the bit landing: the
+    same steps, events and states, bit for bit, with and without the compiled derivative."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.with_changes(contacts=tuple(contacts))
+    runs = {}
+    for compiled in (True, False):
+        built = build_lumped_drillstring(scenario)
+        built.string.compiled = compiled
+        runs[compiled] = run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False, built=built)
+    assert any(e.contact == "bit_gauge" for e in runs[False].events)
+    assert [(e.t, e.contact, e.to_mode) for e in runs[True].events] == \
+        [(e.t, e.contact, e.to_mode) for e in runs[False].events]
+    assert runs[True].stats["derivative_evaluations"] == runs[False].stats["derivative_evaluations"]
+    np.testing.assert_array_equal(runs[True]["state"], runs[False]["state"])
