@@ -18,8 +18,9 @@ run's CPU seconds, ``time.process_time``, are the figure to compare, wall times 
                     events (its contacts are ``if r >= c`` inside the right-hand side)
 ``lumped``          ours: Table 3, the lumped 3-mass model with exact contacts and bit stick
                     (``run_lumped``: the fused diagram over the whole window, and over a short
-                    window, interleaved, the fused against the composed diagram and the composed
-                    one with the options it had before crossing prediction and the 0.8 ms cap)
+                    window, interleaved, the fused diagram (compiled derivative) against its Python
+                    derivative, the composed diagram and the composed one with the options it had
+                    before crossing prediction and the 0.8 ms cap)
 
 Figures per run: CPU and wall seconds, simulated time, derivative evaluations, steps, events.
 The issue's targets are for 50 s of Table 6 (faster than real time, >= 10x the port) and 50 s
@@ -95,8 +96,10 @@ def run(t_fem: float = 0.5, t_lumped: float = 50.0, repeats: int = 2) -> dict:
     }
 
 
-def _lumped(scenario, t_final, *, fused=True, **options):
+def _lumped(scenario, t_final, *, fused=True, compiled=None, **options):
     built = build_lumped_drillstring(scenario, fused=fused)
+    if compiled is not None:        # False: the fused string's Python derivative (no numba kernel)
+        built.string.compiled = compiled
     cpu, start = time.process_time(), time.perf_counter()
     res = run_drillstring(scenario, t_final=t_final, built=built, progress=False, log_period=0.01,
                           raise_on_failure=False, **options)
@@ -108,6 +111,11 @@ def _lumped(scenario, t_final, *, fused=True, **options):
             "event_counts": _event_counts(res.events), "status": res.status, "message": res.message}
 
 
+def built_compiled(scenario) -> bool:
+    """Whether the fused build runs the numba derivative (systems/lumped_kernels.py) here."""
+    return bool(build_lumped_drillstring(scenario).string.compiled)
+
+
 def _event_counts(events) -> dict:
     counts = {}
     for e in events:
@@ -117,17 +125,20 @@ def _event_counts(events) -> dict:
 
 
 def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -> dict:
-    """Table 3 (thesis Fig. 46) on the lumped model: the fused diagram (the default build) over
-    ``t_final`` from the code's start and from the imbalance orbit (``start = "orbit"``), and over ``t_compare`` in ``rounds`` interleaved rounds (CPU seconds side by
-    side: this machine is shared) the fused diagram, the composed one, and the composed one with
-    the previous options (no crossing prediction, 1 ms step cap)."""
+    """Table 3 (thesis Fig. 46) on the lumped model: the fused diagram (the default build, with the
+    compiled derivative when numba is installed) over ``t_final`` from the code's start and from
+    the imbalance orbit (``start = "orbit"``), and over ``t_compare`` in ``rounds`` interleaved
+    rounds (CPU seconds side by side: this machine is shared) the fused diagram, the same with its
+    Python derivative (``compiled = False``), the composed one, and the composed one with the
+    previous options (no crossing prediction, 1 ms step cap)."""
     table3 = load_drillstring_scenario("thesis_table3")
     full = _lumped(table3, t_final)
     # the same window from the imbalance's steady orbit: no ringing start transient, so error
     # control takes ~2 ms steps where the code's start needs 0.8 ms (the scenario's cap, set for
     # that ringing, lifted to 5 ms here)
     orbit = _lumped(table3.with_changes(start="orbit", max_step=5e-3), t_final)
-    contenders = {"fused": dict(fused=True), "composed": dict(fused=False),
+    contenders = {"fused": dict(fused=True), "fused_python": dict(fused=True, compiled=False),
+                  "composed": dict(fused=False),
                   "composed_previous_options": dict(fused=False, crossing_prediction=False, max_step_size=1e-3)}
     compare = {name: [] for name in contenders}
     for _ in range(rounds):
@@ -141,6 +152,8 @@ def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -
         "under_10s_wall_per_50s": full["wall_time_s"] < 10.0 if t_final >= 50.0 else None,
         "fused_orbit_start": orbit,
         "window_s": t_compare, "window": best,
+        "compiled_kernel": built_compiled(table3),
+        "cpu_ratio_python_to_compiled": best["fused_python"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
         "cpu_ratio_composed_to_fused": best["composed"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
         "cpu_ratio_previous_to_fused": best["composed_previous_options"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
     }

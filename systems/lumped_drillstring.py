@@ -45,7 +45,9 @@ no ``wrench_<lump>`` or ``rolling_active`` inputs) by calling each contact's ``w
 hosts the Stribeck bit: its on_bottom / off_bottom mode (witnesses ``LeavesBottomGuard``,
 ``LandsGuard``) and its laws on Python floats (no ``bit_wrench`` / ``torque_capacity`` inputs;
 outputs ``bit_wrench`` and ``bit_loads`` as StribeckBit's). One Python derivative callback per
-evaluation instead of seven, the same numbers (tests/test_drillstring_lumped.py). Modes:
+evaluation instead of seven, the same numbers (tests/test_drillstring_lumped.py). With numba
+installed that callback runs a compiled loop (``compiled``, systems/lumped_kernels.py) whenever no
+constraint is held and every contact is free or sliding, bit for bit the Python path's floats. Modes:
 ``bit_spin`` and ``bit``. The fused path uses the friction each contact was built with and the
 bit's ``applied_load`` from its params (neither is a Context parameter there: a sweep over mu
 or W0 builds a diagram per value).
@@ -71,6 +73,7 @@ power is the ``imbalance_power`` output, so energy budgets can close.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 
 import numpy as np
@@ -84,13 +87,16 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
 from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
-from downhole_dynamics.systems import lumped_kernels
 from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, SLIDING_NEGATIVE as CONTACT_SLIDING_NEGATIVE
 from downhole_dynamics.systems.borehole_contact import BoreholeContact
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
-__all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS"]
+__all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS", "COMPILED_AVAILABLE"]
+
+#: numba installed: the fused build then runs its compiled derivative (systems/lumped_kernels.py,
+#: imported at the first such build, so that importing this module does not import numba)
+COMPILED_AVAILABLE = importlib.util.find_spec("numba") is not None
 
 LUMPS = ("pipe", "bha", "bit")
 N_LUMPS = 3
@@ -324,10 +330,12 @@ class LumpedDrillstring(LeafSystem):
         # BoreholeContacts, when numba is installed; ``compiled=False`` keeps the Python path
         kernel_fits = bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
                                                                      for c in fused_contacts)
-        if compiled and not (kernel_fits and lumped_kernels.AVAILABLE):
+        if compiled and not (kernel_fits and COMPILED_AVAILABLE):
             raise ParameterError("compiled = True needs numba and the fused build (BoreholeContacts, bit = its params)")
-        self.compiled = (kernel_fits and lumped_kernels.AVAILABLE) if compiled is None else bool(compiled)
-        if self.compiled:
+        self.compiled = (kernel_fits and COMPILED_AVAILABLE) if compiled is None else bool(compiled)
+        if kernel_fits and COMPILED_AVAILABLE:      # (also when built with compiled=False: a test switches)
+            from downhole_dynamics.systems.lumped_kernels import fused_derivatives_kernel
+            self._kernel = fused_derivatives_kernel
             self._kernel_args = (
                 np.array([[c.params.contact_radius, c.params.clearance, c.params.wall_stiffness,
                            c.params.contact_damping, c.params.friction.mu_static, c.params.friction.mu_kinetic,
@@ -502,7 +510,7 @@ class LumpedDrillstring(LeafSystem):
             # anything else (or a non-finite result) takes the Python path below. The state and the
             # modes are read as views (no copy): the loop only reads them.
             xdot = self._xdot
-            total = lumped_kernels.fused_derivatives_kernel(
+            total = self._kernel(
                 context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
                 self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
                 self.hook_load_port.EvalBasicVector(context).GetAtIndex(0), direction,

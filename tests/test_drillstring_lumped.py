@@ -330,3 +330,10 @@ def test_compiled_run_is_the_python_run(table3):
         [(e.t, e.contact, e.to_mode) for e in runs[False].events]
     assert runs[True].stats["derivative_evaluations"] == runs[False].stats["derivative_evaluations"]
     np.testing.assert_array_equal(runs[True]["state"], runs[False]["state"])
+
+
+def test_compiled_needs_the_fused_build(table3):
+    """compiled=True where the loop does not apply (the composed string reads its loads from
+    ports) is refused with a one-line reason, not silently ignored."""
+    with pytest.raises(ParameterError, match="compiled = True needs"):
+        LumpedDrillstring(table3.string, compiled=True)
