@@ -13,8 +13,10 @@ checks the two paths equal bit for bit; the Python path stays the reference and 
 without numba.
 
 Measured (bench/bench_drillstring.py, README "Lumped speed"): the string's derivative callback
-~26 -> ~12 us. Importing numba and loading the cached kernel cost ~0.4 s CPU per process; the
-first run after a change compiles it (~3 s, then cached in ``__pycache__``).
+32 -> 13 us under load; Table 3 over 2 s 1.35 -> 0.78 s CPU, over 50 s 27.7 -> 20.4 s (medians
+under load), the same events bit for bit. Importing numba and loading the cached kernel cost
+~0.7 s CPU per process (at the first compiled build); the first run after a change compiles it
+(a few seconds, then cached in ``__pycache__``).
 """
 
 from __future__ import annotations

@@ -262,21 +262,39 @@ def test_fused_run_is_the_composed_run(table3):
 compiled_only = pytest.mark.skipif(not lumped_kernels.AVAILABLE, reason="numba not installed")
 
 
+def _variant(scenario, variant):
+    """Table 3 with the thesis's contact torque sign, a tilted bit, or the code's tanh bit friction."""
+    if variant == "thesis_sign":
+        return scenario.with_changes(thesis_torque_sign=True,
+                                     string=dataclasses.replace(scenario.string, contact_torque_sign=-1.0),
+                                     contacts=tuple(dataclasses.replace(c, allow_rolling=False)
+                                                    for c in scenario.contacts))
+    if variant == "tilt":
+        return scenario.with_changes(bit=dataclasses.replace(scenario.bit, tilt=0.05))
+    if variant == "tanh":
+        return scenario.with_changes(bit=dataclasses.replace(
+            scenario.bit, friction=dataclasses.replace(scenario.bit.friction, regularization="tanh")))
+    return scenario
+
+
 @compiled_only
-@pytest.mark.parametrize("seed, contact_modes, spin, bottom", [
-    (0, ("free", "free", "free"), "sliding_positive", "on_bottom"),
-    (1, ("sliding_positive", "sliding_negative", "sliding_positive"), "sliding_positive", "on_bottom"),
-    (5, ("sliding_negative", "free", "sliding_positive"), "sliding_negative", "on_bottom"),
-    (6, ("free", "sliding_positive", "free"), "sliding_positive", "off_bottom"),
-    (2, ("sliding_positive", "free", "sliding_negative"), "stuck", "on_bottom"),      # falls back
-    (3, ("rolling", "sliding_positive", "rolling"), "sliding_positive", "on_bottom"),  # falls back
+@pytest.mark.parametrize("seed, contact_modes, spin, bottom, variant", [
+    (0, ("free", "free", "free"), "sliding_positive", "on_bottom", None),
+    (1, ("sliding_positive", "sliding_negative", "sliding_positive"), "sliding_positive", "on_bottom", None),
+    (5, ("sliding_negative", "free", "sliding_positive"), "sliding_negative", "on_bottom", None),
+    (6, ("free", "sliding_positive", "free"), "sliding_positive", "off_bottom", None),
+    (7, ("sliding_positive", "sliding_positive", "sliding_negative"), "sliding_positive", "on_bottom", "thesis_sign"),
+    (8, ("free", "sliding_negative", "sliding_positive"), "sliding_negative", "on_bottom", "tilt"),
+    (9, ("sliding_positive", "free", "free"), "sliding_positive", "on_bottom", "tanh"),
+    (2, ("sliding_positive", "free", "sliding_negative"), "stuck", "on_bottom", None),      # falls back
+    (3, ("rolling", "sliding_positive", "rolling"), "sliding_positive", "on_bottom", None),  # falls back
 ])
-def test_compiled_derivatives_are_the_python_paths_bit_for_bit(table3, seed, contact_modes, spin, bottom):
+def test_compiled_derivatives_are_the_python_paths_bit_for_bit(table3, seed, contact_modes, spin, bottom, variant):
     """The fused string's compiled derivative (systems/lumped_kernels.py) repeats the Python
     path's floats operation for operation: equal to the last bit in every mode combination it
     covers (and it hands the others, stuck and rolling, to the Python path), so a run's event
     times do not move with it (a different rounding moves the late, chaotic ones)."""
-    built = build_lumped_drillstring(table3)
+    built = build_lumped_drillstring(_variant(table3, variant))
     string = built.string
     assert string.compiled
     root = built.diagram.CreateDefaultContext()
