@@ -571,9 +571,10 @@ class LumpedDrillstring(LeafSystem):
 
     def bit_penetration(self, context) -> float:
         """x - S(phi) of the bit lump (m): > 0 on bottom."""
+        # (a witness: evaluated at both ends of every step; GetAtIndex at module-constant indices)
         x = context.get_continuous_state_vector()
         p = self.bit_params
-        return x[_index(2, AXIAL)] - p.surface_amplitude * math.sin(p.lobes * x[_index(2, SPIN)])
+        return x.GetAtIndex(_BIT_AXIAL) - p.surface_amplitude * math.sin(p.lobes * x.GetAtIndex(_BIT_SPIN))
 
     def _initialize_bit(self, context, state):
         self._set_bit_contact(state, ON_BOTTOM if self.bit_penetration(context) > 0.0 else OFF_BOTTOM)
