@@ -87,8 +87,7 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
 from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
-from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, SLIDING_NEGATIVE as CONTACT_SLIDING_NEGATIVE
-from downhole_dynamics.systems.borehole_contact import BoreholeContact
+from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, BoreholeContact
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
 from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
