@@ -6,8 +6,8 @@ no constraint held (the bit not stuck, no contact rolling) and every contact fre
 The other cases (stuck bit, rolling, the regularized contact law) stay on the Python path.
 
 The floats are the Python path's, operation for operation: the loads are summed in the same
-order, ``(-K q - C v)`` is a BLAS product as numpy's (a loop rounds differently and moves event
-times), and ``r = hypot(y, z)`` is CPython's ``math.hypot`` algorithm (the C library's
+order, ``(-K q - C v)`` is a BLAS product as numpy's (numba's ``np.dot`` calls scipy's BLAS; a
+loop rounds differently and moves event times), and ``r = hypot(y, z)`` is CPython's ``math.hypot`` algorithm (the C library's
 hypot differs from it in the last bit for ~0.2 % of arguments). ``tests/test_drillstring_lumped.py``
 checks the two paths equal bit for bit; the Python path stays the reference and the fallback
 without numba.
