@@ -326,7 +326,8 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
 def _wire_rolling(builder, contacts, structure):
     """rolling_active of every contact (mux) -> structure; structure.rolling_force (demux) -> contacts."""
     active = builder.AddSystem(Multiplexer([1] * len(contacts)))
-    forces = builder.AddSystem(Demultiplexer(len(contacts), 1))
+    # one lambda per contact, two for a 2-D stick (lambda_t, lambda_x)
+    forces = builder.AddSystem(Demultiplexer([c.GetInputPort("rolling_force").size() for c in contacts]))
     for k, contact in enumerate(contacts):
         builder.Connect(contact.GetOutputPort("rolling_active"), active.get_input_port(k))
         builder.Connect(forces.get_output_port(k), contact.GetInputPort("rolling_force"))
@@ -617,9 +618,10 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
-                                       slip_stop_speed=3.0 * scenario.accuracy)
+                                       slip_stop_speed=3.0 * scenario.accuracy, axial_stick=True)
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
-    rolling = [(node, bha_desc.contact_radius(node)[0]) for node in nodes]
+    # rolling is a 2-D stick: the BHA holds V_rel = 0 and the node's xdot = 0 (README, Table 6)
+    rolling = [(node, bha_desc.contact_radius(node)[0], True) for node in nodes]
     if fused:
         attachments = []
         bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
@@ -686,6 +688,10 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
             for k, node in enumerate(nodes):
                 builder.Connect(contacts[node].GetOutputPort("mode_code"), modes.get_input_port(k))
             builder.Connect(modes.get_output_port(), bha.GetInputPort("contact_modes"))
+            directions = builder.AddSystem(Multiplexer([2] * len(nodes)))
+            for k, node in enumerate(nodes):
+                builder.Connect(contacts[node].GetOutputPort("slip_direction"), directions.get_input_port(k))
+            builder.Connect(directions.get_output_port(), bha.GetInputPort("contact_slip_directions"))
     else:
         builder.Connect(builder.AddSystem(ConstantVectorSource(top_force)).get_output_port(),
                         bha.GetInputPort("nodal_forces"))

@@ -161,7 +161,12 @@ class BoreholeContactParams:
     allow_rolling      False: when slip stops it always reverses (no rolling mode, no rolling_force
                        input needed). For structures whose no-slip constraint is not physical, such as
                        the thesis-torque-sign rotor (see RotorStator)
-    axial_stick_speed  (m/s) > 0, smoothing of axial friction while rolling only
+    axial_stick_speed  (m/s) > 0, smoothing of axial friction while rolling, only without
+                       ``axial_stick`` (the lumped drillstring's contacts)
+    axial_stick        True: rolling is a 2-D stick, the structure holds V_rel = 0 and xdot = 0
+                       (a second no-slip row, for a node with an axial DOF: the FE BHA) and
+                       ``rolling_force`` is (lambda_t, lambda_x); needs ``slip_stop_speed`` > 0
+                       (see "Rolling as a 2-D stick")
     slip_stop_speed    (m/s) >= 0, the 2-D slip stop's tolerance (see "Axial friction"); 0: the
                        slip stops only when V_rel crosses zero (also the behaviour without rolling:
                        the tolerance stop decides by lambda, which only a rolling contact reads)
@@ -178,6 +183,7 @@ class BoreholeContactParams:
     friction_model: str = "exact"
     allow_rolling: bool = True
     axial_stick_speed: float = 1e-4
+    axial_stick: bool = False
     slip_stop_speed: float = 0.0
     chatter_fallback: str = "stop"
     chatter_max_events: int = 50
@@ -194,6 +200,10 @@ class BoreholeContactParams:
         check_choice("allow_rolling", self.allow_rolling, (True, False))
         check_positive("axial_stick_speed", self.axial_stick_speed, "m/s")
         check_nonnegative("slip_stop_speed", self.slip_stop_speed, "m/s")
+        check_choice("axial_stick", self.axial_stick, (True, False))
+        if self.axial_stick and not (self.slip_stop_speed > 0.0 and self.allow_rolling):
+            raise ParameterError("axial_stick = True needs allow_rolling and slip_stop_speed > 0 (the speed "
+                                 "below which the 2-D slip's friction direction is held)")
         check_choice("chatter_fallback", self.chatter_fallback, ("stop", "regularized"))
         check_integer("chatter_max_events", self.chatter_max_events, low=2)
         check_positive("chatter_window", self.chatter_window, "s")
@@ -241,6 +251,8 @@ class BoreholeContact(LeafSystem):
         self._law_index = self.DeclareAbstractState(Value(p.friction_model))
         self._recent_index = self.DeclareAbstractState(Value(()))
         self._notes_index = self.DeclareAbstractState(Value(()))
+        # 2-D stick only: the friction direction held below slip_stop_speed, (d_t, d_x), or ()
+        self._held_index = self.DeclareAbstractState(Value(()))
 
         # Context parameter (mu_static, mu_kinetic): a sweep over friction reuses one diagram,
         # each cell setting them in a fresh context (set_friction); the default is params.friction
@@ -248,14 +260,20 @@ class BoreholeContact(LeafSystem):
             BasicVector([p.friction.mu_static, p.friction.mu_kinetic]))
 
         self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
-        self._lambda_port = self.DeclareVectorInputPort("rolling_force", 1)
+        self._lambda_port = self.DeclareVectorInputPort("rolling_force", 2 if p.axial_stick else 1)
 
         mode_ticket = self.abstract_state_ticket(self._mode_index)
         law_ticket = self.abstract_state_ticket(self._law_index)
         kin_ticket = self._kin_port.ticket()
         mu_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._friction_index))
+        held_ticket = self.abstract_state_ticket(self._held_index)
         self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench,
-                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket})
+                                     prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
+                                                            held_ticket})
+        if p.axial_stick:
+            # the held friction direction, for a structure that computes this contact's wrench itself
+            self.DeclareVectorOutputPort("slip_direction", 2, self._calc_slip_direction,
+                                         prerequisites_of_calc={held_ticket})
         self.DeclareVectorOutputPort("rolling_active", 1, self._calc_rolling_active,
                                      prerequisites_of_calc={mode_ticket})
         self.DeclareVectorOutputPort("mode_code", 1, self._calc_mode_code,
@@ -265,7 +283,7 @@ class BoreholeContact(LeafSystem):
                                      prerequisites_of_calc={mode_ticket, mu_ticket})
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
-                                                            self._lambda_port.ticket()})
+                                                            held_ticket, self._lambda_port.ticket()})
         self.DeclareVectorOutputPort("wall_energy", 1, self._calc_wall_energy,
                                      prerequisites_of_calc={kin_ticket})
 
@@ -283,6 +301,15 @@ class BoreholeContact(LeafSystem):
         self._rolling_breaks = self.MakeWitnessFunction(
             "RollingBreaksGuard", W.kPositiveThenNonPositive, self._rolling_margin_witness,
             UnrestrictedUpdateEvent(self._on_rolling_breaks))
+        # 2-D stick, sliding with the friction direction held: the slip stops when it reaches
+        # zero along the held direction; above 2 slip_stop_speed its own direction takes over
+        self._held_slip_stops = self.MakeWitnessFunction(
+            "SlipStopsGuard", W.kPositiveThenNonPositive, self._held_slip_witness,
+            UnrestrictedUpdateEvent(self._on_held_slip_stops))
+        self._slip_grows = self.MakeWitnessFunction(
+            "SlipGrowsGuard", W.kPositiveThenNonPositive, self._slip_grows_witness,
+            UnrestrictedUpdateEvent(self._on_slip_grows))
+        self._witnesses_held = [self._separation, self._held_slip_stops, self._slip_grows]
         self._witnesses_by_mode = {
             FREE: [self._impact],
             SLIDING_POSITIVE: [self._separation, self._slip_stops],
@@ -302,6 +329,24 @@ class BoreholeContact(LeafSystem):
         """
         check_choice("mode", mode_name, MODE_NAMES)
         context.get_mutable_abstract_state(self._mode_index).set_value(MODE_NAMES.index(mode_name))
+        context.get_mutable_abstract_state(self._held_index).set_value(())
+
+    def held_direction(self, context) -> tuple:
+        """(d_t, d_x): the unit slip direction held while the 2-D slip is below 2 slip_stop_speed
+        (friction -mu F_N d), or () (friction against the slip's own direction)."""
+        return context.get_abstract_state(self._held_index).get_value()
+
+    def set_held_direction(self, context, direction) -> None:
+        """Hold the slip direction ``direction`` (2-vector, normalized here; () to release) in a
+        sliding mode of a 2-D stick contact; for tests and custom set-ups."""
+        if not direction:
+            context.get_mutable_abstract_state(self._held_index).set_value(())
+            return
+        if not self.params.axial_stick or self.mode(context) not in SLIDE_SIGN:
+            raise ParameterError("set_held_direction: only a sliding contact with axial_stick holds a direction")
+        norm = math.hypot(direction[0], direction[1])
+        context.get_mutable_abstract_state(self._held_index).set_value(
+            (float(direction[0]) / norm, float(direction[1]) / norm))
 
     def friction_coefficients(self, context) -> tuple[float, float]:
         """(mu_static, mu_kinetic) of this context (its numeric parameter)."""
@@ -357,13 +402,34 @@ class BoreholeContact(LeafSystem):
         g = self._kinematics(context)
         return extra + self._friction(g, mode, self._normal_force(g, mode), *self.friction_coefficients(context))[0]
 
+    def _rolling_force_2d(self, context) -> tuple[float, float]:
+        """(lambda_t, lambda_x): the total force this 2-D stick contact needs to stick now (N, along
+        e_t and x), as ``_rolling_force`` (the structure's lambda while rolling; else its trial force
+        plus this contact's own friction)."""
+        forces = self._lambda_port.EvalBasicVector(context)
+        extra_t, extra_x = forces.GetAtIndex(0), forces.GetAtIndex(1)
+        mode = self.mode(context)
+        if mode == ROLLING:
+            return extra_t, extra_x
+        g = self._kinematics(context)
+        own_t, own_x = self._friction(g, mode, self._normal_force(g, mode), *self.friction_coefficients(context),
+                                      held=self.held_direction(context))
+        return extra_t + own_t, extra_x + own_x
+
     def _friction(self, g: _Kinematics, mode: int, normal_force: float, mu_static: float,
-                  mu_kinetic: float) -> tuple[float, float]:
-        """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda)."""
+                  mu_kinetic: float, held=()) -> tuple[float, float]:
+        """(tangential F_t along e_t, axial F_x) friction forces in the wrench (not lambda).
+        ``held``: the held slip direction of a 2-D stick contact (friction -mu F_N held)."""
         if mode == FREE or normal_force <= 0.0:
             return 0.0, 0.0
         xdot = g.xdot
+        if held:
+            magnitude = stribeck_coefficient(mu_static, mu_kinetic, self._law.stribeck_decay,
+                                             math.hypot(g.v_rel, xdot)) * normal_force
+            return -magnitude * held[0], -magnitude * held[1]
         if mode == ROLLING:
+            if self.params.axial_stick:      # both components come from the structure
+                return 0.0, 0.0
             # tangential force comes from the structure; axial: smoothed kinetic friction
             if xdot == 0.0:       # a lateral-only structure
                 return 0.0, 0.0
@@ -384,7 +450,7 @@ class BoreholeContact(LeafSystem):
         magnitude = stribeck_coefficient(mu_static, mu_kinetic, decay, speed) * normal_force
         return -sign * magnitude * along / speed, -magnitude * xdot / speed
 
-    def _wrench_values(self, g: _Kinematics, mode: int, mu_static: float, mu_kinetic: float):
+    def _wrench_values(self, g: _Kinematics, mode: int, mu_static: float, mu_kinetic: float, held=()):
         """(Fx, Fy, Fz, Mx, My, Mz) on the node in a contact mode, or None where r = 0.
 
         F = -F_N e_r + F_t e_t, e_t = (-ez, ey); torque R F_t about +x (physical sign).
@@ -392,7 +458,7 @@ class BoreholeContact(LeafSystem):
         if g.r == 0.0:
             return None
         normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(g, mode, normal, mu_static, mu_kinetic)
+        tangential, axial = self._friction(g, mode, normal, mu_static, mu_kinetic, held)
         ey, ez = g.y / g.r, g.z / g.r
         R = self._R
         return (axial, -normal * ey - tangential * ez, -normal * ez + tangential * ey,
@@ -402,7 +468,8 @@ class BoreholeContact(LeafSystem):
     def _calc_wrench(self, context, output):
         mode = self.mode(context)
         values = None if mode == FREE else self._wrench_values(self._kinematics(context), mode,
-                                                               *self.friction_coefficients(context))
+                                                               *self.friction_coefficients(context),
+                                                               self.held_direction(context))
         if values is None:
             output.SetFromVector(_NO_WRENCH)
             return
@@ -411,20 +478,24 @@ class BoreholeContact(LeafSystem):
             output.SetAtIndex(i, value)
 
     def wrench(self, y, z, ydot, zdot, phidot, xdot, mode: int, mu_static: float | None = None,
-               mu_kinetic: float | None = None):
+               mu_kinetic: float | None = None, held=()):
         """The ``contact_wrench`` (Fx, Fy, Fz, Mx, My, Mz) for these node kinematics in mode
         ``mode`` (a code, see MODE_NAMES), or None where it is zero: the port's calculation.
         A structure that evaluates its contacts itself (TimoshenkoBHA's ``fused_contacts``)
         calls this instead of reading the port: no Python callback per contact and
         evaluation. Without ``mu_static``, ``mu_kinetic`` it uses the friction the contact was
         built with (the structure holds no Context of the contact): a sweep over mu then builds a
-        fused diagram per value; a structure that reads ``mode_and_friction`` passes the Context's."""
+        fused diagram per value; a structure that reads ``mode_and_friction`` passes the Context's.
+        ``held``: a 2-D stick contact's held slip direction (its ``slip_direction`` output; () or
+        (0, 0): none)."""
         if mode == FREE:
             return None
         if mu_static is None:
             mu_static, mu_kinetic = self._law.mu_static, self._law.mu_kinetic
+        if held and held[0] == 0.0 and held[1] == 0.0:
+            held = ()
         return self._wrench_values(_Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c), mode,
-                                   mu_static, mu_kinetic)
+                                   mu_static, mu_kinetic, held)
 
     def _calc_mode_code(self, context, output):
         output.SetAtIndex(0, float(self.mode(context)))
@@ -434,6 +505,11 @@ class BoreholeContact(LeafSystem):
         output.SetAtIndex(0, float(self.mode(context)))
         output.SetAtIndex(1, mu_static)
         output.SetAtIndex(2, mu_kinetic)
+
+    def _calc_slip_direction(self, context, output):
+        held = self.held_direction(context)
+        output.SetAtIndex(0, held[0] if held else 0.0)
+        output.SetAtIndex(1, held[1] if held else 0.0)
 
     def _calc_rolling_active(self, context, output):
         output.SetAtIndex(0, 1.0 if self.mode(context) == ROLLING else 0.0)
@@ -446,8 +522,15 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context)
         g = self._kinematics(context)
         normal = self._normal_force(g, mode)
-        tangential, axial = self._friction(g, mode, normal, *self.friction_coefficients(context))
-        needed = self._rolling_force(context) if self._lambda_port.HasValue(context) else math.nan
+        tangential, axial = self._friction(g, mode, normal, *self.friction_coefficients(context),
+                                           held=self.held_direction(context))
+        if self.params.axial_stick:
+            needed, needed_axial = (self._rolling_force_2d(context) if self._lambda_port.HasValue(context)
+                                    else (math.nan, math.nan))
+            if mode == ROLLING:
+                axial = needed_axial
+        else:
+            needed = self._rolling_force(context) if self._lambda_port.HasValue(context) else math.nan
         if mode == ROLLING:
             tangential = needed
         power = tangential * g.v_rel + axial * g.xdot
@@ -484,6 +567,8 @@ class BoreholeContact(LeafSystem):
 
     # ------------------------------------------------------------------ witnesses
     def DoGetWitnessFunctions(self, context):
+        if self.params.axial_stick and self.held_direction(context):
+            return self._witnesses_held
         return self._witnesses_by_mode[self.mode(context)]
 
     def guard_values(self, context) -> dict:
@@ -492,7 +577,8 @@ class BoreholeContact(LeafSystem):
         crossing prediction reads them after every step)."""
         mode = self.mode(context)
         g = self._kinematics(context)     # read once for all the mode's guards
-        return {name: value(self, context, g, mode) for name, value in _GUARDS_BY_MODE[mode]}
+        guards = _GUARDS_HELD if self.params.axial_stick and self.held_direction(context) else _GUARDS_BY_MODE[mode]
+        return {name: value(self, context, g, mode) for name, value in guards}
 
     # Each witness value from kinematics read once (guard_values shares them between guards).
     def _impact_value(self, context, g: _Kinematics, mode: int) -> float:
@@ -504,12 +590,21 @@ class BoreholeContact(LeafSystem):
     def _slip_value(self, context, g: _Kinematics, mode: int) -> float:
         along = SLIDE_SIGN[mode] * g.v_rel
         stop = self.params.slip_stop_speed
-        if stop == 0.0 or g.xdot == 0.0 or not self.params.allow_rolling:
+        if not self.params.axial_stick and (stop == 0.0 or g.xdot == 0.0 or not self.params.allow_rolling):
             return along
         return min(along, math.hypot(g.v_rel, g.xdot) - stop)
 
+    def _held_slip_value(self, context, g: _Kinematics, mode: int) -> float:
+        held = self.held_direction(context)
+        return held[0] * g.v_rel + held[1] * g.xdot    # the slip along the held direction
+
+    def _slip_grows_value(self, context, g: _Kinematics, mode: int) -> float:
+        return 2.0 * self.params.slip_stop_speed - math.hypot(g.v_rel, g.xdot)
+
     def _rolling_margin_value(self, context, g: _Kinematics, mode: int) -> float:
         normal = self._normal_force(g, ROLLING)
+        if self.params.axial_stick:
+            return self.friction_coefficients(context)[0] * normal - math.hypot(*self._rolling_force_2d(context))
         return self.friction_coefficients(context)[0] * normal - abs(self._rolling_force(context))
 
     def _impact_witness(self, context):
@@ -521,14 +616,28 @@ class BoreholeContact(LeafSystem):
     def _slip_witness(self, context):
         return self._slip_value(context, self._kinematics(context), self.mode(context))
 
+    def _held_slip_witness(self, context):
+        return self._held_slip_value(context, self._kinematics(context), self.mode(context))
+
+    def _slip_grows_witness(self, context):
+        return self._slip_grows_value(context, self._kinematics(context), self.mode(context))
+
     def _rolling_margin_witness(self, context):
         return self._rolling_margin_value(context, self._kinematics(context), ROLLING)
 
     # ------------------------------------------------------------------ resets
-    def _contact_mode(self, context, g: _Kinematics) -> int:
-        """Mode on entering contact (impact or initialization)."""
+    def _contact_mode(self, context, g: _Kinematics):
+        """Mode on entering contact (impact or initialization); a 2-D stick contact: (mode, held)."""
         if context.get_abstract_state(self._law_index).get_value() == "regularized":
             return REGULARIZED_CONTACT
+        if self.params.axial_stick:
+            speed = math.hypot(g.v_rel, g.xdot)
+            if speed > self.params.slip_stop_speed:
+                return (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE), ()
+            if speed > 0.0:
+                return self._held_slide((g.v_rel / speed, g.xdot / speed))
+            holds, needed = self._friction_holds_rolling_2d(context, g)
+            return (ROLLING, ()) if holds else self._slide_against(needed)
         if g.v_rel > 0.0:
             return SLIDING_POSITIVE
         if g.v_rel < 0.0:
@@ -559,6 +668,25 @@ class BoreholeContact(LeafSystem):
         needed = self._rolling_force(context)
         return abs(needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING), needed
 
+    def _friction_holds_rolling_2d(self, context, g: _Kinematics) -> tuple[bool, tuple[float, float]]:
+        """(|(lambda_t, lambda_x)| <= mu_s F_N, lambda): can static friction hold the 2-D stick."""
+        needed = self._rolling_force_2d(context)
+        return (math.hypot(*needed) <= self.friction_coefficients(context)[0] * self._normal_force(g, ROLLING),
+                needed)
+
+    @staticmethod
+    def _held_slide(direction) -> tuple[int, tuple[float, float]]:
+        """Sliding with the slip direction ``direction`` (unit) held: the mode by its tangential sign."""
+        return (SLIDING_NEGATIVE if direction[0] < 0.0 else SLIDING_POSITIVE), (direction[0], direction[1])
+
+    @classmethod
+    def _slide_against(cls, needed) -> tuple[int, tuple[float, float]]:
+        """2-D stick broken: friction saturates along lambda, so the slip starts against it (held)."""
+        norm = math.hypot(needed[0], needed[1])
+        if norm == 0.0:
+            return SLIDING_POSITIVE, ()
+        return cls._held_slide((-needed[0] / norm, -needed[1] / norm))
+
     @staticmethod
     def _slide_along(needed: float) -> int:
         """Friction saturates along lambda, so the slip goes against it: mode -sign(lambda).
@@ -569,8 +697,12 @@ class BoreholeContact(LeafSystem):
         """
         return SLIDING_NEGATIVE if needed > 0.0 else SLIDING_POSITIVE
 
-    def _switch(self, context, state, new_mode: int):
+    def _switch(self, context, state, new_mode, held=None):
+        if isinstance(new_mode, tuple):      # a 2-D stick contact's (mode, held direction)
+            new_mode, held = new_mode
         state.get_mutable_abstract_state(self._mode_index).set_value(new_mode)
+        if self.params.axial_stick:
+            state.get_mutable_abstract_state(self._held_index).set_value(held or ())
         if self.params.chatter_fallback != "regularized":
             return
         t = context.get_time()
@@ -582,6 +714,7 @@ class BoreholeContact(LeafSystem):
             state.get_mutable_abstract_state(self._law_index).set_value("regularized")
             if new_mode != FREE:
                 state.get_mutable_abstract_state(self._mode_index).set_value(REGULARIZED_CONTACT)
+            state.get_mutable_abstract_state(self._held_index).set_value(())
             modes = MODE_NAMES[self.mode(context)] + " -> " + MODE_NAMES[new_mode]
             note = (f"contact {self.get_name()!r}: {len(recent)} mode switches within "
                     f"{self.params.chatter_window:g} s before t = {t:.9g} s (last {modes}); "
@@ -599,7 +732,11 @@ class BoreholeContact(LeafSystem):
         g = self._kinematics(context)
         contact = min(g.penetration, g.penetration + self._damping_time * g.rdot) > 0.0
         mode = self._contact_mode(context, g) if contact else FREE
+        held = ()
+        if isinstance(mode, tuple):
+            mode, held = mode
         state.get_mutable_abstract_state(self._mode_index).set_value(mode)
+        state.get_mutable_abstract_state(self._held_index).set_value(held)
 
     def _on_impact(self, context, event, state):
         self._switch(context, state, self._contact_mode(context, self._kinematics(context)))
@@ -610,6 +747,19 @@ class BoreholeContact(LeafSystem):
     def _on_slip_stops(self, context, event, state):
         g = self._kinematics(context)
         mode = self.mode(context)
+        if self.params.axial_stick:
+            speed = math.hypot(g.v_rel, g.xdot)
+            if speed - self.params.slip_stop_speed <= SLIDE_SIGN[mode] * g.v_rel:
+                # the 2-D slip fell to slip_stop_speed: hold its direction down to the stop
+                if speed > 0.0:
+                    self._switch(context, state, self._held_slide((g.v_rel / speed, g.xdot / speed)))
+                else:
+                    holds, needed = self._friction_holds_rolling_2d(context, g)
+                    self._switch(context, state, (ROLLING, ()) if holds else self._slide_against(needed))
+                return
+            # V_rel crossed zero while the axial slip goes on: the 2-D slip turns, no stop
+            self._switch(context, state, (SLIDING_NEGATIVE if mode == SLIDING_POSITIVE else SLIDING_POSITIVE, ()))
+            return
         if self.params.slip_stop_speed > 0.0 and self.params.allow_rolling and SLIDE_SIGN[mode] * g.v_rel > 0.0:
             # the 2-D slip fell to slip_stop_speed before V_rel crossed zero: roll if the
             # friction can hold it, else slide against lambda (the slip goes against the force)
@@ -618,7 +768,22 @@ class BoreholeContact(LeafSystem):
             return
         self._switch(context, state, self._roll_or_slide(context, g, sliding_before=mode))
 
+    def _on_held_slip_stops(self, context, event, state):
+        # the slip reached zero along the held direction: stick if mu_s F_N holds it, else
+        # slide on against lambda
+        holds, needed = self._friction_holds_rolling_2d(context, self._kinematics(context))
+        self._switch(context, state, (ROLLING, ()) if holds else self._slide_against(needed))
+
+    def _on_slip_grows(self, context, event, state):
+        # the slip grew to 2 slip_stop_speed: friction against its own direction again
+        g = self._kinematics(context)
+        mode = self.mode(context) if g.v_rel == 0.0 else (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE)
+        self._switch(context, state, (mode, ()))
+
     def _on_rolling_breaks(self, context, event, state):
+        if self.params.axial_stick:
+            self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
+            return
         self._switch(context, state, self._slide_along(self._rolling_force(context)))
 
 
@@ -633,3 +798,7 @@ _GUARDS_BY_MODE = {
               ("RollingBreaksGuard", BoreholeContact._rolling_margin_value)),
     REGULARIZED_CONTACT: (("SeparationGuard", BoreholeContact._separation_value),),
 }
+# a 2-D stick contact sliding with its slip direction held
+_GUARDS_HELD = (("SeparationGuard", BoreholeContact._separation_value),
+                ("SlipStopsGuard", BoreholeContact._held_slip_value),
+                ("SlipGrowsGuard", BoreholeContact._slip_grows_value))

@@ -74,7 +74,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import BasicVector_, ContinuousStateIndex, LeafSystem_, NumericParameterIndex
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
+from downhole_dynamics.contact_geometry import (CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row,
+                                                radial_position)
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
                                            NODE_KINEMATICS_SOURCE, SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.fem import StructuralModel
@@ -124,6 +125,9 @@ class _Precomputed:
         self.attachment_nodes = tuple(attachment_nodes)
         # fused contacts: (first physical DOF of the node, the contact's wrench function)
         self.fused = [(DOFS_PER_NODE * (model.node_of(node) - 1), contact.wrench) for node, contact in fused_contacts]
+        # fused contacts that hold a slip direction (2-D stick): their indices in fused
+        self.fused_held = [j for j, (_, contact) in enumerate(fused_contacts)
+                           if getattr(getattr(contact, "params", None), "axial_stick", False)]
         # their kinematics in one gather each: (y, z) from u, (ydot, zdot, phidot, xdot) from u'
         self.fused_positions = np.array([[base + LAT_Y, base + LAT_Z] for base, _ in self.fused], dtype=int).reshape(-1)
         self.fused_velocities = np.array([[base + LAT_Y, base + LAT_Z, base + SPIN, base + AXIAL]
@@ -141,11 +145,23 @@ class _Precomputed:
         self.drive_row = (model.phys_rows([model.drive_dof])[0] if model.drive_dof is not None else None)
         # rolling constraints: rows of T at (y, z, phi) of each contact node
         self.rolling = []
-        for node, radius in rolling_contacts:
+        # 2-D stick contacts: rows of T at (x, tilt_y, tilt_z), else None
+        self.rolling_axial = []
+        for node, radius, axial in rolling_contacts:
             physical = model.node_of(node)
             rows = model.phys_rows([model.phys_dof(physical, LAT_Y), model.phys_dof(physical, LAT_Z),
                                     model.phys_dof(physical, SPIN)])
             self.rolling.append((physical, float(radius), rows))
+            self.rolling_axial.append(model.phys_rows([model.phys_dof(physical, AXIAL),
+                                                       model.phys_dof(physical, TILT_Y),
+                                                       model.phys_dof(physical, TILT_Z)]) if axial else None)
+        self.any_axial = any(rows is not None for rows in self.rolling_axial)
+        # where each contact's multipliers sit in rolling_force: lambda_t, then lambda_x if 2-D
+        self.lambda_start, start = [], 0
+        for rows in self.rolling_axial:
+            self.lambda_start.append(start)
+            start += 1 if rows is None else 2
+        self.n_lambda = start
 
 
     def _prepare_gyroscopic(self, model: StructuralModel):
@@ -289,6 +305,8 @@ class _FloatKernel:
             base = DOFS_PER_NODE * (physical - 1)
             gather += [base + LAT_Y, base + LAT_Z, n_phys + base + LAT_Y, n_phys + base + LAT_Z,
                        n_phys + base + SPIN]
+            if pre.any_axial:
+                gather.append(n_phys + base + AXIAL)
         self.imbalance_offset = len(gather)
         for physical, _, _ in pre.imbalances:
             base = DOFS_PER_NODE * (physical - 1)
@@ -317,13 +335,29 @@ class _FloatKernel:
                               for j in range(len(pre.rolling))] for i in range(len(pre.rolling))]
             self.B_rolling = None if self.identity else B[dofs]
             self.rolling_dofs = np.array(dofs, dtype=int)
+        self.any_axial = pre.any_axial
+        if pre.any_axial:
+            # the 2-D stick: six DOFs per contact (y, z, phi, x, tilt_y, tilt_z), the compliance
+            # H6 = B M^-1 B^T on them; rows and solves in small numpy arrays
+            dofs6 = []
+            for physical, _, _ in pre.rolling:
+                base = DOFS_PER_NODE * (physical - 1)
+                dofs6 += [base + LAT_Y, base + LAT_Z, base + SPIN, base + AXIAL, base + TILT_Y, base + TILT_Z]
+            self.G6 = G[:, dofs6]
+            self.H6 = B[dofs6] @ G[:, dofs6]
+            self.B6 = None if self.identity else B[dofs6]
+            self.dofs6 = np.array(dofs6, dtype=int)
+            self.axial = [rows is not None for rows in pre.rolling_axial]
+            self.lambda_start = pre.lambda_start
+            self.n_lambda = pre.n_lambda
 
-    def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra):
+    def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra, held=None):
         """Acceleration without rolling constraints and the gathered physical values.
 
         ``modes``: fused contacts' mode codes; ``table_angle * drive_gain``: the drive
         torque's rotary-table part (kT theta); ``change``: kT - kT0 or None; ``extra``:
-        generalized accelerations from the ports (or None)."""
+        generalized accelerations from the ports (or None); ``held``: per fused contact its held
+        slip direction or () (None: none holds one)."""
         n = self.n
         inputs = self.inputs
         inputs[:2 * n] = x
@@ -331,8 +365,12 @@ class _FloatKernel:
         at = self.forces_at
         for j, wrench in enumerate(self.fused):
             k = 6 * j
-            w = wrench(values[k], values[k + 1], values[k + 2], values[k + 3], values[k + 4],
-                       values[k + 5], int(modes[j]))
+            if held is not None and held[j]:
+                w = wrench(values[k], values[k + 1], values[k + 2], values[k + 3], values[k + 4],
+                           values[k + 5], int(modes[j]), held=held[j])
+            else:
+                w = wrench(values[k], values[k + 1], values[k + 2], values[k + 3], values[k + 4],
+                           values[k + 5], int(modes[j]))
             inputs[at + k:at + k + 6] = 0.0 if w is None else w
         if self.imbalances:
             k = self.imbalance_offset
@@ -360,6 +398,8 @@ class _FloatKernel:
 
     def constrained(self, a, values, active, trial=False):
         """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""
+        if self.any_axial:
+            return self._constrained_2d(a, values, active, trial)
         K = self.n_rolling
         lam = [0.0] * K
         if not K or not (trial or True in active):
@@ -411,6 +451,79 @@ class _FloatKernel:
                 if not active[k]:
                     lam[k] = _solve_symmetric(S, rhs, on + [k])[-1]
         return a, lam
+
+
+    def _constrained_2d(self, a, values, active, trial):
+        """constrained() with 2-D stick contacts: per contact its no-slip row and, for a 2-D
+        stick, the axial row xdot = 0 (J = e_x) whose force enters as the contact's axial friction
+        does (B = e_x + R e_z e_tilt_y - R e_y e_tilt_z: the force acts at the contact point), so
+        the KKT matrix J H B^T is not symmetric; lambda flat, (lambda_t[, lambda_x]) per contact."""
+        K = self.n_rolling
+        lam = [0.0] * self.n_lambda
+        if not K or not (trial or True in active):
+            return a, lam
+        on = [k for k in range(K) if active[k]]
+        a_c = (a[self.dofs6] if self.identity else self.B6 @ a).tolist()
+        rows = {}       # contact -> (J (m x 6), B (m x 6), rhs (m))
+        off = self.rolling_offset
+        beta = self.beta
+        for k in (range(K) if trial else on):
+            y, z, ydot, zdot, phidot, xdot = values[off + 6 * k:off + 6 * k + 6]
+            r = math.sqrt(y * y + z * z)
+            if not r > 0:
+                continue
+            R = self.radii[k]
+            rdot = (y * ydot + z * zdot) / r
+            tangential = (y * zdot - z * ydot) / r
+            wy, wz = -z / r, y / r
+            c = 6 * k
+            rhs_t = ((tangential / r) * rdot - beta * (R * phidot + tangential)
+                     - (wy * a_c[c] + wz * a_c[c + 1] + R * a_c[c + 2]))
+            if self.axial[k]:
+                rows[k] = (np.array([[wy, wz, R, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]]),
+                           np.array([[wy, wz, R, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, -R * wy, -R * wz]]),
+                           [rhs_t, -beta * xdot - a_c[c + 3]])
+            else:
+                row = np.array([[wy, wz, R, 0.0, 0.0, 0.0]])
+                rows[k] = (row, row, [rhs_t])
+        for k in on:
+            if k not in rows:
+                raise ParameterError(f"rolling contact at node {self.rolling_nodes[k]}: r = 0, "
+                                     f"the node is not against the wall")
+        if on:
+            solution, force = self._solve_2d(rows, on)
+            a = a + self.G6[:, np.concatenate([np.arange(6 * k, 6 * k + 6) for k in on])] @ force
+            at = 0
+            for k in on:
+                m = len(rows[k][2])
+                lam[self.lambda_start[k]:self.lambda_start[k] + m] = solution[at:at + m]
+                at += m
+        if trial:
+            for k in rows:
+                if not active[k]:
+                    m = len(rows[k][2])
+                    lam[self.lambda_start[k]:self.lambda_start[k] + m] = self._solve_2d(rows, on + [k])[0][-m:]
+        return a, lam
+
+    def _solve_2d(self, rows, chosen):
+        """Multipliers of the contacts ``chosen`` (flat list) and the generalized force they apply
+        on those contacts' six DOFs each (B^T lambda)."""
+        cols = np.concatenate([np.arange(6 * k, 6 * k + 6) for k in chosen])
+        sizes = [len(rows[k][2]) for k in chosen]
+        m = sum(sizes)
+        J = np.zeros((m, 6 * len(chosen)))
+        Bt = np.zeros((m, 6 * len(chosen)))
+        rhs = []
+        at = 0
+        for j, k in enumerate(chosen):
+            Jk, Bk, bk = rows[k]
+            J[at:at + sizes[j], 6 * j:6 * j + 6] = Jk
+            Bt[at:at + sizes[j], 6 * j:6 * j + 6] = Bk
+            rhs += bk
+            at += sizes[j]
+        S = J @ self.H6[np.ix_(cols, cols)] @ Bt.T
+        solution = np.linalg.solve(S, np.array(rhs))
+        return solution.tolist(), Bt.T @ solution
 
 
 def _solve_symmetric(S, b, chosen):
@@ -490,8 +603,11 @@ def TimoshenkoBHA_(T):
             n_desc = (model.description_node.size - 1) if model.description_node is not None else model.n_nodes
             for node in attachment_nodes:
                 check_integer("attachment node", node, low=1, high=n_desc)
-            rolling_contacts = tuple((int(node), float(radius)) for node, radius in rolling_contacts)
-            for node, radius in rolling_contacts:
+            # (node, radius) or (node, radius, axial): axial True holds the 2-D stick (V_rel = 0
+            # and the node's xdot = 0), lambda = (lambda_t, lambda_x)
+            rolling_contacts = tuple((int(entry[0]), float(entry[1]), bool(entry[2]) if len(entry) > 2 else False)
+                                     for entry in rolling_contacts)
+            for node, radius, _ in rolling_contacts:
                 check_integer("rolling contact node", node, low=1, high=n_desc)
                 check_positive(f"rolling contact radius at node {node}", radius, "m")
             check_stabilization(constraint_stabilization)
@@ -510,7 +626,7 @@ def TimoshenkoBHA_(T):
             self.model = model
             self.beta = float(constraint_stabilization)
             # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
-            self._kernel = (_FloatKernel(pre, self.beta, [node for node, _ in rolling_contacts])
+            self._kernel = (_FloatKernel(pre, self.beta, [node for node, _, _ in rolling_contacts])
                             if T == float else None)
             n = model.n
             self.DeclareContinuousState(n, n, 0)
@@ -526,6 +642,12 @@ def TimoshenkoBHA_(T):
             self.contact_modes_port = None
             if pre.fused:
                 self.contact_modes_port = self.DeclareVectorInputPort("contact_modes", len(pre.fused))
+            # the held slip directions (d_t, d_x) of the fused 2-D stick contacts (BoreholeContact
+            # slip_direction), in the order of fused_contacts
+            self.slip_directions_port = None
+            if pre.fused_held:
+                self.slip_directions_port = self.DeclareVectorInputPort("contact_slip_directions",
+                                                                        2 * len(pre.fused_held))
 
             state_only = {self.xc_ticket(), self.time_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
@@ -545,7 +667,7 @@ def TimoshenkoBHA_(T):
             self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc=with_table)
             self.DeclareVectorOutputPort("drive_torque", 1, self._calc_drive_torque, prerequisites_of_calc=with_table)
             if pre.rolling:
-                self.DeclareVectorOutputPort("rolling_force", len(pre.rolling), self._calc_rolling_force,
+                self.DeclareVectorOutputPort("rolling_force", pre.n_lambda, self._calc_rolling_force,
                                              prerequisites_of_calc={self.all_sources_ticket()})
 
             self.output_fields = {
@@ -553,7 +675,9 @@ def TimoshenkoBHA_(T):
                 "node_kinematics": tuple(f"n{k + 1}.{f}" for k in range(n_nodes) for f in NODE_KINEMATICS_FIELDS),
                 "energy": ("kinetic", "potential", "total"),
                 "drive_torque": ("torque",),
-                "rolling_force": tuple(f"node{node}" for node, _ in rolling_contacts),
+                "rolling_force": tuple(name for node, _, axial in rolling_contacts
+                                       for name in ((f"node{node}", f"node{node}_axial") if axial
+                                                    else (f"node{node}",))),
             }
             for node in pre.attachment_nodes:
                 self.output_fields[f"kinematics_node{node}"] = NODE_KINEMATICS_FIELDS
@@ -632,11 +756,12 @@ def TimoshenkoBHA_(T):
             if pre.fused:
                 # Python floats in two gathers (a numpy scalar per index costs several times more)
                 modes = self.contact_modes_port.EvalBasicVector(context).value().tolist()
+                held = self._held_directions(context) or [()] * len(pre.fused)
                 position = u[pre.fused_positions].tolist()
                 velocity = u_dot[pre.fused_velocities].tolist()
                 for j, ((base, wrench), mode) in enumerate(zip(pre.fused, modes)):
                     values = wrench(position[2 * j], position[2 * j + 1], velocity[4 * j], velocity[4 * j + 1],
-                                    velocity[4 * j + 2], velocity[4 * j + 3], int(mode))
+                                    velocity[4 * j + 2], velocity[4 * j + 3], int(mode), held=held[j])
                     if values is not None:
                         if f is None:
                             f = np.zeros(model.n_phys)
@@ -756,6 +881,8 @@ def TimoshenkoBHA_(T):
             """
             pre = self._pre
             a, q, v, u, u_dot = self._free_acceleration(context)
+            if pre.any_axial:
+                return self._constrained_2d(context, a, u, u_dot, trial)
             lam = np.zeros(len(pre.rolling), dtype=a.dtype)
             if not pre.rolling:
                 return a, lam
@@ -778,6 +905,83 @@ def TimoshenkoBHA_(T):
                 for k in range(len(rows)):
                     if not active[k] and rows[k] is not None:
                         lam[k] = self._kkt(rows, on + [k])[0][-1]
+            return constrained, lam
+
+        def _held_directions(self, context):
+            """Per fused contact its held slip direction (d_t, d_x) or () (None without the port)."""
+            pre = self._pre
+            if self.slip_directions_port is None or not self.slip_directions_port.HasValue(context):
+                return None
+            values = self.slip_directions_port.EvalBasicVector(context).value().tolist()
+            held = [()] * len(pre.fused)
+            for i, j in enumerate(pre.fused_held):
+                if values[2 * i] != 0.0 or values[2 * i + 1] != 0.0:
+                    held[j] = (values[2 * i], values[2 * i + 1])
+            return held
+
+        def _stick_rows(self, k, u, u_dot, a):
+            """Rows of rolling contact k as (J, B, rhs) in generalized coordinates (B: how its
+            force enters; J = B for the no-slip row), or None where r = 0. A 2-D stick adds the
+            axial row xdot = 0, J = e_x, B = e_x + R e_z e_tilt_y - R e_y e_tilt_z (the axial
+            force acts at the contact point, as the contact's axial friction)."""
+            pre = self._pre
+            physical, radius, T_rows = pre.rolling[k]
+            base = DOFS_PER_NODE * (physical - 1)
+            y, z = u[base + LAT_Y], u[base + LAT_Z]
+            row = no_slip_row(y, z, u_dot[base + LAT_Y], u_dot[base + LAT_Z], u_dot[base + SPIN], radius, self.beta)
+            if row is None:
+                return None
+            (jy, jz, jphi), rhs, _ = row
+            J = jy * T_rows[0] + jz * T_rows[1] + jphi * T_rows[2]
+            rows = [(J, J, rhs - J @ a)]
+            axial = pre.rolling_axial[k]
+            if axial is not None:
+                r = radial_position(y, z)
+                J_x = axial[0]
+                B_x = axial[0] + (radius * z / r) * axial[1] - (radius * y / r) * axial[2]
+                rows.append((J_x, B_x, -self.beta * u_dot[base + AXIAL] - J_x @ a))
+            return rows
+
+        def _kkt_2d(self, rows, chosen):
+            """Multipliers of the contacts ``chosen`` (flat) and M^-1 B^T."""
+            J = np.array([row[0] for k in chosen for row in rows[k]])
+            B = np.array([row[1] for k in chosen for row in rows[k]])
+            rhs = np.array([row[2] for k in chosen for row in rows[k]])
+            MB = self._pre.M_inv @ B.T
+            S = J @ MB
+            if S.dtype == object:
+                return _solve_object(S, rhs), MB
+            return np.linalg.solve(S, rhs.astype(float)), MB
+
+        def _constrained_2d(self, context, a, u, u_dot, trial):
+            """_constrained with 2-D stick contacts (see _stick_rows); lambda flat, per contact
+            (lambda_t[, lambda_x])."""
+            pre = self._pre
+            lam = np.zeros(pre.n_lambda, dtype=a.dtype)
+            active = self._active(context)
+            if not (trial or active.any()):
+                return a, lam
+            on = [k for k in range(len(pre.rolling)) if active[k]]
+            rows = {k: self._stick_rows(k, u, u_dot, a) for k in (range(len(pre.rolling)) if trial else on)}
+            for k in on:
+                if rows[k] is None:
+                    raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
+                                         f"the node is not against the wall")
+            constrained = a
+            if on:
+                solution, MB = self._kkt_2d(rows, on)
+                constrained = a + MB @ solution
+                at = 0
+                for k in on:
+                    for i in range(len(rows[k])):
+                        lam[pre.lambda_start[k] + i] = solution[at]
+                        at += 1
+            if trial:
+                for k, these in rows.items():
+                    if not active[k] and these is not None:
+                        solution = self._kkt_2d(rows, on + [k])[0]
+                        for i in range(len(these)):
+                            lam[pre.lambda_start[k] + i] = solution[len(solution) - len(these) + i]
             return constrained, lam
 
         # --- dynamics -----------------------------------------------------------
@@ -805,7 +1009,8 @@ def TimoshenkoBHA_(T):
             if self._drive_index is not None and gain != pre.drive_stiffness:
                 change = gain - pre.drive_stiffness
             a, values = kernel.free_acceleration(x, modes, angle, gain, change,
-                                                 None if extra is None else kernel.G @ extra)
+                                                 None if extra is None else kernel.G @ extra,
+                                                 self._held_directions(context))
             if not pre.rolling:
                 return a, []
             return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
