@@ -344,7 +344,10 @@ class _FloatKernel:
                 base = DOFS_PER_NODE * (physical - 1)
                 dofs6 += [base + LAT_Y, base + LAT_Z, base + SPIN, base + AXIAL, base + TILT_Y, base + TILT_Z]
             self.G6 = G[:, dofs6]
-            self.H6 = B[dofs6] @ G[:, dofs6]
+            H6 = B[dofs6] @ G[:, dofs6]
+            # its 6 x 6 blocks by contact pair as nested Python floats (rows solved in floats)
+            self.H6_blocks = [[H6[6 * i:6 * i + 6, 6 * j:6 * j + 6].tolist() for j in range(len(pre.rolling))]
+                              for i in range(len(pre.rolling))]
             self.B6 = None if self.identity else B[dofs6]
             self.dofs6 = np.array(dofs6, dtype=int)
             self.axial = [rows is not None for rows in pre.rolling_axial]
@@ -452,7 +455,6 @@ class _FloatKernel:
                     lam[k] = _solve_symmetric(S, rhs, on + [k])[-1]
         return a, lam
 
-
     def _constrained_2d(self, a, values, active, trial):
         """constrained() with 2-D stick contacts: per contact its no-slip row and, for a 2-D
         stick, the axial row xdot = 0 (J = e_x) whose force enters as the contact's axial friction
@@ -464,7 +466,7 @@ class _FloatKernel:
             return a, lam
         on = [k for k in range(K) if active[k]]
         a_c = (a[self.dofs6] if self.identity else self.B6 @ a).tolist()
-        rows = {}       # contact -> (J (m x 6), B (m x 6), rhs (m))
+        rows = {}       # contact -> its rows, each (J entries, B entries, rhs); entries (local DOF, weight)
         off = self.rolling_offset
         beta = self.beta
         for k in (range(K) if trial else on):
@@ -477,53 +479,50 @@ class _FloatKernel:
             tangential = (y * zdot - z * ydot) / r
             wy, wz = -z / r, y / r
             c = 6 * k
-            rhs_t = ((tangential / r) * rdot - beta * (R * phidot + tangential)
-                     - (wy * a_c[c] + wz * a_c[c + 1] + R * a_c[c + 2]))
+            no_slip = ((0, wy), (1, wz), (2, R))
+            these = [(no_slip, no_slip, (tangential / r) * rdot - beta * (R * phidot + tangential)
+                      - (wy * a_c[c] + wz * a_c[c + 1] + R * a_c[c + 2]))]
             if self.axial[k]:
-                rows[k] = (np.array([[wy, wz, R, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]]),
-                           np.array([[wy, wz, R, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, -R * wy, -R * wz]]),
-                           [rhs_t, -beta * xdot - a_c[c + 3]])
-            else:
-                row = np.array([[wy, wz, R, 0.0, 0.0, 0.0]])
-                rows[k] = (row, row, [rhs_t])
+                # J = e_x; B = (1, R e_z, -R e_y) on (x, tilt_y, tilt_z), e_z = -wy, e_y = wz
+                these.append((((3, 1.0),), ((3, 1.0), (4, -R * wy), (5, -R * wz)), -beta * xdot - a_c[c + 3]))
+            rows[k] = these
         for k in on:
             if k not in rows:
                 raise ParameterError(f"rolling contact at node {self.rolling_nodes[k]}: r = 0, "
                                      f"the node is not against the wall")
         if on:
-            solution, force = self._solve_2d(rows, on)
-            a = a + self.G6[:, np.concatenate([np.arange(6 * k, 6 * k + 6) for k in on])] @ force
+            solution = self._solve_2d(rows, on)
+            combination = [0.0] * (6 * K)
             at = 0
             for k in on:
-                m = len(rows[k][2])
-                lam[self.lambda_start[k]:self.lambda_start[k] + m] = solution[at:at + m]
-                at += m
+                start = self.lambda_start[k]
+                for i, (_, B, _) in enumerate(rows[k]):
+                    value = solution[at]
+                    lam[start + i] = value
+                    at += 1
+                    for dof, weight in B:
+                        combination[6 * k + dof] += value * weight
+            a = a + self.G6 @ np.array(combination)
         if trial:
             for k in rows:
                 if not active[k]:
-                    m = len(rows[k][2])
-                    lam[self.lambda_start[k]:self.lambda_start[k] + m] = self._solve_2d(rows, on + [k])[0][-m:]
+                    m = len(rows[k])
+                    lam[self.lambda_start[k]:self.lambda_start[k] + m] = self._solve_2d(rows, on + [k])[-m:]
         return a, lam
 
     def _solve_2d(self, rows, chosen):
-        """Multipliers of the contacts ``chosen`` (flat list) and the generalized force they apply
-        on those contacts' six DOFs each (B^T lambda)."""
-        cols = np.concatenate([np.arange(6 * k, 6 * k + 6) for k in chosen])
-        sizes = [len(rows[k][2]) for k in chosen]
-        m = sum(sizes)
-        J = np.zeros((m, 6 * len(chosen)))
-        Bt = np.zeros((m, 6 * len(chosen)))
-        rhs = []
-        at = 0
-        for j, k in enumerate(chosen):
-            Jk, Bk, bk = rows[k]
-            J[at:at + sizes[j], 6 * j:6 * j + 6] = Jk
-            Bt[at:at + sizes[j], 6 * j:6 * j + 6] = Bk
-            rhs += bk
-            at += sizes[j]
-        S = J @ self.H6[np.ix_(cols, cols)] @ Bt.T
-        solution = np.linalg.solve(S, np.array(rhs))
-        return solution.tolist(), Bt.T @ solution
+        """Multipliers of the rows of the contacts ``chosen`` (flat list): S = J H B^T in Python floats
+        (not symmetric: an axial row's J and B differ)."""
+        flat = [(k, row) for k in chosen for row in rows[k]]
+        blocks = self.H6_blocks
+        S = []
+        for ka, (J, _, _) in flat:
+            line = []
+            for kb, (_, B, _) in flat:
+                h = blocks[ka][kb]
+                line.append(sum(wi * sum(h[i][j] * wj for j, wj in B) for i, wi in J))
+            S.append(line)
+        return _solve_floats(S, [row[2] for _, row in flat])
 
 
 def _solve_symmetric(S, b, chosen):

@@ -260,12 +260,14 @@ def test_linearize_works_on_a_diagram_containing_the_bha():
     np.testing.assert_allclose(lam, expected, rtol=1e-9)
 
 
+@pytest.mark.parametrize("axial", [False, True])
 @pytest.mark.parametrize("variant", ["full", "craig_bampton", "sparse_gyroscopic"])
-def test_float_kernel_equals_the_generic_path(variant, monkeypatch):
+def test_float_kernel_equals_the_generic_path(variant, axial, monkeypatch):
     """The float fast path (_FloatKernel: fused matrix products, closed-form KKT solves) gives
     the generic path's derivatives and rolling forces to round-off, with
     every force source on: gravity, imbalance, a drive at another kT, nodal forces, wrench
-    ports, rolling contacts in every active set (trial forces included)."""
+    ports, rolling contacts in every active set (trial forces included). ``axial``: the node-6
+    contact is a 2-D stick (its axial row too, lambda = (lambda_t, lambda_x)), the bit's not."""
     from downhole_dynamics.systems import timoshenko_bha as module
     bha_desc = thesis_bha()
     model = assemble(bha_desc)
@@ -274,8 +276,9 @@ def test_float_kernel_equals_the_generic_path(variant, monkeypatch):
     if variant == "sparse_gyroscopic":
         monkeypatch.setattr(module, "_DENSE_GYRO_MAX_ENTRIES", 0)
     nodes = (6, bha_desc.bit_node)
-    contacts = [(n, bha_desc.contact_radius(n)[0]) for n in nodes]
+    contacts = [(n, bha_desc.contact_radius(n)[0], axial and n == 6) for n in nodes]
     bha = TimoshenkoBHA(model, attachment_nodes=[1, 6], rolling_contacts=contacts, gravity=True)
+    assert bha.GetOutputPort("rolling_force").size() == (3 if axial else 2)
     assert bha._kernel.dense_gyro == (variant != "sparse_gyroscopic")
     context = bha.CreateDefaultContext()
     rng = np.random.default_rng(5)

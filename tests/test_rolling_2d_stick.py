@@ -1,0 +1,229 @@
+"""Rolling as a 2-D stick (BoreholeContact ``axial_stick``, TimoshenkoBHA rolling contacts with
+the axial row): the contact point sticks tangentially (V_rel = 0) and axially (the node's
+xdot = 0), lambda = (lambda_t, lambda_x), the stick breaks at |lambda| = mu_s F_N; the 2-D slip
+stops through a held slip direction below ``slip_stop_speed`` (a guard that changes sign).
+
+Facts checked: a closed-form case (an axial load ramp at the contact point of a BHA held
+against the wall: the multiplier is the load, the stick breaks at mu_s F_N / Fdot); the
+contact's mode logic for the 2-D slip; the fused FEM drillstring equals the composed one with
+held directions; the node-6 stabilizer of Table 6 rolls with both slips at the accuracy.
+"""
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, Integrator
+
+from downhole_dynamics.bha import thesis_bha
+from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, TILT_Z
+from downhole_dynamics.diagrams.bha_whirl import TABLE6_FRICTION
+from downhole_dynamics.diagrams.drillstring import build_fem_drillstring, load_drillstring_scenario, run_drillstring
+from downhole_dynamics.diagrams.simulate import simulate
+from downhole_dynamics.fem import assemble
+from downhole_dynamics.systems.borehole_contact import (BoreholeContact, BoreholeContactParams, ROLLING,
+                                                         SLIDING_NEGATIVE, SLIDING_POSITIVE)
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.validation import ParameterError
+
+
+def _axial_ramp_diagram(penetration, load_rate):
+    """The thesis BHA (no springs, gravity or imbalance) translated rigidly by c + penetration
+    along y, so the node-6 stabilizer presses the wall with F_N = k penetration; a lateral force
+    F_N at node 6 balances the wall (everything at rest), and an axial force F = load_rate t acts
+    at the contact point (Fx with Mz = -R Fx, as the contact's own axial friction)."""
+    bha_desc = thesis_bha().with_changes(springs=())
+    model = assemble(bha_desc)
+    R, c = bha_desc.contact_radius(6)
+    k = bha_desc.wellbore.wall_stiffness
+    builder = DiagramBuilder()
+    contact = builder.AddSystem(BoreholeContact(
+        BoreholeContactParams(clearance=c, contact_radius=R, wall_stiffness=k, friction=TABLE6_FRICTION,
+                              slip_stop_speed=3e-7, axial_stick=True), name="stabilizer_node6"))
+    bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=[6], rolling_contacts=[(6, R, True)],
+                                          include_imbalance=False))
+    bha.set_name("bha")
+    base = DOFS_PER_NODE * (model.node_of(6) - 1)
+    push = np.zeros(model.n_phys)
+    push[base + LAT_Y] = k * penetration
+    at_contact_point = np.zeros((model.n_phys, 1))
+    at_contact_point[base + AXIAL, 0] = 1.0
+    at_contact_point[base + TILT_Z, 0] = -R        # Mz = -R e_y Fx with e_y = 1
+    ramp = builder.AddSystem(Integrator(1))
+    builder.Connect(builder.AddSystem(ConstantVectorSource([load_rate])).get_output_port(), ramp.get_input_port())
+    loads = builder.AddSystem(AffineSystem(D=at_contact_point, y0=push))
+    builder.Connect(ramp.get_output_port(), loads.get_input_port())
+    builder.Connect(loads.get_output_port(), bha.GetInputPort("nodal_forces"))
+    builder.Connect(bha.GetOutputPort("kinematics_node6"), contact.GetInputPort("node_kinematics"))
+    builder.Connect(contact.GetOutputPort("contact_wrench"), bha.GetInputPort("wrench_node6"))
+    builder.Connect(contact.GetOutputPort("rolling_active"), bha.GetInputPort("rolling_active"))
+    builder.Connect(bha.GetOutputPort("rolling_force"), contact.GetInputPort("rolling_force"))
+    diagram = builder.Build()
+
+    def setup(root):
+        u = np.zeros(model.n_phys)
+        u[LAT_Y::DOFS_PER_NODE] = c + penetration       # a rigid translation: K u = 0
+        bha.set_state(bha.GetMyContextFromRoot(root), u, np.zeros(model.n))
+    return diagram, bha, contact, setup, k * penetration
+
+
+def test_axial_load_is_held_by_the_2d_stick_until_mu_s_fn_then_it_slides():
+    """Below mu_s F_N the contact point stays stuck axially and lambda_x is the load (the force
+    enters at the contact point, the structure stays at rest); the stick breaks when the load
+    reaches mu_s F_N, at t* = mu_s F_N / Fdot, and the node then slides along the load."""
+    t_break = 0.01
+    penetration = 1e-4
+    mu_s = TABLE6_FRICTION.mu_static
+    normal = 2e8 * penetration
+    diagram, bha, contact, setup, normal = _axial_ramp_diagram(penetration, mu_s * normal / t_break)
+    load_rate = mu_s * normal / t_break
+    res = simulate(diagram, 1.5 * t_break, set_initial_conditions=setup, integrator="runge_kutta5",
+                   accuracy=1e-8, event_accuracy=1e-10, max_step_size=1e-3,
+                   log={"lam": bha.GetOutputPort("rolling_force"), "k": bha.GetOutputPort("kinematics_node6"),
+                        "c": contact.GetOutputPort("diagnostics")}, log_period=0.0)
+    first = res.events[0]
+    assert (first.from_mode, first.contact) == ("rolling", "stabilizer_node6")
+    assert first.to_mode in ("sliding_positive", "sliding_negative")
+    assert first.t == pytest.approx(t_break, abs=1e-8)      # event isolation 1e-10 of 0.01 s: 1e-12 s
+    stuck = res.t < first.t
+    assert stuck.sum() > 5
+    load = load_rate * res.t[stuck]
+    lam_t, lam_x = res["lam"][stuck].T
+    np.testing.assert_allclose(lam_x, -load, rtol=1e-9, atol=1e-9 * normal)
+    assert np.max(np.abs(lam_t)) < 1e-9 * normal
+    assert np.max(np.abs(res["k"][stuck][:, 7])) < 1e-12      # xdot: the node does not move
+    np.testing.assert_allclose(res["c.normal_force"][stuck], normal, rtol=1e-9)
+    after = res.t > first.t + 1e-3
+    assert np.all(res["k"][after][:, 7] > 0)                   # it slides along the load
+
+
+def _contact(mode, kin, lam=(0.0, 0.0), v_s=1e-6, held=()):
+    contact = BoreholeContact(BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7,
+                                                    friction=TABLE6_FRICTION, slip_stop_speed=v_s,
+                                                    axial_stick=True))
+    context = contact.CreateDefaultContext()
+    contact.GetInputPort("node_kinematics").FixValue(context, list(kin))
+    contact.GetInputPort("rolling_force").FixValue(context, list(lam))
+    contact.set_mode(context, mode)
+    if held:
+        contact.set_held_direction(context, held)
+    return contact, context
+
+
+def _kin(v_rel, xdot, r=0.0026):
+    # (y, z, ydot, zdot, phi, phidot, x, xdot) with whirl 0: V_rel = R phidot
+    return (r, 0.0, 0.0, 0.0, 0.0, v_rel / 0.1, 0.0, xdot)
+
+
+def _fire(contact, context, name):
+    """Run the update of the active witness ``name`` in place: the new (mode, held)."""
+    assert name in contact.guard_values(context)          # an active guard of this mode
+    handler = {"SlipStopsGuard": (contact._on_held_slip_stops if contact.held_direction(context)
+                                  else contact._on_slip_stops),
+               "SlipGrowsGuard": contact._on_slip_grows,
+               "RollingBreaksGuard": contact._on_rolling_breaks}[name]
+    handler(context, None, context.get_mutable_state())
+    return contact.mode(context), contact.held_direction(context)
+
+
+def test_the_2d_slip_stop_holds_the_slip_direction_and_stops_on_a_sign_change():
+    v_s = 1e-6
+    # free-direction sliding: SlipStopsGuard = min(V_rel along the mode, |s| - v_s)
+    contact, context = _contact("sliding_positive", _kin(3e-6, 4e-6), v_s=v_s)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(3e-6)
+    contact, context = _contact("sliding_positive", _kin(3e-6, -4e-6), v_s=0.5 * v_s)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(3e-6)
+    contact, context = _contact("sliding_positive", _kin(3e-6, -4e-6), v_s=3 * v_s)
+    assert contact.guard_values(context)["SlipStopsGuard"] == pytest.approx(2e-6)
+    # |s| at v_s: the slip direction is held, friction -mu F_N s/|s| goes on continuously
+    contact, context = _contact("sliding_positive", _kin(0.6e-6, 0.8e-6), v_s=v_s)
+    wrench_before = contact.GetOutputPort("contact_wrench").Eval(context)
+    mode, held = _fire(contact, context, "SlipStopsGuard")
+    assert mode == SLIDING_POSITIVE and held == pytest.approx((0.6, 0.8))
+    np.testing.assert_allclose(contact.GetOutputPort("contact_wrench").Eval(context), wrench_before, rtol=1e-12)
+    # held: the stop guard is the slip along the held direction (it changes sign at the stop),
+    # SlipGrowsGuard 2 v_s - |s|
+    assert contact.guard_values(context) == pytest.approx(
+        {"SeparationGuard": 1e-4, "SlipStopsGuard": 1e-6, "SlipGrowsGuard": 1e-6})
+    # V_rel crossing zero with the axial slip going on is no stop: the other sliding mode
+    contact, context = _contact("sliding_positive", _kin(0.0, -1e-3), v_s=v_s)
+    assert _fire(contact, context, "SlipStopsGuard") == (SLIDING_NEGATIVE, ())
+
+
+@pytest.mark.parametrize("lam, expected_mode, expected_held", [
+    ((30.0, 40.0), ROLLING, ()),                     # |lambda| = 50 N < mu_s F_N = 0.24 * 1000 N
+    ((-180.0, 240.0), SLIDING_POSITIVE, (0.6, -0.8)),   # 300 N > 240 N: slip against lambda
+])
+def test_a_held_stop_sticks_if_mu_s_fn_holds_it_else_slides_against_lambda(lam, expected_mode, expected_held):
+    # F_N = 1e7 * 1e-4 = 1000 N; the contact's own held friction adds to the structure's trial
+    # force: give the structure's lambda net of it (lambda_total = extra + own friction)
+    contact, context = _contact("sliding_positive", _kin(0.0, 0.0), held=(1.0, 0.0))
+    own = contact._rolling_force_2d(context)
+    contact.GetInputPort("rolling_force").FixValue(context, [lam[0] - own[0], lam[1] - own[1]])
+    assert contact._rolling_force_2d(context) == pytest.approx(lam)
+    mode, held = _fire(contact, context, "SlipStopsGuard")
+    assert mode == expected_mode
+    assert held == pytest.approx(expected_held)
+
+
+def test_rolling_breaks_on_the_2d_multiplier():
+    contact, context = _contact("rolling", _kin(0.0, 0.0), lam=(144.0, 192.0))    # |lambda| = 240 = mu_s F_N
+    assert contact.guard_values(context)["RollingBreaksGuard"] == pytest.approx(0.0, abs=1e-9)
+    contact.GetInputPort("rolling_force").FixValue(context, [100.0, 0.0])
+    assert contact.guard_values(context)["RollingBreaksGuard"] == pytest.approx(140.0)
+    contact.GetInputPort("rolling_force").FixValue(context, [0.0, -300.0])
+    wrench = contact.GetOutputPort("contact_wrench").Eval(context)
+    assert wrench[0] == 0.0 and wrench[3] == 0.0        # while rolling the structure holds both
+    mode, held = _fire(contact, context, "RollingBreaksGuard")
+    assert held == pytest.approx((0.0, 1.0))            # the slip starts against lambda
+    # friction saturates along lambda: -mu_s F_N held = (0, -240 N) at zero slip
+    wrench = contact.GetOutputPort("contact_wrench").Eval(context)
+    assert wrench[0] == pytest.approx(-240.0) and wrench[3] == pytest.approx(0.0)
+
+
+def test_axial_stick_needs_a_slip_stop_speed():
+    with pytest.raises(ParameterError, match="slip_stop_speed"):
+        BoreholeContactParams(clearance=0.01, contact_radius=0.1, wall_stiffness=1e7, axial_stick=True)
+
+
+def test_fused_drillstring_with_held_slip_directions_has_the_composed_dynamics():
+    """As tests/test_drillstring_fem.py's fused check, with the bit gauge and the node-6
+    stabilizer sliding with held slip directions (the fused BHA reads them on
+    contact_slip_directions), the top stabilizer rolling."""
+    table6 = load_drillstring_scenario("thesis_table6")
+    R6, c6 = table6.bha.contact_radius(6)
+    lateral = {7: (c6 + 1e-4, 5e-4, 0.0, 0.01), 6: (1e-4, c6 + 1e-4, -0.01, 0.0), 1: (0.0, -(c6 + 1e-5), 0.02, 0.0)}
+    out = []
+    for fused in (False, True):
+        built = build_fem_drillstring(table6, fused=fused)
+        context = built.diagram.CreateDefaultContext()
+        built.initial_conditions(lateral)(context)
+        for node, mode, held in ((7, "sliding_negative", (-0.6, 0.8)), (6, "sliding_positive", (0.8, -0.6)),
+                                 (1, "rolling", ())):
+            contact = built.contacts[node]
+            sub = contact.GetMyContextFromRoot(context)
+            contact.set_mode(sub, mode)
+            if held:
+                contact.set_held_direction(sub, held)
+        out.append((built.diagram.EvalTimeDerivatives(context).CopyToVector(),
+                    built.bha.GetOutputPort("rolling_force").Eval(built.bha.GetMyContextFromRoot(context))))
+    (xdot_c, lam_c), (xdot_f, lam_f) = out
+    np.testing.assert_allclose(xdot_f, xdot_c, rtol=1e-12, atol=1e-12 * np.max(np.abs(xdot_c)))
+    np.testing.assert_allclose(lam_f, lam_c, rtol=1e-12, atol=1e-9)
+    assert lam_c.size == 2 * len(table6.contact_nodes)          # (lambda_t, lambda_x) per contact
+    assert np.max(np.abs(lam_c)) > 1e3
+
+
+@pytest.mark.slow
+def test_node6_stabilizer_rolls_with_both_slips_at_the_accuracy():
+    """Table 6, the node-6 stabilizer started rolling against the wall (as
+    test_drillstring_fem's rolling test): while it rolls, |V_rel| and the axial slip |xdot| stay
+    below the integrator's velocity accuracy (1e-7 m/s; the stick is held by the KKT rows and
+    their 100/s stabilization, no damper)."""
+    table6 = load_drillstring_scenario("thesis_table6")
+    R, c = table6.bha.contact_radius(6)
+    lateral = {6: (c + 2.5e-3, 0.0, 0.0, -R * table6.speed)}
+    res = run_drillstring(table6, t_final=0.008, progress=False, log_period=0.0, lateral=lateral)
+    rolling = res.mode_of("stabilizer_node6") == "rolling"
+    assert rolling.sum() > 20, res.events[:5]
+    assert np.max(np.abs(res["stabilizer_node6.v_rel"][rolling])) <= table6.accuracy
+    assert np.max(np.abs(res["nodes.n6.xdot"][rolling])) <= table6.accuracy
