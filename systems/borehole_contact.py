@@ -6,7 +6,8 @@
       inputs:  node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot)
                rolling_force   (lambda, N: tangential force the structure applies
                                 to keep this contact rolling, or would need to
-                                start rolling now; see "Rolling" below)
+                                start rolling now; see "Rolling" below;
+                                (lambda_t, lambda_x) with ``axial_stick``)
       outputs: contact_wrench  (Fx, Fy, Fz, Mx, My, Mz) on the node
                rolling_active  (1.0 while rolling, else 0.0; mode only)
                mode_code       (the mode's index in MODE_NAMES; mode only: a structure
@@ -17,6 +18,8 @@
                                 tangential_force, axial_force, friction_power,
                                 rolling_force, phidot, mode_code)
                wall_energy     (J, strain energy stored in the wall)
+               slip_direction  (d_t, d_x: the held slip direction, (0, 0) if none;
+                                only with ``axial_stick``)
       parameters: friction     (mu_static, mu_kinetic), Context numeric parameter; default
                                params.friction; ``set_friction(context, law)``
 
@@ -59,6 +62,8 @@ Witness functions (each with an UnrestrictedUpdateEvent of the same name):
 * ``RollingBreaksGuard`` (rolling): |lambda| reaches mu_s F_N -> slide with
   friction along lambda's direction (mode ``-sign(lambda)``: the slip goes
   against the force).
+* ``SlipGrowsGuard`` (sliding with a held slip direction, ``axial_stick`` only;
+  see "Rolling as a 2-D stick").
 
 In sliding the friction direction is the mode's sign, so no ``sign(V_rel)``
 appears in any derivative.
@@ -98,6 +103,26 @@ With ``slip_stop_speed`` v_s > 0 the SlipStopsGuard is ``min(sign V_rel, |s| - v
 xdot != 0: the slip also stops when |s| falls to v_s (a stop tolerance like the event isolation
 window, not a change of the friction law); then the contact rolls if mu_s F_N holds it, else it
 slides on against lambda. With xdot = 0 (a lateral-only structure) the guard is sign V_rel.
+
+Rolling as a 2-D stick (``axial_stick``)
+----------------------------------------
+For a node with an axial DOF (the FE BHA of the FEM drillstring) rolling holds the whole slip
+s = (V_rel, xdot): the structure adds a second row per rolling contact, xdot = 0 (the same
+axial slip the sliding friction opposes), and applies its multiplier as the axial friction
+enters, at the contact point (Fx, My = R e_z Fx, Mz = -R e_y Fx). ``rolling_force`` is then
+(lambda_t, lambda_x), RollingBreaksGuard ``mu_s F_N - |lambda|``, and no axial damper remains
+(``axial_stick_speed`` is unused). The 2-D slip's stop is made a sign change: in a sliding mode
+the SlipStopsGuard ``min(sign V_rel, |s| - v_s)`` fires either where V_rel crosses zero with
+|s| > v_s (the slip turns through the axial direction: the other sliding mode, friction
+continuous) or where |s| falls to v_s; there the contact *holds the slip direction*
+d = s/|s| (abstract state; friction -mu(|s|) F_N d, continuous at entry, no 1/|s| stiffness
+below v_s) and its SlipStopsGuard becomes ``s . d``, which crosses zero at the stop, exactly so
+when the slip comes in along d (its direction has settled: the remaining slip across d at the
+stop is what the constraint stabilization then removes). At the stop the contact rolls if
+``|lambda| <= mu_s F_N``, else slides against lambda with d = -lambda/|lambda| held (also how a
+2-D stick breaks: at s = 0 the friction saturates along lambda). ``SlipGrowsGuard``
+``2 v_s - |s|`` releases the held direction once the slip has grown. A structure that computes
+the wrench itself reads d on ``slip_direction``.
 
 Chatter
 -------

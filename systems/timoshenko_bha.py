@@ -8,12 +8,15 @@
                wrench_node<N> (Fx, Fy, Fz, Mx, My, Mz) at each attachment node N (optional)
                rolling_active (one 0/1 per rolling contact; present if rolling_contacts given)
                contact_modes (one mode code per fused contact; present if fused_contacts given)
+               contact_slip_directions (d_t, d_x per fused 2-D stick contact: its held slip
+                              direction, BoreholeContact slip_direction; present if one is fused)
       outputs: state (q, qdot: generalized coordinates and velocities)
                node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
                kinematics_node<N> (the same 8-vector at attachment node N)
                energy (kinetic, potential, total), J
                drive_torque (torque of the drill-pipe spring on the top node, N m)
-               rolling_force (tangential force lambda of each rolling contact, N)
+               rolling_force (tangential force lambda of each rolling contact, N; a 2-D stick
+                              contact: (lambda_t, lambda_x))
       parameters: drive_stiffness (kT, N m/rad, of the drill-pipe spring to the rotary table;
                                    only with a drive), Context numeric parameter; default
                                    model.drive_stiffness; ``set_drive_stiffness(context, kT)``
@@ -41,6 +44,16 @@ node together with the torque R lambda about +x. A contact compares lambda
 against mu_s F_N to leave rolling. For a contact that is not rolling the port
 reports its trial force: the lambda it would need to start rolling now (the
 KKT system of the active contacts plus itself), with 0 where r = 0.
+
+Rolling as a 2-D stick: a rolling contact given as ``(node, radius, True)`` also holds its
+node's axial slip, the row ``J_x = e_x`` (xdot = 0, right-hand side ``-beta xdot``), with its
+multiplier lambda_x applied as the contact's axial friction enters, at the contact point:
+``B_x = e_x + R e_z e_tilt_y - R e_y e_tilt_z`` (Fx, My = R e_z Fx, Mz = -R e_y Fx). The
+contact's axial slip is the node's xdot, not the contact point's xdot + R (e_z tilt_y' - e_y
+tilt_z'): the row holds the slip its sliding friction opposes, so a stop from sliding starts
+rolling without a constraint violation. So J_x != B_x and the KKT matrix ``J M^-1 B^T`` is not
+symmetric (solved as such; the axial DOFs decouple from the lateral ones in M, so it is
+regular). ``rolling_force`` then carries (lambda_t, lambda_x) for that contact.
 
 Fused contacts (``fused_contacts`` = [(node, contact), ...]): the BHA computes
 those contacts' wrenches itself inside its derivatives, from its own state and
