@@ -795,7 +795,9 @@ class BoreholeContact(LeafSystem):
 
     def _on_held_slip_stops(self, context, event, state):
         # the slip reached zero along the held direction: stick if mu_s F_N holds it, else
-        # slide on against lambda
+        # slide on against lambda. What is left (the slip across the held direction, and
+        # along it the slip the event isolation window lets through, |sdot| x window) the
+        # constraint stabilization removes while rolling
         holds, needed = self._friction_holds_rolling_2d(context, self._kinematics(context))
         self._switch(context, state, (ROLLING, ()) if holds else self._slide_against(needed))
 
