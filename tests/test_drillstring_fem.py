@@ -212,7 +212,11 @@ def test_node6_stabilizer_rolls_with_whirl_minus_r_over_r_spin(table6):
     # it rolls for ~5.7 ms, slides back and rolls again (measured over 0.03 s): the first interval suffices
     res = run_drillstring(table6, t_final=0.008, progress=False, log_period=2e-4, lateral=lateral)
     rolling = res.mode_of("stabilizer_node6") == "rolling"
-    assert rolling.sum() > 20, res.events[:5]
+    # (samples at the steps, at most every 2e-4 s: while rolling the steps are ~0.3 ms)
+    assert rolling.sum() > 10, res.events[:5]
+    starts = [e.t for e in res.events if e.contact == "stabilizer_node6" and e.to_mode == "rolling"]
+    ends = [e.t for e in res.events if e.contact == "stabilizer_node6" and e.from_mode == "rolling"]
+    assert starts and ends and ends[0] - starts[0] > 5e-3, res.events[:5]
     name = "stabilizer_node6"
     assert np.max(np.abs(res[f"{name}.v_rel"][rolling])) <= 1e-6
     theory = -(R / res[f"{name}.r"]) * res[f"{name}.phidot"]
