@@ -84,7 +84,9 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import BasicVector_, ContinuousStateIndex, LeafSystem_, NumericParameterIndex
+from pydrake.common.value import Value
+from pydrake.systems.framework import (BasicVector_, ContinuousStateIndex, EventStatus, LeafSystem_,
+                                       NumericParameterIndex)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import (CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row,
@@ -642,6 +644,15 @@ def TimoshenkoBHA_(T):
                             if T == float else None)
             n = model.n
             self.DeclareContinuousState(n, n, 0)
+            self._stuck_index = None
+            if T == float and pre.any_axial:
+                # a 2-D stick starts with the slip its stop left (|sdot| x the event isolation
+                # window, and the slip across the held direction): at the next step's start the
+                # BHA's velocities are projected onto the rows of the rolling set, an impulse at
+                # the contact points (J v = 0; B: where the impulse acts), instead of leaving the
+                # residual to the constraint stabilization (100/s)
+                self._stuck_index = self.DeclareAbstractState(Value((False,) * len(pre.rolling)))
+                self.DeclarePerStepUnrestrictedUpdateEvent(self._project_new_sticks)
 
             self.nodal_forces_port = self.DeclareVectorInputPort("nodal_forces", model.n_phys)
             self.rotary_table_port = self.DeclareVectorInputPort("rotary_table", 2)
@@ -995,6 +1006,32 @@ def TimoshenkoBHA_(T):
                         for i in range(len(these)):
                             lam[pre.lambda_start[k] + i] = solution[len(solution) - len(these) + i]
             return constrained, lam
+
+        def _project_new_sticks(self, context, state):
+            """Per-step event: when a contact has joined the rolling set, v <- v - M^-1 B^T
+            (J M^-1 B^T)^-1 J v over the rows of every rolling contact (J v: their V_rel and
+            xdot), so the new stick starts with zero slip."""
+            pre = self._pre
+            now = tuple(bool(flag) for flag in self._active(context))
+            before = context.get_abstract_state(self._stuck_index).get_value()
+            if now == before:
+                return EventStatus.DidNothing()
+            state.get_mutable_abstract_state(self._stuck_index).set_value(now)
+            if not any(on and not was for on, was in zip(now, before)):
+                return EventStatus.Succeeded()
+            x = context.get_continuous_state_vector().CopyToVector()
+            q, v = x[:pre.n], x[pre.n:]
+            u, u_dot = self._physical(q), self._physical(v)
+            on = [k for k in range(len(pre.rolling)) if now[k]]
+            rows = {k: self._stick_rows(k, u, u_dot, np.zeros(pre.n)) for k in on}
+            if any(these is None for these in rows.values()):
+                return EventStatus.Succeeded()          # r = 0: the derivatives report it
+            J = np.array([row[0] for k in on for row in rows[k]])
+            B = np.array([row[1] for k in on for row in rows[k]])
+            MB = pre.M_inv @ B.T
+            v = v - MB @ np.linalg.solve(J @ MB, J @ v)
+            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(np.concatenate([q, v]))
+            return EventStatus.Succeeded()
 
         # --- dynamics -----------------------------------------------------------
         def _kernel_inputs(self, context):
