@@ -217,8 +217,10 @@ def test_fused_drillstring_with_held_slip_directions_has_the_composed_dynamics()
 def test_node6_stabilizer_rolls_with_both_slips_at_the_accuracy():
     """Table 6, the node-6 stabilizer started rolling against the wall (as
     test_drillstring_fem's rolling test): while it rolls, |V_rel| and the axial slip |xdot| stay
-    below the integrator's velocity accuracy (1e-7 m/s; the stick is held by the KKT rows and
-    their 100/s stabilization, no damper)."""
+    below the integrator's velocity accuracy (1e-7 m/s; the stick is held by the KKT rows, no
+    damper), and from the step after the stick starts (the BHA projects its velocities onto the
+    rolling rows there) below a tenth of it: what is left is the drift of the 100/s
+    constraint stabilization within the error-controlled steps."""
     table6 = load_drillstring_scenario("thesis_table6")
     R, c = table6.bha.contact_radius(6)
     lateral = {6: (c + 2.5e-3, 0.0, 0.0, -R * table6.speed)}
@@ -227,3 +229,7 @@ def test_node6_stabilizer_rolls_with_both_slips_at_the_accuracy():
     assert rolling.sum() > 20, res.events[:5]
     assert np.max(np.abs(res["stabilizer_node6.v_rel"][rolling])) <= table6.accuracy
     assert np.max(np.abs(res["nodes.n6.xdot"][rolling])) <= table6.accuracy
+    after_first_step = rolling & np.concatenate([[False], rolling[:-1]])
+    assert after_first_step.sum() > 10
+    assert np.max(np.abs(res["stabilizer_node6.v_rel"][after_first_step])) <= 0.1 * table6.accuracy
+    assert np.max(np.abs(res["nodes.n6.xdot"][after_first_step])) <= 0.1 * table6.accuracy
