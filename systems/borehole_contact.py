@@ -117,8 +117,9 @@ the SlipStopsGuard ``min(sign V_rel, |s| - v_s)`` fires either where V_rel cross
 continuous) or where |s| falls to v_s; there the contact *holds the slip direction*
 d = s/|s| (abstract state; friction -mu(|s|) F_N d, continuous at entry, no 1/|s| stiffness
 below v_s) and its SlipStopsGuard becomes ``s . d``, which crosses zero at the stop, exactly so
-when the slip comes in along d (its direction has settled: the remaining slip across d at the
-stop is what the constraint stabilization then removes). At the stop the contact rolls if
+when the slip comes in along d. The slip left at the stop (across d, and |sdot| times the event
+isolation window along it) the structure removes: TimoshenkoBHA projects its velocities onto
+the rolling rows at the next step's start. At the stop the contact rolls if
 ``|lambda| <= mu_s F_N``, else slides against lambda with d = -lambda/|lambda| held (also how a
 2-D stick breaks: at s = 0 the friction saturates along lambda). ``SlipGrowsGuard``
 ``2 v_s - |s|`` releases the held direction once the slip has grown. A structure that computes
@@ -797,7 +798,7 @@ class BoreholeContact(LeafSystem):
         # the slip reached zero along the held direction: stick if mu_s F_N holds it, else
         # slide on against lambda. What is left (the slip across the held direction, and
         # along it the slip the event isolation window lets through, |sdot| x window) the
-        # constraint stabilization removes while rolling
+        # structure removes (TimoshenkoBHA: a projection at the next step's start)
         holds, needed = self._friction_holds_rolling_2d(context, self._kinematics(context))
         self._switch(context, state, (ROLLING, ()) if holds else self._slide_against(needed))
 
