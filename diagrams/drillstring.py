@@ -612,9 +612,11 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     contacts = {}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
-        # the 2-D slip (V_rel, xdot) stops at 3x the integrator's velocity accuracy: below it RK5
-        # cannot follow the damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of
-        # ~5 ns at node 6); clean stops come within 4.4e-8 s of V_rel = 0 (README, Table 6)
+        # rolling is a 2-D stick (axial_stick); below 3x the integrator's velocity accuracy the
+        # 2-D slip (V_rel, xdot) keeps its direction down to the stop: below it RK5 cannot follow
+        # the damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of ~5 ns at
+        # node 6). 3e-6 or 3e-5 m/s would save 10 or 20 % of the evaluations to 0.8 s, with the
+        # event times 5.5e-8 or 5.8e-7 s off (README, Table 6)
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
