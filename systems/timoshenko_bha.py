@@ -94,6 +94,7 @@ from downhole_dynamics.contact_geometry import (CONSTRAINT_STABILIZATION, check_
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
                                            NODE_KINEMATICS_SOURCE, SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.fem import StructuralModel
+from downhole_dynamics.systems import bha_kernels
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
@@ -368,6 +369,15 @@ class _FloatKernel:
             self.axial = [rows is not None for rows in pre.rolling_axial]
             self.lambda_start = pre.lambda_start
             self.n_lambda = pre.n_lambda
+        # the compiled free acceleration (None: the Python path below serves every call)
+        self.compiled = self._build_compiled()
+
+    def _build_compiled(self):
+        """The compiled free acceleration (systems/bha_kernels.py) where it covers this BHA, else None."""
+        contacts = [getattr(wrench, "__self__", None) for wrench in self.fused]
+        if not bha_kernels.enabled() or not bha_kernels.covers(contacts, self.dense_gyro, self.pre.has_gyro):
+            return None
+        return bha_kernels.CompiledFreeAcceleration(self, contacts)
 
     def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra, held=None):
         """Acceleration without rolling constraints and the gathered physical values.
@@ -376,6 +386,12 @@ class _FloatKernel:
         torque's rotary-table part (kT theta); ``change``: kT - kT0 or None; ``extra``:
         generalized accelerations from the ports (or None); ``held``: per fused contact its held
         slip direction or () (None: none holds one)."""
+        if self.compiled is not None:
+            # one compiled call for the common case; None: a case it leaves to the path below
+            result = self.compiled(x, modes, table_angle * drive_gain, change, held)
+            if result is not None:
+                a, values = result
+                return (a if extra is None else a + extra), values
         n = self.n
         inputs = self.inputs
         inputs[:2 * n] = x

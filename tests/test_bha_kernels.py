@@ -1,0 +1,149 @@
+"""The compiled free acceleration of the FE BHA (systems/bha_kernels.py, issue 18).
+
+* It gives the Python path's free acceleration and gathered values (``_FloatKernel`` with
+  ``compiled = None``: BoreholeContact.wrench per contact, numpy products) to round-off, over random
+  states with every fused contact near the wall in every mode it ports (free, sliding_positive,
+  sliding_negative, rolling; 1-D and 2-D stick contacts; xdot = 0 and not; Stribeck and plain
+  Coulomb), for a full and a Craig-Bampton model, with a drive at another kT and port forces.
+* Its fallback rule: what it does not port (the regularized ``contact`` mode, a held slip
+  direction, a non-BoreholeContact or regularized fused contact, the sparse gyroscopic term,
+  ``DOWNHOLE_BHA_KERNEL=0``) goes to the Python path, whose result the call then returns.
+* The uncompiled function (plain Python and numpy) gives the compiled one's numbers.
+"""
+
+import numpy as np
+import pytest
+
+from downhole_dynamics.analysis.modal import craig_bampton
+from downhole_dynamics.bha import thesis_bha
+from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
+from downhole_dynamics.fem import assemble
+from downhole_dynamics.friction import FrictionLaw
+from downhole_dynamics.systems import bha_kernels
+from downhole_dynamics.systems import timoshenko_bha as timoshenko_module
+from downhole_dynamics.systems.borehole_contact import (FREE, ROLLING, SLIDING_NEGATIVE, SLIDING_POSITIVE,
+                                                        BoreholeContact, BoreholeContactParams)
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+
+RPM120 = 4.0 * np.pi
+NODES = (1, 6, 7)
+
+
+def fused_bha(reduced=False, axial=False, friction_model="exact", contact_type=BoreholeContact):
+    """The thesis BHA with fused contacts at both stabilizers and the bit gauge; node 6's contact
+    plain Coulomb (mu_s = mu_k), the others Stribeck; ``axial``: 2-D stick contacts."""
+    desc = thesis_bha()
+    model = assemble(desc)
+    if reduced:
+        model = craig_bampton(model, boundary_nodes=list(NODES), n_modes=12)
+    contacts = []
+    for node in NODES:
+        R, clearance = desc.contact_radius(node)
+        law = FrictionLaw.coulomb(0.2) if node == 6 else FrictionLaw(0.24, 0.2, stribeck_decay=100.0)
+        params = BoreholeContactParams(clearance=clearance, contact_radius=R, wall_stiffness=2e8,
+                                       contact_damping=1e3, friction=law, friction_model=friction_model,
+                                       axial_stick=axial, slip_stop_speed=1e-3 if axial else 0.0)
+        contacts.append((node, contact_type(params, name=f"contact{node}")))
+    bha = TimoshenkoBHA(model, attachment_nodes=[4], gravity=True, fused_contacts=contacts,
+                        rolling_contacts=[(node, c.params.contact_radius, axial) for node, c in contacts])
+    return bha, model, [c for _, c in contacts]
+
+
+def random_state(bha, model, contacts, rng):
+    """Nodes spinning and whirling, each contact node within +-0.1 % of its clearance (so the
+    normal force takes both signs), axial speed zero at some contact nodes."""
+    u = 1e-4 * rng.standard_normal(model.n_phys)
+    u_dot = 1e-1 * rng.standard_normal(model.n_phys)
+    u_dot[np.arange(model.n_nodes) * DOFS_PER_NODE + SPIN] += RPM120 * rng.uniform(-1.5, 1.5)
+    for node, contact in zip(NODES, contacts):
+        base = DOFS_PER_NODE * (model.node_of(node) - 1)
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        r = contact.params.clearance * (1.0 + 1e-3 * rng.uniform(-1.0, 1.0))
+        u[base + LAT_Y], u[base + LAT_Z] = r * np.cos(angle), r * np.sin(angle)
+        if rng.random() < 0.3:
+            u_dot[base + AXIAL] = 0.0
+    return np.concatenate([bha.generalized_from_physical(u), bha.generalized_from_physical(u_dot)])
+
+
+def python_path(kernel, *args, **kwargs):
+    compiled, kernel.compiled = kernel.compiled, None
+    try:
+        return kernel.free_acceleration(*args, **kwargs)
+    finally:
+        kernel.compiled = compiled
+
+
+@pytest.mark.parametrize("reduced", [False, True])
+@pytest.mark.parametrize("axial", [False, True])
+def test_compiled_free_acceleration_equals_the_python_path(reduced, axial):
+    bha, model, contacts = fused_bha(reduced=reduced, axial=axial)
+    kernel = bha._kernel
+    assert kernel.compiled is not None
+    rng = np.random.default_rng(18)
+    extra = 1e-2 * rng.standard_normal(model.n)
+    pressing = {mode: 0 for mode in (SLIDING_POSITIVE, SLIDING_NEGATIVE, ROLLING)}
+    for trial in range(300):
+        x = random_state(bha, model, contacts, rng)
+        modes = [float(m) for m in rng.integers(FREE, ROLLING + 1, size=len(NODES))]
+        change = None if trial % 2 else 0.3 * model.drive_stiffness
+        args = (x, modes, rng.uniform(-1.0, 1.0), 1.3 * model.drive_stiffness, change,
+                extra if trial % 3 == 0 else None)
+        a, values = kernel.free_acceleration(*args)
+        a_python, values_python = python_path(kernel, *args)
+        scale = np.max(np.abs(a_python))
+        np.testing.assert_allclose(a, a_python, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(values, values_python, rtol=1e-13, atol=1e-16)
+        for j, (mode, contact) in enumerate(zip(modes, contacts)):
+            g = _kinematics(contact, values_python[6 * j:6 * j + 6])
+            if mode != FREE and g.r > 0.0 and contact._normal_force(g, int(mode)) > 0.0:
+                pressing[int(mode)] += 1          # the contact presses on the wall: a wrench in both
+    assert min(pressing.values()) > 20          # every mode ported with force on the wall, many times
+
+
+def _kinematics(contact, values):
+    from downhole_dynamics.systems.borehole_contact import _Kinematics
+    y, z, ydot, zdot, phidot, xdot = values
+    return _Kinematics(y, z, ydot, zdot, phidot, xdot, contact.params.contact_radius, contact.params.clearance)
+
+
+def test_the_uncompiled_kernel_gives_the_compiled_numbers():
+    bha, model, contacts = fused_bha()
+    compiled = bha._kernel.compiled
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = random_state(bha, model, contacts, rng)
+        dynamic = np.concatenate([[0.4 * model.drive_stiffness, 0.0],
+                                  rng.integers(FREE, ROLLING + 1, size=len(NODES)).astype(float)])
+        out_compiled = np.zeros_like(compiled.out)
+        out_python = np.zeros_like(compiled.out)
+        assert bha_kernels.free_acceleration(x, dynamic, compiled.floats, compiled.ints, out_compiled) == 0
+        assert bha_kernels._free_acceleration(x, dynamic, compiled.floats, compiled.ints, out_python) == 0
+        np.testing.assert_allclose(out_compiled, out_python, rtol=1e-13, atol=1e-13 * np.max(np.abs(out_python)))
+
+
+def test_what_the_kernel_does_not_port_goes_to_the_python_path(monkeypatch):
+    bha, model, contacts = fused_bha(axial=True)
+    kernel = bha._kernel
+    x = random_state(bha, model, contacts, np.random.default_rng(7))
+    # per call: a contact in the regularized "contact" mode (4), a held slip direction
+    for modes, held in (([1.0, 4.0, 2.0], None), ([1.0, 1.0, 2.0], [(), (0.6, 0.8), ()])):
+        assert kernel.compiled(x, modes, 0.0, None, held) is None
+        a, values = kernel.free_acceleration(x, modes, 0.0, 0.0, None, None, held)
+        a_python, values_python = python_path(kernel, x, modes, 0.0, 0.0, None, None, held)
+        np.testing.assert_array_equal(a, a_python)
+    # no held direction (all ()): the kernel serves
+    assert kernel.compiled(x, [1.0, 1.0, 2.0], 0.0, None, [(), (), ()]) is not None
+    # at build: a regularized contact, a contact type of its own, the sparse gyroscopic term, the switch
+    assert fused_bha(friction_model="regularized")[0]._kernel.compiled is None
+
+    class OwnContact(BoreholeContact):
+        pass
+
+    assert fused_bha(contact_type=OwnContact)[0]._kernel.compiled is None
+    with monkeypatch.context() as patch:
+        patch.setattr(timoshenko_module, "_DENSE_GYRO_MAX_ENTRIES", 0)
+        assert fused_bha()[0]._kernel.compiled is None
+    monkeypatch.setenv("DOWNHOLE_BHA_KERNEL", "0")
+    assert fused_bha()[0]._kernel.compiled is None
+    # no fused contacts: nothing to compile
+    assert TimoshenkoBHA(assemble(thesis_bha()))._kernel.compiled is None
