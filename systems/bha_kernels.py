@@ -1,26 +1,28 @@
-"""The FE BHA's free acceleration with fused contacts as one compiled call (numba; issue 18).
+"""The FE BHA's free-acceleration inputs with fused contacts in one compiled call (numba; issue 18).
 
-:meth:`TimoshenkoBHA._FloatKernel.free_acceleration` runs at every derivative evaluation: a
-gather of the node values, each fused contact's :meth:`BoreholeContact.wrench` in Python floats
-(~3 us a contact), the imbalance forces, the drive torque, then ``L @ [x; f; tau; 1]`` and the
-dense gyroscopic products: ~15 numpy and Python calls of ~1 us overhead each. :func:`free_acceleration`
-does the same in one call. Its contact law is BoreholeContact's ``_wrench_values`` / ``_friction``
-for the modes ``free``, ``sliding_positive``, ``sliding_negative`` and ``rolling`` (1-D rolling
-with the smoothed axial friction, and the 2-D stick, ``axial_stick``, whose rolling friction the
-structure applies), the same formulas in the same order; the products are the same BLAS products, so results agree to round-off
-(``tests/test_fast_paths.py`` checks the two paths over random states in every mode).
+:meth:`TimoshenkoBHA._FloatKernel.free_acceleration` runs at every derivative evaluation. It
+fills the vector ``[x; f; tau; 1]`` (the gathered node values, each fused contact's
+:meth:`BoreholeContact.wrench` in Python floats, ~3 us a contact, the imbalance forces, the drive
+torque: ~8 Python and numpy calls of ~1 us overhead each), then multiplies it by ``L`` and adds
+the gyroscopic products. :func:`fill_inputs` fills the vector in one call; the products stay
+the same numpy calls for both paths. Its contact law is BoreholeContact's ``_wrench_values`` /
+``_friction`` for the modes ``free``, ``sliding_positive``, ``sliding_negative`` and ``rolling``
+(1-D rolling with the smoothed axial friction; the 2-D stick, ``axial_stick``, whose rolling
+friction the structure applies), the same formulas in the same order, and ``math.hypot``'s
+algorithm: the vector equals the Python path's to the bit, so a run takes the same steps and
+events (``tests/test_bha_kernels.py`` checks it over random states in every mode). Not the
+products: numba's ``np.dot`` calls scipy's BLAS, whose sums differ in the last bit from numpy's
+for some shapes (the 42 x 48 gyroscopic factor), and a naive loop differs from both; a
+last-bit difference changes the error-controlled steps (the 1 s whirl run: 4,437 steps
+instead of 4,457, events up to 2e-8 s apart).
 
-What it does not cover, :class:`CompiledFreeAcceleration` leaves to the Python path (its
-``None`` answers; the rule is :func:`covers` at build time, plus two per-call cases):
-
-* at build: a fused contact that is not a :class:`BoreholeContact` with ``friction_model``
-  "exact"; the sparse gyroscopic product (a model too large for the dense factors);
-* per call: a contact in the ``contact`` mode (regularized law, the chatter fallback), or a 2-D
-  stick contact with a held slip direction.
-
+What it does not cover, :class:`CompiledInputs` leaves to the Python path (its ``None``
+answers): at build, a fused contact that is not a :class:`BoreholeContact` with
+``friction_model`` "exact" (:func:`covers`); per call, a contact in the ``contact`` mode
+(regularized law, the chatter fallback) or a 2-D stick contact with a held slip direction.
 AutoDiff never gets here (``_FloatKernel`` is float only). ``DOWNHOLE_BHA_KERNEL=0`` in the
-environment (read at build) or ``kernel.compiled = None`` on a ``_FloatKernel`` switches it off.
-numba is imported only when a BHA with fused contacts is built.
+environment (read when a BHA is built) or ``kernel.compiled = None`` on a ``_FloatKernel``
+switches it off. numba is imported at the first call (a BHA with fused contacts).
 """
 
 from __future__ import annotations
@@ -30,72 +32,122 @@ import os
 
 import numpy as np
 
-from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
-
-__all__ = ["CompiledFreeAcceleration", "covers", "free_acceleration", "enabled"]
+__all__ = ["CompiledInputs", "covers", "fill_inputs", "enabled"]
 
 # the per-contact constants in the float table, in this order
 _CONTACT_FIELDS = ("R", "clearance", "stiffness", "damping", "mu_static", "mu_kinetic", "stribeck_decay",
                    "axial_stick", "axial_stick_speed")
 _N_CONTACT = len(_CONTACT_FIELDS)
 # header of the integer table: sizes and where each block starts in the float table
-(_N, _N_VALUES, _N_INPUTS, _N_FUSED, _N_IMBALANCE, _IMBALANCE_OFFSET, _N_GYRO, _IDENTITY, _HAS_DRIVE,
- _AT_L, _AT_GYRO_FACTORS, _AT_GYRO_OUT, _AT_GATHER, _AT_CONTACTS, _AT_IMBALANCES, _AT_DRIVE,
- _HEADER) = range(17)
+(_N, _N_VALUES, _N_INPUTS, _N_FUSED, _N_IMBALANCE, _IMBALANCE_OFFSET, _IDENTITY, _HAS_DRIVE,
+ _AT_CONTACTS, _AT_IMBALANCES, _HEADER) = range(11)
 
 
 def enabled() -> bool:
     """False with ``DOWNHOLE_BHA_KERNEL=0`` (then every BHA built keeps the Python path)."""
     return os.environ.get("DOWNHOLE_BHA_KERNEL", "1") != "0"
 
+# math.hypot as CPython 3.12 computes it (mathmodule.c vector_norm: scaled squares summed in
+# double-double, a corrected sqrt), so the kernel's r and slip speed equal the Python path's to
+# the bit (the C library's hypot differs in the last bit in ~0.6 % of cases, and that changed the
+# whirl run's steps: events 2e-8 s apart). Products' low parts by Veltkamp splitting (exact, as
+# CPython's fma). Compiled with the kernel (_compile); tests check them against math.hypot.
+_SPLIT = 134217729.0          # 2^27 + 1
+_DBL_MIN = 2.2250738585072014e-308
 
-def _free_acceleration(x, dynamic, F, I, out):
-    """Fill ``out`` = [a (n); values (gathered node values); inputs (the vector [x; f; tau; 1])].
 
-    ``dynamic`` = [kT theta (the drive torque's table part), kT - kT0, the fused contacts' mode
-    codes]. Returns 0, or 1 where a mode is not covered (then ``out`` is not complete)."""
+def _square(x):
+    """(hi, lo): x * x = hi + lo exactly (Dekker)."""
+    hi = x * x
+    t = _SPLIT * x
+    high = t - (t - x)
+    low = x - high
+    return hi, ((high * high - hi) + 2.0 * high * low) + low * low
+
+
+def _fast_sum(a, b):
+    """(hi, lo): a + b = hi + lo exactly, |a| >= |b|."""
+    hi = a + b
+    return hi, b - (hi - a)
+
+
+def _norm(a, b, biggest):
+    """CPython's vector_norm of two finite coordinates 0 <= a, b <= biggest, biggest normal > 0."""
+    scale = math.ldexp(1.0, -math.frexp(biggest)[1])
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    hi, lo = _square(a * scale)
+    csum, low = _fast_sum(csum, hi)
+    frac1 += lo
+    frac2 += low
+    hi, lo = _square(b * scale)
+    csum, low = _fast_sum(csum, hi)
+    frac1 += lo
+    frac2 += low
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _square(h)
+    csum, low = _fast_sum(csum, -hi)
+    frac1 -= lo
+    frac2 += low
+    h += (csum - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return h / scale
+
+
+def _hypot(a, b):
+    """math.hypot(a, b), the same bits."""
+    a = abs(a)
+    b = abs(b)
+    biggest = 0.0
+    if a > biggest:
+        biggest = a
+    if b > biggest:
+        biggest = b
+    if math.isinf(biggest):
+        return biggest
+    if a != a or b != b:
+        return math.nan
+    if biggest == 0.0:
+        return biggest
+    if biggest < _DBL_MIN:       # subnormal: scale up first (CPython does the same)
+        return _DBL_MIN * _norm(a / _DBL_MIN, b / _DBL_MIN, biggest / _DBL_MIN)
+    return _norm(a, b, biggest)
+
+
+def _fill_inputs(x, dynamic, F, I, values, inputs):
+    """Fill ``inputs`` = [x; f; tau; 1] (f: fused contact wrenches, imbalance forces) and, for an
+    identity basis, ``values`` (the gathered node values; else the caller gives them).
+
+    ``dynamic`` = [the drive torque, the fused contacts' mode codes]. Returns 0, or 1 where a
+    mode is not covered (then ``inputs`` is not complete)."""
     n = I[_N]
     n_values = I[_N_VALUES]
     n_inputs = I[_N_INPUTS]
     n_fused = I[_N_FUSED]
-    a_at = 0
-    values_at = n
-    inputs_at = n + n_values
     for j in range(n_fused):
-        mode = dynamic[2 + j]
+        mode = dynamic[1 + j]
         if mode != 0.0 and mode != 1.0 and mode != 2.0 and mode != 3.0:
             return 1
     # gathered values: fused (y, z, ydot, zdot, phidot, xdot), rolling, imbalance (phi, phidot)
-    gather = I[_HEADER:_HEADER + n_values]
     if I[_IDENTITY] == 1:
         for i in range(n_values):
-            out[values_at + i] = x[gather[i]]
-    else:
-        g = I[_AT_GATHER]
-        for i in range(n_values):
-            out[values_at + i] = 0.0
-        for j in range(2 * n):
-            xj = x[j]
-            column = g + j * n_values
-            for i in range(n_values):
-                out[values_at + i] += F[column + i] * xj
+            values[i] = x[I[_HEADER + i]]
     for i in range(2 * n):
-        out[inputs_at + i] = x[i]
-    forces_at = inputs_at + 2 * n
+        inputs[i] = x[i]
+    forces_at = 2 * n
     # fused contacts: BoreholeContact._wrench_values (wall_kinematics, _normal_force, _friction)
     c0 = I[_AT_CONTACTS]
     for j in range(n_fused):
-        k = values_at + 6 * j
+        k = 6 * j
         w = forces_at + 6 * j
         for i in range(6):
-            out[w + i] = 0.0
-        mode = dynamic[2 + j]
+            inputs[w + i] = 0.0
+        mode = dynamic[1 + j]
         if mode == 0.0:
             continue
         c = c0 + _N_CONTACT * j
         R = F[c]
-        y, z, ydot, zdot, phidot, xdot = out[k], out[k + 1], out[k + 2], out[k + 3], out[k + 4], out[k + 5]
-        r = math.hypot(y, z)
+        y, z, ydot, zdot, phidot, xdot = values[k], values[k + 1], values[k + 2], values[k + 3], values[k + 4], \
+            values[k + 5]
+        r = _hypot(y, z)
         if r == 0.0:
             continue
         rdot = (y * ydot + z * zdot) / r
@@ -107,22 +159,19 @@ def _free_acceleration(x, dynamic, F, I, out):
         if normal > 0.0:
             mu_static = F[c + 4]
             mu_kinetic = F[c + 5]
-            decay = F[c + 6]
             if mode == 3.0:
+                # rolling: the structure applies the tangential force (and a 2-D stick's axial one)
                 if F[c + 7] == 0.0 and xdot != 0.0:
                     axial = -mu_kinetic * normal * xdot / max(abs(xdot), F[c + 8])
             else:
                 sign = 1.0 if mode == 1.0 else -1.0
                 along = max(sign * v_rel, 0.0)
-                excess = mu_static - mu_kinetic
-                if xdot == 0.0:
-                    speed = along
-                else:
-                    speed = math.hypot(along, xdot)
+                speed = along if xdot == 0.0 else _hypot(along, xdot)
+                excess = mu_static - mu_kinetic          # friction.stribeck_coefficient
                 if excess == 0.0:
                     coefficient = mu_kinetic + 0.0 * speed
                 else:
-                    coefficient = mu_kinetic + excess / (1.0 + decay * speed)
+                    coefficient = mu_kinetic + excess / (1.0 + F[c + 6] * speed)
                 if xdot == 0.0:
                     tangential = -sign * coefficient * normal
                 else:
@@ -131,139 +180,106 @@ def _free_acceleration(x, dynamic, F, I, out):
                     axial = -magnitude * xdot / speed
         ey = y / r
         ez = z / r
-        out[w] = axial
-        out[w + 1] = -normal * ey - tangential * ez
-        out[w + 2] = -normal * ez + tangential * ey
-        out[w + 3] = R * tangential
-        out[w + 4] = R * ez * axial
-        out[w + 5] = -R * ey * axial
+        inputs[w] = axial
+        inputs[w + 1] = -normal * ey - tangential * ez
+        inputs[w + 2] = -normal * ez + tangential * ey
+        inputs[w + 3] = R * tangential
+        inputs[w + 4] = R * ez * axial
+        inputs[w + 5] = -R * ey * axial
     # imbalance: m e phidot^2 along the rotating direction phi + phase
     m0 = I[_AT_IMBALANCES]
-    k = values_at + I[_IMBALANCE_OFFSET]
+    k = I[_IMBALANCE_OFFSET]
     f = forces_at + 6 * n_fused
     for j in range(I[_N_IMBALANCE]):
-        phi = out[k + 2 * j]
-        phidot = out[k + 2 * j + 1]
+        phi = values[k + 2 * j]
+        phidot = values[k + 2 * j + 1]
         force = F[m0 + 2 * j] * phidot * phidot
-        out[f + 2 * j] = force * math.cos(phi + F[m0 + 2 * j + 1])
-        out[f + 2 * j + 1] = force * math.sin(phi + F[m0 + 2 * j + 1])
-    # drive torque: kT theta, less (kT - kT0) times the top angle (K holds kT0)
-    torque_at = inputs_at + n_inputs - 2
+        inputs[f + 2 * j] = force * math.cos(phi + F[m0 + 2 * j + 1])
+        inputs[f + 2 * j + 1] = force * math.sin(phi + F[m0 + 2 * j + 1])
+    # drive torque (kT theta, less (kT - kT0) times the top angle: the caller's numpy sum)
     if I[_HAS_DRIVE] == 1:
-        torque = dynamic[0]
-        if dynamic[1] != 0.0:
-            d0 = I[_AT_DRIVE]
-            top = 0.0
-            for i in range(n):
-                top += F[d0 + i] * x[i]
-            torque -= dynamic[1] * top
-        out[torque_at] = torque
-    else:
-        out[torque_at] = 0.0
-    out[inputs_at + n_inputs - 1] = 1.0
-    # a = L @ inputs and the gyroscopic a += gyro_out @ ((P1 v) * (Om v)), [P1; Om] v = gyro_factors v:
-    # BLAS products as in numpy (row-major blocks of the float table)
-    inputs = out[inputs_at:inputs_at + n_inputs]
-    l0 = I[_AT_L]
-    a = np.dot(F[l0:l0 + n * n_inputs].reshape((n, n_inputs)), inputs)
-    n_gyro = I[_N_GYRO]
-    if n_gyro > 0:
-        g0 = I[_AT_GYRO_FACTORS]
-        factors = np.dot(F[g0:g0 + 2 * n_gyro * n].reshape((2 * n_gyro, n)), x[n:2 * n])
-        o0 = I[_AT_GYRO_OUT]
-        a += np.dot(F[o0:o0 + n * n_gyro].reshape((n, n_gyro)), factors[:n_gyro] * factors[n_gyro:])
-    out[a_at:a_at + n] = a
+        inputs[n_inputs - 2] = dynamic[0]
+    inputs[n_inputs - 1] = 1.0
     return 0
 
 
 _compiled = None
 
 
-def free_acceleration(x, dynamic, F, I, out):
-    """:func:`_free_acceleration` compiled (numba imported, and the cached kernel loaded, at the
-    first call; one explicit signature)."""
+def fill_inputs(x, dynamic, F, I, values, inputs):
+    """:func:`_fill_inputs` compiled (numba imported, and the cached kernel loaded, at the first
+    call; one explicit signature: no type inference, one cache entry)."""
     global _compiled
     if _compiled is None:
         _compiled = _compile()
-    return _compiled(x, dynamic, F, I, out)
+    return _compiled(x, dynamic, F, I, values, inputs)
 
 
 def _compile():
     import numba
-    signature = numba.int64(numba.float64[::1], numba.float64[::1], numba.float64[::1], numba.int64[::1],
-                            numba.float64[::1])
-    return numba.njit(signature, cache=True, nogil=True, error_model="numpy")(_free_acceleration)
+    # the kernel's helpers: compiled where the kernel is (numba resolves them as globals)
+    for name in ("_square", "_fast_sum", "_norm", "_hypot"):
+        if not isinstance(globals()[name], numba.core.dispatcher.Dispatcher):
+            globals()[name] = numba.njit(cache=True, nogil=True)(globals()[name])
+    array = numba.float64[::1]
+    signature = numba.int64(array, array, array, numba.int64[::1], array, array)
+    return numba.njit(signature, cache=True, nogil=True, error_model="numpy")(_fill_inputs)
 
 
-def covers(fused_contacts, dense_gyro: bool, has_gyro: bool) -> bool:
+def covers(fused_contacts) -> bool:
     """Whether the compiled kernel serves this BHA (else the Python path): every fused contact a
-    BoreholeContact with the exact law, and the gyroscopic term dense (or absent)."""
+    BoreholeContact with the exact law."""
     from downhole_dynamics.systems.borehole_contact import BoreholeContact
-    if not fused_contacts or (has_gyro and not dense_gyro):
-        return False
-    return all(type(contact) is BoreholeContact and contact.params.friction_model == "exact"
-               for contact in fused_contacts)
+    return bool(fused_contacts) and all(type(contact) is BoreholeContact and contact.params.friction_model == "exact"
+                                        for contact in fused_contacts)
 
 
-class CompiledFreeAcceleration:
+class CompiledInputs:
     """The packed tables of one ``_FloatKernel`` and the call (see the module docstring)."""
 
     def __init__(self, kernel, contacts):
-        pre = kernel.pre
         n = kernel.n
-        gather = kernel.gather_index if kernel.identity else np.arange(kernel.gather_matrix.shape[0])
-        n_values = gather.size
-        n_inputs = kernel.inputs.size
+        self.identity = kernel.identity
+        self.gather_matrix = kernel.gather_matrix
+        gather = kernel.gather_index if kernel.identity else np.zeros(0, dtype=int)
+        n_values = kernel.gather_index.size if kernel.identity else kernel.gather_matrix.shape[0]
         header = np.zeros(_HEADER, dtype=np.int64)
-        header[_N], header[_N_VALUES], header[_N_INPUTS] = n, n_values, n_inputs
+        header[_N], header[_N_VALUES], header[_N_INPUTS] = n, n_values, kernel.inputs.size
         header[_N_FUSED], header[_N_IMBALANCE] = len(contacts), len(kernel.imbalances)
         header[_IMBALANCE_OFFSET] = kernel.imbalance_offset
         header[_IDENTITY] = 1 if kernel.identity else 0
         header[_HAS_DRIVE] = 1 if kernel.drive_row is not None else 0
-        blocks = []
-        at = 0
-
-        def add(block, *where):
-            nonlocal at
-            block = np.asarray(block, dtype=float).reshape(-1)
-            for index in where:
-                header[index] = at
-            blocks.append(block)
-            at += block.size
-
-        add(kernel.L, _AT_L)
-        header[_N_GYRO] = kernel.n_gyro if kernel.dense_gyro else 0
-        if kernel.dense_gyro:
-            add(kernel.gyro_factors, _AT_GYRO_FACTORS)
-            add(kernel.gyro_out, _AT_GYRO_OUT)
-        if not kernel.identity:
-            add(np.asfortranarray(kernel.gather_matrix).T, _AT_GATHER)
         table = []
         for contact in contacts:
             p = contact.params
             law = contact._law           # the friction the fused wrench uses (BoreholeContact.wrench)
             table += [p.contact_radius, p.clearance, p.wall_stiffness, p.contact_damping, law.mu_static,
                       law.mu_kinetic, law.stribeck_decay, 1.0 if p.axial_stick else 0.0, p.axial_stick_speed]
-        add(table, _AT_CONTACTS)
-        add([value for unbalance, phase in kernel.imbalances for value in (unbalance, phase)], _AT_IMBALANCES)
-        add(kernel.drive_row if kernel.drive_row is not None else [], _AT_DRIVE)
-        self.floats = np.ascontiguousarray(np.concatenate(blocks))
+        header[_AT_CONTACTS] = 0
+        header[_AT_IMBALANCES] = len(table)
+        table += [value for unbalance, phase in kernel.imbalances for value in (unbalance, phase)]
+        self.floats = np.array(table + [0.0])
         self.ints = np.concatenate([header, np.asarray(gather, dtype=np.int64)])
-        self.out = np.zeros(n + n_values + n_inputs)
-        self.dynamic = np.zeros(2 + len(contacts))
+        self.values = np.zeros(n_values)
+        self.dynamic = np.zeros(1 + len(contacts))
+        self.inputs = kernel.inputs        # the Python path's vector, filled in place
+        self.drive_row = kernel.drive_row
         self.n = n
-        self.values_at, self.values_end = n, n + n_values
 
     def __call__(self, x, modes, table_torque, change, held):
-        """(a, values) as ``_FloatKernel.free_acceleration`` without ``extra``, or None where the
-        kernel does not cover this call (a held slip direction, a mode it does not port)."""
+        """Fill the kernel's ``inputs`` as ``_FloatKernel.free_acceleration`` does and return the
+        gathered values (a list), or None where the kernel does not cover this call (a held slip
+        direction, a mode it does not port)."""
         if held is not None and any(held):
             return None
         dynamic = self.dynamic
+        if change is not None:          # the Python path's sum, to the bit
+            table_torque -= change * float(self.drive_row @ x[:self.n])
         dynamic[0] = table_torque
-        dynamic[1] = 0.0 if change is None else change
-        dynamic[2:] = modes
-        out = self.out
-        if free_acceleration(np.ascontiguousarray(x, dtype=float), dynamic, self.floats, self.ints, out):
+        dynamic[1:] = modes
+        values = self.values
+        if not self.identity:
+            values[:] = self.gather_matrix @ x          # numpy's product, as the Python path
+        if fill_inputs(x, dynamic, self.floats, self.ints, values, self.inputs):
             return None
-        return out[:self.n].copy(), out[self.values_at:self.values_end].tolist()
+        return values.tolist()

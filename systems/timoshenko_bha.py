@@ -375,9 +375,9 @@ class _FloatKernel:
     def _build_compiled(self):
         """The compiled free acceleration (systems/bha_kernels.py) where it covers this BHA, else None."""
         contacts = [getattr(wrench, "__self__", None) for wrench in self.fused]
-        if not bha_kernels.enabled() or not bha_kernels.covers(contacts, self.dense_gyro, self.pre.has_gyro):
+        if not bha_kernels.enabled() or not bha_kernels.covers(contacts):
             return None
-        return bha_kernels.CompiledFreeAcceleration(self, contacts)
+        return bha_kernels.CompiledInputs(self, contacts)
 
     def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra, held=None):
         """Acceleration without rolling constraints and the gathered physical values.
@@ -387,11 +387,11 @@ class _FloatKernel:
         generalized accelerations from the ports (or None); ``held``: per fused contact its held
         slip direction or () (None: none holds one)."""
         if self.compiled is not None:
-            # one compiled call for the common case; None: a case it leaves to the path below
-            result = self.compiled(x, modes, table_angle * drive_gain, change, held)
-            if result is not None:
-                a, values = result
-                return (a if extra is None else a + extra), values
+            # one compiled call fills the inputs (the loop below) for the common case; None: a
+            # case it leaves to the loop
+            values = self.compiled(x, modes, table_angle * drive_gain, change, held)
+            if values is not None:
+                return self._accelerations(x, extra), values
         n = self.n
         inputs = self.inputs
         inputs[:2 * n] = x
@@ -419,7 +419,12 @@ class _FloatKernel:
             if change is not None:
                 torque -= change * float(self.drive_row @ x[:n])
             inputs[self.torque_at] = torque
-        a = self.L @ inputs
+        return self._accelerations(x, extra), values
+
+    def _accelerations(self, x, extra):
+        """L @ inputs, the gyroscopic term and ``extra``: the free acceleration once ``inputs`` is filled."""
+        n = self.n
+        a = self.L @ self.inputs
         if self.dense_gyro:
             factors = self.gyro_factors @ x[n:]
             a += self.gyro_out @ (factors[:self.n_gyro] * factors[self.n_gyro:])
@@ -428,7 +433,7 @@ class _FloatKernel:
             a -= self.G @ self.pre.gyroscopic_forces(u_dot)
         if extra is not None:
             a = a + extra
-        return a, values
+        return a
 
     def constrained(self, a, values, active, trial=False):
         """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""

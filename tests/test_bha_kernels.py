@@ -1,15 +1,20 @@
-"""The compiled free acceleration of the FE BHA (systems/bha_kernels.py, issue 18).
+"""The compiled free-acceleration inputs of the FE BHA (systems/bha_kernels.py, issue 18).
 
 * It gives the Python path's free acceleration and gathered values (``_FloatKernel`` with
-  ``compiled = None``: BoreholeContact.wrench per contact, numpy products) to round-off, over random
+  ``compiled = None``: BoreholeContact.wrench per contact) to the bit (the same steps and events
+  in a run need that: a last-bit difference changes the error-controlled steps), over random
   states with every fused contact near the wall in every mode it ports (free, sliding_positive,
   sliding_negative, rolling; 1-D and 2-D stick contacts; xdot = 0 and not; Stribeck and plain
   Coulomb), for a full and a Craig-Bampton model, with a drive at another kT and port forces.
+  Dense and sparse gyroscopic products (shared by both paths).
 * Its fallback rule: what it does not port (the regularized ``contact`` mode, a held slip
-  direction, a non-BoreholeContact or regularized fused contact, the sparse gyroscopic term,
-  ``DOWNHOLE_BHA_KERNEL=0``) goes to the Python path, whose result the call then returns.
-* The uncompiled function (plain Python and numpy) gives the compiled one's numbers.
+  direction, a non-BoreholeContact or regularized fused contact, ``DOWNHOLE_BHA_KERNEL=0``) goes
+  to the Python path, whose result the call then returns.
+* Its port of math.hypot (CPython's algorithm) gives math.hypot's bits, from subnormal to huge.
+* The uncompiled function (plain Python) gives the compiled one's numbers.
 """
+
+import math
 
 import numpy as np
 import pytest
@@ -20,7 +25,6 @@ from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SP
 from downhole_dynamics.fem import assemble
 from downhole_dynamics.friction import FrictionLaw
 from downhole_dynamics.systems import bha_kernels
-from downhole_dynamics.systems import timoshenko_bha as timoshenko_module
 from downhole_dynamics.systems.borehole_contact import (FREE, ROLLING, SLIDING_NEGATIVE, SLIDING_POSITIVE,
                                                         BoreholeContact, BoreholeContactParams)
 from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
@@ -75,9 +79,14 @@ def python_path(kernel, *args, **kwargs):
 
 @pytest.mark.parametrize("reduced", [False, True])
 @pytest.mark.parametrize("axial", [False, True])
-def test_compiled_free_acceleration_equals_the_python_path(reduced, axial):
+@pytest.mark.parametrize("sparse_gyroscopic", [False, True])
+def test_compiled_free_acceleration_equals_the_python_path(reduced, axial, sparse_gyroscopic, monkeypatch):
+    from downhole_dynamics.systems import timoshenko_bha
+    if sparse_gyroscopic:
+        monkeypatch.setattr(timoshenko_bha, "_DENSE_GYRO_MAX_ENTRIES", 0)
     bha, model, contacts = fused_bha(reduced=reduced, axial=axial)
     kernel = bha._kernel
+    assert kernel.dense_gyro != sparse_gyroscopic
     assert kernel.compiled is not None
     rng = np.random.default_rng(18)
     extra = 1e-2 * rng.standard_normal(model.n)
@@ -90,9 +99,8 @@ def test_compiled_free_acceleration_equals_the_python_path(reduced, axial):
                 extra if trial % 3 == 0 else None)
         a, values = kernel.free_acceleration(*args)
         a_python, values_python = python_path(kernel, *args)
-        scale = np.max(np.abs(a_python))
-        np.testing.assert_allclose(a, a_python, rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(values, values_python, rtol=1e-13, atol=1e-16)
+        np.testing.assert_array_equal(a, a_python)
+        assert values == values_python
         for j, (mode, contact) in enumerate(zip(modes, contacts)):
             g = _kinematics(contact, values_python[6 * j:6 * j + 6])
             if mode != FREE and g.r > 0.0 and contact._normal_force(g, int(mode)) > 0.0:
@@ -106,19 +114,35 @@ def _kinematics(contact, values):
     return _Kinematics(y, z, ydot, zdot, phidot, xdot, contact.params.contact_radius, contact.params.clearance)
 
 
+def test_the_hypot_port_gives_math_hypot_to_the_bit():
+    bha, model, _ = fused_bha()
+    bha._kernel.compiled(np.zeros(2 * model.n), [0.0] * 3, 0.0, None, None)   # compiles the helpers too
+    rng = np.random.default_rng(11)
+    pairs = rng.standard_normal((20000, 2)) * 10.0 ** rng.uniform(-300, 300, size=(20000, 2))
+    pairs = np.vstack([pairs, [[0.0, 4.146592814417177e-162], [5e-324, 1e-320], [0.0, 0.0], [3.0, 4.0],
+                               [1e308, 1e308], [np.inf, np.nan], [np.nan, 1.0], [-2.0, -0.0]]])
+    compiled = bha_kernels._hypot
+    python = compiled.py_func
+    for a, b in pairs.tolist():
+        expected = math.hypot(a, b)
+        for value in (python(a, b), compiled(a, b)):
+            assert value == expected or (math.isnan(value) and math.isnan(expected)), (a, b)
+
+
 def test_the_uncompiled_kernel_gives_the_compiled_numbers():
     bha, model, contacts = fused_bha()
     compiled = bha._kernel.compiled
     rng = np.random.default_rng(3)
     for _ in range(20):
         x = random_state(bha, model, contacts, rng)
-        dynamic = np.concatenate([[0.4 * model.drive_stiffness, 0.0],
+        dynamic = np.concatenate([[0.4 * model.drive_stiffness],
                                   rng.integers(FREE, ROLLING + 1, size=len(NODES)).astype(float)])
-        out_compiled = np.zeros_like(compiled.out)
-        out_python = np.zeros_like(compiled.out)
-        assert bha_kernels.free_acceleration(x, dynamic, compiled.floats, compiled.ints, out_compiled) == 0
-        assert bha_kernels._free_acceleration(x, dynamic, compiled.floats, compiled.ints, out_python) == 0
-        np.testing.assert_allclose(out_compiled, out_python, rtol=1e-13, atol=1e-13 * np.max(np.abs(out_python)))
+        results = []
+        for function in (bha_kernels.fill_inputs, bha_kernels._fill_inputs):
+            values, inputs = np.zeros_like(compiled.values), np.zeros_like(compiled.inputs)
+            assert function(x, dynamic, compiled.floats, compiled.ints, values, inputs) == 0
+            results.append(inputs)
+        np.testing.assert_array_equal(results[0], results[1])
 
 
 def test_what_the_kernel_does_not_port_goes_to_the_python_path(monkeypatch):
@@ -133,16 +157,13 @@ def test_what_the_kernel_does_not_port_goes_to_the_python_path(monkeypatch):
         np.testing.assert_array_equal(a, a_python)
     # no held direction (all ()): the kernel serves
     assert kernel.compiled(x, [1.0, 1.0, 2.0], 0.0, None, [(), (), ()]) is not None
-    # at build: a regularized contact, a contact type of its own, the sparse gyroscopic term, the switch
+    # at build: a regularized contact, a contact type of its own, the switch
     assert fused_bha(friction_model="regularized")[0]._kernel.compiled is None
 
     class OwnContact(BoreholeContact):
         pass
 
     assert fused_bha(contact_type=OwnContact)[0]._kernel.compiled is None
-    with monkeypatch.context() as patch:
-        patch.setattr(timoshenko_module, "_DENSE_GYRO_MAX_ENTRIES", 0)
-        assert fused_bha()[0]._kernel.compiled is None
     monkeypatch.setenv("DOWNHOLE_BHA_KERNEL", "0")
     assert fused_bha()[0]._kernel.compiled is None
     # no fused contacts: nothing to compile
