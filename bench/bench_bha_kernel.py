@@ -9,8 +9,9 @@
   states of the whirl run (every contact pressing in a sliding or rolling mode).
 * ``fem_drillstring``: diagrams.drillstring Table 6 (build_fem_drillstring, seven fused 2-D stick
   contacts), 0.3 s, on and off, the same figures.
-* ``fresh_process``: what a new process pays before its first evaluation, cache warm: importing
-  numba, and loading the cached kernel at its first call; each in new processes (median of 3).
+* ``fresh_process``: what a new process that has built the whirl diagram pays on top, cache
+  warm: importing numba, and the kernel's first call (numba loads its registries, which import
+  scipy.linalg for its BLAS check, and the cached code); in new processes (median of 3).
 
 The machine is shared (2 cores, several jobs): compare the on/off figures of the same round.
 Run: ``python bench/run.py --only bha_kernel`` (``BENCH_BHA_KERNEL_REPEATS`` rounds, default 3).
@@ -130,17 +131,17 @@ def free_acceleration(calls: int = 20000) -> dict:
 
 _FRESH = r"""
 import time
+from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, build_bha_whirl
+import numpy as np
+built = build_bha_whirl(BHAWhirlScenario(), fused=True)      # the project's own imports, not counted
+kernel = built.bha._kernel
+x = np.zeros(2 * kernel.n)
 start = time.process_time()
 import numba
 imported = time.process_time()
-import numpy as np
-from downhole_dynamics.systems import bha_kernels
-x = np.zeros(84); dynamic = np.zeros(5); floats = np.zeros(10000); out = np.zeros(200)
-ints = np.zeros(100, dtype=np.int64); ints[0], ints[1], ints[2] = 42, 0, 100
-ready = time.process_time()
-bha_kernels.free_acceleration(x, dynamic, floats, ints, out)
+kernel.compiled(x, [0.0] * 3, 0.0, None, None)
 loaded = time.process_time()
-print(imported - start, loaded - ready)
+print(imported - start, loaded - imported)
 """
 
 
