@@ -79,7 +79,14 @@ def _compare(runs: dict) -> dict:
     return out
 
 
+def _warm_up() -> None:
+    """numba imported and the cached kernel loaded (fresh_process measures that cost) before the rounds."""
+    kernel = build_bha_whirl(BHAWhirlScenario(), fused=True).bha._kernel
+    kernel.compiled(np.zeros(2 * kernel.n), [0.0] * 3, 0.0, None, None)
+
+
 def _rounds(run_once, repeats: int) -> dict:
+    _warm_up()
     runs = {name: {"cpu": [], "wall": [], "last": None} for name in ("on", "off")}
     for round_ in range(repeats):
         for name in (("on", "off") if round_ % 2 == 0 else ("off", "on")):
@@ -94,7 +101,7 @@ def bha_whirl(repeats: int = REPEATS) -> dict:
     return _rounds(lambda: run_bha_whirl(BHAWhirlScenario(t_final=T_WHIRL), progress=False), repeats)
 
 
-def fem_drillstring(repeats: int = 2) -> dict:
+def fem_drillstring(repeats: int = 4) -> dict:
     table6 = load_drillstring_scenario("thesis_table6")
     return _rounds(lambda: run_drillstring(table6, t_final=T_FEM, progress=False, log_period=0.01,
                                            raise_on_failure=False), repeats)

@@ -94,8 +94,8 @@ from downhole_dynamics.contact_geometry import (CONSTRAINT_STABILIZATION, check_
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS,
                                            NODE_KINEMATICS_SOURCE, SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.fem import StructuralModel
-from downhole_dynamics.systems import bha_kernels
 from downhole_dynamics.guards import require_finite
+from downhole_dynamics.systems import bha_kernels
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
@@ -244,6 +244,8 @@ class _FloatKernel:
     at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
     (W: each contact's three weights), solved in Python floats (a few contacts).
     The generic path (``_constrained``) stays the reference; tests check them equal.
+    With fused BoreholeContacts one compiled call fills ``[x; f; tau; 1]`` (``compiled``,
+    systems/bha_kernels.py: the loop's numbers to the bit; None: the loop serves every call).
     """
 
     def __init__(self, pre: "_Precomputed", beta: float, rolling_nodes):
@@ -369,11 +371,11 @@ class _FloatKernel:
             self.axial = [rows is not None for rows in pre.rolling_axial]
             self.lambda_start = pre.lambda_start
             self.n_lambda = pre.n_lambda
-        # the compiled free acceleration (None: the Python path below serves every call)
+        # the compiled fill of [x; f; tau; 1] (None: free_acceleration's loop serves every call)
         self.compiled = self._build_compiled()
 
     def _build_compiled(self):
-        """The compiled free acceleration (systems/bha_kernels.py) where it covers this BHA, else None."""
+        """bha_kernels.CompiledInputs where it covers this BHA (bha_kernels.covers), else None."""
         contacts = [getattr(wrench, "__self__", None) for wrench in self.fused]
         if not bha_kernels.enabled() or not bha_kernels.covers(contacts):
             return None
