@@ -23,6 +23,17 @@ answers): at build, a fused contact that is not a :class:`BoreholeContact` with
 AutoDiff never gets here (``_FloatKernel`` is float only). ``DOWNHOLE_BHA_KERNEL=0`` in the
 environment (read when a BHA is built) or ``kernel.compiled = None`` on a ``_FloatKernel``
 switches it off. numba is imported at the first call (a BHA with fused contacts).
+
+Measured (``bench/bench_bha_kernel.py``, CPU, on/off interleaved in one process, 2 shared cores):
+the fill 13.7 -> 3.2 us, ``free_acceleration`` 20.6 -> 10.4 us (the numpy products, ~6.8 us, are
+what is left); the BHA whirl 1 s run 2.36-2.64 -> 1.96-2.19 s (at a quieter moment 2.19 -> 1.90 s)
+with the same 4,457 steps, 33,740 evaluations and 252 events (time difference 0); the FEM
+drillstring, Table 6 0.3 s, the same 383 steps and 8 events, CPU 0.65-0.85 -> 0.56-0.59 s. A new
+process pays once: importing numba 0.16-0.20 s, the first call 0.23-0.27 s (numba installs its
+implementation registries: ~60 more modules, scipy.linalg among them for its BLAS check, ~950
+registrations; with or without an explicit signature alike, the cached code itself is small),
+so the kernel pays back after ~40,000 evaluations (~1.3 s of whirl). Without numba, the same
+law inlined in Python floats would fill in ~8.8 us (no load cost; not done: a third copy of it).
 """
 
 from __future__ import annotations
