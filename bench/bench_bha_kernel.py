@@ -13,6 +13,9 @@
   warm: importing numba, and the kernel's first call (numba loads its registries, which import
   scipy.linalg for its BLAS check, and the cached code); in new processes (median of 3).
 
+* ``fresh_run``: the whirl 1 s run alone in a new process (numba's load included when on), on,
+  off and auto (the default rule, bha_kernels.AUTO_AFTER_FILLS) alternating.
+
 The machine is shared (2 cores, several jobs): compare the on/off figures of the same round.
 Run: ``python bench/run.py --only bha_kernel`` (``BENCH_BHA_KERNEL_REPEATS`` rounds, default 3).
 """
@@ -165,13 +168,37 @@ def fresh_process(samples: int = 3) -> dict:
             "samples_numba_import": imports, "samples_first_call": loads}
 
 
+_FRESH_RUN = r"""
+import time
+from downhole_dynamics.diagrams.bha_whirl import BHAWhirlScenario, run_bha_whirl
+start = time.process_time()
+res = run_bha_whirl(BHAWhirlScenario(t_final=1.0), progress=False)
+print(time.process_time() - start, res.stats["steps"], len(res.events))
+"""
+
+
+def fresh_run(pairs: int = 3) -> dict:
+    """The BHA whirl 1 s run alone in a new process (build, numba's load when on, run), on, off and
+    auto (the default: 33,740 evaluations, below AUTO_AFTER_FILLS, so numba is never loaded)
+    alternating: CPU seconds of each."""
+    out = {"on_cpu_s": [], "off_cpu_s": [], "auto_cpu_s": [], "steps_events": []}
+    for _ in range(pairs):
+        for name, flag in (("on", "1"), ("off", "0"), ("auto", "auto")):
+            done = subprocess.run([sys.executable, "-c", _FRESH_RUN], capture_output=True, text=True, check=True,
+                                  env={**os.environ, "DOWNHOLE_BHA_KERNEL": flag})
+            cpu, steps, events = done.stdout.split()
+            out[f"{name}_cpu_s"].append(float(cpu))
+            out["steps_events"].append((name, int(steps), int(events)))
+    return out
+
+
 def run() -> dict:
     return {"bha_whirl": bha_whirl(), "free_acceleration": free_acceleration(),
-            "fem_drillstring": fem_drillstring(), "fresh_process": fresh_process(),
+            "fem_drillstring": fem_drillstring(), "fresh_process": fresh_process(), "fresh_run": fresh_run(),
             "note": "interleaved rounds in one process, 2 shared cores under load: compare on/off per round"}
 
 
 if __name__ == "__main__":
     import json
-    which = sys.argv[1:] or ["bha_whirl", "free_acceleration", "fem_drillstring", "fresh_process"]
+    which = sys.argv[1:] or ["bha_whirl", "free_acceleration", "fem_drillstring", "fresh_process", "fresh_run"]
     print(json.dumps({name: globals()[name]() for name in which}, indent=1, default=float))
