@@ -95,6 +95,7 @@ from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, N
                                            NODE_KINEMATICS_SOURCE, SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.fem import StructuralModel
 from downhole_dynamics.guards import require_finite
+from downhole_dynamics.systems import bha_kernels
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
@@ -243,6 +244,8 @@ class _FloatKernel:
     at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
     (W: each contact's three weights), solved in Python floats (a few contacts).
     The generic path (``_constrained``) stays the reference; tests check them equal.
+    With fused BoreholeContacts one compiled call fills ``[x; f; tau; 1]`` (``compiled``,
+    systems/bha_kernels.py: the loop's numbers to the bit; None: the loop serves every call).
     """
 
     def __init__(self, pre: "_Precomputed", beta: float, rolling_nodes):
@@ -368,6 +371,15 @@ class _FloatKernel:
             self.axial = [rows is not None for rows in pre.rolling_axial]
             self.lambda_start = pre.lambda_start
             self.n_lambda = pre.n_lambda
+        # the compiled fill of [x; f; tau; 1] (None: free_acceleration's loop serves every call)
+        self.compiled = self._build_compiled()
+
+    def _build_compiled(self):
+        """bha_kernels.CompiledInputs where it covers this BHA (bha_kernels.covers), else None."""
+        contacts = [getattr(wrench, "__self__", None) for wrench in self.fused]
+        if not bha_kernels.enabled() or not bha_kernels.covers(contacts):
+            return None
+        return bha_kernels.CompiledInputs(self, contacts)
 
     def free_acceleration(self, x, modes, table_angle, drive_gain, change, extra, held=None):
         """Acceleration without rolling constraints and the gathered physical values.
@@ -376,6 +388,12 @@ class _FloatKernel:
         torque's rotary-table part (kT theta); ``change``: kT - kT0 or None; ``extra``:
         generalized accelerations from the ports (or None); ``held``: per fused contact its held
         slip direction or () (None: none holds one)."""
+        if self.compiled is not None:
+            # one compiled call fills the inputs (the loop below) for the common case; None: a
+            # case it leaves to the loop
+            values = self.compiled(x, modes, table_angle * drive_gain, change, held)
+            if values is not None:
+                return self._accelerations(x, extra), values
         n = self.n
         inputs = self.inputs
         inputs[:2 * n] = x
@@ -403,7 +421,12 @@ class _FloatKernel:
             if change is not None:
                 torque -= change * float(self.drive_row @ x[:n])
             inputs[self.torque_at] = torque
-        a = self.L @ inputs
+        return self._accelerations(x, extra), values
+
+    def _accelerations(self, x, extra):
+        """L @ inputs, the gyroscopic term and ``extra``: the free acceleration once ``inputs`` is filled."""
+        n = self.n
+        a = self.L @ self.inputs
         if self.dense_gyro:
             factors = self.gyro_factors @ x[n:]
             a += self.gyro_out @ (factors[:self.n_gyro] * factors[self.n_gyro:])
@@ -412,7 +435,7 @@ class _FloatKernel:
             a -= self.G @ self.pre.gyroscopic_forces(u_dot)
         if extra is not None:
             a = a + extra
-        return a, values
+        return a
 
     def constrained(self, a, values, active, trial=False):
         """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""
