@@ -590,6 +590,11 @@ class FemDrillstringDiagram:
         return setup
 
 
+# the bit dwells at d = 0 when the bounce it would make instead is at most this high (m): the
+# Table 6 chatter's bounces are ~1e-12 m; Table 5's bounces (mm) are not touched
+DWELL_ENTRY_HEIGHT = 1e-9
+
+
 def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, fused: bool = True) -> FemDrillstringDiagram:
     """Wire the FEM drillstring. ``reduction``: optional callable full model -> reduced model with
     the same physical boundary DOFs at the contact, imbalance and bit nodes (e.g.
@@ -620,15 +625,18 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
                                        slip_stop_speed=3.0 * scenario.accuracy)
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
     rolling = [(node, bha_desc.contact_radius(node)[0]) for node in nodes]
+    # the BHA holds the bit's zero depth of cut while it dwells (PdcBit dwelling mode)
+    dwelling = bit_node if scenario.bit_on else None
     if fused:
         attachments = []
         bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
                                               gravity=scenario.gravity,
-                                              fused_contacts=[(node, contacts[node]) for node in nodes]))
+                                              fused_contacts=[(node, contacts[node]) for node in nodes],
+                                              dwelling_bit=dwelling))
     else:
         attachments = sorted(set(nodes) | {i.node for i in bha_desc.imbalances} | {1, bit_node})
         bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
-                                              gravity=scenario.gravity))
+                                              gravity=scenario.gravity, dwelling_bit=dwelling))
     bha.set_name("bha")
     # the hook carries the buoyed weight less W0, so the bit carries W0; without the bit it carries it all
     weight = float(np.sum(full.f_gravity[AXIAL::6])) if scenario.gravity else 0.0
@@ -650,8 +658,12 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     bit = None
     steady = {}
     if scenario.bit_on:
-        bit = builder.AddSystem(PdcBit(scenario.bit))
+        # d = 0 and d' = 0 never come exactly together (d' is continuous): the bit dwells when
+        # the bounce it would make is at most DWELL_ENTRY_HEIGHT, as the contacts' slip stop
+        bit = builder.AddSystem(PdcBit(scenario.bit, dwell_entry_height=DWELL_ENTRY_HEIGHT))
         bit.set_name("bit")
+        builder.Connect(bit.GetOutputPort("dwell_row"), bha.GetInputPort("bit_dwelling"))
+        builder.Connect(bha.GetOutputPort("bit_dwell_force"), bit.GetInputPort("wear_flat_force"))
         if fused:
             base = 8 * (model.node_of(bit_node) - 1)
             gather = builder.AddSystem(MatrixGain(_rows_of(kinematics.size(), range(base, base + 8))))

@@ -20,8 +20,9 @@ from pydrake.systems.framework import (EventStatus, LeafSystem, UnrestrictedUpda
 
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
 
-OFF_BOTTOM, ON_BOTTOM = 0, 1
-CONTACT_NAMES = {OFF_BOTTOM: "off_bottom", ON_BOTTOM: "on_bottom"}
+OFF_BOTTOM, ON_BOTTOM, DWELLING = 0, 1, 2
+# dwelling: zero depth of cut held by the host, the wear-flat force its multiplier (PdcBit only)
+CONTACT_NAMES = {OFF_BOTTOM: "off_bottom", ON_BOTTOM: "on_bottom", DWELLING: "dwelling"}
 PHI, PHIDOT, X, XDOT = (NODE_KINEMATICS_FIELDS.index(f) for f in ("phi", "phidot", "x", "xdot"))
 WRENCH = slice(0, 6)
 
@@ -45,13 +46,17 @@ class BitSystem(BottomContactEvents, LeafSystem):
 
     LOAD_FIELDS: tuple = ()
 
-    def __init__(self, label: str):
+    def __init__(self, label: str, wear_flat_input: bool = False):
         super().__init__()
         self.label = label
         self.output_fields = {"bit_wrench": NODE_WRENCH_FIELDS, "torque_capacity": ("forward", "backward"),
                               "bit_loads": self.LOAD_FIELDS}
         self.kinematics_port = self.DeclareVectorInputPort("node_kinematics", 8)
         self.spin_mode_port = self.DeclareVectorInputPort("spin_mode", 1)
+        # the host's wear-flat multiplier (PdcBit with a dwelling mode): read by bit_loads and the
+        # guards only, never by the wrench (the host computes it from the wrench: no loop)
+        # (lambda N, compliance 1/kg: the bit's axial acceleration relative to the rock per newton)
+        self.wear_flat_port = self.DeclareVectorInputPort("wear_flat_force", 2) if wear_flat_input else None
         self.contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
         size = 6 + len(self.LOAD_FIELDS)
         needs = {self.kinematics_port.ticket(), self.spin_mode_port.ticket(),
@@ -66,8 +71,10 @@ class BitSystem(BottomContactEvents, LeafSystem):
                                      prerequisites_of_calc=cached)
         self.DeclareVectorOutputPort("torque_capacity", 2, lambda c, o: o.SetFromVector(self.capacity(c)),
                                      prerequisites_of_calc=needs)
+        if self.wear_flat_port is not None:
+            cached = cached | {self.wear_flat_port.ticket()}
         self.DeclareVectorOutputPort("bit_loads", len(self.LOAD_FIELDS),
-                                     lambda c, o: o.SetFromVector(self.results(c)[loads]),
+                                     lambda c, o: o.SetFromVector(self.load_values(c)),
                                      prerequisites_of_calc=cached)
         falls = WitnessFunctionDirection.kPositiveThenNonPositive
         self._leaves_bottom = self.MakeWitnessFunction(
@@ -94,6 +101,10 @@ class BitSystem(BottomContactEvents, LeafSystem):
         return self._results.Eval(context)
 
     def loads(self, context) -> np.ndarray:
+        return self.load_values(context)
+
+    def load_values(self, context) -> np.ndarray:
+        """The bit_loads output (a subclass with a dwelling mode adds the host's multiplier)."""
         return self.results(context)[6:]
 
     def inputs(self, context):

@@ -49,12 +49,20 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus
 
 from downhole_dynamics.bit_rock import BottomHoleProfile, PdcBitParams
-from downhole_dynamics.systems._bit_base import OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
-from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
+from pydrake.systems.framework import UnrestrictedUpdateEvent, WitnessFunctionDirection
 
-__all__ = ["PdcBit", "PdcLaws", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM"]
+from downhole_dynamics.systems._bit_base import DWELLING, OFF_BOTTOM, ON_BOTTOM, PHI, PHIDOT, X, XDOT, BitSystem
+from downhole_dynamics.systems.borehole_contact import STEP_HINT_FRACTION
+from downhole_dynamics.validation import check_nonnegative
+
+__all__ = ["PdcBit", "PdcLaws", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM", "DWELLING", "DWELL_ROW_FIELDS"]
 
 _DEPTH = 6 + 6    # index of depth_of_cut in the cached results
+# the dwell_row output (see PdcBit, dwelling): the host holds
+#   x'' - slope phi'' = feedforward - 2 beta velocity_error - beta^2 position_error
+# with the rock applying lambda * unit_wrench (lambda = the wear-flat force, >= 0)
+DWELL_ROW_FIELDS = ("active", "slope", "feedforward", "velocity_error", "position_error",
+                    "unit_fx", "unit_fy", "unit_fz", "unit_mx", "unit_my", "unit_mz")
 
 
 class ProfileStepError(RuntimeError):
@@ -106,6 +114,42 @@ class PdcLaws:
         return np.array([-wob, -lateral * math.cos(phi), -lateral * math.sin(phi), -tob, 0.0, 0.0,
                          wob, tob, w_c, w_f, t_c, t_f, d, rop, wob * xdot + tob * speed])
 
+    def dwell_path(self, data, phi: float, direction: int) -> tuple[float, float]:
+        """(slope S' m/rad, curvature S'' m/rad^2) of the rock surface the blade rides on
+        while dwelling: a cubic Hermite through the grid nodes with one-sided (forward,
+        second-order) node slopes, from the blade's leading node on: rock the blade has not
+        passed (the node just crossed keeps its value from before the crossing; the nodes
+        behind hold the blade's own pass, which would feed its drift back into the path).
+        S' is continuous (the interpolated surface's own slope jumps by h S'' at every node,
+        which would ask the host for a velocity jump there, and slopes that jump by
+        O(h^2) per node add up to a lag of half a cell); S'' jumps at the nodes. The path
+        departs from the interpolated surface by O(h^2 S'')."""
+        profile = self.profile
+        n, h = profile.nodes, profile.spacing
+        item = data.item if isinstance(data, np.ndarray) else data.__getitem__
+        u = phi / h
+        forward = direction >= 0
+        lead = math.floor(u) if forward else math.ceil(u)          # the blade's leading node
+        step = 1 if forward else -1
+        p0 = item(lead % n)
+        if item(n + profile._CROSSED) == lead and item(n + profile._CROSSED_DIRECTION) == float(step):
+            p0 = item(n + profile._CROSSED_OLD)
+        p1, p2, p3 = (item((lead + j * step) % n) for j in (1, 2, 3))
+        s = (u - lead) * step                                        # in cells, toward the rock ahead
+        m0 = 0.5 * (4.0 * p1 - 3.0 * p0 - p2)                        # node slopes, per cell
+        m1 = 0.5 * (4.0 * p2 - 3.0 * p1 - p3)
+        first = (6.0 * s * s - 6.0 * s) * (p0 - p1) + (3.0 * s * s - 4.0 * s + 1.0) * m0 + (3.0 * s * s - 2.0 * s) * m1
+        second = (12.0 * s - 6.0) * (p0 - p1) + (6.0 * s - 4.0) * m0 + (6.0 * s - 2.0) * m1
+        return step * first / h, second / (h * h)
+
+    def unit_wrench(self, direction: int, phi: float, speed: float) -> list:
+        """Rock-on-bit wrench per newton of wear-flat force (d = 0: no cutting): -1 axially,
+        the tilt's lateral share, the wear-flat friction torque mu gamma a / 2 opposing the slip."""
+        torque = 0.0
+        if direction != 0:
+            torque = direction * self.flat_torque / self.flat_force * self.friction(direction * speed)
+        return [-1.0, -self.tan_tilt * math.cos(phi), -self.tan_tilt * math.sin(phi), -torque, 0.0, 0.0]
+
     def capacity(self, on_bottom: bool, data, phi: float, x: float) -> tuple[float, float]:
         """Static torque the rock holds a stuck bit with: forward T_c(d ahead) + T_f(mu_s),
         backward T_c(d behind) + T_f(mu_s); zero off bottom."""
@@ -140,16 +184,34 @@ class PdcBit(BitSystem):
     LOAD_FIELDS = ("wob", "tob", "wob_cutting", "wob_friction", "tob_cutting", "tob_friction",
                    "depth_of_cut", "rop", "power")
 
-    def __init__(self, params: PdcBitParams = PdcBitParams(), label: str = "bit"):
+    def __init__(self, params: PdcBitParams = PdcBitParams(), label: str = "bit", *,
+                 dwell_entry_height: float | None = None):
         if not isinstance(params, PdcBitParams):
             raise TypeError("params must be a PdcBitParams")
-        super().__init__(label)
+        self.dwell_entry_height = None
+        if dwell_entry_height is not None:
+            check_nonnegative("dwell_entry_height", dwell_entry_height, "m")
+            self.dwell_entry_height = float(dwell_entry_height)
+        super().__init__(label, wear_flat_input=dwell_entry_height is not None)
         self.params = params
         self.laws = PdcLaws(params)
         self.profile = self.laws.profile
         self.profile_index = self.DeclareDiscreteState(BasicVector(self.profile.flat(0.0, 0.0)))
         self.DeclarePerStepUnrestrictedUpdateEvent(self._record_step)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._start_record)
+        if self.dwell_entry_height is not None:
+            self.output_fields["dwell_row"] = DWELL_ROW_FIELDS
+            needs = {self.kinematics_port.ticket(), self.spin_mode_port.ticket(),
+                     self.abstract_state_ticket(self.contact_index), self.xd_ticket(), self.all_parameters_ticket()}
+            self.DeclareVectorOutputPort("dwell_row", len(DWELL_ROW_FIELDS), self._calc_dwell_row,
+                                         prerequisites_of_calc=needs)
+            falls = WitnessFunctionDirection.kPositiveThenNonPositive
+            self._starts_cutting = self.MakeWitnessFunction(
+                f"{label}: dwelling bit starts cutting (StartsCuttingGuard)", falls, self._cutting_margin,
+                UnrestrictedUpdateEvent(self._on_lands))
+            self._lifts_off = self.MakeWitnessFunction(
+                f"{label}: dwelling bit lifts off (LiftsOffGuard)", falls, self.wear_flat_force,
+                UnrestrictedUpdateEvent(self._on_leaves_bottom))
 
     # ----------------------------------------------------------- set up / state
     def set_steady_drilling(self, context, angle: float, position: float, depth_of_cut: float) -> None:
@@ -172,8 +234,133 @@ class PdcBit(BitSystem):
     def evaluate(self, context) -> np.ndarray:
         kin, direction = self.inputs(context)
         d = self.laws.depth(self.profile_data(context), kin[PHI], kin[X], direction)
+        # dwelling: the host applies the wear-flat force (its multiplier); the wrench here is zero
         return self.laws.results(self.contact_mode(context) == ON_BOTTOM, d, direction, kin[PHI], kin[PHIDOT],
                                  kin[XDOT])
+
+    # ------------------------------------------------------------ dwelling
+    def wear_flat_force(self, context) -> float:
+        """The host's wear-flat multiplier lambda (N): while dwelling the force holding d = 0;
+        otherwise the trial force it would need on top of the bit's present wrench."""
+        return float(self.wear_flat_port.Eval(context)[0])
+
+    def compliance(self, context) -> float:
+        """The host's axial acceleration of the bit relative to the rock per newton of
+        wear-flat force (1/kg; 1/m for a rigid mass m)."""
+        return float(self.wear_flat_port.Eval(context)[1])
+
+    def excursion(self, context) -> float:
+        """How far (m) the bit at d = 0 moving at x' - S' phi' = v would leave the rock
+        surface before the loads bring it back: off bottom (v < 0) the holding force H
+        returns it, v^2 / (2 c H) (c: compliance); into the rock (v > 0) the wear flats'
+        a l sigma - H and the cutting face's stiffness k = n a xi epsilon stop it,
+        1/2 k s^2 + (a l sigma - H) s = v^2 / (2 c). Infinite where nothing brings it back."""
+        v = self.dwell_speed(context)
+        c, hold = self.compliance(context), self.holding_force(context)
+        if not c > 0.0:
+            return math.inf
+        energy = 0.5 * v * v / c
+        if v <= 0.0:
+            return energy / hold if hold > 0.0 else (0.0 if energy == 0.0 else math.inf)
+        margin = max(self.laws.flat_force - hold, 0.0)
+        k = self.profile.blades * self.laws.cut_force
+        return (math.sqrt(margin * margin + 2.0 * k * energy) - margin) / k
+
+    def _cutting_margin(self, context) -> float:
+        return self.laws.flat_force - self.wear_flat_force(context)
+
+    def holding_force(self, context) -> float:
+        """Wear-flat force the host needs to hold d = 0 now: its multiplier, plus the bit's
+        own wrench when on bottom (the host's trial force acts on top of it; at d = 0 that
+        wrench is the wear-flat force times the unit wrench)."""
+        force = self.wear_flat_force(context)
+        if self.contact_mode(context) == ON_BOTTOM:
+            force += float(self.results(context)[6])
+        return force
+
+    def dwell_speed(self, context) -> float:
+        """Axial speed of the bit relative to the rock surface it rides on, x' - S' phi' (m/s);
+        d' = n times it."""
+        kin, direction = self.inputs(context)
+        slope, _ = self.laws.dwell_path(self.profile_data(context), kin[PHI], direction)
+        return kin[XDOT] - slope * kin[PHIDOT]
+
+    def dwells(self, context) -> bool:
+        """Whether the bit at d = 0 enters dwelling: the host connected, the holding force
+        within [0, a l sigma], and the bounce the bit would make otherwise no higher (or
+        deeper) than dwell_entry_height (:meth:`excursion`). A stop tolerance, like
+        BoreholeContactParams.slip_stop_speed: d' is continuous, so d = 0 and d' = 0 never
+        come exactly together; without it such a bit bounces on the rock in excursions that
+        do not decay (Table 6, 0.79 s: 2,001 bounces of ~1e-12 m in 1.2 ms)."""
+        if self.dwell_entry_height is None or not self.wear_flat_port.HasValue(context):
+            return False
+        if not 0.0 <= self.holding_force(context) <= self.laws.flat_force:
+            return False
+        return self.excursion(context) <= self.dwell_entry_height
+
+    def _calc_dwell_row(self, context, output):
+        kin, direction = self.inputs(context)
+        data = self.profile_data(context)
+        slope, curvature = self.laws.dwell_path(data, kin[PHI], direction)
+        phidot = kin[PHIDOT]
+        position_error = self.laws.depth(data, kin[PHI], kin[X], direction) / self.profile.blades
+        output.SetFromVector([1.0 if self.contact_mode(context) == DWELLING else 0.0, slope,
+                              curvature * phidot * phidot, kin[XDOT] - slope * phidot, position_error,
+                              *self.laws.unit_wrench(direction, kin[PHI], phidot)])
+
+    def load_values(self, context) -> np.ndarray:
+        loads = self.results(context)[6:]
+        if self.contact_mode(context) != DWELLING:
+            return loads
+        kin, direction = self.inputs(context)
+        force = self.wear_flat_force(context)
+        torque = -force * self.laws.unit_wrench(direction, kin[PHI], kin[PHIDOT])[3]
+        loads = loads.copy()
+        loads[:6] = force, torque, 0.0, force, 0.0, torque    # wob, tob, cutting 0, wear flat
+        loads[7] = 0.0                                         # rop: no rock cut
+        loads[8] = force * kin[XDOT] + torque * kin[PHIDOT]
+        return loads
+
+    def DoGetWitnessFunctions(self, context):
+        if self.contact_mode(context) == DWELLING:
+            return [self._starts_cutting, self._lifts_off]
+        return super().DoGetWitnessFunctions(context)
+
+    def guard_values(self, context) -> dict:
+        if self.contact_mode(context) == DWELLING:
+            return {"StartsCuttingGuard": self._cutting_margin(context),
+                    "LiftsOffGuard": self.wear_flat_force(context)}
+        return super().guard_values(context)
+
+    def consistent_contact(self, context) -> int:
+        mode = self.contact_mode(context)
+        if mode == DWELLING:
+            # the multiplier can jump at another system's event (no witness sees that)
+            force = self.wear_flat_force(context)
+            if force < 0.0:
+                return OFF_BOTTOM
+            if force > self.laws.flat_force:
+                return ON_BOTTOM
+            return mode
+        return super().consistent_contact(context)
+
+    def _on_leaves_bottom(self, context, event, state):
+        # from cutting (d -> 0) or from dwelling (LiftsOffGuard: the multiplier -> 0)
+        dwelling = self.contact_mode(context) == ON_BOTTOM and self.dwells(context)
+        state.get_mutable_abstract_state(self.contact_index).set_value(DWELLING if dwelling else OFF_BOTTOM)
+
+    def _on_lands(self, context, event, state):
+        # from off bottom (d -> 0) or from dwelling (StartsCuttingGuard: the multiplier -> a l sigma)
+        dwelling = self.contact_mode(context) == OFF_BOTTOM and self.dwells(context)
+        state.get_mutable_abstract_state(self.contact_index).set_value(DWELLING if dwelling else ON_BOTTOM)
+
+    def _initialize_contact(self, context, state):
+        d = self.penetration(context)
+        mode = ON_BOTTOM if d > 0.0 else OFF_BOTTOM
+        if abs(d) <= 1e-12 and self.dwells(context):
+            mode = DWELLING
+        state.get_mutable_abstract_state(self.contact_index).set_value(mode)
+        return EventStatus.Succeeded()
 
     def capacity(self, context) -> tuple[float, float]:
         """Static torque the rock holds a stuck bit with (:meth:`PdcLaws.capacity`)."""
@@ -188,6 +375,8 @@ class PdcBit(BitSystem):
         the bottom (simulate() protocol): ``d / (-d')`` with ``d' = n (xdot - S' phidot)``, S'
         the slope of the rock surface the blade faces. Approaching the crossing with shrinking
         steps makes its isolation cheap (see diagrams.simulate)."""
+        if self.contact_mode(context) == DWELLING:
+            return None      # d is held at 0; the guards are forces
         kin, direction = self.inputs(context)
         return self.laws.step_hint(self.contact_mode(context) == ON_BOTTOM, self.profile_data(context),
                                    self.penetration(context), direction, kin[PHI], kin[PHIDOT], kin[XDOT])

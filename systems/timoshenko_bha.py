@@ -477,8 +477,10 @@ def TimoshenkoBHA_(T):
         def _construct(self, model: StructuralModel, attachment_nodes=None, rolling_contacts=(),
                        gravity: bool = False, include_imbalance: bool = True,
                        constraint_stabilization: float = CONSTRAINT_STABILIZATION, fused_contacts=(),
-                       converter=None, _shared=None):
+                       dwelling_bit=None, converter=None, _shared=None):
             LeafSystem_[T].__init__(self, converter)
+            if dwelling_bit is not None and T != float:
+                raise ParameterError("dwelling_bit: float only")
             fused_contacts = tuple((int(node), contact) for node, contact in fused_contacts)
             if fused_contacts and T != float:
                 raise ParameterError("fused_contacts: float only (build the BHA with its contacts wired "
@@ -526,6 +528,7 @@ def TimoshenkoBHA_(T):
             self.contact_modes_port = None
             if pre.fused:
                 self.contact_modes_port = self.DeclareVectorInputPort("contact_modes", len(pre.fused))
+            self._declare_dwelling_bit(dwelling_bit, n_desc)
 
             state_only = {self.xc_ticket(), self.time_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
@@ -557,11 +560,13 @@ def TimoshenkoBHA_(T):
             }
             for node in pre.attachment_nodes:
                 self.output_fields[f"kinematics_node{node}"] = NODE_KINEMATICS_FIELDS
+            if self.bit_dwelling_port is not None:
+                self.output_fields["bit_dwell_force"] = ("wear_flat_force", "compliance")
 
         def _construct_copy(self, other, converter=None):
             model, nodes, rolling, gravity, imbalance, beta, fused = other._args
             Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, fused, converter=converter,
-                            _shared=other._pre)
+                            _shared=other._pre, dwelling_bit=other._dwelling_bit_node)
 
         # --- parameters -------------------------------------------------------
         def drive_stiffness(self, context):
@@ -780,6 +785,59 @@ def TimoshenkoBHA_(T):
                         lam[k] = self._kkt(rows, on + [k])[0][-1]
             return constrained, lam
 
+        # --- the PDC bit's dwelling constraint (zero depth of cut) ---------------------
+        def _declare_dwelling_bit(self, node, n_desc):
+            """Input ``bit_dwelling`` (PdcBit.dwell_row) and output ``bit_dwell_force`` (the
+            wear-flat multiplier lambda, N, and the compliance: the row's acceleration per
+            newton of it, 1/kg) for a PDC bit at description node ``node``. While the
+            row is active the derivatives hold the bit on the rock surface,
+
+                x'' - S' phi'' = feedforward - 2 beta (x' - S' phi') - beta^2 (x - P),
+
+            with the rock's wrench lambda * unit_wrench at the bit node. The rolling rows stay
+            as they are: the acceleration they give is affine in the free acceleration, so two
+            of their solves (without and with a unit wear-flat force) give lambda exactly,
+            whatever rolling set is active. Inactive: the port reports the trial lambda."""
+            self._dwelling_bit_node = None if node is None else int(node)
+            self.bit_dwelling_port = None
+            if node is None:
+                return
+            check_integer("dwelling bit node", node, low=1, high=n_desc)
+            model = self.model
+            first = DOFS_PER_NODE * (model.node_of(int(node)) - 1)
+            B = model.basis()
+            self._bit_G = self._pre.M_inv @ B[first:first + DOFS_PER_NODE].T   # (n, 6): a per unit wrench
+            self._bit_axial_row = np.array(B[first + AXIAL], dtype=float)
+            self._bit_spin_row = np.array(B[first + SPIN], dtype=float)
+            self.bit_dwelling_port = self.DeclareVectorInputPort("bit_dwelling", 11)
+            self.DeclareVectorOutputPort("bit_dwell_force", 2, self._calc_bit_dwell_force,
+                                         prerequisites_of_calc={self.all_sources_ticket()})
+
+        def _bit_row(self, context):
+            """The bit's dwell row as floats, or None without a connected dwelling bit."""
+            port = self.bit_dwelling_port
+            if port is None or not port.HasValue(context):
+                return None
+            return port.EvalBasicVector(context).value().tolist()
+
+        def _hold_bit(self, row, constrain, a, trial):
+            """(acceleration, rolling lambdas, wear-flat lambda, compliance) with the bit held on
+            the rock; compliance = -(row's acceleration per unit lambda), 1/kg."""
+            a0, lam0 = constrain(a, trial)
+            a1, lam1 = constrain(a + self._bit_G @ np.array(row[5:11]), trial)
+            slope = row[1]
+            e0 = float(self._bit_axial_row @ a0) - slope * float(self._bit_spin_row @ a0)
+            e1 = float(self._bit_axial_row @ a1) - slope * float(self._bit_spin_row @ a1) - e0
+            beta = self.beta
+            target = row[2] - 2.0 * beta * row[3] - beta * beta * row[4]
+            force = (target - e0) / e1
+            lam = [l0 + force * (l1 - l0) for l0, l1 in zip(lam0, lam1)]
+            return a0 + force * (a1 - a0), lam, force, -e1
+
+        def _calc_bit_dwell_force(self, context, output):
+            x = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(self._fast_constrained(context, x, bit_force=True)[2:4])
+
         # --- dynamics -----------------------------------------------------------
         def _kernel_inputs(self, context):
             """What the float kernel reads besides x: (modes, rolling set, table angle, kT,
@@ -796,8 +854,10 @@ def TimoshenkoBHA_(T):
                     angle = self.rotary_table_port.EvalBasicVector(context).GetAtIndex(0)
             return modes, active, angle, gain, self._port_forces(context)
 
-        def _fast_constrained(self, context, x, trial: bool = False):
-            """_constrained through the float kernel: (acceleration, list of lambda)."""
+        def _fast_constrained(self, context, x, trial: bool = False, bit_force: bool = False):
+            """_constrained through the float kernel: (acceleration, list of lambda); with a
+            dwelling bit whose row is active, held on the rock (``bit_force``: also return its
+            lambda, the trial force if the row is not active)."""
             pre = self._pre
             kernel = self._kernel
             modes, active, angle, gain, extra = self._kernel_inputs(context)
@@ -806,9 +866,16 @@ def TimoshenkoBHA_(T):
                 change = gain - pre.drive_stiffness
             a, values = kernel.free_acceleration(x, modes, angle, gain, change,
                                                  None if extra is None else kernel.G @ extra)
-            if not pre.rolling:
-                return a, []
-            return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
+            rolling = [value > 0.5 for value in active]
+
+            def constrain(acceleration, trial_forces):
+                if not pre.rolling:
+                    return acceleration, []
+                return kernel.constrained(acceleration, values, rolling, trial_forces)
+            row = self._bit_row(context)
+            if row is None or not (bit_force or row[0] > 0.5):
+                return constrain(a, trial)
+            return self._hold_bit(row, constrain, a, trial)[:4 if bit_force else 2]
 
         def _port_forces(self, context):
             """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
@@ -833,7 +900,7 @@ def TimoshenkoBHA_(T):
                     require_finite(self, context, xdot)
                 derivatives.get_mutable_vector().SetFromVector(xdot)
                 return
-            a, _ = self._constrained(context)
+            a, _ = self._constrained(context)       # AutoDiff: no dwelling bit (float only)
             _, v = self._q_v(context)
             xdot = np.concatenate([v, a])
             require_finite(self, context, xdot)
