@@ -71,7 +71,8 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.framework import BasicVector_, ContinuousStateIndex, LeafSystem_, NumericParameterIndex
+from pydrake.systems.framework import (BasicVector_, ContinuousStateIndex, EventStatus, LeafSystem_,
+                                       NumericParameterIndex)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row
@@ -82,6 +83,10 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
+
+
+# a dwelling bit's x' - S' phi' above this (m/s) is projected away at the next step start
+BIT_PROJECTION_SPEED = 1e-9
 
 
 def default_attachment_nodes(model: StructuralModel) -> tuple[int, ...]:
@@ -810,6 +815,11 @@ def TimoshenkoBHA_(T):
             self._bit_axial_row = np.array(B[first + AXIAL], dtype=float)
             self._bit_spin_row = np.array(B[first + SPIN], dtype=float)
             self.bit_dwelling_port = self.DeclareVectorInputPort("bit_dwelling", 11)
+            # the bit enters dwelling with x' - S' phi' up to its entry tolerance: one velocity
+            # projection at the next step start takes it to 0 (an inelastic stop along the
+            # constrained response to the wear-flat force, which keeps the rolling rows);
+            # DidNothing otherwise (no state write, no cache invalidation: results unchanged)
+            self.DeclarePerStepUnrestrictedUpdateEvent(self._project_bit_velocity)
             self.DeclareVectorOutputPort("bit_dwell_force", 2, self._calc_bit_dwell_force,
                                          prerequisites_of_calc={self.all_sources_ticket()})
 
@@ -832,7 +842,18 @@ def TimoshenkoBHA_(T):
             target = row[2] - 2.0 * beta * row[3] - beta * beta * row[4]
             force = (target - e0) / e1
             lam = [l0 + force * (l1 - l0) for l0, l1 in zip(lam0, lam1)]
-            return a0 + force * (a1 - a0), lam, force, -e1
+            return a0 + force * (a1 - a0), lam, force, -e1, a1 - a0
+
+        def _project_bit_velocity(self, context, state):
+            row = self._bit_row(context)
+            if row is None or row[0] < 0.5 or abs(row[3]) <= BIT_PROJECTION_SPEED:
+                return EventStatus.DidNothing()
+            x = context.get_continuous_state_vector().CopyToVector()
+            *_, compliance, response = self._fast_constrained(context, x, bit_force=True, response=True)
+            # J (v + p response) = 0 with J response = -compliance
+            x[self._pre.n:] += (row[3] / compliance) * response
+            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(x)
+            return EventStatus.Succeeded()
 
         def _calc_bit_dwell_force(self, context, output):
             x = context.get_continuous_state_vector().CopyToVector()
@@ -854,7 +875,8 @@ def TimoshenkoBHA_(T):
                     angle = self.rotary_table_port.EvalBasicVector(context).GetAtIndex(0)
             return modes, active, angle, gain, self._port_forces(context)
 
-        def _fast_constrained(self, context, x, trial: bool = False, bit_force: bool = False):
+        def _fast_constrained(self, context, x, trial: bool = False, bit_force: bool = False,
+                              response: bool = False):
             """_constrained through the float kernel: (acceleration, list of lambda); with a
             dwelling bit whose row is active, held on the rock (``bit_force``: also return its
             lambda, the trial force if the row is not active)."""
@@ -875,7 +897,7 @@ def TimoshenkoBHA_(T):
             row = self._bit_row(context)
             if row is None or not (bit_force or row[0] > 0.5):
                 return constrain(a, trial)
-            return self._hold_bit(row, constrain, a, trial)[:4 if bit_force else 2]
+            return self._hold_bit(row, constrain, a, trial)[:5 if response else 4 if bit_force else 2]
 
         def _port_forces(self, context):
             """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
