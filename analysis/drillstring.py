@@ -154,6 +154,7 @@ class DrillstringResults(Results):
             out["bit"] = {"mean_rop_m_s": rop, "mean_rop_m_h": 3600 * rop, "mean_wob_N": wob,
                           "mean_tob_N_m": time_mean(t, res["bit.tob"]),
                           "bounce_fraction": mode_fraction(res, "bit", "off_bottom"),
+                          "dwelling_fraction": mode_fraction(res, "bit", "dwelling"),
                           "ssi": stick_slip_severity(t, speed),
                           "mse_Pa": mechanical_specific_energy(wob, power, rop, radius),
                           "bounces": sum(1 for e in res.events_for("bit") if e.to_mode == "off_bottom"),

@@ -595,7 +595,8 @@ class FemDrillstringDiagram:
 DWELL_ENTRY_HEIGHT = 1e-9
 
 
-def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, fused: bool = True) -> FemDrillstringDiagram:
+def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, fused: bool = True,
+                          dwelling: bool = True) -> FemDrillstringDiagram:
     """Wire the FEM drillstring. ``reduction``: optional callable full model -> reduced model with
     the same physical boundary DOFs at the contact, imbalance and bit nodes (e.g.
     ``lambda m: analysis.modal.craig_bampton(m, nodes, 20)``).
@@ -606,7 +607,8 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     and the bit's wrench enters through ``nodal_forces`` (a C++ AffineSystem adds it to the hook
     force): the same dynamics (tests/test_drillstring_fem.py checks the derivatives equal) in
     one Python callback per evaluation for the structure and its contacts instead of fifteen.
-    ``fused=False``: every contact and the bit wired to ``wrench_node<N>`` (linearizable)."""
+    ``fused=False``: every contact and the bit wired to ``wrench_node<N>`` (linearizable).
+    ``dwelling=False``: the PDC bit without its dwelling mode (as before it had one)."""
     bha_desc = scenario.bha
     full = assemble(bha_desc, refine=scenario.refine)
     model = full if reduction is None else reduction(full)
@@ -626,7 +628,7 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
     rolling = [(node, bha_desc.contact_radius(node)[0]) for node in nodes]
     # the BHA holds the bit's zero depth of cut while it dwells (PdcBit dwelling mode)
-    dwelling = bit_node if scenario.bit_on else None
+    dwelling = bit_node if scenario.bit_on and dwelling else None
     if fused:
         attachments = []
         bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
@@ -660,10 +662,12 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     if scenario.bit_on:
         # d = 0 and d' = 0 never come exactly together (d' is continuous): the bit dwells when
         # the bounce it would make is at most DWELL_ENTRY_HEIGHT, as the contacts' slip stop
-        bit = builder.AddSystem(PdcBit(scenario.bit, dwell_entry_height=DWELL_ENTRY_HEIGHT))
+        bit = builder.AddSystem(PdcBit(scenario.bit, dwell_entry_height=DWELL_ENTRY_HEIGHT if dwelling else None))
         bit.set_name("bit")
-        builder.Connect(bit.GetOutputPort("dwell_row"), bha.GetInputPort("bit_dwelling"))
-        builder.Connect(bha.GetOutputPort("bit_dwell_force"), bit.GetInputPort("wear_flat_force"))
+        if dwelling:
+            builder.Connect(bit.GetOutputPort("dwell_row"), bha.GetInputPort("bit_dwelling"))
+            builder.Connect(bit.GetOutputPort("dwelling"), bha.GetInputPort("bit_dwelling_active"))
+            builder.Connect(bha.GetOutputPort("bit_dwell_force"), bit.GetInputPort("wear_flat_force"))
         if fused:
             base = 8 * (model.node_of(bit_node) - 1)
             gather = builder.AddSystem(MatrixGain(_rows_of(kinematics.size(), range(base, base + 8))))

@@ -11,7 +11,10 @@ state and written once per accepted step, never from a derivative.
     PdcBit
       inputs:  node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot) of the bit node,
                spin_mode (+1 forward slip, 0 stuck, -1 backward slip; from TorsionalStick)
+               wear_flat_force (lambda N, compliance 1/kg; from the host; dwelling bit only)
       outputs: bit_wrench (fx, fy, fz, mx, my, mz)  rock on bit, node-wrench layout
+               dwell_row (DWELL_ROW_FIELDS; dwelling bit only) the constraint the host holds
+               dwelling (1 while dwelling, else 0; dwelling bit only)
                torque_capacity (forward, backward)   static torque the rock holds a stuck bit with
                bit_loads (wob, tob, wob_cutting, wob_friction, tob_cutting, tob_friction,
                           depth_of_cut, rop, power)
@@ -35,6 +38,24 @@ functions on ``d`` (``LeavesBottomGuard``, ``LandsGuard``). Off bottom every
 load is zero (thesis: "bounce" when ``d <= 0``). A per-step check also
 switches the mode when ``d`` changed sign by a jump at another system's
 event (a witness cannot see a jump).
+
+Dwelling (``PdcBit(..., dwell_entry_height=L)``, a host that holds ``dwell_row``:
+TimoshenkoBHA ``dwelling_bit``): at ``d = 0`` the wear-flat force is set-valued,
+anywhere in ``[0, a l sigma]`` (the force jumps from 0 to ``a l sigma`` there). In
+``dwelling`` the host holds ``d = 0``, i.e. the bit on the rock surface the blades
+face, ``x = P(psi)``: ``x'' - S' phi'' = S'' phi'^2`` (S', S'' of
+:meth:`PdcLaws.dwell_path`, plus the host's drift stabilization), with the rock's
+wrench ``lambda * unit_wrench`` (axial -lambda, the wear flats' friction torque
+``mu gamma a / 2 lambda``); lambda, the wear-flat force, is the multiplier the host
+computes from every other load. Nothing is cut (the profile keeps the deepest pass).
+Guards: ``StartsCuttingGuard`` ``a l sigma - lambda`` (to ``on_bottom``) and
+``LiftsOffGuard`` ``lambda`` (to ``off_bottom``). Entry: where ``d`` reaches 0
+(from cutting or landing) with the holding force in ``[0, a l sigma]`` and the
+bounce the bit would otherwise make no larger than ``L`` (:meth:`PdcBit.excursion`);
+``d'`` is continuous, so ``d = 0`` and ``d' = 0`` never come together exactly, and
+without the mode such a bit bounces on the rock without end (Table 6 at 0.79 s:
+2,001 bounces in 1.2 ms). Without ``dwell_entry_height`` the bit has no dwelling mode
+(no extra ports: results as before).
 
 Step-size rule: one accepted step must not turn the bit by more than a blade
 pitch 2 pi / n (see BottomHoleProfile); the system refuses such a step with
@@ -205,6 +226,11 @@ class PdcBit(BitSystem):
                      self.abstract_state_ticket(self.contact_index), self.xd_ticket(), self.all_parameters_ticket()}
             self.DeclareVectorOutputPort("dwell_row", len(DWELL_ROW_FIELDS), self._calc_dwell_row,
                                          prerequisites_of_calc=needs)
+            # the mode alone (1 while dwelling): what the host reads every evaluation
+            self.output_fields["dwelling"] = ("dwelling",)
+            self.DeclareVectorOutputPort(
+                "dwelling", 1, lambda c, o: o.SetAtIndex(0, 1.0 if self.contact_mode(c) == DWELLING else 0.0),
+                prerequisites_of_calc={self.abstract_state_ticket(self.contact_index)})
             falls = WitnessFunctionDirection.kPositiveThenNonPositive
             self._starts_cutting = self.MakeWitnessFunction(
                 f"{label}: dwelling bit starts cutting (StartsCuttingGuard)", falls, self._cutting_margin,

@@ -8,12 +8,14 @@
                wrench_node<N> (Fx, Fy, Fz, Mx, My, Mz) at each attachment node N (optional)
                rolling_active (one 0/1 per rolling contact; present if rolling_contacts given)
                contact_modes (one mode code per fused contact; present if fused_contacts given)
+               bit_dwelling (PdcBit.dwell_row; present if dwelling_bit given)
       outputs: state (q, qdot: generalized coordinates and velocities)
                node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
                kinematics_node<N> (the same 8-vector at attachment node N)
                energy (kinetic, potential, total), J
                drive_torque (torque of the drill-pipe spring on the top node, N m)
                rolling_force (tangential force lambda of each rolling contact, N)
+               bit_dwell_force (wear-flat multiplier lambda N, compliance 1/kg; with dwelling_bit)
       parameters: drive_stiffness (kT, N m/rad, of the drill-pipe spring to the rotary table;
                                    only with a drive), Context numeric parameter; default
                                    model.drive_stiffness; ``set_drive_stiffness(context, kT)``
@@ -41,6 +43,12 @@ node together with the torque R lambda about +x. A contact compares lambda
 against mu_s F_N to leave rolling. For a contact that is not rolling the port
 reports its trial force: the lambda it would need to start rolling now (the
 KKT system of the active contacts plus itself), with 0 where r = 0.
+
+Dwelling PDC bit (``dwelling_bit`` = its node): while the bit's ``dwell_row`` is
+active the derivatives hold its zero depth of cut, one more row ``x'' - S' phi'' = rhs``
+on the bit node with the rock's wrench lambda times the row's unit wrench; lambda (the
+wear-flat force) from two solves of the rolling KKT (it is affine in the free
+acceleration), so the rolling rows stay untouched (see ``_declare_dwelling_bit``).
 
 Fused contacts (``fused_contacts`` = [(node, contact), ...]): the BHA computes
 those contacts' wrenches itself inside its derivatives, from its own state and
@@ -804,7 +812,7 @@ def TimoshenkoBHA_(T):
             of their solves (without and with a unit wear-flat force) give lambda exactly,
             whatever rolling set is active. Inactive: the port reports the trial lambda."""
             self._dwelling_bit_node = None if node is None else int(node)
-            self.bit_dwelling_port = None
+            self.bit_dwelling_port = self.bit_dwelling_active_port = None
             if node is None:
                 return
             check_integer("dwelling bit node", node, low=1, high=n_desc)
@@ -815,6 +823,8 @@ def TimoshenkoBHA_(T):
             self._bit_axial_row = np.array(B[first + AXIAL], dtype=float)
             self._bit_spin_row = np.array(B[first + SPIN], dtype=float)
             self.bit_dwelling_port = self.DeclareVectorInputPort("bit_dwelling", 11)
+            # PdcBit.dwelling: the mode alone, read every evaluation (the row only when needed)
+            self.bit_dwelling_active_port = self.DeclareVectorInputPort("bit_dwelling_active", 1)
             # the bit enters dwelling with x' - S' phi' up to its entry tolerance: one velocity
             # projection at the next step start takes it to 0 (an inelastic stop along the
             # constrained response to the wear-flat force, which keeps the rolling rows);
@@ -823,10 +833,17 @@ def TimoshenkoBHA_(T):
             self.DeclareVectorOutputPort("bit_dwell_force", 2, self._calc_bit_dwell_force,
                                          prerequisites_of_calc={self.all_sources_ticket()})
 
-        def _bit_row(self, context):
-            """The bit's dwell row as floats, or None without a connected dwelling bit."""
+        def _bit_row(self, context, needed: bool = False):
+            """The bit's dwell row as floats; None without a connected dwelling bit, or when the
+            bit does not dwell and the row is not ``needed`` (for a trial force)."""
             port = self.bit_dwelling_port
-            if port is None or not port.HasValue(context):
+            if port is None:
+                return None
+            # (HasValue evaluates a connected port: ask the cheap one first)
+            active = self.bit_dwelling_active_port
+            if not needed and active.HasValue(context) and active.EvalBasicVector(context).GetAtIndex(0) < 0.5:
+                return None
+            if not port.HasValue(context):
                 return None
             return port.EvalBasicVector(context).value().tolist()
 
@@ -894,7 +911,7 @@ def TimoshenkoBHA_(T):
                 if not pre.rolling:
                     return acceleration, []
                 return kernel.constrained(acceleration, values, rolling, trial_forces)
-            row = self._bit_row(context)
+            row = self._bit_row(context, needed=bit_force)
             if row is None or not (bit_force or row[0] > 0.5):
                 return constrain(a, trial)
             return self._hold_bit(row, constrain, a, trial)[:5 if response else 4 if bit_force else 2]

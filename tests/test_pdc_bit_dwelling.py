@@ -249,3 +249,27 @@ def test_a_bounce_higher_than_the_entry_height_leaves_the_bottom_as_before():
     assert events[0][1:] == ("on_bottom", "off_bottom")
     assert events[0][0] == pytest.approx(t_entry, abs=1e-6)
     assert "dwelling" not in {e[2] for e in events}
+
+
+# ------------------------------------------------------------- FEM drillstring, Table 6
+@pytest.mark.slow
+def test_fem_table6_bit_dwells_where_it_chattered():
+    """Table 6 from the steady start: the wall contacts' axial friction takes the WOB down
+    to a l sigma and d to 0 at 0.790 s, where the bit without a dwelling mode switched on
+    and off bottom 2,001 times in 1.2 ms (the chatter stop at 0.7915 s). Now it dwells:
+    the run goes on, the wear-flat force stays within [0, a l sigma] and d at 0 while it
+    dwells (the drift of the constraint's stabilization, ~1e-9 m measured), and the bit's
+    later bounces are real ones (a few, ms apart)."""
+    from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring
+    s = load_drillstring_scenario("thesis_table6")
+    r = run_drillstring(s, t_final=0.82, progress=False, log_period=2e-4)
+    assert r.status == "completed", r.message
+    events = r.events_for("bit")
+    assert (events[0].from_mode, events[0].to_mode) == ("on_bottom", "dwelling")
+    assert events[0].t == pytest.approx(0.7902, abs=5e-4)
+    assert len(events) < 40
+    dwelling = r.mode_of("bit") == "dwelling"
+    assert dwelling.sum() > 20
+    wob = r["bit.wob"][dwelling]
+    assert np.all(wob >= 0.0) and np.all(wob <= W_F * (1 + 1e-9))
+    assert np.max(np.abs(r["bit.depth_of_cut"][dwelling])) < PARAMS.blades * 1e-8
