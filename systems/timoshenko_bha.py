@@ -8,7 +8,7 @@
                wrench_node<N> (Fx, Fy, Fz, Mx, My, Mz) at each attachment node N (optional)
                rolling_active (one 0/1 per rolling contact; present if rolling_contacts given)
                contact_modes (one mode code per fused contact; present if fused_contacts given)
-               bit_dwelling (PdcBit.dwell_row; present if dwelling_bit given)
+               bit_dwelling, bit_dwelling_active (PdcBit dwell_row and dwelling; if dwelling_bit given)
       outputs: state (q, qdot: generalized coordinates and velocities)
                node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
                kinematics_node<N> (the same 8-vector at attachment node N)
