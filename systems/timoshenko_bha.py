@@ -10,6 +10,7 @@
                contact_modes (one mode code per fused contact; present if fused_contacts given)
                contact_slip_directions (d_t, d_x per fused 2-D stick contact: its held slip
                               direction, BoreholeContact slip_direction; present if one is fused)
+               bit_dwelling, bit_dwelling_active (PdcBit dwell_row and dwelling; if dwelling_bit given)
       outputs: state (q, qdot: generalized coordinates and velocities)
                node_kinematics (y, z, ydot, zdot, phi, phidot, x, xdot for every physical node)
                kinematics_node<N> (the same 8-vector at attachment node N)
@@ -17,6 +18,7 @@
                drive_torque (torque of the drill-pipe spring on the top node, N m)
                rolling_force (tangential force lambda of each rolling contact, N; a 2-D stick
                               contact: (lambda_t, lambda_x))
+               bit_dwell_force (wear-flat multiplier lambda N, compliance 1/kg; with dwelling_bit)
       parameters: drive_stiffness (kT, N m/rad, of the drill-pipe spring to the rotary table;
                                    only with a drive), Context numeric parameter; default
                                    model.drive_stiffness; ``set_drive_stiffness(context, kT)``
@@ -54,6 +56,12 @@ tilt_z'): the row holds the slip its sliding friction opposes, so a stop from sl
 rolling without a constraint violation. So J_x != B_x and the KKT matrix ``J M^-1 B^T`` is not
 symmetric (solved as such; the axial DOFs decouple from the lateral ones in M, so it is
 regular). ``rolling_force`` then carries (lambda_t, lambda_x) for that contact.
+
+Dwelling PDC bit (``dwelling_bit`` = its node): while the bit's ``dwell_row`` is
+active the derivatives hold its zero depth of cut, one more row ``x'' - S' phi'' = rhs``
+on the bit node with the rock's wrench lambda times the row's unit wrench; lambda (the
+wear-flat force) from two solves of the rolling KKT (it is affine in the free
+acceleration), so the rolling rows stay untouched (see ``_declare_dwelling_bit``).
 
 Fused contacts (``fused_contacts`` = [(node, contact), ...]): the BHA computes
 those contacts' wrenches itself inside its derivatives, from its own state and
@@ -99,6 +107,10 @@ from downhole_dynamics.systems import bha_kernels
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
+
+
+# a dwelling bit's x' - S' phi' above this (m/s) is projected away at the next step start
+BIT_PROJECTION_SPEED = 1e-9
 
 
 def default_attachment_nodes(model: StructuralModel) -> tuple[int, ...]:
@@ -627,8 +639,10 @@ def TimoshenkoBHA_(T):
         def _construct(self, model: StructuralModel, attachment_nodes=None, rolling_contacts=(),
                        gravity: bool = False, include_imbalance: bool = True,
                        constraint_stabilization: float = CONSTRAINT_STABILIZATION, fused_contacts=(),
-                       converter=None, _shared=None):
+                       dwelling_bit=None, converter=None, _shared=None):
             LeafSystem_[T].__init__(self, converter)
+            if dwelling_bit is not None and T != float:
+                raise ParameterError("dwelling_bit: float only")
             fused_contacts = tuple((int(node), contact) for node, contact in fused_contacts)
             if fused_contacts and T != float:
                 raise ParameterError("fused_contacts: float only (build the BHA with its contacts wired "
@@ -675,7 +689,6 @@ def TimoshenkoBHA_(T):
                 # the contact points (J v = 0; B: where the impulse acts), instead of leaving the
                 # residual to the constraint stabilization (100/s)
                 self._stuck_index = self.DeclareAbstractState(Value((False,) * len(pre.rolling)))
-                self.DeclarePerStepUnrestrictedUpdateEvent(self._project_new_sticks)
 
             self.nodal_forces_port = self.DeclareVectorInputPort("nodal_forces", model.n_phys)
             self.rotary_table_port = self.DeclareVectorInputPort("rotary_table", 2)
@@ -694,6 +707,9 @@ def TimoshenkoBHA_(T):
             if pre.fused_held:
                 self.slip_directions_port = self.DeclareVectorInputPort("contact_slip_directions",
                                                                         2 * len(pre.fused_held))
+            self._declare_dwelling_bit(dwelling_bit, n_desc)
+            if self._stuck_index is not None or self.bit_dwelling_port is not None:
+                self.DeclarePerStepUnrestrictedUpdateEvent(self._per_step_projections)
 
             state_only = {self.xc_ticket(), self.time_ticket()}
             with_table = {self.xc_ticket(), self.input_port_ticket(self.rotary_table_port.get_index())}
@@ -727,11 +743,13 @@ def TimoshenkoBHA_(T):
             }
             for node in pre.attachment_nodes:
                 self.output_fields[f"kinematics_node{node}"] = NODE_KINEMATICS_FIELDS
+            if self.bit_dwelling_port is not None:
+                self.output_fields["bit_dwell_force"] = ("wear_flat_force", "compliance")
 
         def _construct_copy(self, other, converter=None):
             model, nodes, rolling, gravity, imbalance, beta, fused = other._args
             Impl._construct(self, model, nodes, rolling, gravity, imbalance, beta, fused, converter=converter,
-                            _shared=other._pre)
+                            _shared=other._pre, dwelling_bit=other._dwelling_bit_node)
 
         # --- parameters -------------------------------------------------------
         def drive_stiffness(self, context):
@@ -1030,31 +1048,127 @@ def TimoshenkoBHA_(T):
                             lam[pre.lambda_start[k] + i] = solution[len(solution) - len(these) + i]
             return constrained, lam
 
-        def _project_new_sticks(self, context, state):
-            """Per-step event: when a contact has joined the rolling set, v <- v - M^-1 B^T
-            (J M^-1 B^T)^-1 J v over the rows of every rolling contact (J v: their V_rel and
-            xdot), so the new stick starts with zero slip."""
-            pre = self._pre
-            now = tuple(bool(flag) for flag in self._active(context))
-            before = context.get_abstract_state(self._stuck_index).get_value()
-            if now == before:
-                return EventStatus.DidNothing()
-            state.get_mutable_abstract_state(self._stuck_index).set_value(now)
-            if not any(on and not was for on, was in zip(now, before)):
-                return EventStatus.Succeeded()
+        def _per_step_projections(self, context, state):
+            """The per-step event of both velocity projections, a new 2-D stick's and a dwelling
+            bit's entry, in turn on one state: Drake hands each per-step handler of a system the
+            step-start Context, so two handlers would overwrite each other's velocities."""
             x = context.get_continuous_state_vector().CopyToVector()
+            changed = False
+            if self._stuck_index is not None:
+                now = tuple(bool(flag) for flag in self._active(context))
+                before = context.get_abstract_state(self._stuck_index).get_value()
+                if now != before:
+                    state.get_mutable_abstract_state(self._stuck_index).set_value(now)
+                    changed = True
+                    if any(on and not was for on, was in zip(now, before)):
+                        x = self._project_new_sticks(now, x)
+            # the bit's entry velocity is of the step-start Context: after a stick's projection
+            # it is out of date, so the bit's waits for the next step (it is still there then)
+            if self.bit_dwelling_port is not None and not changed:
+                projected = self._project_bit_velocity(context, x)
+                if projected is not None:
+                    x, changed = projected, True
+            if not changed:
+                return EventStatus.DidNothing()
+            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(x)
+            return EventStatus.Succeeded()
+
+        def _project_new_sticks(self, now, x):
+            """When a contact has joined the rolling set ``now``: v <- v - M^-1 B^T (J M^-1 B^T)^-1
+            J v over the rows of every rolling contact (J v: their V_rel and xdot), so the new
+            stick starts with zero slip. Returns the state (unchanged where some r = 0: the
+            derivatives report it)."""
+            pre = self._pre
             q, v = x[:pre.n], x[pre.n:]
             u, u_dot = self._physical(q), self._physical(v)
             on = [k for k in range(len(pre.rolling)) if now[k]]
             rows = {k: self._stick_rows(k, u, u_dot, np.zeros(pre.n)) for k in on}
             if any(these is None for these in rows.values()):
-                return EventStatus.Succeeded()          # r = 0: the derivatives report it
+                return x
             J = np.array([row[0] for k in on for row in rows[k]])
             B = np.array([row[1] for k in on for row in rows[k]])
             MB = pre.M_inv @ B.T
             v = v - MB @ np.linalg.solve(J @ MB, J @ v)
-            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(np.concatenate([q, v]))
-            return EventStatus.Succeeded()
+            return np.concatenate([q, v])
+
+
+        # --- the PDC bit's dwelling constraint (zero depth of cut) ---------------------
+        def _declare_dwelling_bit(self, node, n_desc):
+            """Input ``bit_dwelling`` (PdcBit.dwell_row) and output ``bit_dwell_force`` (the
+            wear-flat multiplier lambda, N, and the compliance: the row's acceleration per
+            newton of it, 1/kg) for a PDC bit at description node ``node``. While the
+            row is active the derivatives hold the bit on the rock surface,
+
+                x'' - S' phi'' = feedforward - 2 beta (x' - S' phi') - beta^2 (x - P),
+
+            with the rock's wrench lambda * unit_wrench at the bit node. The rolling rows stay
+            as they are: the acceleration they give is affine in the free acceleration, so two
+            of their solves (without and with a unit wear-flat force) give lambda exactly,
+            whatever rolling set is active. Inactive: the port reports the trial lambda."""
+            self._dwelling_bit_node = None if node is None else int(node)
+            self.bit_dwelling_port = self.bit_dwelling_active_port = None
+            if node is None:
+                return
+            check_integer("dwelling bit node", node, low=1, high=n_desc)
+            model = self.model
+            first = DOFS_PER_NODE * (model.node_of(int(node)) - 1)
+            B = model.basis()
+            self._bit_G = self._pre.M_inv @ B[first:first + DOFS_PER_NODE].T   # (n, 6): a per unit wrench
+            self._bit_axial_row = np.array(B[first + AXIAL], dtype=float)
+            self._bit_spin_row = np.array(B[first + SPIN], dtype=float)
+            self.bit_dwelling_port = self.DeclareVectorInputPort("bit_dwelling", 11)
+            # PdcBit.dwelling: the mode alone, read every evaluation (the row only when needed)
+            self.bit_dwelling_active_port = self.DeclareVectorInputPort("bit_dwelling_active", 1)
+            # the bit enters dwelling with x' - S' phi' up to its entry tolerance: one velocity
+            # projection at the next step start takes it to 0 (an inelastic stop along the
+            # constrained response to the wear-flat force, which keeps the rolling rows);
+            # DidNothing otherwise (no state write, no cache invalidation: results unchanged)
+            self.DeclareVectorOutputPort("bit_dwell_force", 2, self._calc_bit_dwell_force,
+                                         prerequisites_of_calc={self.all_sources_ticket()})
+
+        def _bit_row(self, context, needed: bool = False):
+            """The bit's dwell row as floats; None without a connected dwelling bit, or when the
+            bit does not dwell and the row is not ``needed`` (for a trial force)."""
+            port = self.bit_dwelling_port
+            if port is None:
+                return None
+            # (HasValue evaluates a connected port: ask the cheap one first)
+            active = self.bit_dwelling_active_port
+            if not needed and active.HasValue(context) and active.EvalBasicVector(context).GetAtIndex(0) < 0.5:
+                return None
+            if not port.HasValue(context):
+                return None
+            return port.EvalBasicVector(context).value().tolist()
+
+        def _hold_bit(self, row, constrain, a, trial):
+            """(acceleration, rolling lambdas, wear-flat lambda, compliance) with the bit held on
+            the rock; compliance = -(row's acceleration per unit lambda), 1/kg."""
+            a0, lam0 = constrain(a, trial)
+            a1, lam1 = constrain(a + self._bit_G @ np.array(row[5:11]), trial)
+            slope = row[1]
+            e0 = float(self._bit_axial_row @ a0) - slope * float(self._bit_spin_row @ a0)
+            e1 = float(self._bit_axial_row @ a1) - slope * float(self._bit_spin_row @ a1) - e0
+            beta = self.beta
+            target = row[2] - 2.0 * beta * row[3] - beta * beta * row[4]
+            force = (target - e0) / e1
+            lam = [l0 + force * (l1 - l0) for l0, l1 in zip(lam0, lam1)]
+            return a0 + force * (a1 - a0), lam, force, -e1, a1 - a0
+
+        def _project_bit_velocity(self, context, x):
+            """The state with the dwelling bit's entry velocity x' - S' phi' (row[3], of the
+            step-start Context) taken to 0, or None where there is nothing to project."""
+            row = self._bit_row(context)
+            if row is None or row[0] < 0.5 or abs(row[3]) <= BIT_PROJECTION_SPEED:
+                return None
+            *_, compliance, response = self._fast_constrained(context, x, bit_force=True, response=True)
+            # J (v + p response) = 0 with J response = -compliance
+            x = x.copy()
+            x[self._pre.n:] += (row[3] / compliance) * response
+            return x
+
+        def _calc_bit_dwell_force(self, context, output):
+            x = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(self._fast_constrained(context, x, bit_force=True)[2:4])
 
         # --- dynamics -----------------------------------------------------------
         def _kernel_inputs(self, context):
@@ -1072,8 +1186,11 @@ def TimoshenkoBHA_(T):
                     angle = self.rotary_table_port.EvalBasicVector(context).GetAtIndex(0)
             return modes, active, angle, gain, self._port_forces(context)
 
-        def _fast_constrained(self, context, x, trial: bool = False):
-            """_constrained through the float kernel: (acceleration, list of lambda)."""
+        def _fast_constrained(self, context, x, trial: bool = False, bit_force: bool = False,
+                              response: bool = False):
+            """_constrained through the float kernel: (acceleration, list of lambda); with a
+            dwelling bit whose row is active, held on the rock (``bit_force``: also return its
+            lambda, the trial force if the row is not active)."""
             pre = self._pre
             kernel = self._kernel
             modes, active, angle, gain, extra = self._kernel_inputs(context)
@@ -1083,9 +1200,16 @@ def TimoshenkoBHA_(T):
             a, values = kernel.free_acceleration(x, modes, angle, gain, change,
                                                  None if extra is None else kernel.G @ extra,
                                                  self._held_directions(context))
-            if not pre.rolling:
-                return a, []
-            return kernel.constrained(a, values, [value > 0.5 for value in active], trial)
+            rolling = [value > 0.5 for value in active]
+
+            def constrain(acceleration, trial_forces):
+                if not pre.rolling:
+                    return acceleration, []
+                return kernel.constrained(acceleration, values, rolling, trial_forces)
+            row = self._bit_row(context, needed=bit_force)
+            if row is None or not (bit_force or row[0] > 0.5):
+                return constrain(a, trial)
+            return self._hold_bit(row, constrain, a, trial)[:5 if response else 4 if bit_force else 2]
 
         def _port_forces(self, context):
             """Physical forces from the nodal_forces and wrench_node<N> ports (None if none connected)."""
@@ -1110,7 +1234,7 @@ def TimoshenkoBHA_(T):
                     require_finite(self, context, xdot)
                 derivatives.get_mutable_vector().SetFromVector(xdot)
                 return
-            a, _ = self._constrained(context)
+            a, _ = self._constrained(context)       # AutoDiff: no dwelling bit (float only)
             _, v = self._q_v(context)
             xdot = np.concatenate([v, a])
             require_finite(self, context, xdot)
