@@ -42,7 +42,8 @@ from downhole_dynamics.blas import with_single_threaded_blas
 from downhole_dynamics.guards import NonFiniteError
 from downhole_dynamics.results import Results
 from downhole_dynamics.validation import ParameterError, check_nonnegative, check_positive
-from downhole_dynamics.systems.protocols import FallbackReport, GuardValues, HybridModes, NamedOutputs, StepHints
+from downhole_dynamics.systems.protocols import (FallbackReport, GuardValues, HybridModes, NamedOutputs,
+                                                  StepHints, StepReport)
 
 __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "leaf_systems"]
 
@@ -250,13 +251,18 @@ class _Monitor:
         self.times: list[float] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
         self.mode_systems = [s for s in leaf_systems(diagram) if isinstance(s, HybridModes)]
-        # per mode system (by index): its get_modes() of this monitor call (modes_now), reused by
-        # crossing_step; per guard system: the index of its mode system, or None (no modes).
+        # The per-step reports: every system with modes, step hints or (with crossing prediction)
+        # guard values, in leaf order, each asked once per step for (modes, guard values, step
+        # hint) by its step_report (protocol StepReport), or member by member without one.
         # (lists by index, not dicts by id: the monitor runs every step; and a runtime-checkable
         # protocol's isinstance costs microseconds: once here, not per step)
-        self.system_modes: list[dict | None] = [None] * len(self.mode_systems)
-        self.guard_mode_index = [next((i for i, m in enumerate(self.mode_systems) if m is s), None)
-                                 for s in self.guard_systems]
+        self.report_systems = [s for s in leaf_systems(diagram)
+                               if s in self.mode_systems or s in self.hint_systems or s in self.guard_systems]
+        # per guard system: its index in report_systems
+        self.guard_report_index = [self.report_systems.index(s) for s in self.guard_systems]
+        self.has_modes = any(s in self.mode_systems for s in self.report_systems)
+        self.reports: list[tuple | None] = [None] * len(self.report_systems)    # this step's
+        self.last_system_modes: list[dict | None] | None = None    # the last modes, per report system
         self.state_systems = [s for s in leaf_systems(diagram) if s.num_continuous_states() > 0]
         self.mode_samples: dict[str, list[str]] = {}
         self.last_modes: dict[str, str] | None = None
@@ -274,9 +280,7 @@ class _Monitor:
         self.bar_shown = 0.0
         # per-step work tables, built at the first call that needs them (the subsystem contexts
         # exist once the root does): systems with their contexts, logged ports with their lists
-        self._mode_table = None
-        self._hint_table = None
-        self._guard_table = None
+        self._report_table = None
         self._log_table = None
         self._state_table = None        # rebuilt by set_bounds (it holds the bounds)
 
@@ -287,15 +291,41 @@ class _Monitor:
             self.contexts[key] = system.GetMyContextFromRoot(root)
         return self.contexts[key]
 
-    def modes_now(self, root) -> dict[str, str]:
-        if self._mode_table is None:
-            self._mode_table = [(i, s.get_modes, self.context_of(s, root)) for i, s in enumerate(self.mode_systems)]
+    def _report_function(self, system) -> Callable:
+        """``context -> (modes, guard values, step hint)`` of one report system: its step_report,
+        or its get_modes / guard_values / max_step_hint one by one (None for a member it lacks
+        or the run does not need)."""
+        if isinstance(system, StepReport):
+            step_report, guards = system.step_report, bool(self.guard_systems)
+            return lambda context: step_report(context, guards)
+        get_modes = system.get_modes if system in self.mode_systems else None
+        guard_values = system.guard_values if system in self.guard_systems else None
+        hint = system.max_step_hint if system in self.hint_systems else None
+        return lambda context: (get_modes(context) if get_modes is not None else None,
+                                guard_values(context) if guard_values is not None else None,
+                                hint(context) if hint is not None else None)
+
+    def report_all(self, root) -> list[tuple]:
+        """This step's report of every report system (also kept in ``self.reports``)."""
+        if self._report_table is None:
+            self._report_table = [(self._report_function(s), self.context_of(s, root)) for s in self.report_systems]
+        reports = self.reports
+        for k, (report, context) in enumerate(self._report_table):
+            reports[k] = report(context)
+        return reports
+
+    def _combined_modes(self, reports) -> dict[str, str]:
         modes = {}
-        system_modes = self.system_modes
-        for i, get_modes, context in self._mode_table:
-            system_modes[i] = these = get_modes(context)
-            modes.update(these)
+        for report in reports:
+            if report[0] is not None:
+                modes.update(report[0])
         return modes
+
+    def modes_now(self, root) -> dict[str, str]:
+        """Every system's modes by label (and the per-system modes the next step compares with)."""
+        reports = self.report_all(root)
+        self.last_system_modes = [report[0] for report in reports]
+        return self._combined_modes(reports)
 
     def record(self, root, force: bool = False):
         t = root.get_time()
@@ -350,9 +380,19 @@ class _Monitor:
             self.failure = self._describe_stall(root, t)
             return EventStatus.Failed(self.diagram, self.failure)
 
-        modes = self.modes_now(root) if self.mode_systems else {}
-        changed = self.last_modes is not None and modes != self.last_modes
-        if changed:                 # (one dict comparison per step; the labels only on a change)
+        reports = self.report_all(root)
+        last_system_modes = self.last_system_modes
+        changed = False
+        if last_system_modes is None:
+            self.last_system_modes = [report[0] for report in reports]
+            self.last_modes = self._combined_modes(reports)
+        elif self.has_modes:
+            for report, before in zip(reports, last_system_modes):
+                if report[0] != before:
+                    changed = True
+                    break
+        if changed:                 # (one small dict comparison per system and step; the labels only on a change)
+            modes = self._combined_modes(reports)
             for label, mode in modes.items():
                 before = self.last_modes.get(label)
                 if before is not None and before != mode:
@@ -362,14 +402,15 @@ class _Monitor:
                     self._check_chatter(event)
                     if self.failure:
                         return EventStatus.Failed(self.diagram, self.failure)
+            self.last_modes = modes
+            self.last_system_modes = [report[0] for report in reports]
         logged = self.record(root, force=changed)
         if logged:
-            for label, mode in modes.items():
+            for label, mode in self.last_modes.items():
                 self.mode_samples.setdefault(label, []).append(mode)
-        self.last_modes = modes
         self.last_time = t
         if (self.hint_systems or self.guard_systems) and self.integrator is not None:
-            self.apply_step_hints(root)
+            self.apply_step_hints(root, reports)
         if self.step_observer is not None:
             self.step_observer(root, self.integrator)
         if self.bar is not None and (t - self.bar_shown >= 0.002 * self.t_final or t >= self.t_final):
@@ -388,6 +429,15 @@ class _Monitor:
                 vector = self.context_of(system, root).get_continuous_state_vector()
                 self._state_table.append((vector, isinstance(vector, BasicVector), vector.size(),
                                           self.bounds.get(id(system), math.inf)))
+            # the whole diagram's state in one copy and one dot product: |x|_2 >= every |x_i|, so
+            # |x|_2 finite and within the smallest bound settles every system at once (2 of the
+            # ~8 us of the checks below on the lumped drillstring; they run only when it fails)
+            self._whole_state = root.get_continuous_state_vector()
+            self._smallest_bound = min((entry[3] for entry in self._state_table), default=math.inf)
+        x = self._whole_state.CopyToVector()
+        norm = math.sqrt(x @ x)
+        if norm <= self._smallest_bound and norm != math.inf:
+            return True
         for vector, basic, size, bound in self._state_table:
             if not size:
                 continue
@@ -425,27 +475,24 @@ class _Monitor:
                      "downhole_dynamics.guards.require_finite")
         return f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}"
 
-    def apply_step_hints(self, root):
-        if self._hint_table is None:
-            self._hint_table = [(s.max_step_hint, self.context_of(s, root)) for s in self.hint_systems]
+    def apply_step_hints(self, root, reports):
         smallest = math.inf
-        for max_step_hint, context in self._hint_table:
-            hint = max_step_hint(context)
+        for report in reports:
+            hint = report[2]
             if hint is not None and hint < smallest:
                 smallest = hint
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
-            step, left, settled = self.crossing_step(root)
+            step, left, settled = self.crossing_step(root, reports)
             if settled and smallest >= CROSSING_HINT_SAME * left:
                 limit = min(self.max_step, step)     # the hints see the same crossing, less precisely
             else:
                 limit = min(limit, step)
-            self.system_modes[:] = [None] * len(self.system_modes)   # this step's modes are used up
         if limit != self.current_max_step:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
 
-    def crossing_step(self, root) -> tuple[float, float, bool]:
+    def crossing_step(self, root, reports) -> tuple[float, float, bool]:
         """(step, time left, settled) for the nearest predicted guard crossing (inf, inf, False: none).
 
         The crossing time comes from a secant through each guard's values at the last two
@@ -461,17 +508,9 @@ class _Monitor:
         window = self.crossing_window
         nearest = nearest_step = math.inf      # the time left to the crossing that sets the step
         nearest_settled = False
-        if self._guard_table is None:
-            self._guard_table = [(i, s, self.context_of(s, root), self.guard_mode_index[i])
-                                 for i, s in enumerate(self.guard_systems)]
         last_guards = self.last_guards
-        for i, system, context, mode_index in self._guard_table:
-            values = system.guard_values(context)
-            modes = None
-            if mode_index is not None:
-                modes = self.system_modes[mode_index]
-                if modes is None:
-                    modes = system.get_modes(context)
+        for i, k in enumerate(self.guard_report_index):
+            modes, values, _ = reports[k]
             last = last_guards[i]
             same_mode = last is not None and last[1] == modes and t > last[0]
             # (time, modes, values, the step end before in the same mode: (time, values) or None)
@@ -676,7 +715,7 @@ def simulate(diagram, t_final: float, *, context=None,
         simulator.Initialize()
         monitor.set_bounds(root, t_final)
         monitor.record(root, force=True)
-        monitor.last_modes = monitor.modes_now(root) if monitor.mode_systems else {}
+        monitor.last_modes = monitor.modes_now(root)
         monitor.last_time = root.get_time()
         for label, mode in monitor.last_modes.items():
             monitor.mode_samples.setdefault(label, []).append(mode)
@@ -691,7 +730,7 @@ def simulate(diagram, t_final: float, *, context=None,
     wall = _time.perf_counter() - wall_start
     if status == "completed" and (not monitor.times or monitor.times[-1] < root.get_time()):
         monitor.record(root, force=True)
-        for label, mode in (monitor.modes_now(root) if monitor.mode_systems else {}).items():
+        for label, mode in monitor.modes_now(root).items():
             monitor.mode_samples.setdefault(label, []).append(mode)
 
     stats = {

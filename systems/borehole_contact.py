@@ -335,6 +335,10 @@ class BoreholeContact(LeafSystem):
         self._slip_grows = self.MakeWitnessFunction(
             "SlipGrowsGuard", W.kPositiveThenNonPositive, self._slip_grows_witness,
             UnrestrictedUpdateEvent(self._on_slip_grows))
+        # _kinematics' last (values read, geometry)
+        self._last_kinematics = ((), None)
+        # step_report's modes: one dict per mode, built at its first call (the name is final then)
+        self._mode_dicts = None
         self._witnesses_held = [self._separation, self._held_slip_stops, self._slip_grows]
         self._witnesses_by_mode = {
             FREE: [self._impact],
@@ -397,16 +401,24 @@ class BoreholeContact(LeafSystem):
         return list(context.get_abstract_state(self._notes_index).get_value())
 
     def _kinematics(self, context) -> _Kinematics:
-        # Recomputed on every call: a few float operations cost less than a Drake
-        # cache entry's Python round trip (measured ~10 % of a rotor-stator evaluation).
-        # GetAtIndex reads floats directly; value() would build a numpy view (~1 us).
+        # Not a Drake cache entry: its Python round trip costs more than the few float
+        # operations (measured ~10 % of a rotor-stator evaluation). GetAtIndex reads floats
+        # directly; value() would build a numpy view (~1 us). The last geometry is kept by the
+        # values it came from: a step's end is read by the witnesses there, by simulate()'s
+        # step_report and again by the witnesses at the next step's start (one geometry for
+        # three reads; the values are the key, so it cannot go stale).
         kin = self._kin_port.EvalBasicVector(context)
-        y, z, ydot, zdot = kin.GetAtIndex(0), kin.GetAtIndex(1), kin.GetAtIndex(2), kin.GetAtIndex(3)
-        phidot, xdot = kin.GetAtIndex(5), kin.GetAtIndex(7)
+        key = (kin.GetAtIndex(0), kin.GetAtIndex(1), kin.GetAtIndex(2), kin.GetAtIndex(3),
+               kin.GetAtIndex(5), kin.GetAtIndex(7))
+        if key == self._last_kinematics[0]:        # (NaN is never equal: it is checked below)
+            return self._last_kinematics[1]
+        y, z, ydot, zdot, phidot, xdot = key
         if not math.isfinite(y + z + ydot + zdot + phidot + xdot):
             raise NonFiniteError(f"{self.get_name()!r}: non-finite node_kinematics at "
                                  f"t = {context.get_time():.9g} s: {kin.value().tolist()}")
-        return _Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c)
+        g = _Kinematics(y, z, ydot, zdot, phidot, xdot, self._R, self._c)
+        self._last_kinematics = (key, g)
+        return g
 
     def _normal_force(self, g: _Kinematics, mode: int) -> float:
         if mode == FREE:
@@ -572,8 +584,9 @@ class BoreholeContact(LeafSystem):
         with shrinking steps makes its isolation cheap. Slip stops are not
         predicted (that needs the structure's accelerations); they are rare.
         """
-        mode = self.mode(context)
-        g = self._kinematics(context)
+        return self._step_hint(self._kinematics(context), self.mode(context))
+
+    def _step_hint(self, g: _Kinematics, mode: int) -> float | None:
         if mode == FREE:
             distance = -min(g.penetration, g.penetration + self._damping_time * g.rdot)
             closing = g.rdot
@@ -583,6 +596,22 @@ class BoreholeContact(LeafSystem):
         if closing <= 0.0 or distance <= 0.0:
             return None
         return STEP_HINT_FRACTION * distance / closing
+
+    def step_report(self, context, guards: bool = True) -> tuple[dict, dict | None, float | None]:
+        """(get_modes, guard_values or None without ``guards``, max_step_hint) from one read of the
+        mode and the kinematics (simulate() protocol ``StepReport``: one callback per step instead
+        of three, each of which read the kinematics). The modes dict is this mode's, built once:
+        read it, never change it."""
+        mode = self.mode(context)
+        g = self._kinematics(context)
+        if self._mode_dicts is None:
+            self._mode_dicts = tuple({self.get_name(): name} for name in MODE_NAMES)
+        values = None
+        if guards:
+            table = (_GUARDS_HELD if self.params.axial_stick and self.held_direction(context)
+                     else _GUARDS_BY_MODE[mode])
+            values = {name: value(self, context, g, mode) for name, value in table}
+        return self._mode_dicts[mode], values, self._step_hint(g, mode)
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         # No continuous state: nothing to compute. Defined only because pydrake looks for a

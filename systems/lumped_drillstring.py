@@ -270,6 +270,7 @@ class LumpedDrillstring(LeafSystem):
         # the bit: its own system (ports), or hosted here (bit = its params)
         self.bit_params = bit
         self.bit_label = bit_label
+        self._mode_dicts = {}       # step_report's modes by (spin direction, bit contact)
         if bit is None:
             self.bit_wrench_port = self.DeclareVectorInputPort("bit_wrench", 6)
             self.capacity_port = self.DeclareVectorInputPort("torque_capacity", 2)
@@ -555,6 +556,17 @@ class LumpedDrillstring(LeafSystem):
             values.update({"LeavesBottomGuard": depth} if self.bit_contact(context) == ON_BOTTOM
                           else {"LandsGuard": -depth})
         return values
+
+    def step_report(self, context, guards: bool = True) -> tuple[dict, dict | None, None]:
+        """(get_modes, guard_values or None without ``guards``, no step hint) in one call
+        (simulate() protocol ``StepReport``); the modes dict is built once per mode pair: read it,
+        never change it."""
+        bit = self.bit_contact(context) if self.bit_params is not None else None
+        key = (self.stick.direction(context), bit)
+        modes = self._mode_dicts.get(key)
+        if modes is None:
+            modes = self._mode_dicts[key] = self.get_modes(context)
+        return modes, self.guard_values(context) if guards else None, None
 
     # ------------------------------------------------------------------ hosted bit
     # The StribeckBit's laws (systems/stribeck_bit.py) on Python floats, for bit = params.

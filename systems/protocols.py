@@ -32,6 +32,16 @@ an event log, step hints or named columns by defining the members below.
 ``EventReset``         ``event_reset(context) -> (x_plus, jacobian)``
                        its own continuous state after the reset and the reset's
                        Jacobian; without it the reset is the identity.
+``StepReport``         ``step_report(context, guards) -> (modes, guard values, step hint)``
+                       what ``get_modes``, ``guard_values`` (only if ``guards``, else
+                       None) and ``max_step_hint`` return (None for a member the
+                       system lacks), in one call:
+                       simulate() calls it once per accepted step instead of the
+                       three (each a Python callback of a few microseconds, each
+                       reading the same kinematics). The returned dicts are read,
+                       never changed, so a system may return the same dict object
+                       every step (a mode's dict built once). A system without it
+                       is asked member by member.
 """
 
 from __future__ import annotations
@@ -41,7 +51,7 @@ from typing import Mapping, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 __all__ = ["NamedOutputs", "HybridModes", "StepHints", "FallbackReport", "GuardValues", "EventCount",
-           "EventReset"]
+           "EventReset", "StepReport"]
 
 
 @runtime_checkable
@@ -86,3 +96,11 @@ class EventReset(Protocol):
     def event_reset(self, context) -> tuple[np.ndarray, np.ndarray]:
         """(own continuous state after the reset, the reset's Jacobian) at the pre-event context."""
 
+
+
+@runtime_checkable
+class StepReport(Protocol):
+    def step_report(self, context, guards: bool) -> tuple[dict[str, str] | None, dict[str, float] | None,
+                                                          float | None]:
+        """(get_modes, guard_values if ``guards`` else None, max_step_hint) of this context, in one
+        call (see the module docstring)."""

@@ -31,7 +31,7 @@ def make(mode="sliding_positive", kin=(0.0026, 0.0, 0.0, -0.4, 0.0, 12.0, 0.0, 0
     contact = BoreholeContact(BoreholeContactParams(**defaults), name="pad")
     context = contact.CreateDefaultContext()
     contact.GetInputPort("node_kinematics").FixValue(context, np.asarray(kin, dtype=float))
-    contact.GetInputPort("rolling_force").FixValue(context, [rolling_force])
+    contact.GetInputPort("rolling_force").FixValue(context, np.atleast_1d(np.asarray(rolling_force, dtype=float)))
     contact.set_mode(context, mode)
     return contact, context
 
@@ -219,8 +219,9 @@ def test_step_hints_keep_event_times_and_cut_the_isolation_cost(monkeypatch):
     # STEP_HINT_FRACTION of the predicted time to impact or separation. Same events to the isolation window, fewer evaluations.
     scenario = load_scenario().with_changes(mu=0.15, t_final=0.9)
     hinted = run_rotor_stator(scenario, progress=False)
-    # no hint (None), not a deleted method: isinstance(StepHints) is cached per class
-    monkeypatch.setattr(BoreholeContact, "max_step_hint", lambda self, context: None)
+    # no hint (None), not a deleted method: isinstance(StepHints) is cached per class; _step_hint
+    # is what both max_step_hint and step_report (the one simulate() calls) return
+    monkeypatch.setattr(BoreholeContact, "_step_hint", lambda self, g, mode: None)
     plain = run_rotor_stator(scenario, progress=False)
     assert [e.to_mode for e in hinted.events] == [e.to_mode for e in plain.events]
     # different steps, different integration error (accuracy 1e-7): the first impact agrees to
@@ -275,3 +276,33 @@ def test_slip_stop_speed_rolls_if_static_friction_holds_else_slides_against_lamb
     assert (abs(total) <= 0.2 * 40.0) == (expected == "rolling")
     contact._on_slip_stops(context, None, context.get_mutable_state())
     assert contact.get_modes(context)["pad"] == expected
+
+
+@pytest.mark.parametrize("axial_stick", [False, True])
+def test_step_report_is_get_modes_guard_values_and_max_step_hint_at_every_input(axial_stick):
+    # simulate() calls step_report once per step instead of the three members: it must return
+    # exactly what they return, in every mode, also after the kinematics input changes (the
+    # contact keeps its last geometry by the values it came from; a changed input is new values)
+    params = dict(slip_stop_speed=1e-6, axial_stick=True) if axial_stick else {}
+    contact, context = make("free", rolling_force=(4.0, -1.0) if axial_stick else 4.0, contact_damping=300.0,
+                            **params)
+    inputs = [(0.0026, 0.0, 0.01, -0.4, 0.0, 12.0, 0.0, 0.0),      # pressed, moving inward
+              (0.0024, 0.0007, -0.02, 0.3, 0.0, -8.0, 0.0, 2e-3),  # clear of the wall, closing
+              (0.0, 0.00255, 0.0, 0.0, 0.0, 3e-7 / R, 0.0, 4e-7)]   # pressed, slip below v_s
+    for kin in inputs:
+        contact.GetInputPort("node_kinematics").FixValue(context, np.asarray(kin, dtype=float))
+        for mode in ("free", "sliding_positive", "sliding_negative", "rolling", "contact"):
+            contact.set_mode(context, mode)
+            held_cases = [(), (0.6, 0.8)] if axial_stick and mode.startswith("sliding") else [()]
+            for held in held_cases:
+                contact.set_held_direction(context, held)
+                modes, guards, hint = contact.step_report(context)
+                assert modes == contact.get_modes(context) == {"pad": mode}
+                assert guards == contact.guard_values(context)
+                assert hint == contact.max_step_hint(context)
+                assert contact.step_report(context, False) == (modes, None, hint)
+        # the geometry follows the input: r and V_rel of the diagnostics are this input's
+        r, _, _, v_rel, _ = geometry(kin)
+        diagnostics = contact.GetOutputPort("diagnostics").Eval(context)
+        assert diagnostics[D["r"]] == pytest.approx(r, rel=1e-12)
+        assert diagnostics[D["v_rel"]] == pytest.approx(v_rel, rel=1e-9, abs=1e-15)

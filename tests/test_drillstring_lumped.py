@@ -355,3 +355,22 @@ def test_compiled_needs_the_fused_build(table3):
     ports) is refused with a one-line reason, not silently ignored."""
     with pytest.raises(ParameterError, match="compiled = True needs"):
         LumpedDrillstring(table3.string, compiled=True)
+
+
+def test_step_report_is_get_modes_and_guard_values_in_every_mode(table3):
+    # simulate() asks the fused string once per step (step_report) instead of get_modes and
+    # guard_values: the same dicts in every spin and bit mode, also when the mode changes back
+    built = build_lumped_drillstring(table3, fused=True)
+    root = built.diagram.CreateDefaultContext()
+    built.initial_conditions()(root)
+    string = built.string
+    context = string.GetMyContextFromRoot(root)
+    string.set_state(context, *_pressed_into_the_wall(table3, 5))
+    for spin in ("sliding_positive", "stuck", "sliding_negative", "sliding_positive"):
+        for bottom in ("on_bottom", "off_bottom", "on_bottom"):
+            string.stick.set_mode(context, spin)
+            string.set_bit_contact(context, bottom)
+            modes, guards, hint = string.step_report(context)
+            assert modes == string.get_modes(context) == {string.stick.label: spin, string.bit_label: bottom}
+            assert guards == string.guard_values(context) and hint is None
+            assert string.step_report(context, False) == (modes, None, None)
