@@ -419,10 +419,11 @@ class _Monitor:
         return EventStatus.Succeeded()
 
     def _state_is_sound(self, root) -> bool:
-        """Every continuous state finite (and within max_state_abs). Runs every step, so: each leaf's
-        state is read as its numpy view (half the cost of copying the diagram's whole state out) and
-        checked by one reduction, max|x|, which is NaN when an entry is (numpy's max propagates it);
-        up to 16 states in Python floats instead (sum for NaN/inf, max for the bound)."""
+        """Every continuous state finite (and within max_state_abs). Runs every step, so first the
+        diagram's whole state by one copy and one dot product (|x|_2 finite and within the smallest
+        bound: every leaf is sound). Only when that fails, leaf by leaf: each leaf's state read as
+        its numpy view and checked by |x|_2, then max|x| (NaN fails both comparisons); up to 16
+        states in Python floats instead (sum for NaN/inf, max for the bound)."""
         if self._state_table is None:
             self._state_table = []
             for system in self.state_systems:
@@ -430,8 +431,7 @@ class _Monitor:
                 self._state_table.append((vector, isinstance(vector, BasicVector), vector.size(),
                                           self.bounds.get(id(system), math.inf)))
             # the whole diagram's state in one copy and one dot product: |x|_2 >= every |x_i|, so
-            # |x|_2 finite and within the smallest bound settles every system at once (2 of the
-            # ~8 us of the checks below on the lumped drillstring; they run only when it fails)
+            # |x|_2 finite and within the smallest bound settles every system at once
             self._whole_state = root.get_continuous_state_vector()
             self._smallest_bound = min((entry[3] for entry in self._state_table), default=math.inf)
         x = self._whole_state.CopyToVector()
