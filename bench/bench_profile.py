@@ -157,7 +157,7 @@ def _categorize(stats: pstats.Stats) -> dict:
             kind = "output_ports(bit cache)"
         elif func == "__call__" and filename.endswith("simulate.py"):
             kind = "monitor"
-        elif func == "max_step_hint":
+        elif func in ("max_step_hint", "step_report"):   # step_report: the hint with the modes and guards
             kind = "step_hints"
         else:
             continue
