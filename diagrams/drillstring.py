@@ -617,6 +617,11 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     bit_node = bha_desc.bit_node
     builder = DiagramBuilder()
     contacts = {}
+    dwelling = bit_node if scenario.bit_on and dwelling else None
+    # the bit gauge's contact rolls as a 1-D stick where the bit can dwell: an axial stick there
+    # and the rock's zero depth of cut would hold the same DOF, and how the two share the axial
+    # load is indeterminate (the dwell row's response to a wear-flat force is then zero)
+    axial_stick = {node: node != dwelling for node in nodes}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
         # rolling is a 2-D stick (axial_stick); below 3x the integrator's velocity accuracy the
@@ -627,12 +632,11 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
-                                       slip_stop_speed=3.0 * scenario.accuracy, axial_stick=True)
+                                       slip_stop_speed=3.0 * scenario.accuracy, axial_stick=axial_stick[node])
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
-    # rolling is a 2-D stick: the BHA holds V_rel = 0 and the node's xdot = 0 (README, Table 6)
-    rolling = [(node, bha_desc.contact_radius(node)[0], True) for node in nodes]
+    # rolling is a 2-D stick: the BHA holds V_rel = 0 and the node's xdot = 0 (README, Table 6);
     # the BHA holds the bit's zero depth of cut while it dwells (PdcBit dwelling mode)
-    dwelling = bit_node if scenario.bit_on and dwelling else None
+    rolling = [(node, bha_desc.contact_radius(node)[0], axial_stick[node]) for node in nodes]
     if fused:
         attachments = []
         bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=attachments, rolling_contacts=rolling,
@@ -706,10 +710,12 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
             for k, node in enumerate(nodes):
                 builder.Connect(contacts[node].GetOutputPort("mode_code"), modes.get_input_port(k))
             builder.Connect(modes.get_output_port(), bha.GetInputPort("contact_modes"))
-            directions = builder.AddSystem(Multiplexer([2] * len(nodes)))
-            for k, node in enumerate(nodes):
-                builder.Connect(contacts[node].GetOutputPort("slip_direction"), directions.get_input_port(k))
-            builder.Connect(directions.get_output_port(), bha.GetInputPort("contact_slip_directions"))
+            held = [node for node in nodes if axial_stick[node]]     # the 2-D stick contacts' held directions
+            if held:
+                directions = builder.AddSystem(Multiplexer([2] * len(held)))
+                for k, node in enumerate(held):
+                    builder.Connect(contacts[node].GetOutputPort("slip_direction"), directions.get_input_port(k))
+                builder.Connect(directions.get_output_port(), bha.GetInputPort("contact_slip_directions"))
     else:
         builder.Connect(builder.AddSystem(ConstantVectorSource(top_force)).get_output_port(),
                         bha.GetInputPort("nodal_forces"))

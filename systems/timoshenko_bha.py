@@ -1110,6 +1110,10 @@ def TimoshenkoBHA_(T):
             if node is None:
                 return
             check_integer("dwelling bit node", node, low=1, high=n_desc)
+            if any(int(n) == int(node) and axial for n, _, axial in self._args[2]):
+                # both would hold the node axially: how they share the load is indeterminate
+                raise ParameterError(f"dwelling_bit = {node}: a rolling contact at the same node holds its "
+                                     f"axial slip (a 2-D stick); give that contact axial_stick = False")
             model = self.model
             first = DOFS_PER_NODE * (model.node_of(int(node)) - 1)
             B = model.basis()
