@@ -188,13 +188,14 @@ def test_axial_stick_needs_a_slip_stop_speed():
 def test_fused_drillstring_with_held_slip_directions_has_the_composed_dynamics():
     """As tests/test_drillstring_fem.py's fused check, with the bit gauge and the node-6
     stabilizer sliding with held slip directions (the fused BHA reads them on
-    contact_slip_directions), the top stabilizer rolling."""
+    contact_slip_directions), the top stabilizer rolling. Without the dwelling bit, so that the
+    bit gauge is a 2-D stick contact too (with it, the gauge is a 1-D one: build_fem_drillstring)."""
     table6 = load_drillstring_scenario("thesis_table6")
     R6, c6 = table6.bha.contact_radius(6)
     lateral = {7: (c6 + 1e-4, 5e-4, 0.0, 0.01), 6: (1e-4, c6 + 1e-4, -0.01, 0.0), 1: (0.0, -(c6 + 1e-5), 0.02, 0.0)}
     out = []
     for fused in (False, True):
-        built = build_fem_drillstring(table6, fused=fused)
+        built = build_fem_drillstring(table6, fused=fused, dwelling=False)
         context = built.diagram.CreateDefaultContext()
         built.initial_conditions(lateral)(context)
         for node, mode, held in ((7, "sliding_negative", (-0.6, 0.8)), (6, "sliding_positive", (0.8, -0.6)),
