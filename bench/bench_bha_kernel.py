@@ -14,7 +14,7 @@
   scipy.linalg for its BLAS check, and the cached code); in new processes (median of 3).
 
 * ``fresh_run``: the whirl 1 s run alone in a new process (numba's load included when on), on,
-  off and auto (the default rule, bha_kernels.AUTO_AFTER_FILLS) alternating.
+  and off alternating.
 
 The machine is shared (2 cores, several jobs): compare the on/off figures of the same round.
 Run: ``python bench/run.py --only bha_kernel`` (``BENCH_BHA_KERNEL_REPEATS`` rounds, default 3).
@@ -178,12 +178,11 @@ print(time.process_time() - start, res.stats["steps"], len(res.events))
 
 
 def fresh_run(pairs: int = 3) -> dict:
-    """The BHA whirl 1 s run alone in a new process (build, numba's load when on, run), on, off and
-    auto (the default: 33,740 evaluations, below AUTO_AFTER_FILLS, so numba is never loaded)
+    """The BHA whirl 1 s run alone in a new process (build, numba's load when on, run), on and off
     alternating: CPU seconds of each."""
-    out = {"on_cpu_s": [], "off_cpu_s": [], "auto_cpu_s": [], "steps_events": []}
+    out = {"on_cpu_s": [], "off_cpu_s": [], "steps_events": []}
     for _ in range(pairs):
-        for name, flag in (("on", "1"), ("off", "0"), ("auto", "auto")):
+        for name, flag in (("on", "1"), ("off", "0")):
             done = subprocess.run([sys.executable, "-c", _FRESH_RUN], capture_output=True, text=True, check=True,
                                   env={**os.environ, "DOWNHOLE_BHA_KERNEL": flag})
             cpu, steps, events = done.stdout.split()

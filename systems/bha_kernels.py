@@ -20,11 +20,10 @@ What it does not cover, :class:`CompiledInputs` leaves to the Python path (its `
 answers): at build, a fused contact that is not a :class:`BoreholeContact` with
 ``friction_model`` "exact" (:func:`covers`); per call, a contact in the ``contact`` mode
 (regularized law, the chatter fallback) or a 2-D stick contact with a held slip direction.
-AutoDiff never gets here (``_FloatKernel`` is float only). ``DOWNHOLE_BHA_KERNEL=0`` in the
-environment (read when a BHA is built) or ``kernel.compiled = None`` on a ``_FloatKernel``
-switches it off, ``=1`` on from the first call; by default numba is imported (and the kernel
-used) once the process has done :data:`AUTO_AFTER_FILLS` fills in Python (numba's load costs
-more than a short run saves).
+AutoDiff never gets here (``_FloatKernel`` is float only). It is on by default (numba is a
+dependency); ``DOWNHOLE_BHA_KERNEL=0`` in the environment (read when a BHA is built) or
+``kernel.compiled = None`` on a ``_FloatKernel`` switches it off. numba is imported at the
+first call, so a process that never builds a fused BHA does not pay for it.
 
 Measured (``bench/bench_bha_kernel.py``, CPU, on/off interleaved in one process, 2 shared cores):
 the fill 13.7 -> 3.2 us, ``free_acceleration`` 20.6 -> 10.4 us (the numpy products, ~6.8 us, are
@@ -34,9 +33,9 @@ drillstring, Table 6 0.3 s, the same 383 steps and 8 events, CPU 0.65-0.85 -> 0.
 process pays once: importing numba 0.16-0.20 s, the first call 0.23-0.27 s (numba installs its
 implementation registries: ~60 more modules, scipy.linalg among them for its BLAS check, ~950
 registrations; with or without an explicit signature alike, the cached code itself is small),
-so the kernel pays back after ~40,000 evaluations (~1.3 s of whirl): the auto rule. The whirl
-1 s run alone in a new process (numba's load included) took 2.65-2.78 s on against 2.43-2.47 s
-off. Without numba, the same
+so the kernel pays back after ~40,000 evaluations (~1.3 s of whirl). The whirl 1 s run alone
+in a new process (numba's load included) took 2.65-2.78 s on against 2.43-2.47 s off: a single
+short run in a fresh process is the one case it does not pay. Without numba, the same
 law inlined in Python floats would fill in ~8.8 us (no load cost; not done: a third copy of it).
 """
 
@@ -58,34 +57,9 @@ _N_CONTACT = len(_CONTACT_FIELDS)
  _AT_CONTACTS, _AT_IMBALANCES, _HEADER) = range(11)
 
 
-#: The default rule (``DOWNHOLE_BHA_KERNEL`` unset or "auto"): numba's one-time load (~0.45 s CPU
-#: per process, see "Measured") waits until the process has filled this many inputs through the
-#: Python loop; from then on every BHA of the process uses the kernel. The kernel saves ~10 us a
-#: fill, so this is the break-even count (the ski-rental rule: never more than twice the best
-#: choice in hindsight): a run shorter than that (the 1 s whirl alone in a new process, 33,740
-#: evaluations) never pays the load, a long run or a sweep pays it once. Both paths give the
-#: same bits, so the switch within a run changes nothing.
-AUTO_AFTER_FILLS = 40_000
-_loop_fills = 0
-
-
-def setting() -> str:
-    """``DOWNHOLE_BHA_KERNEL``: "0" off (the Python loop always), "1" on (the kernel from the first
-    call), else "auto" (:data:`AUTO_AFTER_FILLS`). Read when a BHA is built."""
-    return {"0": "off", "1": "on"}.get(os.environ.get("DOWNHOLE_BHA_KERNEL", "auto"), "auto")
-
-
 def enabled() -> bool:
     """False with ``DOWNHOLE_BHA_KERNEL=0`` (then every BHA built keeps the Python path)."""
-    return setting() != "off"
-
-
-def _defer() -> bool:
-    """The auto rule: True (this fill goes to the Python loop) until the process has done
-    AUTO_AFTER_FILLS of them."""
-    global _loop_fills
-    _loop_fills += 1
-    return _loop_fills <= AUTO_AFTER_FILLS
+    return os.environ.get("DOWNHOLE_BHA_KERNEL", "1") != "0"
 
 # math.hypot as CPython 3.12 computes it (mathmodule.c vector_norm: scaled squares summed in
 # double-double, a corrected sqrt), so the kernel's r and slip speed equal the Python path's to
@@ -305,7 +279,6 @@ class CompiledInputs:
         self.inputs = kernel.inputs        # the Python path's vector, filled in place
         self.drive_row = kernel.drive_row
         self.n = n
-        self.eager = setting() == "on"       # else auto: see AUTO_AFTER_FILLS
 
     def __call__(self, x, modes, table_torque, change, held):
         """Fill the kernel's ``inputs`` as ``_FloatKernel.free_acceleration`` does and return the
@@ -313,8 +286,6 @@ class CompiledInputs:
         direction, a mode it does not port)."""
         if held is not None and any(held):
             return None
-        if _compiled is None and not self.eager and _defer():
-            return None                 # auto: numba not loaded yet
         dynamic = self.dynamic
         if change is not None:          # the Python path's sum, to the bit
             table_torque -= change * float(self.drive_row @ x[:self.n])

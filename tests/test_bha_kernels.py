@@ -12,8 +12,6 @@
   to the Python path, whose result the call then returns.
 * Its port of math.hypot (CPython's algorithm) gives math.hypot's bits, from subnormal to huge.
 * The uncompiled function (plain Python) gives the compiled one's numbers.
-* The default (auto) rule leaves the first AUTO_AFTER_FILLS fills of a process to Python, then
-  loads the kernel for every BHA.
 """
 
 import math
@@ -33,12 +31,6 @@ from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 
 RPM120 = 4.0 * np.pi
 NODES = (1, 6, 7)
-
-
-@pytest.fixture(autouse=True)
-def kernel_on(monkeypatch):
-    """The kernel from the first call (the default defers numba's load: test_auto_rule)."""
-    monkeypatch.setenv("DOWNHOLE_BHA_KERNEL", "1")
 
 
 def fused_bha(reduced=False, axial=False, friction_model="exact", contact_type=BoreholeContact):
@@ -176,19 +168,3 @@ def test_what_the_kernel_does_not_port_goes_to_the_python_path(monkeypatch):
     assert fused_bha()[0]._kernel.compiled is None
     # no fused contacts: nothing to compile
     assert TimoshenkoBHA(assemble(thesis_bha()))._kernel.compiled is None
-
-
-def test_auto_rule_loads_the_kernel_after_the_break_even_count(monkeypatch):
-    monkeypatch.delenv("DOWNHOLE_BHA_KERNEL")
-    bha, model, contacts = fused_bha()
-    kernel = bha._kernel
-    x = random_state(bha, model, contacts, np.random.default_rng(1))
-    monkeypatch.setattr(bha_kernels, "AUTO_AFTER_FILLS", 3)
-    monkeypatch.setattr(bha_kernels, "_loop_fills", 0)
-    monkeypatch.setattr(bha_kernels, "_compiled", None)          # numba's kernel not loaded yet
-    answers = [kernel.compiled(x, [1.0, 2.0, 3.0], 0.0, None, None) for _ in range(5)]
-    assert answers[:3] == [None] * 3 and answers[3] is not None and answers[4] == answers[3]
-    python = python_path(kernel, x, [1.0, 2.0, 3.0], 0.0, 0.0, None, None)
-    np.testing.assert_array_equal(kernel.free_acceleration(x, [1.0, 2.0, 3.0], 0.0, 0.0, None, None)[0], python[0])
-    # loaded: a BHA built later in the process uses it at once
-    assert fused_bha()[0]._kernel.compiled(x, [1.0, 2.0, 3.0], 0.0, None, None) is not None
