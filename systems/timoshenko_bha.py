@@ -936,6 +936,13 @@ def TimoshenkoBHA_(T):
                 return _solve_object(S, rhs), MJ
             return np.linalg.solve(S, rhs.astype(float)), MJ
 
+        def _check_on_wall(self, rows, on):
+            """A rolling contact needs r > 0 (its row is None at the hole's centre)."""
+            for k in on:
+                if rows[k] is None:
+                    raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
+                                         f"the node is not against the wall")
+
         def _constrained(self, context, trial: bool = False):
             """(acceleration, lambda per rolling contact).
 
@@ -955,10 +962,7 @@ def TimoshenkoBHA_(T):
                 return a, lam
             on = [k for k in range(len(pre.rolling)) if active[k]]
             rows = self._rolling_rows(u, u_dot, a, None if trial else on)
-            for k in on:
-                if rows[k] is None:
-                    raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
-                                         f"the node is not against the wall")
+            self._check_on_wall(rows, on)
             constrained = a
             if on:
                 solution, MJ = self._kkt(rows, on)
@@ -1027,10 +1031,7 @@ def TimoshenkoBHA_(T):
                 return a, lam
             on = [k for k in range(len(pre.rolling)) if active[k]]
             rows = {k: self._stick_rows(k, u, u_dot, a) for k in (range(len(pre.rolling)) if trial else on)}
-            for k in on:
-                if rows[k] is None:
-                    raise ParameterError(f"rolling contact at node {self._args[2][k][0]}: r = 0, "
-                                         f"the node is not against the wall")
+            self._check_on_wall(rows, on)
             constrained = a
             if on:
                 solution, MB = self._kkt_2d(rows, on)
