@@ -239,6 +239,18 @@ class _Precomputed:
 _DENSE_GYRO_MAX_ENTRIES = 400_000
 
 
+def _float_no_slip_row(y, z, ydot, zdot, phidot, R, beta):
+    """(w_y, w_z, b) of a rolling contact's no-slip row on (ydot, zdot, phidot) = (w_y, w_z, R),
+    b = Omega rdot - beta V_rel (contact_geometry.no_slip_row in Python floats, r by sqrt as the
+    kernel has always taken it: hypot would move the last bits, and so the steps); None at r = 0."""
+    r = math.sqrt(y * y + z * z)
+    if not r > 0:
+        return None
+    rdot = (y * ydot + z * zdot) / r
+    tangential = (y * zdot - z * ydot) / r
+    return -z / r, y / r, (tangential / r) * rdot - beta * (R * phidot + tangential)
+
+
 class _FloatKernel:
     """The float derivative path in few numpy calls on small matrices (issue 18).
 
@@ -463,17 +475,13 @@ class _FloatKernel:
         off = self.rolling_offset
         beta = self.beta
         for k in (range(K) if trial else on):
-            y, z, ydot, zdot, phidot = values[off + 5 * k:off + 5 * k + 5]
-            r = math.sqrt(y * y + z * z)
-            if not r > 0:
-                continue
             R = self.radii[k]
-            rdot = (y * ydot + z * zdot) / r
-            tangential = (y * zdot - z * ydot) / r
-            wy, wz = -z / r, y / r
+            row = _float_no_slip_row(*values[off + 5 * k:off + 5 * k + 5], R, beta)
+            if row is None:
+                continue
+            wy, wz, b = row
             weights[k] = (wy, wz, R)
-            rhs[k] = ((tangential / r) * rdot - beta * (R * phidot + tangential)
-                      - (wy * a_c[3 * k] + wz * a_c[3 * k + 1] + R * a_c[3 * k + 2]))
+            rhs[k] = b - (wy * a_c[3 * k] + wz * a_c[3 * k + 1] + R * a_c[3 * k + 2])
         for k in on:
             if k not in weights:
                 raise ParameterError(f"rolling contact at node {self.rolling_nodes[k]}: r = 0, "
@@ -521,17 +529,14 @@ class _FloatKernel:
         beta = self.beta
         for k in (range(K) if trial else on):
             y, z, ydot, zdot, phidot, xdot = values[off + 6 * k:off + 6 * k + 6]
-            r = math.sqrt(y * y + z * z)
-            if not r > 0:
-                continue
             R = self.radii[k]
-            rdot = (y * ydot + z * zdot) / r
-            tangential = (y * zdot - z * ydot) / r
-            wy, wz = -z / r, y / r
+            row = _float_no_slip_row(y, z, ydot, zdot, phidot, R, beta)
+            if row is None:
+                continue
+            wy, wz, b = row
             c = 6 * k
             no_slip = ((0, wy), (1, wz), (2, R))
-            these = [(no_slip, no_slip, (tangential / r) * rdot - beta * (R * phidot + tangential)
-                      - (wy * a_c[c] + wz * a_c[c + 1] + R * a_c[c + 2]))]
+            these = [(no_slip, no_slip, b - (wy * a_c[c] + wz * a_c[c + 1] + R * a_c[c + 2]))]
             if self.axial[k]:
                 # J = e_x; B = (1, R e_z, -R e_y) on (x, tilt_y, tilt_z), e_z = -wy, e_y = wz
                 these.append((((3, 1.0),), ((3, 1.0), (4, -R * wy), (5, -R * wz)), -beta * xdot - a_c[c + 3]))
