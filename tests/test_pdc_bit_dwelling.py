@@ -145,6 +145,18 @@ def test_dwelling_on_flat_bottom_holds_the_support_force_and_leaves_at_its_bound
 
 
 # -------------------------------------------------- cutting -> dwelling -> off bottom
+def unloading_ramp():
+    """The support u = u0 + V t withdrawn at V = -1 cm/s from 47 kN: (u0, V, d(t) on the
+    cutting ramp solution, the ramp's bit speed, the time d reaches 0)."""
+    u0, speed = 47e3 / K, -1e-2
+    k_c = PARAMS.blades * PARAMS.cutting_force_per_depth
+    ramp_speed = K * speed / (K + k_c)
+
+    def ramp(t):
+        return (K * (u0 + speed * t) - W_F - C * ramp_speed) / (K + k_c)
+    return u0, speed, ramp, ramp_speed, brentq(ramp, 0.0, 10.0)
+
+
 def test_cutting_bit_comes_to_dwell_and_lifts_off_at_the_closed_form_times():
     """Not turning (omega = 0: the bottom stays flat, d = n x), the support retreats at
     V: on bottom the linear system m x'' = k (u - x) - c x' - a l sigma - k_c x
@@ -154,13 +166,7 @@ def test_cutting_bit_comes_to_dwell_and_lifts_off_at_the_closed_form_times():
     so the bit dwells; lambda = k u - c x' - m x'' -> k u once the entry speed has been
     stabilized away (e^-beta t); lift-off where u = 0. Energy: the work states close the
     balance; the wear flats do no work while dwelling but lambda x' over that transient."""
-    u0, speed = 47e3 / K, -1e-2
-    k_c = PARAMS.blades * PARAMS.cutting_force_per_depth
-    ramp_speed = K * speed / (K + k_c)
-
-    def ramp(t):
-        return (K * (u0 + speed * t) - W_F - C * ramp_speed) / (K + k_c)
-    t_entry = brentq(ramp, 0.0, 10.0)
+    u0, speed, ramp, ramp_speed, t_entry = unloading_ramp()
     t_off = -u0 / speed
     diagram, host, bit, setup = build(u0, speed, omega=0.0)
     root = diagram.CreateDefaultContext()
@@ -234,13 +240,7 @@ def test_dwelling_bit_rides_a_wavy_surface_with_the_closed_form_wear_flat_force(
 def test_a_bounce_higher_than_the_entry_height_leaves_the_bottom_as_before():
     """The same ramp with an entry height below the 1e-11 m bounce: the bit leaves the
     bottom at the same closed-form time (the modes of a bit without dwelling)."""
-    u0, speed = 47e3 / K, -1e-2
-    k_c = PARAMS.blades * PARAMS.cutting_force_per_depth
-    ramp_speed = K * speed / (K + k_c)
-
-    def ramp(t):
-        return (K * (u0 + speed * t) - W_F - C * ramp_speed) / (K + k_c)
-    t_entry = brentq(ramp, 0.0, 10.0)
+    u0, speed, ramp, ramp_speed, t_entry = unloading_ramp()
     diagram, host, bit, setup = build(u0, speed, omega=0.0, entry_height=1e-12)
     r = simulate(diagram, t_entry + 1e-5, set_initial_conditions=lambda root: setup(root, ramp(0.0), ramp_speed),
                  log_period=1e-3, max_step_size=1e-2, accuracy=1e-8, integrator="runge_kutta5",
