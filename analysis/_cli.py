@@ -71,7 +71,7 @@ def add_output_arguments(parser: argparse.ArgumentParser, *, resume: bool = True
     parser.add_argument("--overwrite", action="store_true", help="replace the contents of an existing --out folder")
     if resume:
         parser.add_argument("--resume", action="store_true",
-                            help="continue a sweep in --out: keep the finished cells, run the rest")
+                            help="continue the run in --out: keep what is finished, run the rest")
 
 
 def prepare_output_dir(text, *, resume: bool = False, overwrite: bool = False) -> Path:

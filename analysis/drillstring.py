@@ -4,7 +4,8 @@
 
     python analysis/drillstring.py --scenario thesis_table6 [--model fem|lumped] [--reduced N]
         [--refine R] [--t-final T] [--start steady|thesis] [--code-kf] [--contact-nodes 1,6,7]
-        [--eccentricity-node N] [--no-meshcat] [--no-plots] --out DIR
+        [--eccentricity-node N] [--no-meshcat] [--no-plots] [--checkpoint-every S]
+        --out DIR [--resume | --overwrite]
 
 writes to DIR:
 
@@ -20,13 +21,27 @@ writes to DIR:
 * ``drillstring.html``: a Meshcat recording of the string whirling in the hole (lateral
   motion magnified, the factor is in the page's object names and summary.json).
 
+Resumable: every ``--checkpoint-every`` simulated seconds (default 1 s FEM, 10 s lumped) and
+on Ctrl-C / SIGTERM the run's whole state is written atomically to ``DIR/checkpoint.pkl``
+(with ``summary.json`` saying ``"status": "partial"``; on a signal the outputs so far are
+written too, marked partial, exit 130 / 143). ``--resume`` continues from it to the same
+end; a resume whose scenario or options differ from the saved ones (``run.json``) is refused.
+A resumed run gives the same events and state as the straight run with the same
+checkpoints (see ``simulate``'s ``checkpoint_every``). When the run completes the checkpoint
+is deleted. The checkpoint is a pickle: resume only folders you wrote.
+
 ``--model`` picks the default scenario (lumped: thesis_table3, fem: thesis_table6) or checks
 the one given. Bad input is one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
+import pickle
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -36,7 +51,7 @@ from downhole_dynamics.analysis.drilling_metrics import mechanical_specific_ener
 from downhole_dynamics.diagrams.drillstring import (LUMPED_CONTACTS, build_drillstring, load_drillstring_scenario,
                                   run_drillstring)
 from downhole_dynamics.bha import Imbalance
-from downhole_dynamics.results import Results
+from downhole_dynamics.results import Results, write_json
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["main", "DrillstringResults", "simulate_drillstring", "COMPONENT_FIELDS"]
@@ -45,14 +60,60 @@ COMPONENT_FIELDS = (("y", "m"), ("z", "m"), ("r", "m"), ("phi_dot", "rad_s"), ("
                     ("v_rel", "m_s"), ("normal_force", "N"))
 DEFAULT_SCENARIO = {"lumped": "thesis_table3", "fem": "thesis_table6"}
 LUMPED_LUMP = dict(zip(LUMPED_CONTACTS, ("pipe", "bha", "bit")))
+# simulated seconds between checkpoints (FEM Table 6: ~250 CPU s per simulated second)
+CHECKPOINT_EVERY = {"fem": 1.0, "lumped": 10.0}
+CHECKPOINT_FILE = "checkpoint.pkl"
+RUN_FILE = "run.json"
 
 
-def simulate_drillstring(scenario, *, t_final=None, reduction=None, progress=None, log_period=1e-3):
-    """Build and run ``scenario``; returns :class:`DrillstringResults`."""
+def simulate_drillstring(scenario, *, t_final=None, reduction=None, progress=None, log_period=1e-3,
+                         **simulate_options):
+    """Build and run ``scenario``; returns :class:`DrillstringResults`. ``simulate_options``
+    go to :func:`simulate` (e.g. ``checkpoint_every``, ``on_checkpoint``, ``resume_from``)."""
     built = build_drillstring(scenario, **({} if scenario.model == "lumped" else {"reduction": reduction}))
     res = run_drillstring(scenario, t_final=t_final, built=built, progress=progress, log_period=log_period,
-                          raise_on_failure=False)
+                          raise_on_failure=False, **simulate_options)
     return DrillstringResults(res, scenario, built)
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    """Write to a temporary file beside ``path``, sync, then rename over it: a reader (or a
+    resume after a crash) sees the old file or the new one, never half of one."""
+    temporary = path.with_name(path.name + ".tmp")
+    with open(temporary, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+
+
+def write_checkpoint(path, checkpoint) -> None:
+    """``checkpoint`` (a SimulationCheckpoint) to ``path``, its logged rows stacked per port."""
+    samples = {name: np.vstack(rows) if rows else None for name, rows in checkpoint.samples.items()}
+    packed = dict(vars(checkpoint), samples=samples)
+    _write_atomically(Path(path), pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def read_checkpoint(path):
+    from downhole_dynamics.diagrams.simulate import SimulationCheckpoint
+    packed = pickle.loads(Path(path).read_bytes())
+    packed["samples"] = {name: [] if rows is None else list(rows) for name, rows in packed["samples"].items()}
+    return SimulationCheckpoint(**packed)
+
+
+def _saved_status(out: Path) -> str | None:
+    try:
+        return json.loads((out / "summary.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def run_settings(scenario, args, checkpoint_every: float) -> dict:
+    """What a resume must share with the saved run: the scenario (its every value, by digest)
+    and the options that change the simulation (not the output-only ones)."""
+    return {"scenario": scenario.name, "model": scenario.model, "t_final_s": scenario.t_final,
+            "scenario_digest": hashlib.sha256(repr(scenario).encode()).hexdigest()[:16],
+            "reduced": args.reduced, "checkpoint_every_s": checkpoint_every}
 
 
 class DrillstringResults(Results):
@@ -121,8 +182,11 @@ class DrillstringResults(Results):
     def summary(self):
         res = self.res
         t = res.t
-        out = {"scenario": self.scenario.name, "model": self.scenario.model, "status": res.status,
+        # an interrupted run is partial (resumable from its checkpoint), never complete
+        status = "partial" if res.status == "interrupted" else res.status
+        out = {"scenario": self.scenario.name, "model": self.scenario.model, "status": status,
                "message": res.message, "t_end_s": float(t[-1]) if t.size else 0.0,
+               "t_final_s": float(self.scenario.t_final),
                "steps": int(res.stats["steps"]), "derivative_evaluations": int(res.stats["derivative_evaluations"]),
                "events": len(res.events), "wall_time_s": float(res.stats["wall_time_s"]),
                "fallbacks": list(res.fallbacks), "components": {}}
@@ -225,13 +289,42 @@ def main(argv=None):
     parser.add_argument("--eccentricity-node", type=int, help="node of the imbalance (FEM)")
     parser.add_argument("--no-meshcat", action="store_true", help="skip the 3-D Meshcat HTML")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG panels")
-    add_output_arguments(parser, resume=False)
+    parser.add_argument("--checkpoint-every", type=float,
+                        help="simulated seconds between checkpoints (default 1 FEM, 10 lumped)")
+    add_output_arguments(parser, resume=True)
     args = parser.parse_args(argv)
     scenario, reduction = _prepare(args)
-    out = prepare_output_dir(args.out, overwrite=args.overwrite)
+    every = (CHECKPOINT_EVERY[scenario.model] if args.checkpoint_every is None
+             else check_positive("--checkpoint-every", args.checkpoint_every, "s"))
+    out = prepare_output_dir(args.out, resume=args.resume, overwrite=args.overwrite)
+    from downhole_dynamics.analysis.sweep import EXIT_CODES, _check_settings, _StopFlag
+    _check_settings(out, run_settings(scenario, args, every), args.resume, file=RUN_FILE,
+                    what="the saved run was")
+    checkpoint_path = out / CHECKPOINT_FILE
+    resume_from = None
+    if args.resume and checkpoint_path.exists():
+        resume_from = read_checkpoint(checkpoint_path)
+        print(f"{scenario.name}: resuming at t = {resume_from.t:.6g} s of {scenario.t_final:g} s", file=sys.stderr)
+    elif args.resume and _saved_status(out) == "completed":
+        print(f"{scenario.name}: already completed in {out}")
+        return 0
     import matplotlib
     matplotlib.use("Agg")
-    results = simulate_drillstring(scenario, reduction=reduction, progress=True)
+
+    def save_checkpoint(checkpoint):
+        write_checkpoint(checkpoint_path, checkpoint)
+        # a run killed outright (no signal handler) still says partial
+        write_json(out / "summary.json.tmp", {"scenario": scenario.name, "model": scenario.model, "status": "partial",
+                                              "t_end_s": checkpoint.t, "t_final_s": scenario.t_final,
+                                              "message": f"checkpoint at t = {checkpoint.t:.6g} s; continue with --resume"})
+        os.replace(out / "summary.json.tmp", out / "summary.json")
+
+    # SIGINT / SIGTERM set a flag (the sweep runner's): the run stops at the next step end, with a checkpoint
+    stop = _StopFlag()
+    with stop:
+        results = simulate_drillstring(scenario, reduction=reduction, progress=True, checkpoint_every=every,
+                                       on_checkpoint=save_checkpoint, resume_from=resume_from,
+                                       stop_requested=lambda: stop.signum is not None)
     results.save(out, figures=not args.no_plots)
     if not args.no_meshcat:
         from downhole_dynamics.analysis._drillstring_panels import meshcat_html
@@ -240,10 +333,12 @@ def main(argv=None):
     print(f"{scenario.name}: {summary['status']} at t = {summary['t_end_s']:.6g} s, {summary['steps']} steps, "
           f"{summary['derivative_evaluations']} evaluations, {summary['events']} events, "
           f"{summary['wall_time_s']:.1f} s wall -> {out}")
-    if results.res.status != "completed":
-        print(f"stopped: {results.res.message}", file=sys.stderr)
-        return 1
-    return 0
+    if results.res.status == "completed":
+        checkpoint_path.unlink(missing_ok=True)
+        return 0
+    print(f"{results.res.status}: {results.res.message}" + (" (continue with --resume)" if summary["status"] == "partial" else ""),
+          file=sys.stderr)
+    return EXIT_CODES.get(stop.signum, 1) if stop.signum else 1
 
 
 if __name__ == "__main__":

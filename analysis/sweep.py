@@ -329,8 +329,10 @@ class _Record:
             self.handle.close()
 
 
-def _check_settings(out_dir: Path, settings: Mapping, resume: bool) -> None:
-    path = out_dir / SETTINGS_FILE
+def _check_settings(out_dir: Path, settings: Mapping, resume: bool, *, file: str = SETTINGS_FILE,
+                    what: str = "the finished cells were") -> None:
+    """Refuse a resume whose settings differ from the saved ones (one line); save them."""
+    path = out_dir / file
     wanted = to_json_value(dict(settings))
     if resume and path.exists():
         try:
@@ -339,8 +341,8 @@ def _check_settings(out_dir: Path, settings: Mapping, resume: bool) -> None:
             before = None
         if before != wanted:
             changed = sorted(k for k in set(before or {}) | set(wanted) if (before or {}).get(k) != wanted.get(k))
-            raise CliError(f"--resume {out_dir}: the finished cells were run with other settings "
-                           f"({', '.join(changed) or 'unreadable ' + SETTINGS_FILE}); use a new --out or --overwrite")
+            raise CliError(f"--resume {out_dir}: {what} run with other settings "
+                           f"({', '.join(changed) or 'unreadable ' + file}); use a new --out or --overwrite")
     write_json(path, {"settings": wanted})
 
 

@@ -28,6 +28,7 @@ the earlier call. That is the time recorded in the event log.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import time as _time
@@ -35,7 +36,7 @@ from collections import deque
 from typing import Callable, Mapping
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.analysis import InitializeParams, ResetIntegratorFromFlags, Simulator, SimulatorStatus
 from pydrake.systems.framework import BasicVector, Diagram, EventStatus, PortDataType
 
 from downhole_dynamics.blas import with_single_threaded_blas
@@ -45,7 +46,7 @@ from downhole_dynamics.validation import ParameterError, check_nonnegative, chec
 from downhole_dynamics.systems.protocols import (FallbackReport, GuardValues, HybridModes, NamedOutputs,
                                                   StepHints, StepReport)
 
-__all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "leaf_systems"]
+__all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "SimulationCheckpoint", "leaf_systems"]
 
 # Default divergence bound: this many times (1 + max|x0| + t_final max|xdot0|) per leaf system.
 STATE_BOUND_FACTOR = 1e6
@@ -98,6 +99,27 @@ class ModeEvent:
     contact: str
     from_mode: str
     to_mode: str
+
+
+@dataclasses.dataclass
+class SimulationCheckpoint:
+    """Everything a run needs to continue exactly from a step end (see simulate's ``checkpoint_every``).
+
+    ``context``: the diagram's time, continuous, discrete and abstract state and numeric
+    parameters, after the events pending at ``t`` were handled. ``runner``: the monitor's
+    memory that steers or logs the following steps (last modes, crossing-prediction secants,
+    chatter windows, step limit, last step size, statistics so far). ``times`` / ``samples`` /
+    ``mode_samples`` / ``events``: what was logged up to ``t``.
+    """
+
+    t: float
+    t_final: float
+    context: dict
+    runner: dict
+    times: list
+    samples: dict
+    mode_samples: dict
+    events: list
 
 
 @dataclasses.dataclass
@@ -203,6 +225,37 @@ def leaf_systems(system) -> list:
     return [system]
 
 
+def _context_values(root) -> dict:
+    """A copy of the context's time, state (continuous, discrete, abstract) and numeric parameters."""
+    abstract = root.get_abstract_state()
+    return {"t": root.get_time(),
+            "continuous": root.get_continuous_state_vector().CopyToVector(),
+            "discrete": [root.get_discrete_state(i).CopyToVector() for i in range(root.num_discrete_state_groups())],
+            "abstract": [copy.deepcopy(abstract.get_value(i).get_value()) for i in range(root.num_abstract_states())],
+            "parameters": [root.get_numeric_parameter(i).CopyToVector()
+                           for i in range(root.num_numeric_parameter_groups())]}
+
+
+def _set_context_values(root, values: dict) -> None:
+    """Set the context from :func:`_context_values` (of a diagram built the same way)."""
+    sizes = (root.num_continuous_states(), [root.get_discrete_state(i).size() for i in range(root.num_discrete_state_groups())],
+             root.num_abstract_states(), [root.get_numeric_parameter(i).size() for i in range(root.num_numeric_parameter_groups())])
+    saved = (values["continuous"].size, [v.size for v in values["discrete"]], len(values["abstract"]),
+             [v.size for v in values["parameters"]])
+    if sizes != saved:
+        raise ParameterError(f"the checkpoint is of another diagram: (continuous states, discrete groups, abstract "
+                             f"states, parameters) {saved}, this diagram {sizes}")
+    root.SetTime(values["t"])
+    root.SetContinuousState(values["continuous"])
+    for i, value in enumerate(values["discrete"]):
+        root.SetDiscreteState(i, value)
+    abstract = root.get_mutable_abstract_state()
+    for i, value in enumerate(values["abstract"]):
+        abstract.get_mutable_value(i).set_value(copy.deepcopy(value))
+    for i, value in enumerate(values["parameters"]):
+        root.get_mutable_numeric_parameter(i).SetFromVector(value)
+
+
 def _port_columns(port) -> list[str] | None:
     system = port.get_system()
     fields = system.output_fields if isinstance(system, NamedOutputs) else {}
@@ -225,8 +278,18 @@ class _Monitor:
 
     def __init__(self, diagram, log, log_period, t_final, max_events_per_second,
                  chatter_window_s, max_state_abs, progress, integrator=None, max_step=None,
-                 min_hinted_step=None, step_observer=None, crossing_window=None, settled_crossings=False):
+                 min_hinted_step=None, step_observer=None, crossing_window=None, settled_crossings=False,
+                 t_start=0.0, stop_requested=None):
         self.diagram = diagram
+        # checkpoints (simulate's checkpoint_every / stop_requested): the monitor ends AdvanceTo
+        # (ReachedTermination) at the first step end at or after checkpoint_at, or after a stop
+        # request; paused while simulate handles the pending events and restarts the integrator
+        self.checkpoint_at = math.inf
+        self.stop_requested = stop_requested
+        self.stop_seen = False
+        self.paused = False
+        self.step_before = 0.0          # the last step's length (s): the restart's first step
+        self.previous_stats: dict[str, float] = {}     # integrator statistics before the last restart
         self.settled_crossings = settled_crossings
         # crossing prediction (see simulate's ``crossing_prediction``): per system, the last
         # step's (time, modes, guard values)
@@ -277,9 +340,11 @@ class _Monitor:
         if progress is not False:
             from tqdm import tqdm
             # disable=None: shown on a terminal, silent in pipes and tests.
-            self.bar = tqdm(total=float(t_final), unit="s sim", disable=None if progress is None else False,
+            # initial: a resumed run shows its progress so far (tqdm's rate counts from it)
+            self.bar = tqdm(total=float(t_final), initial=float(t_start), unit="s sim",
+                            disable=None if progress is None else False,
                             bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} s [{elapsed}<{remaining}]")
-        self.bar_shown = 0.0
+        self.bar_shown = float(t_start)
         # per-step work tables, built at the first call that needs them (the subsystem contexts
         # exist once the root does): systems with their contexts, logged ports with their lists
         self._report_table = None
@@ -367,6 +432,8 @@ class _Monitor:
                     1.0 + float(np.max(np.abs(x0), initial=0.0)) + t_final * float(np.max(np.abs(rate), initial=0.0)))
 
     def __call__(self, root):
+        if self.paused:
+            return EventStatus.Succeeded()
         t = root.get_time()
         # NaN / divergence: find which subsystem's state went bad.
         if not self._state_is_sound(root):
@@ -410,6 +477,8 @@ class _Monitor:
         if logged:
             for label, mode in self.last_modes.items():
                 self.mode_samples.setdefault(label, []).append(mode)
+        if not stalled and self.last_time is not None:
+            self.step_before = t - self.last_time
         self.last_time = t
         if (self.hint_systems or self.guard_systems) and self.integrator is not None:
             self.apply_step_hints(root, reports)
@@ -418,7 +487,62 @@ class _Monitor:
         if self.bar is not None and (t - self.bar_shown >= 0.002 * self.t_final or t >= self.t_final):
             self.bar.update(t - self.bar_shown)
             self.bar_shown = t
+        if t >= self.checkpoint_at and t < self.t_final:
+            return EventStatus.ReachedTermination(self.diagram, "checkpoint")
+        if self.stop_requested is not None and self.stop_requested() and t < self.t_final:
+            self.stop_seen = True
+            return EventStatus.ReachedTermination(self.diagram, "stop requested")
         return EventStatus.Succeeded()
+
+    # ------------------------------------------------------------------ checkpoints
+    RUNNER_FIELDS = ("last_modes", "last_system_modes", "last_time", "last_guards", "next_log_time",
+                     "current_max_step", "stalled_calls", "step_before", "previous_stats")
+
+    def checkpoint(self, root, t_final) -> SimulationCheckpoint:
+        """The run's state at this step end (the pending events handled, see simulate)."""
+        runner = {name: copy.deepcopy(getattr(self, name)) for name in self.RUNNER_FIELDS}
+        runner["recent"] = {label: list(window) for label, window in self.recent.items()}
+        runner["bounds"] = [self.bounds.get(id(s), math.inf) for s in self.state_systems]
+        return SimulationCheckpoint(
+            t=root.get_time(), t_final=t_final, context=_context_values(root), runner=runner,
+            times=list(self.times), samples={name: list(rows) for name, rows in self.samples.items()},
+            mode_samples={label: list(modes) for label, modes in self.mode_samples.items()},
+            events=list(self.events))
+
+    def restore(self, root, checkpoint: SimulationCheckpoint) -> None:
+        """Continue from ``checkpoint``: the diagram's context and this monitor's memory."""
+        if set(checkpoint.samples) != set(self.samples):
+            raise ParameterError(f"the checkpoint logged {sorted(checkpoint.samples)}, this run logs "
+                                 f"{sorted(self.samples)}")
+        _set_context_values(root, checkpoint.context)
+        runner = checkpoint.runner
+        for name in self.RUNNER_FIELDS:
+            setattr(self, name, copy.deepcopy(runner[name]))
+        self.recent = {label: deque(window) for label, window in runner["recent"].items()}
+        self.bounds = {id(s): bound for s, bound in zip(self.state_systems, runner["bounds"])}
+        self._state_table = None
+        self.times = list(checkpoint.times)
+        for name, rows in checkpoint.samples.items():
+            self.samples[name][:] = rows
+        self.mode_samples = {label: list(modes) for label, modes in checkpoint.mode_samples.items()}
+        self.events = list(checkpoint.events)
+
+    def integrator_stats(self) -> dict[str, float]:
+        """The integrator's statistics since the run began (its counters restart with every
+        Initialize: the ones before the last restart are kept in previous_stats)."""
+        integ, before = self.integrator, self.previous_stats
+        now = {"steps": integ.get_num_steps_taken(),
+               "derivative_evaluations": integ.get_num_derivative_evaluations(),
+               "step_shrinkages_error_control": integ.get_num_step_shrinkages_from_error_control()}
+        stats = {name: before.get(name, 0) + value for name, value in now.items()}
+        # (NaN before a first adapted step: min / max skip it)
+        smallest = [v for v in (before.get("smallest_step_s"), integ.get_smallest_adapted_step_size_taken())
+                    if v is not None and not math.isnan(v)]
+        largest = [v for v in (before.get("largest_step_s"), integ.get_largest_step_size_taken())
+                   if v is not None and not math.isnan(v)]
+        stats["smallest_step_s"] = min(smallest) if smallest else math.nan
+        stats["largest_step_s"] = max(largest) if largest else math.nan
+        return stats
 
     def _state_is_sound(self, root) -> bool:
         """Every continuous state finite (and within max_state_abs). Runs every step, so first the
@@ -610,7 +734,10 @@ def simulate(diagram, t_final: float, *, context=None,
              chatter_window_s: float = 1.0, max_state_abs: float | None = None,
              progress: bool | None = None, raise_on_failure: bool = True,
              step_observer: Callable | None = None, min_hinted_step: float | None = None,
-             crossing_prediction: bool = False, settled_crossings: bool = False) -> SimulationResults:
+             crossing_prediction: bool = False, settled_crossings: bool = False,
+             checkpoint_every: float | None = None, on_checkpoint: Callable | None = None,
+             resume_from: SimulationCheckpoint | None = None,
+             stop_requested: Callable[[], bool] | None = None) -> SimulationResults:
     """Run ``diagram`` from t = 0 (or the context's time) to ``t_final``.
 
     Parameters
@@ -669,6 +796,23 @@ def simulate(diagram, t_final: float, *, context=None,
         ignoring the systems' step hints for that crossing (BHA whirl, 1 s: 3 % fewer
         evaluations, the same events within 6e-8 s). Only step sizes change.
 
+    checkpoint_every, on_checkpoint:
+        At the first step end at or after every multiple of ``checkpoint_every`` simulated
+        seconds, the events pending there are handled (as Drake would at the next step's
+        start), ``on_checkpoint(SimulationCheckpoint)`` is called and the integrator restarts
+        at the last step's size. Drake's step-size memory (its ideal next step) cannot be read
+        from Python, so the run restarts at every checkpoint whether or not it is resumed: a run
+        resumed from a checkpoint gives the same steps, events and state, to the bit, as the
+        straight run with the same ``checkpoint_every``; against a run without checkpoints only
+        the steps after each restart differ (within the integrator's accuracy).
+    resume_from:
+        A :class:`SimulationCheckpoint` of this diagram (built the same way; the run's other
+        options the same): the run continues from it, its log and events included, to ``t_final``.
+    stop_requested:
+        ``() -> bool`` polled after every step (e.g. a flag a SIGTERM handler sets): when true
+        the run ends at that step end with a checkpoint (``on_checkpoint``) and
+        ``status = "interrupted"``; resuming it restarts the integrator there once more.
+
     Ctrl-C returns the results so far with ``status = "interrupted"``.
     """
     t_final = check_positive("t_final", t_final, "s")
@@ -687,6 +831,11 @@ def simulate(diagram, t_final: float, *, context=None,
     if max_state_abs is not None and not max_state_abs > 0:
         raise ParameterError(f"max_state_abs = {max_state_abs!r}: must be > 0 (math.inf: no bound)")
     check_positive("chatter_window_s", chatter_window_s, "s")
+    if checkpoint_every is not None:
+        check_positive("checkpoint_every", checkpoint_every, "s")
+    if resume_from is not None and not resume_from.t < t_final:
+        raise ParameterError(f"t_final = {t_final:g} s: the checkpoint is at t = {resume_from.t:g} s, "
+                             f"nothing is left to run")
     log = dict(log or {})
 
     simulator = Simulator(diagram, context) if context is not None else Simulator(diagram)
@@ -709,19 +858,62 @@ def simulate(diagram, t_final: float, *, context=None,
                        min_hinted_step=0.5 * event_accuracy if min_hinted_step is None else min_hinted_step,
                        step_observer=step_observer,
                        crossing_window=0.01 * event_accuracy if crossing_prediction else None,
-                       settled_crossings=settled_crossings)
+                       settled_crossings=settled_crossings,
+                       t_start=resume_from.t if resume_from is not None else 0.0, stop_requested=stop_requested)
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""
+
+    def restart():
+        """The integrator again from the current step end, its first step the last one's size
+        (the same whether the run goes on or was resumed from a checkpoint saved here)."""
+        integ.set_maximum_step_size(monitor.current_max_step)
+        integ.request_initial_step_size_target(min(monitor.step_before or monitor.current_max_step,
+                                                   monitor.current_max_step))
+        monitor.paused = True
+        try:
+            simulator.Initialize(InitializeParams(suppress_initialization_events=True))
+        finally:
+            monitor.paused = False
+
     try:
-        simulator.Initialize()
-        monitor.set_bounds(root, t_final)
-        monitor.record(root, force=True)
-        monitor.last_modes = monitor.modes_now(root)
-        monitor.last_time = root.get_time()
-        for label, mode in monitor.last_modes.items():
-            monitor.mode_samples.setdefault(label, []).append(mode)
-        simulator.AdvanceTo(t_final)
+        if resume_from is None:
+            simulator.Initialize()
+            monitor.set_bounds(root, t_final)
+            monitor.record(root, force=True)
+            monitor.last_modes = monitor.modes_now(root)
+            monitor.last_time = root.get_time()
+            for label, mode in monitor.last_modes.items():
+                monitor.mode_samples.setdefault(label, []).append(mode)
+        else:
+            monitor.restore(root, resume_from)
+            restart()
+        while True:
+            if checkpoint_every is not None:
+                monitor.checkpoint_at = checkpoint_every * (math.floor(root.get_time() / checkpoint_every) + 1)
+            reached = simulator.AdvanceTo(t_final)
+            if reached.reason() != SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                break
+            # a checkpoint at this step end: the events pending here handled now (as Drake does
+            # at the next step's start; the monitor sees their mode switches after the next step,
+            # timed here), then saved, then the integrator restarted
+            monitor.paused = True
+            try:
+                simulator.AdvancePendingEvents()
+            finally:
+                monitor.paused = False
+            monitor.previous_stats = {**monitor.integrator_stats(),
+                                      "wall_time_s": monitor.previous_stats.get("wall_time_s", 0.0)
+                                      + _time.perf_counter() - wall_start}
+            wall_start = _time.perf_counter()
+            monitor.previous_stats["checkpoints"] = monitor.previous_stats.get("checkpoints", 0) + 1
+            if on_checkpoint is not None:
+                on_checkpoint(monitor.checkpoint(root, t_final))
+            if monitor.stop_seen:
+                status = "interrupted"
+                message = f"interrupted at t = {root.get_time():.6g} s" + (", checkpoint saved" if on_checkpoint else "")
+                break
+            restart()
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted by the user at t = {root.get_time():.6g} s"
     except NonFiniteError as error:
@@ -736,15 +928,14 @@ def simulate(diagram, t_final: float, *, context=None,
             monitor.mode_samples.setdefault(label, []).append(mode)
 
     stats = {
-        "wall_time_s": wall,
-        "steps": integ.get_num_steps_taken(),
-        "derivative_evaluations": integ.get_num_derivative_evaluations(),
-        "step_shrinkages_error_control": integ.get_num_step_shrinkages_from_error_control(),
-        "smallest_step_s": integ.get_smallest_adapted_step_size_taken(),
-        "largest_step_s": integ.get_largest_step_size_taken(),
+        "wall_time_s": wall + monitor.previous_stats.get("wall_time_s", 0.0),
+        **monitor.integrator_stats(),
         "t_end": root.get_time(),
         "events": len(monitor.events),
     }
+    if checkpoint_every is not None or resume_from is not None:
+        stats["checkpoints"] = monitor.previous_stats.get("checkpoints", 0)     # over every session
+        stats["resumed_from_s"] = resume_from.t if resume_from is not None else None
     fallbacks = []
     for system in leaf_systems(diagram):
         if isinstance(system, FallbackReport):
