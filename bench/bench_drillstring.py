@@ -25,7 +25,11 @@ run's CPU seconds, ``time.process_time``, are the figure to compare, wall times 
 Figures per run: CPU and wall seconds, simulated time, derivative evaluations, steps, events.
 The issue's targets are for 50 s of Table 6 (faster than real time, >= 10x the port) and 50 s
 of the lumped model in under 10 s; this bench measures the windows it is given (default 0.5 s
-FEM, 50 s lumped, and 2 s lumped side by side) and extrapolates nothing.
+FEM, 50 s lumped, and 2 s lumped side by side) and extrapolates nothing. ``table6_50s``
+(``run_port_50s``): the port over Table 6's 50 s from the steady start (table angle ahead by
+C omega / k_T) and from the thesis start, beside ours over 0.8-1.3 s of the steady start only
+(resumed from a checkpoint at 0.8 s), as CPU s per simulated second. Every timed span
+excludes building the model (ours and the port's).
 """
 
 from __future__ import annotations
@@ -55,13 +59,51 @@ def _ours(scenario, t_final, **build):
             "event_times": [e.t for e in res.events], "status": res.status, "message": res.message}
 
 
-def _port(t_final):
+def _port(t_final, start="thesis"):
+    # built outside the timed span, as ours (_ours times run_drillstring, not build_fem_drillstring)
+    port = FemDrillstringPort(thesis_parameters(rpm=120, mu0=0.2, kf=2e8, id_in=4.5), start=start)
     cpu = time.process_time()
-    out = FemDrillstringPort(thesis_parameters(rpm=120, mu0=0.2, kf=2e8, id_in=4.5)).run(t_final)
+    out = port.run(t_final)
     cpu = time.process_time() - cpu
-    return {"cpu_s": cpu, "wall_time_s": out["wall_time_s"], "simulated_s": out["t_end"],
+    return {"start": start, "cpu_s": cpu, "wall_time_s": out["wall_time_s"], "simulated_s": out["t_end"],
             "cpu_per_simulated": cpu / t_final, "wall_per_simulated": out["wall_time_s"] / t_final,
             "derivative_evaluations": out["derivative_evaluations"], "steps": out["steps"], "events": 0}
+
+
+def _ours_window(scenario, t_from: float, t_to: float) -> dict:
+    """Ours over [t_from, t_to] of a run: 0 -> t_from untimed up to a checkpoint (simulate's
+    checkpoint_every), then the window timed, resumed from that checkpoint; its counts are the
+    window's (the checkpoint's counts subtracted). A window, not a 50 s figure."""
+    built = build_fem_drillstring(scenario)
+    saved = []
+    run_drillstring(scenario, t_final=t_to, built=built, progress=False, log_period=0.01, raise_on_failure=False,
+                    checkpoint_every=t_from, on_checkpoint=saved.append, stop_requested=lambda: bool(saved))
+    start = saved[0]
+    before = start.runner["previous_stats"]
+    wall, cpu = time.perf_counter(), time.process_time()
+    res = run_drillstring(scenario, t_final=t_to, built=built, progress=False, log_period=0.01, raise_on_failure=False,
+                          checkpoint_every=t_from, resume_from=start)
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    span = float(res.stats["t_end"]) - start.t
+    return {"window_s": [start.t, float(res.stats["t_end"])], "cpu_s": cpu, "wall_time_s": wall,
+            "cpu_per_simulated": cpu / span, "wall_per_simulated": wall / span,
+            "derivative_evaluations": int(res.stats["derivative_evaluations"] - before["derivative_evaluations"]),
+            "steps": int(res.stats["steps"] - before["steps"]),
+            "events": len(res.events) - len(start.events), "status": res.status, "message": res.message}
+
+
+def run_port_50s(t_final: float = 50.0, window=(0.8, 1.3)) -> dict:
+    """Table 6 for ``t_final`` on the port, from the steady start (the table angle ahead by
+    C omega / k_T) and from the thesis start (the spring relaxed), beside ours measured over
+    ``window`` of the steady start only (CPU s per simulated second; ours 50 s costs hours)."""
+    steady = _port(t_final, "steady")
+    thesis = _port(t_final, "thesis")
+    ours = _ours_window(load_drillstring_scenario("thesis_table6"), *window)
+    return {"port_steady_start": steady, "port_thesis_start": thesis,
+            "ours_steady_start_window": {**ours, "label": (f"ours, Table 6 steady start, measured over "
+                                                           f"{ours['window_s'][0]:.4g}-{ours['window_s'][1]:.4g} s "
+                                                           f"only (CPU s per simulated second); not a 50 s run")},
+            "cpu_per_simulated_ours_window_to_port_steady": ours["cpu_per_simulated"] / steady["cpu_per_simulated"]}
 
 
 def _best(runs):
@@ -83,6 +125,7 @@ def run(t_fem: float = 0.5, t_lumped: float = 50.0, repeats: int = 2) -> dict:
     for r in fused + composed:
         del r["event_sequence"], r["event_times"]
     lumped = run_lumped(t_lumped)
+    table6_50s = run_port_50s()
     return {
         "window_fem_s": t_fem, "window_lumped_s": t_lumped, "start": "thesis",
         "fem_fused": best, "fem_fused_runs": fused,
@@ -93,6 +136,7 @@ def run(t_fem: float = 0.5, t_lumped: float = 50.0, repeats: int = 2) -> dict:
         "speedup_vs_port_cpu": base["cpu_s"] / best["cpu_s"],
         "fem_faster_than_real_time_in_window": best["wall_time_s"] < t_fem,
         "lumped": lumped,
+        "table6_50s": table6_50s,
     }
 
 
@@ -161,6 +205,9 @@ def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -
 
 if __name__ == "__main__":
     import json
+    if sys.argv[1:2] == ["port50"]:        # the port over 50 s and our window alone: bench_drillstring.py port50 [T]
+        print(json.dumps(run_port_50s(float(sys.argv[2]) if len(sys.argv) > 2 else 50.0), indent=2, default=str))
+        sys.exit(0)
     if sys.argv[1:2] == ["lumped"]:        # the lumped part alone: bench_drillstring.py lumped [T]
         print(json.dumps(run_lumped(float(sys.argv[2]) if len(sys.argv) > 2 else 50.0), indent=2, default=str))
         sys.exit(0)

@@ -87,10 +87,11 @@ def assemble(p):
 class FemDrillstringPort:
     """State z (92): displacements then velocities of the 46 DOFs (0-based DOF 6 (node - 1) + k)."""
 
-    def __init__(self, p):
+    def __init__(self, p, start="thesis"):
         self.p = p
         M, C, K, extra = assemble(p)
         self.n = M.shape[0]
+        self.C = C
         Minv = np.linalg.inv(M)
         n = self.n
         self.A0 = np.zeros((2 * n, 2 * n))
@@ -106,6 +107,15 @@ class FemDrillstringPort:
         self.evaluations = 0
         # delay history on the output grid
         self.hist_t, self.hist_phi, self.hist_x = [0.0], [0.0], [0.0]
+        # the table angle's lead over omega t: 0 as the code starts (the spring relaxed: the spin
+        # collapses and rises again, tau ~ 25 s); "steady": C omega / k_T, the spring already
+        # carrying the damping torque of the initial motion, so the string turns at omega from t = 0
+        if start not in ("thesis", "steady"):
+            raise ValueError(f"start = {start!r}: 'thesis' or 'steady'")
+        self.table_lead = 0.0
+        if start == "steady":
+            velocities = self.initial_state()[n:]
+            self.table_lead = float(np.sum((C @ velocities)[3::6][:7])) / p["kT_dp"]
 
     def _mu(self, v_rel):
         p = self.p
@@ -153,7 +163,7 @@ class FemDrillstringPort:
         p, n = self.p, self.n
         F = np.zeros(n)
         F[0] += p["Wo"]
-        F[3] += p["kT_dp"] * self.w * t
+        F[3] += p["kT_dp"] * (self.w * t + self.table_lead)
         self._contact(z, 1, p["R_st"], self.cST, F)
         self._contact(z, 4, self.R_BHA, self.cBH, F)
         self._contact(z, 6, p["R_st"], self.cST, F, imbalance=self.M_BHA * p["e"])
