@@ -527,6 +527,13 @@ class _Monitor:
         self.mode_samples = {label: list(modes) for label, modes in checkpoint.mode_samples.items()}
         self.events = list(checkpoint.events)
 
+    def use(self, root, integrator) -> None:
+        """Continue with this root context and integrator (a new Simulator at a checkpoint): the
+        per-step tables that hold subsystem contexts are built again."""
+        self.integrator = integrator
+        self.contexts.clear()
+        self._report_table = self._log_table = self._state_table = None
+
     def integrator_stats(self) -> dict[str, float]:
         """The integrator's statistics since the run began (its counters restart with every
         Initialize: the ones before the last restart are kept in previous_stats)."""
@@ -803,8 +810,11 @@ def simulate(diagram, t_final: float, *, context=None,
         at the last step's size. Drake's step-size memory (its ideal next step) cannot be read
         from Python, so the run restarts at every checkpoint whether or not it is resumed: a run
         resumed from a checkpoint gives the same steps, events and state, to the bit, as the
-        straight run with the same ``checkpoint_every``; against a run without checkpoints only
-        the steps after each restart differ (within the integrator's accuracy).
+        straight run with the same ``checkpoint_every`` (the straight run, too, goes on in a new
+        Simulator and context set from the checkpoint). Against a run without checkpoints the
+        steps after each restart differ: Table 6 FEM with rolling, 12 ms, checkpoints every 4 ms:
+        the same 4 events within 7.4e-10 s, the final state within 1.1e-7 (accuracy 1e-7); the
+        lumped Table 3 (steps at the 0.8 ms cap) the same to the bit.
     resume_from:
         A :class:`SimulationCheckpoint` of this diagram (built the same way; the run's other
         options the same): the run continues from it, its log and events included, to ``t_final``.
@@ -838,19 +848,24 @@ def simulate(diagram, t_final: float, *, context=None,
                              f"nothing is left to run")
     log = dict(log or {})
 
-    simulator = Simulator(diagram, context) if context is not None else Simulator(diagram)
-    root = simulator.get_mutable_context()
+    step = max_step_size if max_step_size is not None else max(t_final / 100.0, 1e-6)
+    event_accuracy = event_accuracy if event_accuracy is not None else accuracy
+
+    def new_simulator(context=None):
+        """A Simulator with its integrator configured (at the start, and at every checkpoint)."""
+        simulator = Simulator(diagram, context) if context is not None else Simulator(diagram)
+        ResetIntegratorFromFlags(simulator, integrator, step)
+        integ = simulator.get_mutable_integrator()
+        if fixed_step:
+            integ.set_fixed_step_mode(True)
+        else:
+            integ.set_target_accuracy(accuracy)
+        simulator.get_mutable_context().SetAccuracy(event_accuracy)
+        return simulator, simulator.get_mutable_context(), integ
+
+    simulator, root, integ = new_simulator(context)
     if set_initial_conditions is not None:
         set_initial_conditions(root)
-    step = max_step_size if max_step_size is not None else max(t_final / 100.0, 1e-6)
-    ResetIntegratorFromFlags(simulator, integrator, step)
-    integ = simulator.get_mutable_integrator()
-    if fixed_step:
-        integ.set_fixed_step_mode(True)
-    else:
-        integ.set_target_accuracy(accuracy)
-    event_accuracy = event_accuracy if event_accuracy is not None else accuracy
-    root.SetAccuracy(event_accuracy)
 
     # Drake's isolation window is 0.01 * accuracy (s); hinted steps stay above 50 windows.
     monitor = _Monitor(diagram, log, log_period, t_final, max_events_per_second,
@@ -867,6 +882,7 @@ def simulate(diagram, t_final: float, *, context=None,
     def restart():
         """The integrator again from the current step end, its first step the last one's size
         (the same whether the run goes on or was resumed from a checkpoint saved here)."""
+        monitor.use(root, integ)
         integ.set_maximum_step_size(monitor.current_max_step)
         integ.request_initial_step_size_target(min(monitor.step_before or monitor.current_max_step,
                                                    monitor.current_max_step))
@@ -902,17 +918,25 @@ def simulate(diagram, t_final: float, *, context=None,
                 simulator.AdvancePendingEvents()
             finally:
                 monitor.paused = False
+            before = monitor.previous_stats
             monitor.previous_stats = {**monitor.integrator_stats(),
-                                      "wall_time_s": monitor.previous_stats.get("wall_time_s", 0.0)
-                                      + _time.perf_counter() - wall_start}
+                                      "wall_time_s": before.get("wall_time_s", 0.0) + _time.perf_counter() - wall_start,
+                                      "checkpoints": before.get("checkpoints", 0) + 1}
             wall_start = _time.perf_counter()
-            monitor.previous_stats["checkpoints"] = monitor.previous_stats.get("checkpoints", 0) + 1
+            checkpoint = monitor.checkpoint(root, t_final)
             if on_checkpoint is not None:
-                on_checkpoint(monitor.checkpoint(root, t_final))
+                on_checkpoint(checkpoint)
             if monitor.stop_seen:
                 status = "interrupted"
                 message = f"interrupted at t = {root.get_time():.6g} s" + (", checkpoint saved" if on_checkpoint else "")
                 break
+            # the run goes on from the saved values exactly as a resumed one does: a new Simulator
+            # and context set from them (the same Simulator restarted differed from a resumed run
+            # in the last bits of the FEM drillstring's first step after the checkpoint, source
+            # not found: the context's values and the systems' Python objects are not it)
+            simulator, root, integ = new_simulator()
+            simulator.set_monitor(monitor)
+            _set_context_values(root, checkpoint.context)
             restart()
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted by the user at t = {root.get_time():.6g} s"

@@ -1,0 +1,174 @@
+"""Resumable runs: simulate()'s checkpoints and analysis/drillstring.py --resume.
+
+A run resumed from a checkpoint is the straight run with the same checkpoints: the same steps,
+events, log and final state to the bit (both go on from the checkpoint in a new Simulator and
+context, the integrator restarted at the last step's size). Against a run without checkpoints
+only the steps after each restart differ, within the integrator's accuracy. The CLI keeps its
+checkpoint and a summary that says partial when it is stopped, refuses a resume with other
+options, and continues to the same result.
+"""
+
+import csv
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from downhole_dynamics.analysis import drillstring
+from downhole_dynamics.analysis._cli import run
+from downhole_dynamics.diagrams.drillstring import build_drillstring, load_drillstring_scenario, run_drillstring
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _events(res):
+    return [(e.t, e.contact, e.from_mode, e.to_mode) for e in res.events]
+
+
+def _assert_identical(straight, resumed):
+    assert _events(resumed) == _events(straight)
+    np.testing.assert_array_equal(resumed.t, straight.t)
+    assert set(resumed.signals) == set(straight.signals)
+    for name, values in straight.signals.items():
+        np.testing.assert_array_equal(resumed.signals[name], values, err_msg=name)
+    assert resumed.modes == straight.modes
+    for key in ("steps", "derivative_evaluations", "t_end", "events"):
+        assert resumed.stats[key] == straight.stats[key], key
+
+
+def _split_and_resume(scenario, t_final, every, resume_index, **options):
+    """(plain run, straight run with checkpoints, run resumed from checkpoint resume_index in a
+    fresh build, the checkpoints) of ``scenario``."""
+    built = build_drillstring(scenario)
+    plain = run_drillstring(scenario, t_final=t_final, built=built, progress=False, **options)
+    saved = []
+    straight = run_drillstring(scenario, t_final=t_final, built=built, progress=False, checkpoint_every=every,
+                               on_checkpoint=saved.append, **options)
+    checkpoint = pickle.loads(pickle.dumps(saved[resume_index]))       # as written to disk
+    resumed = run_drillstring(scenario, t_final=t_final, built=build_drillstring(scenario), progress=False,
+                              checkpoint_every=every, resume_from=checkpoint, **options)
+    return plain, straight, resumed, saved
+
+
+def test_lumped_run_resumed_from_a_checkpoint_is_the_straight_run():
+    """Table 3, 3 s (bit stick and contact events), checkpoints every 1 s, resumed from the one at
+    1 s: identical to the straight run; against the run without checkpoints the same events (the
+    steps there sit at the 0.8 ms cap, so the restart at the last step's size changes nothing)."""
+    table3 = load_drillstring_scenario("thesis_table3")
+    plain, straight, resumed, saved = _split_and_resume(table3, 3.0, 1.0, 0, log_period=1e-3)
+    assert [round(c.t) for c in saved] == [1, 2]
+    assert sum(e.t > saved[0].t for e in straight.events) >= 5        # the resumed part has events
+    _assert_identical(straight, resumed)
+    assert resumed.stats["checkpoints"] == 2 and resumed.stats["resumed_from_s"] == saved[0].t
+    assert [e[1:] for e in _events(plain)] == [e[1:] for e in _events(straight)]
+    np.testing.assert_allclose([e.t for e in straight.events], [e.t for e in plain.events], rtol=0, atol=1e-6)
+
+
+def test_fem_run_with_rolling_resumed_from_a_checkpoint_is_the_straight_run():
+    """Table 6 FEM (bit, gravity, seven contacts), the node-6 stabilizer started rolling against
+    the wall: 12 ms with checkpoints every 4 ms, resumed from the first (in rolling, before it
+    slides back and rolls again). Identical to the straight run, to the bit; against the run
+    without checkpoints the same events within 1e-8 s (event accuracy 1e-7: isolation window
+    1e-9 s) and the final state within 1e-6 (the integrator's accuracy is 1e-7)."""
+    table6 = load_drillstring_scenario("thesis_table6")
+    R, c = table6.bha.contact_radius(6)
+    lateral = {6: (c + 2.5e-3, 0.0, 0.0, -R * table6.speed)}
+    plain, straight, resumed, saved = _split_and_resume(table6, 0.012, 0.004, 0, log_period=2e-4, lateral=lateral)
+    after = [e for e in straight.events if e.t > saved[0].t]
+    assert [e.to_mode for e in after][:1] == ["sliding_negative"] and "rolling" in [e.to_mode for e in after]
+    _assert_identical(straight, resumed)
+    assert [e[1:] for e in _events(plain)] == [e[1:] for e in _events(straight)]
+    np.testing.assert_allclose([e.t for e in straight.events], [e.t for e in plain.events], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(straight["state"][-1], plain["state"][-1], rtol=0, atol=1e-6)
+
+
+def test_a_checkpoint_of_another_diagram_is_refused():
+    from downhole_dynamics.validation import ParameterError
+    table3 = load_drillstring_scenario("thesis_table3")
+    saved = []
+    run_drillstring(table3, t_final=0.02, progress=False, checkpoint_every=0.01, on_checkpoint=saved.append)
+    table6 = load_drillstring_scenario("thesis_table6")
+    with pytest.raises(ParameterError, match="another diagram|logged"):
+        run_drillstring(table6, t_final=0.03, progress=False, resume_from=saved[0])
+    with pytest.raises(ParameterError, match="nothing is left"):
+        run_drillstring(table3, t_final=0.005, progress=False, resume_from=saved[0])
+
+
+# ------------------------------------------------------------------------------ the CLI
+LUMPED = ["--model", "lumped", "--no-meshcat", "--no-plots"]
+
+
+def test_resume_with_other_options_is_refused_in_one_line(tmp_path, capsys):
+    """A resume must run what was saved: another --t-final, another --checkpoint-every or an
+    edited scenario file (same name, another value) is refused with one line, exit 2."""
+    from downhole_dynamics.diagrams.drillstring import SCENARIO_DIR
+    edited = tmp_path / "thesis_table3.toml"
+    edited.write_text((SCENARIO_DIR / "thesis_table3.toml").read_text().replace("pipe_radius_in = 3.5",
+                                                                              "pipe_radius_in = 3.4"))
+    out = tmp_path / "run"
+    assert run(drillstring.main, LUMPED + ["--t-final", "0.02", "--out", str(out)]) == 0
+    capsys.readouterr()
+    for changed, key in ((["--t-final", "0.03"], "t_final_s"),
+                         (["--t-final", "0.02", "--checkpoint-every", "0.01"], "checkpoint_every_s"),
+                         (["--t-final", "0.02", "--scenario", str(edited)], "scenario_digest")):
+        code = run(drillstring.main, LUMPED + changed + ["--out", str(out), "--resume"])
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and key in err, err
+    # the same options: already completed, nothing run again
+    assert run(drillstring.main, LUMPED + ["--t-final", "0.02", "--out", str(out), "--resume"]) == 0
+    assert "already completed" in capsys.readouterr().out
+
+
+def _wait_for(condition, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.mark.slow
+def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp_path):
+    """SIGTERM after the first checkpoint: exit 143, checkpoint.pkl kept, summary.json "partial"
+    (never "completed") with the time reached, the outputs so far written. --resume continues to
+    the end: the events of the straight run with the same checkpoints (the resume restarts the
+    integrator once more, at the signal's step end)."""
+    argv = LUMPED + ["--t-final", "12", "--checkpoint-every", "0.5"]
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    assert run(drillstring.main, argv + ["--out", str(straight)]) == 0
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.Popen([sys.executable, str(ROOT / "analysis" / "drillstring.py"), *argv, "--out", str(stopped)],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: proc.poll() is not None or (stopped / drillstring.CHECKPOINT_FILE).exists(), 300,
+                  "the first checkpoint")
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, stderr
+    assert "--resume" in stderr
+    summary = json.loads((stopped / "summary.json").read_text())
+    assert summary["status"] == "partial" and 0.5 <= summary["t_end_s"] < 12.0
+    assert (stopped / drillstring.CHECKPOINT_FILE).exists() and (stopped / "timeseries.csv").exists()
+    rows = list(csv.reader(open(stopped / "timeseries.csv")))
+    assert float(rows[-1][0]) == pytest.approx(summary["t_end_s"])
+
+    assert run(drillstring.main, argv + ["--out", str(stopped), "--resume"]) == 0
+    summary = json.loads((stopped / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["t_end_s"] == pytest.approx(12.0)
+    assert not (stopped / drillstring.CHECKPOINT_FILE).exists()
+    events = [list(csv.reader(open(folder / "events.csv"))) for folder in (straight, stopped)]
+    assert [row[1:] for row in events[1]] == [row[1:] for row in events[0]]
+    np.testing.assert_allclose([float(r[0]) for r in events[1][1:]], [float(r[0]) for r in events[0][1:]],
+                               rtol=0, atol=1e-6)
