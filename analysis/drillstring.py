@@ -308,6 +308,8 @@ def main(argv=None):
     elif args.resume and _saved_status(out) == "completed":
         print(f"{scenario.name}: already completed in {out}")
         return 0
+    elif args.resume:
+        print(f"{scenario.name}: no checkpoint in {out}, starting at t = 0", file=sys.stderr)
     import matplotlib
     matplotlib.use("Agg")
 

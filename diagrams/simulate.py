@@ -811,7 +811,8 @@ def simulate(diagram, t_final: float, *, context=None,
         from Python, so the run restarts at every checkpoint whether or not it is resumed: a run
         resumed from a checkpoint gives the same steps, events and state, to the bit, as the
         straight run with the same ``checkpoint_every`` (the straight run, too, goes on in a new
-        Simulator and context set from the checkpoint). Against a run without checkpoints the
+        Simulator and context set from the checkpoint: a ``context`` passed in holds the state
+        of the first checkpoint afterwards, not the final one). Against a run without checkpoints the
         steps after each restart differ: Table 6 FEM with rolling, 12 ms, checkpoints every 4 ms:
         the same 4 events within 7.4e-10 s, the final state within 1.1e-7 (accuracy 1e-7); the
         lumped Table 3 (steps at the 0.8 ms cap) the same to the bit.
