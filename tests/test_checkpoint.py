@@ -135,8 +135,9 @@ def _wait_for(condition, timeout_s, what):
 
 
 @pytest.mark.slow
-def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp_path):
-    """SIGTERM after the first checkpoint: exit 143, checkpoint.pkl kept, summary.json "partial"
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp_path, signum, code):
+    """Ctrl-C (SIGINT to the process group) or SIGTERM after the first checkpoint: exit 130 / 143, checkpoint.pkl kept, summary.json "partial"
     (never "completed") with the time reached, the outputs so far written. --resume continues to
     the end: the events of the straight run with the same checkpoints (the resume restarts the
     integrator once more, at the signal's step end)."""
@@ -145,18 +146,22 @@ def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp
     assert run(drillstring.main, argv + ["--out", str(straight)]) == 0
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, str(ROOT / "analysis" / "drillstring.py"), *argv, "--out", str(stopped)],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         _wait_for(lambda: proc.poll() is not None or (stopped / drillstring.CHECKPOINT_FILE).exists(), 300,
                   "the first checkpoint")
         assert proc.poll() is None, proc.communicate()
-        proc.send_signal(signal.SIGTERM)
+        if signum == signal.SIGINT:
+            os.killpg(proc.pid, signal.SIGINT)         # Ctrl-C on a terminal
+        else:
+            proc.send_signal(signal.SIGTERM)           # kill PID
         _, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 143, stderr
+    assert proc.returncode == code, stderr
     assert "--resume" in stderr
     summary = json.loads((stopped / "summary.json").read_text())
     assert summary["status"] == "partial" and 0.5 <= summary["t_end_s"] < 12.0
