@@ -297,3 +297,258 @@ class CompiledInputs:
         if fill_inputs(x, dynamic, self.floats, self.ints, values, self.inputs):
             return None
         return values.tolist()
+
+
+# ------------------------------------------------------------------ the 2-D stick's KKT solves
+# TimoshenkoBHA._FloatKernel._constrained_2d compiled (the rolling rows, the KKT matrices J H B^T,
+# their eliminations, the trial forces): the same operations in the same order, and Python's
+# builtin sum as CPython 3.12 computes it for floats (start 0, Neumaier's compensated sum), so
+# lambda and the rows' combination equal the Python path's to the bit. The product G6 @ combination
+# stays numpy's (as for fill_inputs).
+
+def _python_sum(terms, count):
+    """sum(terms[:count]) of floats as CPython 3.12's builtin sum (bltinmodule.c): 0 + the first
+    term, then Neumaier's compensated sum; the compensation added at the end if it is finite."""
+    if count == 0:
+        return 0.0
+    total = 0.0 + terms[0]
+    compensation = 0.0
+    for i in range(1, count):
+        x = terms[i]
+        t = total + x
+        if abs(total) >= abs(x):
+            compensation += (total - t) + x
+        else:
+            compensation += (x - t) + total
+        total = t
+    if compensation != 0.0 and math.isfinite(compensation):
+        total += compensation
+    return total
+
+
+def _solve_floats(A, b, n, x, terms):
+    """_solve_floats of timoshenko_bha (Gaussian elimination with partial pivoting, first largest
+    pivot, rows with a zero factor skipped) on A[:n, :n], b[:n] (both overwritten) into x[:n]."""
+    if n == 1:
+        x[0] = b[0] / A[0, 0]
+        return
+    for i in range(n):
+        p = i
+        largest = abs(A[i, i])
+        for r in range(i + 1, n):
+            if abs(A[r, i]) > largest:        # max(..., key=abs): the first of the largest
+                p = r
+                largest = abs(A[r, i])
+        if p != i:
+            for c in range(n):
+                A[i, c], A[p, c] = A[p, c], A[i, c]
+            b[i], b[p] = b[p], b[i]
+        pivot = A[i, i]
+        for r in range(i + 1, n):
+            factor = A[r, i] / pivot
+            if factor != 0.0:
+                for c in range(i, n):
+                    A[r, c] -= factor * A[i, c]
+                b[r] -= factor * b[i]
+    for i in range(n - 1, -1, -1):
+        count = 0
+        for c in range(i + 1, n):
+            terms[count] = A[i, c] * x[c]
+            count += 1
+        x[i] = (b[i] - _python_sum(terms, count)) / A[i, i]
+
+
+def _stick_entry(H6, ka, kb, J_axial, B_axial, wy_a, wz_a, R_a, wy_b, wz_b, R_b, terms, inner):
+    """One entry of J H B^T: sum(wi * sum(h[i][j] * wj for j, wj in B) for i, wi in J) with the
+    no-slip row ((0, wy), (1, wz), (2, R)) or the axial rows (J ((3, 1),), B ((3, 1), (4, -R wy),
+    (5, -R wz)))."""
+    if J_axial:
+        rows_i = 1
+    else:
+        rows_i = 3
+    for m in range(rows_i):
+        i = 3 if J_axial else m
+        if B_axial:
+            inner[0] = H6[ka, kb, i, 3] * 1.0
+            inner[1] = H6[ka, kb, i, 4] * (-R_b * wy_b)
+            inner[2] = H6[ka, kb, i, 5] * (-R_b * wz_b)
+        else:
+            inner[0] = H6[ka, kb, i, 0] * wy_b
+            inner[1] = H6[ka, kb, i, 1] * wz_b
+            inner[2] = H6[ka, kb, i, 2] * R_b
+        s = _python_sum(inner, 3)
+        if J_axial:
+            terms[m] = 1.0 * s
+        elif m == 0:
+            terms[m] = wy_a * s
+        elif m == 1:
+            terms[m] = wz_a * s
+        else:
+            terms[m] = R_a * s
+    return _python_sum(terms, rows_i)
+
+
+def _solve_stick(H6, chosen, n_chosen, row_contact, row_axial, wy, wz, radii, rhs_of, first_row, n_rows,
+                 A, b, x, terms, inner):
+    """_solve_2d: the multipliers of the rows of the contacts chosen[:n_chosen] into x; returns
+    how many."""
+    m = 0
+    for c in range(n_chosen):
+        k = chosen[c]
+        for i in range(n_rows[k]):
+            row_contact[m] = k
+            row_axial[m] = i == 1
+            b[m] = rhs_of[first_row[k] + i]
+            m += 1
+    for p in range(m):
+        ka = row_contact[p]
+        for q in range(m):
+            kb = row_contact[q]
+            A[p, q] = _stick_entry(H6, ka, kb, row_axial[p], row_axial[q], wy[ka], wz[ka], radii[ka],
+                                   wy[kb], wz[kb], radii[kb], terms, inner)
+    _solve_floats(A, b, m, x, terms)
+    return m
+
+
+def _constrained_stick(a_c, values, radii, axial, H6, active, trial, beta, lambda_start, lam, combination,
+                       scratch):
+    """The Python path's _constrained_2d without the final product: fills ``lam`` and
+    ``combination`` (zeroed here). ``values``: per contact (y, z, ydot, zdot, phidot, xdot).
+    Returns 0, or k + 1 for a rolling contact k with r = 0."""
+    K = radii.size
+    for i in range(lam.size):
+        lam[i] = 0.0
+    for i in range(combination.size):
+        combination[i] = 0.0
+    wy = scratch[0, :K]
+    wz = scratch[1, :K]
+    rhs_of = scratch[2, :2 * K]
+    has_row = np.zeros(K, dtype=np.bool_)
+    n_rows = np.zeros(K, dtype=np.int64)
+    first_row = np.zeros(K, dtype=np.int64)
+    for k in range(K):
+        if not (trial or active[k]):
+            continue
+        v = 6 * k
+        y, z, ydot, zdot, phidot, xdot = values[v], values[v + 1], values[v + 2], values[v + 3], values[v + 4], \
+            values[v + 5]
+        R = radii[k]
+        r = math.sqrt(y * y + z * z)          # _float_no_slip_row
+        if not r > 0:
+            continue
+        rdot = (y * ydot + z * zdot) / r
+        tangential = (y * zdot - z * ydot) / r
+        row_y = -z / r
+        row_z = y / r
+        bias = (tangential / r) * rdot - beta * (R * phidot + tangential)
+        c = 6 * k
+        has_row[k] = True
+        wy[k] = row_y
+        wz[k] = row_z
+        first_row[k] = 2 * k
+        rhs_of[2 * k] = bias - (row_y * a_c[c] + row_z * a_c[c + 1] + R * a_c[c + 2])
+        n_rows[k] = 1
+        if axial[k]:
+            rhs_of[2 * k + 1] = -beta * xdot - a_c[c + 3]
+            n_rows[k] = 2
+    chosen = np.zeros(K, dtype=np.int64)
+    n_on = 0
+    for k in range(K):
+        if active[k]:
+            if not has_row[k]:
+                return k + 1
+            chosen[n_on] = k
+            n_on += 1
+    size = 2 * K
+    A = np.empty((size, size))
+    b = np.empty(size)
+    x = np.empty(size)
+    terms = np.empty(max(size, 3))
+    inner = np.empty(3)
+    row_contact = np.empty(size, dtype=np.int64)
+    row_axial = np.empty(size, dtype=np.bool_)
+    if n_on > 0:
+        m = _solve_stick(H6, chosen, n_on, row_contact, row_axial, wy, wz, radii, rhs_of, first_row, n_rows,
+                         A, b, x, terms, inner)
+        at = 0
+        for c in range(n_on):
+            k = chosen[c]
+            start = lambda_start[k]
+            R = radii[k]
+            for i in range(n_rows[k]):
+                value = x[at]
+                lam[start + i] = value
+                at += 1
+                if i == 0:
+                    combination[6 * k] += value * wy[k]
+                    combination[6 * k + 1] += value * wz[k]
+                    combination[6 * k + 2] += value * R
+                else:
+                    combination[6 * k + 3] += value * 1.0
+                    combination[6 * k + 4] += value * (-R * wy[k])
+                    combination[6 * k + 5] += value * (-R * wz[k])
+    if trial:
+        for k in range(K):
+            if has_row[k] and not active[k]:
+                chosen[n_on] = k
+                m = _solve_stick(H6, chosen, n_on + 1, row_contact, row_axial, wy, wz, radii, rhs_of, first_row,
+                                 n_rows, A, b, x, terms, inner)
+                for i in range(n_rows[k]):
+                    lam[lambda_start[k] + i] = x[m - n_rows[k] + i]
+    return 0
+
+
+_compiled_stick = None
+
+
+def constrained_stick(a_c, values, radii, axial, H6, active, trial, beta, lambda_start, lam, combination,
+                      scratch):
+    """:func:`_constrained_stick` compiled (numba loaded at the first call)."""
+    global _compiled_stick
+    if _compiled_stick is None:
+        _compiled_stick = _compile_stick()
+    return _compiled_stick(a_c, values, radii, axial, H6, active, trial, beta, lambda_start, lam, combination,
+                           scratch)
+
+
+def _compile_stick():
+    import numba
+    for name in ("_python_sum", "_solve_floats", "_stick_entry", "_solve_stick"):
+        if not isinstance(globals()[name], numba.core.dispatcher.Dispatcher):
+            globals()[name] = numba.njit(cache=True, nogil=True)(globals()[name])
+    array = numba.float64[::1]
+    signature = numba.int64(array, array, array, numba.boolean[::1], numba.float64[:, :, :, ::1],
+                            numba.boolean[::1], numba.boolean, numba.float64, numba.int64[::1], array, array,
+                            numba.float64[:, ::1])
+    return numba.njit(signature, cache=True, nogil=True, error_model="numpy")(_constrained_stick)
+
+
+class CompiledStick:
+    """The tables of one ``_FloatKernel``'s 2-D stick solves and the call (see _constrained_stick)."""
+
+    def __init__(self, kernel):
+        self.radii = np.array(kernel.radii, dtype=float)
+        self.axial = np.array(kernel.axial, dtype=np.bool_)
+        K = self.radii.size
+        self.H6 = np.array(kernel.H6_blocks, dtype=float).reshape(K, K, 6, 6)
+        self.beta = float(kernel.beta)
+        self.lambda_start = np.array(kernel.lambda_start, dtype=np.int64)
+        self.offset = kernel.rolling_offset
+        self.lam = np.zeros(kernel.n_lambda)
+        self.combination = np.zeros(6 * K)
+        self.scratch = np.zeros((3, 2 * K))
+        self.nodes = kernel.rolling_nodes
+
+    def __call__(self, a_c, values, active, trial):
+        """(lambda as a list, the rows' combination: a new array) as the Python path computes them;
+        ``values``: the kernel's gathered values (rolling contacts at ``offset``)."""
+        K = self.radii.size
+        rolling = np.array(values[self.offset:self.offset + 6 * K], dtype=float)
+        status = constrained_stick(np.ascontiguousarray(a_c, dtype=float), rolling, self.radii, self.axial, self.H6,
+                                   np.array(active, dtype=np.bool_), bool(trial), self.beta, self.lambda_start,
+                                   self.lam, self.combination, self.scratch)
+        if status:
+            from downhole_dynamics.validation import ParameterError
+            raise ParameterError(f"rolling contact at node {self.nodes[status - 1]}: r = 0, "
+                                 f"the node is not against the wall")
+        return self.lam.tolist(), self.combination.copy()

@@ -395,6 +395,10 @@ class _FloatKernel:
             self.axial = [rows is not None for rows in pre.rolling_axial]
             self.lambda_start = pre.lambda_start
             self.n_lambda = pre.n_lambda
+            # the same solves compiled (bha_kernels.constrained_stick; None: the Python floats below)
+            self.compiled_stick = None
+            if bha_kernels.enabled():
+                self.compiled_stick = bha_kernels.CompiledStick(self)
         # the compiled fill of [x; f; tau; 1] (None: free_acceleration's loop serves every call)
         self.compiled = self._build_compiled()
 
@@ -517,11 +521,18 @@ class _FloatKernel:
         """constrained() with 2-D stick contacts: per contact its no-slip row and, for a 2-D
         stick, the axial row xdot = 0 (J = e_x) whose force enters as the contact's axial friction
         does (B = e_x + R e_z e_tilt_y - R e_y e_tilt_z: the force acts at the contact point), so
-        the KKT matrix J H B^T is not symmetric; lambda flat, (lambda_t[, lambda_x]) per contact."""
+        the KKT matrix J H B^T is not symmetric; lambda flat, (lambda_t[, lambda_x]) per contact.
+        ``compiled_stick`` does the rows and solves in one compiled call, to the bit."""
         K = self.n_rolling
-        lam = [0.0] * self.n_lambda
         if not K or not (trial or True in active):
+            return a, [0.0] * self.n_lambda
+        if self.compiled_stick is not None:
+            a_c = a[self.dofs6] if self.identity else self.B6 @ a
+            lam, combination = self.compiled_stick(a_c, values, active, trial)
+            if True in active:
+                a = a + self.G6 @ combination
             return a, lam
+        lam = [0.0] * self.n_lambda
         on = [k for k in range(K) if active[k]]
         a_c = (a[self.dofs6] if self.identity else self.B6 @ a).tolist()
         rows = {}       # contact -> its rows, each (J entries, B entries, rhs); entries (local DOF, weight)

@@ -28,6 +28,7 @@ from downhole_dynamics.systems import bha_kernels
 from downhole_dynamics.systems.borehole_contact import (FREE, ROLLING, SLIDING_NEGATIVE, SLIDING_POSITIVE,
                                                         BoreholeContact, BoreholeContactParams)
 from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+from downhole_dynamics.validation import ParameterError
 
 RPM120 = 4.0 * np.pi
 NODES = (1, 6, 7)
@@ -168,3 +169,87 @@ def test_what_the_kernel_does_not_port_goes_to_the_python_path(monkeypatch):
     assert fused_bha()[0]._kernel.compiled is None
     # no fused contacts: nothing to compile
     assert TimoshenkoBHA(assemble(thesis_bha()))._kernel.compiled is None
+
+
+# ---------------------------------------------------------------- the 2-D stick's compiled solves
+def stick_bha(reduced=False):
+    """fused_bha's thesis BHA with rolling rows at nodes 1, 6, 7: 2-D sticks at 1 and 6, the bit
+    gauge (7) 1-D, as the FEM drillstring's where the bit can dwell."""
+    bha, model, contacts = fused_bha(reduced=reduced, axial=True)
+    rolling = [(node, c.params.contact_radius, node != 7) for node, c in zip(NODES, contacts)]
+    return TimoshenkoBHA(model, attachment_nodes=[4], gravity=True, fused_contacts=list(zip(NODES, contacts)),
+                         rolling_contacts=rolling), model, contacts
+
+
+def python_stick(kernel, *args):
+    compiled, kernel.compiled_stick = kernel.compiled_stick, None
+    try:
+        return kernel._constrained_2d(*args)
+    finally:
+        kernel.compiled_stick = compiled
+
+
+def test_the_python_sum_port_gives_builtin_sum_to_the_bit():
+    """CPython 3.12 sums floats with Neumaier's compensation: the port follows it (ties of |total|
+    and |term|, cancellations, signed zeros, a single term, none)."""
+    rng = np.random.default_rng(12)
+    bha, model, contacts = stick_bha()
+    x = random_state(bha, model, contacts, rng)
+    a, values = bha._kernel.free_acceleration(x, [3.0] * 3, 0.0, 0.0, None, None)
+    bha._kernel._constrained_2d(a, values, [True, True, False], True)       # compiles the helpers
+    compiled = bha_kernels._python_sum
+    python = compiled.py_func
+    for _ in range(20000):
+        n = int(rng.integers(0, 8))
+        terms = rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 8, n)
+        if n > 1 and rng.random() < 0.4:
+            terms[1] = -terms[0] * (1.0 + 1e-16 * rng.standard_normal())     # near cancellation
+        if n > 2 and rng.random() < 0.2:
+            terms[2] = terms[0]                                                # |total| ties |term|
+        if n and rng.random() < 0.05:
+            terms[0] = -0.0
+        expected = sum(terms.tolist())
+        padded = np.concatenate([terms, [0.0]])
+        for value in (python(padded, n), compiled(padded, n)):
+            assert value == expected and math.copysign(1.0, value) == math.copysign(1.0, expected), terms
+
+
+@pytest.mark.parametrize("reduced", [False, True])
+def test_compiled_stick_solves_equal_the_python_path(reduced):
+    """Every rolling set of the three contacts, with and without trial forces, over random states:
+    the constrained acceleration and every lambda to the bit (the steps and events of a run depend
+    on the last bit)."""
+    bha, model, contacts = stick_bha(reduced=reduced)
+    kernel = bha._kernel
+    assert kernel.compiled_stick is not None
+    rng = np.random.default_rng(21)
+    for _ in range(400):
+        x = random_state(bha, model, contacts, rng)
+        modes = [float(m) for m in rng.integers(FREE, ROLLING + 1, size=len(NODES))]
+        a, values = kernel.free_acceleration(x, modes, 0.0, 0.0, None, None)
+        active = [bool(flag) for flag in rng.integers(0, 2, size=len(NODES))]
+        for trial in (False, True):
+            a_python, lam_python = python_stick(kernel, a, values, active, trial)
+            a_compiled, lam_compiled = kernel._constrained_2d(a, values, active, trial)
+            np.testing.assert_array_equal(a_compiled, a_python)
+            assert lam_compiled == lam_python
+            assert all(type(value) is float for value in lam_compiled)
+            if any(active) or trial:
+                assert any(value != 0.0 for value in lam_compiled)
+
+
+def test_compiled_stick_refuses_a_rolling_contact_at_the_centre_as_the_python_path(monkeypatch):
+    bha, model, contacts = stick_bha()
+    kernel = bha._kernel
+    x = np.zeros(2 * model.n)
+    a, values = kernel.free_acceleration(x, [3.0] * 3, 0.0, 0.0, None, None)
+    messages = []
+    for path in (python_stick, lambda k, *args: k._constrained_2d(*args)):
+        with pytest.raises(ParameterError) as error:
+            path(kernel, a, values, [False, True, False], False)
+        messages.append(str(error.value))
+    assert messages[0] == messages[1] and "node 6" in messages[0]
+    # r = 0 where no one rolls: only no trial force there
+    assert path(kernel, a, values, [False, False, False], True)[1] == [0.0] * kernel.n_lambda
+    monkeypatch.setenv("DOWNHOLE_BHA_KERNEL", "0")
+    assert stick_bha()[0]._kernel.compiled_stick is None
