@@ -145,6 +145,7 @@ class _Precomputed:
         for j, (dof, order) in enumerate(NODE_KINEMATICS_SOURCE):
             index[:, j] = np.arange(n_nodes) * DOFS_PER_NODE + dof + order * model.n_phys
         self.kinematics_index = index
+        self.kinematics_flat = index.reshape(-1)
         # the same gather as a matrix on the state [q; v] (a C++ MatrixGain can evaluate it)
         both = np.zeros((2 * model.n_phys, 2 * n))
         both[:model.n_phys, :n] = basis
@@ -591,6 +592,17 @@ class _FloatKernel:
         return _solve_floats(S, [row[2] for _, row in flat])
 
 
+def _same_free_inputs(last, x, modes, angle, gain, extra, held) -> bool:
+    """Whether _FloatKernel.free_acceleration's inputs equal those of ``last`` (a
+    TimoshenkoBHA._last_free), value by value."""
+    if not (last[1] == modes and last[2] == angle and last[3] == gain and last[5] == held
+            and np.array_equal(last[0], x)):
+        return False
+    if extra is None or last[4] is None:
+        return extra is None and last[4] is None
+    return np.array_equal(last[4], extra)
+
+
 def _solve_symmetric(S, b, chosen):
     """Solve the symmetric system S[chosen, chosen] x = b[chosen] (S, b: dicts by contact) in
     Python floats: closed forms up to three unknowns (S is positive definite: the compliance
@@ -695,6 +707,9 @@ def TimoshenkoBHA_(T):
             # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
             self._kernel = (_FloatKernel(pre, self.beta, [node for node, _, _ in rolling_contacts])
                             if T == float else None)
+            # the last free acceleration the float kernel computed and everything it read (see
+            # _fast_constrained): the outputs at a Context whose derivatives were just evaluated reuse it
+            self._last_free = None
             n = model.n
             self.DeclareContinuousState(n, n, 0)
             self._stuck_index = None
@@ -1215,12 +1230,21 @@ def TimoshenkoBHA_(T):
             pre = self._pre
             kernel = self._kernel
             modes, active, angle, gain, extra = self._kernel_inputs(context)
-            change = None               # kT - kT0: K holds kT0
-            if self._drive_index is not None and gain != pre.drive_stiffness:
-                change = gain - pre.drive_stiffness
-            a, values = kernel.free_acceleration(x, modes, angle, gain, change,
-                                                 None if extra is None else kernel.G @ extra,
-                                                 self._held_directions(context))
+            held = self._held_directions(context)
+            last = self._last_free
+            if (trial or bit_force) and last is not None and _same_free_inputs(last, x, modes, angle, gain, extra,
+                                                                                 held):
+                # the rolling_force / bit_dwell_force outputs: at the state and inputs of the
+                # derivatives just evaluated (a step's end, its witnesses and logs), their free
+                # acceleration; compared by value, so it cannot be out of date
+                a, values = last[6], last[7]
+            else:
+                change = None               # kT - kT0: K holds kT0
+                if self._drive_index is not None and gain != pre.drive_stiffness:
+                    change = gain - pre.drive_stiffness
+                a, values = kernel.free_acceleration(x, modes, angle, gain, change,
+                                                     None if extra is None else kernel.G @ extra, held)
+                self._last_free = (x, modes, angle, gain, extra, held, a, values)
             rolling = [value > 0.5 for value in active]
 
             def constrain(acceleration, trial_forces):
@@ -1268,10 +1292,18 @@ def TimoshenkoBHA_(T):
             return both[self._pre.kinematics_index]
 
         def _calc_node_kinematics(self, context, output):
+            if self._pre.T_is_identity:
+                # [u; u'] is the state itself: one gather (the bit reads this port every evaluation)
+                output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[self._pre.kinematics_flat])
+                return
             output.SetFromVector(self._all_kinematics(context).reshape(-1))
 
         def _make_node_kinematics(self, physical):
             index = self._pre.kinematics_index[physical - 1]
+            if self._pre.T_is_identity:
+                def gather(context, output):
+                    output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[index])
+                return gather
 
             def calc(context, output):
                 q, v = self._q_v(context)
