@@ -122,6 +122,13 @@ class BitSystem(BottomContactEvents, LeafSystem):
     def DoGetWitnessFunctions(self, context):
         return [self._leaves_bottom] if self.contact_mode(context) == ON_BOTTOM else [self._lands]
 
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        # No continuous state: nothing to compute. Defined because pydrake looks for a Python
+        # override of this method at every derivative evaluation of the diagram, and a lookup
+        # that finds none costs more than calling this one (as BoreholeContact's; FEM
+        # drillstring, Table 6: ~12 us of ~85 us per evaluation)
+        pass
+
     def guard_values(self, context) -> dict:
         """The active witness function's value by guard name (for ``analysis.lyapunov``)."""
         if self.contact_mode(context) == ON_BOTTOM:
