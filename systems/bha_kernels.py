@@ -37,6 +37,17 @@ so the kernel pays back after ~40,000 evaluations (~1.3 s of whirl). The whirl 1
 in a new process (numba's load included) took 2.65-2.78 s on against 2.43-2.47 s off: a single
 short run in a fresh process is the one case it does not pay. Without numba, the same
 law inlined in Python floats would fill in ~8.8 us (no load cost; not done: a third copy of it).
+
+The 2-D stick's solves (:class:`CompiledStick`, ``_FloatKernel.compiled_stick``): with 2-D stick
+contacts (``(node, R, True)`` rolling contacts, the FEM drillstring's) ``_constrained_2d`` builds
+each contact's rows, the KKT matrices ``J H B^T`` and eliminates them in Python floats, once for
+the rolling set and once more per other contact for its trial force (``rolling_force``, which the
+rolling contact's margin witness reads twice per step). :func:`_constrained_stick` does the same
+operations in the same order, with CPython 3.12's ``sum`` (Neumaier's compensated sum, ported)
+where the Python path sums: lambda and the acceleration equal the Python path's to the bit
+(tests). Measured on the thesis BHA's three contacts (one rolling): 26 -> 8 us without trial
+forces, 133 -> 9 us with; Table 6 with 7 contacts, node 6 rolling: the ``rolling_force`` port
+384 -> 99 us (CPU, one process). Its cached code loads in ~40 ms at the first call.
 """
 
 from __future__ import annotations
@@ -501,14 +512,12 @@ def _constrained_stick(a_c, values, radii, axial, H6, active, trial, beta, lambd
 _compiled_stick = None
 
 
-def constrained_stick(a_c, values, radii, axial, H6, active, trial, beta, lambda_start, lam, combination,
-                      scratch):
-    """:func:`_constrained_stick` compiled (numba loaded at the first call)."""
+def _stick_kernel():
+    """:func:`_constrained_stick` compiled (numba loaded, and the cached kernel, at the first call)."""
     global _compiled_stick
     if _compiled_stick is None:
         _compiled_stick = _compile_stick()
-    return _compiled_stick(a_c, values, radii, axial, H6, active, trial, beta, lambda_start, lam, combination,
-                           scratch)
+    return _compiled_stick
 
 
 def _compile_stick():
@@ -540,15 +549,15 @@ class CompiledStick:
         self.nodes = kernel.rolling_nodes
 
     def __call__(self, a_c, values, active, trial):
-        """(lambda as a list, the rows' combination: a new array) as the Python path computes them;
-        ``values``: the kernel's gathered values (rolling contacts at ``offset``)."""
-        K = self.radii.size
-        rolling = np.array(values[self.offset:self.offset + 6 * K], dtype=float)
-        status = constrained_stick(np.ascontiguousarray(a_c, dtype=float), rolling, self.radii, self.axial, self.H6,
-                                   np.array(active, dtype=np.bool_), bool(trial), self.beta, self.lambda_start,
-                                   self.lam, self.combination, self.scratch)
+        """(lambda as a list, the rows' combination) as the Python path computes them; ``values``:
+        the kernel's gathered values (rolling contacts at ``offset``); ``a_c``: a float array. The
+        combination is this object's array, rewritten by the next call."""
+        solve = _compiled_stick or _stick_kernel()
+        rolling = np.array(values[self.offset:self.offset + self.combination.size], dtype=float)
+        status = solve(a_c, rolling, self.radii, self.axial, self.H6, np.array(active, dtype=np.bool_),
+                       bool(trial), self.beta, self.lambda_start, self.lam, self.combination, self.scratch)
         if status:
             from downhole_dynamics.validation import ParameterError
             raise ParameterError(f"rolling contact at node {self.nodes[status - 1]}: r = 0, "
                                  f"the node is not against the wall")
-        return self.lam.tolist(), self.combination.copy()
+        return self.lam.tolist(), self.combination

@@ -236,7 +236,8 @@ class _Precomputed:
 
 
 # The gyroscopic term as dense factors (3 x rows x n entries, rows = 8 per element) up to this
-# size; a larger model keeps the sparse element product (the FE drillstring: hundreds of DOFs).
+# size; a larger model keeps the sparse element product (a refined mesh: hundreds of DOFs; the
+# thesis FE drillstring of Tables 5-6, 6 elements and 42 DOFs, has 3 x 86 x 42 entries: dense).
 _DENSE_GYRO_MAX_ENTRIES = 400_000
 
 
@@ -264,13 +265,15 @@ class _FloatKernel:
     with Omega_e the mean of the element's nodal spins (and one per lumped Ip), so
     ``a_gyro = -G[:, dofs_r] ((P1 v) * (Om v))``: two small products (a dense
     operator per node spin, 7 x 42 x 84, measured three times slower in a run: it
-    does not stay in cache). A model too large for these factors (the FE drillstring)
-    keeps the sparse element product. The no-slip rows act through ``H = B M^-1 B^T``
+    does not stay in cache). A model too large for these factors (a refined mesh of
+    hundreds of DOFs) keeps the sparse element product; the thesis FE drillstring has them. The no-slip rows act through ``H = B M^-1 B^T``
     at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
     (W: each contact's three weights), solved in Python floats (a few contacts).
     The generic path (``_constrained``) stays the reference; tests check them equal.
     With fused BoreholeContacts one compiled call fills ``[x; f; tau; 1]`` (``compiled``,
-    systems/bha_kernels.py: the loop's numbers to the bit; None: the loop serves every call).
+    systems/bha_kernels.py: the loop's numbers to the bit; None: the loop serves every call);
+    with 2-D stick contacts one compiled call does the rows and KKT solves of
+    ``_constrained_2d``, trial forces included (``compiled_stick``; the same numbers).
     """
 
     def __init__(self, pre: "_Precomputed", beta: float, rolling_nodes):
@@ -396,7 +399,7 @@ class _FloatKernel:
             self.axial = [rows is not None for rows in pre.rolling_axial]
             self.lambda_start = pre.lambda_start
             self.n_lambda = pre.n_lambda
-            # the same solves compiled (bha_kernels.constrained_stick; None: the Python floats below)
+            # the same solves compiled (bha_kernels.CompiledStick; None: the Python floats below)
             self.compiled_stick = None
             if bha_kernels.enabled():
                 self.compiled_stick = bha_kernels.CompiledStick(self)
