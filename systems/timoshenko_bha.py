@@ -1010,11 +1010,14 @@ def TimoshenkoBHA_(T):
             return constrained, lam
 
         def _held_directions(self, context):
-            """Per fused contact its held slip direction (d_t, d_x) or () (None without the port)."""
+            """Per fused contact its held slip direction (d_t, d_x) or () (None without the port, or
+            where no contact holds one: the same for the callers)."""
             pre = self._pre
             if self.slip_directions_port is None or not self.slip_directions_port.HasValue(context):
                 return None
             values = self.slip_directions_port.EvalBasicVector(context).value().tolist()
+            if not any(values):
+                return None
             held = [()] * len(pre.fused)
             for i, j in enumerate(pre.fused_held):
                 if values[2 * i] != 0.0 or values[2 * i + 1] != 0.0:
