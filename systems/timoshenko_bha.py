@@ -266,8 +266,9 @@ class _FloatKernel:
     ``a_gyro = -G[:, dofs_r] ((P1 v) * (Om v))``: two small products (a dense
     operator per node spin, 7 x 42 x 84, measured three times slower in a run: it
     does not stay in cache). A model too large for these factors (a refined mesh of
-    hundreds of DOFs) keeps the sparse element product; the thesis FE drillstring has them. The no-slip rows act through ``H = B M^-1 B^T``
-    at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
+    hundreds of DOFs) keeps the sparse element product; the thesis FE drillstring has
+    them. The no-slip rows act through ``H = B M^-1 B^T`` at the contact DOFs: the
+    KKT matrix of the active contacts is ``W H_c W^T``
     (W: each contact's three weights), solved in Python floats (a few contacts).
     The generic path (``_constrained``) stays the reference; tests check them equal.
     With fused BoreholeContacts one compiled call fills ``[x; f; tau; 1]`` (``compiled``,
@@ -595,17 +596,6 @@ class _FloatKernel:
         return _solve_floats(S, [row[2] for _, row in flat])
 
 
-def _same_free_inputs(last, x, modes, angle, gain, extra, held) -> bool:
-    """Whether _FloatKernel.free_acceleration's inputs equal those of ``last`` (a
-    TimoshenkoBHA._last_free), value by value."""
-    if not (last[1] == modes and last[2] == angle and last[3] == gain and last[5] == held
-            and np.array_equal(last[0], x)):
-        return False
-    if extra is None or last[4] is None:
-        return extra is None and last[4] is None
-    return np.array_equal(last[4], extra)
-
-
 def _solve_symmetric(S, b, chosen):
     """Solve the symmetric system S[chosen, chosen] x = b[chosen] (S, b: dicts by contact) in
     Python floats: closed forms up to three unknowns (S is positive definite: the compliance
@@ -710,9 +700,6 @@ def TimoshenkoBHA_(T):
             # float: the fast derivative path (_FloatKernel); AutoDiff: the generic one
             self._kernel = (_FloatKernel(pre, self.beta, [node for node, _, _ in rolling_contacts])
                             if T == float else None)
-            # the last free acceleration the float kernel computed and everything it read (see
-            # _fast_constrained): the outputs at a Context whose derivatives were just evaluated reuse it
-            self._last_free = None
             n = model.n
             self.DeclareContinuousState(n, n, 0)
             self._stuck_index = None
@@ -1236,21 +1223,12 @@ def TimoshenkoBHA_(T):
             pre = self._pre
             kernel = self._kernel
             modes, active, angle, gain, extra = self._kernel_inputs(context)
-            held = self._held_directions(context)
-            last = self._last_free
-            if (trial or bit_force) and last is not None and _same_free_inputs(last, x, modes, angle, gain, extra,
-                                                                                 held):
-                # the rolling_force / bit_dwell_force outputs: at the state and inputs of the
-                # derivatives just evaluated (a step's end, its witnesses and logs), their free
-                # acceleration; compared by value, so it cannot be out of date
-                a, values = last[6], last[7]
-            else:
-                change = None               # kT - kT0: K holds kT0
-                if self._drive_index is not None and gain != pre.drive_stiffness:
-                    change = gain - pre.drive_stiffness
-                a, values = kernel.free_acceleration(x, modes, angle, gain, change,
-                                                     None if extra is None else kernel.G @ extra, held)
-                self._last_free = (x, modes, angle, gain, extra, held, a, values)
+            change = None               # kT - kT0: K holds kT0
+            if self._drive_index is not None and gain != pre.drive_stiffness:
+                change = gain - pre.drive_stiffness
+            a, values = kernel.free_acceleration(x, modes, angle, gain, change,
+                                                 None if extra is None else kernel.G @ extra,
+                                                 self._held_directions(context))
             rolling = [value > 0.5 for value in active]
 
             def constrain(acceleration, trial_forces):

@@ -255,56 +255,6 @@ def test_compiled_stick_refuses_a_rolling_contact_at_the_centre_as_the_python_pa
     assert stick_bha()[0]._kernel.compiled_stick is None
 
 
-def test_rolling_force_reuses_the_derivatives_free_acceleration_only_at_equal_inputs():
-    """The FEM drillstring (Table 6) with node 6 and the bit gauge rolling: rolling_force after a
-    derivative evaluation at the same Context reuses its free acceleration (one kernel call less)
-    and equals a fresh computation to the bit; after the state or a mode changes it recomputes."""
-    from downhole_dynamics.diagrams.drillstring import build_fem_drillstring, load_drillstring_scenario
-    table6 = load_drillstring_scenario("thesis_table6")
-    built = build_fem_drillstring(table6)
-    R6, c6 = table6.bha.contact_radius(6)
-    lateral = {6: (1e-4, c6 + 1e-4, -0.01, 0.0), 7: (c6 + 1e-4, 5e-4, 0.0, 0.01)}
-    root = built.diagram.CreateDefaultContext()
-    built.initial_conditions(lateral)(root)
-    for node in (6, 7):
-        built.contacts[node].set_mode(built.contacts[node].GetMyMutableContextFromRoot(root), "rolling")
-    bha = built.bha
-    context = bha.GetMyContextFromRoot(root)
-    port = bha.GetOutputPort("rolling_force")
-    kernel = bha._kernel
-    calls = []
-    free_acceleration = kernel.free_acceleration
-    kernel.free_acceleration = lambda *args: calls.append(1) or free_acceleration(*args)
-
-    def fresh():
-        bha._last_free = None
-        x = context.get_continuous_state_vector().CopyToVector()
-        return bha._fast_constrained(context, x, trial=True)[1]
-
-    derivatives = built.diagram.AllocateTimeDerivatives()
-    x0 = root.get_continuous_state_vector().CopyToVector()
-    for change in range(3):
-        if change == 1:                          # another state
-            x = x0.copy()
-            x[-5] += 1e-3
-            root.SetContinuousState(x)
-        if change == 2:                          # another mode (the inputs' values differ)
-            built.contacts[7].set_mode(built.contacts[7].GetMyMutableContextFromRoot(root), "sliding_positive")
-        built.diagram.CalcTimeDerivatives(root, derivatives)
-        before = len(calls)
-        lam = port.Eval(context).tolist()
-        assert len(calls) == before              # reused
-        assert lam == fresh() and any(lam)
-    # a state change without a derivative evaluation: recomputed, equal to a fresh computation
-    x = x0.copy()
-    x[3] += 1e-4
-    root.SetContinuousState(x)
-    before = len(calls)
-    lam = port.Eval(context).tolist()
-    assert len(calls) == before + 1
-    assert lam == fresh()
-
-
 def test_node_kinematics_gather_equals_the_generic_one():
     bha, model, contacts = fused_bha()
     context = bha.CreateDefaultContext()
