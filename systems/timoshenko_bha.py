@@ -145,6 +145,7 @@ class _Precomputed:
         for j, (dof, order) in enumerate(NODE_KINEMATICS_SOURCE):
             index[:, j] = np.arange(n_nodes) * DOFS_PER_NODE + dof + order * model.n_phys
         self.kinematics_index = index
+        self.kinematics_flat = index.reshape(-1)
         # the same gather as a matrix on the state [q; v] (a C++ MatrixGain can evaluate it)
         both = np.zeros((2 * model.n_phys, 2 * n))
         both[:model.n_phys, :n] = basis
@@ -235,7 +236,8 @@ class _Precomputed:
 
 
 # The gyroscopic term as dense factors (3 x rows x n entries, rows = 8 per element) up to this
-# size; a larger model keeps the sparse element product (the FE drillstring: hundreds of DOFs).
+# size; a larger model keeps the sparse element product (a refined mesh: hundreds of DOFs; the
+# thesis FE drillstring of Tables 5-6, 6 elements and 42 DOFs, has 3 x 86 x 42 entries: dense).
 _DENSE_GYRO_MAX_ENTRIES = 400_000
 
 
@@ -263,13 +265,16 @@ class _FloatKernel:
     with Omega_e the mean of the element's nodal spins (and one per lumped Ip), so
     ``a_gyro = -G[:, dofs_r] ((P1 v) * (Om v))``: two small products (a dense
     operator per node spin, 7 x 42 x 84, measured three times slower in a run: it
-    does not stay in cache). A model too large for these factors (the FE drillstring)
-    keeps the sparse element product. The no-slip rows act through ``H = B M^-1 B^T``
-    at the contact DOFs: the KKT matrix of the active contacts is ``W H_c W^T``
+    does not stay in cache). A model too large for these factors (a refined mesh of
+    hundreds of DOFs) keeps the sparse element product; the thesis FE drillstring has
+    them. The no-slip rows act through ``H = B M^-1 B^T`` at the contact DOFs: the
+    KKT matrix of the active contacts is ``W H_c W^T``
     (W: each contact's three weights), solved in Python floats (a few contacts).
     The generic path (``_constrained``) stays the reference; tests check them equal.
     With fused BoreholeContacts one compiled call fills ``[x; f; tau; 1]`` (``compiled``,
-    systems/bha_kernels.py: the loop's numbers to the bit; None: the loop serves every call).
+    systems/bha_kernels.py: the loop's numbers to the bit; None: the loop serves every call);
+    with 2-D stick contacts one compiled call does the rows and KKT solves of
+    ``_constrained_2d``, trial forces included (``compiled_stick``; the same numbers).
     """
 
     def __init__(self, pre: "_Precomputed", beta: float, rolling_nodes):
@@ -395,6 +400,10 @@ class _FloatKernel:
             self.axial = [rows is not None for rows in pre.rolling_axial]
             self.lambda_start = pre.lambda_start
             self.n_lambda = pre.n_lambda
+            # the same solves compiled (bha_kernels.CompiledStick; None: the Python floats below)
+            self.compiled_stick = None
+            if bha_kernels.enabled():
+                self.compiled_stick = bha_kernels.CompiledStick(self)
         # the compiled fill of [x; f; tau; 1] (None: free_acceleration's loop serves every call)
         self.compiled = self._build_compiled()
 
@@ -517,11 +526,18 @@ class _FloatKernel:
         """constrained() with 2-D stick contacts: per contact its no-slip row and, for a 2-D
         stick, the axial row xdot = 0 (J = e_x) whose force enters as the contact's axial friction
         does (B = e_x + R e_z e_tilt_y - R e_y e_tilt_z: the force acts at the contact point), so
-        the KKT matrix J H B^T is not symmetric; lambda flat, (lambda_t[, lambda_x]) per contact."""
+        the KKT matrix J H B^T is not symmetric; lambda flat, (lambda_t[, lambda_x]) per contact.
+        ``compiled_stick`` does the rows and solves in one compiled call, to the bit."""
         K = self.n_rolling
-        lam = [0.0] * self.n_lambda
         if not K or not (trial or True in active):
+            return a, [0.0] * self.n_lambda
+        if self.compiled_stick is not None:
+            a_c = a[self.dofs6] if self.identity else self.B6 @ a
+            lam, combination = self.compiled_stick(a_c, values, active, trial)
+            if True in active:
+                a = a + self.G6 @ combination
             return a, lam
+        lam = [0.0] * self.n_lambda
         on = [k for k in range(K) if active[k]]
         a_c = (a[self.dofs6] if self.identity else self.B6 @ a).tolist()
         rows = {}       # contact -> its rows, each (J entries, B entries, rhs); entries (local DOF, weight)
@@ -981,11 +997,14 @@ def TimoshenkoBHA_(T):
             return constrained, lam
 
         def _held_directions(self, context):
-            """Per fused contact its held slip direction (d_t, d_x) or () (None without the port)."""
+            """Per fused contact its held slip direction (d_t, d_x) or () (None without the port, or
+            where no contact holds one: the same for the callers)."""
             pre = self._pre
             if self.slip_directions_port is None or not self.slip_directions_port.HasValue(context):
                 return None
             values = self.slip_directions_port.EvalBasicVector(context).value().tolist()
+            if not any(values):
+                return None
             held = [()] * len(pre.fused)
             for i, j in enumerate(pre.fused_held):
                 if values[2 * i] != 0.0 or values[2 * i + 1] != 0.0:
@@ -1257,10 +1276,18 @@ def TimoshenkoBHA_(T):
             return both[self._pre.kinematics_index]
 
         def _calc_node_kinematics(self, context, output):
+            if self._pre.T_is_identity:
+                # [u; u'] is the state itself: one gather (the bit reads this port every evaluation)
+                output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[self._pre.kinematics_flat])
+                return
             output.SetFromVector(self._all_kinematics(context).reshape(-1))
 
         def _make_node_kinematics(self, physical):
             index = self._pre.kinematics_index[physical - 1]
+            if self._pre.T_is_identity:
+                def gather(context, output):
+                    output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[index])
+                return gather
 
             def calc(context, output):
                 q, v = self._q_v(context)
