@@ -236,7 +236,8 @@ class LumpedDrillstringDiagram:
             "bit.wrench": self.bit.GetOutputPort("bit_wrench"),
             "drive": self.top_drive.GetOutputPort("drive_torque"),
             "table": self.top_drive.GetOutputPort("rotary_table"),
-            "pipe": self.top_drive.GetOutputPort("energy"),
+            # (the hosted drive's energy port is pipe_energy: the string's energy is its own)
+            "pipe": self.top_drive.GetOutputPort("pipe_energy" if self.top_drive is self.string else "energy"),
             "motor": self.top_drive.GetOutputPort("motor"),
             "state": self.string.GetOutputPort("state"),
         })
@@ -268,7 +269,8 @@ class LumpedDrillstringDiagram:
         return setup
 
 
-def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = True) -> LumpedDrillstringDiagram:
+def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = True,
+                             host_drive: bool | None = None) -> LumpedDrillstringDiagram:
     """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump.
 
     ``fused``: the string computes the contacts' wrenches from their modes (LumpedDrillstring
@@ -277,7 +279,14 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
     The contacts keep their modes, witnesses and outputs; they read their kinematics through a
     C++ MatrixGain on the string's state (for witnesses and logs only). ``bit`` is then the
     string (ports bit_loads, bit_wrench).
+    ``host_drive`` (default: ``fused``; fused builds only): the string hosts the top drive too
+    (LumpedDrillstring ``drive``: the table's states and TopDrive's laws inside the string, no
+    drive_torque port read per evaluation); ``top_drive`` is then the string (ports rotary_table,
+    drive_torque, motor, pipe_energy). False: a TopDrive system, as the composed build.
     """
+    host_drive = fused if host_drive is None else host_drive
+    if host_drive and not fused:
+        raise ParameterError("host_drive = True needs fused = True (the composed string reads the drive's ports)")
     builder = DiagramBuilder()
     rolling = not scenario.thesis_torque_sign
     radii = tuple(c.contact_radius if rolling else None for c in scenario.contacts)
@@ -290,20 +299,24 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
         contacts[name] = builder.AddSystem(BoreholeContact(params, name=name))
     if fused:
         string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii,
-                                                     fused_contacts=list(contacts.values()), bit=scenario.bit))
+                                                     fused_contacts=list(contacts.values()), bit=scenario.bit,
+                                                     drive=scenario.top_drive if host_drive else None))
         string.set_name("string")
         bit = string
-        top = builder.AddSystem(TopDrive(scenario.top_drive))
-        top.set_name("top_drive")
-        builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
-        builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
-        builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
+        if host_drive:
+            top = string
+        else:
+            top = builder.AddSystem(TopDrive(scenario.top_drive))
+            top.set_name("top_drive")
+            builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+            builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
+            builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
         modes = builder.AddSystem(Multiplexer([1] * len(LUMPS)))
     for k, (lump, contact) in enumerate(zip(LUMPS, contacts.values())):
         if fused:
-            gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump)))
+            gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump, string.num_continuous_states())))
             gain.set_name(f"string_kinematics_{lump}")
-            builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
+            builder.Connect(string.GetOutputPort("full_state"), gain.get_input_port())
             builder.Connect(gain.get_output_port(), contact.GetInputPort("node_kinematics"))
             builder.Connect(contact.GetOutputPort("mode_code"), modes.get_input_port(k))
         else:

@@ -78,17 +78,19 @@ import math
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.systems.framework import (ContinuousStateIndex, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
+from pydrake.systems.framework import (BasicVector, ContinuousStateIndex, EventStatus, LeafSystem, NumericParameterIndex,
+                                       UnrestrictedUpdateEvent,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS,
                                            SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.guards import require_finite
-from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
+from downhole_dynamics.validation import ParameterError, check_choice, check_finite, check_nonnegative, check_positive
 from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
 from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, BoreholeContact
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
+from downhole_dynamics.systems.top_drive import TopDriveParams, motor_torque, pipe_torques, table_rates
 from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
 __all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS", "COMPILED_AVAILABLE"]
@@ -217,6 +219,8 @@ def _index(lump: int, dof: int) -> int:
 _PIPE_AXIAL, _PIPE_SPIN = _index(0, AXIAL), _index(0, SPIN)
 _BHA_Y, _BHA_Z, _BHA_SPIN = _index(1, LAT_Y), _index(1, LAT_Z), _index(1, SPIN)
 _BIT_BASE, _BIT_AXIAL, _BIT_SPIN = _index(2, 0), _index(2, AXIAL), _index(2, SPIN)
+# a hosted drive's table states, after (q, v)
+_TABLE_ANGLE, _TABLE_SPEED, _TABLE_INTEGRAL = 2 * N_DOF, 2 * N_DOF + 1, 2 * N_DOF + 2
 
 # (dof, derivative order) of each node-kinematics field
 _KINEMATICS = ((LAT_Y, 0), (LAT_Z, 0), (LAT_Y, 1), (LAT_Z, 1), (SPIN, 0), (SPIN, 1), (AXIAL, 0), (AXIAL, 1))
@@ -229,7 +233,8 @@ class LumpedDrillstring(LeafSystem):
 
     def __init__(self, params: LumpedDrillstringParams, *, contact_radii=(None, None, None),
                  rolling_drift_rate: float = 200.0, label: str = "bit_spin", fused_contacts=(),
-                 bit: StribeckBitParams | None = None, bit_label: str = "bit", compiled: bool | None = None):
+                 bit: StribeckBitParams | None = None, bit_label: str = "bit", compiled: bool | None = None,
+                 drive: TopDriveParams | None = None):
         super().__init__()
         if not isinstance(params, LumpedDrillstringParams):
             raise ParameterError("params: expected a LumpedDrillstringParams")
@@ -244,6 +249,8 @@ class LumpedDrillstring(LeafSystem):
                 raise ParameterError(f"fused contact {contact!r} has no wrench(...) method")
         if bit is not None and not isinstance(bit, StribeckBitParams):
             raise ParameterError("bit: expected a StribeckBitParams (or None: the bit is its own system)")
+        if drive is not None and not isinstance(drive, TopDriveParams):
+            raise ParameterError("drive: expected a TopDriveParams (or None: the top drive is its own system)")
         self.params = params
         self._radii = [None if r is None else check_positive(f"contact radius of the {lump}", r, "m")
                        for lump, r in zip(LUMPS, contact_radii)]
@@ -253,13 +260,25 @@ class LumpedDrillstring(LeafSystem):
         self._M, self._K, self._C = M, K, C
         self._M_inv = 1.0 / M
         self._minus_KC = -np.hstack([K, C])      # f = -(K q + C v) in one product on the state
-        self._ones = np.ones(2 * N_DOF)           # the sum of xdot as one product (finiteness check)
         self._sign = float(params.contact_torque_sign)
         self._unbalance = params.unbalance
-        self.DeclareContinuousState(N_DOF, N_DOF, 0)
-
-        self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
-        self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
+        # the top drive: its own system (ports drive_torque, hook_load), or hosted here (drive = its
+        # params): the table's (angle, speed, speed-error integral) are this system's misc states
+        # 36-38, its laws TopDrive's (pipe_torques, table_rates, motor_torque), its operating point
+        # (set speed, W0) a numeric parameter as TopDrive's
+        self.drive_params = drive
+        n_table = 0 if drive is None else 3
+        self._ones = np.ones(2 * N_DOF + n_table)   # the sum of xdot as one product (finiteness check)
+        self.DeclareContinuousState(BasicVector(np.concatenate([np.zeros(2 * N_DOF), [0.0, drive.speed, 0.0]])
+                                                if drive is not None else np.zeros(2 * N_DOF)), N_DOF, N_DOF, n_table)
+        if drive is None:
+            self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
+            self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
+        else:
+            self.drive_torque_port = self.hook_load_port = None
+            self._drive_gains = drive.gains
+            self._drive_controlled = drive.controller != "constant_speed"
+            self._operating_index = self.DeclareNumericParameter(BasicVector([drive.speed, drive.hook_load]))
         # fused contacts: the string computes their wrenches from their modes (contact_modes)
         self._fused = [contact.wrench for contact in fused_contacts]
         self.contact_modes_port = (self.DeclareVectorInputPort("contact_modes", N_LUMPS) if self._fused else None)
@@ -301,7 +320,13 @@ class LumpedDrillstring(LeafSystem):
             self.DeclareVectorOutputPort("rolling_force", len(self._rolling_lumps), self._calc_rolling_force,
                                          prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("energy", 4, self._calc_energy, prerequisites_of_calc=state_only)
-        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))      # C++: no Python callback
+        # the whole continuous state (C++: no Python callback), what the contacts' MatrixGains read
+        self.DeclareStateOutputPort("full_state", ContinuousStateIndex(0))
+        if drive is None:
+            self.DeclareStateOutputPort("state", ContinuousStateIndex(0))
+        else:     # the string's (q, v) without the table (logs only)
+            self.DeclareVectorOutputPort("state", 2 * N_DOF, lambda c, o: o.SetFromVector(self._string_state(c)),
+                                         prerequisites_of_calc=state_only)
         self.output_fields = {f"kinematics_{lump}": NODE_KINEMATICS_FIELDS for lump in LUMPS}
         self.output_fields.update({
             "string_top": ("angle", "speed"), "spin_mode": ("direction",), "bit_torque": ("torque",),
@@ -309,6 +334,19 @@ class LumpedDrillstring(LeafSystem):
             "energy": ("kinetic", "potential", "dissipation_rate", "imbalance_power"),
             "state": tuple(f"q{i}" for i in range(N_DOF)) + tuple(f"v{i}" for i in range(N_DOF)),
         })
+        self.output_fields["full_state"] = self.output_fields["state"] + (
+            () if drive is None else ("table_angle", "table_speed", "speed_error_integral"))
+        if drive is not None:      # TopDrive's ports (its ``energy`` is ``pipe_energy`` here)
+            operating = self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index))
+            self.DeclareVectorOutputPort("rotary_table", 2, self._calc_table, prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("drive_torque", 1,
+                                         lambda c, o: o.SetAtIndex(0, self._pipe(c, self._string_top(c))[1]),
+                                         prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("motor", 2, self._calc_motor, prerequisites_of_calc=state_only | {operating})
+            self.DeclareVectorOutputPort("pipe_energy", 3, self._calc_pipe_energy, prerequisites_of_calc=state_only)
+            self.output_fields.update({"rotary_table": ("angle", "speed"), "drive_torque": ("torque",),
+                                       "motor": ("torque", "power"),
+                                       "pipe_energy": ("spring", "table_kinetic", "dissipation_rate")})
         if bit is not None:
             everything = {self.all_sources_ticket()}
             self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self._bit_results(c)[:6]),
@@ -328,10 +366,12 @@ class LumpedDrillstring(LeafSystem):
             self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_bit)
         # the compiled derivative (systems/lumped_kernels.py): the fused build with the hosted bit and
         # BoreholeContacts, when numba is installed; ``compiled=False`` keeps the Python path
-        kernel_fits = bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
-                                                                     for c in fused_contacts)
+        kernel_fits = (bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
+                                                                      for c in fused_contacts)
+                       and (drive is None or not self._drive_controlled))
         if compiled and not (kernel_fits and COMPILED_AVAILABLE):
-            raise ParameterError("compiled = True needs numba and the fused build (BoreholeContacts, bit = its params)")
+            raise ParameterError("compiled = True needs numba and the fused build (BoreholeContacts, bit = its params; "
+                                 "a hosted drive at constant speed)")
         self.compiled = (kernel_fits and COMPILED_AVAILABLE) if compiled is None else bool(compiled)
         if kernel_fits and COMPILED_AVAILABLE:      # (also when built with compiled=False: a test switches)
             from downhole_dynamics.systems.lumped_kernels import fused_derivatives_kernel
@@ -344,13 +384,21 @@ class LumpedDrillstring(LeafSystem):
                           bit.applied_load, bit.rop_offset, self._cut_floor, self._tan_tilt, bit.friction.mu0,
                           bit.friction.alpha, bit.friction.beta, bit.friction.gamma, bit.friction.nu,
                           float(("sign", "tanh", "atan").index(bit.friction.regularization))]),
+                # the hosted drive's pipe (kT, cT, damping to the table: 1.0), none: the torque is an input
+                np.array([] if drive is None else [drive.pipe_stiffness, drive.pipe_damping,
+                                                   float(drive.damping_reference == "relative")]),
                 self._minus_KC, self._M_inv, self._unbalance, self._sign)
-            self._xdot = np.empty(2 * N_DOF)
+            self._xdot = np.empty(2 * N_DOF + n_table)
 
     # ------------------------------------------------------------------ mechanics
     def _qv(self, context):
-        x = context.get_continuous_state_vector().CopyToVector()
+        x = self._string_state(context)
         return x[:N_DOF], x[N_DOF:]
+
+    @staticmethod
+    def _string_state(context) -> np.ndarray:
+        """(q, v) of the 18 DOFs (36,), a copy (without a hosted drive's table states)."""
+        return context.get_continuous_state_vector().CopyToVector()[:2 * N_DOF]
 
     def _imbalance(self, q, v):
         """(Fy, Fz) of the eccentricity on the bha lump (eqs. 84-86)."""
@@ -379,8 +427,12 @@ class LumpedDrillstring(LeafSystem):
         at the state ``values`` (36 Python floats); f = g - (K q + C v). ``direction``: the
         stick's mode when the caller has read it."""
         g = [0.0] * N_DOF              # the loads, summed as floats (a numpy scalar += costs ~10x more)
-        g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
-        g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        if self.drive_params is None:
+            g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+            g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        else:
+            g[_PIPE_AXIAL] = self.hook_load(context)
+            g[_PIPE_SPIN] = self._pipe(context, (values[_PIPE_SPIN], values[N_DOF + _PIPE_SPIN]))[1]
         bit = (self.bit_wrench_port.EvalBasicVector(context).value().tolist() if self.bit_params is None
                else self._bit_wrench(context, values, direction))
         if bit is not None:
@@ -446,8 +498,7 @@ class LumpedDrillstring(LeafSystem):
         ``trial``: index of one more rolling contact to hold (its trial force).
         Multipliers: ``("rolling", j)`` for contact j, ``"stick"`` for the bit.
         """
-        x = context.get_continuous_state_vector().CopyToVector()
-        return self._solve(context, x, stuck, rolling, trial)[:2]
+        return self._solve(context, self._string_state(context), stuck, rolling, trial)[:2]
 
     def _solve(self, context, x, stuck, rolling=None, trial=None, forces=None):
         """``forces``: (modes, f, values) of this context when already computed (trial solves)."""
@@ -510,16 +561,19 @@ class LumpedDrillstring(LeafSystem):
             # anything else (or a non-finite result) takes the Python path below. The state and the
             # modes are read as views (no copy): the loop only reads them.
             xdot = self._xdot
+            if self.drive_params is None:
+                drive = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+                hook = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+            else:                  # the kernel computes the pipe torque from the table's state
+                drive, hook = 0.0, context.get_numeric_parameter(self._operating_index).GetAtIndex(1)
             total = self._kernel(
                 context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
-                self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
-                self.hook_load_port.EvalBasicVector(context).GetAtIndex(0), direction,
-                self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
+                drive, hook, direction, self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
             if math.isfinite(total):
                 derivatives.SetFromVector(xdot)
                 return
         stuck = direction == STUCK
-        x = context.get_continuous_state_vector().CopyToVector()
+        x = self._string_state(context)
         modes = self._contact_modes(context)
         if not stuck and (modes is None or ROLLING not in modes) and not (
                 self._rolling_lumps and not self._fused and any(self._active(context))):
@@ -530,6 +584,8 @@ class LumpedDrillstring(LeafSystem):
         else:
             accel, _, _ = self._solve(context, x, stuck)
             xdot = np.concatenate([x[N_DOF:], accel])
+        if self.drive_params is not None:
+            xdot = np.concatenate([xdot, self._table_rates(context, x)])
         if stuck:
             xdot[_index(2, SPIN)] = xdot[self.BIT_SPIN_INDEX] = 0.0
         if not math.isfinite(self._ones @ xdot):     # the sum: NaN/inf if any entry is (one BLAS call)
@@ -646,11 +702,12 @@ class LumpedDrillstring(LeafSystem):
         return calc
 
     @staticmethod
-    def kinematics_matrix(lump: str) -> np.ndarray:
-        """(8, 36) selection: ``kinematics_<lump>`` = this @ state (for a C++ MatrixGain)."""
+    def kinematics_matrix(lump: str, width: int = 2 * N_DOF) -> np.ndarray:
+        """(8, width) selection: ``kinematics_<lump>`` = this @ full_state (for a C++ MatrixGain);
+        ``width``: the string's number of continuous states (39 with a hosted drive)."""
         check_choice("lump", lump, LUMPS)
         k = LUMPS.index(lump)
-        matrix = np.zeros((8, 2 * N_DOF))
+        matrix = np.zeros((8, width))
         for row, (dof, order) in enumerate(_KINEMATICS):
             matrix[row, _index(k, dof) + order * N_DOF] = 1.0
         return matrix
@@ -660,6 +717,79 @@ class LumpedDrillstring(LeafSystem):
         x = context.get_continuous_state_vector()
         output.SetAtIndex(0, x.GetAtIndex(_index(0, SPIN)))
         output.SetAtIndex(1, x.GetAtIndex(N_DOF + _index(0, SPIN)))
+
+    # ------------------------------------------------------------------ hosted top drive
+    # TopDrive's laws (systems/top_drive.py) on the table's states 36-38 (drive = its params).
+    @staticmethod
+    def _string_top(context) -> tuple[float, float]:
+        """(angle, speed) of the pipe's spin: what the pipe spring drives (``string_top``)."""
+        x = context.get_continuous_state_vector()
+        return x.GetAtIndex(_PIPE_SPIN), x.GetAtIndex(N_DOF + _PIPE_SPIN)
+
+    def _pipe(self, context, top) -> tuple[float, float, float]:
+        """(spring windup, torque on the string top, torque on the table) of the hosted drive's
+        pipe, the string top at ``top`` (angle, speed): TopDrive's, the same floats."""
+        x = context.get_continuous_state_vector()
+        return pipe_torques(self.drive_params, x.GetAtIndex(_TABLE_ANGLE), x.GetAtIndex(_TABLE_SPEED), top[0], top[1])
+
+    def _table_rates(self, context, x) -> tuple[float, float, float]:
+        """d/dt (table angle, speed, speed-error integral) of the hosted drive (TopDrive's);
+        ``x`` the string's (q, v)."""
+        state = context.get_continuous_state_vector()
+        speed = state.GetAtIndex(_TABLE_SPEED)
+        if not self._drive_controlled:
+            return speed, 0.0, 0.0
+        on_table = self._pipe(context, (x[_PIPE_SPIN], x[N_DOF + _PIPE_SPIN]))[2]
+        return table_rates(self.drive_params, self._drive_gains, speed, state.GetAtIndex(_TABLE_INTEGRAL), on_table,
+                           self.set_speed(context))
+
+    def set_table(self, context, angle: float, speed: float | None = None, integral: float = 0.0) -> None:
+        """Initial table angle (rad), speed (rad/s, default the set speed) and PI integral of the
+        hosted drive (TopDrive.set_table)."""
+        speed = self.set_speed(context) if speed is None else speed
+        state = context.get_mutable_continuous_state_vector()
+        for index, value in ((_TABLE_ANGLE, angle), (_TABLE_SPEED, speed), (_TABLE_INTEGRAL, integral)):
+            state.SetAtIndex(index, value)
+
+    def set_operating_point(self, context, speed: float, hook_load: float) -> None:
+        """The hosted drive's set speed (rad/s) and static load W0 (N) in this Context."""
+        check_finite("top_drive.speed", speed, "rad/s")
+        check_nonnegative("top_drive.hook_load", hook_load, "N")
+        context.get_mutable_numeric_parameter(self._operating_index).SetFromVector([speed, hook_load])
+
+    def set_speed(self, context) -> float:
+        """The hosted drive's set speed (rad/s) of this Context."""
+        return context.get_numeric_parameter(self._operating_index).GetAtIndex(0)
+
+    def hook_load(self, context) -> float:
+        """W0 (N) on the pipe lump: the hosted drive's operating point, else the ``hook_load`` input."""
+        if self.drive_params is None:
+            return self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+        return context.get_numeric_parameter(self._operating_index).GetAtIndex(1)
+
+    def _calc_table(self, context, output):
+        x = context.get_continuous_state_vector()
+        output.SetAtIndex(0, x.GetAtIndex(_TABLE_ANGLE))
+        output.SetAtIndex(1, x.GetAtIndex(_TABLE_SPEED))
+
+    def _calc_motor(self, context, output):
+        x = context.get_continuous_state_vector()
+        speed, on_table = x.GetAtIndex(_TABLE_SPEED), self._pipe(context, self._string_top(context))[2]
+        if self._drive_controlled:
+            torque = motor_torque(self.drive_params, self._drive_gains, speed, x.GetAtIndex(_TABLE_INTEGRAL), on_table,
+                                  self.set_speed(context))[0]
+        else:
+            torque = on_table             # kinematic table: the motor supplies whatever the pipe takes
+        output.SetFromVector([torque, torque * speed])
+
+    def _calc_pipe_energy(self, context, output):
+        top = self._string_top(context)
+        windup = self._pipe(context, top)[0]
+        speed = context.get_continuous_state_vector().GetAtIndex(_TABLE_SPEED)
+        p = self.drive_params
+        slip = speed - top[1] if p.damping_reference == "relative" else top[1]
+        kinetic = 0.5 * p.table_inertia * speed ** 2 if self._drive_controlled else 0.0
+        output.SetFromVector([0.5 * p.pipe_stiffness * windup ** 2, kinetic, p.pipe_damping * slip ** 2])
 
     def _calc_bit_torque(self, context, output):
         if self.stick.is_stuck(context):
@@ -673,7 +803,7 @@ class LumpedDrillstring(LeafSystem):
         stuck = self.stick.is_stuck(context)
         modes = self._contact_modes(context)
         active = self._active(context, modes)
-        x = context.get_continuous_state_vector().CopyToVector()
+        x = self._string_state(context)
         f, values = self._forces(context, x, stuck, modes)     # once: the trials share the loads
         forces = (modes, f, values)
         held = self._solve(context, x, stuck, forces=forces)[1]
@@ -694,7 +824,13 @@ class LumpedDrillstring(LeafSystem):
 
     # ------------------------------------------------------------------ conveniences
     def set_state(self, context, q, v) -> None:
-        context.SetContinuousState(np.concatenate([np.asarray(q, float), np.asarray(v, float)]))
+        """The 18 DOFs' positions and velocities (a hosted drive's table states are kept)."""
+        x = context.get_mutable_continuous_state_vector()
+        values = np.concatenate([np.asarray(q, float), np.asarray(v, float)])
+        if x.size() == values.size:
+            x.SetFromVector(values)
+        else:
+            x.SetFromVector(np.concatenate([values, x.CopyToVector()[2 * N_DOF:]]))
 
     @staticmethod
     def dof(lump: str, dof: int) -> int:

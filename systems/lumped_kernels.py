@@ -103,20 +103,29 @@ def python_hypot(x, y):
     return scale_to * (h / scale)
 
 
-def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, contacts, bit, minus_kc, m_inv, unbalance,
+def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, contacts, bit, table, minus_kc, m_inv, unbalance,
                        torque_sign, xdot):
-    """Fill ``xdot`` (36) from the state ``x`` (36); returns sum(xdot) (NaN/inf when an entry is),
-    or inf without computing when this loop does not cover the case (a contact rolling or on the
-    regularized law: ``modes``, the three contacts' codes as floats, above 2; the bit stuck:
-    ``direction`` 0). ``minus_kc``: (-K, -C) as one (18, 36) matrix."""
+    """Fill ``xdot`` (36, or 39 with a hosted drive) from the state ``x`` (the same size); returns
+    sum(xdot) (NaN/inf when an entry is), or inf without computing when this loop does not cover
+    the case (a contact rolling or on the regularized law: ``modes``, the three contacts' codes as
+    floats, above 2; the bit stuck: ``direction`` 0). ``minus_kc``: (-K, -C) as one (18, 36)
+    matrix. ``table``: empty (the pipe torque is ``drive``), or the hosted constant-speed drive's
+    (kT, cT, 1.0 for damping relative to the table): x[36:39] = (table angle, speed, integral) and
+    the pipe torque is TopDrive's pipe_torques."""
     for k in range(3):
         if modes[k] > 2.0:
             return math.inf
     if direction == 0:
         return math.inf
-    f = np.dot(minus_kc, x)                   # BLAS dgemv, as numpy's product (a loop rounds differently)
+    f = np.dot(minus_kc, x[:36])              # BLAS dgemv, as numpy's product (a loop rounds differently)
     g = np.zeros(18)
     g[0] = hook                               # pipe axial
+    if table.size:                            # the hosted drive (top_drive.pipe_torques)
+        spring = table[0] * (x[36] - x[3])
+        if table[2] == 1.0:
+            drive = spring + table[1] * (x[37] - x[21])
+        else:
+            drive = spring - table[1] * x[21]
     g[3] = drive                              # pipe spin
     # the hosted Stribeck bit (LumpedDrillstring._bit_wob_tob / _bit_wrench)
     if on_bottom:
@@ -205,6 +214,11 @@ def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, contacts, bi
         xdot[i] = x[18 + i]
         xdot[18 + i] = m_inv[i] * (f[i] + g[i])
         total += xdot[i] + xdot[18 + i]
+    if table.size:                            # the constant-speed table (top_drive.table_rates)
+        xdot[36] = x[37]
+        xdot[37] = 0.0
+        xdot[38] = 0.0
+        total += xdot[36]
     return total
 
 

@@ -230,7 +230,7 @@ def test_fused_string_equals_the_composed_diagram(table3, seed, contact_modes, s
             built.bit.GetMyContextFromRoot(root).get_mutable_abstract_state(built.bit.contact_index).set_value(code)
         bit_context = built.bit.GetMyContextFromRoot(root)
         out[fused] = np.concatenate([
-            built.string.EvalTimeDerivatives(context).CopyToVector(),
+            built.string.EvalTimeDerivatives(context).CopyToVector()[:36],     # (the fused one hosts the table too)
             built.string.GetOutputPort("rolling_force").Eval(context),
             built.string.GetOutputPort("bit_torque").Eval(context),
             built.bit.GetOutputPort("bit_wrench").Eval(bit_context),
@@ -256,6 +256,77 @@ def test_fused_run_is_the_composed_run(table3):
         [(e.contact, e.from_mode, e.to_mode) for e in composed.events]
     np.testing.assert_allclose([e.t for e in fused.events], [e.t for e in composed.events], rtol=0, atol=1e-9)
     np.testing.assert_allclose(fused["state"][-1], composed["state"][-1], rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------ hosted top drive
+@pytest.mark.parametrize("controller, damping", [("constant_speed", "ground"), ("constant_speed", "relative"),
+                                                 ("pi", "ground")])
+@pytest.mark.parametrize("seed, contact_modes, spin", [
+    (0, ("free", "free", "free"), "sliding_positive"),
+    (1, ("sliding_positive", "sliding_negative", "sliding_positive"), "sliding_negative"),
+    (2, ("sliding_positive", "free", "rolling"), "stuck"),              # the Python path
+])
+def test_hosted_drive_is_the_top_drive_system(table3, seed, contact_modes, spin, controller, damping):
+    """build_lumped_drillstring(host_drive=True) (the default) moves the top drive's table states
+    and laws into the string: its derivatives (string and table), the drive's ports (rotary_table,
+    drive_torque, motor, energy) and the string's are those of the same fused diagram with a
+    TopDrive system (host_drive=False) at the same state, table angle and speed, PI integral
+    and operating point (TopDrive's laws on the same floats: equal to 1e-12)."""
+    top = dataclasses.replace(table3.top_drive, controller=controller, damping_reference=damping,
+                              proportional_gain=5e3 if controller == "pi" else 0.0, integral_gain=2e3)
+    scenario = table3.with_changes(top_drive=top)
+    q, v = _pressed_into_the_wall(table3, seed)
+    table = (0.37, top.speed * 0.93, 0.011)          # a wound-up pipe, the table off its set speed
+    operating = (top.speed * 1.05, 0.8 * top.hook_load)
+    out = {}
+    for hosted in (False, True):
+        built = build_lumped_drillstring(scenario, host_drive=hosted)
+        assert (built.top_drive is built.string) == hosted
+        assert built.string.compiled == (hosted is False or controller == "constant_speed")
+        root = built.diagram.CreateDefaultContext()
+        built.initial_conditions()(root)
+        context = built.string.GetMyContextFromRoot(root)
+        top_context = built.top_drive.GetMyContextFromRoot(root)
+        built.string.set_state(context, q, v)
+        built.top_drive.set_operating_point(top_context, *operating)
+        built.top_drive.set_table(top_context, *table)
+        for name, mode in zip(LUMPED_CONTACTS, contact_modes):
+            built.contacts[name].set_mode(built.contacts[name].GetMyContextFromRoot(root), mode)
+        built.string.stick.set_mode(context, spin)
+        derivatives = built.string.EvalTimeDerivatives(context).CopyToVector()
+        table_rates = (derivatives[36:] if hosted else
+                       built.top_drive.EvalTimeDerivatives(top_context).CopyToVector())
+        ports = built.log_ports()
+        out[hosted] = np.concatenate([derivatives[:36], table_rates] + [
+            ports[label].Eval(ports[label].get_system().GetMyContextFromRoot(root))
+            for label in ("drive", "table", "pipe", "motor", "state", "string_energy", "bit_torque")])
+    assert np.any(out[False][18:36] != 0.0) and out[False][36] != 0.0
+    np.testing.assert_allclose(out[True], out[False], rtol=1e-12, atol=1e-12 * np.max(np.abs(out[False])))
+
+
+def test_hosted_drive_run_is_the_top_drive_systems_run(table3):
+    """0.3 s with the bit landing and the bit gauge (clearance 1 mm) impacting and sliding: the
+    hosted drive takes the same steps and meets the same events at the same times, bit for bit
+    (the same floats: the diagram's state is the same numbers in another order, RK5 works entry
+    by entry and its error norm is a maximum)."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.with_changes(contacts=tuple(contacts))
+    runs = {hosted: run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False,
+                                    built=build_lumped_drillstring(scenario, host_drive=hosted))
+            for hosted in (False, True)}
+    assert any(e.contact == "bit_gauge" for e in runs[False].events)
+    assert [(e.t, e.contact, e.to_mode) for e in runs[True].events] == \
+        [(e.t, e.contact, e.to_mode) for e in runs[False].events]
+    assert runs[True].stats["steps"] == runs[False].stats["steps"]
+    assert runs[True].stats["derivative_evaluations"] == runs[False].stats["derivative_evaluations"]
+    for label in ("state", "table", "drive", "pipe", "motor"):
+        np.testing.assert_array_equal(runs[True][label], runs[False][label])
+
+
+def test_hosted_drive_needs_the_fused_build(table3):
+    with pytest.raises(ParameterError, match="host_drive = True needs fused"):
+        build_lumped_drillstring(table3, fused=False, host_drive=True)
 
 
 # ------------------------------------------------------------------ compiled derivative (numba)
