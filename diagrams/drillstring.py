@@ -243,6 +243,47 @@ class LumpedDrillstringDiagram:
         })
         return ports
 
+    # the string's logged ports by their log_ports labels (its ``logged`` port holds them all)
+    LOGGED = {**{f"kinematics_{lump}": f"{lump}_lump" for lump in LUMPS}, "energy": "string_energy",
+              "bit_torque": "bit_torque", "spin_mode": "spin_mode", "bit_loads": "bit", "bit_wrench": "bit.wrench",
+              "drive_torque": "drive", "rotary_table": "table", "pipe_energy": "pipe", "motor": "motor",
+              "state": "state"}
+
+    def log_all_ports(self) -> dict | None:
+        """log_ports with the string's thirteen in its one ``logged`` port (one callback per sample
+        instead of thirteen; :meth:`split_logged` names them back), None where the string has none
+        (a composed build, or a TopDrive system)."""
+        if not self.string.logged_ports:
+            return None
+        ports = {label: port for label, port in self.log_ports().items()
+                 if port.get_system() is not self.string}
+        ports["logged"] = self.string.GetOutputPort("logged")
+        return ports
+
+    def split_logged(self, results: SimulationResults) -> SimulationResults:
+        """Results logged with :meth:`log_all_ports` turned into log_ports' signals (same labels,
+        columns and order)."""
+        data = results.signals.pop("logged")
+        blocks, column = {}, 0
+        for port in self.string.logged_ports:
+            width = self.string.GetOutputPort(port).size()
+            blocks[self.LOGGED[port]] = (data[:, column:column + width], self.string.output_fields.get(port))
+            column += width
+        signals = {}
+        for label, port in self.log_ports().items():
+            if label in blocks:
+                block, fields = blocks[label]
+                signals[label] = block
+                for j, field in enumerate(fields or ()):
+                    signals[f"{label}.{field}"] = block[:, j]
+            else:
+                signals[label] = results.signals[label]
+                fields = (getattr(port.get_system(), "output_fields", None) or {}).get(port.get_name(), ())
+                signals.update({f"{label}.{field}": results.signals[f"{label}.{field}"] for field in fields
+                                if f"{label}.{field}" in results.signals})
+        results.signals = signals
+        return results
+
     def initial_conditions(self):
         """``set_initial_conditions``: the code's start (digest 3.3; ``start = "code"``): every
         lump at y = z = ``lateral_offset``, x = ``axial_offset``, spinning at omega; springs
@@ -818,5 +859,9 @@ def run_drillstring(scenario, *, t_final: float | None = None, log_period: float
     setup = built.initial_conditions() if scenario.model == "lumped" else built.initial_conditions(lateral)
     options = simulation_options(scenario)
     options.update(simulate_options)
+    bundled = built.log_all_ports() if scenario.model == "lumped" else None
+    if bundled is not None:     # the string's ports in one (split back into log_ports' signals)
+        return built.split_logged(simulate(built.diagram, t_final, set_initial_conditions=setup, log=bundled,
+                                           log_period=log_period, progress=progress, **options))
     return simulate(built.diagram, t_final, set_initial_conditions=setup, log=built.log_ports(),
                     log_period=log_period, progress=progress, **options)

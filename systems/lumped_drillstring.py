@@ -79,7 +79,7 @@ import math
 import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import (BasicVector, ContinuousStateIndex, EventStatus, LeafSystem, NumericParameterIndex,
-                                       UnrestrictedUpdateEvent,
+                                       UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS,
@@ -348,12 +348,18 @@ class LumpedDrillstring(LeafSystem):
                                        "motor": ("torque", "power"),
                                        "pipe_energy": ("spring", "table_kinetic", "dissipation_rate")})
         if bit is not None:
-            everything = {self.all_sources_ticket()}
-            self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self._bit_results(c)[:6]),
-                                         prerequisites_of_calc=everything)
+            # the bit's wrench and loads once per context for its three ports (bit_wrench, bit_loads,
+            # bit_torque: logged together, each computed them before)
+            self._bit_cache = self.DeclareCacheEntry(
+                "hosted bit loads", ValueProducer(allocate=lambda: Value[object](np.zeros(6 + len(StribeckBit.LOAD_FIELDS))),
+                                                  calc=lambda c, v: v.set_value(self._bit_results(c))),
+                prerequisites_of_calc={self.all_sources_ticket()})
+            cached = {self._bit_cache.ticket()}
+            self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self._bit_cache.Eval(c)[:6]),
+                                         prerequisites_of_calc=cached)
             self.DeclareVectorOutputPort("bit_loads", len(StribeckBit.LOAD_FIELDS),
-                                         lambda c, o: o.SetFromVector(self._bit_results(c)[6:]),
-                                         prerequisites_of_calc=everything)
+                                         lambda c, o: o.SetFromVector(self._bit_cache.Eval(c)[6:]),
+                                         prerequisites_of_calc=cached)
             self.output_fields["bit_wrench"] = NODE_WRENCH_FIELDS
             self.output_fields["bit_loads"] = StribeckBit.LOAD_FIELDS
             falls = WitnessFunctionDirection.kPositiveThenNonPositive
@@ -364,6 +370,17 @@ class LumpedDrillstring(LeafSystem):
                 f"{bit_label}: lands on the bottom (LandsGuard)", falls, lambda c: -self.bit_penetration(c),
                 UnrestrictedUpdateEvent(lambda c, e, s: self._set_bit_contact(s, ON_BOTTOM)))
             self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_bit)
+        self.logged_ports = ()
+        if drive is not None and bit is not None:
+            # every logged port of the string in one vector (``logged``: one callback per sample
+            # instead of thirteen; LumpedDrillstringDiagram.split_logged names its columns back)
+            self.logged_ports = (tuple(f"kinematics_{lump}" for lump in LUMPS) +
+                                 ("energy", "bit_torque", "spin_mode", "bit_loads", "bit_wrench", "drive_torque",
+                                  "rotary_table", "pipe_energy", "motor", "state"))
+            self._kinematics_index = [_index(k, dof) + order * N_DOF for k in range(N_LUMPS)
+                                      for dof, order in _KINEMATICS]
+            self.DeclareVectorOutputPort("logged", sum(len(self.output_fields[name]) for name in self.logged_ports),
+                                         self._calc_logged, prerequisites_of_calc={self.all_sources_ticket()})
         # the compiled derivative (systems/lumped_kernels.py): the fused build with the hosted bit and
         # BoreholeContacts, when numba is installed; ``compiled=False`` keeps the Python path
         kernel_fits = (bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
@@ -772,32 +789,45 @@ class LumpedDrillstring(LeafSystem):
         output.SetAtIndex(0, x.GetAtIndex(_TABLE_ANGLE))
         output.SetAtIndex(1, x.GetAtIndex(_TABLE_SPEED))
 
-    def _calc_motor(self, context, output):
+    def _motor(self, context, top) -> tuple[float, float]:
+        """(motor torque, power) of the hosted drive, the string top at ``top`` (TopDrive's motor)."""
         x = context.get_continuous_state_vector()
-        speed, on_table = x.GetAtIndex(_TABLE_SPEED), self._pipe(context, self._string_top(context))[2]
+        speed, on_table = x.GetAtIndex(_TABLE_SPEED), self._pipe(context, top)[2]
         if self._drive_controlled:
             torque = motor_torque(self.drive_params, self._drive_gains, speed, x.GetAtIndex(_TABLE_INTEGRAL), on_table,
                                   self.set_speed(context))[0]
         else:
             torque = on_table             # kinematic table: the motor supplies whatever the pipe takes
-        output.SetFromVector([torque, torque * speed])
+        return torque, torque * speed
 
-    def _calc_pipe_energy(self, context, output):
-        top = self._string_top(context)
+    def _pipe_energy(self, context, top) -> tuple[float, float, float]:
+        """(spring, table_kinetic, dissipation_rate) of the hosted drive's pipe (TopDrive's energy)."""
         windup = self._pipe(context, top)[0]
         speed = context.get_continuous_state_vector().GetAtIndex(_TABLE_SPEED)
         p = self.drive_params
         slip = speed - top[1] if p.damping_reference == "relative" else top[1]
         kinetic = 0.5 * p.table_inertia * speed ** 2 if self._drive_controlled else 0.0
-        output.SetFromVector([0.5 * p.pipe_stiffness * windup ** 2, kinetic, p.pipe_damping * slip ** 2])
+        return 0.5 * p.pipe_stiffness * windup ** 2, kinetic, p.pipe_damping * slip ** 2
+
+    def _calc_motor(self, context, output):
+        for i, value in enumerate(self._motor(context, self._string_top(context))):
+            output.SetAtIndex(i, value)
+
+    def _calc_pipe_energy(self, context, output):
+        for i, value in enumerate(self._pipe_energy(context, self._string_top(context))):
+            output.SetAtIndex(i, value)
 
     def _calc_bit_torque(self, context, output):
+        # (SetAtIndex: SetFromVector of a list costs a few us per call more; logged ports)
+        output.SetAtIndex(0, self._bit_torque(context))
+
+    def _bit_torque(self, context) -> float:
+        """The rock torque against the bit's spin (the reaction while stuck)."""
         if self.stick.is_stuck(context):
-            output.SetFromVector([self.holding_torque(context)])
-        elif self.bit_params is None:
-            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
-        else:
-            output.SetFromVector([-self._bit_results(context)[3]])
+            return self.holding_torque(context)
+        if self.bit_params is None:
+            return -self.bit_wrench_port.Eval(context)[3]
+        return -self._bit_cache.Eval(context)[3]
 
     def _calc_rolling_force(self, context, output):
         stuck = self.stick.is_stuck(context)
@@ -805,9 +835,21 @@ class LumpedDrillstring(LeafSystem):
         active = self._active(context, modes)
         x = self._string_state(context)
         f, values = self._forces(context, x, stuck, modes)     # once: the trials share the loads
+        out = np.zeros(len(self._rolling_lumps))
+        if not stuck and not any(active):
+            # nothing held (the common case, logged every sample): each trial is _solve's one-row
+            # closed form, the same floats without its bookkeeping
+            free = self._M_inv * f
+            for j, k in enumerate(self._rolling_lumps):
+                entry = self._rolling_entry(k, values)
+                if entry is not None:
+                    row = np.zeros(N_DOF)
+                    row[[_index(k, LAT_Y), _index(k, LAT_Z), _index(k, SPIN)]] = entry[0]
+                    out[j] = (entry[1] - row @ free) / (row @ (self._M_inv * row))
+            output.SetFromVector(out)
+            return
         forces = (modes, f, values)
         held = self._solve(context, x, stuck, forces=forces)[1]
-        out = np.zeros(len(self._rolling_lumps))
         for j in range(len(self._rolling_lumps)):
             if active[j]:
                 out[j] = held.get(("rolling", j), 0.0)
@@ -816,11 +858,27 @@ class LumpedDrillstring(LeafSystem):
         output.SetFromVector(out)
 
     def _calc_energy(self, context, output):
-        q, v = self._qv(context)
+        output.SetFromVector(self._energy(*self._qv(context)))
+
+    def _energy(self, q, v) -> np.ndarray:
+        """(kinetic, potential, dissipation_rate, imbalance_power) at (q, v)."""
         fy, fz = self._imbalance(q, v)
         imbalance_power = fy * v[_index(1, LAT_Y)] + fz * v[_index(1, LAT_Z)]
-        output.SetFromVector([0.5 * v @ (self._M * v), 0.5 * q @ (self._K @ q), v @ (self._C @ v),
-                              imbalance_power])
+        # (an array converts faster than a list)
+        return np.array([0.5 * v @ (self._M * v), 0.5 * q @ (self._K @ q), v @ (self._C @ v), imbalance_power])
+
+    def _calc_logged(self, context, output):
+        """Every port of ``logged_ports`` in one vector, from one state read (each port's own
+        values: the same helpers; one callback per logged sample instead of thirteen)."""
+        x = context.get_continuous_state_vector().CopyToVector()
+        q, v = x[:N_DOF], x[N_DOF:2 * N_DOF]
+        bit = self._bit_cache.Eval(context)
+        top = (x[_PIPE_SPIN], x[N_DOF + _PIPE_SPIN])
+        output.SetFromVector(np.concatenate([
+            x[self._kinematics_index], self._energy(q, v),
+            (self._bit_torque(context), float(self.stick.direction(context))), bit[6:], bit[:6],
+            (self._pipe(context, top)[1], x[_TABLE_ANGLE], x[_TABLE_SPEED]), self._pipe_energy(context, top),
+            self._motor(context, top), x[:2 * N_DOF]]))
 
     # ------------------------------------------------------------------ conveniences
     def set_state(self, context, q, v) -> None:

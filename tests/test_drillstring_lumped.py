@@ -324,6 +324,26 @@ def test_hosted_drive_run_is_the_top_drive_systems_run(table3):
         np.testing.assert_array_equal(runs[True][label], runs[False][label])
 
 
+def test_bundled_log_is_the_log_ports_signals(table3):
+    """run_drillstring logs the string's thirteen ports through its one ``logged`` port and splits
+    it back: the same signals (labels, columns, order) with the same values, bit for bit, as
+    logging log_ports() one by one, over 0.3 s with impacts, sliding and the bit landing."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.with_changes(contacts=tuple(contacts))
+    bundled = run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False)
+    built = build_lumped_drillstring(scenario)
+    assert built.log_all_ports() is not None
+    one_by_one = simulate(built.diagram, 0.3, set_initial_conditions=built.initial_conditions(),
+                          log=built.log_ports(), log_period=0.0, progress=False, **simulation_options(scenario))
+    assert any(e.contact == "bit_gauge" for e in bundled.events)
+    assert list(bundled.signals) == list(one_by_one.signals)
+    for name, values in one_by_one.signals.items():
+        np.testing.assert_array_equal(bundled.signals[name], values, err_msg=name)
+    assert bundled.modes == one_by_one.modes
+    assert build_lumped_drillstring(scenario, host_drive=False).log_all_ports() is None
+
+
 def test_hosted_drive_needs_the_fused_build(table3):
     with pytest.raises(ParameterError, match="host_drive = True needs fused"):
         build_lumped_drillstring(table3, fused=False, host_drive=True)
