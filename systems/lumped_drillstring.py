@@ -406,6 +406,18 @@ class LumpedDrillstring(LeafSystem):
                                                    float(drive.damping_reference == "relative")]),
                 self._minus_KC, self._M_inv, self._unbalance, self._sign)
             self._xdot = np.empty(2 * N_DOF + n_table)
+        # with a hosted drive, the kernel's inputs of this system that change only at its events or
+        # with the operating point (spin direction, bit on bottom, W0) in one cache entry: one read
+        # per evaluation instead of three. (Not the contact modes: the Multiplexer's output depends
+        # on time, so a cache entry on it is recomputed at every evaluation.)
+        self._kernel_inputs = None
+        if kernel_fits and COMPILED_AVAILABLE and drive is not None:
+            needs = {self.abstract_state_ticket(self.stick.mode_index), self.abstract_state_ticket(self.bit_contact_index),
+                     self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index))}
+            self._kernel_inputs = self.DeclareCacheEntry(
+                "compiled derivative's mode inputs",
+                ValueProducer(allocate=lambda: Value[object](()), calc=lambda c, v: v.set_value(self._mode_inputs(c))),
+                prerequisites_of_calc=needs)
 
     # ------------------------------------------------------------------ mechanics
     def _qv(self, context):
@@ -485,6 +497,11 @@ class LumpedDrillstring(LeafSystem):
             g[_BHA_Y] += force * math.cos(phi)
             g[_BHA_Z] += force * math.sin(phi)
         return g
+
+    def _mode_inputs(self, context) -> tuple:
+        """(spin direction, bit on bottom, W0): the compiled derivative's inputs of this system
+        that change only at its events or with the operating point."""
+        return self.stick.direction(context), self.bit_contact(context) == ON_BOTTOM, self.hook_load(context)
 
     def _rolling_entry(self, k, values):
         """(y, z and spin indices' coefficients (-z/r, y/r, R), right-hand side) of lump k's
@@ -572,23 +589,26 @@ class LumpedDrillstring(LeafSystem):
         return -float(self.solve(context, stuck=True)[1]["stick"])
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        direction = self.stick.direction(context)
         if self.compiled:
             # free or sliding contacts and the bit slipping: the compiled loop (the same floats);
             # anything else (or a non-finite result) takes the Python path below. The state and the
             # modes are read as views (no copy): the loop only reads them.
             xdot = self._xdot
-            if self.drive_params is None:
-                drive = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
-                hook = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
-            else:                  # the kernel computes the pipe torque from the table's state
-                drive, hook = 0.0, context.get_numeric_parameter(self._operating_index).GetAtIndex(1)
-            total = self._kernel(
-                context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
-                drive, hook, direction, self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
+            if self._kernel_inputs is not None:     # the hosted drive: the pipe torque from the table's state
+                direction, on_bottom, hook = self._kernel_inputs.Eval(context)
+                total = self._kernel(context.get_continuous_state_vector().value(),
+                                     self.contact_modes_port.EvalBasicVector(context).value(), 0.0, hook, direction,
+                                     on_bottom, *self._kernel_args, xdot)
+            else:
+                total = self._kernel(
+                    context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
+                    self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
+                    self.hook_load_port.EvalBasicVector(context).GetAtIndex(0), self.stick.direction(context),
+                    self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
             if math.isfinite(total):
                 derivatives.SetFromVector(xdot)
                 return
+        direction = self.stick.direction(context)
         stuck = direction == STUCK
         x = self._string_state(context)
         modes = self._contact_modes(context)
