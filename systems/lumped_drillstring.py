@@ -391,9 +391,9 @@ class LumpedDrillstring(LeafSystem):
                                  "a hosted drive at constant speed)")
         self.compiled = (kernel_fits and COMPILED_AVAILABLE) if compiled is None else bool(compiled)
         if kernel_fits and COMPILED_AVAILABLE:      # (also when built with compiled=False: a test switches)
-            from downhole_dynamics.systems.lumped_kernels import fused_derivatives_kernel
+            from downhole_dynamics.systems.lumped_kernels import fused_derivatives_kernel, pack_parameters
             self._kernel = fused_derivatives_kernel
-            self._kernel_args = (
+            self._kernel_args = (pack_parameters(
                 np.array([[c.params.contact_radius, c.params.clearance, c.params.wall_stiffness,
                            c.params.contact_damping, c.params.friction.mu_static, c.params.friction.mu_kinetic,
                            c.params.friction.stribeck_decay] for c in fused_contacts]),
@@ -401,10 +401,10 @@ class LumpedDrillstring(LeafSystem):
                           bit.applied_load, bit.rop_offset, self._cut_floor, self._tan_tilt, bit.friction.mu0,
                           bit.friction.alpha, bit.friction.beta, bit.friction.gamma, bit.friction.nu,
                           float(("sign", "tanh", "atan").index(bit.friction.regularization))]),
+                self._M_inv, self._unbalance, self._sign,
                 # the hosted drive's pipe (kT, cT, damping to the table: 1.0), none: the torque is an input
-                np.array([] if drive is None else [drive.pipe_stiffness, drive.pipe_damping,
-                                                   float(drive.damping_reference == "relative")]),
-                self._minus_KC, self._M_inv, self._unbalance, self._sign)
+                [] if drive is None else [drive.pipe_stiffness, drive.pipe_damping,
+                                          float(drive.damping_reference == "relative")]), self._minus_KC)
             self._xdot = np.empty(2 * N_DOF + n_table)
         # with a hosted drive, the kernel's inputs of this system that change only at its events or
         # with the operating point (spin direction, bit on bottom, W0) in one cache entry: one read
@@ -655,11 +655,25 @@ class LumpedDrillstring(LeafSystem):
         (simulate() protocol ``StepReport``); the modes dict is built once per mode pair: read it,
         never change it."""
         bit = self.bit_contact(context) if self.bit_params is not None else None
-        key = (self.stick.direction(context), bit)
+        direction = self.stick.direction(context)
+        key = (direction, bit)
         modes = self._mode_dicts.get(key)
         if modes is None:
             modes = self._mode_dicts[key] = self.get_modes(context)
-        return modes, self.guard_values(context) if guards else None, None
+        if not guards:
+            return modes, None, None
+        if direction == STUCK or bit is None:
+            return modes, self.guard_values(context), None
+        # slipping with the hosted bit (every step of a run without a stick): guard_values'
+        # entries from the modes read above and one state handle
+        x = context.get_continuous_state_vector()
+        speed = x.GetAtIndex(self.BIT_SPIN_INDEX)
+        p = self.bit_params
+        depth = x.GetAtIndex(_BIT_AXIAL) - p.surface_amplitude * math.sin(p.lobes * x.GetAtIndex(_BIT_SPIN))
+        return modes, ({"SlipStopsGuard": speed if direction == SLIDING_POSITIVE else -speed,
+                        "LeavesBottomGuard": depth} if bit == ON_BOTTOM else
+                       {"SlipStopsGuard": speed if direction == SLIDING_POSITIVE else -speed,
+                        "LandsGuard": -depth}), None
 
     # ------------------------------------------------------------------ hosted bit
     # The StribeckBit's laws (systems/stribeck_bit.py) on Python floats, for bit = params.

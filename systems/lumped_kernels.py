@@ -30,7 +30,7 @@ try:
 except ImportError:           # the Python path serves
     numba = None
 
-__all__ = ["fused_derivatives_kernel", "python_hypot", "AVAILABLE", "CONTACT_FIELDS", "BIT_FIELDS"]
+__all__ = ["fused_derivatives_kernel", "pack_parameters", "python_hypot", "AVAILABLE", "CONTACT_FIELDS", "BIT_FIELDS"]
 
 AVAILABLE = numba is not None
 
@@ -103,15 +103,35 @@ def python_hypot(x, y):
     return scale_to * (h / scale)
 
 
-def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, contacts, bit, table, minus_kc, m_inv, unbalance,
-                       torque_sign, xdot):
+def pack_parameters(contacts, bit, m_inv, unbalance, torque_sign, table):
+    """The kernel's constants in one vector (one argument instead of six: numba's dispatch costs
+    per argument, ~0.07 us each, on every evaluation): the (3, 7) contact table (CONTACT_FIELDS),
+    the bit vector (BIT_FIELDS), M^-1 (18), e m_BHA, the contact torque sign, then the hosted
+    drive's (kT, cT, relative) or nothing."""
+    return np.concatenate([np.asarray(contacts, float).reshape(-1), bit, m_inv, [unbalance, torque_sign], table])
+
+
+# offsets in the packed vector (pack_parameters)
+_BIT0 = 3 * len(CONTACT_FIELDS)
+_MINV0 = _BIT0 + len(BIT_FIELDS)
+_UNBALANCE = _MINV0 + 18
+_TABLE0 = _UNBALANCE + 2
+
+
+def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, params, minus_kc, xdot):
     """Fill ``xdot`` (36, or 39 with a hosted drive) from the state ``x`` (the same size); returns
     sum(xdot) (NaN/inf when an entry is), or inf without computing when this loop does not cover
     the case (a contact rolling or on the regularized law: ``modes``, the three contacts' codes as
     floats, above 2; the bit stuck: ``direction`` 0). ``minus_kc``: (-K, -C) as one (18, 36)
     matrix. ``table``: empty (the pipe torque is ``drive``), or the hosted constant-speed drive's
     (kT, cT, 1.0 for damping relative to the table): x[36:39] = (table angle, speed, integral) and
-    the pipe torque is TopDrive's pipe_torques."""
+    the pipe torque is TopDrive's pipe_torques. ``params``: pack_parameters' vector."""
+    contacts = params                         # contacts[7 k + field]
+    bit = params[_BIT0:_MINV0]
+    m_inv = params[_MINV0:_UNBALANCE]
+    unbalance = params[_UNBALANCE]
+    torque_sign = params[_UNBALANCE + 1]
+    table = params[_TABLE0:]
     for k in range(3):
         if modes[k] > 2.0:
             return math.inf
@@ -169,20 +189,20 @@ def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, contacts, bi
         zdot = x[18 + base + 2]
         phidot = x[18 + base + 3]
         xdot_axial = x[18 + base]
-        R = contacts[k, 0]
+        R = contacts[7 * k + 0]
         r = python_hypot(y, z)
         if r == 0.0:
             continue                          # centred: no wrench (None)
         rdot = (y * ydot + z * zdot) / r
         tangential_speed = (y * zdot - z * ydot) / r
         v_rel = R * phidot + tangential_speed
-        normal = contacts[k, 2] * (r - contacts[k, 1]) + contacts[k, 3] * rdot
+        normal = contacts[7 * k + 2] * (r - contacts[7 * k + 1]) + contacts[7 * k + 3] * rdot
         tangential = 0.0
         axial = 0.0
         if not normal <= 0.0:
-            mu_s = contacts[k, 4]
-            mu_k = contacts[k, 5]
-            decay = contacts[k, 6]
+            mu_s = contacts[7 * k + 4]
+            mu_k = contacts[7 * k + 5]
+            decay = contacts[7 * k + 6]
             sign = 1.0 if mode == 1.0 else -1.0
             along = _max(sign * v_rel, 0.0)
             excess = mu_s - mu_k
