@@ -300,11 +300,12 @@ class LumpedDrillstring(LeafSystem):
             self._static_mu = bit.friction.static_coefficient
             threshold = bit.threshold_speed
             self._cut_floor = threshold if math.isfinite(threshold) else 1.0   # as StribeckBitParams.depth_of_cut
-            self.bit_contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
+            # (a Value[float], read back as the int code: copied in C++, see TorsionalStick's float_storage)
+            self.bit_contact_index = self.DeclareAbstractState(Value[float](float(ON_BOTTOM)))
             capacity = self._bit_capacity
         self.stick = TorsionalStick(self, label, speed=lambda c: c.get_continuous_state_vector()[self.BIT_SPIN_INDEX],
                                     holding_torque=self.holding_torque, capacity=capacity,
-                                    speed_index=self.BIT_SPIN_INDEX)
+                                    speed_index=self.BIT_SPIN_INDEX, float_storage=True)
         # time as well as state: after a step Drake's RK5 rejects, the retry's first stage must not
         # read the rejected step's last stage from a state-only cache (see TimoshenkoBHA)
         state_only = {self.xc_ticket(), self.time_ticket()}
@@ -678,14 +679,14 @@ class LumpedDrillstring(LeafSystem):
     # ------------------------------------------------------------------ hosted bit
     # The StribeckBit's laws (systems/stribeck_bit.py) on Python floats, for bit = params.
     def bit_contact(self, context) -> int:
-        return context.get_abstract_state(self.bit_contact_index).get_value()
+        return int(context.get_abstract_state(self.bit_contact_index).get_value())
 
     def set_bit_contact(self, context, name: str) -> None:
         context.get_mutable_abstract_state(self.bit_contact_index).set_value(
-            {v: k for k, v in CONTACT_NAMES.items()}[name])
+            float({v: k for k, v in CONTACT_NAMES.items()}[name]))
 
     def _set_bit_contact(self, state, mode):
-        state.get_mutable_abstract_state(self.bit_contact_index).set_value(mode)
+        state.get_mutable_abstract_state(self.bit_contact_index).set_value(float(mode))
 
     def bit_penetration(self, context) -> float:
         """x - S(phi) of the bit lump (m): > 0 on bottom."""

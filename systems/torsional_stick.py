@@ -55,7 +55,7 @@ class TorsionalStick:
 
     def __init__(self, host, label: str, *, speed: Callable, holding_torque: Callable,
                  capacity: Callable, speed_index: int, initial: str = "sliding_positive",
-                 per_step_check: bool = True):
+                 per_step_check: bool = True, float_storage: bool = False):
         if initial not in _MODE_BY_NAME:
             raise ValueError(f"initial mode {initial!r}: must be one of {', '.join(_MODE_BY_NAME)}")
         self.host = host
@@ -64,7 +64,14 @@ class TorsionalStick:
         self.holding_torque = holding_torque
         self.capacity = capacity
         self.speed_index = int(speed_index)
-        self.mode_index = host.DeclareAbstractState(Value(_MODE_BY_NAME[initial]))
+        # float_storage: the mode code kept as a Value[float] (read back as the same int): Drake
+        # copies the host's whole State before every unrestricted update, the per-step check's
+        # included, and a Value[object] is copied through Python's copy.deepcopy (~1.5 us), a
+        # Value[float] in C++ (Table 3, LumpedDrillstring: ~3 % of a run's CPU)
+        self._stored = float if float_storage else int
+        initial_mode = _MODE_BY_NAME[initial]
+        self.mode_index = host.DeclareAbstractState(Value[float](float(initial_mode)) if float_storage
+                                                    else Value(initial_mode))
         make = host.MakeWitnessFunction
         falls = WitnessFunctionDirection.kPositiveThenNonPositive
         self._forward_slip_stops = make(f"{label}: forward slip stops (SlipStopsGuard)", falls,
@@ -84,7 +91,7 @@ class TorsionalStick:
     # ----------------------------------------------------------------- queries
     def direction(self, context) -> int:
         """+1 forward slip, 0 stuck, -1 backward slip."""
-        return context.get_abstract_state(self.mode_index).get_value()
+        return int(context.get_abstract_state(self.mode_index).get_value())
 
     def is_stuck(self, context) -> bool:
         return self.direction(context) == STUCK
@@ -99,7 +106,7 @@ class TorsionalStick:
         """Set the mode in a context; zeroes phidot when stuck. (Simulator initialization
         then re-derives the mode from phidot: set phidot = 0 to start at rest.)"""
         mode = _MODE_BY_NAME[name]
-        context.get_mutable_abstract_state(self.mode_index).set_value(mode)
+        context.get_mutable_abstract_state(self.mode_index).set_value(self._stored(mode))
         if mode == STUCK:
             context.get_mutable_continuous_state_vector().SetAtIndex(self.speed_index, 0.0)
 
@@ -144,7 +151,7 @@ class TorsionalStick:
         return STUCK
 
     def _set(self, state, mode: int, zero_speed: bool) -> None:
-        state.get_mutable_abstract_state(self.mode_index).set_value(mode)
+        state.get_mutable_abstract_state(self.mode_index).set_value(self._stored(mode))
         if zero_speed:
             state.get_mutable_continuous_state().get_mutable_vector().SetAtIndex(self.speed_index, 0.0)
 
@@ -162,7 +169,7 @@ class TorsionalStick:
         stuck unless the holding torque already exceeds a capacity."""
         speed = self.speed(context)
         mode = SLIDING_POSITIVE if speed > 0 else SLIDING_NEGATIVE if speed < 0 else self._next_mode_at_rest(context)
-        state.get_mutable_abstract_state(self.mode_index).set_value(mode)
+        state.get_mutable_abstract_state(self.mode_index).set_value(self._stored(mode))
         return EventStatus.Succeeded()
 
     def check_mode(self, context, state) -> None:
