@@ -17,9 +17,11 @@ run's CPU seconds, ``time.process_time``, are the figure to compare, wall times 
                     = RK45 (rtol 1e-3, atol 1e-4) restarted every 0.0025 s as the code does; no
                     events (its contacts are ``if r >= c`` inside the right-hand side)
 ``lumped``          ours: Table 3, the lumped 3-mass model with exact contacts and bit stick
-                    (``run_lumped``: the fused diagram over the whole window, and over a short
-                    window, interleaved, the fused diagram (compiled derivative) against its Python
-                    derivative, the composed diagram and the composed one with the options it had
+                    (``run_lumped``: the fused diagram over the whole window, logged every 10 ms
+                    and every 1 s (the logging's cost), and over a short window, interleaved, the
+                    fused diagram (compiled derivative, the top drive hosted in the string) against
+                    the same with a TopDrive system, with its Python derivative, with sparse
+                    logging, the composed diagram and the composed one with the options it had
                     before crossing prediction and the 0.8 ms cap)
 
 Figures per run: CPU and wall seconds, simulated time, derivative evaluations, steps, events.
@@ -96,19 +98,20 @@ def run(t_fem: float = 0.5, t_lumped: float = 50.0, repeats: int = 2) -> dict:
     }
 
 
-def _lumped(scenario, t_final, *, fused=True, compiled=None, **options):
-    built = build_lumped_drillstring(scenario, fused=fused)
+def _lumped(scenario, t_final, *, fused=True, compiled=None, host_drive=None, log_period=0.01, **options):
+    built = build_lumped_drillstring(scenario, fused=fused, host_drive=host_drive)
     if compiled is not None:        # False: the fused string's Python derivative (no numba kernel)
         built.string.compiled = compiled
     cpu, start = time.process_time(), time.perf_counter()
-    res = run_drillstring(scenario, t_final=t_final, built=built, progress=False, log_period=0.01,
+    res = run_drillstring(scenario, t_final=t_final, built=built, progress=False, log_period=log_period,
                           raise_on_failure=False, **options)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return {"wall_time_s": wall, "cpu_time_s": cpu, "simulated_s": float(res.stats["t_end"]),
             "wall_per_simulated": wall / t_final, "cpu_per_simulated": cpu / t_final,
             "derivative_evaluations": int(res.stats["derivative_evaluations"]), "steps": int(res.stats["steps"]),
             "rejected_steps": int(res.stats["step_shrinkages_error_control"]), "events": len(res.events),
-            "event_counts": _event_counts(res.events), "status": res.status, "message": res.message}
+            "event_counts": _event_counts(res.events), "status": res.status, "message": res.message,
+            "log_period_s": log_period, "samples": int(len(res.t)), "event_times": [e.t for e in res.events]}
 
 
 def built_compiled(scenario) -> bool:
@@ -127,17 +130,25 @@ def _event_counts(events) -> dict:
 def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -> dict:
     """Table 3 (thesis Fig. 46) on the lumped model: the fused diagram (the default build, with the
     compiled derivative when numba is installed) over ``t_final`` from the code's start and from
-    the imbalance orbit (``start = "orbit"``), and over ``t_compare`` in ``rounds`` interleaved
-    rounds (CPU seconds side by side: this machine is shared) the fused diagram, the same with its
-    Python derivative (``compiled = False``), the composed one, and the composed one with the
-    previous options (no crossing prediction, 1 ms step cap)."""
+    the imbalance orbit (``start = "orbit"``), the first also logged every 1 s instead of every
+    10 ms (``logging_share_of_cpu``: the same steps and events, the logging's share), and over
+    ``t_compare`` in ``rounds`` interleaved rounds (CPU seconds side by side: this machine is
+    shared) the fused diagram, the same with a TopDrive system instead of the hosted drive
+    (``host_drive = False``), with sparse logging, with its Python derivative (``compiled =
+    False``), the composed one, and the composed one with the previous options (no crossing
+    prediction, 1 ms step cap)."""
     table3 = load_drillstring_scenario("thesis_table3")
     full = _lumped(table3, t_final)
+    # the same run logged every second instead of every 10 ms: what the bench's logging costs
+    sparse = _lumped(table3, t_final, log_period=1.0)
+    same_run = sparse["event_times"] == full["event_times"] and sparse["steps"] == full["steps"]
     # the same window from the imbalance's steady orbit: no ringing start transient, so error
     # control takes ~2 ms steps where the code's start needs 0.8 ms (the scenario's cap, set for
     # that ringing, lifted to 5 ms here)
     orbit = _lumped(table3.with_changes(start="orbit", max_step=5e-3), t_final)
-    contenders = {"fused": dict(fused=True), "fused_python": dict(fused=True, compiled=False),
+    contenders = {"fused": dict(fused=True), "fused_top_drive_system": dict(fused=True, host_drive=False),
+                  "fused_log_every_1s": dict(fused=True, log_period=1.0),
+                  "fused_python": dict(fused=True, compiled=False),
                   "composed": dict(fused=False),
                   "composed_previous_options": dict(fused=False, crossing_prediction=False, max_step_size=1e-3)}
     compare = {name: [] for name in contenders}
@@ -145,15 +156,20 @@ def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -
         for name, options in contenders.items():
             compare[name].append(_lumped(table3, t_compare, **options))
     best = {name: min(runs, key=lambda r: r["cpu_time_s"]) for name, runs in compare.items()}
+    for r in [full, sparse, orbit] + [r for runs in compare.values() for r in runs]:
+        del r["event_times"]
     return {
         "scenario": "thesis_table3", "accuracy": table3.accuracy, "max_step_s": table3.max_step,
         "fused": full,
+        "fused_log_every_1s": sparse, "same_run_either_logging": same_run,
+        "logging_share_of_cpu": 1.0 - sparse["cpu_time_s"] / full["cpu_time_s"],
         # measured, not scaled: only a 50 s window answers the issue's "50 s in under 10 s"
         "under_10s_wall_per_50s": full["wall_time_s"] < 10.0 if t_final >= 50.0 else None,
         "fused_orbit_start": orbit,
         "window_s": t_compare, "window": best,
         "compiled_kernel": built_compiled(table3),
         "cpu_ratio_python_to_compiled": best["fused_python"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
+        "cpu_ratio_top_drive_system_to_hosted": best["fused_top_drive_system"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
         "cpu_ratio_composed_to_fused": best["composed"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
         "cpu_ratio_previous_to_fused": best["composed_previous_options"]["cpu_time_s"] / best["fused"]["cpu_time_s"],
     }

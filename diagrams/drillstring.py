@@ -10,8 +10,9 @@ Lumped 3-mass model (thesis 6.2, Table 3, Fig. 46; ``build_lumped_drillstring``)
         rolling_active / rolling_force between each contact and the string (exact rolling)
 
     (``fused=True``, the default: the string computes the contact wrenches from the contacts'
-    mode codes and hosts the Stribeck bit; the contacts read their kinematics through a C++
-    MatrixGain on the string's state, for their witnesses and logs)
+    mode codes and hosts the Stribeck bit and the top drive (its table states and laws:
+    ``host_drive``, the default of a fused build); the contacts read their kinematics through a
+    C++ MatrixGain on the string's full state, for their witnesses and logs)
 
 FEM drillstring (thesis 6.3, Tables 4-6, Figs. 50-51; ``build_fem_drillstring``)::
 

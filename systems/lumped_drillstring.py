@@ -37,6 +37,7 @@ damping"). Each lump has a borehole contact of its own radius and clearance
                rolling_force (pipe, bha, bit)  lambda of each contact (trial force when not rolling)
                energy (kinetic, potential, dissipation_rate, imbalance_power)
                state (q: 18, v: 18), lump-major, conventions DOF order
+               full_state (the continuous state: state, then a hosted drive's table states)
 
 Fused build (``fused_contacts`` = the three BoreholeContacts, ``bit`` = StribeckBitParams;
 what ``build_lumped_drillstring`` builds by default): the string computes the contacts'
@@ -51,6 +52,17 @@ constraint is held and every contact is free or sliding, bit for bit the Python 
 ``bit_spin`` and ``bit``. The fused path uses the friction each contact was built with and the
 bit's ``applied_load`` from its params (neither is a Context parameter there: a sweep over mu
 or W0 builds a diagram per value).
+
+Hosted top drive (``drive`` = TopDriveParams; the fused build's default, ``host_drive``): the
+table's (angle, speed, speed-error integral) are this system's continuous states 36-38 (misc
+states: the diagram's state holds the same numbers as with a TopDrive system, in another order),
+its laws TopDrive's (``pipe_torques``, ``table_rates``, ``motor_torque``), its operating point
+(set speed, W0) a numeric parameter (``set_operating_point``, ``set_table`` as TopDrive's); no
+``drive_torque`` / ``hook_load`` inputs; outputs ``rotary_table``, ``drive_torque``, ``motor`` and
+``pipe_energy`` (TopDrive's ``energy``), and ``logged`` (every logged port of the string in one
+vector: ``LumpedDrillstringDiagram.split_logged``). The drive-torque chain (a TopDrive output
+reading this system's ``string_top``: two Python callbacks per evaluation) is gone; the same
+floats, steps and events as with the TopDrive system (tests/test_drillstring_lumped.py).
 
 Exact constraints, solved together in one small KKT system
 (``M a = f + G^T lambda``, ``G a = b``, M diagonal):
