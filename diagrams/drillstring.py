@@ -353,19 +353,17 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
             builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
             builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
             builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
-        modes = builder.AddSystem(Multiplexer([1] * len(LUMPS)))
     for k, (lump, contact) in enumerate(zip(LUMPS, contacts.values())):
         if fused:
             gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump, string.num_continuous_states())))
             gain.set_name(f"string_kinematics_{lump}")
             builder.Connect(string.GetOutputPort("full_state"), gain.get_input_port())
             builder.Connect(gain.get_output_port(), contact.GetInputPort("node_kinematics"))
-            builder.Connect(contact.GetOutputPort("mode_code"), modes.get_input_port(k))
+            builder.Connect(contact.GetOutputPort("mode_code"), string.GetInputPort(f"contact_mode_{lump}"))
         else:
             builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
             builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
     if fused:
-        builder.Connect(modes.get_output_port(), string.GetInputPort("contact_modes"))
         if rolling:     # the string knows who rolls from the modes; the contacts read lambda
             forces = builder.AddSystem(Demultiplexer(len(LUMPS), 1))
             for k, contact in enumerate(contacts.values()):

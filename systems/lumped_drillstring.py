@@ -41,7 +41,7 @@ damping"). Each lump has a borehole contact of its own radius and clearance
 
 Fused build (``fused_contacts`` = the three BoreholeContacts, ``bit`` = StribeckBitParams;
 what ``build_lumped_drillstring`` builds by default): the string computes the contacts'
-wrenches itself from their mode codes (input ``contact_modes``, which also says who rolls:
+wrenches itself from their mode codes (inputs ``contact_mode_<lump>``, which also say who rolls:
 no ``wrench_<lump>`` or ``rolling_active`` inputs) by calling each contact's ``wrench``, and
 hosts the Stribeck bit: its on_bottom / off_bottom mode (witnesses ``LeavesBottomGuard``,
 ``LandsGuard``) and its laws on Python floats (no ``bit_wrench`` / ``torque_capacity`` inputs;
@@ -291,9 +291,12 @@ class LumpedDrillstring(LeafSystem):
             self._drive_gains = drive.gains
             self._drive_controlled = drive.controller != "constant_speed"
             self._operating_index = self.DeclareNumericParameter(BasicVector([drive.speed, drive.hook_load]))
-        # fused contacts: the string computes their wrenches from their modes (contact_modes)
+        # fused contacts: the string computes their wrenches from their modes, one port per contact
+        # wired to its mode_code (a Multiplexer between would make them depend on time: its output
+        # depends on all sources, and a cache entry on it was recomputed at every evaluation)
         self._fused = [contact.wrench for contact in fused_contacts]
-        self.contact_modes_port = (self.DeclareVectorInputPort("contact_modes", N_LUMPS) if self._fused else None)
+        self.contact_mode_ports = ([self.DeclareVectorInputPort(f"contact_mode_{lump}", 1) for lump in LUMPS]
+                                   if self._fused else [])
         self.wrench_ports = ([] if self._fused else
                              [self.DeclareVectorInputPort(f"wrench_{lump}", 6) for lump in LUMPS])
         self.rolling_active_port = (self.DeclareVectorInputPort("rolling_active", len(self._rolling_lumps))
@@ -419,14 +422,16 @@ class LumpedDrillstring(LeafSystem):
                 [] if drive is None else [drive.pipe_stiffness, drive.pipe_damping,
                                           float(drive.damping_reference == "relative")]), self._minus_KC)
             self._xdot = np.empty(2 * N_DOF + n_table)
-        # with a hosted drive, the kernel's inputs of this system that change only at its events or
-        # with the operating point (spin direction, bit on bottom, W0) in one cache entry: one read
-        # per evaluation instead of three. (Not the contact modes: the Multiplexer's output depends
-        # on time, so a cache entry on it is recomputed at every evaluation.)
+        # the kernel's inputs that change only at events or with the operating point (contact modes,
+        # spin direction, bit on bottom, a hosted drive's W0) in one cache entry: one read per
+        # evaluation instead of four (mode codes are abstract state: a rejected step cannot leave
+        # them stale; CONTRIBUTING's time rule is for state outputs)
         self._kernel_inputs = None
-        if kernel_fits and COMPILED_AVAILABLE and drive is not None:
-            needs = {self.abstract_state_ticket(self.stick.mode_index), self.abstract_state_ticket(self.bit_contact_index),
-                     self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index))}
+        if kernel_fits and COMPILED_AVAILABLE:
+            needs = {self.abstract_state_ticket(self.stick.mode_index), self.abstract_state_ticket(self.bit_contact_index)}
+            needs |= {port.ticket() for port in self.contact_mode_ports}
+            if drive is not None:
+                needs.add(self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index)))
             self._kernel_inputs = self.DeclareCacheEntry(
                 "compiled derivative's mode inputs",
                 ValueProducer(allocate=lambda: Value[object](()), calc=lambda c, v: v.set_value(self._mode_inputs(c))),
@@ -455,7 +460,7 @@ class LumpedDrillstring(LeafSystem):
         """The fused contacts' mode codes as ints (None without fused contacts)."""
         if not self._fused:
             return None
-        return [int(m) for m in self.contact_modes_port.EvalBasicVector(context).value().tolist()]
+        return [int(port.EvalBasicVector(context).GetAtIndex(0)) for port in self.contact_mode_ports]
 
     def _forces(self, context, x, held: bool, modes=None):
         """(generalized forces (18,), the state as Python floats) at state ``x`` (36,).
@@ -512,9 +517,12 @@ class LumpedDrillstring(LeafSystem):
         return g
 
     def _mode_inputs(self, context) -> tuple:
-        """(spin direction, bit on bottom, W0): the compiled derivative's inputs of this system
-        that change only at its events or with the operating point."""
-        return self.stick.direction(context), self.bit_contact(context) == ON_BOTTOM, self.hook_load(context)
+        """(contact mode codes (floats), spin direction, bit on bottom, a hosted drive's W0 or
+        None): the compiled derivative's inputs that change only at events or with the operating
+        point."""
+        return (np.array([port.EvalBasicVector(context).GetAtIndex(0) for port in self.contact_mode_ports]),
+                self.stick.direction(context), self.bit_contact(context) == ON_BOTTOM,
+                self.hook_load(context) if self.drive_params is not None else None)
 
     def _rolling_entry(self, k, values):
         """(y, z and spin indices' coefficients (-z/r, y/r, R), right-hand side) of lump k's
@@ -607,17 +615,14 @@ class LumpedDrillstring(LeafSystem):
             # anything else (or a non-finite result) takes the Python path below. The state and the
             # modes are read as views (no copy): the loop only reads them.
             xdot = self._xdot
-            if self._kernel_inputs is not None:     # the hosted drive: the pipe torque from the table's state
-                direction, on_bottom, hook = self._kernel_inputs.Eval(context)
-                total = self._kernel(context.get_continuous_state_vector().value(),
-                                     self.contact_modes_port.EvalBasicVector(context).value(), 0.0, hook, direction,
-                                     on_bottom, *self._kernel_args, xdot)
-            else:
-                total = self._kernel(
-                    context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
-                    self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
-                    self.hook_load_port.EvalBasicVector(context).GetAtIndex(0), self.stick.direction(context),
-                    self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
+            modes, direction, on_bottom, hook = self._kernel_inputs.Eval(context)
+            if hook is None:      # a TopDrive system: its torque and W0 are inputs
+                drive, hook = (self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
+                               self.hook_load_port.EvalBasicVector(context).GetAtIndex(0))
+            else:                 # the hosted drive: the kernel computes the pipe torque from the table's state
+                drive = 0.0
+            total = self._kernel(context.get_continuous_state_vector().value(), modes, drive, hook, direction,
+                                 on_bottom, *self._kernel_args, xdot)
             if math.isfinite(total):
                 derivatives.SetFromVector(xdot)
                 return
@@ -942,3 +947,4 @@ class LumpedDrillstring(LeafSystem):
         """Index in q (or v) of ``dof`` (conventions) of lump ``lump`` (pipe, bha, bit)."""
         check_choice("lump", lump, LUMPS)
         return _index(LUMPS.index(lump), dof)
+

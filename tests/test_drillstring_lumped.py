@@ -410,9 +410,9 @@ def test_compiled_derivatives_are_the_python_paths_bit_for_bit(table3, seed, con
 
 @compiled_only
 def test_compiled_derivative_follows_mode_and_operating_point_changes(table3):
-    """The compiled derivative reads the spin direction, the bit's contact and W0 from a cache
-    entry: changed in the same Context (as an event or a sweep changes them), the next evaluation
-    uses the new values (equal to the Python path's, which reads them directly)."""
+    """The compiled derivative reads the contact modes, the spin direction, the bit's contact and
+    W0 from a cache entry: changed in the same Context (as an event or a sweep changes them), the
+    next evaluation uses the new values (equal to the Python path's, which reads them directly)."""
     built = build_lumped_drillstring(table3)
     string = built.string
     root = built.diagram.CreateDefaultContext()
@@ -421,9 +421,15 @@ def test_compiled_derivative_follows_mode_and_operating_point_changes(table3):
     q, v = _pressed_into_the_wall(table3, 11)
     string.set_state(context, q, v)
     seen = set()
-    for spin, bottom, hook in [("sliding_positive", "on_bottom", 50e3), ("sliding_negative", "on_bottom", 50e3),
-                               ("sliding_negative", "off_bottom", 50e3), ("sliding_positive", "off_bottom", 20e3),
-                               ("sliding_positive", "on_bottom", 20e3)]:
+    gauge = built.contacts["bit_gauge"]
+    for spin, bottom, hook, wall in [("sliding_positive", "on_bottom", 50e3, "free"),
+                                     ("sliding_negative", "on_bottom", 50e3, "free"),
+                                     ("sliding_negative", "off_bottom", 50e3, "free"),
+                                     ("sliding_positive", "off_bottom", 20e3, "free"),
+                                     ("sliding_positive", "on_bottom", 20e3, "free"),
+                                     ("sliding_positive", "on_bottom", 20e3, "sliding_positive"),
+                                     ("sliding_positive", "on_bottom", 20e3, "sliding_negative")]:
+        gauge.set_mode(gauge.GetMyContextFromRoot(root), wall)
         string.stick.set_mode(context, spin)
         string.set_bit_contact(context, bottom)
         string.set_operating_point(context, table3.speed, hook)
@@ -433,7 +439,7 @@ def test_compiled_derivative_follows_mode_and_operating_point_changes(table3):
             out[compiled] = string.EvalTimeDerivatives(context).CopyToVector()
         np.testing.assert_array_equal(out[True], out[False])
         seen.add(tuple(out[True]))
-    assert len(seen) == 5       # every change moved the derivatives
+    assert len(seen) == 7       # every change moved the derivatives
 
 
 @compiled_only
