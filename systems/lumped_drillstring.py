@@ -896,7 +896,8 @@ class LumpedDrillstring(LeafSystem):
                 entry = self._rolling_entry(k, values)
                 if entry is not None:
                     row = np.zeros(N_DOF)
-                    row[[_index(k, LAT_Y), _index(k, LAT_Z), _index(k, SPIN)]] = entry[0]
+                    base = DOFS_PER_NODE * k
+                    row[base + LAT_Y], row[base + LAT_Z], row[base + SPIN] = entry[0]
                     out[j] = (entry[1] - row @ free) / (row @ (self._M_inv * row))
             output.SetFromVector(out)
             return
