@@ -516,13 +516,12 @@ class LumpedDrillstring(LeafSystem):
             g[_BHA_Z] += force * math.sin(phi)
         return g
 
-    def _mode_inputs(self, context) -> tuple:
-        """(contact mode codes (floats), spin direction, bit on bottom, a hosted drive's W0 or
-        None): the compiled derivative's inputs that change only at events or with the operating
-        point."""
-        return (np.array([port.EvalBasicVector(context).GetAtIndex(0) for port in self.contact_mode_ports]),
-                self.stick.direction(context), self.bit_contact(context) == ON_BOTTOM,
-                self.hook_load(context) if self.drive_params is not None else None)
+    def _mode_inputs(self, context) -> np.ndarray:
+        """(the contacts' mode codes, spin direction, bit on bottom 1/0, a hosted drive's W0 or 0):
+        the compiled derivative's inputs that change only at events or with the operating point."""
+        return np.array([port.EvalBasicVector(context).GetAtIndex(0) for port in self.contact_mode_ports] +
+                        [float(self.stick.direction(context)), float(self.bit_contact(context) == ON_BOTTOM),
+                         self.hook_load(context) if self.drive_params is not None else 0.0])
 
     def _rolling_entry(self, k, values):
         """(y, z and spin indices' coefficients (-z/r, y/r, R), right-hand side) of lump k's
@@ -615,14 +614,14 @@ class LumpedDrillstring(LeafSystem):
             # anything else (or a non-finite result) takes the Python path below. The state and the
             # modes are read as views (no copy): the loop only reads them.
             xdot = self._xdot
-            modes, direction, on_bottom, hook = self._kernel_inputs.Eval(context)
-            if hook is None:      # a TopDrive system: its torque and W0 are inputs
-                drive, hook = (self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
-                               self.hook_load_port.EvalBasicVector(context).GetAtIndex(0))
+            inputs = self._kernel_inputs.Eval(context)
+            if self.drive_params is None:      # a TopDrive system: its torque and W0 are inputs
+                inputs = inputs.copy()
+                inputs[5] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+                drive = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
             else:                 # the hosted drive: the kernel computes the pipe torque from the table's state
                 drive = 0.0
-            total = self._kernel(context.get_continuous_state_vector().value(), modes, drive, hook, direction,
-                                 on_bottom, *self._kernel_args, xdot)
+            total = self._kernel(context.get_continuous_state_vector().value(), inputs, drive, *self._kernel_args, xdot)
             if math.isfinite(total):
                 derivatives.SetFromVector(xdot)
                 return

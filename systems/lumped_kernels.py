@@ -118,14 +118,20 @@ _UNBALANCE = _MINV0 + 18
 _TABLE0 = _UNBALANCE + 2
 
 
-def _fused_derivatives(x, modes, drive, hook, direction, on_bottom, params, minus_kc, xdot):
+def _fused_derivatives(x, inputs, drive, params, minus_kc, xdot):
     """Fill ``xdot`` (36, or 39 with a hosted drive) from the state ``x`` (the same size); returns
     sum(xdot) (NaN/inf when an entry is), or inf without computing when this loop does not cover
     the case (a contact rolling or on the regularized law: ``modes``, the three contacts' codes as
     floats, above 2; the bit stuck: ``direction`` 0). ``minus_kc``: (-K, -C) as one (18, 36)
     matrix. ``table``: empty (the pipe torque is ``drive``), or the hosted constant-speed drive's
     (kT, cT, 1.0 for damping relative to the table): x[36:39] = (table angle, speed, integral) and
-    the pipe torque is TopDrive's pipe_torques. ``params``: pack_parameters' vector."""
+    the pipe torque is TopDrive's pipe_torques. ``params``: pack_parameters' vector. ``inputs``:
+    (the three contacts' mode codes, the spin direction, bit on bottom 1/0, W0), what changes only
+    at events (one cached vector: one argument instead of four)."""
+    modes = inputs
+    direction = inputs[3]
+    on_bottom = inputs[4] != 0.0
+    hook = inputs[5]
     contacts = params                         # contacts[7 k + field]
     bit = params[_BIT0:_MINV0]
     m_inv = params[_MINV0:_UNBALANCE]
