@@ -321,12 +321,15 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
     The contacts keep their modes, witnesses and outputs; they read their kinematics through a
     C++ MatrixGain on the string's state (for witnesses and logs only). ``bit`` is then the
     string (ports bit_loads, bit_wrench).
-    ``host_drive`` (default: ``fused``; fused builds only): the string hosts the top drive too
-    (LumpedDrillstring ``drive``: the table's states and TopDrive's laws inside the string, no
-    drive_torque port read per evaluation); ``top_drive`` is then the string (ports rotary_table,
-    drive_torque, motor, pipe_energy). False: a TopDrive system, as the composed build.
+    ``host_drive`` (default: ``fused`` with a constant-speed table; fused builds only): the string
+    hosts the top drive too (LumpedDrillstring ``drive``: the table's states and TopDrive's laws
+    inside the string, no drive_torque port read per evaluation); ``top_drive`` is then the string
+    (ports rotary_table, drive_torque, motor, pipe_energy). False: a TopDrive system, as the
+    composed build (the default for a speed controller: the compiled derivative covers the
+    kinematic table only, and with a TopDrive system it still runs).
     """
-    host_drive = fused if host_drive is None else host_drive
+    if host_drive is None:
+        host_drive = fused and scenario.top_drive.controller == "constant_speed"
     if host_drive and not fused:
         raise ParameterError("host_drive = True needs fused = True (the composed string reads the drive's ports)")
     builder = DiagramBuilder()

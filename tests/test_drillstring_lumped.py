@@ -349,6 +349,16 @@ def test_hosted_drive_needs_the_fused_build(table3):
         build_lumped_drillstring(table3, fused=False, host_drive=True)
 
 
+def test_default_build_hosts_only_a_constant_speed_drive(table3):
+    """The compiled derivative covers the kinematic table: a speed controller keeps its TopDrive
+    system by default, so the string's derivative stays compiled."""
+    hosted = build_lumped_drillstring(table3)
+    assert hosted.top_drive is hosted.string and hosted.string.compiled == lumped_kernels.AVAILABLE
+    pi = table3.with_changes(top_drive=dataclasses.replace(table3.top_drive, controller="pi", proportional_gain=5e3))
+    built = build_lumped_drillstring(pi)
+    assert built.top_drive is not built.string and built.string.compiled == lumped_kernels.AVAILABLE
+
+
 # ------------------------------------------------------------------ compiled derivative (numba)
 compiled_only = pytest.mark.skipif(not lumped_kernels.AVAILABLE, reason="numba not installed")
 
