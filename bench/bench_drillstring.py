@@ -177,8 +177,15 @@ def run_lumped(t_final: float = 50.0, t_compare: float = 2.0, rounds: int = 2) -
 
 if __name__ == "__main__":
     import json
-    if sys.argv[1:2] == ["lumped"]:        # the lumped part alone: bench_drillstring.py lumped [T]
-        print(json.dumps(run_lumped(float(sys.argv[2]) if len(sys.argv) > 2 else 50.0), indent=2, default=str))
+    if sys.argv[1:2] == ["lumped"]:        # the lumped part alone: bench_drillstring.py lumped [T] [--write]
+        args = [a for a in sys.argv[2:] if a != "--write"]
+        lumped = run_lumped(float(args[0]) if args else 50.0)
+        print(json.dumps(lumped, indent=2, default=str))
+        if "--write" in sys.argv:         # into results.json's drillstring entry, the FEM figures kept
+            path = ROOT / "bench" / "results.json"
+            document = json.loads(path.read_text())
+            document["benchmarks"].setdefault("drillstring", {})["lumped"] = lumped
+            path.write_text(json.dumps(document, indent=2, default=float) + "\n")
         sys.exit(0)
     t_fem = float(sys.argv[1]) if len(sys.argv) > 1 else 0.5
     t_lumped = float(sys.argv[2]) if len(sys.argv) > 2 else 50.0
