@@ -44,7 +44,7 @@ from pydrake.systems.primitives import (Adder, AffineSystem, ConstantVectorSourc
 
 from downhole_dynamics.diagrams.axial_torsional import add_drive_and_bit, read_bit, read_top_drive
 from downhole_dynamics.diagrams.bha_whirl import connect_node_kinematics, contact_name
-from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationError, SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bha import BHA, Imbalance, PointMass, load_bha
 from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams
@@ -863,7 +863,13 @@ def run_drillstring(scenario, *, t_final: float | None = None, log_period: float
     options.update(simulate_options)
     bundled = built.log_all_ports() if scenario.model == "lumped" else None
     if bundled is not None:     # the string's ports in one (split back into log_ports' signals)
-        return built.split_logged(simulate(built.diagram, t_final, set_initial_conditions=setup, log=bundled,
-                                           log_period=log_period, progress=progress, **options))
+        try:
+            results = simulate(built.diagram, t_final, set_initial_conditions=setup, log=bundled,
+                               log_period=log_period, progress=progress, **options)
+        except SimulationError as error:     # what was logged up to the stop, named as always
+            if error.results is not None:
+                built.split_logged(error.results)
+            raise
+        return built.split_logged(results)
     return simulate(built.diagram, t_final, set_initial_conditions=setup, log=built.log_ports(),
                     log_period=log_period, progress=progress, **options)

@@ -344,6 +344,16 @@ def test_bundled_log_is_the_log_ports_signals(table3):
     assert build_lumped_drillstring(scenario, host_drive=False).log_all_ports() is None
 
 
+def test_a_stopped_runs_bundled_log_is_split_too(table3):
+    """A run that stops (here on a state bound every state exceeds at once) hands back, in its
+    SimulationError, what was logged under log_ports' labels, as a completed run does."""
+    from downhole_dynamics.diagrams.simulate import SimulationError
+    with pytest.raises(SimulationError) as stop:
+        run_drillstring(table3, t_final=0.1, log_period=0.0, progress=False, max_state_abs=1e-3)
+    signals = stop.value.results.signals
+    assert "logged" not in signals and signals["pipe_lump.y"].size and signals["state"].shape[1] == 36
+
+
 def test_hosted_drive_needs_the_fused_build(table3):
     with pytest.raises(ParameterError, match="host_drive = True needs fused"):
         build_lumped_drillstring(table3, fused=False, host_drive=True)
