@@ -10,8 +10,9 @@ Lumped 3-mass model (thesis 6.2, Table 3, Fig. 46; ``build_lumped_drillstring``)
         rolling_active / rolling_force between each contact and the string (exact rolling)
 
     (``fused=True``, the default: the string computes the contact wrenches from the contacts'
-    mode codes and hosts the Stribeck bit; the contacts read their kinematics through a C++
-    MatrixGain on the string's state, for their witnesses and logs)
+    mode codes and hosts the Stribeck bit and the top drive (its table states and laws:
+    ``host_drive``, the default of a fused build); the contacts read their kinematics through a
+    C++ MatrixGain on the string's full state, for their witnesses and logs)
 
 FEM drillstring (thesis 6.3, Tables 4-6, Figs. 50-51; ``build_fem_drillstring``)::
 
@@ -43,7 +44,7 @@ from pydrake.systems.primitives import (Adder, AffineSystem, ConstantVectorSourc
 
 from downhole_dynamics.diagrams.axial_torsional import add_drive_and_bit, read_bit, read_top_drive
 from downhole_dynamics.diagrams.bha_whirl import connect_node_kinematics, contact_name
-from downhole_dynamics.diagrams.simulate import SimulationResults, simulate
+from downhole_dynamics.diagrams.simulate import SimulationError, SimulationResults, simulate
 from downhole_dynamics import units
 from downhole_dynamics.bha import BHA, Imbalance, PointMass, load_bha
 from downhole_dynamics.bit_rock import PdcBitParams, StribeckBitParams
@@ -236,11 +237,53 @@ class LumpedDrillstringDiagram:
             "bit.wrench": self.bit.GetOutputPort("bit_wrench"),
             "drive": self.top_drive.GetOutputPort("drive_torque"),
             "table": self.top_drive.GetOutputPort("rotary_table"),
-            "pipe": self.top_drive.GetOutputPort("energy"),
+            # (the hosted drive's energy port is pipe_energy: the string's energy is its own)
+            "pipe": self.top_drive.GetOutputPort("pipe_energy" if self.top_drive is self.string else "energy"),
             "motor": self.top_drive.GetOutputPort("motor"),
             "state": self.string.GetOutputPort("state"),
         })
         return ports
+
+    # the string's logged ports by their log_ports labels (its ``logged`` port holds them all)
+    LOGGED = {**{f"kinematics_{lump}": f"{lump}_lump" for lump in LUMPS}, "energy": "string_energy",
+              "bit_torque": "bit_torque", "spin_mode": "spin_mode", "bit_loads": "bit", "bit_wrench": "bit.wrench",
+              "drive_torque": "drive", "rotary_table": "table", "pipe_energy": "pipe", "motor": "motor",
+              "state": "state"}
+
+    def log_all_ports(self) -> dict | None:
+        """log_ports with the string's thirteen in its one ``logged`` port (one callback per sample
+        instead of thirteen; :meth:`split_logged` names them back), None where the string has none
+        (a composed build, or a TopDrive system)."""
+        if not self.string.logged_ports:
+            return None
+        ports = {label: port for label, port in self.log_ports().items()
+                 if port.get_system() is not self.string}
+        ports["logged"] = self.string.GetOutputPort("logged")
+        return ports
+
+    def split_logged(self, results: SimulationResults) -> SimulationResults:
+        """Results logged with :meth:`log_all_ports` turned into log_ports' signals (same labels,
+        columns and order)."""
+        data = results.signals.pop("logged")
+        blocks, column = {}, 0
+        for port in self.string.logged_ports:
+            width = self.string.GetOutputPort(port).size()
+            blocks[self.LOGGED[port]] = (data[:, column:column + width], self.string.output_fields.get(port))
+            column += width
+        signals = {}
+        for label, port in self.log_ports().items():
+            if label in blocks:
+                block, fields = blocks[label]
+                signals[label] = block
+                for j, field in enumerate(fields or ()):
+                    signals[f"{label}.{field}"] = block[:, j]
+            else:
+                signals[label] = results.signals[label]
+                fields = (getattr(port.get_system(), "output_fields", None) or {}).get(port.get_name(), ())
+                signals.update({f"{label}.{field}": results.signals[f"{label}.{field}"] for field in fields
+                                if f"{label}.{field}" in results.signals})
+        results.signals = signals
+        return results
 
     def initial_conditions(self):
         """``set_initial_conditions``: the code's start (digest 3.3; ``start = "code"``): every
@@ -268,7 +311,8 @@ class LumpedDrillstringDiagram:
         return setup
 
 
-def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = True) -> LumpedDrillstringDiagram:
+def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool = True,
+                             host_drive: bool | None = None) -> LumpedDrillstringDiagram:
     """Wire top drive, the 3-mass string, the Stribeck bit and a borehole contact per lump.
 
     ``fused``: the string computes the contacts' wrenches from their modes (LumpedDrillstring
@@ -277,7 +321,17 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
     The contacts keep their modes, witnesses and outputs; they read their kinematics through a
     C++ MatrixGain on the string's state (for witnesses and logs only). ``bit`` is then the
     string (ports bit_loads, bit_wrench).
+    ``host_drive`` (default: ``fused`` with a constant-speed table; fused builds only): the string
+    hosts the top drive too (LumpedDrillstring ``drive``: the table's states and TopDrive's laws
+    inside the string, no drive_torque port read per evaluation); ``top_drive`` is then the string
+    (ports rotary_table, drive_torque, motor, pipe_energy). False: a TopDrive system, as the
+    composed build (the default for a speed controller: the compiled derivative covers the
+    kinematic table only, and with a TopDrive system it still runs).
     """
+    if host_drive is None:
+        host_drive = fused and scenario.top_drive.controller == "constant_speed"
+    if host_drive and not fused:
+        raise ParameterError("host_drive = True needs fused = True (the composed string reads the drive's ports)")
     builder = DiagramBuilder()
     rolling = not scenario.thesis_torque_sign
     radii = tuple(c.contact_radius if rolling else None for c in scenario.contacts)
@@ -290,27 +344,29 @@ def build_lumped_drillstring(scenario: LumpedDrillstringScenario, *, fused: bool
         contacts[name] = builder.AddSystem(BoreholeContact(params, name=name))
     if fused:
         string = builder.AddSystem(LumpedDrillstring(scenario.string, contact_radii=radii,
-                                                     fused_contacts=list(contacts.values()), bit=scenario.bit))
+                                                     fused_contacts=list(contacts.values()), bit=scenario.bit,
+                                                     drive=scenario.top_drive if host_drive else None))
         string.set_name("string")
         bit = string
-        top = builder.AddSystem(TopDrive(scenario.top_drive))
-        top.set_name("top_drive")
-        builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
-        builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
-        builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
-        modes = builder.AddSystem(Multiplexer([1] * len(LUMPS)))
+        if host_drive:
+            top = string
+        else:
+            top = builder.AddSystem(TopDrive(scenario.top_drive))
+            top.set_name("top_drive")
+            builder.Connect(string.GetOutputPort("string_top"), top.GetInputPort("string_top"))
+            builder.Connect(top.GetOutputPort("drive_torque"), string.GetInputPort("drive_torque"))
+            builder.Connect(top.GetOutputPort("hook_load"), string.GetInputPort("hook_load"))
     for k, (lump, contact) in enumerate(zip(LUMPS, contacts.values())):
         if fused:
-            gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump)))
+            gain = builder.AddSystem(MatrixGain(LumpedDrillstring.kinematics_matrix(lump, string.num_continuous_states())))
             gain.set_name(f"string_kinematics_{lump}")
-            builder.Connect(string.GetOutputPort("state"), gain.get_input_port())
+            builder.Connect(string.GetOutputPort("full_state"), gain.get_input_port())
             builder.Connect(gain.get_output_port(), contact.GetInputPort("node_kinematics"))
-            builder.Connect(contact.GetOutputPort("mode_code"), modes.get_input_port(k))
+            builder.Connect(contact.GetOutputPort("mode_code"), string.GetInputPort(f"contact_mode_{lump}"))
         else:
             builder.Connect(string.GetOutputPort(f"kinematics_{lump}"), contact.GetInputPort("node_kinematics"))
             builder.Connect(contact.GetOutputPort("contact_wrench"), string.GetInputPort(f"wrench_{lump}"))
     if fused:
-        builder.Connect(modes.get_output_port(), string.GetInputPort("contact_modes"))
         if rolling:     # the string knows who rolls from the modes; the contacts read lambda
             forces = builder.AddSystem(Demultiplexer(len(LUMPS), 1))
             for k, contact in enumerate(contacts.values()):
@@ -805,5 +861,15 @@ def run_drillstring(scenario, *, t_final: float | None = None, log_period: float
     setup = built.initial_conditions() if scenario.model == "lumped" else built.initial_conditions(lateral)
     options = simulation_options(scenario)
     options.update(simulate_options)
+    bundled = built.log_all_ports() if scenario.model == "lumped" else None
+    if bundled is not None:     # the string's ports in one (split back into log_ports' signals)
+        try:
+            results = simulate(built.diagram, t_final, set_initial_conditions=setup, log=bundled,
+                               log_period=log_period, progress=progress, **options)
+        except SimulationError as error:     # what was logged up to the stop, named as always
+            if error.results is not None:
+                built.split_logged(error.results)
+            raise
+        return built.split_logged(results)
     return simulate(built.diagram, t_final, set_initial_conditions=setup, log=built.log_ports(),
                     log_period=log_period, progress=progress, **options)

@@ -37,10 +37,11 @@ damping"). Each lump has a borehole contact of its own radius and clearance
                rolling_force (pipe, bha, bit)  lambda of each contact (trial force when not rolling)
                energy (kinetic, potential, dissipation_rate, imbalance_power)
                state (q: 18, v: 18), lump-major, conventions DOF order
+               full_state (the continuous state: state, then a hosted drive's table states)
 
 Fused build (``fused_contacts`` = the three BoreholeContacts, ``bit`` = StribeckBitParams;
 what ``build_lumped_drillstring`` builds by default): the string computes the contacts'
-wrenches itself from their mode codes (input ``contact_modes``, which also says who rolls:
+wrenches itself from their mode codes (inputs ``contact_mode_<lump>``, which also say who rolls:
 no ``wrench_<lump>`` or ``rolling_active`` inputs) by calling each contact's ``wrench``, and
 hosts the Stribeck bit: its on_bottom / off_bottom mode (witnesses ``LeavesBottomGuard``,
 ``LandsGuard``) and its laws on Python floats (no ``bit_wrench`` / ``torque_capacity`` inputs;
@@ -51,6 +52,17 @@ constraint is held and every contact is free or sliding, bit for bit the Python 
 ``bit_spin`` and ``bit``. The fused path uses the friction each contact was built with and the
 bit's ``applied_load`` from its params (neither is a Context parameter there: a sweep over mu
 or W0 builds a diagram per value).
+
+Hosted top drive (``drive`` = TopDriveParams; the fused build's default, ``host_drive``): the
+table's (angle, speed, speed-error integral) are this system's continuous states 36-38 (misc
+states: the diagram's state holds the same numbers as with a TopDrive system, in another order),
+its laws TopDrive's (``pipe_torques``, ``table_rates``, ``motor_torque``), its operating point
+(set speed, W0) a numeric parameter (``set_operating_point``, ``set_table`` as TopDrive's); no
+``drive_torque`` / ``hook_load`` inputs; outputs ``rotary_table``, ``drive_torque``, ``motor`` and
+``pipe_energy`` (TopDrive's ``energy``), and ``logged`` (every logged port of the string in one
+vector: ``LumpedDrillstringDiagram.split_logged``). The drive-torque chain (a TopDrive output
+reading this system's ``string_top``: two Python callbacks per evaluation) is gone; the same
+floats, steps and events as with the TopDrive system (tests/test_drillstring_lumped.py).
 
 Exact constraints, solved together in one small KKT system
 (``M a = f + G^T lambda``, ``G a = b``, M diagonal):
@@ -78,17 +90,19 @@ import math
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.systems.framework import (ContinuousStateIndex, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
+from pydrake.systems.framework import (BasicVector, ContinuousStateIndex, EventStatus, LeafSystem, NumericParameterIndex,
+                                       UnrestrictedUpdateEvent, ValueProducer,
                                        WitnessFunctionDirection)
 
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS,
                                            SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.guards import require_finite
-from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
+from downhole_dynamics.validation import ParameterError, check_choice, check_finite, check_nonnegative, check_positive
 from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
 from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, BoreholeContact
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
+from downhole_dynamics.systems.top_drive import TopDriveParams, motor_torque, pipe_torques, table_rates
 from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
 __all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS", "COMPILED_AVAILABLE"]
@@ -217,6 +231,8 @@ def _index(lump: int, dof: int) -> int:
 _PIPE_AXIAL, _PIPE_SPIN = _index(0, AXIAL), _index(0, SPIN)
 _BHA_Y, _BHA_Z, _BHA_SPIN = _index(1, LAT_Y), _index(1, LAT_Z), _index(1, SPIN)
 _BIT_BASE, _BIT_AXIAL, _BIT_SPIN = _index(2, 0), _index(2, AXIAL), _index(2, SPIN)
+# a hosted drive's table states, after (q, v)
+_TABLE_ANGLE, _TABLE_SPEED, _TABLE_INTEGRAL = 2 * N_DOF, 2 * N_DOF + 1, 2 * N_DOF + 2
 
 # (dof, derivative order) of each node-kinematics field
 _KINEMATICS = ((LAT_Y, 0), (LAT_Z, 0), (LAT_Y, 1), (LAT_Z, 1), (SPIN, 0), (SPIN, 1), (AXIAL, 0), (AXIAL, 1))
@@ -229,7 +245,8 @@ class LumpedDrillstring(LeafSystem):
 
     def __init__(self, params: LumpedDrillstringParams, *, contact_radii=(None, None, None),
                  rolling_drift_rate: float = 200.0, label: str = "bit_spin", fused_contacts=(),
-                 bit: StribeckBitParams | None = None, bit_label: str = "bit", compiled: bool | None = None):
+                 bit: StribeckBitParams | None = None, bit_label: str = "bit", compiled: bool | None = None,
+                 drive: TopDriveParams | None = None):
         super().__init__()
         if not isinstance(params, LumpedDrillstringParams):
             raise ParameterError("params: expected a LumpedDrillstringParams")
@@ -244,6 +261,8 @@ class LumpedDrillstring(LeafSystem):
                 raise ParameterError(f"fused contact {contact!r} has no wrench(...) method")
         if bit is not None and not isinstance(bit, StribeckBitParams):
             raise ParameterError("bit: expected a StribeckBitParams (or None: the bit is its own system)")
+        if drive is not None and not isinstance(drive, TopDriveParams):
+            raise ParameterError("drive: expected a TopDriveParams (or None: the top drive is its own system)")
         self.params = params
         self._radii = [None if r is None else check_positive(f"contact radius of the {lump}", r, "m")
                        for lump, r in zip(LUMPS, contact_radii)]
@@ -253,16 +272,31 @@ class LumpedDrillstring(LeafSystem):
         self._M, self._K, self._C = M, K, C
         self._M_inv = 1.0 / M
         self._minus_KC = -np.hstack([K, C])      # f = -(K q + C v) in one product on the state
-        self._ones = np.ones(2 * N_DOF)           # the sum of xdot as one product (finiteness check)
         self._sign = float(params.contact_torque_sign)
         self._unbalance = params.unbalance
-        self.DeclareContinuousState(N_DOF, N_DOF, 0)
-
-        self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
-        self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
-        # fused contacts: the string computes their wrenches from their modes (contact_modes)
+        # the top drive: its own system (ports drive_torque, hook_load), or hosted here (drive = its
+        # params): the table's (angle, speed, speed-error integral) are this system's misc states
+        # 36-38, its laws TopDrive's (pipe_torques, table_rates, motor_torque), its operating point
+        # (set speed, W0) a numeric parameter as TopDrive's
+        self.drive_params = drive
+        n_table = 0 if drive is None else 3
+        self._ones = np.ones(2 * N_DOF + n_table)   # the sum of xdot as one product (finiteness check)
+        self.DeclareContinuousState(BasicVector(np.concatenate([np.zeros(2 * N_DOF), [0.0, drive.speed, 0.0]])
+                                                if drive is not None else np.zeros(2 * N_DOF)), N_DOF, N_DOF, n_table)
+        if drive is None:
+            self.drive_torque_port = self.DeclareVectorInputPort("drive_torque", 1)
+            self.hook_load_port = self.DeclareVectorInputPort("hook_load", 1)
+        else:
+            self.drive_torque_port = self.hook_load_port = None
+            self._drive_gains = drive.gains
+            self._drive_controlled = drive.controller != "constant_speed"
+            self._operating_index = self.DeclareNumericParameter(BasicVector([drive.speed, drive.hook_load]))
+        # fused contacts: the string computes their wrenches from their modes, one port per contact
+        # wired to its mode_code (a Multiplexer between would make them depend on time: its output
+        # depends on all sources, and a cache entry on it was recomputed at every evaluation)
         self._fused = [contact.wrench for contact in fused_contacts]
-        self.contact_modes_port = (self.DeclareVectorInputPort("contact_modes", N_LUMPS) if self._fused else None)
+        self.contact_mode_ports = ([self.DeclareVectorInputPort(f"contact_mode_{lump}", 1) for lump in LUMPS]
+                                   if self._fused else [])
         self.wrench_ports = ([] if self._fused else
                              [self.DeclareVectorInputPort(f"wrench_{lump}", 6) for lump in LUMPS])
         self.rolling_active_port = (self.DeclareVectorInputPort("rolling_active", len(self._rolling_lumps))
@@ -281,11 +315,12 @@ class LumpedDrillstring(LeafSystem):
             self._static_mu = bit.friction.static_coefficient
             threshold = bit.threshold_speed
             self._cut_floor = threshold if math.isfinite(threshold) else 1.0   # as StribeckBitParams.depth_of_cut
-            self.bit_contact_index = self.DeclareAbstractState(Value(ON_BOTTOM))
+            # (a Value[float], read back as the int code: copied in C++, see TorsionalStick's float_storage)
+            self.bit_contact_index = self.DeclareAbstractState(Value[float](float(ON_BOTTOM)))
             capacity = self._bit_capacity
         self.stick = TorsionalStick(self, label, speed=lambda c: c.get_continuous_state_vector()[self.BIT_SPIN_INDEX],
                                     holding_torque=self.holding_torque, capacity=capacity,
-                                    speed_index=self.BIT_SPIN_INDEX)
+                                    speed_index=self.BIT_SPIN_INDEX, float_storage=True)
         # time as well as state: after a step Drake's RK5 rejects, the retry's first stage must not
         # read the rejected step's last stage from a state-only cache (see TimoshenkoBHA)
         state_only = {self.xc_ticket(), self.time_ticket()}
@@ -301,7 +336,13 @@ class LumpedDrillstring(LeafSystem):
             self.DeclareVectorOutputPort("rolling_force", len(self._rolling_lumps), self._calc_rolling_force,
                                          prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("energy", 4, self._calc_energy, prerequisites_of_calc=state_only)
-        self.DeclareStateOutputPort("state", ContinuousStateIndex(0))      # C++: no Python callback
+        # the whole continuous state (C++: no Python callback), what the contacts' MatrixGains read
+        self.DeclareStateOutputPort("full_state", ContinuousStateIndex(0))
+        if drive is None:
+            self.DeclareStateOutputPort("state", ContinuousStateIndex(0))
+        else:     # the string's (q, v) without the table (logs only)
+            self.DeclareVectorOutputPort("state", 2 * N_DOF, lambda c, o: o.SetFromVector(self._string_state(c)),
+                                         prerequisites_of_calc=state_only)
         self.output_fields = {f"kinematics_{lump}": NODE_KINEMATICS_FIELDS for lump in LUMPS}
         self.output_fields.update({
             "string_top": ("angle", "speed"), "spin_mode": ("direction",), "bit_torque": ("torque",),
@@ -309,13 +350,32 @@ class LumpedDrillstring(LeafSystem):
             "energy": ("kinetic", "potential", "dissipation_rate", "imbalance_power"),
             "state": tuple(f"q{i}" for i in range(N_DOF)) + tuple(f"v{i}" for i in range(N_DOF)),
         })
+        self.output_fields["full_state"] = self.output_fields["state"] + (
+            () if drive is None else ("table_angle", "table_speed", "speed_error_integral"))
+        if drive is not None:      # TopDrive's ports (its ``energy`` is ``pipe_energy`` here)
+            operating = self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index))
+            self.DeclareVectorOutputPort("rotary_table", 2, self._calc_table, prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("drive_torque", 1,
+                                         lambda c, o: o.SetAtIndex(0, self._pipe(c, self._string_top(c))[1]),
+                                         prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("motor", 2, self._calc_motor, prerequisites_of_calc=state_only | {operating})
+            self.DeclareVectorOutputPort("pipe_energy", 3, self._calc_pipe_energy, prerequisites_of_calc=state_only)
+            self.output_fields.update({"rotary_table": ("angle", "speed"), "drive_torque": ("torque",),
+                                       "motor": ("torque", "power"),
+                                       "pipe_energy": ("spring", "table_kinetic", "dissipation_rate")})
         if bit is not None:
-            everything = {self.all_sources_ticket()}
-            self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self._bit_results(c)[:6]),
-                                         prerequisites_of_calc=everything)
+            # the bit's wrench and loads once per context for its three ports (bit_wrench, bit_loads,
+            # bit_torque: logged together, each computed them before)
+            self._bit_cache = self.DeclareCacheEntry(
+                "hosted bit loads", ValueProducer(allocate=lambda: Value[object](np.zeros(6 + len(StribeckBit.LOAD_FIELDS))),
+                                                  calc=lambda c, v: v.set_value(self._bit_results(c))),
+                prerequisites_of_calc={self.all_sources_ticket()})
+            cached = {self._bit_cache.ticket()}
+            self.DeclareVectorOutputPort("bit_wrench", 6, lambda c, o: o.SetFromVector(self._bit_cache.Eval(c)[:6]),
+                                         prerequisites_of_calc=cached)
             self.DeclareVectorOutputPort("bit_loads", len(StribeckBit.LOAD_FIELDS),
-                                         lambda c, o: o.SetFromVector(self._bit_results(c)[6:]),
-                                         prerequisites_of_calc=everything)
+                                         lambda c, o: o.SetFromVector(self._bit_cache.Eval(c)[6:]),
+                                         prerequisites_of_calc=cached)
             self.output_fields["bit_wrench"] = NODE_WRENCH_FIELDS
             self.output_fields["bit_loads"] = StribeckBit.LOAD_FIELDS
             falls = WitnessFunctionDirection.kPositiveThenNonPositive
@@ -326,17 +386,30 @@ class LumpedDrillstring(LeafSystem):
                 f"{bit_label}: lands on the bottom (LandsGuard)", falls, lambda c: -self.bit_penetration(c),
                 UnrestrictedUpdateEvent(lambda c, e, s: self._set_bit_contact(s, ON_BOTTOM)))
             self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_bit)
+        self.logged_ports = ()
+        if drive is not None and bit is not None:
+            # every logged port of the string in one vector (``logged``: one callback per sample
+            # instead of thirteen; LumpedDrillstringDiagram.split_logged names its columns back)
+            self.logged_ports = (tuple(f"kinematics_{lump}" for lump in LUMPS) +
+                                 ("energy", "bit_torque", "spin_mode", "bit_loads", "bit_wrench", "drive_torque",
+                                  "rotary_table", "pipe_energy", "motor", "state"))
+            self._kinematics_index = [_index(k, dof) + order * N_DOF for k in range(N_LUMPS)
+                                      for dof, order in _KINEMATICS]
+            self.DeclareVectorOutputPort("logged", sum(len(self.output_fields[name]) for name in self.logged_ports),
+                                         self._calc_logged, prerequisites_of_calc={self.all_sources_ticket()})
         # the compiled derivative (systems/lumped_kernels.py): the fused build with the hosted bit and
         # BoreholeContacts, when numba is installed; ``compiled=False`` keeps the Python path
-        kernel_fits = bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
-                                                                     for c in fused_contacts)
+        kernel_fits = (bool(self._fused) and bit is not None and all(isinstance(c, BoreholeContact)
+                                                                      for c in fused_contacts)
+                       and (drive is None or not self._drive_controlled))
         if compiled and not (kernel_fits and COMPILED_AVAILABLE):
-            raise ParameterError("compiled = True needs numba and the fused build (BoreholeContacts, bit = its params)")
+            raise ParameterError("compiled = True needs numba and the fused build (BoreholeContacts, bit = its params; "
+                                 "a hosted drive at constant speed)")
         self.compiled = (kernel_fits and COMPILED_AVAILABLE) if compiled is None else bool(compiled)
         if kernel_fits and COMPILED_AVAILABLE:      # (also when built with compiled=False: a test switches)
-            from downhole_dynamics.systems.lumped_kernels import fused_derivatives_kernel
+            from downhole_dynamics.systems.lumped_kernels import fused_derivatives_kernel, pack_parameters
             self._kernel = fused_derivatives_kernel
-            self._kernel_args = (
+            self._kernel_args = (pack_parameters(
                 np.array([[c.params.contact_radius, c.params.clearance, c.params.wall_stiffness,
                            c.params.contact_damping, c.params.friction.mu_static, c.params.friction.mu_kinetic,
                            c.params.friction.stribeck_decay] for c in fused_contacts]),
@@ -344,13 +417,35 @@ class LumpedDrillstring(LeafSystem):
                           bit.applied_load, bit.rop_offset, self._cut_floor, self._tan_tilt, bit.friction.mu0,
                           bit.friction.alpha, bit.friction.beta, bit.friction.gamma, bit.friction.nu,
                           float(("sign", "tanh", "atan").index(bit.friction.regularization))]),
-                self._minus_KC, self._M_inv, self._unbalance, self._sign)
-            self._xdot = np.empty(2 * N_DOF)
+                self._M_inv, self._unbalance, self._sign,
+                # the hosted drive's pipe (kT, cT, damping to the table: 1.0), none: the torque is an input
+                [] if drive is None else [drive.pipe_stiffness, drive.pipe_damping,
+                                          float(drive.damping_reference == "relative")]), self._minus_KC)
+            self._xdot = np.empty(2 * N_DOF + n_table)
+        # the kernel's inputs that change only at events or with the operating point (contact modes,
+        # spin direction, bit on bottom, a hosted drive's W0) in one cache entry: one read per
+        # evaluation instead of four (mode codes are abstract state: a rejected step cannot leave
+        # them stale; CONTRIBUTING's time rule is for state outputs)
+        self._kernel_inputs = None
+        if kernel_fits and COMPILED_AVAILABLE:
+            needs = {self.abstract_state_ticket(self.stick.mode_index), self.abstract_state_ticket(self.bit_contact_index)}
+            needs |= {port.ticket() for port in self.contact_mode_ports}
+            if drive is not None:
+                needs.add(self.numeric_parameter_ticket(NumericParameterIndex(self._operating_index)))
+            self._kernel_inputs = self.DeclareCacheEntry(
+                "compiled derivative's mode inputs",
+                ValueProducer(allocate=lambda: Value[object](()), calc=lambda c, v: v.set_value(self._mode_inputs(c))),
+                prerequisites_of_calc=needs)
 
     # ------------------------------------------------------------------ mechanics
     def _qv(self, context):
-        x = context.get_continuous_state_vector().CopyToVector()
+        x = self._string_state(context)
         return x[:N_DOF], x[N_DOF:]
+
+    @staticmethod
+    def _string_state(context) -> np.ndarray:
+        """(q, v) of the 18 DOFs (36,), a copy (without a hosted drive's table states)."""
+        return context.get_continuous_state_vector().CopyToVector()[:2 * N_DOF]
 
     def _imbalance(self, q, v):
         """(Fy, Fz) of the eccentricity on the bha lump (eqs. 84-86)."""
@@ -365,7 +460,7 @@ class LumpedDrillstring(LeafSystem):
         """The fused contacts' mode codes as ints (None without fused contacts)."""
         if not self._fused:
             return None
-        return [int(m) for m in self.contact_modes_port.EvalBasicVector(context).value().tolist()]
+        return [int(port.EvalBasicVector(context).GetAtIndex(0)) for port in self.contact_mode_ports]
 
     def _forces(self, context, x, held: bool, modes=None):
         """(generalized forces (18,), the state as Python floats) at state ``x`` (36,).
@@ -379,8 +474,12 @@ class LumpedDrillstring(LeafSystem):
         at the state ``values`` (36 Python floats); f = g - (K q + C v). ``direction``: the
         stick's mode when the caller has read it."""
         g = [0.0] * N_DOF              # the loads, summed as floats (a numpy scalar += costs ~10x more)
-        g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
-        g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        if self.drive_params is None:
+            g[_PIPE_AXIAL] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+            g[_PIPE_SPIN] = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+        else:
+            g[_PIPE_AXIAL] = self.hook_load(context)
+            g[_PIPE_SPIN] = self._pipe(context, (values[_PIPE_SPIN], values[N_DOF + _PIPE_SPIN]))[1]
         bit = (self.bit_wrench_port.EvalBasicVector(context).value().tolist() if self.bit_params is None
                else self._bit_wrench(context, values, direction))
         if bit is not None:
@@ -417,6 +516,13 @@ class LumpedDrillstring(LeafSystem):
             g[_BHA_Z] += force * math.sin(phi)
         return g
 
+    def _mode_inputs(self, context) -> np.ndarray:
+        """(the contacts' mode codes, spin direction, bit on bottom 1/0, a hosted drive's W0 or 0):
+        the compiled derivative's inputs that change only at events or with the operating point."""
+        return np.array([port.EvalBasicVector(context).GetAtIndex(0) for port in self.contact_mode_ports] +
+                        [float(self.stick.direction(context)), float(self.bit_contact(context) == ON_BOTTOM),
+                         self.hook_load(context) if self.drive_params is not None else 0.0])
+
     def _rolling_entry(self, k, values):
         """(y, z and spin indices' coefficients (-z/r, y/r, R), right-hand side) of lump k's
         no-slip constraint, None where r = 0."""
@@ -446,8 +552,7 @@ class LumpedDrillstring(LeafSystem):
         ``trial``: index of one more rolling contact to hold (its trial force).
         Multipliers: ``("rolling", j)`` for contact j, ``"stick"`` for the bit.
         """
-        x = context.get_continuous_state_vector().CopyToVector()
-        return self._solve(context, x, stuck, rolling, trial)[:2]
+        return self._solve(context, self._string_state(context), stuck, rolling, trial)[:2]
 
     def _solve(self, context, x, stuck, rolling=None, trial=None, forces=None):
         """``forces``: (modes, f, values) of this context when already computed (trial solves)."""
@@ -504,22 +609,25 @@ class LumpedDrillstring(LeafSystem):
         return -float(self.solve(context, stuck=True)[1]["stick"])
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        direction = self.stick.direction(context)
         if self.compiled:
             # free or sliding contacts and the bit slipping: the compiled loop (the same floats);
             # anything else (or a non-finite result) takes the Python path below. The state and the
             # modes are read as views (no copy): the loop only reads them.
             xdot = self._xdot
-            total = self._kernel(
-                context.get_continuous_state_vector().value(), self.contact_modes_port.EvalBasicVector(context).value(),
-                self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0),
-                self.hook_load_port.EvalBasicVector(context).GetAtIndex(0), direction,
-                self.bit_contact(context) == ON_BOTTOM, *self._kernel_args, xdot)
+            inputs = self._kernel_inputs.Eval(context)
+            if self.drive_params is None:      # a TopDrive system: its torque and W0 are inputs
+                inputs = inputs.copy()
+                inputs[5] = self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+                drive = self.drive_torque_port.EvalBasicVector(context).GetAtIndex(0)
+            else:                 # the hosted drive: the kernel computes the pipe torque from the table's state
+                drive = 0.0
+            total = self._kernel(context.get_continuous_state_vector().value(), inputs, drive, *self._kernel_args, xdot)
             if math.isfinite(total):
                 derivatives.SetFromVector(xdot)
                 return
+        direction = self.stick.direction(context)
         stuck = direction == STUCK
-        x = context.get_continuous_state_vector().CopyToVector()
+        x = self._string_state(context)
         modes = self._contact_modes(context)
         if not stuck and (modes is None or ROLLING not in modes) and not (
                 self._rolling_lumps and not self._fused and any(self._active(context))):
@@ -530,6 +638,8 @@ class LumpedDrillstring(LeafSystem):
         else:
             accel, _, _ = self._solve(context, x, stuck)
             xdot = np.concatenate([x[N_DOF:], accel])
+        if self.drive_params is not None:
+            xdot = np.concatenate([xdot, self._table_rates(context, x)])
         if stuck:
             xdot[_index(2, SPIN)] = xdot[self.BIT_SPIN_INDEX] = 0.0
         if not math.isfinite(self._ones @ xdot):     # the sum: NaN/inf if any entry is (one BLAS call)
@@ -562,23 +672,37 @@ class LumpedDrillstring(LeafSystem):
         (simulate() protocol ``StepReport``); the modes dict is built once per mode pair: read it,
         never change it."""
         bit = self.bit_contact(context) if self.bit_params is not None else None
-        key = (self.stick.direction(context), bit)
+        direction = self.stick.direction(context)
+        key = (direction, bit)
         modes = self._mode_dicts.get(key)
         if modes is None:
             modes = self._mode_dicts[key] = self.get_modes(context)
-        return modes, self.guard_values(context) if guards else None, None
+        if not guards:
+            return modes, None, None
+        if direction == STUCK or bit is None:
+            return modes, self.guard_values(context), None
+        # slipping with the hosted bit (every step of a run without a stick): guard_values'
+        # entries from the modes read above and one state handle
+        x = context.get_continuous_state_vector()
+        speed = x.GetAtIndex(self.BIT_SPIN_INDEX)
+        p = self.bit_params
+        depth = x.GetAtIndex(_BIT_AXIAL) - p.surface_amplitude * math.sin(p.lobes * x.GetAtIndex(_BIT_SPIN))
+        return modes, ({"SlipStopsGuard": speed if direction == SLIDING_POSITIVE else -speed,
+                        "LeavesBottomGuard": depth} if bit == ON_BOTTOM else
+                       {"SlipStopsGuard": speed if direction == SLIDING_POSITIVE else -speed,
+                        "LandsGuard": -depth}), None
 
     # ------------------------------------------------------------------ hosted bit
     # The StribeckBit's laws (systems/stribeck_bit.py) on Python floats, for bit = params.
     def bit_contact(self, context) -> int:
-        return context.get_abstract_state(self.bit_contact_index).get_value()
+        return int(context.get_abstract_state(self.bit_contact_index).get_value())
 
     def set_bit_contact(self, context, name: str) -> None:
         context.get_mutable_abstract_state(self.bit_contact_index).set_value(
-            {v: k for k, v in CONTACT_NAMES.items()}[name])
+            float({v: k for k, v in CONTACT_NAMES.items()}[name]))
 
     def _set_bit_contact(self, state, mode):
-        state.get_mutable_abstract_state(self.bit_contact_index).set_value(mode)
+        state.get_mutable_abstract_state(self.bit_contact_index).set_value(float(mode))
 
     def bit_penetration(self, context) -> float:
         """x - S(phi) of the bit lump (m): > 0 on bottom."""
@@ -646,11 +770,12 @@ class LumpedDrillstring(LeafSystem):
         return calc
 
     @staticmethod
-    def kinematics_matrix(lump: str) -> np.ndarray:
-        """(8, 36) selection: ``kinematics_<lump>`` = this @ state (for a C++ MatrixGain)."""
+    def kinematics_matrix(lump: str, width: int = 2 * N_DOF) -> np.ndarray:
+        """(8, width) selection: ``kinematics_<lump>`` = this @ full_state (for a C++ MatrixGain);
+        ``width``: the string's number of continuous states (39 with a hosted drive)."""
         check_choice("lump", lump, LUMPS)
         k = LUMPS.index(lump)
-        matrix = np.zeros((8, 2 * N_DOF))
+        matrix = np.zeros((8, width))
         for row, (dof, order) in enumerate(_KINEMATICS):
             matrix[row, _index(k, dof) + order * N_DOF] = 1.0
         return matrix
@@ -661,23 +786,122 @@ class LumpedDrillstring(LeafSystem):
         output.SetAtIndex(0, x.GetAtIndex(_index(0, SPIN)))
         output.SetAtIndex(1, x.GetAtIndex(N_DOF + _index(0, SPIN)))
 
-    def _calc_bit_torque(self, context, output):
-        if self.stick.is_stuck(context):
-            output.SetFromVector([self.holding_torque(context)])
-        elif self.bit_params is None:
-            output.SetFromVector([-self.bit_wrench_port.Eval(context)[3]])
+    # ------------------------------------------------------------------ hosted top drive
+    # TopDrive's laws (systems/top_drive.py) on the table's states 36-38 (drive = its params).
+    @staticmethod
+    def _string_top(context) -> tuple[float, float]:
+        """(angle, speed) of the pipe's spin: what the pipe spring drives (``string_top``)."""
+        x = context.get_continuous_state_vector()
+        return x.GetAtIndex(_PIPE_SPIN), x.GetAtIndex(N_DOF + _PIPE_SPIN)
+
+    def _pipe(self, context, top) -> tuple[float, float, float]:
+        """(spring windup, torque on the string top, torque on the table) of the hosted drive's
+        pipe, the string top at ``top`` (angle, speed): TopDrive's, the same floats."""
+        x = context.get_continuous_state_vector()
+        return pipe_torques(self.drive_params, x.GetAtIndex(_TABLE_ANGLE), x.GetAtIndex(_TABLE_SPEED), top[0], top[1])
+
+    def _table_rates(self, context, x) -> tuple[float, float, float]:
+        """d/dt (table angle, speed, speed-error integral) of the hosted drive (TopDrive's);
+        ``x`` the string's (q, v)."""
+        state = context.get_continuous_state_vector()
+        speed = state.GetAtIndex(_TABLE_SPEED)
+        if not self._drive_controlled:
+            return speed, 0.0, 0.0
+        on_table = self._pipe(context, (x[_PIPE_SPIN], x[N_DOF + _PIPE_SPIN]))[2]
+        return table_rates(self.drive_params, self._drive_gains, speed, state.GetAtIndex(_TABLE_INTEGRAL), on_table,
+                           self.set_speed(context))
+
+    def set_table(self, context, angle: float, speed: float | None = None, integral: float = 0.0) -> None:
+        """Initial table angle (rad), speed (rad/s, default the set speed) and PI integral of the
+        hosted drive (TopDrive.set_table)."""
+        speed = self.set_speed(context) if speed is None else speed
+        state = context.get_mutable_continuous_state_vector()
+        for index, value in ((_TABLE_ANGLE, angle), (_TABLE_SPEED, speed), (_TABLE_INTEGRAL, integral)):
+            state.SetAtIndex(index, value)
+
+    def set_operating_point(self, context, speed: float, hook_load: float) -> None:
+        """The hosted drive's set speed (rad/s) and static load W0 (N) in this Context."""
+        check_finite("top_drive.speed", speed, "rad/s")
+        check_nonnegative("top_drive.hook_load", hook_load, "N")
+        context.get_mutable_numeric_parameter(self._operating_index).SetFromVector([speed, hook_load])
+
+    def set_speed(self, context) -> float:
+        """The hosted drive's set speed (rad/s) of this Context."""
+        return context.get_numeric_parameter(self._operating_index).GetAtIndex(0)
+
+    def hook_load(self, context) -> float:
+        """W0 (N) on the pipe lump: the hosted drive's operating point, else the ``hook_load`` input."""
+        if self.drive_params is None:
+            return self.hook_load_port.EvalBasicVector(context).GetAtIndex(0)
+        return context.get_numeric_parameter(self._operating_index).GetAtIndex(1)
+
+    def _calc_table(self, context, output):
+        x = context.get_continuous_state_vector()
+        output.SetAtIndex(0, x.GetAtIndex(_TABLE_ANGLE))
+        output.SetAtIndex(1, x.GetAtIndex(_TABLE_SPEED))
+
+    def _motor(self, context, top) -> tuple[float, float]:
+        """(motor torque, power) of the hosted drive, the string top at ``top`` (TopDrive's motor)."""
+        x = context.get_continuous_state_vector()
+        speed, on_table = x.GetAtIndex(_TABLE_SPEED), self._pipe(context, top)[2]
+        if self._drive_controlled:
+            torque = motor_torque(self.drive_params, self._drive_gains, speed, x.GetAtIndex(_TABLE_INTEGRAL), on_table,
+                                  self.set_speed(context))[0]
         else:
-            output.SetFromVector([-self._bit_results(context)[3]])
+            torque = on_table             # kinematic table: the motor supplies whatever the pipe takes
+        return torque, torque * speed
+
+    def _pipe_energy(self, context, top) -> tuple[float, float, float]:
+        """(spring, table_kinetic, dissipation_rate) of the hosted drive's pipe (TopDrive's energy)."""
+        windup = self._pipe(context, top)[0]
+        speed = context.get_continuous_state_vector().GetAtIndex(_TABLE_SPEED)
+        p = self.drive_params
+        slip = speed - top[1] if p.damping_reference == "relative" else top[1]
+        kinetic = 0.5 * p.table_inertia * speed ** 2 if self._drive_controlled else 0.0
+        return 0.5 * p.pipe_stiffness * windup ** 2, kinetic, p.pipe_damping * slip ** 2
+
+    def _calc_motor(self, context, output):
+        for i, value in enumerate(self._motor(context, self._string_top(context))):
+            output.SetAtIndex(i, value)
+
+    def _calc_pipe_energy(self, context, output):
+        for i, value in enumerate(self._pipe_energy(context, self._string_top(context))):
+            output.SetAtIndex(i, value)
+
+    def _calc_bit_torque(self, context, output):
+        # (SetAtIndex: SetFromVector of a list costs a few us per call more; logged ports)
+        output.SetAtIndex(0, self._bit_torque(context))
+
+    def _bit_torque(self, context) -> float:
+        """The rock torque against the bit's spin (the reaction while stuck)."""
+        if self.stick.is_stuck(context):
+            return self.holding_torque(context)
+        if self.bit_params is None:
+            return -self.bit_wrench_port.Eval(context)[3]
+        return -self._bit_cache.Eval(context)[3]
 
     def _calc_rolling_force(self, context, output):
         stuck = self.stick.is_stuck(context)
         modes = self._contact_modes(context)
         active = self._active(context, modes)
-        x = context.get_continuous_state_vector().CopyToVector()
+        x = self._string_state(context)
         f, values = self._forces(context, x, stuck, modes)     # once: the trials share the loads
+        out = np.zeros(len(self._rolling_lumps))
+        if not stuck and not any(active):
+            # nothing held (the common case, logged every sample): each trial is _solve's one-row
+            # closed form, the same floats without its bookkeeping
+            free = self._M_inv * f
+            for j, k in enumerate(self._rolling_lumps):
+                entry = self._rolling_entry(k, values)
+                if entry is not None:
+                    row = np.zeros(N_DOF)
+                    base = DOFS_PER_NODE * k
+                    row[base + LAT_Y], row[base + LAT_Z], row[base + SPIN] = entry[0]
+                    out[j] = (entry[1] - row @ free) / (row @ (self._M_inv * row))
+            output.SetFromVector(out)
+            return
         forces = (modes, f, values)
         held = self._solve(context, x, stuck, forces=forces)[1]
-        out = np.zeros(len(self._rolling_lumps))
         for j in range(len(self._rolling_lumps)):
             if active[j]:
                 out[j] = held.get(("rolling", j), 0.0)
@@ -686,18 +910,41 @@ class LumpedDrillstring(LeafSystem):
         output.SetFromVector(out)
 
     def _calc_energy(self, context, output):
-        q, v = self._qv(context)
+        output.SetFromVector(self._energy(*self._qv(context)))
+
+    def _energy(self, q, v) -> np.ndarray:
+        """(kinetic, potential, dissipation_rate, imbalance_power) at (q, v)."""
         fy, fz = self._imbalance(q, v)
         imbalance_power = fy * v[_index(1, LAT_Y)] + fz * v[_index(1, LAT_Z)]
-        output.SetFromVector([0.5 * v @ (self._M * v), 0.5 * q @ (self._K @ q), v @ (self._C @ v),
-                              imbalance_power])
+        # (an array converts faster than a list)
+        return np.array([0.5 * v @ (self._M * v), 0.5 * q @ (self._K @ q), v @ (self._C @ v), imbalance_power])
+
+    def _calc_logged(self, context, output):
+        """Every port of ``logged_ports`` in one vector, from one state read (each port's own
+        values: the same helpers; one callback per logged sample instead of thirteen)."""
+        x = context.get_continuous_state_vector().CopyToVector()
+        q, v = x[:N_DOF], x[N_DOF:2 * N_DOF]
+        bit = self._bit_cache.Eval(context)
+        top = (x[_PIPE_SPIN], x[N_DOF + _PIPE_SPIN])
+        output.SetFromVector(np.concatenate([
+            x[self._kinematics_index], self._energy(q, v),
+            (self._bit_torque(context), float(self.stick.direction(context))), bit[6:], bit[:6],
+            (self._pipe(context, top)[1], x[_TABLE_ANGLE], x[_TABLE_SPEED]), self._pipe_energy(context, top),
+            self._motor(context, top), x[:2 * N_DOF]]))
 
     # ------------------------------------------------------------------ conveniences
     def set_state(self, context, q, v) -> None:
-        context.SetContinuousState(np.concatenate([np.asarray(q, float), np.asarray(v, float)]))
+        """The 18 DOFs' positions and velocities (a hosted drive's table states are kept)."""
+        x = context.get_mutable_continuous_state_vector()
+        values = np.concatenate([np.asarray(q, float), np.asarray(v, float)])
+        if x.size() == values.size:
+            x.SetFromVector(values)
+        else:
+            x.SetFromVector(np.concatenate([values, x.CopyToVector()[2 * N_DOF:]]))
 
     @staticmethod
     def dof(lump: str, dof: int) -> int:
         """Index in q (or v) of ``dof`` (conventions) of lump ``lump`` (pipe, bha, bit)."""
         check_choice("lump", lump, LUMPS)
         return _index(LUMPS.index(lump), dof)
+

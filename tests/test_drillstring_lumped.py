@@ -230,7 +230,7 @@ def test_fused_string_equals_the_composed_diagram(table3, seed, contact_modes, s
             built.bit.GetMyContextFromRoot(root).get_mutable_abstract_state(built.bit.contact_index).set_value(code)
         bit_context = built.bit.GetMyContextFromRoot(root)
         out[fused] = np.concatenate([
-            built.string.EvalTimeDerivatives(context).CopyToVector(),
+            built.string.EvalTimeDerivatives(context).CopyToVector()[:36],     # (the fused one hosts the table too)
             built.string.GetOutputPort("rolling_force").Eval(context),
             built.string.GetOutputPort("bit_torque").Eval(context),
             built.bit.GetOutputPort("bit_wrench").Eval(bit_context),
@@ -256,6 +256,117 @@ def test_fused_run_is_the_composed_run(table3):
         [(e.contact, e.from_mode, e.to_mode) for e in composed.events]
     np.testing.assert_allclose([e.t for e in fused.events], [e.t for e in composed.events], rtol=0, atol=1e-9)
     np.testing.assert_allclose(fused["state"][-1], composed["state"][-1], rtol=1e-9, atol=1e-12)
+
+
+# ------------------------------------------------------------------ hosted top drive
+@pytest.mark.parametrize("controller, damping", [("constant_speed", "ground"), ("constant_speed", "relative"),
+                                                 ("pi", "ground")])
+@pytest.mark.parametrize("seed, contact_modes, spin", [
+    (0, ("free", "free", "free"), "sliding_positive"),
+    (1, ("sliding_positive", "sliding_negative", "sliding_positive"), "sliding_negative"),
+    (2, ("sliding_positive", "free", "rolling"), "stuck"),              # the Python path
+])
+def test_hosted_drive_is_the_top_drive_system(table3, seed, contact_modes, spin, controller, damping):
+    """build_lumped_drillstring(host_drive=True) (the default) moves the top drive's table states
+    and laws into the string: its derivatives (string and table), the drive's ports (rotary_table,
+    drive_torque, motor, energy) and the string's are those of the same fused diagram with a
+    TopDrive system (host_drive=False) at the same state, table angle and speed, PI integral
+    and operating point (TopDrive's laws on the same floats: equal to 1e-12)."""
+    top = dataclasses.replace(table3.top_drive, controller=controller, damping_reference=damping,
+                              proportional_gain=5e3 if controller == "pi" else 0.0, integral_gain=2e3)
+    scenario = table3.with_changes(top_drive=top)
+    q, v = _pressed_into_the_wall(table3, seed)
+    table = (0.37, top.speed * 0.93, 0.011)          # a wound-up pipe, the table off its set speed
+    operating = (top.speed * 1.05, 0.8 * top.hook_load)
+    out = {}
+    for hosted in (False, True):
+        built = build_lumped_drillstring(scenario, host_drive=hosted)
+        assert (built.top_drive is built.string) == hosted
+        assert built.string.compiled == (hosted is False or controller == "constant_speed")
+        root = built.diagram.CreateDefaultContext()
+        built.initial_conditions()(root)
+        context = built.string.GetMyContextFromRoot(root)
+        top_context = built.top_drive.GetMyContextFromRoot(root)
+        built.string.set_state(context, q, v)
+        built.top_drive.set_operating_point(top_context, *operating)
+        built.top_drive.set_table(top_context, *table)
+        for name, mode in zip(LUMPED_CONTACTS, contact_modes):
+            built.contacts[name].set_mode(built.contacts[name].GetMyContextFromRoot(root), mode)
+        built.string.stick.set_mode(context, spin)
+        derivatives = built.string.EvalTimeDerivatives(context).CopyToVector()
+        table_rates = (derivatives[36:] if hosted else
+                       built.top_drive.EvalTimeDerivatives(top_context).CopyToVector())
+        ports = built.log_ports()
+        out[hosted] = np.concatenate([derivatives[:36], table_rates] + [
+            ports[label].Eval(ports[label].get_system().GetMyContextFromRoot(root))
+            for label in ("drive", "table", "pipe", "motor", "state", "string_energy", "bit_torque")])
+    assert np.any(out[False][18:36] != 0.0) and out[False][36] != 0.0
+    np.testing.assert_allclose(out[True], out[False], rtol=1e-12, atol=1e-12 * np.max(np.abs(out[False])))
+
+
+def test_hosted_drive_run_is_the_top_drive_systems_run(table3):
+    """0.3 s with the bit landing and the bit gauge (clearance 1 mm) impacting and sliding: the
+    hosted drive takes the same steps and meets the same events at the same times, bit for bit
+    (the same floats: the diagram's state is the same numbers in another order, RK5 works entry
+    by entry and its error norm is a maximum)."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.with_changes(contacts=tuple(contacts))
+    runs = {hosted: run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False,
+                                    built=build_lumped_drillstring(scenario, host_drive=hosted))
+            for hosted in (False, True)}
+    assert any(e.contact == "bit_gauge" for e in runs[False].events)
+    assert [(e.t, e.contact, e.to_mode) for e in runs[True].events] == \
+        [(e.t, e.contact, e.to_mode) for e in runs[False].events]
+    assert runs[True].stats["steps"] == runs[False].stats["steps"]
+    assert runs[True].stats["derivative_evaluations"] == runs[False].stats["derivative_evaluations"]
+    for label in ("state", "table", "drive", "pipe", "motor"):
+        np.testing.assert_array_equal(runs[True][label], runs[False][label])
+
+
+def test_bundled_log_is_the_log_ports_signals(table3):
+    """run_drillstring logs the string's thirteen ports through its one ``logged`` port and splits
+    it back: the same signals (labels, columns, order) with the same values, bit for bit, as
+    logging log_ports() one by one, over 0.3 s with impacts, sliding and the bit landing."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    scenario = table3.with_changes(contacts=tuple(contacts))
+    bundled = run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False)
+    built = build_lumped_drillstring(scenario)
+    assert built.log_all_ports() is not None
+    one_by_one = simulate(built.diagram, 0.3, set_initial_conditions=built.initial_conditions(),
+                          log=built.log_ports(), log_period=0.0, progress=False, **simulation_options(scenario))
+    assert any(e.contact == "bit_gauge" for e in bundled.events)
+    assert list(bundled.signals) == list(one_by_one.signals)
+    for name, values in one_by_one.signals.items():
+        np.testing.assert_array_equal(bundled.signals[name], values, err_msg=name)
+    assert bundled.modes == one_by_one.modes
+    assert build_lumped_drillstring(scenario, host_drive=False).log_all_ports() is None
+
+
+def test_a_stopped_runs_bundled_log_is_split_too(table3):
+    """A run that stops (here on a state bound every state exceeds at once) hands back, in its
+    SimulationError, what was logged under log_ports' labels, as a completed run does."""
+    from downhole_dynamics.diagrams.simulate import SimulationError
+    with pytest.raises(SimulationError) as stop:
+        run_drillstring(table3, t_final=0.1, log_period=0.0, progress=False, max_state_abs=1e-3)
+    signals = stop.value.results.signals
+    assert "logged" not in signals and signals["pipe_lump.y"].size and signals["state"].shape[1] == 36
+
+
+def test_hosted_drive_needs_the_fused_build(table3):
+    with pytest.raises(ParameterError, match="host_drive = True needs fused"):
+        build_lumped_drillstring(table3, fused=False, host_drive=True)
+
+
+def test_default_build_hosts_only_a_constant_speed_drive(table3):
+    """The compiled derivative covers the kinematic table: a speed controller keeps its TopDrive
+    system by default, so the string's derivative stays compiled."""
+    hosted = build_lumped_drillstring(table3)
+    assert hosted.top_drive is hosted.string and hosted.string.compiled == lumped_kernels.AVAILABLE
+    pi = table3.with_changes(top_drive=dataclasses.replace(table3.top_drive, controller="pi", proportional_gain=5e3))
+    built = build_lumped_drillstring(pi)
+    assert built.top_drive is not built.string and built.string.compiled == lumped_kernels.AVAILABLE
 
 
 # ------------------------------------------------------------------ compiled derivative (numba)
@@ -315,6 +426,40 @@ def test_compiled_derivatives_are_the_python_paths_bit_for_bit(table3, seed, con
             out[compiled] = string.EvalTimeDerivatives(context).CopyToVector()
         assert np.any(out[False][18:] != 0.0)
         np.testing.assert_array_equal(out[True], out[False])
+
+
+@compiled_only
+def test_compiled_derivative_follows_mode_and_operating_point_changes(table3):
+    """The compiled derivative reads the contact modes, the spin direction, the bit's contact and
+    W0 from a cache entry: changed in the same Context (as an event or a sweep changes them), the
+    next evaluation uses the new values (equal to the Python path's, which reads them directly)."""
+    built = build_lumped_drillstring(table3)
+    string = built.string
+    root = built.diagram.CreateDefaultContext()
+    built.initial_conditions()(root)
+    context = string.GetMyContextFromRoot(root)
+    q, v = _pressed_into_the_wall(table3, 11)
+    string.set_state(context, q, v)
+    seen = set()
+    gauge = built.contacts["bit_gauge"]
+    for spin, bottom, hook, wall in [("sliding_positive", "on_bottom", 50e3, "free"),
+                                     ("sliding_negative", "on_bottom", 50e3, "free"),
+                                     ("sliding_negative", "off_bottom", 50e3, "free"),
+                                     ("sliding_positive", "off_bottom", 20e3, "free"),
+                                     ("sliding_positive", "on_bottom", 20e3, "free"),
+                                     ("sliding_positive", "on_bottom", 20e3, "sliding_positive"),
+                                     ("sliding_positive", "on_bottom", 20e3, "sliding_negative")]:
+        gauge.set_mode(gauge.GetMyContextFromRoot(root), wall)
+        string.stick.set_mode(context, spin)
+        string.set_bit_contact(context, bottom)
+        string.set_operating_point(context, table3.speed, hook)
+        out = {}
+        for compiled in (True, False):
+            string.compiled = compiled
+            out[compiled] = string.EvalTimeDerivatives(context).CopyToVector()
+        np.testing.assert_array_equal(out[True], out[False])
+        seen.add(tuple(out[True]))
+    assert len(seen) == 7       # every change moved the derivatives
 
 
 @compiled_only
