@@ -104,7 +104,7 @@ class _History:
 
 
 def simulate_reference(p: dict, t_final: float, u0, v0, *, chunk: float = 5e-3, max_step: float = 2e-5,
-                       rtol: float = 1e-12, atol: float = 1e-15):
+                       rtol: float = 1e-12, atol: float = 1e-15, passes: list | None = None):
     """Events ``[(t, what)]`` from t = 0 to the first wall impact or ``t_final``.
 
     ``p``: M, K, C (physical), element_dofs (n_el, 12), element_gyroscopic (n_el, 12, 12, per
@@ -116,7 +116,9 @@ def simulate_reference(p: dict, t_final: float, u0, v0, *, chunk: float = 5e-3, 
     ``u0``, ``v0``: physical displacements and velocities at t = 0. ``chunk`` must be shorter
     than the shortest delay (checked). ``max_step``: solve_ivp sees a guard's sign only at step
     ends, so a flight shorter than a step (Table 5 variant: 0.35 ms) would go unseen; the
-    steps are held well below the shortest flight."""
+    steps are held well below the shortest flight. ``passes``: a list that gets, for every bit
+    event, the time of the pass that left the rock surface the blades meet there (< 0: the
+    closed-form helix before t = 0; > 0: the integrated history)."""
     M, K, C = (np.asarray(p[k], float) for k in ("M", "K", "C"))
     n = M.shape[0]
     M_inv = np.linalg.inv(M)
@@ -193,6 +195,11 @@ def simulate_reference(p: dict, t_final: float, u0, v0, *, chunk: float = 5e-3, 
         history.add(t, t_hit, sol.sol)
         state, t = sol.y_events[which][0], t_hit
         if which == 0:
+            if passes is not None:
+                k = 1
+                while not history.was_on_bottom(history.pass_at(state[bit + PHI] - k * pitch, t)[0]):
+                    k += 1
+                passes.append(history.pass_at(state[bit + PHI] - k * pitch, t)[0])
             if on:
                 history.leaves(t)
             else:

@@ -4,26 +4,31 @@ the PDC bit's cutting law with its state-dependent delay (method of steps on DOP
 output) and the guards written out again on the assembled FE matrices, DOP853 at rtol 1e-12
 with event functions).
 
-Table 5 with three changes that bring the events early in a short run:
+Table 5 and Table 6, each with three changes that bring the events early in a short run:
 
 * the rock bottom at t = 0 is the helix of steady drilling at 3x the steady depth of cut (as
   left by drilling at a higher WOB; ``PdcBit.set_steady_drilling``), the string in the
-  scenario's steady state: the WOB jumps at t = 0, and the bit leaves the bottom at 0.097 s,
-  after one delay (0.075 s), so the bounce reads rock cut after t = 0 (the delay on the
-  integrated history, not only the closed-form helix before t = 0); it lands again 0.35 ms
-  later, then two more bounce/landing pairs;
-* the imbalance halved (e = 1.5 mm) so that the first wall impact (node-6 stabilizer) comes at
-  0.122 s, after those bit events: until it the reference needs no contact law;
+  scenario's steady state: the WOB jumps at t = 0 and the bit bounces. Table 5: three bounces
+  and landings from 0.097 s, after one delay (0.075 s), so all of them meet rock cut after
+  t = 0 (the delay on the integrated history); Table 6: a bounce at 0.062 s on the helix cut
+  before t = 0, a second at 0.094 s on rock cut at 0.031 s. The test asserts that some bit
+  event reads the integrated history;
+* the imbalance halved (e = 1.5 mm) so that the first wall impact (node-6 stabilizer) comes
+  after those bit events (Table 5 0.122 s, Table 6 0.101 s): until it the reference needs no
+  contact law;
 * the bottom-hole profile on 4096 nodes per blade pitch instead of 512: the profile
   interpolates the rock surface linearly between its nodes, an O(h^2) error once the surface
-  is no longer the straight helix. Measured first bounce against the reference: 1.5e-6 s off
-  at 512 nodes, 2.5e-8 s at 4096 (61x for 8x: h^2).
+  is no longer the straight helix. Table 5, first bounce against the reference: 1.5e-6 s late
+  at 512 nodes, 2.5e-8 s at 4096 (61x for 8x: h^2); Table 6, second bounce: 3.5e-7 s at 512,
+  1.2e-8 s at 4096.
 
-Tolerance 1e-6 s, from convergence on both sides (measured, times against the reference at
-rtol 1e-12): the reference at rtol 1e-10 gives every event time within 1e-10 s of rtol 1e-12.
-Ours, every event to the impact, 4096 profile nodes: within 1.3e-7 s at the scenario's accuracy
-1e-7 (event accuracy 1e-7), 4.3e-8 s at 1e-8 (1e-9), 2.5e-8 s at 1e-9 (1e-10); 2.2e-8 s at
-1e-8 (1e-9) with 16,384 nodes. This test runs at accuracy 1e-8, event accuracy 1e-9 (20x
+Tolerance 1e-6 s, from convergence on both sides (measured against the reference at rtol
+1e-12): the reference at rtol 1e-10 gives every event time within 2e-13 s of it (and with
+chunks of 2 ms and steps below 1e-5 s instead of 5 ms and 2e-5 s, the same times to 1e-10 s).
+Ours, every event to the impact, 4096 profile nodes: Table 5 within 1.3e-7 s at the
+scenario's accuracy 1e-7 (event accuracy 1e-7), 4.3e-8 s at 1e-8 (1e-9), 2.5e-8 s at 1e-9
+(1e-10), 2.2e-8 s at 1e-8 (1e-9) with 16,384 nodes; Table 6 within 6.4e-8, 1.2e-8, 6.1e-9 s
+at the same three accuracies. This test runs at accuracy 1e-8, event accuracy 1e-9 (20x
 margin) and asserts every event up to the impact, not only the first bounce and impact.
 """
 
@@ -43,11 +48,11 @@ IMBALANCE_FACTOR = 0.5         # e = 1.5 mm instead of 3 mm
 PROFILE_NODES = 4096
 
 
-def _scenario():
-    s = load_drillstring_scenario("thesis_table5")
+def _scenario(name="thesis_table5", profile_nodes=PROFILE_NODES):
+    s = load_drillstring_scenario(name)
     imbalances = tuple(dataclasses.replace(i, unbalance=i.unbalance * IMBALANCE_FACTOR) for i in s.bha.imbalances)
     return s.with_changes(bha=s.bha.with_changes(imbalances=imbalances),
-                          bit=dataclasses.replace(s.bit, profile_nodes=PROFILE_NODES))
+                          bit=dataclasses.replace(s.bit, profile_nodes=profile_nodes))
 
 
 def _initial_conditions(built, history_depth):
@@ -92,22 +97,12 @@ def _reference_parameters(s, built, setup) -> tuple:
     return p, u0, v0
 
 
-@pytest.mark.slow
-def test_first_bounce_and_impact_match_the_reference():
-    s = _scenario()
-    built = build_fem_drillstring(s)
-    setup = _initial_conditions(built, HISTORY_DEPTH_FACTOR * built.steady["depth_of_cut"])
-    p, u0, v0 = _reference_parameters(s, built, setup)
-    reference = simulate_reference(p, 0.2, u0, v0)
-    kinds = [what for _, what in reference]
-    assert kinds[0] == "bounce" and "lands" in kinds and kinds[-1].startswith("impact"), reference
-    # the first bounce after one delay: it reads the history integrated after t = 0
-    assert reference[0][0] > 2 * np.pi / s.bit.blades / s.speed, reference
-    t_end = reference[-1][0] + 2e-3
-    # run_drillstring's three steps (build, set up, simulate) with the bottom set up as above
-    options = simulation_options(s)
-    options.update(accuracy=1e-8, event_accuracy=1e-9)
-    res = simulate(built.diagram, t_end, set_initial_conditions=setup, log=built.log_ports(), log_period=1e-3,
+def _our_events(built, setup, t_final, accuracy=1e-8, event_accuracy=1e-9):
+    """[(t, what)] of our diagram (run_drillstring's build, set-up and simulate, with the bottom
+    set up by ``setup``) up to its first wall impact, in the reference's names."""
+    options = simulation_options(built.scenario)
+    options.update(accuracy=accuracy, event_accuracy=event_accuracy)
+    res = simulate(built.diagram, t_final, set_initial_conditions=setup, log=built.log_ports(), log_period=1e-3,
                    progress=False, **options)
     ours = []
     for event in res.events:
@@ -118,7 +113,29 @@ def test_first_bounce_and_impact_match_the_reference():
             node = next(n for n, c in built.contacts.items() if c.get_name() == event.contact)
             ours.append((event.t, f"impact:{node}"))
             break
-    print("reference:", reference, "ours:", ours)
+    return ours
+
+
+def _reference_events(s, built, setup, **options):
+    """The reference's events and, per bit event, the time of the pass that cut the rock it meets."""
+    p, u0, v0 = _reference_parameters(s, built, setup)
+    passes = []
+    return simulate_reference(p, 0.2, u0, v0, passes=passes, **options), passes
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["thesis_table5", "thesis_table6"])
+def test_first_bounce_and_impact_match_the_reference(name):
+    s = _scenario(name)
+    built = build_fem_drillstring(s)
+    setup = _initial_conditions(built, HISTORY_DEPTH_FACTOR * built.steady["depth_of_cut"])
+    reference, passes = _reference_events(s, built, setup)
+    kinds = [what for _, what in reference]
+    assert kinds[0] == "bounce" and "lands" in kinds and kinds[-1].startswith("impact"), reference
+    # bit events that meet rock cut after t = 0: the delay on the integrated history is tested
+    assert max(passes) > 0.0, passes
+    ours = _our_events(built, setup, reference[-1][0] + 2e-3)
+    print("reference:", reference, "passes:", passes, "ours:", ours)
     assert [what for _, what in ours] == kinds
     for (t_ours, what), (t_ref, _) in zip(ours, reference):
         assert t_ours == pytest.approx(t_ref, abs=1e-6), what
