@@ -591,6 +591,12 @@ class FemDrillstringDiagram:
         return setup
 
 
+# a 2-D stick contact's held slip direction is released where |s| reaches this many slip_stop_speed
+# (BoreholeContactParams.slip_release_speed; 2 before): a stick broken near its limit creeps at a few
+# slip_stop_speed, where the free direction is stiff (README, Table 6 steps)
+SLIP_RELEASE_FACTOR = 10.0
+
+
 # the bit dwells at d = 0 when the bounce it would make instead is at most this high (m): the
 # Table 6 chatter's bounces are ~1e-12 m; Table 5's bounces (mm) are not touched
 DWELL_ENTRY_HEIGHT = 1e-9
@@ -629,10 +635,14 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
         # the damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of ~5 ns at
         # node 6). 3e-6 or 3e-5 m/s would save 10 or 20 % of the evaluations to 0.8 s, with the
         # event times 5.5e-8 or 5.8e-7 s off (README, Table 6)
+        # a held 2-D slip direction is released at SLIP_RELEASE_FACTOR x slip_stop_speed
+        # (BoreholeContact, "Why a release speed above 2 v_s")
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
-                                       slip_stop_speed=3.0 * scenario.accuracy, axial_stick=axial_stick[node])
+                                       slip_stop_speed=3.0 * scenario.accuracy, axial_stick=axial_stick[node],
+                                       slip_release_speed=(SLIP_RELEASE_FACTOR * 3.0 * scenario.accuracy
+                                                           if axial_stick[node] else 0.0))
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
     # rolling is a 2-D stick: the BHA holds V_rel = 0 and the node's xdot = 0 (README, Table 6);
     # the BHA holds the bit's zero depth of cut while it dwells (PdcBit dwelling mode)

@@ -122,8 +122,18 @@ isolation window along it) the structure removes: TimoshenkoBHA projects its vel
 the rolling rows at the next step's start. At the stop the contact rolls if
 ``|lambda| <= mu_s F_N``, else slides against lambda with d = -lambda/|lambda| held (also how a
 2-D stick breaks: at s = 0 the friction saturates along lambda). ``SlipGrowsGuard``
-``2 v_s - |s|`` releases the held direction once the slip has grown. A structure that computes
-the wrench itself reads d on ``slip_direction``.
+``2 v_s - |s|`` releases the held direction once the slip has grown (``v_r - |s|`` with
+``slip_release_speed`` v_r). A structure that computes the wrench itself reads d on
+``slip_direction``.
+
+Why a release speed above 2 v_s: near the stick limit (the force needed to stick just above
+mu_s F_N) a broken stick creeps: |s| stays within a few v_s for tens of microseconds. Released
+there, the free law -mu F_N s/|s| turns the slip's direction at the rate mu F_N / (m |s|)
+(~1e8 /s on the node-6 stabilizer at |s| = 6e-7 m/s), which explicit RK5 follows with 1e-8 s steps
+while its error keeps |s| just above v_s (Table 6, 2.25-2.45 s: 81 % of the derivative
+evaluations, README). Held up to v_r the creep ends at the stop ``s . d`` instead; the friction
+magnitude mu(|s|) F_N stays exact, its direction is the one held (at most v_r of slip across it,
+which the structure's projection at the stop removes, as the slip across d below 2 v_s before).
 
 Chatter
 -------
@@ -196,6 +206,9 @@ class BoreholeContactParams:
     slip_stop_speed    (m/s) >= 0, the 2-D slip stop's tolerance (see "Axial friction"); 0: the
                        slip stops only when V_rel crosses zero (also the behaviour without rolling:
                        the tolerance stop decides by lambda, which only a rolling contact reads)
+    slip_release_speed (m/s), ``axial_stick`` only: a held slip direction is released (friction
+                       against the slip's own direction again) where |s| grows to it; 0 (default):
+                       2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -211,6 +224,7 @@ class BoreholeContactParams:
     axial_stick_speed: float = 1e-4
     axial_stick: bool = False
     slip_stop_speed: float = 0.0
+    slip_release_speed: float = 0.0
     chatter_fallback: str = "stop"
     chatter_max_events: int = 50
     chatter_window: float = 0.1
@@ -226,6 +240,11 @@ class BoreholeContactParams:
         check_choice("allow_rolling", self.allow_rolling, (True, False))
         check_positive("axial_stick_speed", self.axial_stick_speed, "m/s")
         check_nonnegative("slip_stop_speed", self.slip_stop_speed, "m/s")
+        check_nonnegative("slip_release_speed", self.slip_release_speed, "m/s")
+        if self.slip_release_speed > 0.0 and not (self.axial_stick and
+                                                  self.slip_release_speed >= 2.0 * self.slip_stop_speed):
+            raise ParameterError(f"slip_release_speed = {self.slip_release_speed!r}: needs axial_stick and a value "
+                                 f">= 2 slip_stop_speed ({2.0 * self.slip_stop_speed!r} m/s)")
         check_choice("axial_stick", self.axial_stick, (True, False))
         if self.axial_stick and not (self.slip_stop_speed > 0.0 and self.allow_rolling):
             raise ParameterError("axial_stick = True needs allow_rolling and slip_stop_speed > 0 (the speed "
@@ -270,6 +289,8 @@ class BoreholeContact(LeafSystem):
         self._R, self._c, self._k, self._d = p.contact_radius, p.clearance, p.wall_stiffness, p.contact_damping
         self._law = p.friction     # the law's shape (Stribeck decay, steepness); mu_s, mu_k are parameters
         self._damping_time = p.contact_damping / p.wall_stiffness  # d/k (s)
+        # a held 2-D slip direction is released where |s| grows to this (SlipGrowsGuard)
+        self._release_speed = p.slip_release_speed or 2.0 * p.slip_stop_speed
 
         # Abstract state: mode; law in use ("exact"/"regularized"); recent switch
         # times (chatter fallback); fallback notes.
@@ -654,7 +675,7 @@ class BoreholeContact(LeafSystem):
         return held[0] * g.v_rel + held[1] * g.xdot    # the slip along the held direction
 
     def _slip_grows_value(self, context, g: _Kinematics, mode: int) -> float:
-        return 2.0 * self.params.slip_stop_speed - math.hypot(g.v_rel, g.xdot)
+        return self._release_speed - math.hypot(g.v_rel, g.xdot)
 
     def _rolling_margin_value(self, context, g: _Kinematics, mode: int) -> float:
         normal = self._normal_force(g, ROLLING)
@@ -832,7 +853,7 @@ class BoreholeContact(LeafSystem):
         self._switch(context, state, (ROLLING, ()) if holds else self._slide_against(needed))
 
     def _on_slip_grows(self, context, event, state):
-        # the slip grew to 2 slip_stop_speed: friction against its own direction again
+        # the slip grew to the release speed: friction against its own direction again
         g = self._kinematics(context)
         mode = self.mode(context) if g.v_rel == 0.0 else (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE)
         self._switch(context, state, (mode, ()))
