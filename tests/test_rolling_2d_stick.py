@@ -26,7 +26,7 @@ from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 from downhole_dynamics.validation import ParameterError
 
 
-def _axial_ramp_diagram(penetration, load_rate):
+def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0):
     """The thesis BHA (no springs, gravity or imbalance) translated rigidly by c + penetration
     along y, so the node-6 stabilizer presses the wall with F_N = k penetration; a lateral force
     F_N at node 6 balances the wall (everything at rest), and an axial force F = load_rate t acts
@@ -38,7 +38,8 @@ def _axial_ramp_diagram(penetration, load_rate):
     builder = DiagramBuilder()
     contact = builder.AddSystem(BoreholeContact(
         BoreholeContactParams(clearance=c, contact_radius=R, wall_stiffness=k, friction=TABLE6_FRICTION,
-                              slip_stop_speed=3e-7, axial_stick=True), name="stabilizer_node6"))
+                              slip_stop_speed=3e-7, axial_stick=True, slip_release_speed=slip_release_speed),
+        name="stabilizer_node6"))
     bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=[6], rolling_contacts=[(6, R, True)],
                                           include_imbalance=False))
     bha.set_name("bha")
@@ -96,10 +97,10 @@ def test_axial_load_is_held_by_the_2d_stick_until_mu_s_fn_then_it_slides():
     assert np.all(res["k"][after][:, 7] > 0)                   # it slides along the load
 
 
-def _contact(mode, kin, lam=(0.0, 0.0), v_s=1e-6, held=()):
+def _contact(mode, kin, lam=(0.0, 0.0), v_s=1e-6, held=(), v_r=0.0):
     contact = BoreholeContact(BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7,
                                                     friction=TABLE6_FRICTION, slip_stop_speed=v_s,
-                                                    axial_stick=True))
+                                                    axial_stick=True, slip_release_speed=v_r))
     context = contact.CreateDefaultContext()
     contact.GetInputPort("node_kinematics").FixValue(context, list(kin))
     contact.GetInputPort("rolling_force").FixValue(context, list(lam))
@@ -234,3 +235,46 @@ def test_node6_stabilizer_rolls_with_both_slips_at_the_accuracy():
     assert after_first_step.sum() > 10
     assert np.max(np.abs(res["stabilizer_node6.v_rel"][after_first_step])) <= 0.1 * table6.accuracy
     assert np.max(np.abs(res["nodes.n6.xdot"][after_first_step])) <= 0.1 * table6.accuracy
+
+
+def test_a_held_slip_direction_is_released_at_the_release_speed():
+    """``slip_release_speed`` v_r: held, SlipGrowsGuard is v_r - |s| (default 2 v_s); it releases
+    there (friction against the slip's own direction again, the mode by the sign of V_rel);
+    v_r below 2 v_s would leave no hysteresis between the hold (at v_s) and its release."""
+    v_s, v_r = 1e-6, 1e-5
+    contact, context = _contact("sliding_positive", _kin(3e-6, 4e-6), v_s=v_s, v_r=v_r, held=(0.6, 0.8))
+    assert contact.guard_values(context)["SlipGrowsGuard"] == pytest.approx(v_r - 5e-6)
+    contact, context = _contact("sliding_positive", _kin(-6e-6, 8e-6), v_s=v_s, v_r=v_r, held=(0.6, 0.8))
+    assert contact.guard_values(context)["SlipGrowsGuard"] == pytest.approx(0.0, abs=1e-18)
+    assert _fire(contact, context, "SlipGrowsGuard") == (SLIDING_NEGATIVE, ())
+    contact, context = _contact("sliding_positive", _kin(3e-6, 4e-6), v_s=v_s, held=(0.6, 0.8))
+    assert contact.guard_values(context)["SlipGrowsGuard"] == pytest.approx(2 * v_s - 5e-6)
+    with pytest.raises(ParameterError, match="slip_release_speed"):
+        BoreholeContactParams(clearance=0.01, contact_radius=0.1, wall_stiffness=1e7, axial_stick=True,
+                              slip_stop_speed=v_s, slip_release_speed=1.5 * v_s)
+
+
+def test_a_later_release_leaves_a_slip_along_a_fixed_load_direction_unchanged():
+    """The axial ramp past mu_s F_N: the stick breaks and the node slides along the load, the
+    slip direction fixed by it (axial, V_rel = 0). The direction held from the break is then the
+    slip's own, so holding it up to v_r = 10 v_s (the FEM drillstring's) or 100 v_s instead of
+    2 v_s changes nothing the integrator resolves: the break at the same time (to the event
+    window, 1e-12 s), and 2 ms later the axial slip and position agree at the run's accuracy
+    (1e-8 m/s; 1e-8 m/s x 2 ms)."""
+    t_break, penetration = 0.01, 1e-4
+    normal = 2e8 * penetration
+    load_rate = TABLE6_FRICTION.mu_static * normal / t_break
+    ends = []
+    for release in (0.0, 10 * 3e-7, 100 * 3e-7):
+        diagram, bha, contact, setup, _ = _axial_ramp_diagram(penetration, load_rate, slip_release_speed=release)
+        res = simulate(diagram, 1.2 * t_break, set_initial_conditions=setup, integrator="runge_kutta5",
+                       accuracy=1e-8, event_accuracy=1e-10, max_step_size=1e-3,
+                       log={"k": bha.GetOutputPort("kinematics_node6")}, log_period=0.0)
+        assert res.events[0].from_mode == "rolling" and res.events[0].to_mode == "sliding_positive"
+        ends.append((res.events[0].t, res["k"][-1, 7], res["k"][-1, 6]))
+    (t0, xdot0, x0), *later = ends
+    assert xdot0 > 1e-4                                       # it slides along the load
+    for t1, xdot1, x1 in later:
+        assert t1 == pytest.approx(t0, abs=1e-12)
+        assert xdot1 == pytest.approx(xdot0, abs=1e-8)
+        assert x1 == pytest.approx(x0, abs=1e-8 * 0.2 * t_break)
