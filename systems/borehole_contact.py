@@ -349,7 +349,7 @@ class BoreholeContact(LeafSystem):
             "RollingBreaksGuard", W.kPositiveThenNonPositive, self._rolling_margin_witness,
             UnrestrictedUpdateEvent(self._on_rolling_breaks))
         # 2-D stick, sliding with the friction direction held: the slip stops when it reaches
-        # zero along the held direction; above 2 slip_stop_speed its own direction takes over
+        # zero along the held direction; above the release speed its own direction takes over
         self._held_slip_stops = self.MakeWitnessFunction(
             "SlipStopsGuard", W.kPositiveThenNonPositive, self._held_slip_witness,
             UnrestrictedUpdateEvent(self._on_held_slip_stops))
@@ -383,8 +383,9 @@ class BoreholeContact(LeafSystem):
         context.get_mutable_abstract_state(self._held_index).set_value(())
 
     def held_direction(self, context) -> tuple:
-        """(d_t, d_x): the unit slip direction held while the 2-D slip is below 2 slip_stop_speed
-        (friction -mu F_N d), or () (friction against the slip's own direction)."""
+        """(d_t, d_x): the unit slip direction held while the 2-D slip is below its release speed
+        (``slip_release_speed``, default 2 slip_stop_speed; friction -mu F_N d), or () (friction
+        against the slip's own direction)."""
         return context.get_abstract_state(self._held_index).get_value()
 
     def set_held_direction(self, context, direction) -> None:
