@@ -97,12 +97,13 @@ from pydrake.systems.framework import (BasicVector, ContinuousStateIndex, EventS
 from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS,
                                            SPIN, TILT_Y, TILT_Z)
 from downhole_dynamics.guards import require_finite
-from downhole_dynamics.validation import ParameterError, check_choice, check_finite, check_nonnegative, check_positive
+from downhole_dynamics.validation import ParameterError, check_choice, check_nonnegative, check_positive
 from downhole_dynamics.bit_rock import StribeckBitParams
 from downhole_dynamics.systems._bit_base import CONTACT_NAMES, OFF_BOTTOM, ON_BOTTOM
 from downhole_dynamics.systems.borehole_contact import FREE, ROLLING, BoreholeContact
 from downhole_dynamics.systems.stribeck_bit import StribeckBit
-from downhole_dynamics.systems.top_drive import TopDriveParams, motor_torque, pipe_torques, table_rates
+from downhole_dynamics.systems.top_drive import (DriveOperatingPoint, TopDriveParams, motor_torque, pipe_torques,
+                                                  table_rates)
 from downhole_dynamics.systems.torsional_stick import SLIDING_NEGATIVE, SLIDING_POSITIVE, STUCK, TorsionalStick
 
 __all__ = ["LumpedDrillstring", "LumpedDrillstringParams", "LUMPS", "COMPILED_AVAILABLE"]
@@ -238,7 +239,7 @@ _TABLE_ANGLE, _TABLE_SPEED, _TABLE_INTEGRAL = 2 * N_DOF, 2 * N_DOF + 1, 2 * N_DO
 _KINEMATICS = ((LAT_Y, 0), (LAT_Z, 0), (LAT_Y, 1), (LAT_Z, 1), (SPIN, 0), (SPIN, 1), (AXIAL, 0), (AXIAL, 1))
 
 
-class LumpedDrillstring(LeafSystem):
+class LumpedDrillstring(DriveOperatingPoint, LeafSystem):
     __doc__ = __doc__
 
     BIT_SPIN_INDEX = N_DOF + _index(2, SPIN)   # bit phidot in the continuous state (q, v)
@@ -818,16 +819,6 @@ class LumpedDrillstring(LeafSystem):
         state = context.get_mutable_continuous_state_vector()
         for index, value in ((_TABLE_ANGLE, angle), (_TABLE_SPEED, speed), (_TABLE_INTEGRAL, integral)):
             state.SetAtIndex(index, value)
-
-    def set_operating_point(self, context, speed: float, hook_load: float) -> None:
-        """The hosted drive's set speed (rad/s) and static load W0 (N) in this Context."""
-        check_finite("top_drive.speed", speed, "rad/s")
-        check_nonnegative("top_drive.hook_load", hook_load, "N")
-        context.get_mutable_numeric_parameter(self._operating_index).SetFromVector([speed, hook_load])
-
-    def set_speed(self, context) -> float:
-        """The hosted drive's set speed (rad/s) of this Context."""
-        return context.get_numeric_parameter(self._operating_index).GetAtIndex(0)
 
     def hook_load(self, context) -> float:
         """W0 (N) on the pipe lump: the hosted drive's operating point, else the ``hook_load`` input."""

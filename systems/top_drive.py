@@ -49,7 +49,7 @@ from downhole_dynamics.guards import require_finite
 from downhole_dynamics.validation import (ParameterError, check_choice, check_finite, check_nonnegative,
                                           check_positive)
 
-__all__ = ["TopDrive", "TopDriveParams", "CONTROLLERS", "pipe_torques", "motor_torque", "table_rates"]
+__all__ = ["TopDrive", "TopDriveParams", "DriveOperatingPoint", "CONTROLLERS", "pipe_torques", "motor_torque", "table_rates"]
 
 CONTROLLERS = ("constant_speed", "pi", "soft_torque")
 
@@ -140,7 +140,22 @@ def table_rates(params: TopDriveParams, gains: tuple[float, float], speed: float
     return speed, (torque - on_table) / params.table_inertia, integrate
 
 
-class TopDrive(LeafSystem):
+class DriveOperatingPoint:
+    """The drive's operating point (set speed, W0) as a numeric parameter ``_operating_index`` of
+    the Context: TopDrive's, and the lumped string's when it hosts the drive."""
+
+    def set_operating_point(self, context, speed: float, hook_load: float) -> None:
+        """The set speed (rad/s) and static load W0 (N) in this Context (Params' values by default)."""
+        check_finite("top_drive.speed", speed, "rad/s")
+        check_nonnegative("top_drive.hook_load", hook_load, "N")
+        context.get_mutable_numeric_parameter(self._operating_index).SetFromVector([speed, hook_load])
+
+    def set_speed(self, context) -> float:
+        """The set speed (rad/s) of this Context."""
+        return context.get_numeric_parameter(self._operating_index).GetAtIndex(0)
+
+
+class TopDrive(DriveOperatingPoint, LeafSystem):
     output_fields = {
         "rotary_table": ("angle", "speed"),
         "drive_torque": ("torque",),
@@ -176,16 +191,6 @@ class TopDrive(LeafSystem):
         """Initial table angle (rad), speed (rad/s, default the set speed) and PI integral."""
         speed = self.set_speed(context) if speed is None else speed
         context.get_mutable_continuous_state_vector().SetFromVector([angle, speed, integral])
-
-    def set_operating_point(self, context, speed: float, hook_load: float) -> None:
-        """The set speed (rad/s) and static load W0 (N) in this Context (Params' values by default)."""
-        check_finite("top_drive.speed", speed, "rad/s")
-        check_nonnegative("top_drive.hook_load", hook_load, "N")
-        context.get_mutable_numeric_parameter(self._operating_index).SetFromVector([speed, hook_load])
-
-    def set_speed(self, context) -> float:
-        """The set speed (rad/s) of this Context."""
-        return context.get_numeric_parameter(self._operating_index).GetAtIndex(0)
 
     # ------------------------------------------------------------------ physics
     def _pipe(self, context):

@@ -13,9 +13,7 @@ import json
 import os
 import pickle
 import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +22,7 @@ import pytest
 from downhole_dynamics.analysis import drillstring
 from downhole_dynamics.analysis._cli import run
 from downhole_dynamics.diagrams.drillstring import build_drillstring, load_drillstring_scenario, run_drillstring
+from tests.cli_interrupts import interrupt_when
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -126,14 +125,6 @@ def test_resume_with_other_options_is_refused_in_one_line(tmp_path, capsys):
     assert "already completed" in capsys.readouterr().out
 
 
-def _wait_for(condition, timeout_s, what):
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.05)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp_path, signum, code):
@@ -145,23 +136,10 @@ def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     assert run(drillstring.main, argv + ["--out", str(straight)]) == 0
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.Popen([sys.executable, str(ROOT / "analysis" / "drillstring.py"), *argv, "--out", str(stopped)],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    try:
-        _wait_for(lambda: proc.poll() is not None or (stopped / drillstring.CHECKPOINT_FILE).exists(), 300,
-                  "the first checkpoint")
-        assert proc.poll() is None, proc.communicate()
-        if signum == signal.SIGINT:
-            os.killpg(proc.pid, signal.SIGINT)         # Ctrl-C on a terminal
-        else:
-            proc.send_signal(signal.SIGTERM)           # kill PID
-        _, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == code, stderr
+    returncode, stderr, _ = interrupt_when([sys.executable, str(ROOT / "analysis" / "drillstring.py"), *argv, "--out", str(stopped)],
+                                           ROOT, env, lambda: (stopped / drillstring.CHECKPOINT_FILE).exists(),
+                                           "the first checkpoint", signum, timeout=300)
+    assert returncode == code, stderr
     assert "--resume" in stderr
     summary = json.loads((stopped / "summary.json").read_text())
     assert summary["status"] == "partial" and 0.5 <= summary["t_end_s"] < 12.0

@@ -7,7 +7,6 @@ import math
 import os
 import re
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -17,6 +16,7 @@ import pytest
 from downhole_dynamics.analysis import stick_slip_map
 from downhole_dynamics.analysis._cli import CliError, prepare_output_dir
 from downhole_dynamics.analysis.sweep import RECORD_FILE, grid, read_record, run_sweep
+from tests.cli_interrupts import interrupt_when, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 CALLS = []
@@ -156,16 +156,6 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _wait_for(condition, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-
-
 def _done_count(record: Path) -> int:
     return sum(entry["status"] == "done" for entry in read_record(record).values())
 
@@ -174,24 +164,11 @@ def _interrupt(command, out: Path, signum: int, done_before_signal: int = 1):
     """Start ``command``, send ``signum`` once ``done_before_signal`` cells are recorded; return
     (exit code, stderr, worker pids seen)."""
     env = {**os.environ, "MPLBACKEND": "Agg", "DOWNHOLE_PROGRESS_INTERVAL": "1"}
-    proc = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
-    try:
-        _wait_for(lambda: proc.poll() is not None or _done_count(out / RECORD_FILE) >= done_before_signal,
-                  600, f"{done_before_signal} finished cell(s)")
-        assert proc.poll() is None, proc.communicate()
-        workers = _descendants(proc.pid)
-        if signum == signal.SIGINT:
-            os.killpg(proc.pid, signal.SIGINT)         # Ctrl-C on a terminal
-        else:
-            proc.send_signal(signal.SIGTERM)           # kill PID
-        _, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    _wait_for(lambda: not any(_alive(pid) for pid in workers), 30, "the workers to exit")
-    return proc.returncode, stderr, workers
+    returncode, stderr, workers = interrupt_when(
+        command, ROOT, env, lambda: _done_count(out / RECORD_FILE) >= done_before_signal,
+        f"{done_before_signal} finished cell(s)", signum, before_signal=lambda proc: _descendants(proc.pid))
+    wait_for(lambda: not any(_alive(pid) for pid in workers), 30, "the workers to exit")
+    return returncode, stderr, workers
 
 
 @pytest.mark.slow
