@@ -303,6 +303,7 @@ class _Monitor:
         self.max_step = max_step
         self.min_hinted_step = min_hinted_step
         self.hint_systems = [s for s in leaf_systems(diagram) if isinstance(s, StepHints)]
+        self.steers_steps = bool(self.hint_systems or self.guard_systems) and integrator is not None
         self.contexts: dict[int, object] = {}
         self.current_max_step = max_step
         self.log = log
@@ -323,8 +324,10 @@ class _Monitor:
         # protocol's isinstance costs microseconds: once here, not per step)
         self.report_systems = [s for s in leaf_systems(diagram)
                                if s in self.mode_systems or s in self.hint_systems or s in self.guard_systems]
-        # per guard system: its index in report_systems
+        # per guard system: its index in report_systems (None: every report system is one, in order)
         self.guard_report_index = [self.report_systems.index(s) for s in self.guard_systems]
+        if self.guard_report_index == list(range(len(self.report_systems))):
+            self.guard_report_index = None
         self.has_modes = any(s in self.mode_systems for s in self.report_systems)
         self.reports: list[tuple | None] = [None] * len(self.report_systems)    # this step's
         self.last_system_modes: list[dict | None] | None = None    # the last modes, per report system
@@ -358,27 +361,29 @@ class _Monitor:
             self.contexts[key] = system.GetMyContextFromRoot(root)
         return self.contexts[key]
 
-    def _report_function(self, system) -> Callable:
-        """``context -> (modes, guard values, step hint)`` of one report system: its step_report,
-        or its get_modes / guard_values / max_step_hint one by one (None for a member it lacks
-        or the run does not need)."""
+    def _report_function(self, system) -> tuple[Callable, bool]:
+        """``(report, guards)``: ``report(context, guards) -> (modes, guard values, step hint)`` of
+        one report system: its step_report, or its get_modes / guard_values / max_step_hint one by
+        one (None for a member it lacks or the run does not need)."""
+        guards = bool(self.guard_systems)
         if isinstance(system, StepReport):
-            step_report, guards = system.step_report, bool(self.guard_systems)
-            return lambda context: step_report(context, guards)
+            return system.step_report, guards      # called as it is: no wrapper per step
         get_modes = system.get_modes if system in self.mode_systems else None
         guard_values = system.guard_values if system in self.guard_systems else None
         hint = system.max_step_hint if system in self.hint_systems else None
-        return lambda context: (get_modes(context) if get_modes is not None else None,
-                                guard_values(context) if guard_values is not None else None,
-                                hint(context) if hint is not None else None)
+        if get_modes is not None and guard_values is not None and hint is not None:
+            return (lambda context, _: (get_modes(context), guard_values(context), hint(context))), guards
+        return (lambda context, _: (get_modes(context) if get_modes is not None else None,
+                                    guard_values(context) if guard_values is not None else None,
+                                    hint(context) if hint is not None else None)), guards
 
     def report_all(self, root) -> list[tuple]:
         """This step's report of every report system (also kept in ``self.reports``)."""
-        if self._report_table is None:
-            self._report_table = [(self._report_function(s), self.context_of(s, root)) for s in self.report_systems]
-        reports = self.reports
-        for k, (report, context) in enumerate(self._report_table):
-            reports[k] = report(context)
+        table = self._report_table
+        if table is None:
+            table = self._report_table = [(*self._report_function(s), self.context_of(s, root))
+                                          for s in self.report_systems]
+        self.reports = reports = [report(context, guards) for report, guards, context in table]
         return reports
 
     def _combined_modes(self, reports) -> dict[str, str]:
@@ -450,17 +455,15 @@ class _Monitor:
             return EventStatus.Failed(self.diagram, self.failure)
 
         reports = self.report_all(root)
+        system_modes = [report[0] for report in reports]
         last_system_modes = self.last_system_modes
-        changed = False
+        # (one list comparison per step, element by element, identity first: a contact hands back
+        # the same dict while its mode holds; the labels are combined only on a change)
+        changed = last_system_modes is not None and self.has_modes and system_modes != last_system_modes
         if last_system_modes is None:
-            self.last_system_modes = [report[0] for report in reports]
+            self.last_system_modes = system_modes
             self.last_modes = self._combined_modes(reports)
-        elif self.has_modes:
-            for report, before in zip(reports, last_system_modes):
-                if report[0] != before:
-                    changed = True
-                    break
-        if changed:                 # (one small dict comparison per system and step; the labels only on a change)
+        if changed:
             modes = self._combined_modes(reports)
             for label, mode in modes.items():
                 before = self.last_modes.get(label)
@@ -472,16 +475,18 @@ class _Monitor:
                     if self.failure:
                         return EventStatus.Failed(self.diagram, self.failure)
             self.last_modes = modes
-            self.last_system_modes = [report[0] for report in reports]
-        logged = self.record(root, force=changed)
-        if logged:
-            for label, mode in self.last_modes.items():
-                self.mode_samples.setdefault(label, []).append(mode)
-        if not stalled and self.last_time is not None:
-            self.step_before = t - self.last_time
+            self.last_system_modes = system_modes
+        # (record's test of a sample due, without its call on the steps between samples)
+        if changed or (not stalled and (self.log_period <= 0 or t >= self.next_log_time - 1e-12)):
+            if self.record(root, force=changed):
+                for label, mode in self.last_modes.items():
+                    self.mode_samples.setdefault(label, []).append(mode)
+        last_time = self.last_time
+        if not stalled and last_time is not None:
+            self.step_before = t - last_time
         self.last_time = t
-        if (self.hint_systems or self.guard_systems) and self.integrator is not None:
-            self.apply_step_hints(root, reports)
+        if self.steers_steps:
+            self.apply_step_hints(t, reports)
         if self.step_observer is not None:
             self.step_observer(root, self.integrator)
         if self.bar is not None and (t - self.bar_shown >= 0.002 * self.t_final or t >= self.t_final):
@@ -531,6 +536,7 @@ class _Monitor:
         """Continue with this root context and integrator (a new Simulator at a checkpoint): the
         per-step tables that hold subsystem contexts are built again."""
         self.integrator = integrator
+        self.steers_steps = bool(self.hint_systems or self.guard_systems) and integrator is not None
         self.contexts.clear()
         self._report_table = self._log_table = self._state_table = None
 
@@ -553,22 +559,35 @@ class _Monitor:
 
     def _state_is_sound(self, root) -> bool:
         """Every continuous state finite (and within max_state_abs). Runs every step, so first the
-        diagram's whole state by one copy and one dot product (|x|_2 finite and within the smallest
-        bound: every leaf is sound). Only when that fails, leaf by leaf: each leaf's state read as
-        its numpy view and checked by |x|_2, then max|x| (NaN fails both comparisons); up to 16
-        states in Python floats instead (sum for NaN/inf, max for the bound)."""
+        diagram's whole state by one dot product per leaf (|x|_2 finite and within the smallest
+        bound: every leaf is sound), on numpy views of the leaves' state vectors kept from the first
+        call. Only when that fails, leaf by leaf: each leaf's state read as its numpy view and
+        checked by |x|_2, then max|x| (NaN fails both comparisons); up to 16 states in Python
+        floats instead (sum for NaN/inf, max for the bound)."""
         if self._state_table is None:
             self._state_table = []
             for system in self.state_systems:
                 vector = self.context_of(system, root).get_continuous_state_vector()
                 self._state_table.append((vector, isinstance(vector, BasicVector), vector.size(),
                                           self.bounds.get(id(system), math.inf)))
-            # the whole diagram's state in one copy and one dot product: |x|_2 >= every |x_i|, so
-            # |x|_2 finite and within the smallest bound settles every system at once
+            # |x|_2 of the whole state >= every |x_i|, so |x|_2 finite and within the smallest bound
+            # settles every system at once. Read through views of the leaves' BasicVectors, which
+            # Drake writes in place (steps, events, SetContinuousState) for the context's life (a
+            # new context: use() drops this table): no copy of the state per step (2-3 us of the
+            # whole state's CopyToVector on the drillstrings); the whole state copied otherwise
+            basic = all(entry[1] for entry in self._state_table)
+            self._state_views = [entry[0].value() for entry in self._state_table if entry[2]] if basic else None
             self._whole_state = root.get_continuous_state_vector()
             self._smallest_bound = min((entry[3] for entry in self._state_table), default=math.inf)
-        x = self._whole_state.CopyToVector()
-        norm = math.sqrt(_dot(x, x))
+        views = self._state_views
+        if views is not None:
+            squares = 0.0
+            for x in views:
+                squares += x.dot(x)
+            norm = math.sqrt(squares)
+        else:
+            x = self._whole_state.CopyToVector()
+            norm = math.sqrt(_dot(x, x))
         if norm <= self._smallest_bound and norm != math.inf:
             return True
         for vector, basic, size, bound in self._state_table:
@@ -608,7 +627,7 @@ class _Monitor:
                      "downhole_dynamics.guards.require_finite")
         return f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}"
 
-    def apply_step_hints(self, root, reports):
+    def apply_step_hints(self, t, reports):
         smallest = math.inf
         for report in reports:
             hint = report[2]
@@ -616,7 +635,7 @@ class _Monitor:
                 smallest = hint
         limit = min(self.max_step, max(smallest, self.min_hinted_step))
         if self.guard_systems:
-            step, left, settled = self.crossing_step(root, reports)
+            step, left, settled = self.crossing_step(t, reports)
             if settled and smallest >= CROSSING_HINT_SAME * left:
                 limit = min(self.max_step, step)     # the hints see the same crossing, less precisely
             else:
@@ -625,7 +644,7 @@ class _Monitor:
             self.integrator.set_maximum_step_size(limit)
             self.current_max_step = limit
 
-    def crossing_step(self, root, reports) -> tuple[float, float, bool]:
+    def crossing_step(self, t, reports) -> tuple[float, float, bool]:
         """(step, time left, settled) for the nearest predicted guard crossing (inf, inf, False: none).
 
         The crossing time comes from a secant through each guard's values at the last two
@@ -637,41 +656,43 @@ class _Monitor:
         prediction (``settled_crossings``) ends the step CROSSING_MARGIN estimated errors short
         of the crossing instead, when that is nearer to it.
         """
-        t = root.get_time()
         window = self.crossing_window
+        crossing = CROSSING_STEP_WINDOWS * window      # the step that crosses
         nearest = nearest_step = math.inf      # the time left to the crossing that sets the step
         nearest_settled = False
+        settled_crossings = self.settled_crossings
         last_guards = self.last_guards
-        for i, k in enumerate(self.guard_report_index):
-            modes, values, _ = reports[k]
+        index = self.guard_report_index
+        for i, (modes, values, _) in enumerate(reports if index is None else [reports[k] for k in index]):
             last = last_guards[i]
-            same_mode = last is not None and last[1] == modes and t > last[0]
             # (time, modes, values, the step end before in the same mode: (time, values) or None)
-            last_guards[i] = (t, modes, values, (last[0], last[2]) if same_mode else None)
-            if not same_mode:
+            if last is None or last[1] != modes or not t > last[0]:
+                last_guards[i] = (t, modes, values, None)
                 continue
-            dt = t - last[0]
-            older = last[3]
+            t_prev, _, values_prev, older = last
+            last_guards[i] = (t, modes, values, (t_prev, values_prev))
+            dt = t - t_prev
             for name, w in values.items():
-                w_prev = last[2].get(name)
+                w_prev = values_prev.get(name)
                 if w_prev is None or w == 0.0 or (w > 0.0) != (w_prev > 0.0) or abs(w) >= abs(w_prev):
                     continue            # not approaching zero
                 left = w * dt / (w_prev - w)
+                settled = False
                 if left <= 0.5 * window:
-                    step, settled = CROSSING_STEP_WINDOWS * window, False
+                    step = crossing
                 else:
-                    step, settled = max(CROSSING_APPROACH * left, CROSSING_STEP_WINDOWS * window), False
-                    error = None
-                    w_old = older[1].get(name) if self.settled_crossings and older is not None else None
+                    step = CROSSING_APPROACH * left
+                    if crossing > step:        # (max(), as a comparison: the same float)
+                        step = crossing
+                    w_old = older[1].get(name) if settled_crossings and older is not None else None
                     if w_old is not None and (w_old > 0.0) == (w > 0.0) and abs(w_old) > abs(w_prev):
                         # the secant's error: its distance from inverse quadratic interpolation
                         # through the last three step ends (t as a quadratic in the guard value)
-                        t_old, t_prev = older[0], last[0]
+                        t_old = older[0]
                         quadratic = (t_old * w_prev * w / ((w_old - w_prev) * (w_old - w))
                                      + t_prev * w_old * w / ((w_prev - w_old) * (w_prev - w))
                                      + t * w_old * w_prev / ((w - w_old) * (w - w_prev)))
                         error = abs(quadratic - (t + left))
-                    if error is not None:
                         margin = max(CROSSING_MARGIN * error, CROSSING_LAND * window)
                         if margin < CROSSING_SETTLED_MARGIN * left:
                             settled = True
