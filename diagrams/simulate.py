@@ -353,6 +353,7 @@ class _Monitor:
         self._report_table = None
         self._log_table = None
         self._state_table = None        # rebuilt by set_bounds (it holds the bounds)
+        self._state_views = None        # the leaves' state vectors as numpy views (_state_is_sound)
 
     def context_of(self, system, root):
         # subsystem contexts live as long as the root context; look them up once
