@@ -239,3 +239,35 @@ def test_crossing_prediction_keeps_the_closed_form_impact_times(settled):
         # the parabola's secant settles as the impact nears: the approach takes no more steps
         plain = simulate(diagram, 2.5, settled_crossings=False, **options)
         assert res.stats["steps"] <= plain.stats["steps"]
+
+
+class Jumper(LeafSystem):
+    """xdot = 0 for ``size`` states, set to ``value`` by an unrestricted update at t = ``at``."""
+
+    def __init__(self, size, at, value):
+        super().__init__()
+        self.value = value
+        self.DeclareContinuousState(size)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(100.0, at, self._jump)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetFromVector(np.zeros(self.num_continuous_states()))
+
+    def _jump(self, context, state):
+        x = state.get_mutable_continuous_state().get_mutable_vector()
+        x.SetFromVector(np.full(self.num_continuous_states(), self.value))
+
+
+@pytest.mark.parametrize("size", [3, 40])
+def test_a_state_set_by_an_event_is_checked_at_the_next_step_end(size):
+    # the state check reads each leaf's state through a view kept from the first step (Drake writes
+    # the state in place): a state an event sets, not the integrator, is still the one checked; the
+    # update applies at the start of the step after t = 0.5 s, seen at that step's end (max 10 ms)
+    builder = DiagramBuilder()
+    # (a NaN set by an event is not tested: Drake then retries its first step without end, on
+    # main's code too, before any monitor call)
+    builder.AddSystem(Jumper(size, 0.5, 1e9)).set_name("jumper")
+    res = simulate(builder.Build(), 1.0, max_step_size=0.01, max_state_abs=1e3, raise_on_failure=False)
+    assert res.status == "stopped"
+    assert "'jumper' diverged" in res.message and "exceeds max_state_abs 1000" in res.message, res.message
+    assert 0.5 <= res.stats["t_end"] <= 0.5 + 0.01 + 1e-12
