@@ -419,6 +419,9 @@ class FemDrillstringScenario:
     start: str = "steady"
     refine: int = 1
     code_wall_stiffness: float | None = None     # K_f of FEM_Drillstring.m (2e9), an option
+    # [contacts] bit_gauge_axial_stick: the bit gauge's rolling is a 2-D stick also where the bit
+    # dwells (its axial row left to the rock while dwelling); False: 1-D, axial friction smoothed
+    gauge_axial_stick: bool = False
     t_final: float = 50.0
     max_step: float = 2e-3
     accuracy: float = 1e-7
@@ -479,6 +482,9 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
                      {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
     contacts = dict(data.pop("contacts", {}))
     nodes = contacts.pop("nodes", "all")
+    gauge_axial_stick = contacts.pop("bit_gauge_axial_stick", False)
+    if not isinstance(gauge_axial_stick, bool):
+        raise ParameterError(f"contacts.bit_gauge_axial_stick = {gauge_axial_stick!r}: must be true or false")
     Table(contacts, "contacts", consume=True).done()
     if nodes == "all":
         nodes = list(range(1, base.n_nodes + 1))
@@ -534,7 +540,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
         bha=bha, top_drive=top, bit=bit, contact_nodes=tuple(nodes), friction=law,
         contact_damping=hole.get("contact_damping", 1000.0), bit_on=bit_on, gravity=gravity,
         start=initial.pop("start", "steady"), refine=check_integer("physics.refine", refine, low=1, high=50),
-        code_wall_stiffness=hole.get("code_wall_stiffness"),
+        code_wall_stiffness=hole.get("code_wall_stiffness"), gauge_axial_stick=gauge_axial_stick,
         **_read_simulation(simulation, t_final=50.0, max_step=2e-3, accuracy=1e-7, event_accuracy=1e-7),
         name=str(data.pop("name", path.stem)))
     _no_leftovers(initial, simulation, data, path)
@@ -659,7 +665,7 @@ DWELL_ENTRY_HEIGHT = 1e-9
 
 
 def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, fused: bool = True,
-                          dwelling: bool = True) -> FemDrillstringDiagram:
+                          dwelling: bool = True, gauge_axial_stick: bool | None = None) -> FemDrillstringDiagram:
     """Wire the FEM drillstring. ``reduction``: optional callable full model -> reduced model with
     the same physical boundary DOFs at the contact, imbalance and bit nodes (e.g.
     ``lambda m: analysis.modal.craig_bampton(m, nodes, 20)``).
@@ -671,7 +677,13 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     force): the same dynamics (tests/test_drillstring_fem.py checks the derivatives equal) in
     one Python callback per evaluation for the structure and its contacts instead of fifteen.
     ``fused=False``: every contact and the bit wired to ``wrench_node<N>`` (linearizable).
-    ``dwelling=False``: the PDC bit without its dwelling mode (as before it had one)."""
+    ``dwelling=False``: the PDC bit without its dwelling mode (as before it had one).
+    ``gauge_axial_stick`` (None: the scenario's ``[contacts] bit_gauge_axial_stick``, default
+    False): the bit gauge's rolling is a 2-D stick where the bit can dwell too, its axial row
+    left to the rock while the bit dwells (TimoshenkoBHA, "Dwelling PDC bit"); False: there it
+    rolls 1-D, its axial friction smoothed below ``axial_stick_speed``."""
+    if gauge_axial_stick is None:
+        gauge_axial_stick = scenario.gauge_axial_stick
     bha_desc = scenario.bha
     full = assemble(bha_desc, refine=scenario.refine)
     model = full if reduction is None else reduction(full)
@@ -680,10 +692,10 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     builder = DiagramBuilder()
     contacts = {}
     dwelling = bit_node if scenario.bit_on and dwelling else None
-    # the bit gauge's contact rolls as a 1-D stick where the bit can dwell: an axial stick there
-    # and the rock's zero depth of cut would hold the same DOF, and how the two share the axial
-    # load is indeterminate (the dwell row's response to a wear-flat force is then zero)
-    axial_stick = {node: node != dwelling for node in nodes}
+    # the bit gauge's contact rolls as a 1-D stick where the bit can dwell (default): an axial
+    # stick there and the rock's zero depth of cut hold the same DOF; with gauge_axial_stick the
+    # BHA leaves the stick's axial row to the rock while the bit dwells
+    axial_stick = {node: gauge_axial_stick or node != dwelling for node in nodes}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
         # rolling is a 2-D stick (axial_stick); below 3x the integrator's velocity accuracy the

@@ -548,13 +548,18 @@ class CompiledStick:
         self.scratch = np.zeros((3, 2 * K))
         self.nodes = kernel.rolling_nodes
 
-    def __call__(self, a_c, values, active, trial):
+    def __call__(self, a_c, values, active, trial, axial=None):
         """(lambda as a list, the rows' combination) as the Python path computes them; ``values``:
-        the kernel's gathered values (rolling contacts at ``offset``); ``a_c``: a float array. The
+        the kernel's gathered values (rolling contacts at ``offset``); ``a_c``: a float array;
+        ``axial``: per contact whether its axial row is in (None: the kernel's). The
         combination is this object's array, rewritten by the next call."""
         solve = _compiled_stick or _stick_kernel()
         rolling = np.array(values[self.offset:self.offset + self.combination.size], dtype=float)
-        status = solve(a_c, rolling, self.radii, self.axial, self.H6, np.array(active, dtype=np.bool_),
+        if axial is None:
+            axial = self.axial
+        elif not isinstance(axial, np.ndarray):
+            axial = np.array(axial, dtype=np.bool_)
+        status = solve(a_c, rolling, self.radii, axial, self.H6, np.array(active, dtype=np.bool_),
                        bool(trial), self.beta, self.lambda_start, self.lam, self.combination, self.scratch)
         if status:
             from downhole_dynamics.validation import ParameterError

@@ -61,7 +61,10 @@ Dwelling PDC bit (``dwelling_bit`` = its node): while the bit's ``dwell_row`` is
 active the derivatives hold its zero depth of cut, one more row ``x'' - S' phi'' = rhs``
 on the bit node with the rock's wrench lambda times the row's unit wrench; lambda (the
 wear-flat force) from two solves of the rolling KKT (it is affine in the free
-acceleration), so the rolling rows stay untouched (see ``_declare_dwelling_bit``).
+acceleration), so the rolling rows stay untouched (see ``_declare_dwelling_bit``). A 2-D stick
+contact at the bit node (the bit gauge) leaves its axial row out while the dwell row is active
+(the rock holds the node; the wall's axial friction is 0 then, lambda_x = 0) and holds the node
+axially as elsewhere while the bit cuts or is off bottom.
 
 Fused contacts (``fused_contacts`` = [(node, contact), ...]): the BHA computes
 those contacts' wrenches itself inside its derivatives, from its own state and
@@ -470,10 +473,12 @@ class _FloatKernel:
             a = a + extra
         return a
 
-    def constrained(self, a, values, active, trial=False):
-        """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained."""
+    def constrained(self, a, values, active, trial=False, axial=None):
+        """(acceleration, lambda per rolling contact) as TimoshenkoBHA._constrained; ``axial``: per
+        contact whether its 2-D stick's axial row is in (None: ``self.axial``; the dwelling bit's
+        gauge contact leaves it out while the rock holds the node, see TimoshenkoBHA)."""
         if self.any_axial:
-            return self._constrained_2d(a, values, active, trial)
+            return self._constrained_2d(a, values, active, trial, self.axial if axial is None else axial)
         K = self.n_rolling
         lam = [0.0] * K
         if not K or not (trial or True in active):
@@ -522,7 +527,7 @@ class _FloatKernel:
                     lam[k] = _solve_symmetric(S, rhs, on + [k])[-1]
         return a, lam
 
-    def _constrained_2d(self, a, values, active, trial):
+    def _constrained_2d(self, a, values, active, trial, axial):
         """constrained() with 2-D stick contacts: per contact its no-slip row and, for a 2-D
         stick, the axial row xdot = 0 (J = e_x) whose force enters as the contact's axial friction
         does (B = e_x + R e_z e_tilt_y - R e_y e_tilt_z: the force acts at the contact point), so
@@ -533,7 +538,7 @@ class _FloatKernel:
             return a, [0.0] * self.n_lambda
         if self.compiled_stick is not None:
             a_c = a[self.dofs6] if self.identity else self.B6 @ a
-            lam, combination = self.compiled_stick(a_c, values, active, trial)
+            lam, combination = self.compiled_stick(a_c, values, active, trial, axial)
             if True in active:
                 a = a + self.G6 @ combination
             return a, lam
@@ -553,7 +558,7 @@ class _FloatKernel:
             c = 6 * k
             no_slip = ((0, wy), (1, wz), (2, R))
             these = [(no_slip, no_slip, b - (wy * a_c[c] + wz * a_c[c + 1] + R * a_c[c + 2]))]
-            if self.axial[k]:
+            if axial[k]:
                 # J = e_x; B = (1, R e_z, -R e_y) on (x, tilt_y, tilt_z), e_z = -wy, e_y = wz
                 these.append((((3, 1.0),), ((3, 1.0), (4, -R * wy), (5, -R * wz)), -beta * xdot - a_c[c + 3]))
             rows[k] = these
@@ -1011,7 +1016,7 @@ def TimoshenkoBHA_(T):
                     held[j] = (values[2 * i], values[2 * i + 1])
             return held
 
-        def _stick_rows(self, k, u, u_dot, a):
+        def _stick_rows(self, k, u, u_dot, a, axial=None):
             """Rows of rolling contact k as (J, B, rhs) in generalized coordinates (B: how its
             force enters; J = B for the no-slip row), or None where r = 0. A 2-D stick adds the
             axial row xdot = 0, J = e_x, B = e_x + R e_z e_tilt_y - R e_y e_tilt_z (the axial
@@ -1026,6 +1031,8 @@ def TimoshenkoBHA_(T):
             (jy, jz, jphi), rhs, _ = row
             J = jy * T_rows[0] + jz * T_rows[1] + jphi * T_rows[2]
             rows = [(J, J, rhs - J @ a)]
+            if axial is not None and not axial[k]:
+                return rows             # the axial row left out (the dwelling bit's gauge)
             axial = pre.rolling_axial[k]
             if axial is not None:
                 r = radial_position(y, z)
@@ -1086,7 +1093,7 @@ def TimoshenkoBHA_(T):
                     state.get_mutable_abstract_state(self._stuck_index).set_value(now)
                     changed = True
                     if any(on and not was for on, was in zip(now, before)):
-                        x = self._project_new_sticks(now, x)
+                        x = self._project_new_sticks(now, x, self._dwelling_now(context))
             # the bit's entry velocity is of the step-start Context: after a stick's projection
             # it is out of date, so the bit's waits for the next step (it is still there then)
             if self.bit_dwelling_port is not None and not changed:
@@ -1098,16 +1105,22 @@ def TimoshenkoBHA_(T):
             state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(x)
             return EventStatus.Succeeded()
 
-        def _project_new_sticks(self, now, x):
+        def _dwelling_now(self, context):
+            """Whether the bit's dwell row is active (False without a dwelling bit)."""
+            row = self._bit_row(context)
+            return row is not None and row[0] > 0.5
+
+        def _project_new_sticks(self, now, x, dwelling=False):
             """When a contact has joined the rolling set ``now``: v <- v - M^-1 B^T (J M^-1 B^T)^-1
             J v over the rows of every rolling contact (J v: their V_rel and xdot), so the new
-            stick starts with zero slip. Returns the state (unchanged where some r = 0: the
-            derivatives report it)."""
+            stick starts with zero slip (``dwelling``: without the gauge's axial row, the rock's).
+            Returns the state (unchanged where some r = 0: the derivatives report it)."""
             pre = self._pre
             q, v = x[:pre.n], x[pre.n:]
             u, u_dot = self._physical(q), self._physical(v)
             on = [k for k in range(len(pre.rolling)) if now[k]]
-            rows = {k: self._stick_rows(k, u, u_dot, np.zeros(pre.n)) for k in on}
+            axial = self._dwell_axial if dwelling else None
+            rows = {k: self._stick_rows(k, u, u_dot, np.zeros(pre.n), axial) for k in on}
             if any(these is None for these in rows.values()):
                 return x
             J = np.array([row[0] for k in on for row in rows[k]])
@@ -1132,13 +1145,29 @@ def TimoshenkoBHA_(T):
             whatever rolling set is active. Inactive: the port reports the trial lambda."""
             self._dwelling_bit_node = None if node is None else int(node)
             self.bit_dwelling_port = self.bit_dwelling_active_port = None
+            # per rolling contact whether its axial row is in while the bit dwells (None: all as
+            # without dwelling): the bit gauge's 2-D stick leaves its axial row to the rock
+            self._dwell_axial = None
             if node is None:
                 return
             check_integer("dwelling bit node", node, low=1, high=n_desc)
-            if any(int(n) == int(node) and axial for n, _, axial in self._args[2]):
-                # both would hold the node axially: how they share the load is indeterminate
-                raise ParameterError(f"dwelling_bit = {node}: a rolling contact at the same node holds its "
-                                     f"axial slip (a 2-D stick); give that contact axial_stick = False")
+            gauge = [k for k, (n, _, axial) in enumerate(self._args[2]) if int(n) == int(node) and axial]
+            if gauge:
+                # a 2-D stick at the bit node (the gauge) and the dwell row both hold the node's
+                # axial velocity: with both rows the KKT system is singular (the dwell force's
+                # response is 0). While the bit dwells the rock holds the node and the gauge
+                # rolls with its lateral row only, axial wall friction 0: the split of the axial
+                # load between a unilateral rock contact and a static friction reaction is
+                # indeterminate, and the least friction that satisfies both (0, as long as the
+                # rock's force is in its dwelling range, PdcBit's events) is chosen; static
+                # friction arises only where needed to prevent slip, and the rock prevents it.
+                # With a sloped rock surface (S' != 0) both rows would also pin the spin
+                # (x' = 0 = S' phi'): the gauge then slides axially at the creep S' phi' without
+                # friction. Cutting or off bottom the 2-D stick holds the node as elsewhere.
+                dwell_axial = list(self._kernel.axial)
+                for k in gauge:
+                    dwell_axial[k] = False
+                self._dwell_axial = np.array(dwell_axial, dtype=bool)
             model = self.model
             first = DOFS_PER_NODE * (model.node_of(int(node)) - 1)
             B = model.basis()
@@ -1231,12 +1260,16 @@ def TimoshenkoBHA_(T):
                                                  self._held_directions(context))
             rolling = [value > 0.5 for value in active]
 
+            row = self._bit_row(context, needed=bit_force)
+            held = row is not None and (bit_force or row[0] > 0.5)
+            # the bit held on the rock (or its trial force): the gauge's axial row is the rock's
+            axial = self._dwell_axial if held else None
+
             def constrain(acceleration, trial_forces):
                 if not pre.rolling:
                     return acceleration, []
-                return kernel.constrained(acceleration, values, rolling, trial_forces)
-            row = self._bit_row(context, needed=bit_force)
-            if row is None or not (bit_force or row[0] > 0.5):
+                return kernel.constrained(acceleration, values, rolling, trial_forces, axial)
+            if not held:
                 return constrain(a, trial)
             return self._hold_bit(row, constrain, a, trial)[:5 if response else 4 if bit_force else 2]
 
