@@ -478,7 +478,7 @@ class _FloatKernel:
         contact whether its 2-D stick's axial row is in (None: ``self.axial``; the dwelling bit's
         gauge contact leaves it out while the rock holds the node, see TimoshenkoBHA)."""
         if self.any_axial:
-            return self._constrained_2d(a, values, active, trial, self.axial if axial is None else axial)
+            return self._constrained_2d(a, values, active, trial, axial)
         K = self.n_rolling
         lam = [0.0] * K
         if not K or not (trial or True in active):
@@ -527,12 +527,15 @@ class _FloatKernel:
                     lam[k] = _solve_symmetric(S, rhs, on + [k])[-1]
         return a, lam
 
-    def _constrained_2d(self, a, values, active, trial, axial):
+    def _constrained_2d(self, a, values, active, trial, axial=None):
         """constrained() with 2-D stick contacts: per contact its no-slip row and, for a 2-D
         stick, the axial row xdot = 0 (J = e_x) whose force enters as the contact's axial friction
         does (B = e_x + R e_z e_tilt_y - R e_y e_tilt_z: the force acts at the contact point), so
         the KKT matrix J H B^T is not symmetric; lambda flat, (lambda_t[, lambda_x]) per contact.
-        ``compiled_stick`` does the rows and solves in one compiled call, to the bit."""
+        ``compiled_stick`` does the rows and solves in one compiled call, to the bit. ``axial``:
+        per contact whether its axial row is in (None: ``self.axial``)."""
+        if axial is None:
+            axial = self.axial
         K = self.n_rolling
         if not K or not (trial or True in active):
             return a, [0.0] * self.n_lambda

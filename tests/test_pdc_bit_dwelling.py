@@ -285,17 +285,18 @@ def test_fem_table6_bit_dwells_where_it_chattered():
     assert np.max(np.abs(r["bit.depth_of_cut"][dwelling])) < PARAMS.blades * 1e-8
 
 
-def test_a_dwelling_bit_and_an_axial_stick_at_its_node_are_refused():
-    """The rock's zero depth of cut and a 2-D stick contact at the bit node would both hold the
-    node axially (their split of the load is indeterminate): refused when the BHA is built, and
-    the FEM drillstring gives its bit gauge a 1-D stick where the bit can dwell."""
+def test_a_dwelling_bit_and_an_axial_stick_at_its_node_share_it_in_turn():
+    """The rock's zero depth of cut and a 2-D stick contact at the bit node both hold the node
+    axially: the BHA takes both and leaves the stick's axial row out while the bit dwells
+    (tests/test_gauge_axial_stick.py); the FEM drillstring's default gives its bit gauge a 1-D stick
+    where the bit can dwell."""
     from downhole_dynamics.bha import thesis_bha
     from downhole_dynamics.fem import assemble
     from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
-    from downhole_dynamics.validation import ParameterError
     bha = thesis_bha()
     model = assemble(bha, supports="wall_springs")
     radius = bha.contact_radius(bha.bit_node)[0]
-    with pytest.raises(ParameterError, match="dwelling_bit"):
-        TimoshenkoBHA(model, rolling_contacts=[(bha.bit_node, radius, True)], dwelling_bit=bha.bit_node)
-    TimoshenkoBHA(model, rolling_contacts=[(bha.bit_node, radius, False)], dwelling_bit=bha.bit_node)
+    both = TimoshenkoBHA(model, rolling_contacts=[(bha.bit_node, radius, True)], dwelling_bit=bha.bit_node)
+    assert list(both._dwell_axial) == [False] and both._kernel.axial == [True]
+    one = TimoshenkoBHA(model, rolling_contacts=[(bha.bit_node, radius, False)], dwelling_bit=bha.bit_node)
+    assert one._dwell_axial is None

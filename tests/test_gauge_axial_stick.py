@@ -1,0 +1,167 @@
+"""The bit gauge's 2-D stick alongside the dwelling bit (TimoshenkoBHA, "Dwelling PDC bit").
+
+A 2-D stick contact at the dwelling bit's node leaves its axial row to the rock while the dwell
+row is active (both would hold the node's axial velocity): the accelerations then hold the dwell
+row and every other row, the gauge's axial multiplier is 0 (no axial wall friction while the
+rock holds the node), and everything equals the BHA whose gauge rolls 1-D (no axial row) to
+rounding. While the bit does not dwell the gauge's axial row holds x'' = -beta x' as at the other
+2-D sticks. The compiled stick solve (bha_kernels.CompiledStick) gives the Python path's numbers
+to the bit with the row left out. The FEM drillstring's default keeps the gauge 1-D.
+"""
+
+import numpy as np
+import pytest
+
+from downhole_dynamics.bha import thesis_bha
+from downhole_dynamics.contact_geometry import no_slip_row
+from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN
+from downhole_dynamics.fem import assemble
+from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
+
+NODES = (1, 6, 7)
+BIT = 7
+RPM120 = 4.0 * np.pi
+
+
+def build(gauge_axial):
+    desc = thesis_bha()
+    model = assemble(desc)
+    rolling = [(node, desc.contact_radius(node)[0], gauge_axial or node != BIT) for node in NODES]
+    bha = TimoshenkoBHA(model, rolling_contacts=rolling, gravity=True, dwelling_bit=BIT)
+    return bha, model, desc
+
+
+def state(bha, model, desc, rng):
+    """Spinning, whirling nodes; each contact node on the wall (r = its clearance)."""
+    u = 1e-4 * rng.standard_normal(model.n_phys)
+    u_dot = 1e-1 * rng.standard_normal(model.n_phys)
+    u_dot[np.arange(model.n_nodes) * DOFS_PER_NODE + SPIN] += RPM120
+    for node in NODES:
+        base = DOFS_PER_NODE * (model.node_of(node) - 1)
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        r = desc.contact_radius(node)[1]
+        u[base + LAT_Y], u[base + LAT_Z] = r * np.cos(angle), r * np.sin(angle)
+    return u, u_dot
+
+
+def context_for(bha, u, u_dot, row, forces):
+    context = bha.CreateDefaultContext()
+    bha.set_state(context, bha.generalized_from_physical(u), bha.generalized_from_physical(u_dot))
+    bha.GetInputPort("rolling_active").FixValue(context, np.ones(len(NODES)))
+    bha.GetInputPort("bit_dwelling").FixValue(context, row)
+    bha.GetInputPort("bit_dwelling_active").FixValue(context, [row[0]])
+    bha.GetInputPort("nodal_forces").FixValue(context, forces)
+    return context
+
+
+def evaluate(bha, model, context):
+    """(physical accelerations, rolling_force, bit_dwell_force)."""
+    n = model.n
+    a = bha.EvalTimeDerivatives(context).CopyToVector()[n:]
+    return (model.basis() @ a,
+            bha.GetOutputPort("rolling_force").Eval(context),
+            bha.GetOutputPort("bit_dwell_force").Eval(context))
+
+
+def dwell_row(rng, active, slope):
+    # active, slope, feedforward, velocity error, position error, the rock's unit wrench
+    return np.array([1.0 if active else 0.0, slope, rng.normal(0.0, 1.0), rng.normal(0.0, 1e-6),
+                     rng.normal(0.0, 1e-8), -1.0, 0.0, 0.0, 0.0, 0.0, rng.normal(0.0, 0.05)])
+
+
+def random_case(rng, active, slope):
+    bha, model, desc = build(True)
+    u, u_dot = state(bha, model, desc, rng)
+    forces = 1e3 * rng.standard_normal(model.n_phys)
+    return bha, model, desc, u, u_dot, dwell_row(rng, active, slope), forces
+
+
+def dof(model, node, which):
+    return DOFS_PER_NODE * (model.node_of(node) - 1) + which
+
+
+@pytest.mark.parametrize("slope", [0.0, 2e-4])
+def test_while_the_bit_dwells_the_rock_holds_the_gauge_node_and_the_wall_takes_no_axial_force(slope):
+    rng = np.random.default_rng(7)
+    beta = None
+    for _ in range(5):
+        bha, model, desc, u, u_dot, row, forces = random_case(rng, True, slope)
+        beta = bha.beta
+        acc, lam, dwell = evaluate(bha, model, context_for(bha, u, u_dot, row, forces))
+        # the dwell row: x'' - S' phi'' = feedforward - 2 beta v_err - beta^2 p_err
+        target = row[2] - 2.0 * beta * row[3] - beta * beta * row[4]
+        held = acc[dof(model, BIT, AXIAL)] - slope * acc[dof(model, BIT, SPIN)]
+        assert held == pytest.approx(target, abs=1e-9 * max(1.0, abs(target)))
+        # every contact's no-slip row, and the axial rows of the other 2-D sticks
+        for node in NODES:
+            R = desc.contact_radius(node)[0]
+            (jy, jz, jphi), rhs, _ = no_slip_row(u[dof(model, node, LAT_Y)], u[dof(model, node, LAT_Z)],
+                                                 u_dot[dof(model, node, LAT_Y)], u_dot[dof(model, node, LAT_Z)],
+                                                 u_dot[dof(model, node, SPIN)], R, beta)
+            lateral = (jy * acc[dof(model, node, LAT_Y)] + jz * acc[dof(model, node, LAT_Z)]
+                       + jphi * acc[dof(model, node, SPIN)])
+            assert lateral == pytest.approx(rhs, abs=1e-9 * max(1.0, abs(rhs)))
+            if node != BIT:
+                axial = acc[dof(model, node, AXIAL)]
+                assert axial == pytest.approx(-beta * u_dot[dof(model, node, AXIAL)], abs=1e-9)
+        # rolling_force (lambda_t, lambda_x) per contact: the gauge's lambda_x is 0
+        assert lam[5] == 0.0
+        assert abs(lam[4]) > 0.0 and dwell[0] != 0.0
+        # the same as the gauge rolling 1-D (its axial row never there) to rounding
+        ref, ref_model, _ = build(False)
+        acc_1d, lam_1d, dwell_1d = evaluate(ref, ref_model, context_for(ref, u, u_dot, row, forces))
+        scale = np.max(np.abs(acc_1d))
+        np.testing.assert_allclose(acc, acc_1d, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(lam[:5], lam_1d, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(dwell, dwell_1d, rtol=1e-10)
+
+
+def test_while_the_bit_does_not_dwell_the_gauge_holds_its_node_axially():
+    """Cutting or off bottom: x7'' = -beta x7' with a nonzero axial multiplier, as at nodes 1 and 6;
+    the dwell force port still reports the trial wear-flat force (finite: e1 != 0 without the row)."""
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        bha, model, desc, u, u_dot, row, forces = random_case(rng, False, 0.0)
+        acc, lam, dwell = evaluate(bha, model, context_for(bha, u, u_dot, row, forces))
+        assert acc[dof(model, BIT, AXIAL)] == pytest.approx(-bha.beta * u_dot[dof(model, BIT, AXIAL)], abs=1e-9)
+        assert lam[5] != 0.0
+        assert np.all(np.isfinite(dwell)) and dwell[1] > 0.0
+
+
+@pytest.mark.parametrize("active", [True, False])
+def test_the_compiled_stick_solve_without_the_gauge_axial_row_equals_the_python_path(active):
+    """The derivatives, rolling forces and dwell force through CompiledStick and through the Python
+    float path, to the bit (trial forces included: contacts 1 and 7 not rolling in some cases)."""
+    rng = np.random.default_rng(9)
+    bha, model, desc = build(True)
+    kernel = bha._kernel
+    if kernel.compiled_stick is None:
+        pytest.skip("DOWNHOLE_BHA_KERNEL=0: no compiled path")
+    for case in range(6):
+        u, u_dot = state(bha, model, desc, rng)
+        row = dwell_row(rng, active, 2e-4 * (case % 2))
+        forces = 1e3 * rng.standard_normal(model.n_phys)
+        context = context_for(bha, u, u_dot, row, forces)
+        if case >= 3:
+            bha.GetInputPort("rolling_active").FixValue(context, [0.0, 1.0, 0.0])
+        compiled = evaluate(bha, model, context)
+        saved, kernel.compiled_stick = kernel.compiled_stick, None
+        try:
+            python = evaluate(bha, model, context_for(bha, u, u_dot, row, forces) if case < 3 else context)
+        finally:
+            kernel.compiled_stick = saved
+        for a, b in zip(compiled, python):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_the_fem_drillstring_gauge_is_1d_by_default_and_2d_on_request():
+    from downhole_dynamics.diagrams.drillstring import build_fem_drillstring, load_drillstring_scenario
+    scenario = load_drillstring_scenario("thesis_table6")
+    assert scenario.gauge_axial_stick is False
+    bit = scenario.bha.bit_node
+    nodes = list(scenario.contact_nodes)
+    for option, expected in ((None, False), (True, True)):
+        built = build_fem_drillstring(scenario, gauge_axial_stick=option)
+        assert built.contacts[bit].params.axial_stick is expected
+        axial_rows = [rows is not None for rows in built.bha._pre.rolling_axial]
+        assert axial_rows == [expected or node != bit for node in nodes]
