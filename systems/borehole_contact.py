@@ -153,8 +153,8 @@ import math
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.systems.framework import (BasicVector, LeafSystem, NumericParameterIndex, UnrestrictedUpdateEvent,
-                                       WitnessFunctionDirection)
+from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem, NumericParameterIndex,
+                                       UnrestrictedUpdateEvent, WitnessFunctionDirection)
 
 from downhole_dynamics.contact_geometry import wall_kinematics
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
@@ -209,6 +209,13 @@ class BoreholeContactParams:
     slip_release_speed (m/s), ``axial_stick`` only: a held slip direction is released (friction
                        against the slip's own direction again) where |s| grows to it; 0 (default):
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
+    rolling_margin_per_step
+                       ``axial_stick`` only, default False: also at every step start a rolling
+                       contact whose |lambda| exceeds mu_s F_N slides against lambda. The
+                       RollingBreaksGuard sees a crossing inside a step; a force that jumps at
+                       another system's event (the FE bit gauge's lambda_x when the bit lifts off,
+                       touches down or ends dwelling: the wear-flat force switches) can jump past
+                       mu_s F_N, which only this check catches (at the event's time: it ends a step)
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -225,6 +232,7 @@ class BoreholeContactParams:
     axial_stick: bool = False
     slip_stop_speed: float = 0.0
     slip_release_speed: float = 0.0
+    rolling_margin_per_step: bool = False
     chatter_fallback: str = "stop"
     chatter_max_events: int = 50
     chatter_window: float = 0.1
@@ -249,6 +257,9 @@ class BoreholeContactParams:
         if self.axial_stick and not (self.slip_stop_speed > 0.0 and self.allow_rolling):
             raise ParameterError("axial_stick = True needs allow_rolling and slip_stop_speed > 0 (the speed "
                                  "below which the 2-D slip's friction direction is held)")
+        check_choice("rolling_margin_per_step", self.rolling_margin_per_step, (True, False))
+        if self.rolling_margin_per_step and not self.axial_stick:
+            raise ParameterError("rolling_margin_per_step = True needs axial_stick")
         check_choice("chatter_fallback", self.chatter_fallback, ("stop", "regularized"))
         check_integer("chatter_max_events", self.chatter_max_events, low=2)
         check_positive("chatter_window", self.chatter_window, "s")
@@ -335,6 +346,8 @@ class BoreholeContact(LeafSystem):
                                      prerequisites_of_calc={kin_ticket})
 
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_mode)
+        if p.rolling_margin_per_step:
+            self.DeclarePerStepUnrestrictedUpdateEvent(self._check_rolling_margin)
         W = WitnessFunctionDirection
         self._impact = self.MakeWitnessFunction(
             "ImpactGuard", W.kNegativeThenNonNegative, self._impact_witness,
@@ -858,6 +871,15 @@ class BoreholeContact(LeafSystem):
         g = self._kinematics(context)
         mode = self.mode(context) if g.v_rel == 0.0 else (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE)
         self._switch(context, state, (mode, ()))
+
+    def _check_rolling_margin(self, context, state):
+        """rolling_margin_per_step: a rolling 2-D stick whose |lambda| is past mu_s F_N at a step
+        start (a jump at another system's event) slides against lambda, as RollingBreaksGuard."""
+        if (self.mode(context) != ROLLING or not self._lambda_port.HasValue(context)
+                or self._rolling_margin_value(context, self._kinematics(context), ROLLING) >= 0.0):
+            return EventStatus.DidNothing()
+        self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
+        return EventStatus.Succeeded()
 
     def _on_rolling_breaks(self, context, event, state):
         if self.params.axial_stick:
