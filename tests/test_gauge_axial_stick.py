@@ -156,10 +156,21 @@ def test_the_compiled_stick_solve_without_the_gauge_axial_row_equals_the_python_
             np.testing.assert_array_equal(a, b)
 
 
-def test_the_fem_drillstring_gauge_is_1d_by_default_and_2d_on_request():
+def test_the_fem_drillstring_gauge_is_1d_by_default_and_2d_on_request(tmp_path):
+    from pathlib import Path
+
+    from downhole_dynamics.diagrams import drillstring
     from downhole_dynamics.diagrams.drillstring import build_fem_drillstring, load_drillstring_scenario
     scenario = load_drillstring_scenario("thesis_table6")
     assert scenario.gauge_axial_stick is False
+    # the scenario key: [contacts] bit_gauge_axial_stick = true
+    source = Path(drillstring.__file__).parent / "scenarios"
+    for name in ("thesis_table6.toml", "thesis_bha.toml"):
+        text = (source / name).read_text()
+        if name == "thesis_table6.toml":
+            text = text.replace('nodes = "all"\n', 'nodes = "all"\nbit_gauge_axial_stick = true\n', 1)
+        (tmp_path / name).write_text(text)
+    assert load_drillstring_scenario(str(tmp_path / "thesis_table6.toml")).gauge_axial_stick is True
     bit = scenario.bha.bit_node
     nodes = list(scenario.contact_nodes)
     for option, expected in ((None, False), (True, True)):
