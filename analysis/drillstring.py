@@ -249,12 +249,12 @@ def _prepare(args):
                 raise CliError(f"--{flag.replace('_', '-')}: only for the FEM model")
         if args.code_kf:
             raise CliError("--code-kf: only for the FEM model (the lumped code's K_f is already in Table 3's file)")
-        if args.gauge_axial_stick:
+        if getattr(args, "gauge_axial_stick", False):
             raise CliError("--gauge-axial-stick: only for the FEM model")
         return scenario.with_changes(**changes), None
     if args.code_kf:
         scenario = scenario.with_code_wall_stiffness()
-    if args.gauge_axial_stick:
+    if getattr(args, "gauge_axial_stick", False):      # (a Namespace built without it: off)
         changes["gauge_axial_stick"] = True
     if args.refine is not None:
         changes["refine"] = check_integer("--refine", args.refine, low=1, high=50)
