@@ -210,12 +210,15 @@ class BoreholeContactParams:
                        against the slip's own direction again) where |s| grows to it; 0 (default):
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
     rolling_margin_per_step
-                       ``axial_stick`` only, default False: also at every step start a rolling
-                       contact whose |lambda| exceeds mu_s F_N slides against lambda. The
+                       ``axial_stick`` only, default False: also a rolling contact whose |lambda|
+                       is past mu_s F_N at a step start slides against lambda. The
                        RollingBreaksGuard sees a crossing inside a step; a force that jumps at
-                       another system's event (the FE bit gauge's lambda_x when the bit lifts off,
-                       touches down or ends dwelling: the wear-flat force switches) can jump past
-                       mu_s F_N, which only this check catches (at the event's time: it ends a step)
+                       another system's event (the FE bit gauge's lambda_x when the bit lifts off:
+                       the wear-flat force drops from a l sigma to 0) can jump past mu_s F_N. A
+                       per-step discrete update (which sees the state after that instant's
+                       unrestricted updates, the other system's switch included) records the time
+                       t_j, and the MarginJumpGuard ``t_j + MARGIN_JUMP_DELAY - t`` ends the step
+                       there: the contact slides MARGIN_JUMP_DELAY after the jump
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -347,7 +350,9 @@ class BoreholeContact(LeafSystem):
 
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_mode)
         if p.rolling_margin_per_step:
-            self.DeclarePerStepUnrestrictedUpdateEvent(self._check_rolling_margin)
+            # t_j: when a step start found |lambda| past mu_s F_N while rolling (-inf: none)
+            self._jump_index = self.DeclareDiscreteState([-math.inf])
+            self.DeclarePerStepDiscreteUpdateEvent(self._see_margin_jump)
         W = WitnessFunctionDirection
         self._impact = self.MakeWitnessFunction(
             "ImpactGuard", W.kNegativeThenNonNegative, self._impact_witness,
@@ -381,6 +386,11 @@ class BoreholeContact(LeafSystem):
             ROLLING: [self._separation, self._rolling_breaks],
             REGULARIZED_CONTACT: [self._separation],
         }
+        if p.rolling_margin_per_step:
+            self._margin_jump = self.MakeWitnessFunction(
+                "MarginJumpGuard", W.kPositiveThenNonPositive, self._margin_jump_witness,
+                UnrestrictedUpdateEvent(self._on_margin_jump))
+            self._witnesses_by_mode[ROLLING] = self._witnesses_by_mode[ROLLING] + [self._margin_jump]
 
     # ------------------------------------------------------------------ helpers
     def mode(self, context) -> int:
@@ -872,20 +882,45 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context) if g.v_rel == 0.0 else (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE)
         self._switch(context, state, (mode, ()))
 
-    def _check_rolling_margin(self, context, state):
-        """rolling_margin_per_step: a rolling 2-D stick whose |lambda| is past mu_s F_N at a step
-        start (a jump at another system's event) slides against lambda, as RollingBreaksGuard."""
-        if (self.mode(context) != ROLLING or not self._lambda_port.HasValue(context)
-                or self._rolling_margin_value(context, self._kinematics(context), ROLLING) >= 0.0):
+    def _margin_jumped(self, context) -> bool:
+        """Rolling with |lambda| past mu_s F_N (rolling_margin_per_step)."""
+        return (self.mode(context) == ROLLING and self._lambda_port.HasValue(context)
+                and self._rolling_margin_value(context, self._kinematics(context), ROLLING) < 0.0)
+
+    def _see_margin_jump(self, context, discrete_state):
+        """Per-step discrete update: record t_j where a rolling stick's margin is negative at a
+        step start (a jump at an event of this instant, whose result this update sees), clear it
+        otherwise; no write when nothing changes."""
+        stored = context.get_discrete_state(self._jump_index).GetAtIndex(0)
+        jumped = self._margin_jumped(context)
+        if jumped == (stored != -math.inf):
             return EventStatus.DidNothing()
-        self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
+        discrete_state.get_mutable_vector(self._jump_index).SetAtIndex(0, context.get_time() if jumped
+                                                                       else -math.inf)
         return EventStatus.Succeeded()
+
+    def _margin_jump_witness(self, context):
+        # positive at the step start t_j, zero MARGIN_JUMP_DELAY later; 1 where no jump is recorded
+        stored = context.get_discrete_state(self._jump_index).GetAtIndex(0)
+        if stored == -math.inf:
+            return 1.0
+        return stored + MARGIN_JUMP_DELAY - context.get_time()
+
+    def _on_margin_jump(self, context, event, state):
+        state.get_mutable_discrete_state().get_mutable_vector(self._jump_index).SetAtIndex(0, -math.inf)
+        if self._margin_jumped(context):
+            self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
 
     def _on_rolling_breaks(self, context, event, state):
         if self.params.axial_stick:
             self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
             return
         self._switch(context, state, self._slide_along(self._rolling_force(context)))
+
+
+# rolling_margin_per_step: a rolling stick whose |lambda| has jumped past mu_s F_N at an event slides
+# this long after it (s): the MarginJumpGuard must be positive at the step start to be seen
+MARGIN_JUMP_DELAY = 1e-9
 
 
 # guard_values: per mode, the active guards' (name, value function), built once (not per call)

@@ -8,7 +8,7 @@ rounding. While the bit does not dwell the gauge's axial row holds x'' = -beta x
 2-D sticks. The compiled stick solve (bha_kernels.CompiledStick) gives the Python path's numbers
 to the bit with the row left out. The FEM drillstring's default keeps the gauge 1-D. The gauge's
 lambda_x jumps where the bit's wear-flat force does (lift-off): BoreholeContactParams
-``rolling_margin_per_step`` breaks such a stick at the next step start.
+``rolling_margin_per_step`` breaks such a stick MARGIN_JUMP_DELAY after the jump.
 """
 
 import numpy as np
@@ -184,28 +184,44 @@ def test_the_fem_drillstring_gauge_is_1d_by_default_and_2d_on_request(tmp_path):
     ((100.0, 200.0), "rolling", ()),                    # |lambda| = 224 N < mu_s F_N = 0.24 * 1000 N
     ((0.0, -3000.0), "sliding_positive", (0.0, 1.0)),   # jumped past it: slides against lambda
 ])
-def test_the_per_step_margin_check_breaks_a_stick_whose_lambda_jumped_past_mu_s_fn(lam, expected_mode,
-                                                                                   expected_held):
-    """rolling_margin_per_step: at a step start (the per-step event) a rolling 2-D stick with
-    |lambda| > mu_s F_N slides against lambda, as its RollingBreaksGuard would have at a crossing;
-    within the cone it does nothing (no state write)."""
+def test_a_stick_whose_lambda_jumped_past_mu_s_fn_slides_just_after_the_jump(lam, expected_mode, expected_held):
+    """rolling_margin_per_step: the per-step discrete update records t_j where a rolling 2-D
+    stick's |lambda| is past mu_s F_N at a step start (nothing written within the cone); the
+    MarginJumpGuard t_j + MARGIN_JUMP_DELAY - t is positive there and crosses zero
+    MARGIN_JUMP_DELAY later, where the contact slides against lambda (as RollingBreaksGuard
+    would have at a crossing) and t_j is cleared."""
+    import math
+
     from pydrake.systems.framework import EventStatus
     from downhole_dynamics.friction import FrictionLaw
-    from downhole_dynamics.systems.borehole_contact import BoreholeContact, BoreholeContactParams, MODE_NAMES
+    from downhole_dynamics.systems.borehole_contact import (MARGIN_JUMP_DELAY, MODE_NAMES, BoreholeContact,
+                                                            BoreholeContactParams)
     from downhole_dynamics.validation import ParameterError
     params = BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7,
                                    friction=FrictionLaw(0.24, 0.2, stribeck_decay=100.0), slip_stop_speed=1e-6,
                                    axial_stick=True, rolling_margin_per_step=True)
     contact = BoreholeContact(params)
     context = contact.CreateDefaultContext()
+    context.SetTime(2.5)
     # r = 2.6 mm: F_N = 1e7 * 1e-4 = 1000 N; V_rel = xdot = 0
     contact.GetInputPort("node_kinematics").FixValue(context, [0.0026, 0, 0, 0, 0, 0, 0, 0])
     contact.GetInputPort("rolling_force").FixValue(context, list(lam))
     contact.set_mode(context, "rolling")
-    status = contact._check_rolling_margin(context, context.get_mutable_state())
-    changed = status.severity() != EventStatus.DidNothing().severity()
-    assert changed is (expected_mode != "rolling")
+    jumped = expected_mode != "rolling"
+    assert contact._margin_jump in contact.GetWitnessFunctions(context)
+    update = context.get_discrete_state().Clone()
+    status = contact._see_margin_jump(context, update)
+    assert (status.severity() != EventStatus.DidNothing().severity()) is jumped
+    if not jumped:
+        assert contact._margin_jump_witness(context) > 0.0
+        return
+    context.SetDiscreteState(update.get_vector(0).CopyToVector())
+    assert contact._margin_jump_witness(context) == pytest.approx(MARGIN_JUMP_DELAY, abs=1e-15)
+    context.SetTime(2.5 + 2.0 * MARGIN_JUMP_DELAY)
+    assert contact._margin_jump_witness(context) < 0.0
+    contact._on_margin_jump(context, None, context.get_mutable_state())
     assert MODE_NAMES[contact.mode(context)] == expected_mode
     assert contact.held_direction(context) == pytest.approx(expected_held)
+    assert context.get_discrete_state(0).GetAtIndex(0) == -math.inf
     with pytest.raises(ParameterError, match="rolling_margin_per_step"):
         BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, rolling_margin_per_step=True)
