@@ -153,8 +153,8 @@ import math
 
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.systems.framework import (BasicVector, LeafSystem, NumericParameterIndex, UnrestrictedUpdateEvent,
-                                       WitnessFunctionDirection)
+from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem, NumericParameterIndex,
+                                       UnrestrictedUpdateEvent, WitnessFunctionDirection)
 
 from downhole_dynamics.contact_geometry import wall_kinematics
 from downhole_dynamics.conventions import NODE_KINEMATICS_FIELDS, NODE_WRENCH_FIELDS
@@ -209,6 +209,16 @@ class BoreholeContactParams:
     slip_release_speed (m/s), ``axial_stick`` only: a held slip direction is released (friction
                        against the slip's own direction again) where |s| grows to it; 0 (default):
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
+    rolling_margin_per_step
+                       ``axial_stick`` only, default False: also a rolling contact whose |lambda|
+                       is past mu_s F_N at a step start slides against lambda. The
+                       RollingBreaksGuard sees a crossing inside a step; a force that jumps at
+                       another system's event (the FE bit gauge's lambda_x when the bit lifts off:
+                       the wear-flat force drops from a l sigma to 0) can jump past mu_s F_N. A
+                       per-step discrete update (which sees the state after that instant's
+                       unrestricted updates, the other system's switch included) records the time
+                       t_j, and the MarginJumpGuard ``t_j + MARGIN_JUMP_DELAY - t`` ends the step
+                       there: the contact slides MARGIN_JUMP_DELAY after the jump
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -225,6 +235,7 @@ class BoreholeContactParams:
     axial_stick: bool = False
     slip_stop_speed: float = 0.0
     slip_release_speed: float = 0.0
+    rolling_margin_per_step: bool = False
     chatter_fallback: str = "stop"
     chatter_max_events: int = 50
     chatter_window: float = 0.1
@@ -249,6 +260,9 @@ class BoreholeContactParams:
         if self.axial_stick and not (self.slip_stop_speed > 0.0 and self.allow_rolling):
             raise ParameterError("axial_stick = True needs allow_rolling and slip_stop_speed > 0 (the speed "
                                  "below which the 2-D slip's friction direction is held)")
+        check_choice("rolling_margin_per_step", self.rolling_margin_per_step, (True, False))
+        if self.rolling_margin_per_step and not self.axial_stick:
+            raise ParameterError("rolling_margin_per_step = True needs axial_stick")
         check_choice("chatter_fallback", self.chatter_fallback, ("stop", "regularized"))
         check_integer("chatter_max_events", self.chatter_max_events, low=2)
         check_positive("chatter_window", self.chatter_window, "s")
@@ -335,6 +349,10 @@ class BoreholeContact(LeafSystem):
                                      prerequisites_of_calc={kin_ticket})
 
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_mode)
+        if p.rolling_margin_per_step:
+            # t_j: when a step start found |lambda| past mu_s F_N while rolling (-inf: none)
+            self._jump_index = self.DeclareDiscreteState([-math.inf])
+            self.DeclarePerStepDiscreteUpdateEvent(self._see_margin_jump)
         W = WitnessFunctionDirection
         self._impact = self.MakeWitnessFunction(
             "ImpactGuard", W.kNegativeThenNonNegative, self._impact_witness,
@@ -368,6 +386,11 @@ class BoreholeContact(LeafSystem):
             ROLLING: [self._separation, self._rolling_breaks],
             REGULARIZED_CONTACT: [self._separation],
         }
+        if p.rolling_margin_per_step:
+            self._margin_jump = self.MakeWitnessFunction(
+                "MarginJumpGuard", W.kPositiveThenNonPositive, self._margin_jump_witness,
+                UnrestrictedUpdateEvent(self._on_margin_jump))
+            self._witnesses_by_mode[ROLLING] = self._witnesses_by_mode[ROLLING] + [self._margin_jump]
 
     # ------------------------------------------------------------------ helpers
     def mode(self, context) -> int:
@@ -859,11 +882,45 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context) if g.v_rel == 0.0 else (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE)
         self._switch(context, state, (mode, ()))
 
+    def _margin_jumped(self, context) -> bool:
+        """Rolling with |lambda| past mu_s F_N (rolling_margin_per_step)."""
+        return (self.mode(context) == ROLLING and self._lambda_port.HasValue(context)
+                and self._rolling_margin_value(context, self._kinematics(context), ROLLING) < 0.0)
+
+    def _see_margin_jump(self, context, discrete_state):
+        """Per-step discrete update: record t_j where a rolling stick's margin is negative at a
+        step start (a jump at an event of this instant, whose result this update sees), clear it
+        otherwise; no write when nothing changes."""
+        stored = context.get_discrete_state(self._jump_index).GetAtIndex(0)
+        jumped = self._margin_jumped(context)
+        if jumped == (stored != -math.inf):
+            return EventStatus.DidNothing()
+        discrete_state.get_mutable_vector(self._jump_index).SetAtIndex(0, context.get_time() if jumped
+                                                                       else -math.inf)
+        return EventStatus.Succeeded()
+
+    def _margin_jump_witness(self, context):
+        # positive at the step start t_j, zero MARGIN_JUMP_DELAY later; 1 where no jump is recorded
+        stored = context.get_discrete_state(self._jump_index).GetAtIndex(0)
+        if stored == -math.inf:
+            return 1.0
+        return stored + MARGIN_JUMP_DELAY - context.get_time()
+
+    def _on_margin_jump(self, context, event, state):
+        state.get_mutable_discrete_state().get_mutable_vector(self._jump_index).SetAtIndex(0, -math.inf)
+        if self._margin_jumped(context):
+            self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
+
     def _on_rolling_breaks(self, context, event, state):
         if self.params.axial_stick:
             self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
             return
         self._switch(context, state, self._slide_along(self._rolling_force(context)))
+
+
+# rolling_margin_per_step: a rolling stick whose |lambda| has jumped past mu_s F_N at an event slides
+# this long after it (s): the MarginJumpGuard must be positive at the step start to be seen
+MARGIN_JUMP_DELAY = 1e-9
 
 
 # guard_values: per mode, the active guards' (name, value function), built once (not per call)
