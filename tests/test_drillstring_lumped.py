@@ -28,6 +28,13 @@ def table3():
     return load_drillstring_scenario("thesis_table3")
 
 
+def _bit_gauge_at_1mm(table3):
+    """Table 3 with the bit gauge's clearance reduced to 1 mm: it impacts and slides within 0.3 s."""
+    contacts = list(table3.contacts)
+    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
+    return table3.with_changes(contacts=tuple(contacts))
+
+
 def test_table3_values_are_the_listings_formulas(table3):
     # Lumped_Drillstring.m block I: 6.75 x 4 in collar, 90 m, steel 7850 kg/m^3, E = 200 GPa
     od, id_, length, rho, E = 6.75 * IN, 4 * IN, 90.0, 7850.0, 200e9
@@ -94,9 +101,7 @@ def test_energy_closes_over_impacts_and_bit_contact(table3):
     """Drive + hook + imbalance + contact + rock work = change of mechanical energy + damping,
     within 1 % of the drive work, over 0.45 s with the bit landing and the bit gauge (clearance
     reduced to 1 mm so it hits early) impacting and sliding."""
-    contacts = list(table3.contacts)
-    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
-    scenario = table3.with_changes(contacts=tuple(contacts))
+    scenario = _bit_gauge_at_1mm(table3)
     res = run_drillstring(scenario, t_final=0.45, log_period=0.0, progress=False)
     assert any(e.contact == "bit_gauge" and e.from_mode == "free" for e in res.events)
     assert any(e.contact == "bit" and e.to_mode == "on_bottom" for e in res.events)
@@ -244,9 +249,7 @@ def test_fused_run_is_the_composed_run(table3):
     """0.3 s with the bit landing and the bit gauge (clearance 1 mm) impacting and sliding: the
     fused diagram takes the same steps and meets the same events at the same times as the
     composed one (same model, same floats)."""
-    contacts = list(table3.contacts)
-    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
-    scenario = table3.with_changes(contacts=tuple(contacts))
+    scenario = _bit_gauge_at_1mm(table3)
     runs = {fused: run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False,
                                    built=build_lumped_drillstring(scenario, fused=fused))
             for fused in (False, True)}
@@ -309,9 +312,7 @@ def test_hosted_drive_run_is_the_top_drive_systems_run(table3):
     hosted drive takes the same steps and meets the same events at the same times, bit for bit
     (the same floats: the diagram's state is the same numbers in another order, RK5 works entry
     by entry and its error norm is a maximum)."""
-    contacts = list(table3.contacts)
-    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
-    scenario = table3.with_changes(contacts=tuple(contacts))
+    scenario = _bit_gauge_at_1mm(table3)
     runs = {hosted: run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False,
                                     built=build_lumped_drillstring(scenario, host_drive=hosted))
             for hosted in (False, True)}
@@ -328,9 +329,7 @@ def test_bundled_log_is_the_log_ports_signals(table3):
     """run_drillstring logs the string's thirteen ports through its one ``logged`` port and splits
     it back: the same signals (labels, columns, order) with the same values, bit for bit, as
     logging log_ports() one by one, over 0.3 s with impacts, sliding and the bit landing."""
-    contacts = list(table3.contacts)
-    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
-    scenario = table3.with_changes(contacts=tuple(contacts))
+    scenario = _bit_gauge_at_1mm(table3)
     bundled = run_drillstring(scenario, t_final=0.3, log_period=0.0, progress=False)
     built = build_lumped_drillstring(scenario)
     assert built.log_all_ports() is not None
@@ -480,9 +479,7 @@ def test_compiled_hypot_is_pythons():
 def test_compiled_run_is_the_python_run(table3):
     """0.3 s with the bit gauge (clearance 1 mm) impacting and sliding and the bit landing: the
     same steps, events and states, bit for bit, with and without the compiled derivative."""
-    contacts = list(table3.contacts)
-    contacts[2] = dataclasses.replace(contacts[2], clearance=1e-3)
-    scenario = table3.with_changes(contacts=tuple(contacts))
+    scenario = _bit_gauge_at_1mm(table3)
     runs = {}
     for compiled in (True, False):
         built = build_lumped_drillstring(scenario)
