@@ -31,6 +31,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import signal
+import threading
 import time as _time
 from collections import deque
 from typing import Callable, Mapping
@@ -51,6 +53,16 @@ __all__ = ["simulate", "SimulationResults", "SimulationError", "ModeEvent", "Sim
 # Default divergence bound: this many times (1 + max|x0| + t_final max|xdot0|) per leaf system.
 STATE_BOUND_FACTOR = 1e6
 MAX_STALLED_CALLS = 2000        # monitor calls without the time advancing before a run is stopped
+# A step Drake retries without end: when a step's error estimate is NaN or inf (an event reset wrote
+# NaN into a state, or the derivatives are NaN at the step start), Drake's CalcAdjustedStepSize
+# (systems/analysis/integrator_base.cc) shrinks it tenfold and returns before its minimum-step
+# check, so the step shrinks to zero and is retried forever without a monitor call (a requested
+# minimum step with set_throw_on_minimum_step_size_violation does not stop it: measured). A finite
+# error shrinks a step by at least 0.9 per rejection and that check throws below 1e-14 s, so one
+# step is rejected at most ln(max step / 1e-14 s) / ln(1 / 0.9) ~ 300-400 times: this many
+# rejections of one step mean a non-finite error estimate. _StepWatch counts them.
+MAX_REJECTIONS_OF_ONE_STEP = 2000
+STEP_WATCH_PERIOD_S = 0.25      # CPU seconds between the step watch's looks (SIGVTALRM)
 # Crossing prediction (simulate(crossing_prediction=True)): far steps end at this fraction of the
 # secant-predicted time to a guard's zero; the step that crosses spans this many isolation windows.
 # Measured on the BHA whirl, 0.7 s: 0.95 -> 16,002 evaluations, 0.98 -> 15,470 (inverse quadratic
@@ -80,6 +92,66 @@ _dot = np.dot      # (per step: 0.5 us less than x @ x on the few dozen states o
 
 INTEGRATORS = ("runge_kutta3", "radau3", "implicit_euler", "runge_kutta2", "runge_kutta5",
                "bogacki_shampine3", "explicit_euler", "semi_explicit_euler")
+
+
+class StepRetriedWithoutEnd(BaseException):
+    """Raised by the step watch inside a step Drake retries without end (see _StepWatch).
+
+    A BaseException, as KeyboardInterrupt: it is raised inside the systems' callbacks, whose
+    ``except Exception`` must not swallow it; :func:`simulate` turns it into a stopped run.
+    """
+
+    def __init__(self, rejections: int):
+        super().__init__(rejections)
+        self.rejections = rejections
+
+
+class _StepWatch:
+    """Stops a step that Drake retries without end (MAX_REJECTIONS_OF_ONE_STEP).
+
+    Inside that step no code of the runner runs (the monitor runs after a step ends), only the
+    systems' callbacks. So a CPU-time timer (ITIMER_VIRTUAL, every STEP_WATCH_PERIOD_S CPU seconds)
+    looks whether the monitor has been called since its last look and, when it has not, how many
+    times the integrator's error control has rejected the step since: past
+    MAX_REJECTIONS_OF_ONE_STEP its handler raises :class:`StepRetriedWithoutEnd` (Python runs it in
+    the main thread at the next line of Python, inside a system's callback, as Ctrl-C's
+    KeyboardInterrupt). simulate reads ``fired``, not the exception's type, as a callback may turn
+    it into another. Only in the main thread (signal handlers run there only), and only
+    when nothing else uses that timer. No cost per step but the monitor's call count.
+    """
+
+    def __init__(self, monitor: "_Monitor"):
+        self.monitor = monitor
+        self.calls = -1             # the monitor's call count at the last look
+        self.rejections = 0         # the integrator's error-control rejections at the look after a step ended
+        self.previous_handler = None
+        self.fired: int | None = None       # the rejections counted when it raised (None: it has not)
+
+    def start(self) -> None:
+        if (not hasattr(signal, "setitimer") or threading.current_thread() is not threading.main_thread()
+                or signal.getitimer(signal.ITIMER_VIRTUAL) != (0.0, 0.0)
+                or signal.getsignal(signal.SIGVTALRM) not in (signal.SIG_DFL, None)):
+            return
+        self.previous_handler = signal.signal(signal.SIGVTALRM, self._look)
+        signal.setitimer(signal.ITIMER_VIRTUAL, STEP_WATCH_PERIOD_S, STEP_WATCH_PERIOD_S)
+
+    def stop(self) -> None:
+        if self.previous_handler is not None:
+            signal.setitimer(signal.ITIMER_VIRTUAL, 0.0)       # (the timer first: SIG_DFL would end the process)
+            signal.signal(signal.SIGVTALRM, self.previous_handler)
+            self.previous_handler = None
+
+    def _look(self, signum, frame) -> None:
+        monitor = self.monitor
+        rejections = monitor.integrator.get_num_step_shrinkages_from_error_control()
+        if monitor.calls != self.calls or rejections < self.rejections:     # a step ended (or a restart)
+            self.calls, self.rejections = monitor.calls, rejections
+        elif rejections - self.rejections >= MAX_REJECTIONS_OF_ONE_STEP:
+            # (again after as many more, should a callback swallow it: nanobind's argument
+            # conversion turns an exception raised inside it into a failed overload, a TypeError)
+            self.fired = (self.fired or 0) + rejections - self.rejections
+            self.rejections = rejections
+            raise StepRetriedWithoutEnd(self.fired)
 
 
 class SimulationError(RuntimeError):
@@ -314,6 +386,7 @@ class _Monitor:
         self.max_state_abs = max_state_abs
         self.bounds: dict[int, float] = {}      # per leaf system: the state bound (see simulate)
         self.stalled_calls = 0                  # monitor calls in a row without time advancing
+        self.calls = 0                          # monitor calls so far (the step watch's sign of progress)
         self.times: list[float] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in log}
         self.mode_systems = [s for s in leaf_systems(diagram) if isinstance(s, HybridModes)]
@@ -438,6 +511,7 @@ class _Monitor:
                     1.0 + float(np.max(np.abs(x0), initial=0.0)) + t_final * float(np.max(np.abs(rate), initial=0.0)))
 
     def __call__(self, root):
+        self.calls += 1
         if self.paused:
             return EventStatus.Succeeded()
         t = root.get_time()
@@ -612,21 +686,59 @@ class _Monitor:
         return True
 
     def _describe_stall(self, root, t) -> str:
-        where = ""
+        where = self._where_non_finite(root) or (
+            ": a system's time derivatives are probably non-finite inside the step")
+        return (f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}; "
+                f"check them with downhole_dynamics.guards.require_finite")
+
+    def describe_endless_step(self, root, rejections: int) -> str:
+        """The message of a step Drake retried without end (StepRetriedWithoutEnd)."""
+        t = self.last_time if self.last_time is not None else root.get_time()
+        where = self._where_non_finite(root) or ": no non-finite state or time derivative found"
+        return (f"the integrator rejected its step from t = {t:.9g} s {rejections} times without end (a "
+                f"non-finite error estimate; Drake shrinks such a step to zero){where}")
+
+    def _where_non_finite(self, root) -> str:
+        """``": <system> has non-finite ..."`` for the first leaf whose state or time derivatives are
+        non-finite at the context, or, when none is, whose derivatives turn non-finite just ahead of
+        it (the state predicted by explicit Euler steps of 4 ulps to the maximum step, x 10 each: a
+        run that stalls stops short of where they do); ``""`` when none is found. (Runs once, at a
+        failure.)"""
+        def non_finite(system, context, after=""):
+            x = context.get_continuous_state_vector().CopyToVector()
+            try:
+                rate = system.EvalTimeDerivatives(context).CopyToVector()
+            except NonFiniteError as error:       # a system that checks its derivatives names itself
+                return f": {error}"
+            except Exception as error:             # noqa: BLE001 - the description must not hide the failure
+                return f": evaluating the time derivatives of {system.get_name()!r} raised {type(error).__name__}: {error}"
+            parts = [f"{what} (entries {bad[:6].tolist()}{'...' if bad.size > 6 else ''})"
+                     for what, bad in (("state", np.flatnonzero(~np.isfinite(x))),
+                                       ("time derivatives", np.flatnonzero(~np.isfinite(rate)))) if bad.size]
+            return f": {system.get_name()!r} has non-finite {' and '.join(parts)}{after}" if parts else ""
+
+        for system in self.state_systems:
+            where = non_finite(system, self.context_of(system, root))
+            if where:
+                return where
         try:
-            for system in self.state_systems:
-                rate = system.EvalTimeDerivatives(self.context_of(system, root)).CopyToVector()
-                bad = np.flatnonzero(~np.isfinite(rate))
-                if bad.size:
-                    where = (f": the time derivatives of {system.get_name()!r} are non-finite "
-                             f"(entries {bad[:6].tolist()}); check them with downhole_dynamics.guards.require_finite")
-                    break
-        except Exception as error:           # noqa: BLE001 - the description must not hide the stall
-            where = f": evaluating the derivatives raised {type(error).__name__}: {error}"
-        if not where:
-            where = (": a system's time derivatives are probably non-finite inside the step; check them with "
-                     "downhole_dynamics.guards.require_finite")
-        return f"the integrator made no progress at t = {t:.9g} s ({self.stalled_calls} steps){where}"
+            t = root.get_time()
+            x = root.get_continuous_state_vector().CopyToVector()
+            rate = self.diagram.EvalTimeDerivatives(root).CopyToVector()
+            ahead = root.Clone()
+            h = max(4 * math.ulp(abs(t)), 1e-15)
+            while h <= self.current_max_step:
+                ahead.SetTime(t + h)
+                ahead.SetContinuousState(x + h * rate)
+                for system in self.state_systems:
+                    where = non_finite(system, system.GetMyContextFromRoot(ahead),
+                                       f" at t = {t + h:.9g} s (the state {h:.3g} s ahead by an Euler step)")
+                    if where:
+                        return where
+                h *= 10.0
+        except Exception as error:           # noqa: BLE001 - the description must not hide the failure
+            return f": looking ahead for non-finite derivatives raised {type(error).__name__}: {error}"
+        return ""
 
     def apply_step_hints(self, t, reports):
         smallest = math.inf
@@ -901,6 +1013,7 @@ def simulate(diagram, t_final: float, *, context=None,
     simulator.set_monitor(monitor)
     wall_start = _time.perf_counter()
     status, message = "completed", ""
+    watch = _StepWatch(monitor)
 
     def restart():
         """The integrator again from the current step end, its first step the last one's size
@@ -916,6 +1029,7 @@ def simulate(diagram, t_final: float, *, context=None,
             monitor.paused = False
 
     try:
+        watch.start()
         if resume_from is None:
             simulator.Initialize()
             monitor.set_bounds(root, t_final)
@@ -961,13 +1075,21 @@ def simulate(diagram, t_final: float, *, context=None,
             simulator.set_monitor(monitor)
             _set_context_values(root, checkpoint.context)
             restart()
-    except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted by the user at t = {root.get_time():.6g} s"
-    except NonFiniteError as error:
-        status, message = "stopped", str(error)
-    except RuntimeError as error:
-        status = "stopped"
-        message = monitor.failure or f"simulation failed at t = {root.get_time():.9g} s: {error}"
+    except BaseException as error:
+        watch.stop()
+        if watch.fired is not None:       # StepRetriedWithoutEnd, or what a callback made of it
+            status, message = "stopped", monitor.describe_endless_step(root, watch.fired)
+        elif isinstance(error, KeyboardInterrupt):
+            status, message = "interrupted", f"interrupted by the user at t = {root.get_time():.6g} s"
+        elif isinstance(error, NonFiniteError):
+            status, message = "stopped", str(error)
+        elif isinstance(error, RuntimeError):
+            status = "stopped"
+            message = monitor.failure or f"simulation failed at t = {root.get_time():.9g} s: {error}"
+        else:
+            raise
+    finally:
+        watch.stop()
     wall = _time.perf_counter() - wall_start
     if status == "completed" and (not monitor.times or monitor.times[-1] < root.get_time()):
         monitor.record(root, force=True)

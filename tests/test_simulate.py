@@ -4,8 +4,12 @@ A bouncing ball is the reference hybrid system: its impact times are known in
 closed form, t_k = t_1 (1 + 2 e + 2 e^2 + ... + 2 e^(k-1)), t_1 = sqrt(2 h / g).
 """
 
+import _thread
+import contextlib
 import math
 import re
+import signal
+import threading
 
 import numpy as np
 import pytest
@@ -200,7 +204,8 @@ def test_growth_stops_at_the_default_bound_before_it_overflows():
 
 @pytest.mark.parametrize("t_nan, message", [
     (0.0, r"'user_system': non-finite initial state or time derivatives at t = 0 s"),
-    (0.5, r"no progress at t = 0.5 s \(2000 steps\): .*non-finite.*require_finite"),
+    (0.5, r"no progress at t = 0.5 s \(2000 steps\): 'user_system' has non-finite time derivatives "
+          r"\(entries \[0\]\) at t = 0.5 s .*require_finite"),
 ])
 def test_a_system_returning_nan_stops_instead_of_hanging(t_nan, message):
     # without the guard Drake retries the step forever (measured: millions of evaluations at one time)
@@ -264,10 +269,83 @@ def test_a_state_set_by_an_event_is_checked_at_the_next_step_end(size):
     # the state in place): a state an event sets, not the integrator, is still the one checked; the
     # update applies at the start of the step after t = 0.5 s, seen at that step's end (max 10 ms)
     builder = DiagramBuilder()
-    # (a NaN set by an event is not tested: Drake then retries its first step without end, on
-    # main's code too, before any monitor call)
+    # (a NaN set by an event: test_a_nan_set_by_a_reset_stops_instead_of_hanging)
     builder.AddSystem(Jumper(size, 0.5, 1e9)).set_name("jumper")
     res = simulate(builder.Build(), 1.0, max_step_size=0.01, max_state_abs=1e3, raise_on_failure=False)
     assert res.status == "stopped"
     assert "'jumper' diverged" in res.message and "exceeds max_state_abs 1000" in res.message, res.message
     assert 0.5 <= res.stats["t_end"] <= 0.5 + 0.01 + 1e-12
+
+
+@contextlib.contextmanager
+def ctrl_c_after(seconds):
+    """Ctrl-C (simulate returns status "interrupted") if the block runs longer than ``seconds``
+    (wall clock): a run that would hang makes its test fail instead of hanging the suite."""
+    timer = threading.Timer(seconds, _thread.interrupt_main)
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+class NaNBounce(Ball):
+    """The ball whose impact reset writes NaN into its height: its derivatives (v, -g) stay finite,
+    so require_finite does not see it; the step after the reset has a NaN error estimate."""
+
+    def _bounce(self, context, event, state):
+        height, velocity = context.get_continuous_state_vector().CopyToVector()
+        state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(
+            [math.nan, -self.restitution * velocity])
+        state.get_mutable_abstract_state(self.mode_index).set_value(1)
+
+
+def test_a_nan_set_by_a_reset_stops_instead_of_hanging():
+    # Drake retries the step after the reset without end (its error estimate is NaN: it shrinks the
+    # step tenfold, without its minimum-step check, to zero) and never calls the monitor: the step
+    # watch stops it after 2000 rejections, naming the step's start (the impact, sqrt(2 h / g))
+    builder = DiagramBuilder()
+    ball = builder.AddSystem(NaNBounce())
+    ball.set_name("ball")
+    with ctrl_c_after(60.0):
+        with pytest.raises(SimulationError, match=r"rejected its step from t = .* times without end .*: "
+                                                  r"'ball' has non-finite state \(entries \[0\]\)") as info:
+            simulate(builder.Build(), 1.0, set_initial_conditions=set_height(ball, 1.0), accuracy=1e-10,
+                     max_step_size=0.05)
+    t_step = float(re.search(r"from t = (\S+) s", str(info.value)).group(1))
+    assert t_step == pytest.approx(math.sqrt(2 / G), abs=1e-8)     # the isolated impact (1e-8 s as above)
+    assert info.value.results.status == "stopped"
+    # the watch's timer and handler are gone with the run
+    assert signal.getitimer(signal.ITIMER_VIRTUAL) == (0.0, 0.0)
+    assert signal.getsignal(signal.SIGVTALRM) == signal.SIG_DFL
+
+
+class TurnsNaN(LeafSystem):
+    """xdot = -x until an event at ``at`` turns a flag on; NaN after (no require_finite: a user's system)."""
+
+    def __init__(self, at):
+        super().__init__()
+        self.DeclareContinuousState(1)
+        self.flag = self.DeclareAbstractState(Value(False))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(100.0, at, self._turn)
+
+    def _turn(self, context, state):
+        state.get_mutable_abstract_state(self.flag).set_value(True)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = context.get_continuous_state_vector()[0]
+        value = math.nan if context.get_abstract_state(self.flag).get_value() else -x
+        derivatives.get_mutable_vector().SetFromVector(np.array([value]))
+
+
+def test_derivatives_an_event_makes_nan_stop_instead_of_hanging():
+    # the state stays finite; the derivatives are NaN from the step start on (the event at 0.5 s):
+    # the same endless retry, stopped by the step watch with the time and the system
+    builder = DiagramBuilder()
+    builder.AddSystem(TurnsNaN(0.5)).set_name("user_system")
+    with ctrl_c_after(60.0):
+        res = simulate(builder.Build(), 1.0, max_step_size=0.01, raise_on_failure=False,
+                       set_initial_conditions=lambda root: root.SetContinuousState([1.0]))
+    assert res.status == "stopped", res.message
+    assert re.search(r"rejected its step from t = 0.5 s \d+ times without end .*: 'user_system' has "
+                     r"non-finite .*time derivatives \(entries \[0\]\)", res.message), res.message
