@@ -20,6 +20,11 @@ with log2(step / window)^2; approaching it with shrinking steps makes it grow
 with log2 only (measured on the rotor-stator: several times fewer derivative
 evaluations per impact).
 
+Endless steps: a step whose error estimate is NaN (an event reset that writes NaN into a state,
+derivatives NaN from the step start on) Drake retries without end and without calling the
+monitor; a CPU-time timer (``_StepWatch``, SIGVTALRM, main thread) stops it after
+MAX_REJECTIONS_OF_ONE_STEP rejections, naming the step's start and the system.
+
 Event timing: Drake handles an unrestricted update (a mode switch triggered
 by a witness function) at the *start* of the step that follows the isolated
 crossing, so a change seen between two monitor calls happened at the time of
@@ -701,8 +706,8 @@ class _Monitor:
     def _where_non_finite(self, root) -> str:
         """``": <system> has non-finite ..."`` for the first leaf whose state or time derivatives are
         non-finite at the context, or, when none is, whose derivatives turn non-finite just ahead of
-        it (the state predicted by explicit Euler steps of 4 ulps to the maximum step, x 10 each: a
-        run that stalls stops short of where they do); ``""`` when none is found. (Runs once, at a
+        it (the state predicted by explicit Euler steps from max(4 ulps of t, 1e-15 s) to the maximum
+        step, x 10 each: a run that stalls stops short of where they do); ``""`` when none is found. (Runs once, at a
         failure.)"""
         def non_finite(system, context, after=""):
             x = context.get_continuous_state_vector().CopyToVector()
@@ -711,7 +716,8 @@ class _Monitor:
             except NonFiniteError as error:       # a system that checks its derivatives names itself
                 return f": {error}"
             except Exception as error:             # noqa: BLE001 - the description must not hide the failure
-                return f": evaluating the time derivatives of {system.get_name()!r} raised {type(error).__name__}: {error}"
+                return (f": evaluating the time derivatives of {system.get_name()!r} raised "
+                        f"{type(error).__name__}: {error}")
             parts = [f"{what} (entries {bad[:6].tolist()}{'...' if bad.size > 6 else ''})"
                      for what, bad in (("state", np.flatnonzero(~np.isfinite(x))),
                                        ("time derivatives", np.flatnonzero(~np.isfinite(rate)))) if bad.size]
@@ -910,7 +916,8 @@ def simulate(diagram, t_final: float, *, context=None,
         initial state and its time derivative, so growth stops the run before
         it overflows to NaN; ``math.inf`` for no bound. A run whose
         derivatives are NaN (a system that does not check them) is stopped
-        too, instead of Drake retrying its step forever.
+        too, instead of Drake retrying its step forever (the stall guard, and
+        the step watch of a step that never ends: see MAX_REJECTIONS_OF_ONE_STEP).
     progress:
         ``None`` shows a tqdm bar on a terminal only; ``True`` always; ``False`` never.
     step_observer:

@@ -338,13 +338,14 @@ class TurnsNaN(LeafSystem):
         derivatives.get_mutable_vector().SetFromVector(np.array([value]))
 
 
-def test_derivatives_an_event_makes_nan_stop_instead_of_hanging():
+@pytest.mark.parametrize("integrator", ["runge_kutta3", "runge_kutta5"])     # simulate's default, the drillstrings'
+def test_derivatives_an_event_makes_nan_stop_instead_of_hanging(integrator):
     # the state stays finite; the derivatives are NaN from the step start on (the event at 0.5 s):
     # the same endless retry, stopped by the step watch with the time and the system
     builder = DiagramBuilder()
     builder.AddSystem(TurnsNaN(0.5)).set_name("user_system")
     with ctrl_c_after(60.0):
-        res = simulate(builder.Build(), 1.0, max_step_size=0.01, raise_on_failure=False,
+        res = simulate(builder.Build(), 1.0, max_step_size=0.01, raise_on_failure=False, integrator=integrator,
                        set_initial_conditions=lambda root: root.SetContinuousState([1.0]))
     assert res.status == "stopped", res.message
     assert re.search(r"rejected its step from t = 0.5 s \d+ times without end .*: 'user_system' has "
