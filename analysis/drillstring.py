@@ -23,12 +23,14 @@ writes to DIR:
 
 Resumable: every ``--checkpoint-every`` simulated seconds (default 1 s FEM, 10 s lumped) and
 on Ctrl-C / SIGTERM the run's whole state is written atomically to ``DIR/checkpoint.pkl``
-(with ``summary.json`` saying ``"status": "partial"``; on a signal the outputs so far are
+and the log since the checkpoint before appended as one more segment file in
+``DIR/checkpoint_log/`` (a checkpoint costs its new rows, not the whole log), with
+``summary.json`` saying ``"status": "partial"`` (on a signal the outputs so far are
 written too, marked partial, exit 130 / 143). ``--resume`` continues from it to the same
 end; a resume whose scenario or options differ from the saved ones (``run.json``) is refused.
 A resumed run gives the same events and state as the straight run with the same
 checkpoints (see ``simulate``'s ``checkpoint_every``). When the run completes the checkpoint
-is deleted. The checkpoint is a pickle: resume only folders you wrote.
+and its log segments are deleted. The checkpoint is a pickle: resume only folders you wrote.
 
 ``--model`` picks the default scenario (lumped: thesis_table3, fem: thesis_table6) or checks
 the one given. Bad input is one line on stderr and exit code 2.
@@ -40,6 +42,7 @@ import hashlib
 import json
 import os
 import pickle
+import shutil
 import sys
 from pathlib import Path
 
@@ -62,7 +65,8 @@ DEFAULT_SCENARIO = {"lumped": "thesis_table3", "fem": "thesis_table6"}
 LUMPED_LUMP = dict(zip(LUMPED_CONTACTS, ("pipe", "bha", "bit")))
 # simulated seconds between checkpoints (FEM Table 6: ~250 CPU s per simulated second)
 CHECKPOINT_EVERY = {"fem": 1.0, "lumped": 10.0}
-CHECKPOINT_FILE = "checkpoint.pkl"
+CHECKPOINT_FILE = "checkpoint.pkl"          # the state (time, every state, the runner's memory)
+CHECKPOINT_LOG_DIR = "checkpoint_log"      # the log so far: one segment per checkpoint
 RUN_FILE = "run.json"
 
 
@@ -85,20 +89,84 @@ def _write_atomically(path: Path, data: bytes) -> None:
         handle.flush()
         os.fsync(handle.fileno())
     os.replace(temporary, path)
+    # the rename itself on disk before whatever is written next (a log segment before its checkpoint)
+    folder = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(folder)
+    finally:
+        os.close(folder)
 
 
-def write_checkpoint(path, checkpoint) -> None:
-    """``checkpoint`` (a SimulationCheckpoint) to ``path``, its logged rows stacked per port."""
-    samples = {name: np.vstack(rows) if rows else None for name, rows in checkpoint.samples.items()}
-    packed = dict(vars(checkpoint), samples=samples)
-    _write_atomically(Path(path), pickle.dumps(packed, protocol=pickle.HIGHEST_PROTOCOL))
+def _segment_path(out: Path, index: int) -> Path:
+    return out / CHECKPOINT_LOG_DIR / f"segment_{index:05d}.pkl"
 
 
-def read_checkpoint(path):
+def write_checkpoint(out: Path, checkpoint, segment: int) -> None:
+    """Save ``checkpoint`` (a SimulationCheckpoint: the state and the log since the checkpoint
+    before) in ``out``: its log as segment number ``segment`` of ``CHECKPOINT_LOG_DIR`` (rows
+    stacked per port), then the state as ``CHECKPOINT_FILE``, which says how many segments and
+    samples are valid. Both are written atomically, in this order: a crash between the two
+    leaves a segment the saved checkpoint does not count, which a resume ignores (and the
+    resumed run writes again). So a checkpoint costs its new rows, not the whole log."""
+    (out / CHECKPOINT_LOG_DIR).mkdir(exist_ok=True)
+    log = {"first_sample": checkpoint.first_sample, "first_event": checkpoint.first_event,
+           "times": np.asarray(checkpoint.times, dtype=float),
+           "samples": {name: np.vstack(rows) if rows else None for name, rows in checkpoint.samples.items()},
+           "mode_samples": checkpoint.mode_samples, "events": checkpoint.events}
+    _write_atomically(_segment_path(out, segment), pickle.dumps(log, protocol=pickle.HIGHEST_PROTOCOL))
+    state = {"t": checkpoint.t, "t_final": checkpoint.t_final, "context": checkpoint.context,
+             "runner": checkpoint.runner, "log_segments": segment + 1,
+             "log_samples": checkpoint.first_sample + len(checkpoint.times),
+             "log_events": checkpoint.first_event + len(checkpoint.events)}
+    _write_atomically(out / CHECKPOINT_FILE, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def read_checkpoint(out: Path):
+    """``(checkpoint, segments)``: the SimulationCheckpoint saved in ``out`` with its whole log
+    (the segments it counts, joined) and how many segments that is. Segments past those (a run
+    stopped between writing a segment and its checkpoint) are deleted."""
     from downhole_dynamics.diagrams.simulate import SimulationCheckpoint
-    packed = pickle.loads(Path(path).read_bytes())
-    packed["samples"] = {name: [] if rows is None else list(rows) for name, rows in packed["samples"].items()}
-    return SimulationCheckpoint(**packed)
+    state = pickle.loads((out / CHECKPOINT_FILE).read_bytes())
+    if "log_segments" not in state:
+        # a checkpoint of an earlier version, the whole log inside: its log becomes segment 0
+        state["samples"] = {name: [] if rows is None else list(rows) for name, rows in state["samples"].items()}
+        checkpoint = SimulationCheckpoint(**state)
+        write_checkpoint(out, checkpoint, 0)
+        return checkpoint, 1
+    count = state["log_segments"]
+    pieces = []
+    for index in range(count):
+        try:
+            log = pickle.loads(_segment_path(out, index).read_bytes())
+        except (OSError, pickle.UnpicklingError, EOFError) as error:
+            raise CliError(f"{out / CHECKPOINT_FILE}: its log segment {index} cannot be read ({error}); "
+                           f"start again with --overwrite") from None
+        pieces.append(SimulationCheckpoint(
+            t=state["t"], t_final=state["t_final"], context=state["context"], runner=state["runner"],
+            times=log["times"].tolist(),
+            samples={name: [] if rows is None else list(rows) for name, rows in log["samples"].items()},
+            mode_samples=log["mode_samples"], events=log["events"],
+            first_sample=log["first_sample"], first_event=log["first_event"]))
+    try:
+        checkpoint = SimulationCheckpoint.join(pieces)
+    except ParameterError as error:
+        raise CliError(f"{out / CHECKPOINT_FILE}: its log segments do not follow each other ({error}); "
+                       f"start again with --overwrite") from None
+    if (len(checkpoint.times), len(checkpoint.events)) != (state["log_samples"], state["log_events"]):
+        raise CliError(f"{out / CHECKPOINT_FILE}: its log segments hold {len(checkpoint.times)} samples and "
+                       f"{len(checkpoint.events)} events, the checkpoint {state['log_samples']} and "
+                       f"{state['log_events']}; start again with --overwrite")
+    for path in (out / CHECKPOINT_LOG_DIR).glob("segment_*.pkl*"):      # (with .tmp: a write cut short)
+        if path.name.endswith(".tmp") or int(path.name.split("_")[1].split(".")[0]) >= count:
+            path.unlink()
+    return checkpoint, count
+
+
+def delete_checkpoint(out: Path) -> None:
+    """The checkpoint, then its log segments (a crash between the two leaves segments that no
+    checkpoint counts: the next run deletes them)."""
+    (out / CHECKPOINT_FILE).unlink(missing_ok=True)
+    shutil.rmtree(out / CHECKPOINT_LOG_DIR, ignore_errors=True)
 
 
 def _saved_status(out: Path) -> str | None:
@@ -308,20 +376,24 @@ def main(argv=None):
     _check_settings(out, run_settings(scenario, args, every), args.resume, file=RUN_FILE,
                     what="the saved run was")
     checkpoint_path = out / CHECKPOINT_FILE
-    resume_from = None
+    resume_from, segments = None, 0
     if args.resume and checkpoint_path.exists():
-        resume_from = read_checkpoint(checkpoint_path)
+        resume_from, segments = read_checkpoint(out)
         print(f"{scenario.name}: resuming at t = {resume_from.t:.6g} s of {scenario.t_final:g} s", file=sys.stderr)
     elif args.resume and _saved_status(out) == "completed":
         print(f"{scenario.name}: already completed in {out}")
         return 0
     elif args.resume:
         print(f"{scenario.name}: no checkpoint in {out}, starting at t = 0", file=sys.stderr)
+    if resume_from is None:
+        delete_checkpoint(out)          # log segments of a run whose checkpoint was deleted
     import matplotlib
     matplotlib.use("Agg")
 
     def save_checkpoint(checkpoint):
-        write_checkpoint(checkpoint_path, checkpoint)
+        nonlocal segments
+        write_checkpoint(out, checkpoint, segments)
+        segments += 1
         # a run killed outright (no signal handler) still says partial
         write_json(out / "summary.json.tmp", {"scenario": scenario.name, "model": scenario.model, "status": "partial",
                                               "t_end_s": checkpoint.t, "t_final_s": scenario.t_final,
@@ -343,7 +415,7 @@ def main(argv=None):
           f"{summary['derivative_evaluations']} evaluations, {summary['events']} events, "
           f"{summary['wall_time_s']:.1f} s wall -> {out}")
     if results.res.status == "completed":
-        checkpoint_path.unlink(missing_ok=True)
+        delete_checkpoint(out)
         return 0
     print(f"{results.res.status}: {results.res.message}" + (" (continue with --resume)" if summary["status"] == "partial" else ""),
           file=sys.stderr)

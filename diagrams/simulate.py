@@ -108,8 +108,14 @@ class SimulationCheckpoint:
     ``context``: the diagram's time, continuous, discrete and abstract state and numeric
     parameters, after the events pending at ``t`` were handled. ``runner``: the monitor's
     memory that steers or logs the following steps (last modes, crossing-prediction secants,
-    chatter windows, step limit, last step size, statistics so far). ``times`` / ``samples`` /
-    ``mode_samples`` / ``events``: what was logged up to ``t``.
+    chatter windows, step limit, last step size, statistics so far).
+
+    ``times`` / ``samples`` / ``mode_samples`` / ``events``: a piece of the log. A checkpoint
+    handed to ``on_checkpoint`` holds what was logged since the checkpoint before it (or since
+    the run began or was resumed): samples ``first_sample`` on and events ``first_event`` on
+    of the run's log, so saving each one costs its new rows only. ``resume_from`` needs the
+    whole log up to ``t`` (``first_sample == first_event == 0``): the first checkpoint of a
+    run, or :meth:`join` of every checkpoint from the first.
     """
 
     t: float
@@ -120,6 +126,35 @@ class SimulationCheckpoint:
     samples: dict
     mode_samples: dict
     events: list
+    first_sample: int = 0       # the index of times[0] in the run's log
+    first_event: int = 0        # the index of events[0] in the run's event log
+
+    @classmethod
+    def join(cls, checkpoints) -> "SimulationCheckpoint":
+        """The last of ``checkpoints`` (each the one after the other, from the run's first) with
+        the log of them all: a checkpoint to resume from."""
+        checkpoints = list(checkpoints)
+        if not checkpoints:
+            raise ParameterError("SimulationCheckpoint.join: no checkpoints")
+        times, events = [], []
+        samples = {name: [] for name in checkpoints[0].samples}
+        mode_samples: dict[str, list[str]] = {}
+        for checkpoint in checkpoints:
+            if (checkpoint.first_sample, checkpoint.first_event) != (len(times), len(events)):
+                raise ParameterError(f"SimulationCheckpoint.join: the checkpoint at t = {checkpoint.t:g} s logs from "
+                                     f"sample {checkpoint.first_sample}, event {checkpoint.first_event}; the ones "
+                                     f"before it end at sample {len(times)}, event {len(events)} (not the next one)")
+            if set(checkpoint.samples) != set(samples):
+                raise ParameterError(f"SimulationCheckpoint.join: the checkpoint at t = {checkpoint.t:g} s logs "
+                                     f"{sorted(checkpoint.samples)}, the first {sorted(samples)}")
+            times.extend(checkpoint.times)
+            for name, rows in checkpoint.samples.items():
+                samples[name].extend(rows)
+            for label, modes in checkpoint.mode_samples.items():
+                mode_samples.setdefault(label, []).extend(modes)
+            events.extend(checkpoint.events)
+        return dataclasses.replace(checkpoints[-1], times=times, samples=samples, mode_samples=mode_samples,
+                                   events=events, first_sample=0, first_event=0)
 
 
 @dataclasses.dataclass
@@ -336,6 +371,8 @@ class _Monitor:
         self.last_modes: dict[str, str] | None = None
         self.last_time = None
         self.events: list[ModeEvent] = []
+        # how much of the log (samples, events, modes per label) the checkpoints so far hold
+        self.checkpointed_log: tuple[int, int, dict[str, int]] = (0, 0, {})
         self.recent: dict[str, deque] = {}
         self.failure: str | None = None
         self.next_log_time = -math.inf
@@ -505,21 +542,34 @@ class _Monitor:
                      "current_max_step", "stalled_calls", "step_before", "previous_stats")
 
     def checkpoint(self, root, t_final) -> SimulationCheckpoint:
-        """The run's state at this step end (the pending events handled, see simulate)."""
+        """The run's state at this step end (the pending events handled, see simulate), with the
+        log since the checkpoint before (the log itself stays here, for the results)."""
         runner = {name: copy.deepcopy(getattr(self, name)) for name in self.RUNNER_FIELDS}
         runner["recent"] = {label: list(window) for label, window in self.recent.items()}
         runner["bounds"] = [self.bounds.get(id(s), math.inf) for s in self.state_systems]
-        return SimulationCheckpoint(
+        first, first_event, first_mode = self.checkpointed_log
+        checkpoint = SimulationCheckpoint(
             t=root.get_time(), t_final=t_final, context=_context_values(root), runner=runner,
-            times=list(self.times), samples={name: list(rows) for name, rows in self.samples.items()},
-            mode_samples={label: list(modes) for label, modes in self.mode_samples.items()},
-            events=list(self.events))
+            times=self.times[first:], samples={name: rows[first:] for name, rows in self.samples.items()},
+            mode_samples={label: modes[first_mode.get(label, 0):] for label, modes in self.mode_samples.items()},
+            events=self.events[first_event:], first_sample=first, first_event=first_event)
+        self._mark_checkpointed()
+        return checkpoint
+
+    def _mark_checkpointed(self) -> None:
+        """The log so far is in a checkpoint: the next one starts after it."""
+        self.checkpointed_log = (len(self.times), len(self.events),
+                                 {label: len(modes) for label, modes in self.mode_samples.items()})
 
     def restore(self, root, checkpoint: SimulationCheckpoint) -> None:
         """Continue from ``checkpoint``: the diagram's context and this monitor's memory."""
         if set(checkpoint.samples) != set(self.samples):
             raise ParameterError(f"the checkpoint logged {sorted(checkpoint.samples)}, this run logs "
                                  f"{sorted(self.samples)}")
+        if checkpoint.first_sample or checkpoint.first_event:
+            raise ParameterError(f"the checkpoint at t = {checkpoint.t:g} s holds the log from sample "
+                                 f"{checkpoint.first_sample} (event {checkpoint.first_event}) on: resume from "
+                                 f"SimulationCheckpoint.join of the checkpoints from the run's first")
         _set_context_values(root, checkpoint.context)
         runner = checkpoint.runner
         for name in self.RUNNER_FIELDS:
@@ -532,6 +582,7 @@ class _Monitor:
             self.samples[name][:] = rows
         self.mode_samples = {label: list(modes) for label, modes in checkpoint.mode_samples.items()}
         self.events = list(checkpoint.events)
+        self._mark_checkpointed()
 
     def use(self, root, integrator) -> None:
         """Continue with this root context and integrator (a new Simulator at a checkpoint): the
@@ -829,7 +880,11 @@ def simulate(diagram, t_final: float, *, context=None,
         At the first step end at or after every multiple of ``checkpoint_every`` simulated
         seconds, the events pending there are handled (as Drake would at the next step's
         start), ``on_checkpoint(SimulationCheckpoint)`` is called and the integrator restarts
-        at the last step's size. Drake's step-size memory (its ideal next step) cannot be read
+        at the last step's size. Each checkpoint carries the state and only the log since the
+        checkpoint before (``first_sample`` / ``first_event`` say where it starts; the first
+        one of a run, or of a resumed run, from its start): a caller that saves them appends
+        the new rows, and :meth:`SimulationCheckpoint.join` of them all is a checkpoint to
+        resume from. The results still hold the whole log. Drake's step-size memory (its ideal next step) cannot be read
         from Python, so the run restarts at every checkpoint whether or not it is resumed: a run
         resumed from a checkpoint gives the same steps, events and state, to the bit, as the
         straight run with the same ``checkpoint_every`` (the straight run, too, goes on in a new
@@ -840,7 +895,9 @@ def simulate(diagram, t_final: float, *, context=None,
         lumped Table 3 (steps at the 0.8 ms cap) the same to the bit.
     resume_from:
         A :class:`SimulationCheckpoint` of this diagram (built the same way; the run's other
-        options the same): the run continues from it, its log and events included, to ``t_final``.
+        options the same) holding the whole log up to its time (the first checkpoint of a run,
+        or ``SimulationCheckpoint.join`` of its checkpoints up to the one to resume from): the run
+        continues from it, its log and events included, to ``t_final``.
     stop_requested:
         ``() -> bool`` polled after every step (e.g. a flag a SIGTERM handler sets): when true
         the run ends at that step end with a checkpoint (``on_checkpoint``) and

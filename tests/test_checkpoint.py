@@ -22,6 +22,7 @@ import pytest
 from downhole_dynamics.analysis import drillstring
 from downhole_dynamics.analysis._cli import run
 from downhole_dynamics.diagrams.drillstring import build_drillstring, load_drillstring_scenario, run_drillstring
+from downhole_dynamics.diagrams.simulate import SimulationCheckpoint
 from tests.cli_interrupts import interrupt_when
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,7 +51,8 @@ def _split_and_resume(scenario, t_final, every, resume_index, **options):
     saved = []
     straight = run_drillstring(scenario, t_final=t_final, built=built, progress=False, checkpoint_every=every,
                                on_checkpoint=saved.append, **options)
-    checkpoint = pickle.loads(pickle.dumps(saved[resume_index]))       # as written to disk
+    # each checkpoint holds the log since the one before: joined, as the CLI reads them from disk
+    checkpoint = pickle.loads(pickle.dumps(SimulationCheckpoint.join(saved[:resume_index + 1])))
     resumed = run_drillstring(scenario, t_final=t_final, built=build_drillstring(scenario), progress=False,
                               checkpoint_every=every, resume_from=checkpoint, **options)
     return plain, straight, resumed, saved
@@ -68,6 +70,36 @@ def test_lumped_run_resumed_from_a_checkpoint_is_the_straight_run():
     assert resumed.stats["checkpoints"] == 2 and resumed.stats["resumed_from_s"] == saved[0].t
     assert [e[1:] for e in _events(plain)] == [e[1:] for e in _events(straight)]
     np.testing.assert_allclose([e.t for e in straight.events], [e.t for e in plain.events], rtol=0, atol=1e-6)
+
+
+def test_checkpoints_carry_the_log_since_the_one_before_and_join_to_the_whole_log():
+    """Table 3, 3 s, checkpoints every 0.5 s: each checkpoint's log starts where the one before
+    ended (first_sample / first_event), so saving them costs their new rows only; joined they are
+    the straight run's log up to their time, and a resume from the joined fourth (2 s) gives the
+    straight run to the bit. A later checkpoint on its own (not the whole log) is refused."""
+    from downhole_dynamics.validation import ParameterError
+    table3 = load_drillstring_scenario("thesis_table3")
+    plain, straight, resumed, saved = _split_and_resume(table3, 3.0, 0.5, 3, log_period=1e-3)
+    assert len(saved) == 5 and 2.0 <= saved[3].t < 2.001           # (steps at the 0.8 ms cap)
+    _assert_identical(straight, resumed)
+    ends = np.cumsum([len(c.times) for c in saved])
+    assert [c.first_sample for c in saved] == [0, *ends[:-1]]
+    assert [c.first_event for c in saved] == [0, *np.cumsum([len(c.events) for c in saved])[:-1]]
+    for before, checkpoint in zip([None, *saved], saved):        # each holds its own interval's samples
+        assert checkpoint.times and checkpoint.times[-1] <= checkpoint.t
+        assert before is None or checkpoint.times[0] > before.t
+    whole = SimulationCheckpoint.join(saved)
+    n = len(whole.times)
+    np.testing.assert_array_equal(whole.times, straight.t[:n])
+    assert whole.times[-1] <= saved[-1].t < straight.t[n]
+    assert _events(whole) == [e for e in _events(straight) if e[0] <= saved[-1].t]
+    # (the joined samples themselves are the first rows of the resumed run's, checked identical above)
+    assert all(len(rows) == n for rows in whole.samples.values())
+    assert all(modes == straight.modes[label][:n] for label, modes in whole.mode_samples.items())
+    with pytest.raises(ParameterError, match="join"):
+        run_drillstring(table3, t_final=3.0, progress=False, checkpoint_every=0.5, resume_from=saved[3])
+    with pytest.raises(ParameterError, match="not the next"):
+        SimulationCheckpoint.join([saved[0], saved[2]])
 
 
 def test_fem_run_with_rolling_resumed_from_a_checkpoint_is_the_straight_run():
