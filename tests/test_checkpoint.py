@@ -12,6 +12,7 @@ import csv
 import json
 import os
 import pickle
+import shutil
 import signal
 import sys
 from pathlib import Path
@@ -187,3 +188,87 @@ def test_interrupted_cli_run_says_partial_and_resumes_to_the_straight_result(tmp
     assert [row[1:] for row in events[1]] == [row[1:] for row in events[0]]
     np.testing.assert_allclose([float(r[0]) for r in events[1][1:]], [float(r[0]) for r in events[0][1:]],
                                rtol=0, atol=1e-6)
+
+
+class _Cut(Exception):
+    """The process dying (SIGKILL, power cut) at a given file write, in-process."""
+
+
+def _cut_at_checkpoint(monkeypatch, argv, cut_at: int) -> list[tuple[str, int]]:
+    """Run the CLI with ``argv`` and stop it (_Cut) as it is about to write the ``cut_at``-th
+    checkpoint.pkl, after that checkpoint's log segment: ``(file name, bytes)`` of every file
+    written until then."""
+    write, written = drillstring._write_atomically, []
+
+    def write_or_die(path, data):
+        if path.name == drillstring.CHECKPOINT_FILE and sum(name == path.name for name, _ in written) + 1 == cut_at:
+            raise _Cut
+        written.append((path.name, len(data)))
+        write(path, data)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(drillstring, "_write_atomically", write_or_die)
+        with pytest.raises(_Cut):
+            drillstring.main(argv)
+    return written
+
+
+def _assert_same_outputs(straight: Path, resumed: Path):
+    for name in ("timeseries.csv", "events.csv"):
+        assert (resumed / name).read_bytes() == (straight / name).read_bytes(), name
+    summaries = [json.loads((folder / "summary.json").read_text()) for folder in (straight, resumed)]
+    for summary in summaries:
+        assert summary.pop("wall_time_s") > 0 and summary["status"] == "completed"
+    assert summaries[1] == summaries[0]
+
+
+def test_run_cut_between_a_log_segment_and_its_checkpoint_resumes_to_the_straight_outputs(tmp_path, monkeypatch,
+                                                                                         capsys):
+    """The process dies after writing the third checkpoint's log segment, before its
+    checkpoint.pkl: the folder holds the checkpoint at 1 s, which counts two segments, and a
+    third it does not count. A resume with other settings is refused (exit 2, nothing touched);
+    the resume with the same ones ignores (deletes) the extra segment, runs 1 -> 3 s and writes
+    timeseries.csv and events.csv byte for byte those of the straight run, the same summary
+    (but the wall time); the checkpoint and its segments are gone. Each checkpoint.pkl holds
+    the state only: smaller than any log segment, not growing with the log."""
+    argv = LUMPED + ["--t-final", "3", "--checkpoint-every", "0.5"]
+    straight, cut = tmp_path / "straight", tmp_path / "cut"
+    assert run(drillstring.main, argv + ["--out", str(straight)]) == 0
+    assert not (straight / drillstring.CHECKPOINT_FILE).exists()
+    assert not (straight / drillstring.CHECKPOINT_LOG_DIR).exists()
+    written = _cut_at_checkpoint(monkeypatch, argv + ["--out", str(cut)], cut_at=3)
+    log = cut / drillstring.CHECKPOINT_LOG_DIR
+    assert sorted(p.name for p in log.iterdir()) == [f"segment_{i:05d}.pkl" for i in range(3)]
+    states = [size for name, size in written if name == drillstring.CHECKPOINT_FILE]
+    segments = [size for name, size in written if name.startswith("segment_")]
+    assert len(states) == 2 and len(segments) == 3 and max(states) < min(segments)
+    summary = json.loads((cut / "summary.json").read_text())
+    assert summary["status"] == "partial" and 1.0 <= summary["t_end_s"] < 1.001
+    capsys.readouterr()
+
+    code = run(drillstring.main, LUMPED + ["--t-final", "3", "--checkpoint-every", "0.25", "--out", str(cut), "--resume"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "checkpoint_every_s" in err, err
+    assert len(list(log.iterdir())) == 3
+
+    assert run(drillstring.main, argv + ["--out", str(cut), "--resume"]) == 0
+    assert "resuming at t = 1" in capsys.readouterr().err
+    _assert_same_outputs(straight, cut)
+    assert not (cut / drillstring.CHECKPOINT_FILE).exists() and not log.exists()
+
+
+def test_checkpoint_of_the_earlier_format_resumes(tmp_path, monkeypatch):
+    """A checkpoint.pkl written before the log went to segments (the whole log inside, as
+    write_checkpoint wrote it up to 9f07a93) resumes too, to the straight run's outputs: its
+    log becomes segment 0."""
+    argv = LUMPED + ["--t-final", "2", "--checkpoint-every", "0.5"]
+    straight, old = tmp_path / "straight", tmp_path / "old"
+    assert run(drillstring.main, argv + ["--out", str(straight)]) == 0
+    _cut_at_checkpoint(monkeypatch, argv + ["--out", str(old)], cut_at=3)
+    checkpoint, _ = drillstring.read_checkpoint(old)
+    packed = {name: value for name, value in vars(checkpoint).items() if name not in ("first_sample", "first_event")}
+    packed["samples"] = {name: np.vstack(rows) if rows else None for name, rows in checkpoint.samples.items()}
+    (old / drillstring.CHECKPOINT_FILE).write_bytes(pickle.dumps(packed))
+    shutil.rmtree(old / drillstring.CHECKPOINT_LOG_DIR)
+    assert run(drillstring.main, argv + ["--out", str(old), "--resume"]) == 0
+    _assert_same_outputs(straight, old)
