@@ -3,9 +3,11 @@
 A run resumed from a checkpoint is the straight run with the same checkpoints: the same steps,
 events, log and final state to the bit (both go on from the checkpoint in a new Simulator and
 context, the integrator restarted at the last step's size). Against a run without checkpoints
-only the steps after each restart differ, within the integrator's accuracy. The CLI keeps its
-checkpoint and a summary that says partial when it is stopped, refuses a resume with other
-options, and continues to the same result.
+only the steps after each restart differ, within the integrator's accuracy. Each checkpoint
+carries the log since the one before; joined they are the whole log. The CLI keeps its
+checkpoint (the state) and the log as append-only segments, and a summary that says partial
+when it is stopped, refuses a resume with other options, and continues to the same result,
+also when it was cut between writing a segment and the checkpoint that counts it.
 """
 
 import csv
