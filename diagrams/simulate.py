@@ -881,10 +881,11 @@ def simulate(diagram, t_final: float, *, context=None,
         seconds, the events pending there are handled (as Drake would at the next step's
         start), ``on_checkpoint(SimulationCheckpoint)`` is called and the integrator restarts
         at the last step's size. Each checkpoint carries the state and only the log since the
-        checkpoint before (``first_sample`` / ``first_event`` say where it starts; the first
-        one of a run, or of a resumed run, from its start): a caller that saves them appends
-        the new rows, and :meth:`SimulationCheckpoint.join` of them all is a checkpoint to
-        resume from. The results still hold the whole log. Drake's step-size memory (its ideal next step) cannot be read
+        checkpoint before (``first_sample`` / ``first_event`` say where in the run's log it
+        starts: the first checkpoint of a run holds the log from t = 0, the first after a resume
+        the rows since ``resume_from``), so a caller that saves them appends the new rows, and
+        :meth:`SimulationCheckpoint.join` of them all is a checkpoint to resume from; the results
+        still hold the whole log. Drake's step-size memory (its ideal next step) cannot be read
         from Python, so the run restarts at every checkpoint whether or not it is resumed: a run
         resumed from a checkpoint gives the same steps, events and state, to the bit, as the
         straight run with the same ``checkpoint_every`` (the straight run, too, goes on in a new
