@@ -396,6 +396,24 @@ START_OPTIONS = ("steady", "thesis", "rest")
 IMBALANCE_MASS = ("bha", "node")
 
 
+# The 2-D slip's direction hold (the FEM drillstring's 2-D stick contacts; BoreholeContact "Rolling as
+# a 2-D stick"): the friction direction is held from where a decelerating slip |s| falls to the hold
+# speed (BoreholeContactParams.slip_stop_speed of an axial_stick contact) down to the stop, and a
+# broken stick's slip keeps the direction against lambda until |s| grows to SLIP_RELEASE_FACTOR x
+# that. Default 3x the integrator's velocity accuracy (3e-7 m/s): below it RK5 cannot follow the
+# damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of ~5 ns at node 6). The
+# release at 10x (2x before) ends a broken stick's creep at a few hold speeds, where the free law
+# turns the direction at ~1e8 /s (README, Table 6 steps).
+# [contacts] slip_hold_speed (opt-in, a modelling tolerance): between ~1e-5 and 1e-3 m/s the free law
+# -mu F_N s/|s| still turns the slip's direction at the rate mu F_N w / |s| (node 6 of Table 6:
+# mu F_N ~ 55 kN, axial compliance w = 5.5e-4 /kg: 3e5 /s at 1e-4 m/s), which explicit RK5 follows
+# with steps below ~0.1 s/(m/s) x |s| (its stability limit); held from 1e-4 m/s Table 6 over 4-6 s
+# costs 1.8x less CPU, but the friction's split between tangential and axial is frozen while held,
+# and the regime shifts beyond what a change of the accuracy makes: WOB +4 %, the bit off bottom
+# 35 % instead of 38 % (README, Table 6 steps)
+SLIP_RELEASE_FACTOR = 10.0
+
+
 @dataclasses.dataclass(frozen=True)
 class FemDrillstringScenario:
     """Everything an FEM drillstring run needs, in SI (``thesis_table5.toml``, ``thesis_table6.toml``).
@@ -422,6 +440,9 @@ class FemDrillstringScenario:
     # [contacts] bit_gauge_axial_stick: the bit gauge's rolling is a 2-D stick also where the bit
     # dwells (its axial row left to the rock while dwelling); False: 1-D, axial friction smoothed
     gauge_axial_stick: bool = False
+    # [contacts] slip_hold_speed (m/s): where a 2-D stick contact's slip direction is held (see
+    # SLIP_RELEASE_FACTOR); None: 3x the velocity accuracy
+    slip_hold_speed: float | None = None
     t_final: float = 50.0
     max_step: float = 2e-3
     accuracy: float = 1e-7
@@ -450,6 +471,10 @@ class FemDrillstringScenario:
         check_positive("simulation.max_step", self.max_step, "s")
         check_positive("simulation.accuracy", self.accuracy)
         check_positive("simulation.event_accuracy", self.event_accuracy)
+        if self.slip_hold_speed is not None and self.slip_hold_speed < 3.0 * self.accuracy:
+            raise ParameterError(f"contacts.slip_hold_speed = {self.slip_hold_speed!r} m/s: must be at least 3x "
+                                 f"simulation.accuracy ({3.0 * self.accuracy!r} m/s), the slip stop's tolerance "
+                                 f"above the integrator's velocity noise")
 
     @property
     def speed(self) -> float:
@@ -485,7 +510,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
     gauge_axial_stick = contacts.pop("bit_gauge_axial_stick", False)
     if not isinstance(gauge_axial_stick, bool):
         raise ParameterError(f"contacts.bit_gauge_axial_stick = {gauge_axial_stick!r}: must be true or false")
-    Table(contacts, "contacts", consume=True).done()
+    hold = read_fields(Table(contacts, "contacts"), {}, {"slip_hold_speed": "speed"})
     if nodes == "all":
         nodes = list(range(1, base.n_nodes + 1))
     if not isinstance(nodes, list):
@@ -541,7 +566,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
         contact_damping=hole.get("contact_damping", 1000.0), bit_on=bit_on, gravity=gravity,
         start=initial.pop("start", "steady"), refine=check_integer("physics.refine", refine, low=1, high=50),
         code_wall_stiffness=hole.get("code_wall_stiffness"), gauge_axial_stick=gauge_axial_stick,
-        **_read_simulation(simulation, t_final=50.0, max_step=2e-3, accuracy=1e-7, event_accuracy=1e-7),
+        **hold, **_read_simulation(simulation, t_final=50.0, max_step=2e-3, accuracy=1e-7, event_accuracy=1e-7),
         name=str(data.pop("name", path.stem)))
     _no_leftovers(initial, simulation, data, path)
     return scenario
@@ -653,12 +678,6 @@ class FemDrillstringDiagram:
         return setup
 
 
-# a 2-D stick contact's held slip direction is released where |s| reaches this many slip_stop_speed
-# (BoreholeContactParams.slip_release_speed; 2 before): a stick broken near its limit creeps at a few
-# slip_stop_speed, where the free direction is stiff (README, Table 6 steps)
-SLIP_RELEASE_FACTOR = 10.0
-
-
 # the bit dwells at d = 0 when the bounce it would make instead is at most this high (m): the
 # Table 6 chatter's bounces are ~1e-12 m; Table 5's bounces (mm) are not touched
 DWELL_ENTRY_HEIGHT = 1e-9
@@ -698,19 +717,18 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     axial_stick = {node: gauge_axial_stick or node != dwelling for node in nodes}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
-        # rolling is a 2-D stick (axial_stick); below 3x the integrator's velocity accuracy the
-        # 2-D slip (V_rel, xdot) keeps its direction down to the stop: below it RK5 cannot follow
-        # the damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of ~5 ns at
-        # node 6). 3e-6 or 3e-5 m/s would save 10 or 20 % of the evaluations to 0.8 s, with the
-        # event times 5.5e-8 or 5.8e-7 s off (README, Table 6)
-        # a held 2-D slip direction is released at SLIP_RELEASE_FACTOR x slip_stop_speed
-        # (BoreholeContact, "Why a release speed above 2 v_s")
+        # rolling is a 2-D stick (axial_stick): the 2-D slip (V_rel, xdot) keeps its direction
+        # from the hold speed down to the stop and, broken, up to SLIP_RELEASE_FACTOR x that (see
+        # there); the 1-D stick (the bit gauge where the bit dwells) stops its slip at 3x the
+        # integrator's velocity accuracy
+        hold = 3.0 * scenario.accuracy
+        if axial_stick[node] and scenario.slip_hold_speed is not None:
+            hold = scenario.slip_hold_speed
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
-                                       slip_stop_speed=3.0 * scenario.accuracy, axial_stick=axial_stick[node],
-                                       slip_release_speed=(SLIP_RELEASE_FACTOR * 3.0 * scenario.accuracy
-                                                           if axial_stick[node] else 0.0),
+                                       slip_stop_speed=hold, axial_stick=axial_stick[node],
+                                       slip_release_speed=SLIP_RELEASE_FACTOR * hold if axial_stick[node] else 0.0,
                                        # the gauge's lambda_x jumps where the bit's wear-flat force
                                        # does (lift-off, touch-down): checked at each step start
                                        rolling_margin_per_step=axial_stick[node] and node == dwelling)

@@ -205,7 +205,9 @@ class BoreholeContactParams:
                        (see "Rolling as a 2-D stick")
     slip_stop_speed    (m/s) >= 0, the 2-D slip stop's tolerance (see "Axial friction"); 0: the
                        slip stops only when V_rel crosses zero (also the behaviour without rolling:
-                       the tolerance stop decides by lambda, which only a rolling contact reads)
+                       the tolerance stop decides by lambda, which only a rolling contact reads).
+                       With ``axial_stick``: the speed below which the slip's direction is held
+                       down to the stop (the FEM drillstring's ``slip_hold_speed``)
     slip_release_speed (m/s), ``axial_stick`` only: a held slip direction is released (friction
                        against the slip's own direction again) where |s| grows to it; 0 (default):
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, Integrator
 
 from downhole_dynamics.bha import thesis_bha
-from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, TILT_Z
+from downhole_dynamics.conventions import AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, SPIN, TILT_Z
 from downhole_dynamics.diagrams.bha_whirl import TABLE6_FRICTION
 from downhole_dynamics.diagrams.drillstring import build_fem_drillstring, load_drillstring_scenario, run_drillstring
 from downhole_dynamics.diagrams.simulate import simulate
@@ -26,11 +26,13 @@ from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 from downhole_dynamics.validation import ParameterError
 
 
-def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0):
+def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0, slip_stop_speed=3e-7,
+                        tangential_load=0.0):
     """The thesis BHA (no springs, gravity or imbalance) translated rigidly by c + penetration
     along y, so the node-6 stabilizer presses the wall with F_N = k penetration; a lateral force
     F_N at node 6 balances the wall (everything at rest), and an axial force F = load_rate t acts
-    at the contact point (Fx with Mz = -R Fx, as the contact's own axial friction)."""
+    at the contact point (Fx with Mz = -R Fx, as the contact's own axial friction), and a
+    constant ``tangential_load`` F_t there too (Fz with the spin torque R F_t: e_t = e_z)."""
     bha_desc = thesis_bha().with_changes(springs=())
     model = assemble(bha_desc)
     R, c = bha_desc.contact_radius(6)
@@ -38,7 +40,8 @@ def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0):
     builder = DiagramBuilder()
     contact = builder.AddSystem(BoreholeContact(
         BoreholeContactParams(clearance=c, contact_radius=R, wall_stiffness=k, friction=TABLE6_FRICTION,
-                              slip_stop_speed=3e-7, axial_stick=True, slip_release_speed=slip_release_speed),
+                              slip_stop_speed=slip_stop_speed, axial_stick=True,
+                              slip_release_speed=slip_release_speed),
         name="stabilizer_node6"))
     bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=[6], rolling_contacts=[(6, R, True)],
                                           include_imbalance=False))
@@ -46,6 +49,8 @@ def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0):
     base = DOFS_PER_NODE * (model.node_of(6) - 1)
     push = np.zeros(model.n_phys)
     push[base + LAT_Y] = k * penetration
+    push[base + LAT_Z] = tangential_load
+    push[base + SPIN] = R * tangential_load
     at_contact_point = np.zeros((model.n_phys, 1))
     at_contact_point[base + AXIAL, 0] = 1.0
     at_contact_point[base + TILT_Z, 0] = -R        # Mz = -R e_y Fx with e_y = 1
@@ -278,3 +283,66 @@ def test_a_later_release_leaves_a_slip_along_a_fixed_load_direction_unchanged():
         assert t1 == pytest.approx(t0, abs=1e-12)
         assert xdot1 == pytest.approx(xdot0, abs=1e-8)
         assert x1 == pytest.approx(x0, abs=1e-8 * 0.2 * t_break)
+
+
+def test_holding_the_slip_direction_from_a_higher_hold_speed_changes_the_motion_by_less_than_its_release_speed():
+    """The FEM drillstring's opt-in ``[contacts] slip_hold_speed`` (here 1e-4 m/s) holds a 2-D
+    slip's direction below it and a broken stick's up to SLIP_RELEASE_FACTOR x that (1e-3 m/s). A
+    load whose direction turns after the break (a constant tangential load 0.6 mu_s F_N at the
+    contact point, the axial load ramping) makes the held direction differ from the slip's own:
+    across it the slip is unopposed until the release. The bound that buys: the slip velocity
+    differs from the run held only below 3e-7 m/s (the default, the free law within the velocity
+    accuracy) by at most the release speed, and the position by at most that times the time since
+    the break."""
+    from downhole_dynamics.diagrams.drillstring import SLIP_RELEASE_FACTOR
+    t_break, penetration = 0.01, 1e-4
+    normal = 2e8 * penetration
+    mu_s = TABLE6_FRICTION.mu_static
+    tangential = 0.6 * mu_s * normal
+    load_rate = np.sqrt((mu_s * normal) ** 2 - tangential ** 2) / t_break
+    t_end = 2.0 * t_break
+    R = thesis_bha().contact_radius(6)[0]
+    hold = 1e-4
+    release = SLIP_RELEASE_FACTOR * hold
+    runs = []
+    for stop in (3e-7, hold):
+        diagram, bha, contact, setup, _ = _axial_ramp_diagram(penetration, load_rate,
+                                                              slip_release_speed=SLIP_RELEASE_FACTOR * stop,
+                                                              slip_stop_speed=stop, tangential_load=tangential)
+        res = simulate(diagram, t_end, set_initial_conditions=setup, integrator="runge_kutta5",
+                       accuracy=1e-8, event_accuracy=1e-10, max_step_size=1e-4,
+                       log={"k": bha.GetOutputPort("kinematics_node6")}, log_period=0.0)
+        assert (res.events[0].from_mode, res.events[0].t) == ("rolling", pytest.approx(t_break, abs=1e-8))
+        k = res["k"][-1]
+        runs.append((np.array([k[3] + R * k[5], k[7]]), np.array([k[1] + R * k[4], k[6]])))
+    (slip_free, at_free), (slip_held, at_held) = runs
+    assert np.hypot(*slip_free) > 3 * release             # it slides past the release
+    assert np.abs(slip_held - slip_free).max() <= release
+    assert np.abs(at_held - at_free).max() <= release * (t_end - t_break)
+
+
+def test_the_fem_slip_hold_speed_is_read_checked_and_given_to_the_2d_stick_contacts(tmp_path):
+    """``[contacts] slip_hold_speed_m_s``: the 2-D stick contacts hold (slip_stop_speed) and release
+    (SLIP_RELEASE_FACTOR x) there; the 1-D gauge keeps 3x the accuracy; below 3x the accuracy it
+    is refused with the parameter, its value and the bound."""
+    from downhole_dynamics.diagrams.drillstring import SLIP_RELEASE_FACTOR, scenario_path
+    source = scenario_path("thesis_table6")
+    text = source.read_text().replace('nodes = "all"\n', 'nodes = "all"\nslip_hold_speed_m_s = 1e-4\n', 1)
+    (tmp_path / "thesis_bha.toml").write_text((source.parent / "thesis_bha.toml").read_text())
+    path = tmp_path / "table6_hold.toml"
+    path.write_text(text)
+    scenario = load_drillstring_scenario(path)
+    assert scenario.slip_hold_speed == pytest.approx(1e-4)
+    built = build_fem_drillstring(scenario)
+    contacts = [s for s in built.diagram.GetSystems() if isinstance(s, BoreholeContact)]
+    assert len(contacts) == 7
+    for contact in contacts:
+        p = contact.params
+        if p.axial_stick:
+            assert (p.slip_stop_speed, p.slip_release_speed) == (pytest.approx(1e-4), pytest.approx(SLIP_RELEASE_FACTOR * 1e-4))
+        else:
+            assert p.slip_stop_speed == pytest.approx(3 * scenario.accuracy)
+    default = load_drillstring_scenario("thesis_table6")
+    assert default.slip_hold_speed is None
+    with pytest.raises(ParameterError, match=r"contacts.slip_hold_speed = 1e-07 m/s.*3e-07"):
+        default.with_changes(slip_hold_speed=1e-7)
