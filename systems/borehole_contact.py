@@ -135,6 +135,21 @@ evaluations, README). Held up to v_r the creep ends at the stop ``s . d`` instea
 magnitude mu(|s|) F_N stays exact, its direction is the one held (at most v_r of slip across it,
 which the structure's projection at the stop removes, as the slip across d below 2 v_s before).
 
+A stick load that jumps (``rolling_margin_per_step``)
+----------------------------------------------------
+The RollingBreaksGuard sees |lambda| cross mu_s F_N inside a step. A load that jumps at another
+system's event can jump past it: the FE bit gauge's lambda_x when the bit lifts off (the
+wear-flat force drops from a l sigma to 0 at d = 0) or lands, or when the bit's dwelling ends and
+the structure holds the gauge's axial row again. No witness sees a jump, and this contact's
+unrestricted updates at that instant see the state before it (Drake computes every unrestricted
+update of an instant from the same Context; the structure that holds the rows cannot switch this
+contact's mode either). Drake's discrete updates of the same instant run after them, on the
+state with the other system's switch: a per-step discrete update records the break there (slide
+against lambda, its direction held, as RollingBreaksGuard would), and from that instant
+``mode`` and ``held_direction`` (every output, witness and report) are the record's. The record
+is this contact's mode until its next switch writes the abstract mode and clears it; the run's
+event log has the break at the other system's event time.
+
 Chatter
 -------
 ``diagrams.simulate`` stops a run whose contact switches modes faster than
@@ -211,14 +226,8 @@ class BoreholeContactParams:
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
     rolling_margin_per_step
                        ``axial_stick`` only, default False: also a rolling contact whose |lambda|
-                       is past mu_s F_N at a step start slides against lambda. The
-                       RollingBreaksGuard sees a crossing inside a step; a force that jumps at
-                       another system's event (the FE bit gauge's lambda_x when the bit lifts off:
-                       the wear-flat force drops from a l sigma to 0) can jump past mu_s F_N. A
-                       per-step discrete update (which sees the state after that instant's
-                       unrestricted updates, the other system's switch included) records the time
-                       t_j, and the MarginJumpGuard ``t_j + MARGIN_JUMP_DELAY - t`` ends the step
-                       there: the contact slides MARGIN_JUMP_DELAY after the jump
+                       has jumped past mu_s F_N at another system's event breaks at that instant
+                       (see "A stick load that jumps")
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
     chatter_max_events, chatter_window
                        the fallback's trigger: more switches than this within the window (s)
@@ -323,6 +332,13 @@ class BoreholeContact(LeafSystem):
         self._kin_port = self.DeclareVectorInputPort("node_kinematics", len(NODE_KINEMATICS_FIELDS))
         self._lambda_port = self.DeclareVectorInputPort("rolling_force", 2 if p.axial_stick else 1)
 
+        # rolling_margin_per_step: a stick broken by a load jump, recorded in discrete state at the
+        # instant of the jump (_see_load_jump): (1 or 0, mode, d_t, d_x); mode() and held_direction() read it
+        self._jump_index = None
+        jump_ticket = set()
+        if p.rolling_margin_per_step:
+            self._jump_index = self.DeclareDiscreteState(4)
+            jump_ticket = {self.discrete_state_ticket(self._jump_index)}
         mode_ticket = self.abstract_state_ticket(self._mode_index)
         law_ticket = self.abstract_state_ticket(self._law_index)
         kin_ticket = self._kin_port.ticket()
@@ -330,29 +346,27 @@ class BoreholeContact(LeafSystem):
         held_ticket = self.abstract_state_ticket(self._held_index)
         self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
-                                                            held_ticket})
+                                                            held_ticket} | jump_ticket)
         if p.axial_stick:
             # the held friction direction, for a structure that computes this contact's wrench itself
             self.DeclareVectorOutputPort("slip_direction", 2, self._calc_slip_direction,
-                                         prerequisites_of_calc={held_ticket})
+                                         prerequisites_of_calc={held_ticket} | jump_ticket)
         self.DeclareVectorOutputPort("rolling_active", 1, self._calc_rolling_active,
-                                     prerequisites_of_calc={mode_ticket})
+                                     prerequisites_of_calc={mode_ticket} | jump_ticket)
         self.DeclareVectorOutputPort("mode_code", 1, self._calc_mode_code,
-                                     prerequisites_of_calc={mode_ticket})
+                                     prerequisites_of_calc={mode_ticket} | jump_ticket)
         # cached: recomputed only when the mode or the friction parameter changes
         self.DeclareVectorOutputPort("mode_and_friction", 3, self._calc_mode_and_friction,
-                                     prerequisites_of_calc={mode_ticket, mu_ticket})
+                                     prerequisites_of_calc={mode_ticket, mu_ticket} | jump_ticket)
         self.DeclareVectorOutputPort("diagnostics", len(DIAGNOSTIC_FIELDS), self._calc_diagnostics,
                                      prerequisites_of_calc={kin_ticket, mode_ticket, law_ticket, mu_ticket,
-                                                            held_ticket, self._lambda_port.ticket()})
+                                                            held_ticket, self._lambda_port.ticket()} | jump_ticket)
         self.DeclareVectorOutputPort("wall_energy", 1, self._calc_wall_energy,
                                      prerequisites_of_calc={kin_ticket})
 
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_mode)
         if p.rolling_margin_per_step:
-            # t_j: when a step start found |lambda| past mu_s F_N while rolling (-inf: none)
-            self._jump_index = self.DeclareDiscreteState([-math.inf])
-            self.DeclarePerStepDiscreteUpdateEvent(self._see_margin_jump)
+            self.DeclarePerStepDiscreteUpdateEvent(self._see_load_jump)
         W = WitnessFunctionDirection
         self._impact = self.MakeWitnessFunction(
             "ImpactGuard", W.kNegativeThenNonNegative, self._impact_witness,
@@ -386,14 +400,13 @@ class BoreholeContact(LeafSystem):
             ROLLING: [self._separation, self._rolling_breaks],
             REGULARIZED_CONTACT: [self._separation],
         }
-        if p.rolling_margin_per_step:
-            self._margin_jump = self.MakeWitnessFunction(
-                "MarginJumpGuard", W.kPositiveThenNonPositive, self._margin_jump_witness,
-                UnrestrictedUpdateEvent(self._on_margin_jump))
-            self._witnesses_by_mode[ROLLING] = self._witnesses_by_mode[ROLLING] + [self._margin_jump]
 
     # ------------------------------------------------------------------ helpers
     def mode(self, context) -> int:
+        if self._jump_index is not None:        # a stick broken by a load jump (rolling_margin_per_step)
+            jump = context.get_discrete_state(self._jump_index)
+            if jump.GetAtIndex(0) > 0.5:
+                return int(jump.GetAtIndex(1))
         return context.get_abstract_state(self._mode_index).get_value()
 
     def set_mode(self, context, mode_name: str) -> None:
@@ -404,16 +417,25 @@ class BoreholeContact(LeafSystem):
         check_choice("mode", mode_name, MODE_NAMES)
         context.get_mutable_abstract_state(self._mode_index).set_value(MODE_NAMES.index(mode_name))
         context.get_mutable_abstract_state(self._held_index).set_value(())
+        if self._jump_index is not None:
+            context.get_mutable_discrete_state(self._jump_index).SetFromVector(np.zeros(4))
 
     def held_direction(self, context) -> tuple:
         """(d_t, d_x): the unit slip direction held while the 2-D slip is below its release speed
         (``slip_release_speed``, default 2 slip_stop_speed; friction -mu F_N d), or () (friction
         against the slip's own direction)."""
+        if self._jump_index is not None:
+            jump = context.get_discrete_state(self._jump_index)
+            if jump.GetAtIndex(0) > 0.5:
+                held = jump.GetAtIndex(2), jump.GetAtIndex(3)
+                return held if held != (0.0, 0.0) else ()
         return context.get_abstract_state(self._held_index).get_value()
 
     def set_held_direction(self, context, direction) -> None:
         """Hold the slip direction ``direction`` (2-vector, normalized here; () to release) in a
         sliding mode of a 2-D stick contact; for tests and custom set-ups."""
+        if self._jump_index is not None and context.get_discrete_state(self._jump_index).GetAtIndex(0) > 0.5:
+            raise ParameterError("set_held_direction: the contact's mode is a load-jump record (set_mode first)")
         if not direction:
             context.get_mutable_abstract_state(self._held_index).set_value(())
             return
@@ -803,6 +825,8 @@ class BoreholeContact(LeafSystem):
         state.get_mutable_abstract_state(self._mode_index).set_value(new_mode)
         if self.params.axial_stick:
             state.get_mutable_abstract_state(self._held_index).set_value(held or ())
+        if self._jump_index is not None:      # the abstract mode is this contact's mode again
+            state.get_mutable_discrete_state().get_mutable_vector(self._jump_index).SetFromVector(np.zeros(4))
         if self.params.chatter_fallback != "regularized":
             return
         t = context.get_time()
@@ -882,45 +906,27 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context) if g.v_rel == 0.0 else (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE)
         self._switch(context, state, (mode, ()))
 
-    def _margin_jumped(self, context) -> bool:
-        """Rolling with |lambda| past mu_s F_N (rolling_margin_per_step)."""
-        return (self.mode(context) == ROLLING and self._lambda_port.HasValue(context)
-                and self._rolling_margin_value(context, self._kinematics(context), ROLLING) < 0.0)
-
-    def _see_margin_jump(self, context, discrete_state):
-        """Per-step discrete update: record t_j where a rolling stick's margin is negative at a
-        step start (a jump at an event of this instant, whose result this update sees), clear it
-        otherwise; no write when nothing changes."""
-        stored = context.get_discrete_state(self._jump_index).GetAtIndex(0)
-        jumped = self._margin_jumped(context)
-        if jumped == (stored != -math.inf):
+    def _see_load_jump(self, context, discrete_state):
+        """Per-step discrete update (rolling_margin_per_step): at a step start, after this instant's
+        unrestricted updates (another system's switch included), a rolling stick whose |lambda|
+        is past mu_s F_N breaks now: the record (1, mode, d_t, d_x) of sliding against lambda with
+        its direction held. No write otherwise (no cache invalidation: results unchanged)."""
+        if (context.get_abstract_state(self._mode_index).get_value() != ROLLING
+                or context.get_discrete_state(self._jump_index).GetAtIndex(0) > 0.5
+                or not self._lambda_port.HasValue(context)):
             return EventStatus.DidNothing()
-        discrete_state.get_mutable_vector(self._jump_index).SetAtIndex(0, context.get_time() if jumped
-                                                                       else -math.inf)
+        if self._rolling_margin_value(context, self._kinematics(context), ROLLING) >= 0.0:
+            return EventStatus.DidNothing()
+        mode, held = self._slide_against(self._rolling_force_2d(context))
+        held = held or (0.0, 0.0)
+        discrete_state.get_mutable_vector(self._jump_index).SetFromVector([1.0, float(mode), held[0], held[1]])
         return EventStatus.Succeeded()
-
-    def _margin_jump_witness(self, context):
-        # positive at the step start t_j, zero MARGIN_JUMP_DELAY later; 1 where no jump is recorded
-        stored = context.get_discrete_state(self._jump_index).GetAtIndex(0)
-        if stored == -math.inf:
-            return 1.0
-        return stored + MARGIN_JUMP_DELAY - context.get_time()
-
-    def _on_margin_jump(self, context, event, state):
-        state.get_mutable_discrete_state().get_mutable_vector(self._jump_index).SetAtIndex(0, -math.inf)
-        if self._margin_jumped(context):
-            self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
 
     def _on_rolling_breaks(self, context, event, state):
         if self.params.axial_stick:
             self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
             return
         self._switch(context, state, self._slide_along(self._rolling_force(context)))
-
-
-# rolling_margin_per_step: a rolling stick whose |lambda| has jumped past mu_s F_N at an event slides
-# this long after it (s): the MarginJumpGuard must be positive at the step start to be seen
-MARGIN_JUMP_DELAY = 1e-9
 
 
 # guard_values: per mode, the active guards' (name, value function), built once (not per call)

@@ -81,9 +81,10 @@ __all__ = ["PdcBit", "PdcLaws", "ProfileStepError", "OFF_BOTTOM", "ON_BOTTOM", "
 _DEPTH = 6 + 6    # index of depth_of_cut in the cached results
 # the dwell_row output (see PdcBit, dwelling): the host holds
 #   x'' - slope phi'' = feedforward - 2 beta velocity_error - beta^2 position_error
-# with the rock applying lambda * unit_wrench (lambda = the wear-flat force, >= 0)
+# with the rock applying lambda * unit_wrench (lambda = the wear-flat force, in [0, force_limit]:
+# force_limit = a l sigma, where StartsCuttingGuard ends the dwelling, LiftsOffGuard at 0)
 DWELL_ROW_FIELDS = ("active", "slope", "feedforward", "velocity_error", "position_error",
-                    "unit_fx", "unit_fy", "unit_fz", "unit_mx", "unit_my", "unit_mz")
+                    "unit_fx", "unit_fy", "unit_fz", "unit_mx", "unit_my", "unit_mz", "force_limit")
 
 
 class ProfileStepError(RuntimeError):
@@ -332,7 +333,7 @@ class PdcBit(BitSystem):
         position_error = self.laws.depth(data, kin[PHI], kin[X], direction) / self.profile.blades
         output.SetFromVector([1.0 if self.contact_mode(context) == DWELLING else 0.0, slope,
                               curvature * phidot * phidot, kin[XDOT] - slope * phidot, position_error,
-                              *self.laws.unit_wrench(direction, kin[PHI], phidot)])
+                              *self.laws.unit_wrench(direction, kin[PHI], phidot), self.laws.flat_force])
 
     def load_values(self, context) -> np.ndarray:
         loads = self.results(context)[6:]

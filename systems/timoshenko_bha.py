@@ -97,7 +97,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.common.value import Value
 from pydrake.systems.framework import (BasicVector_, ContinuousStateIndex, EventStatus, LeafSystem_,
-                                       NumericParameterIndex)
+                                       NumericParameterIndex, UnrestrictedUpdateEvent, WitnessFunctionDirection)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import (CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row,
@@ -107,6 +107,7 @@ from downhole_dynamics.conventions import (AXIAL, DOFS_PER_NODE, LAT_Y, LAT_Z, N
 from downhole_dynamics.fem import StructuralModel
 from downhole_dynamics.guards import require_finite
 from downhole_dynamics.systems import bha_kernels
+from downhole_dynamics.systems.pdc_bit import DWELL_ROW_FIELDS
 from downhole_dynamics.validation import ParameterError, check_integer, check_positive
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
@@ -1086,8 +1087,11 @@ def TimoshenkoBHA_(T):
         def _per_step_projections(self, context, state):
             """The per-step event of both velocity projections, a new 2-D stick's and a dwelling
             bit's entry, in turn on one state: Drake hands each per-step handler of a system the
-            step-start Context, so two handlers would overwrite each other's velocities."""
-            x = context.get_continuous_state_vector().CopyToVector()
+            step-start Context, so two handlers would overwrite each other's velocities (the
+            velocities are read from ``state``: a DwellEndsGuard projection of this instant is kept).
+            Also the fallback of DwellEndsGuard: dwelling that ended at another system's event (a
+            jump PdcBit's per-step check sees) is projected at the first step start that sees it."""
+            x = state.get_continuous_state().get_vector().CopyToVector()
             changed = False
             if self._stuck_index is not None:
                 now = tuple(bool(flag) for flag in self._active(context))
@@ -1097,6 +1101,15 @@ def TimoshenkoBHA_(T):
                     changed = True
                     if any(on and not was for on, was in zip(now, before)):
                         x = self._project_new_sticks(now, x, self._dwelling_now(context))
+            written = False         # the dwelling flag only (the bit's entry projection still runs)
+            if self._dwelt_index is not None:
+                dwelling = self._dwelling_now(context)
+                if dwelling != context.get_abstract_state(self._dwelt_index).get_value():
+                    state.get_mutable_abstract_state(self._dwelt_index).set_value(dwelling)
+                    written = True
+                    if not dwelling and self._gauge_slips(context, x):
+                        x = self._project_new_sticks(tuple(bool(f) for f in self._active(context)), x)
+                        changed = True
             # the bit's entry velocity is of the step-start Context: after a stick's projection
             # it is out of date, so the bit's waits for the next step (it is still there then)
             if self.bit_dwelling_port is not None and not changed:
@@ -1104,9 +1117,45 @@ def TimoshenkoBHA_(T):
                 if projected is not None:
                     x, changed = projected, True
             if not changed:
-                return EventStatus.DidNothing()
+                return EventStatus.Succeeded() if written else EventStatus.DidNothing()
             state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(x)
             return EventStatus.Succeeded()
+
+        def _gauge_slips(self, context, x):
+            """Whether a rolling 2-D stick whose axial row was left out while the bit dwelt (the
+            gauge) has an axial slip above BIT_PROJECTION_SPEED in the state ``x``."""
+            active = self._active(context)
+            u_dot = self._physical(x[self._pre.n:])
+            return any(active[k] and not self._dwell_axial[k]
+                       and abs(u_dot[DOFS_PER_NODE * (self._pre.rolling[k][0] - 1) + AXIAL]) > BIT_PROJECTION_SPEED
+                       for k in range(len(self._pre.rolling)))
+
+        # --- the bit gauge's axial row when dwelling ends (DwellEndsGuard) -------------
+        def _dwell_ends_witness(self, context):
+            # PdcBit's two guards in one: LiftsOffGuard lambda, StartsCuttingGuard a l sigma - lambda
+            # (the same numbers: the bit reads lambda from bit_dwell_force), so both trigger together
+            force = self._bit_dwell_force_port.Eval(context)[0]
+            return min(force, self._bit_row(context)[11] - force)
+
+        def _on_dwell_ends(self, context, event, state):
+            """The bit stops dwelling now (its StartsCuttingGuard or LiftsOffGuard): from here the
+            rolling gauge's axial row holds the node instead of the rock's dwell row, and the node
+            moves axially at the creep x' = S' phi' (~5e-6 m/s, Table 6). Project the velocities
+            onto the rows of the rolling set with every axial row in (the gauge's stick starts with
+            zero slip, as a new stick does: an impulse at the contact points), at this instant."""
+            x = state.get_continuous_state().get_vector().CopyToVector()
+            projected = self._project_new_sticks(tuple(bool(f) for f in self._active(context)), x)
+            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(projected)
+            return EventStatus.Succeeded()
+
+        def DoGetWitnessFunctions(self, context):
+            # DwellEndsGuard only while the bit dwells with a gauge rolling whose axial row is out
+            if self._dwell_ends is None or not self._dwelling_now(context):
+                return []
+            active = self._active(context)
+            if any(active[k] and not self._dwell_axial[k] for k in range(len(self._pre.rolling))):
+                return [self._dwell_ends]
+            return []
 
         def _dwelling_now(self, context):
             """Whether the bit's dwell row is active (False without a dwelling bit)."""
@@ -1151,6 +1200,7 @@ def TimoshenkoBHA_(T):
             # per rolling contact whether its axial row is in while the bit dwells (None: all as
             # without dwelling): the bit gauge's 2-D stick leaves its axial row to the rock
             self._dwell_axial = None
+            self._dwell_ends = self._dwelt_index = None
             if node is None:
                 return
             check_integer("dwelling bit node", node, low=1, high=n_desc)
@@ -1171,21 +1221,28 @@ def TimoshenkoBHA_(T):
                 for k in gauge:
                     dwell_axial[k] = False
                 self._dwell_axial = np.array(dwell_axial, dtype=bool)
+                # when dwelling ends the gauge's axial row comes back with the node creeping at
+                # S' phi': projected away at that instant (DwellEndsGuard), or at the next step
+                # start where no guard saw the end (_dwelt_index: the dwelling the last step start saw)
+                self._dwell_ends = self.MakeWitnessFunction(
+                    "bha: the bit's dwelling ends (DwellEndsGuard)", WitnessFunctionDirection.kPositiveThenNonPositive,
+                    self._dwell_ends_witness, UnrestrictedUpdateEvent(self._on_dwell_ends))
+                self._dwelt_index = self.DeclareAbstractState(Value(False))
             model = self.model
             first = DOFS_PER_NODE * (model.node_of(int(node)) - 1)
             B = model.basis()
             self._bit_G = self._pre.M_inv @ B[first:first + DOFS_PER_NODE].T   # (n, 6): a per unit wrench
             self._bit_axial_row = np.array(B[first + AXIAL], dtype=float)
             self._bit_spin_row = np.array(B[first + SPIN], dtype=float)
-            self.bit_dwelling_port = self.DeclareVectorInputPort("bit_dwelling", 11)
+            self.bit_dwelling_port = self.DeclareVectorInputPort("bit_dwelling", len(DWELL_ROW_FIELDS))
             # PdcBit.dwelling: the mode alone, read every evaluation (the row only when needed)
             self.bit_dwelling_active_port = self.DeclareVectorInputPort("bit_dwelling_active", 1)
             # the bit enters dwelling with x' - S' phi' up to its entry tolerance: one velocity
             # projection at the next step start takes it to 0 (an inelastic stop along the
             # constrained response to the wear-flat force, which keeps the rolling rows);
             # DidNothing otherwise (no state write, no cache invalidation: results unchanged)
-            self.DeclareVectorOutputPort("bit_dwell_force", 2, self._calc_bit_dwell_force,
-                                         prerequisites_of_calc={self.all_sources_ticket()})
+            self._bit_dwell_force_port = self.DeclareVectorOutputPort(
+                "bit_dwell_force", 2, self._calc_bit_dwell_force, prerequisites_of_calc={self.all_sources_ticket()})
 
         def _bit_row(self, context, needed: bool = False):
             """The bit's dwell row as floats; None without a connected dwelling bit, or when the

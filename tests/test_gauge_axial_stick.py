@@ -8,7 +8,7 @@ rounding. While the bit does not dwell the gauge's axial row holds x'' = -beta x
 2-D sticks. The compiled stick solve (bha_kernels.CompiledStick) gives the Python path's numbers
 to the bit with the row left out. The FEM drillstring's default keeps the gauge 1-D. The gauge's
 lambda_x jumps where the bit's wear-flat force does (lift-off): BoreholeContactParams
-``rolling_margin_per_step`` breaks such a stick MARGIN_JUMP_DELAY after the jump.
+``rolling_margin_per_step`` breaks such a stick at the instant of the jump.
 """
 
 import numpy as np
@@ -66,9 +66,9 @@ def evaluate(bha, model, context):
 
 
 def dwell_row(rng, active, slope):
-    # active, slope, feedforward, velocity error, position error, the rock's unit wrench
+    # active, slope, feedforward, velocity error, position error, the rock's unit wrench, a l sigma
     return np.array([1.0 if active else 0.0, slope, rng.normal(0.0, 1.0), rng.normal(0.0, 1e-6),
-                     rng.normal(0.0, 1e-8), -1.0, 0.0, 0.0, 0.0, 0.0, rng.normal(0.0, 0.05)])
+                     rng.normal(0.0, 1e-8), -1.0, 0.0, 0.0, 0.0, 0.0, rng.normal(0.0, 0.05), 45.3e3])
 
 
 def random_case(rng, active, slope):
@@ -184,18 +184,15 @@ def test_the_fem_drillstring_gauge_is_1d_by_default_and_2d_on_request(tmp_path):
     ((100.0, 200.0), "rolling", ()),                    # |lambda| = 224 N < mu_s F_N = 0.24 * 1000 N
     ((0.0, -3000.0), "sliding_positive", (0.0, 1.0)),   # jumped past it: slides against lambda
 ])
-def test_a_stick_whose_lambda_jumped_past_mu_s_fn_slides_just_after_the_jump(lam, expected_mode, expected_held):
-    """rolling_margin_per_step: the per-step discrete update records t_j where a rolling 2-D
-    stick's |lambda| is past mu_s F_N at a step start (nothing written within the cone); the
-    MarginJumpGuard t_j + MARGIN_JUMP_DELAY - t is positive there and crosses zero
-    MARGIN_JUMP_DELAY later, where the contact slides against lambda (as RollingBreaksGuard
-    would have at a crossing) and t_j is cleared."""
-    import math
-
+def test_a_stick_whose_lambda_jumped_past_mu_s_fn_slides_from_that_instant(lam, expected_mode, expected_held):
+    """rolling_margin_per_step: the per-step discrete update (the state after the instant's
+    unrestricted updates) breaks a rolling 2-D stick whose |lambda| is past mu_s F_N at once:
+    from then on mode, held direction, rolling_active and the witnesses are sliding against
+    lambda (as RollingBreaksGuard would have at a crossing), with no write within the cone; the
+    contact's next switch writes its abstract mode and clears the record."""
     from pydrake.systems.framework import EventStatus
     from downhole_dynamics.friction import FrictionLaw
-    from downhole_dynamics.systems.borehole_contact import (MARGIN_JUMP_DELAY, MODE_NAMES, BoreholeContact,
-                                                            BoreholeContactParams)
+    from downhole_dynamics.systems.borehole_contact import MODE_NAMES, BoreholeContact, BoreholeContactParams
     from downhole_dynamics.validation import ParameterError
     params = BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7,
                                    friction=FrictionLaw(0.24, 0.2, stribeck_decay=100.0), slip_stop_speed=1e-6,
@@ -207,21 +204,29 @@ def test_a_stick_whose_lambda_jumped_past_mu_s_fn_slides_just_after_the_jump(lam
     contact.GetInputPort("node_kinematics").FixValue(context, [0.0026, 0, 0, 0, 0, 0, 0, 0])
     contact.GetInputPort("rolling_force").FixValue(context, list(lam))
     contact.set_mode(context, "rolling")
+    assert contact.GetOutputPort("rolling_active").Eval(context)[0] == 1.0      # (cached before the jump)
     jumped = expected_mode != "rolling"
-    assert contact._margin_jump in contact.GetWitnessFunctions(context)
     update = context.get_discrete_state().Clone()
-    status = contact._see_margin_jump(context, update)
+    status = contact._see_load_jump(context, update)
     assert (status.severity() != EventStatus.DidNothing().severity()) is jumped
     if not jumped:
-        assert contact._margin_jump_witness(context) > 0.0
         return
     context.SetDiscreteState(update.get_vector(0).CopyToVector())
-    assert contact._margin_jump_witness(context) == pytest.approx(MARGIN_JUMP_DELAY, abs=1e-15)
-    context.SetTime(2.5 + 2.0 * MARGIN_JUMP_DELAY)
-    assert contact._margin_jump_witness(context) < 0.0
-    contact._on_margin_jump(context, None, context.get_mutable_state())
     assert MODE_NAMES[contact.mode(context)] == expected_mode
     assert contact.held_direction(context) == pytest.approx(expected_held)
-    assert context.get_discrete_state(0).GetAtIndex(0) == -math.inf
+    assert contact.GetOutputPort("rolling_active").Eval(context)[0] == 0.0
+    assert contact.GetOutputPort("mode_code").Eval(context)[0] == MODE_NAMES.index(expected_mode)
+    assert list(contact.GetOutputPort("slip_direction").Eval(context)) == pytest.approx(expected_held)
+    # the held slide's guards: separation, the stop along d, the release
+    assert contact.DoGetWitnessFunctions(context) is contact._witnesses_held
+    # the friction of the held slide: mu(|s| = 0) F_N = mu_s F_N = 240 N along -d (against the slip)
+    wrench = contact.GetOutputPort("contact_wrench").Eval(context)
+    assert wrench[0] == pytest.approx(-240.0)
+    # no second record while it holds; the next switch (here separation) clears it
+    assert contact._see_load_jump(context, context.get_discrete_state().Clone()).severity() == \
+        EventStatus.DidNothing().severity()
+    after = context.Clone()
+    contact._on_separation(context, None, after.get_mutable_state())
+    assert MODE_NAMES[contact.mode(after)] == "free" and contact.held_direction(after) == ()
     with pytest.raises(ParameterError, match="rolling_margin_per_step"):
         BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, rolling_margin_per_step=True)
