@@ -97,7 +97,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.common.value import Value
 from pydrake.systems.framework import (BasicVector_, ContinuousStateIndex, EventStatus, LeafSystem_,
-                                       NumericParameterIndex, UnrestrictedUpdateEvent, WitnessFunctionDirection)
+                                       NumericParameterIndex)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from downhole_dynamics.contact_geometry import (CONSTRAINT_STABILIZATION, check_stabilization, no_slip_row,
@@ -1087,11 +1087,9 @@ def TimoshenkoBHA_(T):
         def _per_step_projections(self, context, state):
             """The per-step event of both velocity projections, a new 2-D stick's and a dwelling
             bit's entry, in turn on one state: Drake hands each per-step handler of a system the
-            step-start Context, so two handlers would overwrite each other's velocities (the
-            velocities are read from ``state``: a DwellEndsGuard projection of this instant is kept).
-            Also the fallback of DwellEndsGuard: dwelling that ended at another system's event (a
-            jump PdcBit's per-step check sees) is projected at the first step start that sees it."""
-            x = state.get_continuous_state().get_vector().CopyToVector()
+            step-start Context, so two handlers would overwrite each other's velocities. Also the
+            bit gauge's stick when the bit's dwelling ends (see ``_dwelling_ends_now``)."""
+            x = context.get_continuous_state_vector().CopyToVector()
             changed = False
             if self._stuck_index is not None:
                 now = tuple(bool(flag) for flag in self._active(context))
@@ -1103,11 +1101,12 @@ def TimoshenkoBHA_(T):
                         x = self._project_new_sticks(now, x, self._dwelling_now(context))
             written = False         # the dwelling flag only (the bit's entry projection still runs)
             if self._dwelt_index is not None:
-                dwelling = self._dwelling_now(context)
+                dwelling = self._dwelling_now(context) and not self._dwelling_ends_now(context)
                 if dwelling != context.get_abstract_state(self._dwelt_index).get_value():
                     state.get_mutable_abstract_state(self._dwelt_index).set_value(dwelling)
                     written = True
                     if not dwelling and self._gauge_slips(context, x):
+                        # after any new stick's projection above (x): every axial row in now
                         x = self._project_new_sticks(tuple(bool(f) for f in self._active(context)), x)
                         changed = True
             # the bit's entry velocity is of the step-start Context: after a stick's projection
@@ -1121,41 +1120,25 @@ def TimoshenkoBHA_(T):
             state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(x)
             return EventStatus.Succeeded()
 
+        def _dwelling_ends_now(self, context):
+            """Whether the dwelling bit leaves dwelling at this instant: its wear-flat force (this
+            BHA's multiplier) at or past an end of its range [0, a l sigma]. That is where PdcBit
+            switches, by its LiftsOffGuard or StartsCuttingGuard (isolated where the guard is <= 0)
+            or by its per-step check of a force that jumped (a stick starting or breaking), in an
+            update of this same instant from the same Context. The gauge's axial row then comes
+            back with the node creeping at S' phi' (~5e-6 m/s, Table 6): projected at this instant
+            (``_per_step_projections``) instead of decaying through the stabilization (100 /s)."""
+            force = self._bit_dwell_force_port.Eval(context)[0]
+            return not 0.0 < force < self._bit_row(context)[11]
+
         def _gauge_slips(self, context, x):
             """Whether a rolling 2-D stick whose axial row was left out while the bit dwelt (the
-            gauge) has an axial slip above BIT_PROJECTION_SPEED in the state ``x``."""
+            gauge) slips axially faster than BIT_PROJECTION_SPEED in the state ``x``."""
             active = self._active(context)
             u_dot = self._physical(x[self._pre.n:])
             return any(active[k] and not self._dwell_axial[k]
                        and abs(u_dot[DOFS_PER_NODE * (self._pre.rolling[k][0] - 1) + AXIAL]) > BIT_PROJECTION_SPEED
                        for k in range(len(self._pre.rolling)))
-
-        # --- the bit gauge's axial row when dwelling ends (DwellEndsGuard) -------------
-        def _dwell_ends_witness(self, context):
-            # PdcBit's two guards in one: LiftsOffGuard lambda, StartsCuttingGuard a l sigma - lambda
-            # (the same numbers: the bit reads lambda from bit_dwell_force), so both trigger together
-            force = self._bit_dwell_force_port.Eval(context)[0]
-            return min(force, self._bit_row(context)[11] - force)
-
-        def _on_dwell_ends(self, context, event, state):
-            """The bit stops dwelling now (its StartsCuttingGuard or LiftsOffGuard): from here the
-            rolling gauge's axial row holds the node instead of the rock's dwell row, and the node
-            moves axially at the creep x' = S' phi' (~5e-6 m/s, Table 6). Project the velocities
-            onto the rows of the rolling set with every axial row in (the gauge's stick starts with
-            zero slip, as a new stick does: an impulse at the contact points), at this instant."""
-            x = state.get_continuous_state().get_vector().CopyToVector()
-            projected = self._project_new_sticks(tuple(bool(f) for f in self._active(context)), x)
-            state.get_mutable_continuous_state().get_mutable_vector().SetFromVector(projected)
-            return EventStatus.Succeeded()
-
-        def DoGetWitnessFunctions(self, context):
-            # DwellEndsGuard only while the bit dwells with a gauge rolling whose axial row is out
-            if self._dwell_ends is None or not self._dwelling_now(context):
-                return []
-            active = self._active(context)
-            if any(active[k] and not self._dwell_axial[k] for k in range(len(self._pre.rolling))):
-                return [self._dwell_ends]
-            return []
 
         def _dwelling_now(self, context):
             """Whether the bit's dwell row is active (False without a dwelling bit)."""
@@ -1200,7 +1183,7 @@ def TimoshenkoBHA_(T):
             # per rolling contact whether its axial row is in while the bit dwells (None: all as
             # without dwelling): the bit gauge's 2-D stick leaves its axial row to the rock
             self._dwell_axial = None
-            self._dwell_ends = self._dwelt_index = None
+            self._dwelt_index = None
             if node is None:
                 return
             check_integer("dwelling bit node", node, low=1, high=n_desc)
@@ -1221,12 +1204,8 @@ def TimoshenkoBHA_(T):
                 for k in gauge:
                     dwell_axial[k] = False
                 self._dwell_axial = np.array(dwell_axial, dtype=bool)
-                # when dwelling ends the gauge's axial row comes back with the node creeping at
-                # S' phi': projected away at that instant (DwellEndsGuard), or at the next step
-                # start where no guard saw the end (_dwelt_index: the dwelling the last step start saw)
-                self._dwell_ends = self.MakeWitnessFunction(
-                    "bha: the bit's dwelling ends (DwellEndsGuard)", WitnessFunctionDirection.kPositiveThenNonPositive,
-                    self._dwell_ends_witness, UnrestrictedUpdateEvent(self._on_dwell_ends))
+                # whether the velocities were last made consistent with the bit dwelling: where that
+                # ends with the gauge rolling, its stick's rows are projected (_per_step_projections)
                 self._dwelt_index = self.DeclareAbstractState(Value(False))
             model = self.model
             first = DOFS_PER_NODE * (model.node_of(int(node)) - 1)

@@ -11,6 +11,8 @@ lambda_x jumps where the bit's wear-flat force does (lift-off): BoreholeContactP
 ``rolling_margin_per_step`` breaks such a stick at the instant of the jump.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -230,3 +232,113 @@ def test_a_stick_whose_lambda_jumped_past_mu_s_fn_slides_from_that_instant(lam, 
     assert MODE_NAMES[contact.mode(after)] == "free" and contact.held_direction(after) == ()
     with pytest.raises(ParameterError, match="rolling_margin_per_step"):
         BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, rolling_margin_per_step=True)
+
+
+@pytest.fixture(scope="module")
+def table6_gauge_run():
+    """Table 6, steady start, the exact gauge, to 0.801 s: the first lift-offs (0.788 s on today's
+    code, the bit leaving the rock from cutting while the gauge rolls) and the first ends of
+    dwelling with the gauge rolling. A step observer keeps, at every step end, the bit's mode and
+    the gauge's mode, cone margin mu_s F_N - |lambda| (rolling), V_rel and xdot."""
+    from downhole_dynamics.diagrams.drillstring import (build_fem_drillstring, load_drillstring_scenario,
+                                                        run_drillstring)
+    from downhole_dynamics.systems.borehole_contact import MODE_NAMES, ROLLING
+    scenario = load_drillstring_scenario("thesis_table6")
+    built = build_fem_drillstring(scenario, gauge_axial_stick=True)
+    gauge = built.contacts[scenario.bha.bit_node]
+    bit = built.bit
+    steps = []
+
+    def observe(root, integrator):
+        context = gauge.GetMyContextFromRoot(root)
+        mode = MODE_NAMES[gauge.mode(context)]
+        g = gauge._kinematics(context)
+        margin = gauge._rolling_margin_value(context, g, ROLLING) if mode == "rolling" else math.nan
+        steps.append((root.get_time(), bit.get_modes(bit.GetMyContextFromRoot(root))["bit"], mode, margin,
+                      g.v_rel, g.xdot, gauge.friction_coefficients(context)[0] * gauge._normal_force(g, ROLLING)))
+    res = run_drillstring(scenario, t_final=0.801, built=built, progress=False, step_observer=observe)
+    return res, gauge.get_name(), steps, scenario.event_accuracy
+
+
+
+
+
+@pytest.mark.slow
+def test_a_gauge_stick_whose_load_leaves_the_cone_at_a_lift_off_breaks_at_that_instant(table6_gauge_run):
+    """At the bit's lift-off from cutting the wear-flat force a l sigma = 45 kN leaves the bit
+    node, and the rolling gauge's lambda_x would have to take it (mu_s F_N ~ 12 kN): the stick
+    breaks at the lift-off's time (the same event time in the log, within the event accuracy),
+    and no step ends with a rolling gauge whose load is outside its cone (beyond the witness
+    isolation's overshoot, 1e-3 mu_s F_N; a jump left standing is ~2 mu_s F_N)."""
+    res, name, steps, event_accuracy = table6_gauge_run
+    lift_offs = [e.t for e in res.events_for("bit") if e.from_mode == "on_bottom" and e.to_mode == "off_bottom"]
+    breaks = [e.t for e in res.events_for(name) if e.from_mode == "rolling"]
+    together = [t for t in lift_offs if any(abs(t - b) <= event_accuracy for b in breaks)]
+    assert together, (lift_offs, breaks)
+    worst = min((margin / cone, t) for t, _, mode, margin, _, _, cone in steps if mode == "rolling")
+    assert worst[0] >= -1e-3, worst
+
+
+@pytest.mark.slow
+def test_when_dwelling_ends_the_rolling_gauge_holds_its_2d_slip_from_the_next_step(table6_gauge_run):
+    """The bit's dwelling ends (StartsCuttingGuard or LiftsOffGuard) with the gauge rolling: its
+    axial row comes back while the node creeps at S' phi' ~ 5e-6 m/s; the BHA's DwellEndsGuard
+    projects it away at that instant, so from the next step end on the rolling gauge's no-slip
+    residual |(V_rel, xdot)| is within 1e-6 m/s (the stabilization alone, 100 /s, would take ~16 ms)."""
+    res, name, steps, _ = table6_gauge_run
+    ends = [e.t for e in res.events_for("bit") if e.from_mode == "dwelling"]
+    after = [(t, math.hypot(v_rel, xdot)) for (t, bit, mode, _, v_rel, xdot, _), (_, before, *_)
+             in zip(steps[1:], steps[:-1]) if mode == "rolling" and bit != "dwelling" and before == "dwelling"]
+    assert ends and after, (ends, len(after))
+    residual = max(math.hypot(v_rel, xdot) for _, bit, mode, _, v_rel, xdot, _ in steps
+                   if mode == "rolling" and bit != "dwelling")
+    assert residual <= 1e-6, (residual, after)
+
+
+def test_when_dwelling_ends_the_bha_projects_the_creeping_gauge_onto_every_rolling_row_at_that_instant():
+    """TimoshenkoBHA's per-step projection: the bit dwells (its wear-flat force inside [0, a l
+    sigma]) and the gauge's axial row is out, the node creeping at 5e-6 m/s: nothing is written
+    but the flag. Where the force is at or past an end of its range (the instant PdcBit's
+    dwelling ends, by a guard or its per-step check), the velocities are projected onto the rows
+    of every rolling contact with the gauge's axial row back: V_rel = 0 and xdot = 0 at every
+    2-D stick (1e-12 m/s), the positions untouched."""
+    from downhole_dynamics.contact_geometry import wall_kinematics
+    rng = np.random.default_rng(11)
+    bha, model, desc = build(True)
+    u, u_dot = state(bha, model, desc, rng)
+    row = dwell_row(rng, True, 0.0)
+    row[3] = 0.0                  # no entry velocity to project (that projection is the bit's own)
+    forces = 1e3 * rng.standard_normal(model.n_phys)
+    context = context_for(bha, u, u_dot, row, forces)
+    x = context.get_continuous_state_vector().CopyToVector()
+    x = bha._project_new_sticks((True,) * len(NODES), x, dwelling=True)      # rolling, the bit dwelling
+    assert model.T is None                      # the full model: generalized = physical DOFs
+    x[model.n + dof(model, BIT, AXIAL)] = 5e-6   # the creep x' = S' phi' (Table 6)
+    context.SetContinuousState(x)
+    context.get_mutable_abstract_state(bha._stuck_index).set_value((True,) * len(NODES))   # (seen rolling)
+    force = bha.GetOutputPort("bit_dwell_force").Eval(context)[0]
+
+    def per_step(limit):
+        bha.GetInputPort("bit_dwelling").FixValue(context, np.concatenate([row[:11], [limit]]))
+        update = context.Clone()
+        status = bha._per_step_projections(context, update.get_mutable_state())
+        return status, update
+
+    for limit in (abs(force) * 2.0 + 1.0, abs(force) * 0.5 if force > 0 else -1.0):
+        inside = limit > abs(force)
+        status, update = per_step(limit)
+        q, v = np.split(update.get_continuous_state_vector().CopyToVector(), 2)
+        np.testing.assert_array_equal(q, x[:model.n])
+        if inside:
+            np.testing.assert_array_equal(v, x[model.n:])          # the flag only
+            assert update.get_abstract_state(bha._dwelt_index).get_value() is True
+            context.get_mutable_abstract_state(bha._dwelt_index).set_value(True)
+            continue
+        assert update.get_abstract_state(bha._dwelt_index).get_value() is False
+        u_dot = model.basis() @ v
+        for node in NODES:
+            R = desc.contact_radius(node)[0]
+            y, z = u[dof(model, node, LAT_Y)], u[dof(model, node, LAT_Z)]
+            v_rel = wall_kinematics(y, z, u_dot[dof(model, node, LAT_Y)], u_dot[dof(model, node, LAT_Z)],
+                                    u_dot[dof(model, node, SPIN)], R)[3]
+            assert abs(v_rel) <= 1e-12 and abs(u_dot[dof(model, node, AXIAL)]) <= 1e-12, (node, v_rel)
