@@ -711,9 +711,13 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
                                        slip_stop_speed=3.0 * scenario.accuracy, axial_stick=axial_stick[node],
                                        slip_release_speed=(SLIP_RELEASE_FACTOR * 3.0 * scenario.accuracy
                                                            if axial_stick[node] else 0.0),
-                                       # the gauge's lambda_x jumps where the bit's wear-flat force
-                                       # does (lift-off, touch-down): checked at each step start
-                                       rolling_margin_per_step=axial_stick[node] and node == dwelling)
+                                       # a stick's load jumps where another system's force or the
+                                       # rows do: the bit's wear-flat force at lift-off / touch-down
+                                       # (the gauge's lambda_x, and through the mass matrix node 6's),
+                                       # a stick starting or breaking, the gauge's axial row coming
+                                       # back when dwelling ends: a stick past its cone breaks at once
+                                       # (1-D too: the default gauge's lambda_t, with the bit's torque)
+                                       rolling_margin_per_step=True)
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
     # rolling is a 2-D stick: the BHA holds V_rel = 0 and the node's xdot = 0 (README, Table 6);
     # the BHA holds the bit's zero depth of cut while it dwells (PdcBit dwelling mode)

@@ -145,7 +145,7 @@ unrestricted updates at that instant see the state before it (Drake computes eve
 update of an instant from the same Context; the structure that holds the rows cannot switch this
 contact's mode either). Drake's discrete updates of the same instant run after them, on the
 state with the other system's switch: a per-step discrete update records the break there (slide
-against lambda, its direction held, as RollingBreaksGuard would), and from that instant
+against lambda, a 2-D stick with its direction held, as RollingBreaksGuard would), and from that instant
 ``mode`` and ``held_direction`` (every output, witness and report) are the record's. The record
 is this contact's mode until its next switch writes the abstract mode and clears it; the run's
 event log has the break at the other system's event time.
@@ -225,7 +225,7 @@ class BoreholeContactParams:
                        against the slip's own direction again) where |s| grows to it; 0 (default):
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
     rolling_margin_per_step
-                       ``axial_stick`` only, default False: also a rolling contact whose |lambda|
+                       default False (exact rolling only): also a rolling contact whose |lambda|
                        has jumped past mu_s F_N at another system's event breaks at that instant
                        (see "A stick load that jumps")
     chatter_fallback   "stop" (simulate's chatter guard stops the run) or "regularized"
@@ -270,8 +270,8 @@ class BoreholeContactParams:
             raise ParameterError("axial_stick = True needs allow_rolling and slip_stop_speed > 0 (the speed "
                                  "below which the 2-D slip's friction direction is held)")
         check_choice("rolling_margin_per_step", self.rolling_margin_per_step, (True, False))
-        if self.rolling_margin_per_step and not self.axial_stick:
-            raise ParameterError("rolling_margin_per_step = True needs axial_stick")
+        if self.rolling_margin_per_step and not (self.allow_rolling and self.friction_model == "exact"):
+            raise ParameterError("rolling_margin_per_step = True needs allow_rolling and the exact friction model")
         check_choice("chatter_fallback", self.chatter_fallback, ("stop", "regularized"))
         check_integer("chatter_max_events", self.chatter_max_events, low=2)
         check_positive("chatter_window", self.chatter_window, "s")
@@ -909,15 +909,19 @@ class BoreholeContact(LeafSystem):
     def _see_load_jump(self, context, discrete_state):
         """Per-step discrete update (rolling_margin_per_step): at a step start, after this instant's
         unrestricted updates (another system's switch included), a rolling stick whose |lambda|
-        is past mu_s F_N breaks now: the record (1, mode, d_t, d_x) of sliding against lambda with
-        its direction held. No write otherwise (no cache invalidation: results unchanged)."""
+        is past mu_s F_N breaks now: the record (1, mode, d_t, d_x) of sliding against lambda, a 2-D
+        stick with that direction held (1-D: d = (0, 0), none). No write otherwise (no cache
+        invalidation: results unchanged)."""
         if (context.get_abstract_state(self._mode_index).get_value() != ROLLING
                 or context.get_discrete_state(self._jump_index).GetAtIndex(0) > 0.5
                 or not self._lambda_port.HasValue(context)):
             return EventStatus.DidNothing()
         if self._rolling_margin_value(context, self._kinematics(context), ROLLING) >= 0.0:
             return EventStatus.DidNothing()
-        mode, held = self._slide_against(self._rolling_force_2d(context))
+        if self.params.axial_stick:
+            mode, held = self._slide_against(self._rolling_force_2d(context))
+        else:                                   # 1-D: the slip goes against lambda, no held direction
+            mode, held = self._slide_along(self._rolling_force(context)), ()
         held = held or (0.0, 0.0)
         discrete_state.get_mutable_vector(self._jump_index).SetFromVector([1.0, float(mode), held[0], held[1]])
         return EventStatus.Succeeded()

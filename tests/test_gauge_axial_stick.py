@@ -231,51 +231,86 @@ def test_a_stick_whose_lambda_jumped_past_mu_s_fn_slides_from_that_instant(lam, 
     contact._on_separation(context, None, after.get_mutable_state())
     assert MODE_NAMES[contact.mode(after)] == "free" and contact.held_direction(after) == ()
     with pytest.raises(ParameterError, match="rolling_margin_per_step"):
-        BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, rolling_margin_per_step=True)
+        BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, allow_rolling=False,
+                              rolling_margin_per_step=True)
 
 
-@pytest.fixture(scope="module")
-def table6_gauge_run():
-    """Table 6, steady start, the exact gauge, to 0.801 s: the first lift-offs (0.788 s on today's
-    code, the bit leaving the rock from cutting while the gauge rolls) and the first ends of
-    dwelling with the gauge rolling. A step observer keeps, at every step end, the bit's mode and
-    the gauge's mode, cone margin mu_s F_N - |lambda| (rolling), V_rel and xdot."""
+def test_a_1d_stick_whose_lambda_jumped_past_mu_s_fn_slides_against_it_from_that_instant():
+    """The same for a 1-D rolling contact (the default FE bit gauge: its lambda_t jumps with the
+    bit's torque at lift-off): mode -sign(lambda), no held direction."""
+    from pydrake.systems.framework import EventStatus
+    from downhole_dynamics.friction import FrictionLaw
+    from downhole_dynamics.systems.borehole_contact import MODE_NAMES, BoreholeContact, BoreholeContactParams
+    params = BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7,
+                                   friction=FrictionLaw(0.24, 0.2, stribeck_decay=100.0), slip_stop_speed=1e-6,
+                                   rolling_margin_per_step=True)
+    contact = BoreholeContact(params)
+    context = contact.CreateDefaultContext()
+    contact.GetInputPort("node_kinematics").FixValue(context, [0.0026, 0, 0, 0, 0, 0, 0, 0])
+    for lam, expected in ((200.0, "rolling"), (300.0, "sliding_negative"), (-300.0, "sliding_positive")):
+        contact.GetInputPort("rolling_force").FixValue(context, [lam])     # mu_s F_N = 240 N
+        contact.set_mode(context, "rolling")
+        update = context.get_discrete_state().Clone()
+        status = contact._see_load_jump(context, update)
+        assert (status.severity() == EventStatus.DidNothing().severity()) is (expected == "rolling")
+        context.SetDiscreteState(update.get_vector(0).CopyToVector())
+        assert MODE_NAMES[contact.mode(context)] == expected and contact.held_direction(context) == ()
+        assert contact.GetOutputPort("rolling_active").Eval(context)[0] == (1.0 if expected == "rolling" else 0.0)
+
+
+def _table6_run(gauge_axial_stick):
+    """Table 6, steady start, to 0.801 s: the first lift-offs (0.788 s on today's code with the
+    exact gauge, the bit leaving the rock from cutting while the gauge rolls) and the first ends of
+    dwelling with the gauge rolling. A step observer keeps, at every step end, the bit's mode, the
+    gauge's mode, V_rel and xdot, and per rolling contact its cone margin (mu_s F_N - |lambda|) /
+    (mu_s F_N)."""
     from downhole_dynamics.diagrams.drillstring import (build_fem_drillstring, load_drillstring_scenario,
                                                         run_drillstring)
     from downhole_dynamics.systems.borehole_contact import MODE_NAMES, ROLLING
     scenario = load_drillstring_scenario("thesis_table6")
-    built = build_fem_drillstring(scenario, gauge_axial_stick=True)
+    built = build_fem_drillstring(scenario, gauge_axial_stick=gauge_axial_stick)
     gauge = built.contacts[scenario.bha.bit_node]
     bit = built.bit
     steps = []
 
     def observe(root, integrator):
         context = gauge.GetMyContextFromRoot(root)
-        mode = MODE_NAMES[gauge.mode(context)]
         g = gauge._kinematics(context)
-        margin = gauge._rolling_margin_value(context, g, ROLLING) if mode == "rolling" else math.nan
-        steps.append((root.get_time(), bit.get_modes(bit.GetMyContextFromRoot(root))["bit"], mode, margin,
-                      g.v_rel, g.xdot, gauge.friction_coefficients(context)[0] * gauge._normal_force(g, ROLLING)))
+        margins = {}
+        for contact in built.contacts.values():
+            c = contact.GetMyContextFromRoot(root)
+            if contact.mode(c) == ROLLING:
+                k = contact._kinematics(c)
+                margins[contact.get_name()] = (contact._rolling_margin_value(c, k, ROLLING)
+                                               / (contact.friction_coefficients(c)[0] * contact._normal_force(k, ROLLING)))
+        steps.append((root.get_time(), bit.get_modes(bit.GetMyContextFromRoot(root))["bit"],
+                      MODE_NAMES[gauge.mode(context)], g.v_rel, g.xdot, margins))
     res = run_drillstring(scenario, t_final=0.801, built=built, progress=False, step_observer=observe)
     return res, gauge.get_name(), steps, scenario.event_accuracy
 
 
-
+@pytest.fixture(scope="module")
+def table6_gauge_run():
+    return _table6_run(True)
 
 
 @pytest.mark.slow
-def test_a_gauge_stick_whose_load_leaves_the_cone_at_a_lift_off_breaks_at_that_instant(table6_gauge_run):
-    """At the bit's lift-off from cutting the wear-flat force a l sigma = 45 kN leaves the bit
-    node, and the rolling gauge's lambda_x would have to take it (mu_s F_N ~ 12 kN): the stick
-    breaks at the lift-off's time (the same event time in the log, within the event accuracy),
-    and no step ends with a rolling gauge whose load is outside its cone (beyond the witness
-    isolation's overshoot, 1e-3 mu_s F_N; a jump left standing is ~2 mu_s F_N)."""
-    res, name, steps, event_accuracy = table6_gauge_run
-    lift_offs = [e.t for e in res.events_for("bit") if e.from_mode == "on_bottom" and e.to_mode == "off_bottom"]
-    breaks = [e.t for e in res.events_for(name) if e.from_mode == "rolling"]
-    together = [t for t in lift_offs if any(abs(t - b) <= event_accuracy for b in breaks)]
-    assert together, (lift_offs, breaks)
-    worst = min((margin / cone, t) for t, _, mode, margin, _, _, cone in steps if mode == "rolling")
+@pytest.mark.parametrize("exact_gauge", [True, False])
+def test_a_stick_whose_load_leaves_the_cone_at_another_systems_event_breaks_at_that_instant(exact_gauge,
+                                                                                          table6_gauge_run):
+    """At the bit's lift-off from cutting the wear-flat force a l sigma = 45 kN (and its torque)
+    leaves the bit node: the rolling gauge's lambda (and through the mass matrix node 6's) jumps,
+    past mu_s F_N (~12 kN at the gauge). With the exact gauge a gauge stick breaks at a lift-off's
+    time (the same event time in the log, within the event accuracy); in both builds no step ends
+    with a rolling contact whose load is outside its cone (beyond the witness isolation's
+    overshoot, 1e-3 mu_s F_N; a jump left standing: up to 4 mu_s F_N at the gauge, 2 at node 6)."""
+    res, name, steps, event_accuracy = table6_gauge_run if exact_gauge else _table6_run(False)
+    if exact_gauge:
+        lift_offs = [e.t for e in res.events_for("bit") if e.from_mode == "on_bottom" and e.to_mode == "off_bottom"]
+        breaks = [e.t for e in res.events_for(name) if e.from_mode == "rolling"]
+        together = [t for t in lift_offs if any(abs(t - b) <= event_accuracy for b in breaks)]
+        assert together, (lift_offs, breaks)
+    worst = min((margin, contact, t) for t, *_, margins in steps for contact, margin in margins.items())
     assert worst[0] >= -1e-3, worst
 
 
@@ -287,10 +322,10 @@ def test_when_dwelling_ends_the_rolling_gauge_holds_its_2d_slip_from_the_next_st
     residual |(V_rel, xdot)| is within 1e-6 m/s (the stabilization alone, 100 /s, would take ~16 ms)."""
     res, name, steps, _ = table6_gauge_run
     ends = [e.t for e in res.events_for("bit") if e.from_mode == "dwelling"]
-    after = [(t, math.hypot(v_rel, xdot)) for (t, bit, mode, _, v_rel, xdot, _), (_, before, *_)
+    after = [(t, math.hypot(v_rel, xdot)) for (t, bit, mode, v_rel, xdot, _), (_, before, *_)
              in zip(steps[1:], steps[:-1]) if mode == "rolling" and bit != "dwelling" and before == "dwelling"]
     assert ends and after, (ends, len(after))
-    residual = max(math.hypot(v_rel, xdot) for _, bit, mode, _, v_rel, xdot, _ in steps
+    residual = max(math.hypot(v_rel, xdot) for _, bit, mode, v_rel, xdot, _ in steps
                    if mode == "rolling" and bit != "dwelling")
     assert residual <= 1e-6, (residual, after)
 
