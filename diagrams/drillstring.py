@@ -657,6 +657,12 @@ class FemDrillstringDiagram:
 # (BoreholeContactParams.slip_release_speed; 2 before): a stick broken near its limit creeps at a few
 # slip_stop_speed, where the free direction is stiff (README, Table 6 steps)
 SLIP_RELEASE_FACTOR = 10.0
+# the exact bit gauge (gauge_axial_stick) holds its 2-D slip direction from SLIP_HOLD_FACTOR x
+# slip_stop_speed down to the stop, not only from slip_stop_speed: its slip decays toward the stop
+# and creeps between 3e-7 and 3e-6 m/s, where the free 2-D law turns its direction faster than RK5
+# can follow (Table 6, 1.6-3 s: 123k steps of median 29 ns at |s| ~ 6e-7 m/s). Over 0.8-3 s:
+# 1,177,533 -> 391,342 evaluations, 165 -> 55 CPU s (README, Table 6)
+SLIP_HOLD_FACTOR = 5.0
 
 
 # the bit dwells at d = 0 when the bounce it would make instead is at most this high (m): the
@@ -711,6 +717,8 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
                                        slip_stop_speed=3.0 * scenario.accuracy, axial_stick=axial_stick[node],
                                        slip_release_speed=(SLIP_RELEASE_FACTOR * 3.0 * scenario.accuracy
                                                            if axial_stick[node] else 0.0),
+                                       slip_hold_speed=(SLIP_HOLD_FACTOR * 3.0 * scenario.accuracy
+                                                        if axial_stick[node] and node == dwelling else 0.0),
                                        # a stick's load jumps where another system's force or the
                                        # rows do: the bit's wear-flat force at lift-off / touch-down
                                        # (the gauge's lambda_x, and through the mass matrix node 6's),

@@ -224,6 +224,10 @@ class BoreholeContactParams:
     slip_release_speed (m/s), ``axial_stick`` only: a held slip direction is released (friction
                        against the slip's own direction again) where |s| grows to it; 0 (default):
                        2 slip_stop_speed. At least 2 slip_stop_speed (the hold's hysteresis)
+    slip_hold_speed    (m/s), ``axial_stick`` only: a sliding 2-D slip that falls to this speed
+                       holds its direction down to the stop (see "Why a release speed above 2 v_s");
+                       0 (default): slip_stop_speed. Between slip_stop_speed and half the release
+                       speed (the hold's hysteresis)
     rolling_margin_per_step
                        default False (exact rolling only): also a rolling contact whose |lambda|
                        has jumped past mu_s F_N at another system's event breaks at that instant
@@ -244,6 +248,7 @@ class BoreholeContactParams:
     axial_stick: bool = False
     slip_stop_speed: float = 0.0
     slip_release_speed: float = 0.0
+    slip_hold_speed: float = 0.0
     rolling_margin_per_step: bool = False
     chatter_fallback: str = "stop"
     chatter_max_events: int = 50
@@ -265,6 +270,13 @@ class BoreholeContactParams:
                                                   self.slip_release_speed >= 2.0 * self.slip_stop_speed):
             raise ParameterError(f"slip_release_speed = {self.slip_release_speed!r}: needs axial_stick and a value "
                                  f">= 2 slip_stop_speed ({2.0 * self.slip_stop_speed!r} m/s)")
+        check_nonnegative("slip_hold_speed", self.slip_hold_speed, "m/s")
+        release = self.slip_release_speed or 2.0 * self.slip_stop_speed
+        if self.slip_hold_speed > 0.0 and not (self.axial_stick and self.slip_stop_speed <= self.slip_hold_speed
+                                               <= 0.5 * release):
+            raise ParameterError(f"slip_hold_speed = {self.slip_hold_speed!r}: needs axial_stick and a value in "
+                                 f"[slip_stop_speed, slip_release_speed / 2] ([{self.slip_stop_speed!r}, "
+                                 f"{0.5 * release!r}] m/s)")
         check_choice("axial_stick", self.axial_stick, (True, False))
         if self.axial_stick and not (self.slip_stop_speed > 0.0 and self.allow_rolling):
             raise ParameterError("axial_stick = True needs allow_rolling and slip_stop_speed > 0 (the speed "
@@ -314,6 +326,8 @@ class BoreholeContact(LeafSystem):
         self._damping_time = p.contact_damping / p.wall_stiffness  # d/k (s)
         # a held 2-D slip direction is released where |s| grows to this (SlipGrowsGuard)
         self._release_speed = p.slip_release_speed or 2.0 * p.slip_stop_speed
+        # ... and held where a sliding 2-D slip falls to this (SlipStopsGuard)
+        self._hold_speed = p.slip_hold_speed or p.slip_stop_speed
 
         # Abstract state: mode; law in use ("exact"/"regularized"); recent switch
         # times (chatter fallback); fallback notes.
@@ -714,6 +728,8 @@ class BoreholeContact(LeafSystem):
         stop = self.params.slip_stop_speed
         if not self.params.axial_stick and (stop == 0.0 or g.xdot == 0.0 or not self.params.allow_rolling):
             return along
+        if self.params.axial_stick:
+            stop = self._hold_speed
         return min(along, math.hypot(g.v_rel, g.xdot) - stop)
 
     def _held_slip_value(self, context, g: _Kinematics, mode: int) -> float:
@@ -754,7 +770,7 @@ class BoreholeContact(LeafSystem):
             return REGULARIZED_CONTACT
         if self.params.axial_stick:
             speed = math.hypot(g.v_rel, g.xdot)
-            if speed > self.params.slip_stop_speed:
+            if speed > self._hold_speed:
                 return (SLIDING_NEGATIVE if g.v_rel < 0.0 else SLIDING_POSITIVE), ()
             if speed > 0.0:
                 return self._held_slide((g.v_rel / speed, g.xdot / speed))
@@ -873,8 +889,8 @@ class BoreholeContact(LeafSystem):
         mode = self.mode(context)
         if self.params.axial_stick:
             speed = math.hypot(g.v_rel, g.xdot)
-            if speed - self.params.slip_stop_speed <= SLIDE_SIGN[mode] * g.v_rel:
-                # the 2-D slip fell to slip_stop_speed: hold its direction down to the stop
+            if speed - self._hold_speed <= SLIDE_SIGN[mode] * g.v_rel:
+                # the 2-D slip fell to slip_hold_speed: hold its direction down to the stop
                 if speed > 0.0:
                     self._switch(context, state, self._held_slide((g.v_rel / speed, g.xdot / speed)))
                 else:
