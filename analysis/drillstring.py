@@ -3,7 +3,7 @@
 ::
 
     python analysis/drillstring.py --scenario thesis_table6 [--model fem|lumped] [--reduced N]
-        [--refine R] [--t-final T] [--start steady|thesis] [--code-kf] [--gauge-axial-stick] [--contact-nodes 1,6,7]
+        [--refine R] [--t-final T] [--start steady|thesis] [--code-kf] [--smoothed-gauge] [--contact-nodes 1,6,7]
         [--eccentricity-node N] [--no-meshcat] [--no-plots] [--checkpoint-every S]
         --out DIR [--resume | --overwrite]
 
@@ -249,13 +249,13 @@ def _prepare(args):
                 raise CliError(f"--{flag.replace('_', '-')}: only for the FEM model")
         if args.code_kf:
             raise CliError("--code-kf: only for the FEM model (the lumped code's K_f is already in Table 3's file)")
-        if getattr(args, "gauge_axial_stick", False):
-            raise CliError("--gauge-axial-stick: only for the FEM model")
+        if getattr(args, "smoothed_gauge", False):
+            raise CliError("--smoothed-gauge: only for the FEM model")
         return scenario.with_changes(**changes), None
     if args.code_kf:
         scenario = scenario.with_code_wall_stiffness()
-    if getattr(args, "gauge_axial_stick", False):      # (a Namespace built without it: off)
-        changes["gauge_axial_stick"] = True
+    if getattr(args, "smoothed_gauge", False):      # (a Namespace built without it: off)
+        changes["gauge_axial_stick"] = False
     if args.refine is not None:
         changes["refine"] = check_integer("--refine", args.refine, low=1, high=50)
     if args.start is not None:
@@ -289,9 +289,9 @@ def main(argv=None):
     parser.add_argument("--t-final", type=float, help="simulated time, s (default: the scenario's)")
     parser.add_argument("--start", choices=("steady", "thesis"), help="FEM initial state")
     parser.add_argument("--code-kf", action="store_true", help="FEM_Drillstring.m's K_f = 2e9 N/m (tables: 2e8)")
-    parser.add_argument("--gauge-axial-stick", action="store_true",
-                        help="the bit gauge rolls as a 2-D stick where the bit can dwell too (FEM; "
-                             "[contacts] bit_gauge_axial_stick)")
+    parser.add_argument("--smoothed-gauge", action="store_true",
+                        help="the former default: the bit gauge rolls 1-D where the bit can dwell, its axial "
+                             "friction smoothed below 1e-4 m/s (FEM; [contacts] bit_gauge_axial_stick = false)")
     parser.add_argument("--contact-nodes", help="comma-separated node numbers with a borehole contact (FEM)")
     parser.add_argument("--eccentricity-node", type=int, help="node of the imbalance (FEM)")
     parser.add_argument("--no-meshcat", action="store_true", help="skip the 3-D Meshcat HTML")

@@ -420,8 +420,10 @@ class FemDrillstringScenario:
     refine: int = 1
     code_wall_stiffness: float | None = None     # K_f of FEM_Drillstring.m (2e9), an option
     # [contacts] bit_gauge_axial_stick: the bit gauge's rolling is a 2-D stick also where the bit
-    # dwells (its axial row left to the rock while dwelling); False: 1-D, axial friction smoothed
-    gauge_axial_stick: bool = False
+    # dwells (its axial row left to the rock while dwelling: exact Coulomb friction, the default);
+    # False, the former default: it rolls 1-D there, its axial friction smoothed below 1e-4 m/s
+    # (a ~1e8 N s/m damper: a regularization that lets a held bit creep)
+    gauge_axial_stick: bool = True
     t_final: float = 50.0
     max_step: float = 2e-3
     accuracy: float = 1e-7
@@ -482,7 +484,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
                      {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
     contacts = dict(data.pop("contacts", {}))
     nodes = contacts.pop("nodes", "all")
-    gauge_axial_stick = contacts.pop("bit_gauge_axial_stick", False)
+    gauge_axial_stick = contacts.pop("bit_gauge_axial_stick", True)
     if not isinstance(gauge_axial_stick, bool):
         raise ParameterError(f"contacts.bit_gauge_axial_stick = {gauge_axial_stick!r}: must be true or false")
     Table(contacts, "contacts", consume=True).done()
@@ -685,9 +687,10 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     ``fused=False``: every contact and the bit wired to ``wrench_node<N>`` (linearizable).
     ``dwelling=False``: the PDC bit without its dwelling mode (as before it had one).
     ``gauge_axial_stick`` (None: the scenario's ``[contacts] bit_gauge_axial_stick``, default
-    False): the bit gauge's rolling is a 2-D stick where the bit can dwell too, its axial row
-    left to the rock while the bit dwells (TimoshenkoBHA, "Dwelling PDC bit"); False: there it
-    rolls 1-D, its axial friction smoothed below ``axial_stick_speed``."""
+    True): the bit gauge's rolling is a 2-D stick where the bit can dwell too, its axial row
+    left to the rock while the bit dwells (TimoshenkoBHA, "Dwelling PDC bit"); False (the former
+    default, a regularization): there it rolls 1-D, its axial friction smoothed below
+    ``axial_stick_speed``."""
     if gauge_axial_stick is None:
         gauge_axial_stick = scenario.gauge_axial_stick
     bha_desc = scenario.bha

@@ -6,7 +6,7 @@ row and every other row, the gauge's axial multiplier is 0 (no axial wall fricti
 rock holds the node), and everything equals the BHA whose gauge rolls 1-D (no axial row) to
 rounding. While the bit does not dwell the gauge's axial row holds x'' = -beta x' as at the other
 2-D sticks. The compiled stick solve (bha_kernels.CompiledStick) gives the Python path's numbers
-to the bit with the row left out. The FEM drillstring's default keeps the gauge 1-D. The gauge's
+to the bit with the row left out. The FEM drillstring's default is this 2-D gauge. The gauge's
 lambda_x jumps where the bit's wear-flat force does (lift-off): BoreholeContactParams
 ``rolling_margin_per_step`` breaks such a stick at the instant of the jump.
 """
@@ -158,24 +158,24 @@ def test_the_compiled_stick_solve_without_the_gauge_axial_row_equals_the_python_
             np.testing.assert_array_equal(a, b)
 
 
-def test_the_fem_drillstring_gauge_is_1d_by_default_and_2d_on_request(tmp_path):
+def test_the_fem_drillstring_gauge_is_2d_by_default_and_1d_on_request(tmp_path):
     from pathlib import Path
 
     from downhole_dynamics.diagrams import drillstring
     from downhole_dynamics.diagrams.drillstring import build_fem_drillstring, load_drillstring_scenario
     scenario = load_drillstring_scenario("thesis_table6")
-    assert scenario.gauge_axial_stick is False
-    # the scenario key: [contacts] bit_gauge_axial_stick = true
+    assert scenario.gauge_axial_stick is True
+    # the scenario key: [contacts] bit_gauge_axial_stick = false (the smoothed gauge)
     source = Path(drillstring.__file__).parent / "scenarios"
     for name in ("thesis_table6.toml", "thesis_bha.toml"):
         text = (source / name).read_text()
         if name == "thesis_table6.toml":
-            text = text.replace('nodes = "all"\n', 'nodes = "all"\nbit_gauge_axial_stick = true\n', 1)
+            text = text.replace('nodes = "all"\n', 'nodes = "all"\nbit_gauge_axial_stick = false\n', 1)
         (tmp_path / name).write_text(text)
-    assert load_drillstring_scenario(str(tmp_path / "thesis_table6.toml")).gauge_axial_stick is True
+    assert load_drillstring_scenario(str(tmp_path / "thesis_table6.toml")).gauge_axial_stick is False
     bit = scenario.bha.bit_node
     nodes = list(scenario.contact_nodes)
-    for option, expected in ((None, False), (True, True)):
+    for option, expected in ((None, True), (False, False)):
         built = build_fem_drillstring(scenario, gauge_axial_stick=option)
         assert built.contacts[bit].params.axial_stick is expected
         axial_rows = [rows is not None for rows in built.bha._pre.rolling_axial]

@@ -259,10 +259,14 @@ def test_fem_table6_bit_dwells_where_it_chattered():
     and off bottom 2,001 times in 1.2 ms (the chatter stop at 0.7915 s). Now it dwells:
     the run goes on, the wear-flat force stays within [0, a l sigma] and d at 0 while it
     dwells (the drift of the constraint's stabilization, ~1e-9 m measured), and the bit's
-    later bounces are real ones (a few, ms apart)."""
-    from downhole_dynamics.diagrams.drillstring import load_drillstring_scenario, run_drillstring
+    later bounces are real ones (a few, ms apart). With the smoothed gauge (the former default,
+    whose run this is; the exact gauge's first lift-off at 0.788 s breaks its stick and the bit
+    lands and dwells 57 us later: tests/test_gauge_axial_stick.py)."""
+    from downhole_dynamics.diagrams.drillstring import (build_fem_drillstring, load_drillstring_scenario,
+                                                        run_drillstring)
     s = load_drillstring_scenario("thesis_table6")
-    r = run_drillstring(s, t_final=0.82, progress=False, log_period=2e-4)
+    r = run_drillstring(s, t_final=0.82, progress=False, log_period=2e-4,
+                        built=build_fem_drillstring(s, gauge_axial_stick=False))
     assert r.status == "completed", r.message
     events = r.events_for("bit")
     assert (events[0].from_mode, events[0].to_mode) == ("on_bottom", "dwelling")
@@ -288,7 +292,7 @@ def test_fem_table6_bit_dwells_where_it_chattered():
 def test_a_dwelling_bit_and_an_axial_stick_at_its_node_share_it_in_turn():
     """The rock's zero depth of cut and a 2-D stick contact at the bit node both hold the node
     axially: the BHA takes both and leaves the stick's axial row out while the bit dwells
-    (tests/test_gauge_axial_stick.py); the FEM drillstring's default gives its bit gauge a 1-D stick
+    (tests/test_gauge_axial_stick.py); the FEM drillstring's smoothed gauge option gives its bit gauge a 1-D stick
     where the bit can dwell."""
     from downhole_dynamics.bha import thesis_bha
     from downhole_dynamics.fem import assemble
