@@ -377,3 +377,34 @@ def test_when_dwelling_ends_the_bha_projects_the_creeping_gauge_onto_every_rolli
             v_rel = wall_kinematics(y, z, u_dot[dof(model, node, LAT_Y)], u_dot[dof(model, node, LAT_Z)],
                                     u_dot[dof(model, node, SPIN)], R)[3]
             assert abs(v_rel) <= 1e-12 and abs(u_dot[dof(model, node, AXIAL)]) <= 1e-12, (node, v_rel)
+
+
+def test_a_2d_slip_holds_its_direction_from_the_hold_speed_down():
+    """slip_hold_speed v_h (the exact FE gauge: 5 v_s): a sliding 2-D slip's SlipStopsGuard is
+    |s| - v_h, so the direction is held where the slip falls to v_h (the stop is s . d = 0 then),
+    not only at v_s; v_h must lie in [v_s, v_r / 2]."""
+    from downhole_dynamics.friction import FrictionLaw
+    from downhole_dynamics.systems.borehole_contact import (SLIDING_POSITIVE, BoreholeContact,
+                                                            BoreholeContactParams)
+    from downhole_dynamics.validation import ParameterError
+    law = FrictionLaw(0.24, 0.2, stribeck_decay=100.0)
+    params = BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, friction=law,
+                                   slip_stop_speed=1e-6, slip_release_speed=1e-5, slip_hold_speed=5e-6,
+                                   axial_stick=True)
+    contact = BoreholeContact(params)
+    context = contact.CreateDefaultContext()
+    contact.GetInputPort("rolling_force").FixValue(context, [0.0, 0.0])
+    contact.set_mode(context, "sliding_positive")
+    for xdot, sign in ((4e-6, -1.0), (6e-6, 1.0)):        # V_rel = 3e-6: |s| = 5e-6 -/+
+        contact.GetInputPort("node_kinematics").FixValue(context, [0.0026, 0, 0, 0, 0, 3e-5, 0, xdot])
+        assert math.copysign(1.0, contact._slip_witness(context)) == sign
+    contact.GetInputPort("node_kinematics").FixValue(context, [0.0026, 0, 0, 0, 0, 3e-5, 0, 4e-6])
+    after = context.Clone()
+    contact._on_slip_stops(context, None, after.get_mutable_state())
+    assert contact.mode(after) == SLIDING_POSITIVE
+    assert contact.held_direction(after) == pytest.approx((0.6, 0.8))
+    for hold in (0.5e-6, 6e-6):
+        with pytest.raises(ParameterError, match="slip_hold_speed"):
+            BoreholeContactParams(clearance=0.0025, contact_radius=0.1, wall_stiffness=1e7, friction=law,
+                                  slip_stop_speed=1e-6, slip_release_speed=1e-5, slip_hold_speed=hold,
+                                  axial_stick=True)
