@@ -398,9 +398,10 @@ IMBALANCE_MASS = ("bha", "node")
 
 # The 2-D slip's direction hold (the FEM drillstring's 2-D stick contacts; BoreholeContact "Rolling as
 # a 2-D stick"): the friction direction is held from where a decelerating slip |s| falls to the hold
-# speed (BoreholeContactParams.slip_stop_speed of an axial_stick contact) down to the stop, and a
+# speed (BoreholeContactParams.slip_hold_speed, default slip_stop_speed) down to the stop, and a
 # broken stick's slip keeps the direction against lambda until |s| grows to SLIP_RELEASE_FACTOR x
-# that. Default 3x the integrator's velocity accuracy (3e-7 m/s): below it RK5 cannot follow the
+# that. Default the stop speed, 3x the integrator's velocity accuracy (3e-7 m/s; the exact bit gauge
+# SLIP_HOLD_FACTOR x that): below it RK5 cannot follow the
 # damper mu F_N/|s| and the slip hovers (Table 6, 0.535 s: 31,697 steps of ~5 ns at node 6). The
 # release at 10x (2x before) ends a broken stick's creep at a few hold speeds, where the free law
 # turns the direction at ~1e8 /s (README, Table 6 steps).
@@ -438,10 +439,12 @@ class FemDrillstringScenario:
     refine: int = 1
     code_wall_stiffness: float | None = None     # K_f of FEM_Drillstring.m (2e9), an option
     # [contacts] bit_gauge_axial_stick: the bit gauge's rolling is a 2-D stick also where the bit
-    # dwells (its axial row left to the rock while dwelling); False: 1-D, axial friction smoothed
-    gauge_axial_stick: bool = False
-    # [contacts] slip_hold_speed (m/s): where a 2-D stick contact's slip direction is held (see
-    # SLIP_RELEASE_FACTOR); None: 3x the velocity accuracy
+    # dwells (its axial row left to the rock while dwelling: exact Coulomb friction, the default);
+    # False, the former default: it rolls 1-D there, its axial friction smoothed below 1e-4 m/s
+    # (a ~1e8 N s/m damper: a regularization that lets a held bit creep)
+    gauge_axial_stick: bool = True
+    # [contacts] slip_hold_speed (m/s, opt-in): every 2-D stick contact holds its slip direction from
+    # this speed down to the stop, released at SLIP_RELEASE_FACTOR x it; None: see SLIP_RELEASE_FACTOR
     slip_hold_speed: float | None = None
     t_final: float = 50.0
     max_step: float = 2e-3
@@ -507,7 +510,7 @@ def _load_fem(data: dict, path: Path) -> FemDrillstringScenario:
                      {"static_to_kinetic": "dimensionless", "stribeck_decay": "dimensionless"})
     contacts = dict(data.pop("contacts", {}))
     nodes = contacts.pop("nodes", "all")
-    gauge_axial_stick = contacts.pop("bit_gauge_axial_stick", False)
+    gauge_axial_stick = contacts.pop("bit_gauge_axial_stick", True)
     if not isinstance(gauge_axial_stick, bool):
         raise ParameterError(f"contacts.bit_gauge_axial_stick = {gauge_axial_stick!r}: must be true or false")
     hold = read_fields(Table(contacts, "contacts"), {}, {"slip_hold_speed": "speed"})
@@ -678,6 +681,14 @@ class FemDrillstringDiagram:
         return setup
 
 
+# the exact bit gauge (gauge_axial_stick) holds its 2-D slip direction from SLIP_HOLD_FACTOR x
+# slip_stop_speed down to the stop, not only from slip_stop_speed: its slip decays toward the stop
+# and creeps between 3e-7 and 3e-6 m/s, where the free 2-D law turns its direction faster than RK5
+# can follow (Table 6, 1.6-3 s: 123k steps of median 29 ns at |s| ~ 6e-7 m/s). Over 0.8-3 s:
+# 1,177,533 -> 391,342 evaluations, 165 -> 55 CPU s (README, Table 6)
+SLIP_HOLD_FACTOR = 5.0
+
+
 # the bit dwells at d = 0 when the bounce it would make instead is at most this high (m): the
 # Table 6 chatter's bounces are ~1e-12 m; Table 5's bounces (mm) are not touched
 DWELL_ENTRY_HEIGHT = 1e-9
@@ -698,9 +709,10 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     ``fused=False``: every contact and the bit wired to ``wrench_node<N>`` (linearizable).
     ``dwelling=False``: the PDC bit without its dwelling mode (as before it had one).
     ``gauge_axial_stick`` (None: the scenario's ``[contacts] bit_gauge_axial_stick``, default
-    False): the bit gauge's rolling is a 2-D stick where the bit can dwell too, its axial row
-    left to the rock while the bit dwells (TimoshenkoBHA, "Dwelling PDC bit"); False: there it
-    rolls 1-D, its axial friction smoothed below ``axial_stick_speed``."""
+    True): the bit gauge's rolling is a 2-D stick where the bit can dwell too, its axial row
+    left to the rock while the bit dwells (TimoshenkoBHA, "Dwelling PDC bit"); False (the former
+    default, a regularization): there it rolls 1-D, its axial friction smoothed below
+    ``axial_stick_speed``."""
     if gauge_axial_stick is None:
         gauge_axial_stick = scenario.gauge_axial_stick
     bha_desc = scenario.bha
@@ -717,21 +729,29 @@ def build_fem_drillstring(scenario: FemDrillstringScenario, *, reduction=None, f
     axial_stick = {node: gauge_axial_stick or node != dwelling for node in nodes}
     for node in nodes:
         R, clearance = bha_desc.contact_radius(node)
-        # rolling is a 2-D stick (axial_stick): the 2-D slip (V_rel, xdot) keeps its direction
-        # from the hold speed down to the stop and, broken, up to SLIP_RELEASE_FACTOR x that (see
-        # there); the 1-D stick (the bit gauge where the bit dwells) stops its slip at 3x the
-        # integrator's velocity accuracy
-        hold = 3.0 * scenario.accuracy
-        if axial_stick[node] and scenario.slip_hold_speed is not None:
+        # the slip stops at 3x the integrator's velocity accuracy; a 2-D stick's (axial_stick)
+        # direction is held from its hold speed down to the stop and, broken, up to the release
+        # (SLIP_RELEASE_FACTOR, SLIP_HOLD_FACTOR; the scenario's slip_hold_speed for all of them)
+        stop = 3.0 * scenario.accuracy
+        if scenario.slip_hold_speed is not None:
             hold = scenario.slip_hold_speed
+            release = SLIP_RELEASE_FACTOR * hold
+        else:
+            hold = SLIP_HOLD_FACTOR * stop if node == dwelling else 0.0
+            release = SLIP_RELEASE_FACTOR * stop
         params = BoreholeContactParams(clearance=clearance, contact_radius=R,
                                        wall_stiffness=bha_desc.wellbore.wall_stiffness,
                                        contact_damping=scenario.contact_damping, friction=scenario.friction,
-                                       slip_stop_speed=hold, axial_stick=axial_stick[node],
-                                       slip_release_speed=SLIP_RELEASE_FACTOR * hold if axial_stick[node] else 0.0,
-                                       # the gauge's lambda_x jumps where the bit's wear-flat force
-                                       # does (lift-off, touch-down): checked at each step start
-                                       rolling_margin_per_step=axial_stick[node] and node == dwelling)
+                                       slip_stop_speed=stop, axial_stick=axial_stick[node],
+                                       slip_release_speed=release if axial_stick[node] else 0.0,
+                                       slip_hold_speed=hold if axial_stick[node] else 0.0,
+                                       # a stick's load jumps where another system's force or the
+                                       # rows do: the bit's wear-flat force at lift-off / touch-down
+                                       # (the gauge's lambda_x, and through the mass matrix node 6's),
+                                       # a stick starting or breaking, the gauge's axial row coming
+                                       # back when dwelling ends: a stick past its cone breaks at once
+                                       # (1-D too: the default gauge's lambda_t, with the bit's torque)
+                                       rolling_margin_per_step=True)
         contacts[node] = builder.AddSystem(BoreholeContact(params, name=fem_contact_name(bha_desc, node)))
     # rolling is a 2-D stick: the BHA holds V_rel = 0 and the node's xdot = 0 (README, Table 6);
     # the BHA holds the bit's zero depth of cut while it dwells (PdcBit dwelling mode)

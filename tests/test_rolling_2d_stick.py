@@ -26,7 +26,7 @@ from downhole_dynamics.systems.timoshenko_bha import TimoshenkoBHA
 from downhole_dynamics.validation import ParameterError
 
 
-def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0, slip_stop_speed=3e-7,
+def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0, slip_hold_speed=0.0,
                         tangential_load=0.0):
     """The thesis BHA (no springs, gravity or imbalance) translated rigidly by c + penetration
     along y, so the node-6 stabilizer presses the wall with F_N = k penetration; a lateral force
@@ -40,8 +40,8 @@ def _axial_ramp_diagram(penetration, load_rate, slip_release_speed=0.0, slip_sto
     builder = DiagramBuilder()
     contact = builder.AddSystem(BoreholeContact(
         BoreholeContactParams(clearance=c, contact_radius=R, wall_stiffness=k, friction=TABLE6_FRICTION,
-                              slip_stop_speed=slip_stop_speed, axial_stick=True,
-                              slip_release_speed=slip_release_speed),
+                              slip_stop_speed=3e-7, axial_stick=True, slip_release_speed=slip_release_speed,
+                              slip_hold_speed=slip_hold_speed),
         name="stabilizer_node6"))
     bha = builder.AddSystem(TimoshenkoBHA(model, attachment_nodes=[6], rolling_contacts=[(6, R, True)],
                                           include_imbalance=False))
@@ -305,10 +305,10 @@ def test_holding_the_slip_direction_from_a_higher_hold_speed_changes_the_motion_
     hold = 1e-4
     release = SLIP_RELEASE_FACTOR * hold
     runs = []
-    for stop in (3e-7, hold):
+    for held_from in (3e-7, hold):
         diagram, bha, contact, setup, _ = _axial_ramp_diagram(penetration, load_rate,
-                                                              slip_release_speed=SLIP_RELEASE_FACTOR * stop,
-                                                              slip_stop_speed=stop, tangential_load=tangential)
+                                                              slip_release_speed=SLIP_RELEASE_FACTOR * held_from,
+                                                              slip_hold_speed=held_from, tangential_load=tangential)
         res = simulate(diagram, t_end, set_initial_conditions=setup, integrator="runge_kutta5",
                        accuracy=1e-8, event_accuracy=1e-10, max_step_size=1e-4,
                        log={"k": bha.GetOutputPort("kinematics_node6")}, log_period=0.0)
@@ -322,10 +322,12 @@ def test_holding_the_slip_direction_from_a_higher_hold_speed_changes_the_motion_
 
 
 def test_the_fem_slip_hold_speed_is_read_checked_and_given_to_the_2d_stick_contacts(tmp_path):
-    """``[contacts] slip_hold_speed_m_s``: the 2-D stick contacts hold (slip_stop_speed) and release
-    (SLIP_RELEASE_FACTOR x) there; the 1-D gauge keeps 3x the accuracy; below 3x the accuracy it
-    is refused with the parameter, its value and the bound."""
-    from downhole_dynamics.diagrams.drillstring import SLIP_RELEASE_FACTOR, scenario_path
+    """``[contacts] slip_hold_speed_m_s``: every 2-D stick contact holds its slip direction from there
+    (BoreholeContactParams.slip_hold_speed) and releases it at SLIP_RELEASE_FACTOR x that, the stop
+    staying at 3x the accuracy; by default the hold is the stop speed (the exact bit gauge:
+    SLIP_HOLD_FACTOR x it). Below 3x the accuracy it is refused with the parameter, its value and
+    the bound."""
+    from downhole_dynamics.diagrams.drillstring import SLIP_HOLD_FACTOR, SLIP_RELEASE_FACTOR, scenario_path
     source = scenario_path("thesis_table6")
     text = source.read_text().replace('nodes = "all"\n', 'nodes = "all"\nslip_hold_speed_m_s = 1e-4\n', 1)
     (tmp_path / "thesis_bha.toml").write_text((source.parent / "thesis_bha.toml").read_text())
@@ -335,14 +337,18 @@ def test_the_fem_slip_hold_speed_is_read_checked_and_given_to_the_2d_stick_conta
     assert scenario.slip_hold_speed == pytest.approx(1e-4)
     built = build_fem_drillstring(scenario)
     contacts = [s for s in built.diagram.GetSystems() if isinstance(s, BoreholeContact)]
-    assert len(contacts) == 7
+    assert len(contacts) == 7 and all(c.params.axial_stick for c in contacts)
+    stop = 3 * scenario.accuracy
     for contact in contacts:
         p = contact.params
-        if p.axial_stick:
-            assert (p.slip_stop_speed, p.slip_release_speed) == (pytest.approx(1e-4), pytest.approx(SLIP_RELEASE_FACTOR * 1e-4))
-        else:
-            assert p.slip_stop_speed == pytest.approx(3 * scenario.accuracy)
+        assert (p.slip_stop_speed, p.slip_hold_speed, p.slip_release_speed) == (
+            pytest.approx(stop), pytest.approx(1e-4), pytest.approx(SLIP_RELEASE_FACTOR * 1e-4))
     default = load_drillstring_scenario("thesis_table6")
     assert default.slip_hold_speed is None
+    for contact in (s for s in build_fem_drillstring(default).diagram.GetSystems() if isinstance(s, BoreholeContact)):
+        p = contact.params
+        hold = SLIP_HOLD_FACTOR * stop if contact.get_name() == "bit_gauge" else 0.0
+        assert (p.slip_stop_speed, p.slip_hold_speed, p.slip_release_speed) == (
+            pytest.approx(stop), pytest.approx(hold), pytest.approx(SLIP_RELEASE_FACTOR * stop))
     with pytest.raises(ParameterError, match=r"contacts.slip_hold_speed = 1e-07 m/s.*3e-07"):
         default.with_changes(slip_hold_speed=1e-7)
