@@ -300,6 +300,7 @@ def test_touching_entries_path_equals_the_all_entries_evaluation(y_shift, tilt, 
 @example(0.0, 0.0, 23.0, 0.0, 0.0, STUCK, 0)   # fuzz seed 1096606400 (see above)
 @example(-0.025390625, -0.001693965155864377, 0.0, 0.0, 0.125, SLIDING_POSITIVE, 1)   # fuzz seed 2598072043
 @example(-0.0234375, -0.001992075685332009, 11.5, 0.0, 0.25, SLIDING_POSITIVE, 1)      # fuzz seed 2409476725
+@example(-0.025390625, -0.001953125, 1.0, 0.25, 0.25, SLIDING_POSITIVE, 33)            # fuzz seed 3434044238
 def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, ydot, mode, seed):
     """The numba contact port and tool-string derivatives = the numpy path (some entries stuck)."""
     contact, x, n = _moved_thesis_state(y_shift, tilt, md_shift, sdot, ydot)
@@ -330,10 +331,14 @@ def test_compiled_kernels_equal_the_numpy_path(y_shift, tilt, md_shift, sdot, yd
         noisy = packed * (1.0 + 4e-16 * noise.standard_normal(packed.size))
         moved = np.concatenate([x[1 + n:], tool.dynamics(x, 1500.0, noisy, mode, entry_state, full=False)["accel"]])
         spread = np.maximum(spread, np.abs(moved - numpy_path))
-    # capped at 1e-6 of the scale, so an ill-posed state cannot excuse a wrong kernel (off by O(1));
-    # the largest difference the fuzz found at such states is 3e-9 of the scale (seeds 2598072043, 2409476725)
+    # capped at 1e-4 of the scale, so an ill-posed state cannot excuse a wrong kernel (off by O(1) of an
+    # entry). The cap must sit above what round-off alone does at the worst states: fuzz seed 3434044238
+    # found one where the numpy path's own spread is 1.6e-5 of the scale (the first acceleration, -25,
+    # moves by 2^-5 under 2-ulp noise: it is a difference of terms ~1e14 there) and the two paths
+    # differ by 2^-6 = 8e-6 of the scale; the 1e-6 cap before failed it. Elsewhere 3e-9 of the scale
+    # at most (seeds 2598072043, 2409476725)
     scale = 1.0 + np.abs(numpy_path).max()
-    assert np.all(np.abs(compiled - numpy_path) <= np.minimum(10.0 * spread, 1e-6 * scale) + 1e-12 * scale)
+    assert np.all(np.abs(compiled - numpy_path) <= np.minimum(10.0 * spread, 1e-4 * scale) + 1e-12 * scale)
 
 
 @pytest.mark.skipif(not wireline_kernels.AVAILABLE, reason="numba not installed")
