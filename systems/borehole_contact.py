@@ -934,19 +934,20 @@ class BoreholeContact(LeafSystem):
             return EventStatus.DidNothing()
         if self._rolling_margin_value(context, self._kinematics(context), ROLLING) >= 0.0:
             return EventStatus.DidNothing()
-        if self.params.axial_stick:
-            mode, held = self._slide_against(self._rolling_force_2d(context))
-        else:                                   # 1-D: the slip goes against lambda, no held direction
-            mode, held = self._slide_along(self._rolling_force(context)), ()
+        mode, held = self._broken_stick(context)
         held = held or (0.0, 0.0)
         discrete_state.get_mutable_vector(self._jump_index).SetFromVector([1.0, float(mode), held[0], held[1]])
         return EventStatus.Succeeded()
 
-    def _on_rolling_breaks(self, context, event, state):
+    def _broken_stick(self, context) -> tuple[int, tuple]:
+        """(mode, held direction) of a stick that breaks now: friction saturates along lambda, so
+        the slip goes against it (a 2-D stick with that direction held; 1-D: none held)."""
         if self.params.axial_stick:
-            self._switch(context, state, self._slide_against(self._rolling_force_2d(context)))
-            return
-        self._switch(context, state, self._slide_along(self._rolling_force(context)))
+            return self._slide_against(self._rolling_force_2d(context))
+        return self._slide_along(self._rolling_force(context)), ()
+
+    def _on_rolling_breaks(self, context, event, state):
+        self._switch(context, state, self._broken_stick(context))
 
 
 # guard_values: per mode, the active guards' (name, value function), built once (not per call)

@@ -112,6 +112,8 @@ from downhole_dynamics.validation import ParameterError, check_integer, check_po
 
 __all__ = ["TimoshenkoBHA", "TimoshenkoBHA_", "default_attachment_nodes"]
 
+_FORCE_LIMIT = DWELL_ROW_FIELDS.index("force_limit")     # the dwell row's a l sigma
+
 
 # a dwelling bit's x' - S' phi' above this (m/s) is projected away at the next step start
 BIT_PROJECTION_SPEED = 1e-9
@@ -1129,7 +1131,7 @@ def TimoshenkoBHA_(T):
             back with the node creeping at S' phi' (~5e-6 m/s, Table 6): projected at this instant
             (``_per_step_projections``) instead of decaying through the stabilization (100 /s)."""
             force = self._bit_dwell_force_port.Eval(context)[0]
-            return not 0.0 < force < self._bit_row(context)[11]
+            return not 0.0 < force < self._bit_row(context)[_FORCE_LIMIT]
 
         def _gauge_slips(self, context, x):
             """Whether a rolling 2-D stick whose axial row was left out while the bit dwelt (the
